@@ -1,0 +1,266 @@
+"""Analysis of discharge records, shared by every engine (reads the record only).
+
+All functions take a :class:`~clogmodel.record.Record`. ``threshold`` is the stop
+length [s] that separates avalanches (the paper's 1 s); by default it is read from
+the record's parameters (``analysis.stop_threshold``) or taken as 1 s.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .physics import eq2_ratio
+from .record import Record
+
+__all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs_height",
+           "flow_rate_vs_hard_near", "significant_clogs", "survival", "clog_survival",
+           "arch_size_histogram", "hard_fraction_in_arches", "p_ratio_eq2", "passing_times",
+           "thomas_durian", "summary", "binomial_ci"]
+
+
+def _threshold(record: Record, threshold):
+    if threshold is not None:
+        return float(threshold)
+    return float(record.meta.get("params", {}).get("analysis", {}).get("stop_threshold", 1.0))
+
+
+def exit_masses(record: Record) -> np.ndarray:
+    """Mass of each exiting grain [kg], from the scene's species."""
+    scene = record.scene
+    masses = {s.name: s.mass for s in scene.species}
+    sp = record.exits["species"]
+    codes = np.asarray(sp.cat.codes) if hasattr(sp, "cat") else None
+    if codes is not None:
+        lut = np.array([masses[c] for c in sp.cat.categories])
+        return lut[codes]
+    return np.array([masses[s] for s in sp])
+
+
+def avalanche_sizes(record: Record, threshold: float | None = None, *,
+                    include_last: bool | None = None) -> np.ndarray:
+    """Grains per avalanche; avalanches are separated by stops >= threshold [s].
+
+    The final avalanche counts only if a stop >= threshold ended it (the silo did
+    not simply run empty), unless ``include_last`` says otherwise."""
+    thr = _threshold(record, threshold)
+    t = record.exits["t"].to_numpy()
+    if t.size == 0:
+        return np.zeros(0, np.int64)
+    cuts = np.flatnonzero(np.diff(t) >= thr) + 1
+    edges = np.concatenate([[0], cuts, [t.size]])
+    sizes = np.diff(edges)
+    if include_last is None:
+        include_last = (record.t_end - t[-1]) >= thr or record.meta.get("end_reason") == "blocked"
+    return sizes if include_last else sizes[:-1]
+
+
+def passing_times(record: Record, threshold: float | None = None) -> np.ndarray:
+    """Time between successive exits within avalanches (stops < threshold) [s]."""
+    thr = _threshold(record, threshold)
+    dt = np.diff(record.exits["t"].to_numpy())
+    return dt[dt < thr]
+
+
+def trimmed_mass_curve(record: Record, threshold: float | None = None) -> pd.DataFrame:
+    """Discharged mass against time with stops >= threshold removed (Fig. 4c).
+
+    Columns: ``t`` [s] (real time), ``t_trimmed`` [s], ``m`` [kg]. A removed stop is
+    replaced by the median passing time, so the curve keeps its local slope."""
+    thr = _threshold(record, threshold)
+    t = record.exits["t"].to_numpy()
+    m = np.cumsum(exit_masses(record)) if t.size else np.zeros(0)
+    if t.size == 0:
+        return pd.DataFrame({"t": t, "t_trimmed": t, "m": m})
+    dt = np.diff(t, prepend=0.0)
+    short = dt[dt < thr]
+    fill = float(np.median(short)) if short.size else 0.0
+    dt = np.where(dt >= thr, fill, dt)
+    return pd.DataFrame({"t": t, "t_trimmed": np.cumsum(dt), "m": m})
+
+
+def _height_at_exits(record: Record) -> np.ndarray:
+    s = record.series
+    t = record.exits["t"].to_numpy()
+    if len(s) == 0:
+        return np.full(t.size, np.nan)
+    return np.interp(t, s["t"].to_numpy(), s["fill_height"].to_numpy())
+
+
+def flow_rate_vs_height(record: Record, bin_width: float = 0.05,
+                        threshold: float | None = None, min_grains: int = 20) -> pd.DataFrame:
+    """Flow rate W [kg/s] during avalanches (slope of the trimmed curve) in fill-height
+    bins of ``bin_width`` [m]. Columns: h [m] (bin centre), W [kg/s], grains."""
+    tr = trimmed_mass_curve(record, threshold)
+    h = _height_at_exits(record)
+    if len(tr) == 0:
+        return pd.DataFrame({"h": [], "W": [], "grains": []})
+    b = np.floor(h / bin_width).astype(np.int64)
+    rows = []
+    mass = exit_masses(record)
+    tt = tr["t_trimmed"].to_numpy()
+    for key in np.unique(b):
+        idx = np.flatnonzero(b == key)
+        if idx.size < min_grains:
+            continue
+        span = tt[idx[-1]] - tt[idx[0]]
+        if span <= 0:
+            continue
+        rows.append(((key + 0.5) * bin_width, mass[idx[1:]].sum() / span, idx.size))
+    return pd.DataFrame(rows, columns=["h", "W", "grains"])
+
+
+def flow_rate_vs_hard_near(record: Record, min_height: float = 0.0,
+                           threshold: float | None = None) -> pd.DataFrame:
+    """Flow rate [kg/s] against the hard grains near the orifice (Fig. 6), over exits
+    at fill heights >= min_height [m]. Columns: hard_near, W [kg/s], grains."""
+    thr = _threshold(record, threshold)
+    ex = record.exits
+    t = ex["t"].to_numpy()
+    if t.size < 2:
+        return pd.DataFrame({"hard_near": [], "W": [], "grains": []})
+    dt = np.diff(t)
+    near = ex["hard_near"].to_numpy()[1:]
+    h = _height_at_exits(record)[1:]
+    mass = exit_masses(record)[1:]
+    ok = (dt < thr) & (h >= min_height) & (near >= 0)
+    df = pd.DataFrame({"hard_near": near[ok], "dt": dt[ok], "m": mass[ok]})
+    g = df.groupby("hard_near")
+    out = pd.DataFrame({"W": g["m"].sum() / g["dt"].sum(), "grains": g.size()})
+    return out.reset_index()
+
+
+def significant_clogs(record: Record, threshold: float | None = None) -> pd.DataFrame:
+    """Clogs that stopped the flow for at least threshold [s], or never released."""
+    thr = _threshold(record, threshold)
+    c = record.clogs
+    return c[(c["duration"] >= thr) | (c["ended"] != "released")]
+
+
+def survival(durations) -> pd.DataFrame:
+    """Empirical P(T > tau) of the given durations [s]: columns tau, P."""
+    d = np.sort(np.asarray(durations, float))
+    n = d.size
+    return pd.DataFrame({"tau": d, "P": 1.0 - np.arange(1, n + 1) / n if n else d})
+
+
+def clog_survival(record: Record, split_by_hard_near: bool = False) -> dict:
+    """P(T > tau) of the durations of clogs that released by themselves (Fig. 8b).
+
+    With ``split_by_hard_near``: {"no hard near": ..., "hard near": ...}, where hard
+    near means a hard grain in the arch or the next shell."""
+    c = record.clogs[record.clogs["ended"] == "released"]
+    if not split_by_hard_near:
+        return {"all": survival(c["duration"])}
+    near = (c["arch_hard"] + c["shell_hard"]) > 0
+    return {"no hard near": survival(c.loc[~near, "duration"]),
+            "hard near": survival(c.loc[near, "duration"])}
+
+
+def arch_size_histogram(record: Record, threshold: float | None = None) -> pd.Series:
+    """Share of arch sizes 2..6 among the significant clogs (Fig. 10)."""
+    c = significant_clogs(record, threshold)
+    sizes = c["arch_size"][c["arch_size"] > 0]
+    counts = sizes.value_counts().reindex(range(2, 7), fill_value=0)
+    total = counts.sum()
+    return counts / total if total else counts.astype(float)
+
+
+def binomial_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial share k/n (nan, nan when n = 0)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    z = stats.norm.ppf(0.5 + level / 2)
+    p = k / n
+    den = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    w = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, c - w), min(1.0, c + w))
+
+
+def hard_fraction_in_arches(record: Record, size: int | None = None,
+                            threshold: float | None = None) -> dict:
+    """X_hf: share of hard grains among arch grains of significant clogs (Fig. 11),
+    optionally for one arch size. Returns X, ci (95 % Wilson), hard, grains, clogs,
+    and the same for the next shell (shell_X)."""
+    c = significant_clogs(record, threshold)
+    c = c[c["arch_size"] > 0]
+    if size is not None:
+        c = c[c["arch_size"] == size]
+    hard, grains = int(c["arch_hard"].sum()), int(c["arch_size"].sum())
+    sh, sg = int(c["shell_hard"].sum()), int(c["shell_size"].sum())
+    return {"X": hard / grains if grains else math.nan, "ci": binomial_ci(hard, grains),
+            "hard": hard, "grains": grains, "clogs": len(c),
+            "shell_X": sh / sg if sg else math.nan, "shell_ci": binomial_ci(sh, sg)}
+
+
+def p_ratio_eq2(record: Record, size: int | None = None,
+                threshold: float | None = None) -> dict:
+    """p_hf/p_hyd from the arch composition by Eq. 2, with the interval that the
+    95 % interval of X_hf maps to. nan when x_hf is 0 or 1 or there are no arches."""
+    x = record.scene.x_hf
+    hx = hard_fraction_in_arches(record, size, threshold)
+    lo, hi = hx["ci"]
+    return {"ratio": float(eq2_ratio(hx["X"], x)),
+            "ci": (float(eq2_ratio(lo, x)), float(eq2_ratio(hi, x))), "X": hx["X"], "x": x}
+
+
+def thomas_durian(sizes) -> dict:
+    """Blocking probability p from avalanche sizes (Appendix A).
+
+    Returns p_mle = 1/<s> (the maximum-likelihood estimate for p_s = (1-p)^(s-1) p)
+    with a 95 % interval, and p_fit from a least-squares fit of the exponent of the
+    cumulative distribution Pi(S) = (1-p)^S. nan without avalanches."""
+    s = np.asarray(sizes, float)
+    n = s.size
+    if n == 0:
+        return {"p_mle": math.nan, "ci": (math.nan, math.nan), "p_fit": math.nan, "n": 0,
+                "mean": math.nan}
+    mean = s.mean()
+    p = 1.0 / mean
+    # the total T = sum(s) is negative binomial: P(T <= t) = I_p(n, t - n + 1), which
+    # gives an exact (Clopper-Pearson-like) interval
+    total = s.sum()
+    lo = stats.beta.ppf(0.025, n, total - n + 1)
+    hi = stats.beta.ppf(0.975, n, total - n) if total > n else 1.0
+    S = np.sort(s)
+    Pi = 1.0 - np.arange(1, n + 1) / n
+    ok = Pi > 0
+    if ok.sum() >= 2:
+        # log Pi(S) = S log(1 - p): slope through the origin
+        slope = np.sum(S[ok] * np.log(Pi[ok])) / np.sum(S[ok] ** 2)
+        p_fit = 1.0 - math.exp(slope)
+    else:
+        p_fit = math.nan
+    return {"p_mle": p, "ci": (float(lo), float(hi)), "p_fit": p_fit, "n": n, "mean": mean}
+
+
+def summary(record: Record, threshold: float | None = None) -> dict:
+    """Headline statistics of one discharge (what ``clog run`` prints)."""
+    thr = _threshold(record, threshold)
+    sig = significant_clogs(record, thr)
+    sizes = avalanche_sizes(record, thr)
+    hx = hard_fraction_in_arches(record, threshold=thr)
+    pr = p_ratio_eq2(record, threshold=thr)
+    n_sig = len(sig)
+    return {
+        "engine": record.engine,
+        "seed": record.seed,
+        "grains": record.n_grains,
+        "grains_out": record.n_out,
+        "t_end": record.t_end,
+        "end_reason": record.meta.get("end_reason", ""),
+        "clogs": n_sig,
+        "clogs_all": len(record.clogs),
+        "released_share": float((sig["ended"] == "released").mean()) if n_sig else math.nan,
+        "flushed": int((sig["ended"] == "flushed").sum()),
+        "avalanches": int(sizes.size),
+        "mean_avalanche": float(sizes.mean()) if sizes.size else math.nan,
+        "X_hf": hx["X"],
+        "X_hf_ci": hx["ci"],
+        "p_ratio_eq2": pr["ratio"],
+        "p_ratio_ci": pr["ci"],
+        "wall_time": record.meta.get("wall_time", math.nan),
+    }

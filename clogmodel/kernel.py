@@ -1,0 +1,360 @@
+"""The numba kernel of the reduced-order discharge model.
+
+One call runs one discharge (or resumes it) from explicit state: the random stream
+(uint64[4], see :mod:`clogmodel.rng`), counters and the local reservoir. It returns a
+status code; ``RUNNING`` means an output buffer filled up and the caller should grow
+it and call again with the same state. Everything that depends on the fill height
+(mean passing time, soft blocking probability, pressure) is tabulated by the caller
+over the number of grains left, so the loop does no transcendental work.
+
+The generative process, per arriving grain:
+  1. the arriving grain is drawn from the reservoir near the orifice (or is the next
+     grain of the bulk sequence);
+  2. unless it is the first grain of an avalanche, it completes a blocking arch with
+     probability p_soft(fill) or p_hf;
+  3. if it passes, the clock advances by a passing time (mean from Beverloo, shape
+     from the quantile table) and it is recorded as an exit;
+  4. if it blocks, an arch is drawn (size, species and sites of its grains, hard
+     grains in the next shell), and the clog is released after a Lomax time, flushed
+     after the flush wait, or blocks for good.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .rng import uniform
+
+# status codes
+RUNNING, EMPTY, TIME_LIMIT, BLOCKED = 0, 1, 2, 3
+STATUS_NAMES = {EMPTY: "empty", TIME_LIMIT: "time_limit", BLOCKED: "blocked"}
+
+# how clogs end
+RELEASED, FLUSHED, STILL_BLOCKED = 0, 1, 2
+ENDED_NAMES = ("released", "flushed", "blocked")
+
+# integer state slots
+I_OUT, I_CLOGS, I_BULK, I_BULK_HARD, I_RES_N, I_RES_HARD, I_PENDING, I_PEND_ID, \
+    I_PEND_SP, I_SERIES, I_STATUS, I_FIRST = range(12)
+N_ISTATE = 12
+# float state slots: time and its Kahan compensation
+F_T, F_COMP = 0, 1
+N_FSTATE = 2
+
+# integer clog columns
+C_NOUT, C_ENDED, C_SIZE, C_COMPLETING, C_ARCH_HARD, C_ARCH_HARD_LAT, C_SHELL_HARD, \
+    C_SHELL_SIZE, C_NEAR, C_LEFT = range(10)
+N_CLOG_INT = 10
+MAX_ARCH = 6
+
+
+class KParams(NamedTuple):
+    """Scalar parameters of one discharge, in kernel units (SI)."""
+    n_grains: int          # grains in the fill
+    n_hard: int            # hard grains among them
+    stride: int            # grains per table bin
+    p_hf: float            # blocking probability of a hard grain [-]
+    lateral_weight: float  # lateral-site weight of a hard arch grain [-]
+    perm_soft: float       # permanence of an arch without hard grains [-]
+    perm_per_hard: float   # added permanence per hard arch grain [-]
+    rel_scale: float       # Lomax scale [s]
+    rel_hard_factor: float  # scale factor per hard grain near [-]
+    rel_alpha: float       # Lomax tail exponent [-]
+    flush_wait: float      # wait before an air flush [s], inf = never
+    max_time: float        # end of the run [s], inf = none
+    crowd_threshold: int   # hard grains in the reservoir above which flow slows
+    crowd_factor: float    # passing-time multiplier when crowded [-]
+    crowd_min_left: int    # crowding only with at least this many grains left
+    reservoir_size: int    # grains in the reservoir
+    use_reservoir: bool
+    use_arch: bool
+    use_release: bool
+    use_crowding: bool
+    record_exits: bool
+    series_stride: int     # one series sample every this many exits
+
+
+class Tables(NamedTuple):
+    """fill: float64[2, nbins] rows (mean passing time [s], p_soft [-]) by
+    grains-left // stride; quantiles: float64[nq] passing-time factors (mean 1) at
+    equally spaced probabilities; size_cdf: float64[5] CDF of arch sizes 2..6."""
+    fill: np.ndarray
+    quantiles: np.ndarray
+    size_cdf: np.ndarray
+
+
+class State(NamedTuple):
+    """rng: uint64[4]; ints: int64[N_ISTATE]; floats: float64[N_FSTATE];
+    res_id: int64[R], res_sp: int8[R] the reservoir."""
+    rng: np.ndarray
+    ints: np.ndarray
+    floats: np.ndarray
+    res_id: np.ndarray
+    res_sp: np.ndarray
+
+
+class Buffers(NamedTuple):
+    """Outputs. Exits (length N, or 0 when not recorded); clogs (capacity rows);
+    series: float64[n, 2] (time [s], grains left)."""
+    exit_t: np.ndarray
+    exit_id: np.ndarray
+    exit_sp: np.ndarray
+    exit_near: np.ndarray
+    clog_t: np.ndarray     # float64[cap, 2]: start [s], duration [s]
+    clog_i: np.ndarray     # int64[cap, N_CLOG_INT]
+    clog_arch: np.ndarray  # int8[cap, MAX_ARCH]: species by site, -1 empty
+    series: np.ndarray
+
+
+def new_state(rng: np.ndarray, reservoir_size: int) -> State:
+    """Fresh state for a discharge; the reservoir is filled on the first call."""
+    ints = np.zeros(N_ISTATE, np.int64)
+    ints[I_PENDING] = -1
+    ints[I_FIRST] = 1
+    ints[I_RES_N] = -1  # reservoir not yet filled
+    return State(rng.copy(), ints, np.zeros(N_FSTATE), np.zeros(max(reservoir_size, 1), np.int64),
+                 np.zeros(max(reservoir_size, 1), np.int8))
+
+
+@njit(cache=True, inline="always")
+def _draw_bulk(k, rng, ints):
+    """Next grain of the bulk: hard with probability (hard left)/(grains left), which
+    makes the bulk order a uniformly random permutation of the fill."""
+    n = ints[I_BULK]
+    left = k.n_grains - n
+    hard_left = k.n_hard - ints[I_BULK_HARD]
+    sp = 0
+    if hard_left > 0 and uniform(rng) * left < hard_left:
+        sp = 1
+        ints[I_BULK_HARD] += 1
+    ints[I_BULK] = n + 1
+    return n, sp
+
+
+@njit(cache=True, inline="always")
+def _add_time(floats, dt):
+    """Kahan-compensated t += dt (times stay accurate over 1e8 passages)."""
+    y = dt - floats[F_COMP]
+    t = floats[F_T] + y
+    floats[F_COMP] = (t - floats[F_T]) - y
+    floats[F_T] = t
+
+
+@njit(cache=True, inline="always")
+def _passing_factor(q, u):
+    x = u * (q.shape[0] - 1)
+    i = int(x)
+    f = x - i
+    return q[i] * (1.0 - f) + q[i + 1] * f
+
+
+@njit(cache=True)
+def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, arch):
+    """Arch of a new clog into arch[:] (species by site, -1 empty) and row[] counts.
+    The completing grain takes a site; each other site is hard with the weight of
+    Eq. 1 at the local hard fraction; hard grains prefer the two lateral sites."""
+    for j in range(MAX_ARCH):
+        arch[j] = -1
+    num = x_local * k.p_hf
+    den = num + (1.0 - x_local) * p_soft
+    big_x = num / den if den > 0.0 else x_local
+    u = uniform(rng)
+    size = 2
+    while size < 6 and u >= tables.size_cdf[size - 2]:
+        size += 1
+    n_hard = completing_sp
+    for j in range(size - 1):
+        if uniform(rng) < big_x:
+            n_hard += 1
+    # place the hard grains: lateral sites 0 and size-1 weigh lateral_weight
+    for j in range(size):
+        arch[j] = 0
+    n_lat = 0
+    for h in range(n_hard):
+        total = 0.0
+        for j in range(size):
+            if arch[j] == 0:
+                total += k.lateral_weight if (j == 0 or j == size - 1) else 1.0
+        u = uniform(rng) * total
+        acc = 0.0
+        pick = -1
+        for j in range(size):
+            if arch[j] == 0:
+                pick = j
+                acc += k.lateral_weight if (j == 0 or j == size - 1) else 1.0
+                if u < acc:
+                    break
+        arch[pick] = 1
+        if pick == 0 or pick == size - 1:
+            n_lat += 1
+    shell_size = size + 1
+    shell_hard = 0
+    for j in range(shell_size):
+        if uniform(rng) < x_local:
+            shell_hard += 1
+    row[C_SIZE] = size
+    row[C_ARCH_HARD] = n_hard
+    row[C_ARCH_HARD_LAT] = n_lat
+    row[C_SHELL_HARD] = shell_hard
+    row[C_SHELL_SIZE] = shell_size
+
+
+@njit(cache=True)
+def _release_time(k, rng, arch_hard, near_hard):
+    """Lifetime of a clog [s]: inf if permanent, else Lomax with a scale that grows
+    with the hard grains in the arch and next shell."""
+    if not k.use_release:
+        return np.inf
+    stay = (1.0 - k.perm_soft) * (1.0 - k.perm_per_hard) ** arch_hard
+    if uniform(rng) >= stay:
+        return np.inf
+    scale = k.rel_scale * k.rel_hard_factor ** near_hard
+    u = uniform(rng)
+    return scale * ((1.0 - u) ** (-1.0 / k.rel_alpha) - 1.0)
+
+
+@njit(cache=True, nogil=True)
+def discharge(k, tables, state, out):
+    """Run (or resume) one discharge. Returns a status code (module constants)."""
+    rng, ints, floats = state.rng, state.ints, state.floats
+    res_id, res_sp = state.res_id, state.res_sp
+    N = k.n_grains
+    cap = out.clog_t.shape[0]
+    if ints[I_RES_N] < 0:  # first call: fill the reservoir from the bulk
+        ints[I_RES_N] = 0
+        if k.use_reservoir:
+            m = min(k.reservoir_size, N)
+            for j in range(m):
+                gid, sp = _draw_bulk(k, rng, ints)
+                res_id[j] = gid
+                res_sp[j] = sp
+                ints[I_RES_HARD] += sp
+            ints[I_RES_N] = m
+    fill = tables.fill
+    q = tables.quantiles
+    sampled = q.shape[0] > 1
+    while ints[I_OUT] < N:
+        if ints[I_CLOGS] >= cap:
+            return RUNNING
+        n_out = ints[I_OUT]
+        n_left = N - n_out
+        b = n_left // k.stride
+        # 1. the arriving grain
+        slot = -1
+        if k.use_reservoir:
+            if ints[I_PENDING] >= 0:
+                slot = ints[I_PENDING]
+            else:
+                slot = int(uniform(rng) * ints[I_RES_N])
+            gid = res_id[slot]
+            sp = np.int64(res_sp[slot])
+        elif ints[I_PENDING] >= 0:
+            gid = ints[I_PEND_ID]
+            sp = ints[I_PEND_SP]
+        else:
+            gid, sp = _draw_bulk(k, rng, ints)
+        ints[I_PENDING] = -1
+        near = ints[I_RES_HARD] if k.use_reservoir else -1
+        # 2. does it complete an arch?
+        if ints[I_FIRST] == 0:
+            p = fill[1, b] if sp == 0 else k.p_hf
+            if uniform(rng) < p:
+                i = ints[I_CLOGS]
+                row = out.clog_i[i]
+                start = floats[F_T]
+                row[C_NOUT] = n_out
+                row[C_COMPLETING] = sp
+                row[C_NEAR] = near
+                row[C_LEFT] = n_left
+                if k.use_reservoir:
+                    x_local = ints[I_RES_HARD] / ints[I_RES_N]
+                else:
+                    x_local = (k.n_hard - ints[I_BULK_HARD] + sp) / (N - ints[I_BULK] + 1)
+                if k.use_arch:
+                    _draw_arch(k, tables, rng, row, sp, x_local, fill[1, b], out.clog_arch[i])
+                    near_hard = row[C_ARCH_HARD] + row[C_SHELL_HARD]
+                else:
+                    for j in range(MAX_ARCH):
+                        out.clog_arch[i, j] = -1
+                    row[C_SIZE] = 0
+                    row[C_ARCH_HARD] = sp
+                    row[C_ARCH_HARD_LAT] = 0
+                    row[C_SHELL_HARD] = 0
+                    row[C_SHELL_SIZE] = 0
+                    near_hard = sp
+                life = _release_time(k, rng, row[C_ARCH_HARD], near_hard)
+                ended = RELEASED
+                if life >= k.flush_wait:
+                    life = k.flush_wait
+                    ended = FLUSHED
+                status = RUNNING
+                if start + life > k.max_time:  # covers life = inf with a finite max_time
+                    life = max(k.max_time - start, 0.0)
+                    ended = STILL_BLOCKED
+                    status = TIME_LIMIT
+                elif life == np.inf:
+                    life = 0.0  # the record ends at the clog
+                    ended = STILL_BLOCKED
+                    status = BLOCKED
+                out.clog_t[i, 0] = start
+                out.clog_t[i, 1] = life
+                row[C_ENDED] = ended
+                ints[I_CLOGS] = i + 1
+                if status != RUNNING:
+                    floats[F_T] = start + life
+                    ints[I_STATUS] = status
+                    return status
+                _add_time(floats, life)
+                # the completing grain waits at the orifice and passes first
+                ints[I_FIRST] = 1
+                if k.use_reservoir:
+                    ints[I_PENDING] = slot
+                else:
+                    ints[I_PENDING] = 1
+                    ints[I_PEND_ID] = gid
+                    ints[I_PEND_SP] = sp
+                continue
+        ints[I_FIRST] = 0
+        # 3. it passes
+        dt = fill[0, b]
+        if sampled:
+            dt *= _passing_factor(q, uniform(rng))
+        if k.use_crowding and near > k.crowd_threshold and n_left >= k.crowd_min_left:
+            dt *= k.crowd_factor
+        if floats[F_T] + dt > k.max_time:
+            # the grain would pass after the end of the run: put it back
+            if k.use_reservoir:
+                ints[I_PENDING] = slot
+            floats[F_T] = k.max_time
+            ints[I_STATUS] = TIME_LIMIT
+            return TIME_LIMIT
+        _add_time(floats, dt)
+        if k.record_exits:
+            out.exit_t[n_out] = floats[F_T]
+            out.exit_id[n_out] = gid
+            out.exit_sp[n_out] = sp
+            out.exit_near[n_out] = near
+        ints[I_OUT] = n_out + 1
+        if n_out % k.series_stride == 0:
+            s = ints[I_SERIES]
+            if s < out.series.shape[0]:
+                out.series[s, 0] = floats[F_T]
+                out.series[s, 1] = n_left - 1
+                ints[I_SERIES] = s + 1
+        # refill the reservoir slot from the bulk
+        if k.use_reservoir:
+            ints[I_RES_HARD] -= sp
+            if ints[I_BULK] < N:
+                nid, nsp = _draw_bulk(k, rng, ints)
+                res_id[slot] = nid
+                res_sp[slot] = nsp
+                ints[I_RES_HARD] += nsp
+            else:
+                last = ints[I_RES_N] - 1
+                res_id[slot] = res_id[last]
+                res_sp[slot] = res_sp[last]
+                ints[I_RES_N] = last
+    ints[I_STATUS] = EMPTY
+    return EMPTY

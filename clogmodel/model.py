@@ -1,0 +1,239 @@
+"""The Python face of the reduced model: validate, tabulate, run the kernel, pack the record.
+
+>>> from clogmodel import Scene, simulate
+>>> rec = simulate(Scene(), seed=1)          # the paper's 10 % mixture, D = 11 mm
+>>> rec.summary()["mean_avalanche"]          # grains per avalanche (stops >= 1 s)
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+import math
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+from scipy.special import ndtri
+
+from . import kernel as K
+from . import physics
+from .params import Params, default_params
+from .record import Record, empty_tables, make_clogs_frame
+from .rng import seed_state
+from .scene import Scene, SceneError
+
+__all__ = ["simulate", "simulate_many", "derive_seeds", "MAX_TABLE_BINS"]
+
+ENGINE = "clogmodel"
+MAX_TABLE_BINS = 65536      # fill tables are exact per grain up to this many grains
+N_QUANTILES = 4097
+MAX_SERIES = 2000
+
+
+def _version() -> str:
+    from . import __version__
+    return __version__
+
+
+@functools.lru_cache(maxsize=64)
+def passing_quantiles(sigma: float) -> np.ndarray:
+    """Quantile table of the passing-time factor (log-normal, mean exactly 1 under
+    linear interpolation) at equally spaced probabilities; [1.0] when sigma = 0."""
+    if sigma == 0.0:
+        return np.ones(1)
+    n = N_QUANTILES
+    u = np.clip(np.linspace(0.0, 1.0, n), 0.5 / n, 1.0 - 0.5 / n)
+    q = np.exp(sigma * ndtri(u))
+    mean = (q.sum() - 0.5 * (q[0] + q[-1])) / (n - 1)
+    q = q / mean
+    q.setflags(write=False)
+    return q
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise SceneError(f"seed = {seed!r}: must be a non-negative integer")
+    return int(seed)
+
+
+def derive_seeds(seed: int, n: int) -> list[int]:
+    """n independent child seeds of ``seed`` (reproducible, order-independent)."""
+    seed = _check_seed(seed)
+    return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1))
+            for c in np.random.SeedSequence(seed).spawn(n)]
+
+
+class _Prepared:
+    """Everything the kernel needs for one (scene, params), computed once."""
+
+    def __init__(self, scene: Scene, params: Params, record_exits: bool):
+        if not isinstance(scene, Scene):
+            raise SceneError(f"scene = {scene!r}: must be a clogmodel.Scene")
+        if not isinstance(params, Params):
+            raise SceneError(f"params = {params!r}: must be clogmodel.Params")
+        fp, bp, rp, ap, lp = params.flow, params.blocking, params.reservoir, params.arch, \
+            params.release
+        if fp.crowding and not rp.enabled:
+            raise SceneError("flow.crowding = true needs reservoir.enabled = true "
+                             "(the hard grains near the orifice are reservoir state)")
+        self.scene, self.params = scene, params
+        N = scene.grains
+        self.no_flow = scene.silo.orifice <= fp.beverloo_k * scene.diameter
+        stride = max(1, -(-(N + 1) // MAX_TABLE_BINS))
+        nb = N // stride + 1
+        left = np.arange(nb, dtype=float) * stride + 0.5 * (stride - 1)
+        self.stride = stride
+        self.h = physics.fill_height(scene, np.minimum(left, N))
+        self.P = physics.orifice_pressure(scene, params.pressure, self.h)
+        tau = physics.mean_passing_time(scene, fp, self.P)
+        ps = physics.p_soft(scene, bp, self.P)
+        self.p_hf = physics.p_hard(scene, bp)
+        fill = np.ascontiguousarray(np.vstack([tau, ps]))
+        sizes = physics.arch_size_weights(scene, ap)
+        cdf = np.cumsum(sizes)
+        cdf[-1] = 1.0
+        self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf)
+        R = physics.reservoir_size(scene, rp.radius) if rp.enabled else 0
+        if R > 32767:
+            raise SceneError(f"reservoir.radius = {rp.radius!r}: holds {R} grains, at most "
+                             "32767 are supported [m]")
+        self.reservoir_size = R
+        crowd_left = int(math.ceil(fp.crowding_min_height / scene.height_per_grain))
+        self.kparams = K.KParams(
+            n_grains=N, n_hard=scene.n_hard, stride=stride, p_hf=self.p_hf,
+            lateral_weight=ap.lateral_weight, perm_soft=lp.permanent_soft,
+            perm_per_hard=lp.permanent_per_hard, rel_scale=lp.scale,
+            rel_hard_factor=lp.hard_factor, rel_alpha=lp.tail_exponent,
+            flush_wait=lp.flush_wait, max_time=params.run.max_time,
+            crowd_threshold=int(fp.crowding_threshold),
+            crowd_factor=1.0 / (1.0 - fp.crowding_slowdown),
+            crowd_min_left=min(crowd_left, N + 1), reservoir_size=R,
+            use_reservoir=rp.enabled, use_arch=ap.enabled, use_release=lp.enabled,
+            use_crowding=fp.crowding and rp.enabled, record_exits=bool(record_exits),
+            series_stride=max(1, N // MAX_SERIES))
+        p_max = max(float(ps.max()) if ps.size else 0.0, self.p_hf)
+        self.clog_capacity = int(min(N + 1, 1.5 * N * p_max + 64))
+        self.record_exits = bool(record_exits)
+
+
+def _run_kernel(prep: _Prepared, seed: int):
+    k = prep.kparams
+    N = k.n_grains
+    state = K.new_state(seed_state(seed), prep.reservoir_size)
+    m = N if prep.record_exits else 0
+    cap = prep.clog_capacity
+    out = K.Buffers(np.empty(m), np.empty(m, np.int64), np.empty(m, np.int8),
+                    np.empty(m, np.int16), np.empty((cap, 2)), np.empty((cap, K.N_CLOG_INT),
+                                                                         np.int64),
+                    np.empty((cap, K.MAX_ARCH), np.int8),
+                    np.empty((N // k.series_stride + 2, 2)))
+    while True:
+        status = K.discharge(k, prep.tables, state, out)
+        if status != K.RUNNING:
+            break
+        cap *= 2  # the clog buffers filled up: grow them and resume from the state
+        n = int(state.ints[K.I_CLOGS])
+        out = out._replace(clog_t=_grow(out.clog_t, cap, n), clog_i=_grow(out.clog_i, cap, n),
+                           clog_arch=_grow(out.clog_arch, cap, n))
+    return status, state, out
+
+
+def _grow(a, cap, n):
+    b = np.empty((cap,) + a.shape[1:], a.dtype)
+    b[:n] = a[:n]
+    return b
+
+
+def simulate(scene: Scene | None = None, params: Params | None = None, seed: int = 0, *,
+             record_exits: bool = True) -> Record:
+    """Simulate one discharge of ``scene`` with the reduced model.
+
+    scene: the silo, fill and mixture (default: the paper's, :class:`Scene`).
+    params: model parameters (default: :func:`clogmodel.default_params`).
+    seed: non-negative integer; the same seed gives the same record bit for bit.
+    record_exits: keep one row per exiting grain (False for very long runs: the
+        clogs and the fill series are still recorded).
+    Returns a :class:`Record` (times [s], heights [m], pressures [Pa]).
+    """
+    scene = Scene() if scene is None else scene
+    params = default_params() if params is None else params
+    seed = _check_seed(seed)
+    t0 = time.perf_counter()
+    prep = _Prepared(scene, params, record_exits)
+    names = [s.name for s in scene.species]
+    if prep.no_flow:
+        exits, clogs, series = empty_tables(names)
+        return Record(exits, clogs, series,
+                      _meta(prep, seed, "no_flow", 0, 0, 0.0, time.perf_counter() - t0))
+    status, state, out = _run_kernel(prep, seed)
+    ints = state.ints
+    n_out, n_clogs, n_series = int(ints[K.I_OUT]), int(ints[K.I_CLOGS]), int(ints[K.I_SERIES])
+    m = n_out if prep.record_exits else 0
+    exits = pd.DataFrame({
+        "t": out.exit_t[:m], "grain": out.exit_id[:m],
+        "species": pd.Categorical.from_codes(out.exit_sp[:m], names),
+        "hard_near": out.exit_near[:m]})
+    ci = out.clog_i[:n_clogs]
+    bins = ci[:, K.C_LEFT] // prep.stride
+    clogs = make_clogs_frame(out.clog_t[:n_clogs, 0], out.clog_t[:n_clogs, 1], ci,
+                             out.clog_arch[:n_clogs], prep.h[bins], prep.P[bins], names)
+    ser = out.series[:n_series]
+    left = ser[:, 1].astype(np.int64)
+    h = physics.fill_height(scene, left)
+    series = pd.DataFrame({"t": ser[:, 0], "grains_left": left, "fill_height": h,
+                           "pressure": physics.orifice_pressure(scene, params.pressure, h)})
+    meta = _meta(prep, seed, K.STATUS_NAMES[status], n_out, n_clogs,
+                 float(state.floats[K.F_T]), time.perf_counter() - t0)
+    return Record(exits, clogs, series, meta)
+
+
+def _meta(prep: _Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict:
+    return {
+        "engine": ENGINE, "version": _version(), "seed": seed,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "scene": prep.scene.to_dict(), "params": prep.params.to_dict(),
+        "n_grains": prep.scene.grains, "n_out": n_out, "n_clogs": n_clogs,
+        "t_end": t_end, "end_reason": end_reason, "wall_time": wall,
+        "reservoir_size": prep.reservoir_size, "exits_recorded": prep.record_exits,
+        "p_hf": prep.p_hf,
+    }
+
+
+def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable[int] = (0,),
+                  params: Params | Sequence[Params] | None = None, *, workers: int | None = None,
+                  record_exits: bool = True, progress: bool | None = None,
+                  reduce=None) -> list:
+    """Run many discharges across cores; returns one result per (scene, seed) pair.
+
+    scenes: one Scene (used for every seed) or a sequence, one per seed.
+    seeds: the seeds, one per run (see :func:`derive_seeds`).
+    params: one Params for all or a sequence, one per run.
+    workers: threads (default: all cores); results do not depend on it.
+    reduce: optional function Record -> value applied in the worker (e.g.
+        ``clogmodel.analysis.summary``) so that only the reduced values are kept.
+    """
+    seeds = [_check_seed(s) for s in seeds]
+    n = len(seeds)
+    if scenes is None or isinstance(scenes, Scene):
+        scenes = [scenes or Scene()] * n
+    scenes = list(scenes)
+    if params is None or isinstance(params, Params):
+        params = [params or default_params()] * n
+    params = list(params)
+    if len(scenes) != n or len(params) != n:
+        raise SceneError(f"simulate_many: {len(scenes)} scenes and {len(params)} params "
+                         f"for {n} seeds; give one, or one per seed")
+    workers = workers or os.cpu_count() or 1
+
+    def one(i):
+        r = simulate(scenes[i], params[i], seeds[i], record_exits=record_exits)
+        return reduce(r) if reduce is not None else r
+
+    from tqdm.auto import tqdm
+    show = progress if progress is not None else n >= 200
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        it = pool.map(one, range(n))
+        return list(tqdm(it, total=n, disable=not show, desc="discharges", unit="run"))

@@ -1,0 +1,292 @@
+"""Parameters of the reduced-order model, one frozen dataclass per ingredient.
+
+Every ingredient can be switched off (``pressure.model = "none"``,
+``blocking.pressure_dependence = false``, ``flow.passing_sigma = 0``,
+``flow.crowding = false``, ``reservoir.enabled = false``, ``arch.enabled = false``,
+``release.enabled = false``); an ingredient that is off costs nothing in the kernel.
+The built-in values live in ``clogmodel/data/default_params.toml``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from typing import Mapping
+
+from .scene import SceneError, _check
+
+__all__ = ["Params", "PressureParams", "FlowParams", "BlockingParams", "ReservoirParams",
+           "ArchParams", "ReleaseParams", "RunParams", "AnalysisParams", "default_params",
+           "params_from_dict", "PARAM_SECTIONS"]
+
+INF = math.inf
+
+
+def _num(obj, section: str, spec: Mapping[str, tuple]) -> None:
+    """Validate numeric fields: spec maps name -> (lo, hi, unit, lo_open)."""
+    for name, (lo, hi, unit, lo_open) in spec.items():
+        v = _check(f"{section}.{name}", getattr(obj, name), lo, hi, lo_open=lo_open, unit=unit)
+        object.__setattr__(obj, name, v)
+
+
+def _flag(obj, section: str, *names: str) -> None:
+    for n in names:
+        if not isinstance(getattr(obj, n), bool):
+            raise SceneError(f"{section}.{n} = {getattr(obj, n)!r}: must be true or false")
+
+
+@dataclass(frozen=True)
+class PressureParams:
+    """Orifice pressure P(h).
+
+    model: "none" (P = 0), "hydrostatic" (P = rho0*phi*g*h) or "janssen".
+    screening_length_soft: Janssen length of a pure soft fill [m].
+    screening_length_hard: Janssen length of a pure hard fill [m];
+        1/L = (1 - x_hf)/L_soft + x_hf/L_hard.
+    """
+    model: str
+    screening_length_soft: float
+    screening_length_hard: float
+
+    def __post_init__(self):
+        if self.model not in ("none", "hydrostatic", "janssen"):
+            raise SceneError(f"pressure.model = {self.model!r}: must be one of "
+                             "'none', 'hydrostatic', 'janssen'")
+        _num(self, "pressure", {"screening_length_soft": (0, INF, "m", True),
+                                "screening_length_hard": (0, INF, "m", True)})
+
+
+@dataclass(frozen=True)
+class FlowParams:
+    """Flow rate (2D Beverloo) and passing times.
+
+    beverloo_c: C at zero orifice pressure [-].
+    beverloo_k: k in (D - k d) [-].
+    softness_gain: relative rise of C per softness_pressure [-].
+    softness_pressure: pressure scale of the soft-grain gain [Pa].
+    hard_suppression: x_hf scale over which hard grains remove the gain [-].
+    passing_sigma: log-normal shape of the passing times [-] (0 = regular).
+    crowding: slow the flow when many hard grains are near the orifice.
+    crowding_threshold: hard grains in the reservoir above which it slows [-].
+    crowding_slowdown: relative reduction of the flow rate then [-], in [0, 1).
+    crowding_min_height: only above this fill height [m].
+    """
+    beverloo_c: float
+    beverloo_k: float
+    softness_gain: float
+    softness_pressure: float
+    hard_suppression: float
+    passing_sigma: float
+    crowding: bool
+    crowding_threshold: float
+    crowding_slowdown: float
+    crowding_min_height: float
+
+    def __post_init__(self):
+        _flag(self, "flow", "crowding")
+        _num(self, "flow", {"beverloo_c": (0, 1e3, "", True), "beverloo_k": (0, 10, "", False),
+                            "softness_gain": (0, 1e3, "", False),
+                            "softness_pressure": (0, INF, "Pa", True),
+                            "hard_suppression": (0, INF, "", True),
+                            "passing_sigma": (0, 3, "", False),
+                            "crowding_threshold": (0, 1e4, "", False),
+                            "crowding_slowdown": (0, 0.99, "", False),
+                            "crowding_min_height": (0, INF, "m", False)})
+
+
+@dataclass(frozen=True)
+class BlockingParams:
+    """Probability that a passing grain completes a blocking arch.
+
+    p_hyd_ref: soft grains at the reference orifice and pressure [-], in [0, 1].
+    p_hf_ref: hard grains at the reference orifice [-], in [0, 1].
+    reference_orifice: D at which the p_ref hold [m].
+    reference_pressure: P at which p_hyd_ref holds [Pa].
+    orifice_length: e-folding of p with the orifice width [m] (inf: no D dependence).
+    pressure_dependence: soft p falls with the orifice pressure.
+    pressure_scale: e-folding pressure of p_hyd [Pa].
+    """
+    p_hyd_ref: float
+    p_hf_ref: float
+    reference_orifice: float
+    reference_pressure: float
+    orifice_length: float
+    pressure_dependence: bool
+    pressure_scale: float
+
+    def __post_init__(self):
+        _flag(self, "blocking", "pressure_dependence")
+        _num(self, "blocking", {"p_hyd_ref": (0, 1, "", False), "p_hf_ref": (0, 1, "", False),
+                                "reference_orifice": (0, INF, "m", True),
+                                "reference_pressure": (0, INF, "Pa", False),
+                                "orifice_length": (0, INF, "m", True),
+                                "pressure_scale": (0, INF, "Pa", True)})
+
+
+@dataclass(frozen=True)
+class ReservoirParams:
+    """Local reservoir of grains near the orifice.
+
+    enabled: the grains within the half circle are state (else i.i.d. arrivals).
+    radius: radius of the half circle above the orifice [m].
+    """
+    enabled: bool
+    radius: float
+
+    def __post_init__(self):
+        _flag(self, "reservoir", "enabled")
+        _num(self, "reservoir", {"radius": (0, 10, "m", True)})
+
+
+@dataclass(frozen=True)
+class ArchParams:
+    """Size and composition of blocking arches.
+
+    enabled: draw arch size, composition and sites (else only the completing grain).
+    size_nodes: rho = D/d nodes of the size table [-], increasing.
+    size_weights: weights of sizes 2..6 at each node (rows of 5, >= 0).
+    lateral_weight: weight of a lateral site for a hard grain, central = 1 [-].
+    """
+    enabled: bool
+    size_nodes: tuple
+    size_weights: tuple
+    lateral_weight: float
+
+    def __post_init__(self):
+        _flag(self, "arch", "enabled")
+        nodes = tuple(float(_check(f"arch.size_nodes[{i}]", v, 0, 100))
+                      for i, v in enumerate(self.size_nodes))
+        if len(nodes) < 1 or any(b <= a for a, b in zip(nodes, nodes[1:])):
+            raise SceneError(f"arch.size_nodes = {list(self.size_nodes)}: must be increasing")
+        rows = []
+        if len(self.size_weights) != len(nodes):
+            raise SceneError(f"arch.size_weights: needs one row per node ({len(nodes)})")
+        for i, row in enumerate(self.size_weights):
+            if len(row) != 5:
+                raise SceneError(f"arch.size_weights[{i}] = {list(row)}: needs 5 weights "
+                                 "(sizes 2..6)")
+            r = tuple(_check(f"arch.size_weights[{i}][{j}]", w, 0, INF) for j, w in enumerate(row))
+            if sum(r) <= 0:
+                raise SceneError(f"arch.size_weights[{i}]: all zero")
+            rows.append(r)
+        object.__setattr__(self, "size_nodes", nodes)
+        object.__setattr__(self, "size_weights", tuple(rows))
+        _num(self, "arch", {"lateral_weight": (0, 1e6, "", True)})
+
+
+@dataclass(frozen=True)
+class ReleaseParams:
+    """Spontaneous release of clogs and the air flush.
+
+    enabled: clogs may dissolve by themselves (else every clog is permanent).
+    permanent_soft: probability that an arch without hard grains never releases [-].
+    permanent_per_hard: added permanence per hard grain in the arch [-].
+    scale: Lomax scale of the release time without hard grains near [s].
+    hard_factor: scale multiplier per hard grain in the arch and next shell [-].
+    tail_exponent: Lomax tail exponent alpha, P(T > t) ~ t^-alpha [-].
+    flush_wait: a permanent clog is flushed after this wait [s] (inf: never).
+    """
+    enabled: bool
+    permanent_soft: float
+    permanent_per_hard: float
+    scale: float
+    hard_factor: float
+    tail_exponent: float
+    flush_wait: float
+
+    def __post_init__(self):
+        _flag(self, "release", "enabled")
+        _num(self, "release", {"permanent_soft": (0, 1, "", False),
+                               "permanent_per_hard": (0, 1, "", False),
+                               "scale": (0, 1e9, "s", True), "hard_factor": (0, 1e3, "", True),
+                               "tail_exponent": (0, 100, "", True),
+                               "flush_wait": (0, INF, "s", True)})
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """max_time: stop at this simulated time [s] (inf: until empty or blocked for good)."""
+    max_time: float
+
+    def __post_init__(self):
+        _num(self, "run", {"max_time": (0, INF, "s", True)})
+
+
+@dataclass(frozen=True)
+class AnalysisParams:
+    """stop_threshold: a stop at least this long separates avalanches [s]."""
+    stop_threshold: float
+
+    def __post_init__(self):
+        _num(self, "analysis", {"stop_threshold": (0, INF, "s", True)})
+
+
+@dataclass(frozen=True)
+class Params:
+    """All reduced-model parameters, by ingredient."""
+    pressure: PressureParams
+    flow: FlowParams
+    blocking: BlockingParams
+    reservoir: ReservoirParams
+    arch: ArchParams
+    release: ReleaseParams
+    run: RunParams
+    analysis: AnalysisParams
+
+    def to_dict(self) -> dict:
+        """Nested plain dict in the TOML layout."""
+        d = dataclasses.asdict(self)
+        d["arch"]["size_nodes"] = list(d["arch"]["size_nodes"])
+        d["arch"]["size_weights"] = [list(r) for r in d["arch"]["size_weights"]]
+        return d
+
+    def with_changes(self, changes: Mapping[str, Mapping]) -> "Params":
+        """A copy with {section: {key: value}} applied (validated)."""
+        return params_from_dict(changes, base=self)
+
+
+_CLASSES = {"pressure": PressureParams, "flow": FlowParams, "blocking": BlockingParams,
+            "reservoir": ReservoirParams, "arch": ArchParams, "release": ReleaseParams,
+            "run": RunParams, "analysis": AnalysisParams}
+PARAM_SECTIONS = tuple(_CLASSES)
+
+
+def params_from_dict(d: Mapping, base: Params | None = None) -> Params:
+    """{section: {key: value}} -> Params; missing keys come from ``base`` (default:
+    the built-in parameters). Unknown sections or keys raise SceneError."""
+    if base is None and not _DEFAULT:
+        base_d: dict = {}
+    else:
+        base_d = (base or default_params()).to_dict()
+    out = {}
+    for sec in d:
+        if sec not in _CLASSES:
+            raise SceneError(f"{sec}: unknown section (allowed: {', '.join(PARAM_SECTIONS)})")
+    for sec, cls in _CLASSES.items():
+        given = d.get(sec, {})
+        if not isinstance(given, Mapping):
+            raise SceneError(f"{sec} = {given!r}: must be a table")
+        names = [f.name for f in dataclasses.fields(cls)]
+        for k in given:
+            if k not in names:
+                raise SceneError(f"{sec}.{k}: unknown key (allowed: {', '.join(names)})")
+        kw = dict(base_d.get(sec, {}))
+        kw.update(given)
+        missing = [n for n in names if n not in kw]
+        if missing:
+            raise SceneError(f"{sec}: missing {', '.join(missing)}")
+        out[sec] = cls(**kw)
+    return Params(**out)
+
+
+_DEFAULT: list = []
+
+
+def default_params() -> Params:
+    """The built-in parameters (``clogmodel/data/default_params.toml``)."""
+    if not _DEFAULT:
+        text = resources.files("clogmodel").joinpath("data/default_params.toml").read_text()
+        _DEFAULT.append(params_from_dict(tomllib.loads(text)))
+    return _DEFAULT[0]

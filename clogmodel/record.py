@@ -1,0 +1,245 @@
+"""The record of one discharge: written by every engine, read by everything downstream.
+
+A :class:`Record` has three tables and a provenance dict:
+
+exits   one row per grain that left: ``t`` [s], ``grain`` (id), ``species`` (name),
+        ``hard_near`` (hard grains within the reservoir half circle when it left; -1
+        if the engine does not model it).
+clogs   one row per blocking event: ``start``, ``end``, ``duration`` [s], ``ended``
+        ("released" by itself, "flushed" by air, "blocked" still at the end),
+        ``n_out`` (grains out before it), ``completing`` (species of the grain that
+        completed the arch, "" if unknown), ``arch_size``, ``arch`` (species by site
+        from one orifice edge to the other, joined by "|"; the first and last sites
+        are lateral, the others central), ``arch_hard``, ``arch_hard_lateral``,
+        ``shell_size``, ``shell_hard`` (hard grains in the next shell), ``hard_near``,
+        ``fill_height`` [m] and ``pressure`` [Pa] at the clog.
+series  the fill as a function of time: ``t`` [s], ``grains_left``,
+        ``fill_height`` [m], ``pressure`` [Pa] (orifice pressure).
+
+``meta`` holds the provenance (scene, model parameters, seed, engine, version,
+how the run ended, its simulated and wall time).
+
+On disk a record is a directory with ``exits.parquet``, ``clogs.parquet``,
+``series.parquet`` and ``record.json``. :meth:`Record.save` writes it atomically: a
+crash leaves either the previous complete record or none.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["Record", "load_record", "RecordError", "EXIT_COLUMNS", "CLOG_COLUMNS",
+           "SERIES_COLUMNS"]
+
+FORMAT = "clogmodel-record/1"
+EXIT_COLUMNS = ("t", "grain", "species", "hard_near")
+CLOG_COLUMNS = ("start", "end", "duration", "ended", "n_out", "completing", "arch_size",
+                "arch", "arch_hard", "arch_hard_lateral", "shell_size", "shell_hard",
+                "hard_near", "fill_height", "pressure")
+SERIES_COLUMNS = ("t", "grains_left", "fill_height", "pressure")
+ENDED = ("released", "flushed", "blocked")
+
+
+class RecordError(ValueError):
+    """A record directory that is missing, incomplete or malformed."""
+
+
+def _json_safe(x):
+    """inf/nan are not JSON: store them as strings and read them back."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return "inf" if x > 0 else ("-inf" if x < 0 else "nan")
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, np.generic):
+        return _json_safe(x.item())
+    return x
+
+
+def _json_restore(x):
+    if x in ("inf", "-inf", "nan"):
+        return float(x)
+    if isinstance(x, dict):
+        return {k: _json_restore(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_json_restore(v) for v in x]
+    return x
+
+
+@dataclass
+class Record:
+    """One discharge: ``exits``, ``clogs``, ``series`` (DataFrames) and ``meta`` (dict).
+
+    See the module docstring for the columns and their units.
+    """
+    exits: pd.DataFrame
+    clogs: pd.DataFrame
+    series: pd.DataFrame
+    meta: dict = field(default_factory=dict)
+
+    # -- convenience -----------------------------------------------------------
+    @property
+    def scene(self):
+        """The Scene this record was made from."""
+        from .scene import scene_from_dict
+        return scene_from_dict(self.meta["scene"])
+
+    @property
+    def engine(self) -> str:
+        return self.meta.get("engine", "")
+
+    @property
+    def seed(self):
+        return self.meta.get("seed")
+
+    @property
+    def n_grains(self) -> int:
+        """Grains in the fill."""
+        return int(self.meta["n_grains"])
+
+    @property
+    def n_out(self) -> int:
+        """Grains that left through the orifice."""
+        return int(self.meta.get("n_out", len(self.exits)))
+
+    @property
+    def t_end(self) -> float:
+        """Simulated time at the end of the record [s]."""
+        return float(self.meta["t_end"])
+
+    def summary(self) -> dict:
+        """The headline statistics (see :func:`clogmodel.analysis.summary`)."""
+        from .analysis import summary
+        return summary(self)
+
+    # -- persistence -------------------------------------------------------------
+    def save(self, directory, *, overwrite: bool = True) -> Path:
+        """Write the record to ``directory`` atomically and return its path.
+
+        The files are written to a sibling temporary directory, flushed to disk and
+        then renamed into place; an existing record there is replaced only after the
+        new one is complete. ``overwrite=False`` refuses an existing directory."""
+        directory = Path(directory)
+        if directory.exists() and not overwrite:
+            raise FileExistsError(f"{directory} exists (pass overwrite=True to replace it)")
+        directory.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+        try:
+            self.exits.to_parquet(tmp / "exits.parquet", index=False)
+            self.clogs.to_parquet(tmp / "clogs.parquet", index=False)
+            self.series.to_parquet(tmp / "series.parquet", index=False)
+            meta = dict(self.meta)
+            meta["format"] = FORMAT
+            with open(tmp / "record.json", "w") as f:
+                json.dump(_json_safe(meta), f, indent=1, sort_keys=True)
+            for name in os.listdir(tmp):
+                fd = os.open(tmp / name, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+            old = None
+            if directory.exists():
+                old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
+                os.replace(directory, old)
+            os.replace(tmp, directory)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return directory
+
+    @classmethod
+    def load(cls, directory) -> "Record":
+        """Read a record directory written by :meth:`save`."""
+        return load_record(directory)
+
+
+def load_record(directory) -> Record:
+    """Read a record directory (exits/clogs/series parquet + record.json)."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise RecordError(f"{d}: no such record directory")
+    try:
+        with open(d / "record.json") as f:
+            meta = _json_restore(json.load(f))
+    except FileNotFoundError:
+        raise RecordError(f"{d}: no record.json (not a record, or an incomplete one)") from None
+    except json.JSONDecodeError as e:
+        raise RecordError(f"{d}/record.json: not valid JSON ({e})") from None
+    if meta.get("format") != FORMAT:
+        raise RecordError(f"{d}: format {meta.get('format')!r}, expected {FORMAT!r}")
+    tables = {}
+    for name, cols in (("exits", EXIT_COLUMNS), ("clogs", CLOG_COLUMNS),
+                       ("series", SERIES_COLUMNS)):
+        try:
+            df = pd.read_parquet(d / f"{name}.parquet")
+        except FileNotFoundError:
+            raise RecordError(f"{d}: {name}.parquet missing") from None
+        missing = [c for c in cols if c not in df.columns]
+        if missing:
+            raise RecordError(f"{d}/{name}.parquet: missing columns {missing}")
+        tables[name] = df
+    meta.pop("format", None)
+    return Record(tables["exits"], tables["clogs"], tables["series"], meta)
+
+
+def empty_tables(species_names) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Empty exits, clogs and series tables with the right dtypes."""
+    exits = pd.DataFrame({
+        "t": np.zeros(0), "grain": np.zeros(0, np.int64),
+        "species": pd.Categorical.from_codes(np.zeros(0, np.int8), list(species_names)),
+        "hard_near": np.zeros(0, np.int16)})
+    clogs = make_clogs_frame(np.zeros(0), np.zeros(0), np.zeros((0, 10), np.int64),
+                             np.zeros((0, 6), np.int8), np.zeros(0), np.zeros(0),
+                             species_names)
+    series = pd.DataFrame({"t": np.zeros(0), "grains_left": np.zeros(0, np.int64),
+                           "fill_height": np.zeros(0), "pressure": np.zeros(0)})
+    return exits, clogs, series
+
+
+def arch_strings(arch: np.ndarray, species_names) -> list[str]:
+    """int8[n, 6] species codes by site (-1 empty) -> 'a|b|c' strings."""
+    names = list(species_names)
+    out = []
+    for row in arch.tolist():
+        out.append("|".join(names[c] for c in row if c >= 0))
+    return out
+
+
+def make_clogs_frame(start, duration, ints, arch, fill_height, pressure, species_names,
+                     ended_codes=None) -> pd.DataFrame:
+    """Build the clogs table from columns (used by every engine).
+
+    ints columns: n_out, ended, arch_size, completing, arch_hard, arch_hard_lateral,
+    shell_hard, shell_size, hard_near, grains_left (the kernel's layout)."""
+    names = list(species_names)
+    ended = ints[:, 1] if ended_codes is None else ended_codes
+    completing = ints[:, 3]
+    return pd.DataFrame({
+        "start": np.asarray(start, float),
+        "end": np.asarray(start, float) + np.asarray(duration, float),
+        "duration": np.asarray(duration, float),
+        "ended": pd.Categorical.from_codes(np.asarray(ended, np.int8), list(ENDED)),
+        "n_out": ints[:, 0].astype(np.int64),
+        "completing": pd.Categorical.from_codes(np.asarray(completing, np.int8), names),
+        "arch_size": ints[:, 2].astype(np.int16),
+        "arch": arch_strings(arch, names),
+        "arch_hard": ints[:, 4].astype(np.int16),
+        "arch_hard_lateral": ints[:, 5].astype(np.int16),
+        "shell_size": ints[:, 7].astype(np.int16),
+        "shell_hard": ints[:, 6].astype(np.int16),
+        "hard_near": ints[:, 8].astype(np.int16),
+        "fill_height": np.asarray(fill_height, float),
+        "pressure": np.asarray(pressure, float),
+    })
