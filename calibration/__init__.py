@@ -1,0 +1,1 @@
+"""calibration: fit the reduced model to DEM or experimental records."""

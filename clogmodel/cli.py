@@ -1,0 +1,147 @@
+"""The ``clog`` command line.
+
+``clog run`` simulates one discharge with the reduced model. Other packages of the
+project add their commands through a ``register(subparsers)`` function in their
+``cli`` module (``dem_reference.cli``, ``calibration.cli``).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import importlib
+import math
+import sys
+import time
+from pathlib import Path
+
+from .scene import SceneError
+
+PLUGINS = ("dem_reference.cli", "calibration.cli")
+
+RUN_EPILOG = """\
+examples:
+  clog run                                   the paper's 10 % mixture, D = 11 mm
+  clog run examples/scene.toml --seed 3
+  clog run --set silo.orifice=0.012 --set mixture.x_hf=0.05
+  clog run --set reservoir.enabled=false --set flow.crowding=false
+  clog run --params fitted.toml --out runs/fitted
+
+--set takes section.key=value; sections are the scene's (silo, fill, mixture,
+species.NAME, pairs.A-B, walls.NAME) and the model's (pressure, flow, blocking,
+reservoir, arch, release, run, analysis). Values are TOML: 0.012, true, inf, "text".
+Units are SI: [m], [s], [kg], [Pa]. See examples/scene.toml for every field.
+
+output: DIR/exits.parquet, clogs.parquet, series.parquet, record.json and
+discharge.png (m(t) raw and with stops >= 1 s trimmed, clogs marked).
+exit codes: 0 ok, 2 bad input (nothing written).
+"""
+
+
+def _fmt(v, spec=".3g"):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return format(v, spec)
+
+
+def print_summary(s: dict, wall: float, out_dir: Path | None, file=sys.stdout) -> None:
+    """The summary table of one discharge."""
+    lo, hi = s["X_hf_ci"]
+    rlo, rhi = s["p_ratio_ci"]
+    rows = [
+        ("grains out", f"{s['grains_out']} of {s['grains']}"),
+        ("simulated time", f"{_fmt(s['t_end'], '.1f')} s  (ended: {s['end_reason']})"),
+        ("clogs (stops >= 1 s)", f"{s['clogs']}  (all stops: {s['clogs_all']})"),
+        ("released by themselves", f"{_fmt(100 * s['released_share'], '.0f')} %"
+         if not math.isnan(s["released_share"]) else "-"),
+        ("flushed", str(s["flushed"])),
+        ("mean avalanche", f"{_fmt(s['mean_avalanche'], '.1f')} grains  "
+                           f"({s['avalanches']} avalanches)"),
+        ("X_hf in arches", f"{_fmt(s['X_hf'])}  (95 % CI {_fmt(lo)} .. {_fmt(hi)})"),
+        ("p_hf/p_hyd (Eq. 2)", f"{_fmt(s['p_ratio_eq2'])}  (95 % CI {_fmt(rlo)} .. {_fmt(rhi)})"),
+        ("wall time", f"{wall * 1e3:.1f} ms"),
+    ]
+    if out_dir is not None:
+        rows.append(("record", str(out_dir)))
+    w = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"  {k:<{w}}  {v}", file=file)
+
+
+def _add_scene_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", nargs="?", metavar="SCENE.toml",
+                   help="scene file (default: the paper's scene built in)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
+    p.add_argument("--params", metavar="PARAMS.toml",
+                   help="model parameter file, e.g. from `clog calibrate`")
+
+
+def cmd_run(args) -> int:
+    from .analysis import summary
+    from .config import load_scene_file
+    from .model import simulate
+    scene, params = load_scene_file(args.scene, args.overrides, args.params)
+    out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
+        "%Y%m%d-%H%M%S")
+    t0 = time.perf_counter()
+    rec = simulate(scene, params, seed=args.seed)
+    wall = time.perf_counter() - t0
+    s = summary(rec)
+    if rec.meta["end_reason"] == "no_flow":
+        print(f"no flow: the orifice D = {scene.silo.orifice:g} m is not wider than "
+              f"k*d = {params.flow.beverloo_k * scene.diameter:g} m (Beverloo)", file=sys.stderr)
+    rec.save(out)
+    if not args.no_plot:
+        from .plot import plot_discharge
+        plot_discharge(rec, out / "discharge.png")
+    print(f"clog run: {scene.grains} grains, x_hf = {scene.x_hf:g}, D = {scene.silo.orifice * 1e3:g}"
+          f" mm, seed {args.seed}")
+    print_summary(s, wall, out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+    parser = argparse.ArgumentParser(
+        prog="clog", description="Silo discharge and clogging of soft/hard grain mixtures: "
+        "a fast reduced-order model, a DEM reference, calibration.")
+    parser.add_argument("--version", action="version", version=f"clog {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    run = sub.add_parser("run", help="simulate one discharge with the reduced model",
+                         description="Simulate one discharge with the reduced-order model, "
+                         "print a summary, write the record and discharge.png.",
+                         epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_scene_args(run)
+    run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    run.add_argument("--out", metavar="DIR", help="record directory (default runs/<timestamp>)")
+    run.add_argument("--no-plot", action="store_true", help="skip discharge.png")
+    run.set_defaults(func=cmd_run)
+    for mod in PLUGINS:
+        try:
+            m = importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name and mod.startswith(e.name):
+                continue
+            raise
+        m.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    if getattr(args, "seed", 0) is not None and getattr(args, "seed", 0) < 0:
+        print(f"clog: error: --seed {args.seed}: must be a non-negative integer", file=sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except SceneError as e:
+        print(f"clog: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
