@@ -43,8 +43,9 @@ def _fmt(v, spec=".3g"):
     return format(v, spec)
 
 
-def print_summary(s: dict, wall: float, out_dir: Path | None, file=sys.stdout) -> None:
+def print_summary(s: dict, wall: float, out_dir: Path | None, file=None) -> None:
     """The summary table of one discharge."""
+    file = file or sys.stdout
     lo, hi = s["X_hf_ci"]
     rlo, rhi = s["p_ratio_ci"]
     rows = [

@@ -169,6 +169,7 @@ def simulate(scene: Scene | None = None, params: Params | None = None, seed: int
         return Record(exits, clogs, series,
                       _meta(prep, seed, "no_flow", 0, 0, 0.0, time.perf_counter() - t0))
     status, state, out = _run_kernel(prep, seed)
+    N = scene.grains
     ints = state.ints
     n_out, n_clogs, n_series = int(ints[K.I_OUT]), int(ints[K.I_CLOGS]), int(ints[K.I_SERIES])
     m = n_out if prep.record_exits else 0
@@ -180,13 +181,15 @@ def simulate(scene: Scene | None = None, params: Params | None = None, seed: int
     bins = ci[:, K.C_LEFT] // prep.stride
     clogs = make_clogs_frame(out.clog_t[:n_clogs, 0], out.clog_t[:n_clogs, 1], ci,
                              out.clog_arch[:n_clogs], prep.h[bins], prep.P[bins], names)
-    ser = out.series[:n_series]
+    t_end = float(state.floats[K.F_T])
+    # the series is sampled every series_stride exits; close it with the final state
+    ser = np.vstack([out.series[:n_series], [[t_end, N - n_out]]])
     left = ser[:, 1].astype(np.int64)
     h = physics.fill_height(scene, left)
     series = pd.DataFrame({"t": ser[:, 0], "grains_left": left, "fill_height": h,
                            "pressure": physics.orifice_pressure(scene, params.pressure, h)})
-    meta = _meta(prep, seed, K.STATUS_NAMES[status], n_out, n_clogs,
-                 float(state.floats[K.F_T]), time.perf_counter() - t0)
+    meta = _meta(prep, seed, K.STATUS_NAMES[status], n_out, n_clogs, t_end,
+                 time.perf_counter() - t0)
     return Record(exits, clogs, series, meta)
 
 

@@ -100,29 +100,29 @@ class FlowParams:
 class BlockingParams:
     """Probability that a passing grain completes a blocking arch.
 
-    p_hyd_ref: soft grains at the reference orifice and pressure [-], in [0, 1].
+    p_hyd_ref: soft grains at the reference orifice and zero pressure [-], in [0, 1].
     p_hf_ref: hard grains at the reference orifice [-], in [0, 1].
     reference_orifice: D at which the p_ref hold [m].
-    reference_pressure: P at which p_hyd_ref holds [Pa].
     orifice_length: e-folding of p with the orifice width [m] (inf: no D dependence).
     pressure_dependence: soft p falls with the orifice pressure.
-    pressure_scale: e-folding pressure of p_hyd [Pa].
+    pressure_scale: pressure P_c at which p_hyd has halved [Pa].
+    pressure_exponent: steepness n of the fall, p_hyd ~ 1/(1 + (P/P_c)^n) [-].
     """
     p_hyd_ref: float
     p_hf_ref: float
     reference_orifice: float
-    reference_pressure: float
     orifice_length: float
     pressure_dependence: bool
     pressure_scale: float
+    pressure_exponent: float
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence")
         _num(self, "blocking", {"p_hyd_ref": (0, 1, "", False), "p_hf_ref": (0, 1, "", False),
                                 "reference_orifice": (0, INF, "m", True),
-                                "reference_pressure": (0, INF, "Pa", False),
                                 "orifice_length": (0, INF, "m", True),
-                                "pressure_scale": (0, INF, "Pa", True)})
+                                "pressure_scale": (0, INF, "Pa", True),
+                                "pressure_exponent": (0, 20, "", True)})
 
 
 @dataclass(frozen=True)

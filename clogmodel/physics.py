@@ -70,12 +70,15 @@ def _orifice_factor(scene: Scene, bp: BlockingParams) -> float:
 
 
 def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
-    """Probability that a soft grain completes a blocking arch [-], in [0, 1]."""
+    """Probability that a soft grain completes a blocking arch [-], in [0, 1]:
+    p_hyd_ref * exp(-(D - D_ref)/orifice_length) / (1 + (P/P_c)^n). Under no
+    pressure the soft grain behaves like a slippery hard one; pressure lets it squeeze
+    through."""
     P = np.asarray(pressure, float)
     f = bp.p_hyd_ref * _orifice_factor(scene, bp)
     if bp.pressure_dependence:
         with np.errstate(over="ignore"):
-            return np.minimum(f * np.exp(-(P - bp.reference_pressure) / bp.pressure_scale), 1.0)
+            return np.minimum(f / (1.0 + (P / bp.pressure_scale) ** bp.pressure_exponent), 1.0)
     return np.full_like(P, min(f, 1.0))
 
 

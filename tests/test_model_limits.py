@@ -1,0 +1,192 @@
+"""The reduced model against analytic truth and at the extremes."""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from clogmodel import Scene, Silo, analysis as A, simulate, simulate_many
+from clogmodel import model as M
+from clogmodel.physics import eq1_hard_fraction, mean_passing_time
+
+
+def one_species(p, grains, bare_params, **scene_kw):
+    params = bare_params.with_changes({"blocking": {"p_hyd_ref": p, "p_hf_ref": p}})
+    return Scene(x_hf=0.0, grains=grains, **scene_kw), params
+
+
+@pytest.mark.parametrize("p, grains", [(0.5, 20_000), (0.01, 200_000), (1e-4, 5_000_000)])
+def test_thomas_durian_geometric_avalanches(p, grains, bare_params):
+    """Constant p, no pressure, no release: sizes are geometric with mean 1/p and
+    Pi(S) = (1-p)^S (Appendix A)."""
+    scene, params = one_species(p, grains, bare_params)
+    rec = simulate(scene, params, seed=11)
+    s = A.avalanche_sizes(rec)
+    n = s.size
+    assert n > 400
+    # mean 1/p within 4 standard errors
+    se = math.sqrt(1 - p) / p / math.sqrt(n)
+    assert abs(s.mean() - 1 / p) < 4 * se
+    # KS against the geometric law, evaluated on the integer support (for a
+    # discrete law the Kolmogorov p-value is then conservative)
+    k = np.arange(1, s.max() + 1)
+    ecdf = np.searchsorted(np.sort(s), k, side="right") / n
+    d_stat = np.max(np.abs(ecdf - stats.geom(p).cdf(k)))
+    assert stats.kstwo(n).sf(d_stat) > 1e-3
+    # the cumulative distribution at a few sizes, within 4 binomial sigmas
+    for S in (1, int(0.5 / p) + 1, int(1 / p), int(2 / p)):
+        expected = (1 - p) ** S
+        observed = np.mean(s > S)
+        assert abs(observed - expected) < 4 * math.sqrt(expected * (1 - expected) / n) + 1e-12
+    td = A.thomas_durian(s)
+    assert td["ci"][0] < p < td["ci"][1]
+    assert td["p_fit"] == pytest.approx(p, rel=0.15)
+
+
+def test_eq1_holds_for_completing_grains(bare_params):
+    x, p_hyd, p_hf = 0.3, 0.01, 0.05
+    params = bare_params.with_changes({"blocking": {"p_hyd_ref": p_hyd, "p_hf_ref": p_hf}})
+    rec = simulate(Scene(x_hf=x, grains=300_000), params, seed=5)
+    c = rec.clogs
+    k, n = int((c["completing"] == "hf").sum()), len(c)
+    expected = float(eq1_hard_fraction(x, p_hf, p_hyd))
+    assert n > 3000
+    assert abs(k / n - expected) < 4 * math.sqrt(expected * (1 - expected) / n)
+
+
+def test_independent_sites_give_binomial_shares(bare_params):
+    """X = 0.21 in four-grain arches -> ~41 % with one hard grain, ~17 % with two."""
+    x = 0.1
+    # Eq. 1 with p_hf/p_hyd = 2.39 gives X = 0.21 at x = 0.1
+    ratio = 0.21 * (1 - x) / (x * (1 - 0.21))
+    params = bare_params.with_changes({
+        "blocking": {"p_hyd_ref": 0.01, "p_hf_ref": 0.01 * ratio},
+        "arch": {"enabled": True, "size_nodes": [1.0], "size_weights": [[0, 0, 1, 0, 0]]}})
+    rec = simulate(Scene(x_hf=x, grains=400_000), params, seed=3)
+    c = rec.clogs
+    assert (c["arch_size"] == 4).all()
+    counts = np.bincount(c["arch_hard"], minlength=5)[:5]
+    expected = stats.binom(4, 0.21).pmf(range(5)) * len(c)
+    assert expected[1] / len(c) == pytest.approx(0.41, abs=0.01)
+    assert expected[2] / len(c) == pytest.approx(0.166, abs=0.01)
+    keep = expected > 5
+    chi2 = ((counts[keep] - expected[keep]) ** 2 / expected[keep]).sum()
+    assert stats.chi2(keep.sum() - 1).sf(chi2) > 1e-3
+    # the arch string agrees with the counts
+    n_hf = c["arch"].str.split("|").map(lambda a: a.count("hf"))
+    assert (n_hf == c["arch_hard"]).all()
+
+
+def test_lateral_site_preference(bare_params):
+    w = 1.8
+    params = bare_params.with_changes({
+        "blocking": {"p_hyd_ref": 0.02, "p_hf_ref": 0.04},
+        "arch": {"enabled": True, "size_nodes": [1.0], "size_weights": [[0, 0, 1, 0, 0]],
+                 "lateral_weight": w}})
+    c = simulate(Scene(x_hf=0.1, grains=300_000), params, seed=8).clogs
+    one = c[c["arch_hard"] == 1]
+    share = one["arch_hard_lateral"].mean()
+    expected = 2 * w / (2 * w + 2)
+    assert abs(share - expected) < 4 * math.sqrt(expected * (1 - expected) / len(one))
+
+
+def test_grain_count_conserved_and_ids_unique():
+    rec = simulate(Scene(grains=5000), seed=2)
+    assert rec.n_out == len(rec.exits) == 5000
+    assert rec.exits["grain"].is_unique
+    assert rec.exits["grain"].between(0, 4999).all()
+    assert (rec.exits["species"] == "hf").sum() == Scene(grains=5000).n_hard
+    assert rec.exits["t"].is_monotonic_increasing
+    # with a time limit: out + left = N
+    short = simulate(Scene(grains=5000), M.default_params().with_changes(
+        {"run": {"max_time": 50.0}}), seed=2)
+    assert short.t_end == 50.0 and short.meta["end_reason"] == "time_limit"
+    assert (short.exits["t"] <= 50.0).all()
+    assert short.n_out + short.series["grains_left"].iloc[-1] == 5000
+    assert short.series["t"].iloc[-1] == 50.0
+
+
+def test_same_seed_same_bits_any_thread_count():
+    scene = Scene(grains=3000)
+    a = simulate_many(scene, [1, 2, 3, 4], workers=1)
+    b = simulate_many(scene, [1, 2, 3, 4], workers=2)
+    for ra, rb in zip(a, b):
+        pd.testing.assert_frame_equal(ra.exits, rb.exits)
+        pd.testing.assert_frame_equal(ra.clogs, rb.clogs)
+    c = simulate(scene, seed=1)
+    pd.testing.assert_frame_equal(a[0].exits, c.exits)
+    assert not a[0].exits["t"].equals(a[1].exits["t"])
+
+
+def test_buffer_growth_resumes_exactly(monkeypatch):
+    """A clog buffer that fills up is grown and the kernel resumes from its state:
+    the record is the same as with a large buffer."""
+    ref = simulate(Scene(grains=4000), seed=9)
+    real_init = M._Prepared.__init__
+
+    def tiny(self, *a, **k):
+        real_init(self, *a, **k)
+        self.clog_capacity = 1
+    monkeypatch.setattr(M._Prepared, "__init__", tiny)
+    grown = simulate(Scene(grains=4000), seed=9)
+    pd.testing.assert_frame_equal(ref.exits, grown.exits)
+    pd.testing.assert_frame_equal(ref.clogs, grown.clogs)
+
+
+@pytest.mark.parametrize("x_hf", [0.0, 1.0])
+def test_pure_mixtures(x_hf):
+    rec = simulate(Scene(x_hf=x_hf, grains=5000), seed=1)
+    assert rec.n_out == 5000
+    hx = A.hard_fraction_in_arches(rec)
+    assert hx["X"] == pytest.approx(x_hf)
+    assert math.isnan(A.p_ratio_eq2(rec)["ratio"])  # Eq. 2 undefined, said as nan
+
+
+def test_p_zero_never_clogs(bare_params):
+    scene, params = one_species(0.0, 20_000, bare_params)
+    rec = simulate(scene, params, seed=0)
+    assert len(rec.clogs) == 0 and rec.n_out == 20_000 and rec.meta["end_reason"] == "empty"
+    assert A.avalanche_sizes(rec).size == 0
+    assert math.isnan(A.summary(rec)["mean_avalanche"])
+
+
+def test_p_one_every_grain_clogs(bare_params):
+    scene, params = one_species(1.0, 500, bare_params)
+    rec = simulate(scene, params, seed=0)
+    # the first grain of each avalanche passes; every later one blocks
+    assert rec.n_out == 500 and len(rec.clogs) == 499
+    assert (A.avalanche_sizes(rec, include_last=True) == 1).all()
+    assert (rec.clogs["ended"] == "flushed").all()
+
+
+def test_no_flow_when_orifice_below_k_d():
+    for D in (0.003, 0.0096):  # smaller than a grain; at k*d
+        rec = simulate(Scene(silo=Silo(orifice=D)), seed=0)
+        assert rec.meta["end_reason"] == "no_flow" and rec.n_out == 0 and len(rec.exits) == 0
+
+
+def test_very_wide_orifice_flows_freely():
+    rec = simulate(Scene(silo=Silo(orifice=0.2)), seed=0)
+    assert rec.n_out == 10_000 and len(rec.clogs) == 0
+    assert np.isfinite(rec.t_end) and rec.t_end > 0
+
+
+def test_release_never_and_no_flush_ends_blocked(bare_params):
+    params = bare_params.with_changes({"blocking": {"p_hyd_ref": 0.01},
+                                       "release": {"flush_wait": math.inf}})
+    rec = simulate(Scene(x_hf=0.0, grains=10_000), params, seed=4)
+    assert rec.meta["end_reason"] == "blocked"
+    assert len(rec.clogs) == 1 and rec.clogs["ended"].iloc[0] == "blocked"
+    assert rec.n_out == rec.clogs["n_out"].iloc[0] < 10_000
+
+
+def test_hundred_million_grains_times_stay_accurate(bare_params):
+    """1e8 grains, regular flow, no clogs: no overflow, t_end = N * tau to 1e-12."""
+    N = 100_000_000
+    scene, params = one_species(0.0, N, bare_params)
+    rec = simulate(scene, params, seed=0, record_exits=False)
+    tau = float(mean_passing_time(scene, params.flow, 0.0))
+    assert rec.n_out == N
+    assert rec.t_end == pytest.approx(N * tau, rel=1e-12)
+    assert rec.series["grains_left"].iloc[-1] == 0
