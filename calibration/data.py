@@ -1,0 +1,355 @@
+"""Inputs of the calibration: records of either engine and experimental CSV files.
+
+Everything is brought into the shared :class:`clogmodel.record.Record` form, and the
+per-passage events that the likelihood fits need are reconstructed from it.
+
+Record directories (``clog run --out DIR`` or the DEM) are read with
+:func:`clogmodel.load_record`; :func:`load_records` reads several and reports a bad
+one in a single line.
+
+Experimental files (CSV, comma separated, one header line, ``#`` starts a comment
+line):
+
+mass curve  columns ``t`` [s] (time since the start of the discharge, non-decreasing)
+            and ``m`` [kg] (discharged mass, non-decreasing). Converted to exits by
+            dividing by the mean grain mass of the scene: grain k (k = 1, 2, ...)
+            leaves when m first reaches k * grain_mass (linear interpolation between
+            samples).
+clogs       columns ``start`` [s], ``end`` [s] (empty: still blocked at the end of
+            the record), ``arch_size`` (grains in the arch, 2..6, 0 unknown),
+            ``arch_hard`` (hard grains in it), ``shell_hard`` (hard grains in the
+            next shell, -1 unknown), ``flushed`` (1 if an air flush ended the clog,
+            else 0). Optional.
+
+The species of single exits cannot be read off a mass curve: such a record carries
+``meta["species_known"] = False`` and labels every exit with the soft species; the
+fits that need the species of each passage refuse it (with a note). There is no
+pressure measurement either: the series' ``pressure`` [Pa] is computed from the
+fill height by the pressure law of the given parameters and ``meta["pressure_measured"]
+= False``. Only stops that were recorded as clogs are known: ``meta["min_clog_duration"]``
+[s] is the shortest stop that the clogs file can contain (the stop threshold).
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from clogmodel import physics
+from clogmodel.params import Params, default_params
+from clogmodel.record import ENDED, Record, RecordError, load_record
+from clogmodel.scene import Scene
+
+__all__ = ["DataError", "load_records", "read_mass_csv", "read_clogs_csv",
+           "experiment_record", "passage_events", "passing_intervals", "MASS_COLUMNS",
+           "CLOG_CSV_COLUMNS"]
+
+MASS_COLUMNS = ("t", "m")
+CLOG_CSV_COLUMNS = ("start", "end", "arch_size", "arch_hard", "shell_hard", "flushed")
+
+
+class DataError(ValueError):
+    """Calibration input that cannot be used (one line, naming file, line and column)."""
+
+
+# ----------------------------------------------------------------------------- records
+def load_records(dirs: Iterable) -> list[Record]:
+    """Read record directories (either engine). A missing or malformed one raises
+    DataError naming it."""
+    out = []
+    for d in dirs:
+        try:
+            out.append(load_record(d))
+        except RecordError as e:
+            raise DataError(str(e)) from None
+    if not out:
+        raise DataError("no records given")
+    return out
+
+
+# ----------------------------------------------------------------------------- CSV
+def _read_csv(path, columns: Sequence[str], *, optional_empty: Sequence[str] = ()) -> dict:
+    """Read a small numeric CSV strictly: the header must hold ``columns`` (any order,
+    extra columns ignored); every cell must be a finite number (cells of
+    ``optional_empty`` may be empty -> nan). Errors name the line and column."""
+    p = Path(path)
+    try:
+        f = open(p, newline="")
+    except FileNotFoundError:
+        raise DataError(f"{p}: no such file") from None
+    with f:
+        rows = [(i + 1, r) for i, r in enumerate(csv.reader(f))]
+    rows = [(n, r) for n, r in rows if r and not r[0].lstrip().startswith("#")
+            and any(c.strip() for c in r)]
+    if not rows:
+        raise DataError(f"{p}: empty file (expected a header with {', '.join(columns)})")
+    hline, header = rows[0]
+    header = [h.strip() for h in header]
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise DataError(f"{p}:{hline}: header {header} lacks column(s) {missing} "
+                        f"(expected {', '.join(columns)})")
+    idx = {c: header.index(c) for c in columns}
+    data = {c: [] for c in columns}
+    lines = []
+    for n, r in rows[1:]:
+        if len(r) < len(header):
+            raise DataError(f"{p}:{n}: {len(r)} fields, the header has {len(header)}")
+        for c in columns:
+            cell = r[idx[c]].strip()
+            if cell == "" and c in optional_empty:
+                data[c].append(math.nan)
+                continue
+            try:
+                v = float(cell)
+            except ValueError:
+                raise DataError(f"{p}:{n}: column {c!r} (column {idx[c] + 1}) = {cell!r}: "
+                                "not a number") from None
+            if not math.isfinite(v):
+                raise DataError(f"{p}:{n}: column {c!r} (column {idx[c] + 1}) = {cell!r}: "
+                                "must be finite")
+            data[c].append(v)
+        lines.append(n)
+    if not lines:
+        raise DataError(f"{p}: no data lines after the header")
+    out = {c: np.asarray(v, float) for c, v in data.items()}
+    out["_line"] = np.asarray(lines)
+    out["_col"] = {c: idx[c] + 1 for c in columns}
+    return out
+
+
+def read_mass_csv(path) -> pd.DataFrame:
+    """Discharged mass curve: columns t [s], m [kg], both non-decreasing, m >= 0."""
+    d = _read_csv(path, MASS_COLUMNS)
+    t, m, ln = d["t"], d["m"], d["_line"]
+    for name, v in (("t", t), ("m", m)):
+        bad = np.flatnonzero(np.diff(v) < 0)
+        if bad.size:
+            j = bad[0] + 1
+            raise DataError(f"{path}:{ln[j]}: column {name!r} (column {d['_col'][name]}) = "
+                            f"{v[j]:g} decreases (previous {v[j - 1]:g}); must be "
+                            "non-decreasing")
+    neg = np.flatnonzero((m < 0) | (t < 0))
+    if neg.size:
+        j = neg[0]
+        col = "m" if m[j] < 0 else "t"
+        raise DataError(f"{path}:{ln[j]}: column {col!r} (column {d['_col'][col]}) is "
+                        "negative")
+    return pd.DataFrame({"t": t, "m": m})
+
+
+def read_clogs_csv(path) -> pd.DataFrame:
+    """Clogs of an experiment: start [s], end [s] (empty: still blocked), arch_size,
+    arch_hard, shell_hard, flushed (0/1). Checked row by row."""
+    d = _read_csv(path, CLOG_CSV_COLUMNS, optional_empty=("end",))
+    ln, col = d["_line"], d["_col"]
+
+    def fail(j, c, why):
+        raise DataError(f"{path}:{ln[j]}: column {c!r} (column {col[c]}) = {d[c][j]:g}: {why}")
+
+    for j in range(ln.size):
+        if d["start"][j] < 0:
+            fail(j, "start", "must be >= 0 [s]")
+        if not math.isnan(d["end"][j]) and d["end"][j] < d["start"][j]:
+            fail(j, "end", f"before start {d['start'][j]:g} [s]")
+        for c in ("arch_size", "arch_hard", "shell_hard", "flushed"):
+            if d[c][j] != round(d[c][j]):
+                fail(j, c, "must be an integer")
+        if d["arch_size"][j] != 0 and not 2 <= d["arch_size"][j] <= 6:
+            fail(j, "arch_size", "must be 2..6 (0: unknown)")
+        if not 0 <= d["arch_hard"][j] <= max(d["arch_size"][j], 1):
+            fail(j, "arch_hard", "must be in [0, arch_size]")
+        if d["shell_hard"][j] < -1:
+            fail(j, "shell_hard", "must be >= 0 (-1: unknown)")
+        if d["flushed"][j] not in (0, 1):
+            fail(j, "flushed", "must be 0 or 1")
+        if j and d["start"][j] < d["start"][j - 1]:
+            fail(j, "start", "clogs must be in time order")
+    return pd.DataFrame({c: d[c] for c in CLOG_CSV_COLUMNS})
+
+
+def experiment_record(mass: pd.DataFrame, clogs: pd.DataFrame | None = None,
+                      scene: Scene | None = None, params: Params | None = None, *,
+                      stop_threshold: float = 1.0, source: str = "") -> Record:
+    """A Record from a mass curve (t [s], m [kg]) and optional clogs table.
+
+    Exits: grain k leaves when m first reaches k * scene.grain_mass (linear between
+    samples); all are labelled with the soft species (``species_known = False``).
+    Series: one row per exit; the pressure [Pa] follows the pressure law of
+    ``params`` (not measured). Without a clogs table every stop >= stop_threshold
+    [s] becomes a clog of unknown arch (duration = the stop, ended "released").
+    """
+    scene = Scene() if scene is None else scene
+    params = default_params() if params is None else params
+    gm = scene.grain_mass
+    t, m = mass["t"].to_numpy(float), mass["m"].to_numpy(float)
+    n = int(math.floor(m[-1] / gm + 1e-9)) if m.size else 0
+    if n < 1:
+        raise DataError(f"{source or 'mass curve'}: less than one grain "
+                        f"({gm:.3g} kg) discharged")
+    if n > scene.grains:
+        scene = scene.replace(grains=n)
+    targets = gm * np.arange(1, n + 1)
+    j = np.searchsorted(m, targets - 1e-12 * gm, side="left")
+    j = np.clip(j, 1, m.size - 1) if m.size > 1 else np.zeros(n, int)
+    if m.size > 1:
+        m0, m1, t0, t1 = m[j - 1], m[j], t[j - 1], t[j]
+        frac = np.where(m1 > m0, (targets - m0) / np.where(m1 > m0, m1 - m0, 1.0), 1.0)
+        te = t0 + np.clip(frac, 0, 1) * (t1 - t0)
+        te = np.maximum.accumulate(te)
+    else:
+        te = np.full(n, t[0])
+    names = [s.name for s in scene.species]
+    exits = pd.DataFrame({"t": te, "grain": np.arange(n, dtype=np.int64),
+                          "species": pd.Categorical.from_codes(np.zeros(n, np.int8), names),
+                          "hard_near": np.full(n, -1, np.int16)})
+    N = scene.grains
+    left_after = N - np.arange(1, n + 1)
+    h = physics.fill_height(scene, left_after)
+    series = pd.DataFrame({"t": te, "grains_left": left_after.astype(np.int64),
+                           "fill_height": h,
+                           "pressure": physics.orifice_pressure(scene, params.pressure, h)})
+    t_end = float(t[-1])
+    if clogs is None:
+        dt = np.diff(te)
+        k = np.flatnonzero(dt >= stop_threshold)
+        start, end = te[k], te[k + 1]
+        n_out = k + 1
+        c = pd.DataFrame({"start": start, "end": end, "arch_size": 0, "arch_hard": 0,
+                          "shell_hard": -1, "flushed": 0})
+        clogs_from = "stops"
+    else:
+        c = clogs.copy()
+        n_out = np.searchsorted(te, c["start"].to_numpy(), side="right")
+        clogs_from = "file"
+    still = c["end"].isna().to_numpy()
+    end = np.where(still, t_end, c["end"].to_numpy(float))
+    start = c["start"].to_numpy(float)
+    ended = np.where(still, 2, np.where(c["flushed"].to_numpy() == 1, 1, 0))
+    left = N - n_out
+    hc = physics.fill_height(scene, left)
+    size = c["arch_size"].to_numpy().astype(np.int16)
+    cl = pd.DataFrame({
+        "start": start, "end": end, "duration": end - start,
+        "ended": pd.Categorical.from_codes(ended.astype(np.int8), list(ENDED)),
+        "n_out": n_out.astype(np.int64),
+        "completing": pd.Categorical.from_codes(np.full(len(c), -1, np.int8), names),
+        "arch_size": size, "arch": [""] * len(c),
+        "arch_hard": c["arch_hard"].to_numpy().astype(np.int16),
+        "arch_hard_lateral": np.full(len(c), -1, np.int16),
+        "shell_size": np.where(size > 0, size + 1, 0).astype(np.int16),
+        "shell_hard": c["shell_hard"].to_numpy().astype(np.int16),
+        "hard_near": np.full(len(c), -1, np.int16),
+        "fill_height": hc, "pressure": physics.orifice_pressure(scene, params.pressure, hc)})
+    meta = {"engine": "experiment", "source": source, "seed": None, "scene": scene.to_dict(),
+            "params": params.to_dict(), "n_grains": N, "n_out": n, "n_clogs": len(cl),
+            "t_end": t_end, "end_reason": "blocked" if still.any() else "experiment",
+            "species_known": False, "pressure_measured": False,
+            "min_clog_duration": float(stop_threshold), "clogs_from": clogs_from,
+            "note": "converted from a mass curve: exit species unknown (labelled soft), "
+                    "pressure from the parameters' law"}
+    return Record(exits, cl, series, meta)
+
+
+# ----------------------------------------------------------------------- per-passage events
+def _series_pressure(record: Record, left: np.ndarray) -> np.ndarray:
+    """Orifice pressure [Pa] at ``left`` grains left, interpolated in the series."""
+    s = record.series
+    if len(s) == 0:
+        return np.zeros(left.size)
+    gl = s["grains_left"].to_numpy(float)
+    P = s["pressure"].to_numpy(float)
+    o = np.argsort(gl, kind="stable")
+    return np.interp(left, gl[o], P[o])
+
+
+def _after_clog_index(record: Record) -> np.ndarray:
+    """Exit indices that directly follow a clog (the waiting grain passes first)."""
+    return record.clogs["n_out"].to_numpy(np.int64)
+
+
+def passage_events(record: Record) -> pd.DataFrame:
+    """Per-passage blocking trials of one record (the data of the blocking GLM).
+
+    Every exit except the first of the record and the first after each clog is a
+    passed trial; every clog is a blocking trial of its completing grain. Columns:
+    ``hard`` (0/1), ``pressure`` [Pa] (orifice pressure at the trial), ``orifice``
+    [m], ``x_hf`` [-], ``blocked`` (0/1). Raises DataError when the species of the
+    exits are unknown (a converted mass curve)."""
+    if record.meta.get("species_known", True) is False:
+        raise DataError(f"{record.meta.get('source') or 'record'}: the species of single "
+                        "passages are unknown (mass curve)")
+    scene = record.scene
+    N = record.n_grains
+    ex = record.exits
+    n = len(ex)
+    hard_name = scene.hard.name
+    sp = ex["species"].astype(str).to_numpy()
+    trial = np.ones(n, bool)
+    if n:
+        trial[0] = False
+    ac = _after_clog_index(record)
+    trial[ac[ac < n]] = False
+    idx = np.flatnonzero(trial)
+    P_pass = _series_pressure(record, (N - idx).astype(float))
+    c = record.clogs
+    comp = c["completing"].astype(str).to_numpy()
+    if len(c) and np.any((comp != hard_name) & (comp != scene.soft.name)):
+        raise DataError(f"{record.meta.get('source') or 'record'}: clogs without the "
+                        "completing species")
+    P_clog = c["pressure"].to_numpy(float)
+    hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)
+    P = np.concatenate([P_pass, P_clog])
+    blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
+    return pd.DataFrame({"hard": hard, "pressure": P, "orifice": scene.silo.orifice,
+                         "x_hf": scene.x_hf, "blocked": blocked})
+
+
+@dataclass
+class Intervals:
+    """Clean passing intervals of one record: dt [s] between two exits with no clog
+    between them, the grain mass [kg] of the later exit, orifice pressure [Pa] and
+    fill height [m] at it."""
+    dt: np.ndarray
+    mass: np.ndarray
+    pressure: np.ndarray
+    height: np.ndarray
+
+
+def passing_intervals(record: Record, stop_threshold: float | None = None) -> Intervals:
+    """The passing intervals that contain no clog: when the record lists its clogs
+    with ``n_out`` (every engine), the interval ending at the first exit after a clog
+    is dropped; a converted mass curve (``clogs_from = "stops"``) drops every
+    interval >= stop_threshold [s] (default analysis.stop_threshold or 1 s)."""
+    ex = record.exits
+    n = len(ex)
+    if n < 2:
+        z = np.zeros(0)
+        return Intervals(z, z, z, z)
+    t = ex["t"].to_numpy(float)
+    dt = np.diff(t)
+    keep = np.ones(n - 1, bool)   # interval i ends at exit i + 1
+    ac = _after_clog_index(record)
+    ac = ac[(ac >= 1) & (ac < n)]
+    keep[ac - 1] = False
+    if record.meta.get("clogs_from") == "stops" or record.meta.get("engine") == "experiment":
+        thr = stop_threshold
+        if thr is None:
+            thr = float(record.meta.get("min_clog_duration", 1.0))
+        keep &= dt < thr
+    scene = record.scene
+    masses = {s.name: s.mass for s in scene.species}
+    m = ex["species"].astype(str).map(masses).to_numpy(float)[1:]
+    if record.meta.get("species_known", True) is False:
+        m = np.full(n - 1, scene.grain_mass)
+    N = record.n_grains
+    left = (N - np.arange(1, n)).astype(float)
+    P = _series_pressure(record, left)
+    h = physics.fill_height(scene, left)
+    k = keep & (dt > 0)
+    return Intervals(dt[k], m[k], P[k], h[k])

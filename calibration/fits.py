@@ -1,0 +1,971 @@
+"""Fits of the reduced model's laws to records, each with its uncertainty.
+
+Every fit takes a list of :class:`clogmodel.record.Record` (either engine, or an
+experiment converted by :mod:`calibration.data`) and the base :class:`Params` (for
+the reference values and for whatever the data cannot determine), and returns a
+:class:`FitResult`: named :class:`Estimate` s (value, standard error, 95 % interval,
+n, unit, note), the model parameters it determines (``params``, {(section, key):
+value}), a note on what the data could not determine, and the data to plot.
+
+A fit never crashes on thin data: no blocking events give an upper bound, a
+parameter the data cannot identify is left at its base value and the note says so.
+Values are nan only where an Estimate says ``identified = False``.
+
+Units: [m], [s], [Pa], [kg/s]; probabilities and ratios [-].
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+
+from clogmodel import analysis
+from clogmodel.params import Params, default_params
+from clogmodel.record import Record
+
+from .data import DataError, passage_events, passing_intervals
+
+__all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
+           "fit_beverloo", "fit_pressure", "fit_arch_sizes", "fit_lateral_weight",
+           "fit_release", "fit_passing_sigma", "calibrate", "LEVEL"]
+
+LEVEL = 0.95
+Z = float(stats.norm.ppf(0.5 + LEVEL / 2))
+
+
+@dataclass
+class Estimate:
+    """One fitted quantity: value, standard error se, 95 % interval ci = (lo, hi),
+    n (the events or points behind it), unit, note. ``upper_bound`` is set (and
+    value is the bound's point estimate 0) when no event was seen; ``identified``
+    is False when the data do not determine it (value and se are then nan)."""
+    value: float
+    se: float
+    ci: tuple
+    n: int
+    unit: str = ""
+    note: str = ""
+    upper_bound: float | None = None
+    identified: bool = True
+
+    def __post_init__(self):
+        self.value = float(self.value)
+        self.se = float(self.se)
+        self.ci = (float(self.ci[0]), float(self.ci[1]))
+        self.n = int(self.n)
+
+    def covers(self, truth: float) -> bool:
+        """True when the 95 % interval contains ``truth``."""
+        return bool(self.ci[0] <= truth <= self.ci[1])
+
+    def as_dict(self) -> dict:
+        d = {"value": self.value, "se": self.se, "ci": list(self.ci), "n": self.n,
+             "unit": self.unit}
+        if self.note:
+            d["note"] = self.note
+        if self.upper_bound is not None:
+            d["upper_bound"] = self.upper_bound
+        if not self.identified:
+            d["identified"] = False
+        return d
+
+
+def _unidentified(n: int, unit: str, note: str) -> Estimate:
+    return Estimate(math.nan, math.nan, (math.nan, math.nan), n, unit, note, identified=False)
+
+
+@dataclass
+class FitResult:
+    """The outcome of one fit (see the module docstring)."""
+    name: str
+    estimates: dict = field(default_factory=dict)
+    n: int = 0
+    note: str = ""
+    params: dict = field(default_factory=dict)
+    data: dict = field(default_factory=dict)
+
+    def __getitem__(self, key) -> Estimate:
+        return self.estimates[key]
+
+    def add_note(self, text: str) -> None:
+        self.note = f"{self.note} {text}".strip() if self.note else text
+
+
+def _base(base: Params | None) -> Params:
+    return default_params() if base is None else base
+
+
+def _log_ci(logv: float, se: float) -> tuple[float, float]:
+    return (math.exp(logv - Z * se), math.exp(logv + Z * se))
+
+
+def _zero_event_ub(n: int, level: float = LEVEL) -> tuple[float, float]:
+    """(one-sided upper bound, two-sided upper end) of a rate with 0 events in n."""
+    a = 1 - level
+    return 1 - a ** (1 / n), 1 - (a / 2) ** (1 / n)
+
+
+# ------------------------------------------------------------------------ blocking
+def _binom_ll(k, m, p):
+    p = np.clip(p, 1e-300, 1 - 1e-12)
+    return float(np.sum(k * np.log(p) + (m - k) * np.log1p(-p)))
+
+
+def _mle(nll, x0):
+    """Minimise nll from x0; returns (x, cov from the numerical Hessian or None)."""
+    from statsmodels.tools.numdiff import approx_hess3
+    best = None
+    for method in ("Nelder-Mead", "BFGS"):
+        r = optimize.minimize(nll, x0 if best is None else best.x, method=method,
+                              options={"maxiter": 20000, "xatol": 1e-9, "fatol": 1e-10}
+                              if method == "Nelder-Mead" else {"maxiter": 2000})
+        if best is None or r.fun <= best.fun:
+            best = r
+    x = best.x
+    try:
+        H = approx_hess3(x, nll)
+        cov = np.linalg.inv(H)
+        if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) <= 0):
+            cov = None
+    except (np.linalg.LinAlgError, ValueError):
+        cov = None
+    return x, cov, float(best.fun)
+
+
+def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult:
+    """p_hyd(P) and p_hf by maximum likelihood on the per-passage events.
+
+    Each trial (see :func:`calibration.data.passage_events`) is Bernoulli with the
+    model's law: soft p = p_hyd_ref f_D / (1 + (P/pressure_scale)^pressure_exponent),
+    hard p = p_hf_ref f_D, f_D = exp(-(D - D_ref)/orifice_length), P [Pa], D [m].
+    orifice_length [m] is fitted when the records span several orifices, else the
+    base value is used (D_ref = the base reference_orifice). The pressure law is
+    fitted when the soft trials span a pressure range and hold >= 10 blocks; it is
+    kept (pressure_dependence = true) only if a likelihood-ratio test against a
+    constant soft p rejects the constant at 5 %. Wald intervals on the log scale
+    from the numerical Hessian. A species with trials but no block gets an upper
+    bound; a species without trials is not identified. Also gives the ratio
+    p_hf_ref/p_hyd_ref and a log-linear binomial GLM (statsmodels, log link) of
+    log p on species and P as a model-free cross-check (``data["glm"]``)."""
+    bp = _base(base).blocking
+    res = FitResult("blocking")
+    ev, skipped = [], 0
+    for r in records:
+        try:
+            ev.append(passage_events(r))
+        except DataError:
+            skipped += 1
+    if skipped:
+        res.add_note(f"{skipped} record(s) without passage species skipped (mass curves).")
+    if not ev:
+        res.add_note("no record with per-passage species: p_hyd and p_hf not identified.")
+        for k in ("p_hyd_ref", "p_hf_ref"):
+            res.estimates[k] = _unidentified(0, "", "no passage events")
+        return res
+    e = pd.concat(ev, ignore_index=True)
+    res.n = len(e)
+    res.data["events"] = e
+    # aggregate: (hard, pressure, orifice) -> blocks k of trials m
+    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice"], sort=False)
+    agg = g["blocked"].agg(["sum", "count"]).reset_index()
+    hard = agg["hard"].to_numpy() == 1
+    P = agg["Pr"].to_numpy(float)
+    D = agg["orifice"].to_numpy(float)
+    k = agg["sum"].to_numpy(float)
+    m = agg["count"].to_numpy(float)
+    n_s, n_h = int(m[~hard].sum()), int(m[hard].sum())
+    k_s, k_h = int(k[~hard].sum()), int(k[hard].sum())
+    several_D = np.unique(D).size > 1
+    dD = (D - bp.reference_orifice) * 1e3  # [mm]
+    fD = np.exp(-(D - bp.reference_orifice) / bp.orifice_length)
+    use_s, use_h = k_s > 0, k_h > 0
+    use_D = several_D and (use_s or use_h)
+    P_span = float(np.ptp(P[~hard])) if n_s else 0.0
+    use_P = use_s and P_span > 10.0 and k_s >= 10 and bp_pressure_ok(P, bp)
+    est: dict = {}
+
+    def build(with_P):
+        names = []
+        if use_s:
+            names.append("log_p_hyd")
+            if with_P:
+                names += ["log_pc", "log_n"]
+        if use_h:
+            names.append("log_p_hf")
+        if use_D:
+            names.append("inv_lD_per_mm")
+        rows = (~hard & use_s) | (hard & use_h)
+
+        def probs(th):
+            kw = dict(zip(names, th))
+            off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
+            p = np.zeros(P.size)
+            if use_s:
+                ps = np.exp(kw["log_p_hyd"] + off)
+                if with_P:
+                    with np.errstate(over="ignore"):
+                        ps = ps / (1 + (P / math.exp(kw["log_pc"])) ** math.exp(kw["log_n"]))
+                p = np.where(~hard, ps, p)
+            if use_h:
+                p = np.where(hard, np.exp(kw["log_p_hf"] + off), p)
+            return p
+
+        def nll(th):
+            if not np.all(np.isfinite(th)) or np.any(np.abs(th) > 50):
+                return 1e300
+            p = probs(th)
+            return -_binom_ll(k[rows], m[rows], p[rows])
+
+        x0 = []
+        for nm in names:
+            if nm == "log_p_hyd":
+                x0.append(math.log(k_s / n_s / np.average(fD[~hard], weights=m[~hard])))
+            elif nm == "log_pc":
+                x0.append(math.log(bp.pressure_scale))
+            elif nm == "log_n":
+                x0.append(math.log(bp.pressure_exponent))
+            elif nm == "log_p_hf":
+                x0.append(math.log(k_h / n_h / np.average(fD[hard], weights=m[hard])))
+            else:
+                x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
+        return names, probs, nll, np.array(x0)
+
+    fits = {}
+    if use_s or use_h:
+        for with_P in ((False, True) if use_P else (False,)):
+            names, probs, nll, x0 = build(with_P)
+            if with_P:  # start the soft level from the constant fit, raised a little
+                x0[0] = fits[False][1][0] + 0.3
+            x, cov, f = _mle(nll, x0)
+            fits[with_P] = (names, x, cov, f, probs)
+    chosen = None
+    if fits:
+        chosen = False
+        if True in fits:
+            lr = 2 * (fits[False][3] - fits[True][3])
+            pval = float(stats.chi2.sf(max(lr, 0.0), 2))
+            res.data["lr_pressure"] = (lr, pval)
+            if pval < 0.05:
+                chosen = True
+            else:
+                res.add_note(f"no significant pressure dependence (LR test p = {pval:.2g}): "
+                             "constant soft p, pressure_dependence = false.")
+        names, x, cov, f, probs = fits[chosen]
+        res.data.update(names=names, theta=x, cov=cov, probs=probs, agg=agg,
+                        pressure_law=chosen)
+        se = np.sqrt(np.diag(cov)) if cov is not None else np.full(x.size, math.nan)
+        if cov is None:
+            res.add_note("singular information matrix: standard errors not available.")
+        kw = dict(zip(names, x))
+        skw = dict(zip(names, se))
+        if "log_p_hyd" in kw:
+            a, sa = kw["log_p_hyd"], skw["log_p_hyd"]
+            est["p_hyd_ref"] = Estimate(math.exp(a), math.exp(a) * sa, _log_ci(a, sa), k_s, "",
+                                        f"{k_s} blocks in {n_s} soft passages"
+                                        + ("; at zero pressure" if chosen else
+                                           "; pressure-independent"))
+        if "log_pc" in kw:
+            for nm, key, unit in (("log_pc", "pressure_scale", "Pa"),
+                                  ("log_n", "pressure_exponent", "")):
+                v, s = kw[nm], skw[nm]
+                est[key] = Estimate(math.exp(v), math.exp(v) * s, _log_ci(v, s), k_s, unit)
+        if "log_p_hf" in kw:
+            c, sc = kw["log_p_hf"], skw["log_p_hf"]
+            est["p_hf_ref"] = Estimate(math.exp(c), math.exp(c) * sc, _log_ci(c, sc), k_h, "",
+                                       f"{k_h} blocks in {n_h} hard passages")
+        if "inv_lD_per_mm" in kw:
+            q, sq = kw["inv_lD_per_mm"], skw["inv_lD_per_mm"]
+            lo, hi = q - Z * sq, q + Z * sq
+            if q > 0:
+                est["orifice_length"] = Estimate(1e-3 / q, 1e-3 * sq / q ** 2,
+                                                 (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
+                                                 k_s + k_h, "m")
+            else:
+                est["orifice_length"] = Estimate(math.inf, math.nan, (1e-3 / hi if hi > 0
+                                                 else math.inf, math.inf), k_s + k_h, "m",
+                                                 "blocking does not fall with D here")
+        if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
+            i, j = names.index("log_p_hf"), names.index("log_p_hyd")
+            lr_ = x[i] - x[j]
+            slr = math.sqrt(max(cov[i, i] + cov[j, j] - 2 * cov[i, j], 0.0))
+            est["ratio"] = Estimate(math.exp(lr_), math.exp(lr_) * slr, _log_ci(lr_, slr),
+                                    k_s + k_h, "", "p_hf_ref / p_hyd_ref"
+                                    + (" (soft at zero pressure)" if chosen else ""))
+    # species without blocks: an upper bound; without trials: not identified
+    for key, n, kk, mask, what in (("p_hyd_ref", n_s, k_s, ~hard, "soft"),
+                                   ("p_hf_ref", n_h, k_h, hard, "hard")):
+        if key in est:
+            continue
+        if n == 0:
+            est[key] = _unidentified(0, "", f"no {what} passages (x_hf = "
+                                     f"{'1' if what == 'soft' else '0'}): not identifiable")
+            continue
+        ub1, ub2 = _zero_event_ub(n)
+        f = float(np.average(fD[mask], weights=m[mask]))
+        note = (f"no {what} blocking in {n} passages: p < {ub1 / f:.3g} (95 % upper bound"
+                + (", averaged over the fill pressure)" if what == "soft" else ")"))
+        est[key] = Estimate(0.0, math.nan, (0.0, min(ub2 / f, 1.0)), n, "", note,
+                            upper_bound=min(ub1 / f, 1.0))
+    res.estimates = est
+    res.data.update(n_soft=n_s, n_hard=n_h, k_soft=k_s, k_hard=k_h)
+    if not several_D:
+        Ds = float(D[0])
+        if abs(Ds - bp.reference_orifice) > 1e-12:
+            res.add_note(f"one orifice (D = {Ds:g} m): p at the reference orifice "
+                         f"{bp.reference_orifice:g} m uses the base orifice_length "
+                         f"{bp.orifice_length:g} m.")
+        else:
+            res.add_note("one orifice: orifice_length not identifiable (kept).")
+    if use_s and not use_P:
+        res.add_note("soft passages at (nearly) one pressure or < 10 soft blocks: "
+                     "pressure law not fitted, constant soft p.")
+    # the parameters this determines
+    for key in ("p_hyd_ref", "p_hf_ref"):
+        if est[key].identified:
+            res.params[("blocking", key)] = min(est[key].value, 1.0)
+    if chosen is not None and use_s:
+        res.params[("blocking", "pressure_dependence")] = bool(chosen)
+        if chosen:
+            res.params[("blocking", "pressure_scale")] = est["pressure_scale"].value
+            res.params[("blocking", "pressure_exponent")] = min(est["pressure_exponent"].value,
+                                                                20.0)
+    if "orifice_length" in est and math.isfinite(est["orifice_length"].value):
+        res.params[("blocking", "orifice_length")] = est["orifice_length"].value
+    # model-free cross-check: log p linear in P (statsmodels GLM, log link)
+    if use_s and use_h and P_span > 10.0:
+        try:
+            import statsmodels.api as sm
+            X = np.column_stack([(~hard).astype(float), hard.astype(float),
+                                 np.where(~hard, P / 1e3, 0.0)])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                glm = sm.GLM(np.column_stack([k, m - k]), X,
+                             family=sm.families.Binomial(link=sm.families.links.Log())
+                             ).fit(start_params=[math.log(k_s / n_s), math.log(k_h / n_h), 0.0])
+            res.data["glm"] = glm
+        except Exception:  # noqa: BLE001 - a cross-check only
+            pass
+    return res
+
+
+def bp_pressure_ok(P: np.ndarray, bp) -> bool:
+    """Whether the soft pressure law can be fitted: a pressure span above 10 Pa
+    (the caller also asks for >= 10 soft blocks)."""
+    return float(np.ptp(P)) > 10.0
+
+
+# -------------------------------------------------------------- Thomas-Durian, Eq. 2
+def fit_thomas_durian(records: list[Record], threshold: float | None = None) -> FitResult:
+    """Blocking probability p from the avalanche sizes (Appendix A): p = 1/<s> with
+    an exact 95 % interval, pooled over the records. Avalanches are separated by
+    stops >= threshold [s] (default: each record's analysis.stop_threshold)."""
+    sizes = np.concatenate([analysis.avalanche_sizes(r, threshold) for r in records]) \
+        if records else np.zeros(0)
+    res = FitResult("thomas_durian", n=int(sizes.size))
+    res.data["sizes"] = sizes
+    if sizes.size == 0:
+        res.estimates["p"] = _unidentified(0, "", "no complete avalanche")
+        res.add_note("no avalanche ended by a stop: p not identified.")
+        return res
+    td = analysis.thomas_durian(sizes)
+    se = td["p_mle"] * math.sqrt(max(1 - td["p_mle"], 0) / sizes.size)
+    res.estimates["p"] = Estimate(td["p_mle"], se, td["ci"], int(sizes.size), "",
+                                  "1/<s>; a mean over species and fill pressure")
+    res.estimates["p_fit"] = Estimate(td["p_fit"], math.nan, (math.nan, math.nan),
+                                      int(sizes.size), "", "exponent fit of Pi(S), no interval")
+    res.add_note("avalanches only end at stops >= the threshold, so p is the "
+                 "probability of a significant stop per grain.")
+    return res
+
+
+def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
+    """p_hf/p_hyd from the arch composition by Eq. 2, pooled over records of one
+    mixture x_hf [-] (the records' X_hf are summed). Needs 0 < x_hf < 1 and arch
+    compositions."""
+    res = FitResult("eq2")
+    xs = sorted({round(r.scene.x_hf, 9) for r in records})
+    if len(xs) != 1:
+        res.add_note(f"records of {len(xs)} mixtures: Eq. 2 is per mixture; using x = "
+                     f"{xs[0] if xs else math.nan}")
+    if not xs:
+        return res
+    x = xs[0]
+    hard = grains = 0
+    for r in records:
+        if round(r.scene.x_hf, 9) != x:
+            continue
+        h = analysis.hard_fraction_in_arches(r, threshold=threshold)
+        hard += h["hard"]
+        grains += h["grains"]
+    res.n = grains
+    if not 0 < x < 1 or grains == 0:
+        res.estimates["ratio"] = _unidentified(grains, "", "needs 0 < x_hf < 1 and arches")
+        res.add_note("Eq. 2 undefined here (x_hf at 0 or 1, or no arch compositions).")
+        return res
+    X = hard / grains
+    lo, hi = analysis.binomial_ci(hard, grains)
+    from clogmodel.physics import eq2_ratio
+    r = float(eq2_ratio(X, x))
+    ci = (float(eq2_ratio(lo, x)), float(eq2_ratio(hi, x)))
+    se = (ci[1] - ci[0]) / (2 * Z) if all(map(math.isfinite, ci)) else math.nan
+    res.estimates["X_hf"] = Estimate(X, math.sqrt(X * (1 - X) / grains), (lo, hi), grains)
+    res.estimates["ratio"] = Estimate(r, se, ci, grains, "",
+                                      "X(1-x)/(x(1-X)); arch grains besides the completing "
+                                      "one follow Eq. 1 only approximately")
+    return res
+
+
+# ------------------------------------------------------------------------ flow rate
+def _flow_points(records, chunk: int):
+    rows = []
+    for i, r in enumerate(records):
+        iv = passing_intervals(r)
+        sc = r.scene
+        n = iv.dt.size
+        for a in range(0, n - chunk // 2, chunk):
+            b = min(a + chunk, n)
+            if b - a < max(10, chunk // 2):
+                continue
+            dt, m = iv.dt[a:b], iv.mass[a:b]
+            mean_dt = dt.mean()
+            W = m.mean() / mean_dt
+            se = W * dt.std(ddof=1) / math.sqrt(b - a) / mean_dt
+            rows.append((i, sc.silo.orifice, sc.diameter, sc.x_hf, sc.areal_density,
+                         sc.silo.gravity, float(iv.pressure[a:b].mean()),
+                         float(iv.height[a:b].mean()), W, se, b - a))
+    return pd.DataFrame(rows, columns=["record", "D", "d", "x_hf", "areal", "g", "P", "h",
+                                       "W", "se", "grains"])
+
+
+def fit_beverloo(records: list[Record], base: Params | None = None,
+                 chunk: int = 500) -> FitResult:
+    """Beverloo C, k and the soft-grain pressure gain from the flow rates.
+
+    The flow rate W [kg/s] is measured in chunks of ``chunk`` consecutive clean
+    passing intervals (no clog inside) and fitted by weighted nonlinear least
+    squares (scipy curve_fit, covariance scaled by the residuals) to
+    W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0 phi gap
+    sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa] from the
+    base. k needs two orifices at least, G a pressure span."""
+    fp = _base(base).flow
+    res = FitResult("beverloo")
+    pts = _flow_points(records, chunk)
+    res.n = len(pts)
+    res.data["points"] = pts
+    if len(pts) < 2:
+        res.add_note("fewer than 2 flow-rate points: Beverloo not fitted.")
+        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "no flow data")
+        return res
+    D, d, x, A, g, P = (pts[c].to_numpy(float) for c in ("D", "d", "x_hf", "areal", "g", "P"))
+    A = A * np.sqrt(g)
+    supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
+    rhos = np.unique(np.round(D / d, 6))
+    fit_k = rhos.size >= 2
+    fit_G = float(np.ptp(P * supp * fp.softness_pressure)) > 50.0
+    names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
+        (["softness_gain"] if fit_G else [])
+
+    def model(_, *th):
+        kw = dict(zip(names, th))
+        C = kw["beverloo_c"]
+        k = kw.get("beverloo_k", fp.beverloo_k)
+        G = kw.get("softness_gain", fp.softness_gain)
+        open_w = np.maximum(D - k * d, 1e-9)
+        return C * (1 + G * supp * P) * A * open_w ** 1.5
+
+    p0 = [fp.beverloo_c] + ([fp.beverloo_k] if fit_k else []) + \
+        ([max(fp.softness_gain, 0.1)] if fit_G else [])
+    kmax = float((D / d).min()) - 1e-6
+    lo = [0.0] + ([0.0] if fit_k else []) + ([-1.0] if fit_G else [])
+    hi = [np.inf] + ([kmax] if fit_k else []) + ([np.inf] if fit_G else [])
+    p0 = [min(max(v, l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
+    W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            th, cov = optimize.curve_fit(model, np.zeros(len(W)), W, p0=p0, sigma=se,
+                                         absolute_sigma=False, bounds=(lo, hi), max_nfev=20000)
+    except (RuntimeError, ValueError) as ex:
+        res.add_note(f"Beverloo fit failed: {ex}")
+        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "fit failed")
+        return res
+    dof = len(W) - len(th)
+    tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
+    for i, nm in enumerate(names):
+        s = float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) else math.nan
+        res.estimates[nm] = Estimate(float(th[i]), s, (th[i] - tq * s, th[i] + tq * s),
+                                     len(W))
+        res.params[("flow", nm)] = float(th[i])
+    res.data["model"] = model
+    res.data["theta"] = th
+    chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
+    res.data["reduced_chi2"] = chi2
+    if not fit_k:
+        res.add_note(f"one D/d: k kept at {fp.beverloo_k:g}, C is conditional on it.")
+    if not fit_G:
+        res.add_note("no pressure span where the soft gain acts (hard grains suppress it): "
+                     "softness_gain kept.")
+    else:
+        res.add_note(f"softness_gain assumes the base hard_suppression "
+                     f"{fp.hard_suppression:g} and softness_pressure {fp.softness_pressure:g} Pa.")
+    if chi2 > 2:
+        res.add_note(f"reduced chi^2 = {chi2:.2g}: the law misses structure (e.g. crowding "
+                     "by hard grains); intervals are scaled by it.")
+    return res
+
+
+# ----------------------------------------------------------------------- pressure
+def _janssen(h, L, rho_g):
+    return rho_g * L * -np.expm1(-h / L)
+
+
+def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult:
+    """Janssen screening lengths from the pressure series P(h) [Pa] vs [m].
+
+    Each record: L [m] by least squares of P = rho0 phi g L (1 - exp(-h/L)). Records
+    of several mixtures: 1/L = (1-x)/L_soft + x/L_hard by least squares; one mixture
+    with x > 0: L_soft from L with the base L_hard. Records whose pressure was not
+    measured (converted mass curves) are skipped."""
+    pp = _base(base).pressure
+    res = FitResult("pressure")
+    rows = []
+    for r in records:
+        if r.meta.get("pressure_measured", True) is False or len(r.series) < 3:
+            continue
+        s, sc = r.series, r.scene
+        h, P = s["fill_height"].to_numpy(float), s["pressure"].to_numpy(float)
+        rho_g = sc.areal_density / sc.silo.gap * sc.silo.gravity
+        if np.all(np.abs(P) < 1e-9):
+            rows.append((sc.x_hf, 0.0, 0.0, "none"))
+            continue
+        hyd = np.abs(P - rho_g * h).max() <= 1e-9 * max(P.max(), 1.0)
+        if hyd:
+            rows.append((sc.x_hf, math.inf, 0.0, "hydrostatic"))
+            continue
+        try:
+            (L,), cov = optimize.curve_fit(lambda hh, L: _janssen(hh, L, rho_g), h, P,
+                                           p0=[max(h.max(), 0.05)], bounds=(1e-5, 1e5))
+            sL = float(math.sqrt(cov[0, 0])) if np.isfinite(cov[0, 0]) else 0.0
+        except (RuntimeError, ValueError):
+            continue
+        rows.append((sc.x_hf, float(L), sL, "janssen"))
+    res.n = len(rows)
+    res.data["rows"] = rows
+    res.data["records"] = [r for r in records if r.meta.get("pressure_measured", True)
+                           is not False and len(r.series) >= 3]
+    if not rows:
+        res.add_note("no measured pressure series: pressure law kept.")
+        return res
+    kinds = {k for *_, k in rows}
+    if kinds == {"none"}:
+        res.params[("pressure", "model")] = "none"
+        res.add_note("zero orifice pressure in every record.")
+        return res
+    if kinds == {"hydrostatic"}:
+        res.params[("pressure", "model")] = "hydrostatic"
+        res.add_note("P = rho0 phi g h exactly: hydrostatic.")
+        return res
+    rows = [rw for rw in rows if rw[3] == "janssen"]
+    x = np.array([rw[0] for rw in rows])
+    L = np.array([rw[1] for rw in rows])
+    sL = np.array([rw[2] for rw in rows])
+    res.params[("pressure", "model")] = "janssen"
+    xs = np.unique(np.round(x, 9))
+    res.estimates["L_records"] = Estimate(float(np.mean(L)), float(np.std(L)),
+                                          (float(L.min()), float(L.max())), len(L), "m",
+                                          "mean, spread and range of the per-record L")
+    if xs.size >= 2:
+        M = np.column_stack([1 - x, x])
+        y = 1 / L
+        coef, *_ = np.linalg.lstsq(M, y, rcond=None)
+        resid = y - M @ coef
+        dof = len(y) - 2
+        s2 = float(resid @ resid / dof) if dof > 0 else 0.0
+        s2 = max(s2, float(np.mean((sL / L ** 2) ** 2)))
+        cov = s2 * np.linalg.inv(M.T @ M)
+        for i, key in enumerate(("screening_length_soft", "screening_length_hard")):
+            inv, sinv = float(coef[i]), float(math.sqrt(max(cov[i, i], 0.0)))
+            if inv <= 0:
+                res.estimates[key] = Estimate(math.inf, math.nan, (1 / (inv + Z * sinv)
+                                              if inv + Z * sinv > 0 else math.inf, math.inf),
+                                              len(y), "m", "1/L <= 0: no screening")
+                continue
+            lo_inv, hi_inv = inv - Z * sinv, inv + Z * sinv
+            res.estimates[key] = Estimate(1 / inv, sinv / inv ** 2,
+                                          (1 / hi_inv, 1 / lo_inv if lo_inv > 0 else math.inf),
+                                          len(y), "m")
+            res.params[("pressure", key)] = 1 / inv
+        if s2 == 0:
+            res.add_note("noise-free pressure series (a model's law): se = 0.")
+    else:
+        x0 = float(xs[0])
+        Lm = float(np.mean(L))
+        sm_ = float(np.std(L) / math.sqrt(len(L))) if len(L) > 1 else float(sL[0])
+        inv_soft = (1 / Lm - x0 / pp.screening_length_hard) / (1 - x0) if x0 < 1 else math.nan
+        if x0 == 0:
+            res.estimates["screening_length_soft"] = Estimate(Lm, sm_, (Lm - Z * sm_,
+                                                              Lm + Z * sm_), len(L), "m")
+            res.params[("pressure", "screening_length_soft")] = Lm
+        elif x0 < 1 and inv_soft > 0:
+            v = 1 / inv_soft
+            sv = sm_ / Lm ** 2 / (1 - x0) / inv_soft ** 2
+            res.estimates["screening_length_soft"] = Estimate(
+                v, sv, (v - Z * sv, v + Z * sv), len(L), "m",
+                f"one mixture (x = {x0:g}): uses the base screening_length_hard "
+                f"{pp.screening_length_hard:g} m")
+            res.params[("pressure", "screening_length_soft")] = v
+            res.add_note("one mixture: screening_length_hard kept, soft from the mixture L.")
+        else:
+            res.estimates["screening_length_soft"] = _unidentified(
+                len(L), "m", "not separable from the hard length with one mixture")
+            res.add_note(f"one mixture x = {x0:g}: the mixture L = {Lm:.4g} m cannot be split.")
+    return res
+
+
+# ------------------------------------------------------------------------ arches
+def fit_arch_sizes(records: list[Record], base: Params | None = None) -> FitResult:
+    """Arch size distribution (sizes 2..6) against rho = D/d [-]: shares with 95 %
+    Wilson intervals per rho. ``params`` merges the measured rows into the base
+    table (a base node within 0.05 of a measured rho is replaced)."""
+    ap = _base(base).arch
+    res = FitResult("arch_sizes")
+    tab = {}
+    for r in records:
+        c = r.clogs
+        s = c["arch_size"].to_numpy()
+        s = s[(s >= 2) & (s <= 6)]
+        if s.size == 0:
+            continue
+        rho = round(r.scene.silo.orifice / r.scene.diameter, 4)
+        tab.setdefault(rho, np.zeros(5, int))
+        tab[rho] += np.bincount(s - 2, minlength=5)
+    res.data["table"] = tab
+    if not tab:
+        res.add_note("no arch sizes recorded: arch table kept.")
+        return res
+    for rho, cnt in sorted(tab.items()):
+        n = int(cnt.sum())
+        res.n += n
+        for j in range(5):
+            lo, hi = analysis.binomial_ci(int(cnt[j]), n)
+            p = cnt[j] / n
+            res.estimates[f"rho={rho:g},size={j + 2}"] = Estimate(
+                float(p), math.sqrt(p * (1 - p) / n), (lo, hi), n)
+    nodes = {float(v): list(map(float, w)) for v, w in zip(ap.size_nodes, ap.size_weights)}
+    for rho, cnt in tab.items():
+        for v in [v for v in nodes if abs(v - rho) <= 0.05]:
+            del nodes[v]
+        nodes[float(rho)] = [float(c) / float(cnt.sum()) for c in cnt]
+    keys = sorted(nodes)
+    res.params[("arch", "size_nodes")] = keys
+    res.params[("arch", "size_weights")] = [nodes[k] for k in keys]
+    return res
+
+
+def _lateral_pmf(size: int, n_hard: int, w: float) -> np.ndarray:
+    """P(j hard grains on the 2 lateral sites) when n_hard hard grains are placed one
+    by one, each on a free site with weight w (lateral) or 1 (central)."""
+    prob = np.zeros(3)
+    prob[0] = 1.0
+    for step in range(n_hard):
+        new = np.zeros(3)
+        for j in range(3):
+            if prob[j] == 0:
+                continue
+            lat_free = 2 - j
+            cen_free = size - 2 - (step - j)
+            tot = w * lat_free + cen_free
+            if tot <= 0:
+                continue
+            if lat_free > 0:
+                new[j + 1] += prob[j] * w * lat_free / tot
+            if cen_free > 0:
+                new[j] += prob[j] * cen_free / tot
+        prob = new
+    return prob
+
+
+def fit_lateral_weight(records: list[Record], base: Params | None = None) -> FitResult:
+    """Lateral-site preference w [-] of hard grains in arches, by maximum likelihood
+    of the number of hard grains on the two lateral sites given the arch size and
+    its hard grains (sequential weighted placement, as in the model). Arches of size
+    2, or all soft or all hard, carry no information."""
+    res = FitResult("lateral_weight")
+    cnt: dict = {}
+    for r in records:
+        c = r.clogs
+        s, h, j = (c[k].to_numpy() for k in ("arch_size", "arch_hard", "arch_hard_lateral"))
+        ok = (s >= 3) & (h > 0) & (h < s) & (j >= 0)
+        for key in zip(s[ok], h[ok], j[ok]):
+            key = tuple(int(v) for v in key)
+            cnt[key] = cnt.get(key, 0) + 1
+    n = sum(cnt.values())
+    res.n = n
+    obs_lat = sum(j * c for (_, _, j), c in cnt.items())
+    obs_hard = sum(h * c for (_, h, _), c in cnt.items())
+    res.data.update(counts=cnt, lateral_share=obs_lat / obs_hard if obs_hard else math.nan)
+    if n == 0:
+        res.estimates["lateral_weight"] = _unidentified(0, "", "no informative arch")
+        res.add_note("no arch with both species on >= 3 sites: lateral_weight kept.")
+        return res
+    keys = list(cnt)
+    c = np.array([cnt[k] for k in keys], float)
+
+    def nll(lw):
+        w = math.exp(lw)
+        p = np.array([_lateral_pmf(s, h, w)[j] for s, h, j in keys])
+        return -float(np.sum(c * np.log(np.maximum(p, 1e-300))))
+
+    opt = optimize.minimize_scalar(nll, bounds=(-8, 8), method="bounded",
+                                   options={"xatol": 1e-7})
+    lw = float(opt.x)
+    eps = 1e-3
+    curv = (nll(lw + eps) - 2 * nll(lw) + nll(lw - eps)) / eps ** 2
+    if abs(lw) > 7.9 or curv <= 0:
+        res.estimates["lateral_weight"] = Estimate(math.exp(lw), math.nan,
+                                                   (math.nan, math.nan), n, "",
+                                                   "at the search bound: not identified")
+        res.add_note("lateral weight at a bound (all hard grains lateral or central).")
+        return res
+    se = 1 / math.sqrt(curv)
+    res.estimates["lateral_weight"] = Estimate(math.exp(lw), math.exp(lw) * se,
+                                               _log_ci(lw, se), n, "",
+                                               "weight of a lateral site, central = 1")
+    res.params[("arch", "lateral_weight")] = math.exp(lw)
+    return res
+
+
+# ------------------------------------------------------------------------ release
+def _lomax_parts(t, scale, alpha):
+    z = np.log1p(t / scale)
+    logS = -alpha * z
+    logf = math.log(alpha) - np.log(scale) - (alpha + 1) * z
+    return logf, logS
+
+
+def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
+    """Release law of clogs by maximum likelihood of the durations [s].
+
+    A clog is permanent with probability 1 - (1 - permanent_soft)(1 -
+    permanent_per_hard)^(hard arch grains), else it dissolves after a Lomax time
+    with scale [s] * hard_factor^(hard grains in the arch and next shell) and tail
+    exponent alpha. "flushed" and "blocked" clogs are right-censored at their
+    duration; a record with ``min_clog_duration`` only lists clogs at least that
+    long (left truncation). Also: Kaplan-Meier survival of all durations, a Cox
+    model (statsmodels PHReg) of the hazard ratio with hard grains near, and the
+    share of clogs that did not release."""
+    import statsmodels.api as sm
+    from statsmodels.base.model import GenericLikelihoodModel
+    lp = _base(base).release
+    res = FitResult("release")
+    parts = []
+    for r in records:
+        c = r.clogs
+        if len(c) == 0:
+            continue
+        near = (c["arch_hard"].clip(lower=0) + c["shell_hard"].clip(lower=0)).to_numpy(float)
+        parts.append(pd.DataFrame({
+            "t": c["duration"].to_numpy(float), "event": (c["ended"] == "released").to_numpy(),
+            "arch_hard": c["arch_hard"].clip(lower=0).to_numpy(float), "near": near,
+            "trunc": float(r.meta.get("min_clog_duration", 0.0))}))
+    if not parts:
+        res.add_note("no clogs: release law kept.")
+        res.estimates["scale"] = _unidentified(0, "s", "no clogs")
+        return res
+    d = pd.concat(parts, ignore_index=True)
+    res.n = len(d)
+    res.data["durations"] = d
+    ev = d["event"].to_numpy()
+    n_ev, n_cens = int(ev.sum()), int((~ev).sum())
+    # the share that did not release
+    lo, hi = analysis.binomial_ci(n_cens, len(d))
+    res.estimates["not_released_share"] = Estimate(
+        n_cens / len(d), math.sqrt(n_cens / len(d) * (1 - n_cens / len(d)) / len(d)), (lo, hi),
+        len(d), "", "flushed or still blocked (includes slow non-permanent clogs)")
+    # Kaplan-Meier
+    try:
+        km = sm.SurvfuncRight(np.maximum(d["t"].to_numpy(), 1e-12), ev.astype(int))
+        res.data["km"] = km
+    except Exception as ex:  # noqa: BLE001
+        res.add_note(f"Kaplan-Meier failed: {ex}")
+    if n_ev == 0:
+        res.add_note(f"no clog released by itself ({n_cens} flushed/blocked): Lomax law not "
+                     "identified; every clog looks permanent.")
+        ub = _zero_event_ub(len(d))
+        res.estimates["permanent_share"] = Estimate(1.0, math.nan, (1 - ub[1], 1.0), len(d), "",
+                                                    f"all {len(d)} clogs permanent")
+        for k in ("scale", "tail_exponent"):
+            res.estimates[k] = _unidentified(len(d), "s" if k == "scale" else "",
+                                             "no released clog")
+        res.params[("release", "permanent_soft")] = 1.0
+        return res
+    have_hard = bool((d["near"] > 0).any())
+    have_arch_hard = bool((d["arch_hard"] > 0).any())
+    # Cox hazard ratio with hard grains near
+    if have_hard and n_ev >= 5:
+        try:
+            ph = sm.PHReg(d["t"].to_numpy(), (d["near"].to_numpy() > 0).astype(float)[:, None],
+                          status=ev.astype(int)).fit()
+            b, sb = float(ph.params[0]), float(ph.bse[0])
+            res.estimates["hazard_ratio_hard_near"] = Estimate(
+                math.exp(b), math.exp(b) * sb, _log_ci(b, sb), n_ev, "",
+                "Cox PH: hazard of release with vs without hard grains near")
+        except Exception as ex:  # noqa: BLE001
+            res.add_note(f"PHReg failed: {ex}")
+    fit_perm = n_cens > 0
+    fit_hard_perm = fit_perm and have_arch_hard
+    fit_hf = have_hard
+    names = (["logit_perm_soft"] if fit_perm else []) + \
+            (["logit_perm_hard"] if fit_hard_perm else []) + ["log_scale"] + \
+            (["log_hard_factor"] if fit_hf else []) + ["log_alpha"]
+    t = d["t"].to_numpy(float)
+    ah = d["arch_hard"].to_numpy(float)
+    nr = d["near"].to_numpy(float)
+    tr = d["trunc"].to_numpy(float)
+
+    def unpack(th):
+        kw = dict(zip(names, th))
+        ps = 1 / (1 + math.exp(-kw["logit_perm_soft"])) if fit_perm else 0.0
+        ph_ = 1 / (1 + math.exp(-kw["logit_perm_hard"])) if fit_hard_perm else (
+            lp.permanent_per_hard if fit_perm and not have_arch_hard else 0.0)
+        hf = math.exp(kw["log_hard_factor"]) if fit_hf else lp.hard_factor
+        return ps, ph_, math.exp(kw["log_scale"]), hf, math.exp(kw["log_alpha"])
+
+    class Cure(GenericLikelihoodModel):
+        def nloglikeobs(self, th):
+            ps, ph_, sc, hf, al = unpack(th)
+            stay = np.clip((1 - ps) * (1 - ph_) ** ah, 1e-300, 1.0)
+            scale = sc * hf ** nr
+            logf, logS = _lomax_parts(t, scale, al)
+            ll_ev = np.log(stay) + logf
+            ll_c = np.log(np.maximum((1 - stay) + stay * np.exp(logS), 1e-300))
+            ll = np.where(ev, ll_ev, ll_c)
+            if np.any(tr > 0):
+                _, logS0 = _lomax_parts(tr, scale, al)
+                ll = ll - np.log(np.maximum((1 - stay) + stay * np.exp(logS0), 1e-300))
+            return -ll
+
+    def logit(p):
+        p = min(max(p, 1e-3), 1 - 1e-3)
+        return math.log(p / (1 - p))
+
+    p0 = {"logit_perm_soft": logit(max(lp.permanent_soft, 0.05)),
+          "logit_perm_hard": logit(max(lp.permanent_per_hard, 0.05)),
+          "log_scale": math.log(max(float(np.median(t[ev])), 1e-3)),
+          "log_hard_factor": math.log(lp.hard_factor), "log_alpha": math.log(lp.tail_exponent)}
+    start = np.array([p0[k] for k in names])
+    mod = Cure(np.zeros(len(d)), np.ones((len(d), len(names))))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            f0 = mod.fit(start_params=start, method="nm", maxiter=4000, disp=False)
+            fit = mod.fit(start_params=f0.params, method="bfgs", maxiter=500, disp=False)
+            cov = np.asarray(fit.cov_params())
+    except Exception as ex:  # noqa: BLE001
+        res.add_note(f"release MLE failed ({type(ex).__name__}: {ex}).")
+        return res
+    th = np.asarray(fit.params, float)
+    se = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else \
+        np.full(len(th), math.nan)
+    res.data["fit"] = fit
+    res.data["unpack"] = unpack
+    res.data["theta"] = th
+    for i, nm in enumerate(names):
+        v, s = th[i], se[i]
+        if nm.startswith("logit"):
+            key = "permanent_soft" if nm == "logit_perm_soft" else "permanent_per_hard"
+            p = 1 / (1 + math.exp(-v))
+            ci = (1 / (1 + math.exp(-(v - Z * s))), 1 / (1 + math.exp(-(v + Z * s))))
+            res.estimates[key] = Estimate(p, p * (1 - p) * s, ci, len(d))
+            res.params[("release", key)] = p
+        else:
+            key = {"log_scale": "scale", "log_hard_factor": "hard_factor",
+                   "log_alpha": "tail_exponent"}[nm]
+            res.estimates[key] = Estimate(math.exp(v), math.exp(v) * s, _log_ci(v, s),
+                                          n_ev, "s" if key == "scale" else "")
+            res.params[("release", key)] = math.exp(v)
+    if not fit_perm:
+        ub1, ub2 = _zero_event_ub(len(d))
+        res.estimates["permanent_soft"] = Estimate(0.0, math.nan, (0.0, ub2), len(d), "",
+                                                   f"no censored clog: < {ub1:.3g}",
+                                                   upper_bound=ub1)
+        res.params[("release", "permanent_soft")] = 0.0
+        res.params[("release", "permanent_per_hard")] = 0.0
+        res.add_note("no clog was flushed or stayed blocked: permanence upper bound only.")
+    if not have_hard:
+        res.add_note("no hard grains near any clog: hard_factor and permanent_per_hard kept.")
+    elif not have_arch_hard and fit_perm:
+        res.add_note("no hard grain in any arch: permanent_per_hard kept.")
+    if np.any(tr > 0):
+        res.add_note(f"clogs shorter than {tr.max():g} s unseen: left-truncated likelihood.")
+    return res
+
+
+# ------------------------------------------------------------------- passing times
+def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
+    """Log-normal shape sigma [-] of the passing times: the spread of log dt about
+    its mean over chunks of ``chunk`` consecutive clean intervals (the mean passing
+    time drifts with the fill); chi-square 95 % interval. Crowding by hard grains or
+    measurement noise inflate it."""
+    res = FitResult("passing_sigma")
+    ss, dof, n = 0.0, 0, 0
+    allres = []
+    for r in records:
+        iv = passing_intervals(r)
+        z = np.log(iv.dt[iv.dt > 0])
+        for a in range(0, z.size, chunk):
+            seg = z[a:a + chunk]
+            if seg.size < 5:
+                continue
+            rr = seg - seg.mean()
+            ss += float(rr @ rr)
+            dof += seg.size - 1
+            n += seg.size
+            allres.append(rr)
+    res.n = n
+    if dof < 2:
+        res.estimates["passing_sigma"] = _unidentified(n, "", "fewer than 2 intervals")
+        res.add_note("too few clean passing intervals: passing_sigma kept.")
+        return res
+    s2 = ss / dof
+    sig = math.sqrt(s2)
+    lo = math.sqrt(ss / stats.chi2.ppf(0.5 + LEVEL / 2, dof))
+    hi = math.sqrt(ss / stats.chi2.ppf(0.5 - LEVEL / 2, dof))
+    res.estimates["passing_sigma"] = Estimate(sig, sig / math.sqrt(2 * dof), (lo, hi), n)
+    res.data["residuals"] = np.concatenate(allres)
+    if sig < 3:
+        res.params[("flow", "passing_sigma")] = sig
+    return res
+
+
+# ------------------------------------------------------------------------- all
+FITS = ("blocking", "thomas_durian", "eq2", "beverloo", "pressure", "arch_sizes",
+        "lateral_weight", "release", "passing_sigma")
+
+
+def calibrate(records: list[Record], base: Params | None = None) -> dict:
+    """Run every fit; returns {name: FitResult}. A fit that cannot use the data
+    returns a FitResult with a note (never raises for thin data)."""
+    base = _base(base)
+    out = {}
+    calls = {"blocking": lambda: fit_blocking(records, base),
+             "thomas_durian": lambda: fit_thomas_durian(records),
+             "eq2": lambda: fit_eq2(records),
+             "beverloo": lambda: fit_beverloo(records, base),
+             "pressure": lambda: fit_pressure(records, base),
+             "arch_sizes": lambda: fit_arch_sizes(records, base),
+             "lateral_weight": lambda: fit_lateral_weight(records, base),
+             "release": lambda: fit_release(records, base),
+             "passing_sigma": lambda: fit_passing_sigma(records)}
+    for name in FITS:
+        try:
+            out[name] = calls[name]()
+        except DataError as e:
+            fr = FitResult(name)
+            fr.add_note(f"not fitted: {e}")
+            out[name] = fr
+    return out
