@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from .physics import eq2_ratio
 from .record import Record
@@ -172,7 +171,8 @@ def binomial_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial share k/n (nan, nan when n = 0)."""
     if n == 0:
         return (math.nan, math.nan)
-    z = stats.norm.ppf(0.5 + level / 2)
+    from statistics import NormalDist
+    z = NormalDist().inv_cdf(0.5 + level / 2)
     p = k / n
     den = 1 + z * z / n
     c = (p + z * z / (2 * n)) / den
@@ -213,6 +213,7 @@ def thomas_durian(sizes) -> dict:
     Returns p_mle = 1/<s> (the maximum-likelihood estimate for p_s = (1-p)^(s-1) p)
     with a 95 % interval, and p_fit from a least-squares fit of the exponent of the
     cumulative distribution Pi(S) = (1-p)^S. nan without avalanches."""
+    from scipy import stats  # imported here: scipy.stats costs 0.3 s at import
     s = np.asarray(sizes, float)
     n = s.size
     if n == 0:

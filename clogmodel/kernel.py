@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .rng import uniform
+from .rng import uniform, uniform4
 
 # status codes
 RUNNING, EMPTY, TIME_LIMIT, BLOCKED = 0, 1, 2, 3
@@ -133,23 +133,6 @@ def _draw_bulk(k, rng, ints):
     return n, sp
 
 
-@njit(cache=True, inline="always")
-def _add_time(floats, dt):
-    """Kahan-compensated t += dt (times stay accurate over 1e8 passages)."""
-    y = dt - floats[F_COMP]
-    t = floats[F_T] + y
-    floats[F_COMP] = (t - floats[F_T]) - y
-    floats[F_T] = t
-
-
-@njit(cache=True, inline="always")
-def _passing_factor(q, u):
-    x = u * (q.shape[0] - 1)
-    i = int(x)
-    f = x - i
-    return q[i] * (1.0 - f) + q[i + 1] * f
-
-
 @njit(cache=True)
 def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, arch):
     """Arch of a new clog into arch[:] (species by site, -1 empty) and row[] counts.
@@ -217,7 +200,11 @@ def _release_time(k, rng, arch_hard, near_hard):
 
 @njit(cache=True, nogil=True)
 def discharge(k, tables, state, out):
-    """Run (or resume) one discharge. Returns a status code (module constants)."""
+    """Run (or resume) one discharge. Returns a status code (module constants).
+
+    The hot state (counters, clock, random stream) lives in local variables so that
+    it stays in registers; it is written back to ``state`` before every return and
+    around the (rare) clog events, which use the array form of the stream."""
     rng, ints, floats = state.rng, state.ints, state.floats
     res_id, res_sp = state.res_id, state.res_sp
     N = k.n_grains
@@ -234,44 +221,77 @@ def discharge(k, tables, state, out):
             ints[I_RES_N] = m
     fill = tables.fill
     q = tables.quantiles
-    sampled = q.shape[0] > 1
-    while ints[I_OUT] < N:
-        if ints[I_CLOGS] >= cap:
-            return RUNNING
-        n_out = ints[I_OUT]
+    nq1 = q.shape[0] - 1
+    sampled = nq1 > 0
+    # -- load the state into locals
+    s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
+    n_out = ints[I_OUT]
+    n_clogs = ints[I_CLOGS]
+    n_bulk = ints[I_BULK]
+    bulk_hard = ints[I_BULK_HARD]
+    res_n = ints[I_RES_N]
+    res_hard = ints[I_RES_HARD]
+    pending = ints[I_PENDING]
+    pend_id = ints[I_PEND_ID]
+    pend_sp = ints[I_PEND_SP]
+    n_series = ints[I_SERIES]
+    first = ints[I_FIRST]
+    t = floats[F_T]
+    comp = floats[F_COMP]
+    n_hard = k.n_hard
+    stride = k.stride
+    p_hf = k.p_hf
+    # exits until the next series sample
+    next_sample = (k.series_stride - n_out % k.series_stride) % k.series_stride
+    status = RUNNING
+    while n_out < N:
+        if n_clogs >= cap:
+            break  # status RUNNING: the caller grows the buffers and calls again
         n_left = N - n_out
-        b = n_left // k.stride
+        b = n_left // stride
         # 1. the arriving grain
         slot = -1
         if k.use_reservoir:
-            if ints[I_PENDING] >= 0:
-                slot = ints[I_PENDING]
+            if pending >= 0:
+                slot = pending
             else:
-                slot = int(uniform(rng) * ints[I_RES_N])
+                u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
+                slot = int(u * res_n)
             gid = res_id[slot]
             sp = np.int64(res_sp[slot])
-        elif ints[I_PENDING] >= 0:
-            gid = ints[I_PEND_ID]
-            sp = ints[I_PEND_SP]
+        elif pending >= 0:
+            gid = pend_id
+            sp = pend_sp
         else:
-            gid, sp = _draw_bulk(k, rng, ints)
-        ints[I_PENDING] = -1
-        near = ints[I_RES_HARD] if k.use_reservoir else -1
+            gid = n_bulk
+            sp = 0
+            hard_left = n_hard - bulk_hard
+            if hard_left > 0:
+                u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
+                if u * (N - n_bulk) < hard_left:
+                    sp = 1
+                    bulk_hard += 1
+            n_bulk += 1
+        pending = -1
+        near = res_hard if k.use_reservoir else -1
         # 2. does it complete an arch?
-        if ints[I_FIRST] == 0:
-            p = fill[1, b] if sp == 0 else k.p_hf
-            if uniform(rng) < p:
-                i = ints[I_CLOGS]
+        if first == 0:
+            p = fill[1, b] if sp == 0 else p_hf
+            u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
+            if u < p:
+                # a clog (rare): hand the stream to the array form for the cold path
+                rng[0], rng[1], rng[2], rng[3] = s0, s1, s2, s3
+                i = n_clogs
                 row = out.clog_i[i]
-                start = floats[F_T]
+                start = t
                 row[C_NOUT] = n_out
                 row[C_COMPLETING] = sp
                 row[C_NEAR] = near
                 row[C_LEFT] = n_left
                 if k.use_reservoir:
-                    x_local = ints[I_RES_HARD] / ints[I_RES_N]
+                    x_local = res_hard / res_n
                 else:
-                    x_local = (k.n_hard - ints[I_BULK_HARD] + sp) / (N - ints[I_BULK] + 1)
+                    x_local = (n_hard - bulk_hard + sp) / (N - n_bulk + 1)
                 if k.use_arch:
                     _draw_arch(k, tables, rng, row, sp, x_local, fill[1, b], out.clog_arch[i])
                     near_hard = row[C_ARCH_HARD] + row[C_SHELL_HARD]
@@ -285,11 +305,11 @@ def discharge(k, tables, state, out):
                     row[C_SHELL_SIZE] = 0
                     near_hard = sp
                 life = _release_time(k, rng, row[C_ARCH_HARD], near_hard)
+                s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
                 ended = RELEASED
                 if life >= k.flush_wait:
                     life = k.flush_wait
                     ended = FLUSHED
-                status = RUNNING
                 if start + life > k.max_time:  # covers life = inf with a finite max_time
                     life = max(k.max_time - start, 0.0)
                     ended = STILL_BLOCKED
@@ -301,60 +321,102 @@ def discharge(k, tables, state, out):
                 out.clog_t[i, 0] = start
                 out.clog_t[i, 1] = life
                 row[C_ENDED] = ended
-                ints[I_CLOGS] = i + 1
-                if status != RUNNING:
-                    floats[F_T] = start + life
-                    ints[I_STATUS] = status
-                    return status
-                _add_time(floats, life)
+                n_clogs = i + 1
                 # the completing grain waits at the orifice and passes first
-                ints[I_FIRST] = 1
+                first = 1
                 if k.use_reservoir:
-                    ints[I_PENDING] = slot
+                    pending = slot
                 else:
-                    ints[I_PENDING] = 1
-                    ints[I_PEND_ID] = gid
-                    ints[I_PEND_SP] = sp
+                    pending = 1
+                    pend_id = gid
+                    pend_sp = sp
+                if status != RUNNING:
+                    t = start + life
+                    comp = 0.0
+                    break
+                # t += life (Kahan-compensated, as below)
+                y = life - comp
+                tn = t + y
+                comp = (tn - t) - y
+                t = tn
                 continue
-        ints[I_FIRST] = 0
+        first = 0
         # 3. it passes
         dt = fill[0, b]
         if sampled:
-            dt *= _passing_factor(q, uniform(rng))
+            u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
+            x = u * nq1
+            j = int(x)
+            f = x - j
+            dt *= q[j] * (1.0 - f) + q[j + 1] * f
         if k.use_crowding and near > k.crowd_threshold and n_left >= k.crowd_min_left:
             dt *= k.crowd_factor
-        if floats[F_T] + dt > k.max_time:
-            # the grain would pass after the end of the run: put it back
+        if t + dt > k.max_time:
+            # the grain would pass after the end of the run: it stays
             if k.use_reservoir:
-                ints[I_PENDING] = slot
-            floats[F_T] = k.max_time
-            ints[I_STATUS] = TIME_LIMIT
-            return TIME_LIMIT
-        _add_time(floats, dt)
+                pending = slot
+            else:
+                pending = 1
+                pend_id = gid
+                pend_sp = sp
+            t = k.max_time
+            comp = 0.0
+            status = TIME_LIMIT
+            break
+        # t += dt, Kahan-compensated: times stay accurate over 1e8 passages
+        y = dt - comp
+        tn = t + y
+        comp = (tn - t) - y
+        t = tn
         if k.record_exits:
-            out.exit_t[n_out] = floats[F_T]
+            out.exit_t[n_out] = t
             out.exit_id[n_out] = gid
             out.exit_sp[n_out] = sp
             out.exit_near[n_out] = near
-        ints[I_OUT] = n_out + 1
-        if n_out % k.series_stride == 0:
-            s = ints[I_SERIES]
-            if s < out.series.shape[0]:
-                out.series[s, 0] = floats[F_T]
-                out.series[s, 1] = n_left - 1
-                ints[I_SERIES] = s + 1
+        n_out += 1
+        if next_sample == 0:
+            if n_series < out.series.shape[0]:
+                out.series[n_series, 0] = t
+                out.series[n_series, 1] = n_left - 1
+                n_series += 1
+            next_sample = k.series_stride
+        next_sample -= 1
         # refill the reservoir slot from the bulk
         if k.use_reservoir:
-            ints[I_RES_HARD] -= sp
-            if ints[I_BULK] < N:
-                nid, nsp = _draw_bulk(k, rng, ints)
-                res_id[slot] = nid
+            res_hard -= sp
+            if n_bulk < N:
+                nsp = 0
+                hard_left = n_hard - bulk_hard
+                if hard_left > 0:
+                    u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
+                    if u * (N - n_bulk) < hard_left:
+                        nsp = 1
+                        bulk_hard += 1
+                res_id[slot] = n_bulk
                 res_sp[slot] = nsp
-                ints[I_RES_HARD] += nsp
+                res_hard += nsp
+                n_bulk += 1
             else:
-                last = ints[I_RES_N] - 1
+                last = res_n - 1
                 res_id[slot] = res_id[last]
                 res_sp[slot] = res_sp[last]
-                ints[I_RES_N] = last
-    ints[I_STATUS] = EMPTY
-    return EMPTY
+                res_n = last
+    if status == RUNNING and n_out >= N:
+        status = EMPTY
+    # -- write the state back
+    rng[0], rng[1], rng[2], rng[3] = s0, s1, s2, s3
+    ints[I_OUT] = n_out
+    ints[I_CLOGS] = n_clogs
+    ints[I_BULK] = n_bulk
+    ints[I_BULK_HARD] = bulk_hard
+    ints[I_RES_N] = res_n
+    ints[I_RES_HARD] = res_hard
+    ints[I_PENDING] = pending
+    ints[I_PEND_ID] = pend_id
+    ints[I_PEND_SP] = pend_sp
+    ints[I_SERIES] = n_series
+    ints[I_FIRST] = first
+    ints[I_STATUS] = status
+    floats[F_T] = t
+    floats[F_COMP] = comp
+    return status

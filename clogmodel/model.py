@@ -16,7 +16,6 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
-from scipy.special import ndtri
 
 from . import kernel as K
 from . import physics
@@ -44,9 +43,11 @@ def passing_quantiles(sigma: float) -> np.ndarray:
     linear interpolation) at equally spaced probabilities; [1.0] when sigma = 0."""
     if sigma == 0.0:
         return np.ones(1)
+    from statistics import NormalDist  # (scipy.special would cost 0.1 s of import)
     n = N_QUANTILES
     u = np.clip(np.linspace(0.0, 1.0, n), 0.5 / n, 1.0 - 0.5 / n)
-    q = np.exp(sigma * ndtri(u))
+    ppf = NormalDist().inv_cdf
+    q = np.exp(sigma * np.array([ppf(v) for v in u]))
     mean = (q.sum() - 0.5 * (q[0] + q[-1])) / (n - 1)
     q = q / mean
     q.setflags(write=False)

@@ -46,3 +46,18 @@ def next_u64(s):
 def uniform(s):
     """A double in [0, 1) with 53 random bits."""
     return float(next_u64(s) >> uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(inline="always")
+def uniform4(s0, s1, s2, s3):
+    """uniform() on a state held in four local variables (kept in registers by the
+    hot loop): returns (u, s0, s1, s2, s3). The same stream as uniform()."""
+    result = _rotl(s1 * uint64(5), 7) * uint64(9)
+    t = s1 << uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = _rotl(s3, 45)
+    return float(result >> uint64(11)) * (1.0 / 9007199254740992.0), s0, s1, s2, s3
