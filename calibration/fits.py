@@ -254,7 +254,8 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
             else:
                 res.add_note(f"no significant pressure dependence (LR test p = {pval:.2g}): "
                              "constant soft p, pressure_dependence = false.")
-        names, x, cov, f, probs = fits[chosen]
+        shown = True if (True in fits and fits[True][2] is not None) else chosen
+        names, x, cov, f, probs = fits[shown]
         res.data.update(names=names, theta=x, cov=cov, probs=probs, agg=agg,
                         pressure_law=chosen)
         se = np.sqrt(np.diag(cov)) if cov is not None else np.full(x.size, math.nan)
@@ -480,7 +481,7 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     p0 = [fp.beverloo_c] + ([fp.beverloo_k] if fit_k else []) + \
         ([max(fp.softness_gain, 0.1)] if fit_G else [])
     kmax = float((D / d).min()) - 1e-6
-    lo = [0.0] + ([0.0] if fit_k else []) + ([-1.0] if fit_G else [])
+    lo = [0.0] + ([0.0] if fit_k else []) + ([0.0] if fit_G else [])
     hi = [np.inf] + ([kmax] if fit_k else []) + ([np.inf] if fit_G else [])
     p0 = [min(max(v, l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
     W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
@@ -497,8 +498,9 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
     for i, nm in enumerate(names):
         s = float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) else math.nan
+        at_bound = th[i] <= lo[i] + 1e-9 or th[i] >= hi[i] - 1e-9
         res.estimates[nm] = Estimate(float(th[i]), s, (th[i] - tq * s, th[i] + tq * s),
-                                     len(W))
+                                     len(W), "", "at its bound" if at_bound else "")
         res.params[("flow", nm)] = float(th[i])
     res.data["model"] = model
     res.data["theta"] = th

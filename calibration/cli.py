@@ -1,0 +1,89 @@
+"""``clog calibrate``: fit the reduced model to records and experiments.
+
+Registered into the ``clog`` command line by :func:`register` (see clogmodel.cli).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EPILOG = """\
+examples:
+  clog calibrate runs/a runs/b --out fitted/params.toml
+  clog calibrate --experiment mass.csv --clogs clogs.csv --scene exp.toml --out fit.toml
+  clog run --params fitted/params.toml
+
+inputs: RUNDIR is a record directory (clog run, or the DEM). mass.csv has columns
+t [s], m [kg]; clogs.csv has start [s], end [s] (empty: still blocked), arch_size,
+arch_hard, shell_hard (-1 unknown), flushed (0/1). --scene gives the experiment's
+silo and mixture (default: the paper's).
+
+output: the parameter TOML (the layout of clogmodel/data/default_params.toml, with
+the 95 % intervals and provenance under [meta]), report.md and fit_*.png next to it.
+exit codes: 0 ok, 2 bad input (nothing written).
+"""
+
+
+def cmd_calibrate(args) -> int:
+    from clogmodel.config import load_scene_file
+    from clogmodel.params import default_params
+
+    from .data import DataError, experiment_record, load_records, read_clogs_csv, \
+        read_mass_csv
+    from .fits import calibrate
+    from .report import write_report, write_toml
+    try:
+        if not args.rundirs and not args.experiment:
+            raise DataError("give at least one RUNDIR or --experiment mass.csv")
+        if args.clogs and not args.experiment:
+            raise DataError("--clogs needs --experiment mass.csv")
+        base = default_params()
+        if args.base:
+            _, base = load_scene_file(None, (), args.base)
+        records = load_records(args.rundirs) if args.rundirs else []
+        sources = [str(d) for d in args.rundirs]
+        if args.experiment:
+            scene, p = load_scene_file(args.scene, (), args.base)
+            mass = read_mass_csv(args.experiment)
+            clogs = read_clogs_csv(args.clogs) if args.clogs else None
+            records.append(experiment_record(mass, clogs, scene, p,
+                                             stop_threshold=p.analysis.stop_threshold,
+                                             source=str(args.experiment)))
+            sources.append(str(args.experiment) + (f" + {args.clogs}" if args.clogs else ""))
+    except DataError as e:
+        print(f"clog calibrate: error: {e}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    fits = calibrate(records, base)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    params = write_toml(out, fits, base, sources)
+    rep = write_report(out.with_name("report.md"), fits, out, sources, plots=not args.no_plot)
+    b = fits["blocking"]
+    print(f"clog calibrate: {len(records)} record(s) -> {out}")
+    for key in ("p_hyd_ref", "p_hf_ref", "pressure_scale"):
+        if key in b.estimates:
+            e = b[key]
+            print(f"  {key:<16} {e.value:.4g}  (95 % CI {e.ci[0]:.4g} .. {e.ci[1]:.4g})"
+                  + (f"  {e.note}" if e.upper_bound is not None or not e.identified else ""))
+    print(f"  report           {rep}")
+    _ = params
+    return 0
+
+
+def register(sub) -> None:
+    """Add ``calibrate`` to the ``clog`` subcommands."""
+    p = sub.add_parser("calibrate", help="fit the reduced model to records / experiments",
+                       description="Fit the reduced model's laws to discharge records "
+                       "(either engine) and experimental mass curves, with 95 % intervals; "
+                       "write a parameter TOML, report.md and plots.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("rundirs", nargs="*", metavar="RUNDIR", help="record directories")
+    p.add_argument("--experiment", metavar="MASS.csv", help="mass curve: t [s], m [kg]")
+    p.add_argument("--clogs", metavar="CLOGS.csv", help="clogs of the experiment")
+    p.add_argument("--scene", metavar="SCENE.toml", help="scene of the experiment")
+    p.add_argument("--base", metavar="PARAMS.toml",
+                   help="base parameters (reference values, and what the data leave open)")
+    p.add_argument("--out", required=True, metavar="FITTED.toml", help="parameter file to write")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
+    p.set_defaults(func=cmd_calibrate)

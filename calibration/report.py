@@ -1,0 +1,243 @@
+"""Write the fitted parameters (TOML in the layout of clogmodel/data/default_params.toml,
+with intervals and provenance under [meta]), report.md and one PNG per fit.
+Units: [m], [s], [Pa]."""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from pathlib import Path
+
+import numpy as np
+
+from clogmodel.params import Params, params_from_dict
+
+from .fits import FitResult
+
+__all__ = ["fitted_params", "write_toml", "write_report", "toml_dumps"]
+
+
+def _val(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_val(x) for x in v) + "]"
+    if v is None:
+        return '""'
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def toml_dumps(d: dict, prefix: str = "") -> str:
+    """A minimal TOML writer for nested dicts of numbers, bools, strings and lists."""
+    lines, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            lines.append(f"{_key(k)} = {_val(v)}")
+    out = "\n".join(lines)
+    for k, v in tables:
+        name = f"{prefix}.{_key(k)}" if prefix else _key(k)
+        body = toml_dumps(v, name)
+        out += ("\n\n" if out else "") + f"[{name}]\n" + body
+    return out
+
+
+def _key(k: str) -> str:
+    k = str(k)
+    return k if k.replace("_", "").replace("-", "").isalnum() else _val(k)
+
+
+def fitted_params(fits: dict, base: Params) -> tuple[Params, dict]:
+    """(Params with every determined value applied to ``base``, {section: {key: value}}
+    of the changes)."""
+    from clogmodel.scene import SceneError
+    changes: dict = {}
+    params = base
+    for fr in fits.values():
+        for (sec, key), v in fr.params.items():
+            try:
+                params = params_from_dict({sec: {key: v}}, base=params)
+            except SceneError as e:
+                fr.add_note(f"{sec}.{key} = {v!r} not applied ({e}).")
+                continue
+            changes.setdefault(sec, {})[key] = v
+    return params, changes
+
+
+def _meta(fits: dict, sources: list[str], changes: dict) -> dict:
+    m = {"created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+         "generator": "clog calibrate", "sources": sources,
+         "fitted": sorted(f"{s}.{k}" for s, ks in changes.items() for k in ks),
+         "note": "values not listed in 'fitted' are the base parameters'"}
+    for name, fr in fits.items():
+        t = {"n": fr.n}
+        if fr.note:
+            t["note"] = fr.note
+        for en, e in fr.estimates.items():
+            t[en.replace("=", "_").replace(",", "_").replace(".", "p")] = e.as_dict()
+        m[name] = t
+    return m
+
+
+def write_toml(path, fits: dict, base: Params, sources: list[str]) -> Params:
+    """Write the fitted parameter file; returns the Params it holds."""
+    params, changes = fitted_params(fits, base)
+    d = params.to_dict()
+    d["meta"] = _meta(fits, sources, changes)
+    text = ("# Written by `clog calibrate`: model parameters in the layout of\n"
+            "# clogmodel/data/default_params.toml. SI units: [m], [s], [Pa].\n"
+            "# [meta] holds the fits' values, standard errors, 95 % intervals, notes and\n"
+            "# provenance; the model ignores it.\n\n" + toml_dumps(d) + "\n")
+    Path(path).write_text(text)
+    return params
+
+
+# ------------------------------------------------------------------------- plots
+def _plots(fits: dict, out: Path) -> list[tuple[str, str]]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    made = []
+
+    def save(fig, name, title):
+        p = out / name
+        fig.tight_layout()
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        made.append((title, name))
+
+    b = fits.get("blocking")
+    if b is not None and "events" in b.data and "probs" in b.data:
+        e = b.data["events"]
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        for hard, lab, col in ((0, "soft", "C0"), (1, "hard", "C3")):
+            s = e[e["hard"] == hard]
+            if len(s) < 20:
+                continue
+            q = np.quantile(s["pressure"], np.linspace(0, 1, 11))
+            q = np.unique(q)
+            idx = np.clip(np.searchsorted(q, s["pressure"], side="right") - 1, 0, max(len(q) - 2, 0))
+            g = s.groupby(idx)
+            Pm, pr, n = g["pressure"].mean(), g["blocked"].mean(), g.size()
+            err = 1.96 * np.sqrt(np.maximum(pr * (1 - pr), 1e-12) / n)
+            ax.errorbar(Pm, pr, err, fmt="o", color=col, label=f"{lab} (binned)")
+        agg = b.data["agg"]
+        p = b.data["probs"](b.data["theta"])
+        for hard, col in ((0, "C0"), (1, "C3")):
+            m = (agg["hard"] == hard).to_numpy()
+            if m.any():
+                o = np.argsort(agg["Pr"].to_numpy()[m])
+                ax.plot(agg["Pr"].to_numpy()[m][o], p[m][o], "-", color=col)
+        ax.set_xlabel("orifice pressure P [Pa]")
+        ax.set_ylabel("blocking probability per passage")
+        ax.legend(fontsize=8)
+        save(fig, "fit_blocking.png", "Blocking probability vs pressure (MLE)")
+    bv = fits.get("beverloo")
+    if bv is not None and "model" in bv.data:
+        pts = bv.data["points"]
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.errorbar(pts["P"], pts["W"], 1.96 * pts["se"], fmt=".", alpha=.6, label="data")
+        ax.plot(pts["P"], bv.data["model"](None, *bv.data["theta"]), "k.", ms=3, label="fit")
+        ax.set_xlabel("orifice pressure P [Pa]")
+        ax.set_ylabel("flow rate W [kg/s]")
+        ax.legend(fontsize=8)
+        save(fig, "fit_beverloo.png", "Flow rate (Beverloo)")
+    pr = fits.get("pressure")
+    if pr is not None and pr.data.get("records"):
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        for r in pr.data["records"][:8]:
+            s = r.series
+            ax.plot(s["fill_height"], s["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
+        ax.set_xlabel("fill height h [m]")
+        ax.set_ylabel("orifice pressure P [Pa]")
+        ax.legend(fontsize=7)
+        save(fig, "fit_pressure.png", "Orifice pressure P(h)")
+    a = fits.get("arch_sizes")
+    if a is not None and a.data.get("table"):
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        tab = a.data["table"]
+        wdt = 0.8 / len(tab)
+        for i, (rho, cnt) in enumerate(sorted(tab.items())):
+            ax.bar(np.arange(2, 7) + i * wdt, cnt / cnt.sum(), wdt, label=f"D/d={rho:g}")
+        ax.set_xlabel("arch size [grains]")
+        ax.set_ylabel("share")
+        ax.legend(fontsize=8)
+        save(fig, "fit_arch_sizes.png", "Arch size distribution")
+    rl = fits.get("release")
+    if rl is not None and "km" in rl.data:
+        km = rl.data["km"]
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.step(km.surv_times, km.surv_prob, where="post", label="Kaplan-Meier")
+        if "fit" in rl.data:
+            ps, ph, sc, hf, al = rl.data["unpack"](rl.data["theta"])
+            d = rl.data["durations"]
+            tt = np.logspace(-3, math.log10(max(d["t"].max(), 1e-2)), 100)
+            stay = (1 - ps) * (1 - ph) ** d["arch_hard"].to_numpy()
+            scale = sc * hf ** d["near"].to_numpy()
+            S = [np.mean((1 - stay) + stay * (1 + t / scale) ** -al) for t in tt]
+            ax.plot(tt, S, "k--", label="fitted mixture")
+        ax.set_xscale("log")
+        ax.set_xlabel("clog duration [s]")
+        ax.set_ylabel("P(T > t)")
+        ax.legend(fontsize=8)
+        save(fig, "fit_release.png", "Clog durations (censored: flushed/blocked)")
+    ps_ = fits.get("passing_sigma")
+    if ps_ is not None and "residuals" in ps_.data:
+        r = ps_.data["residuals"]
+        sig = ps_["passing_sigma"].value
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.hist(r, bins=60, density=True, alpha=.6, label="log dt - local mean")
+        x = np.linspace(r.min(), r.max(), 200)
+        ax.plot(x, np.exp(-x ** 2 / (2 * sig ** 2)) / (sig * math.sqrt(2 * math.pi)), "k-",
+                label=f"normal, sigma={sig:.3g}")
+        ax.set_xlabel("log passing time residual [-]")
+        ax.legend(fontsize=8)
+        save(fig, "fit_passing_sigma.png", "Passing times (log-normal)")
+    return made
+
+
+def _fmt(x):
+    if x is None:
+        return "-"
+    if isinstance(x, float) and math.isnan(x):
+        return "nan"
+    return f"{x:.4g}"
+
+
+def write_report(path, fits: dict, params_path: Path, sources: list[str], *,
+                 plots: bool = True) -> Path:
+    """report.md (tables of every estimate, notes) and PNGs next to it."""
+    out = Path(path).parent
+    lines = ["# Calibration report", "",
+             f"Parameter file: `{params_path.name}`. Sources: "
+             + ", ".join(f"`{s}`" for s in sources) + ".", "",
+             "Intervals are 95 %. Units: [m], [s], [Pa], [kg/s].", ""]
+    for name, fr in fits.items():
+        lines += [f"## {name}", "", f"n = {fr.n}" + (f". {fr.note}" if fr.note else ""), ""]
+        if fr.estimates:
+            lines += ["| quantity | value | se | 95 % CI | n | note |", "|---|---|---|---|---|---|"]
+            for en, e in fr.estimates.items():
+                ci = f"{_fmt(e.ci[0])} .. {_fmt(e.ci[1])}"
+                lines.append(f"| {en} | {_fmt(e.value)} {e.unit} | {_fmt(e.se)} | {ci} | {e.n} "
+                             f"| {e.note} |")
+            lines.append("")
+        if fr.params:
+            lines.append("Sets: " + ", ".join(f"`{s}.{k}`" for s, k in fr.params) + ".")
+            lines.append("")
+    if plots:
+        made = _plots(fits, out)
+        if made:
+            lines += ["## Figures", ""] + [f"![{t}]({n})" for t, n in made] + [""]
+    Path(path).write_text("\n".join(lines))
+    return Path(path)
