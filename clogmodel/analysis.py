@@ -112,9 +112,11 @@ def flow_rate_vs_height(record: Record, bin_width: float = 0.05,
 
 
 def flow_rate_vs_hard_near(record: Record, min_height: float = 0.0,
+                           max_height: float = math.inf,
                            threshold: float | None = None) -> pd.DataFrame:
     """Flow rate [kg/s] against the hard grains near the orifice (Fig. 6), over exits
-    at fill heights >= min_height [m]. Columns: hard_near, W [kg/s], grains."""
+    at fill heights in [min_height, max_height) [m]. Columns: hard_near, W [kg/s],
+    grains."""
     thr = _threshold(record, threshold)
     ex = record.exits
     t = ex["t"].to_numpy()
@@ -124,7 +126,7 @@ def flow_rate_vs_hard_near(record: Record, min_height: float = 0.0,
     near = ex["hard_near"].to_numpy()[1:]
     h = _height_at_exits(record)[1:]
     mass = exit_masses(record)[1:]
-    ok = (dt < thr) & (h >= min_height) & (near >= 0)
+    ok = (dt < thr) & (h >= min_height) & (h < max_height) & (near >= 0)
     df = pd.DataFrame({"hard_near": near[ok], "dt": dt[ok], "m": mass[ok]})
     g = df.groupby("hard_near")
     out = pd.DataFrame({"W": g["m"].sum() / g["dt"].sum(), "grains": g.size()})

@@ -4,6 +4,7 @@ Each figure is a mean over several seeds; the bands are the paper's wording ("of
 order of", "about", "nearly twice") turned into ranges, stated beside each test.
 """
 import numpy as np
+import pandas as pd
 import pytest
 
 from clogmodel import Scene, Silo, analysis as A, simulate_many
@@ -118,3 +119,37 @@ def test_flow_rate_falls_with_height_for_pure_flat_for_10_percent():
     assert pure.W.iloc[0] < 0.6 * pure.W.iloc[-1]
     assert pure.W.is_monotonic_increasing
     assert mix.W.max() / mix.W.min() < 1.25
+
+
+def test_hard_grains_near_the_orifice_lengthen_clogs():
+    """Fig. 8b: P(T > tau) of non-permanent clogs is shifted to longer times when hard
+    grains are in the first two shells above the orifice."""
+    recs = runs(0.011, 0.05, seeds=range(16))
+    near, far = [], []
+    for r in recs:
+        s = A.clog_survival(r, split_by_hard_near=True)
+        near.append(s["hard near"]["tau"].to_numpy())
+        far.append(s["no hard near"]["tau"].to_numpy())
+    near, far = np.concatenate(near), np.concatenate(far)
+    assert near.size > 50 and far.size > 50
+    assert np.median(near) > 1.3 * np.median(far)
+    from scipy import stats
+    assert stats.mannwhitneyu(near, far, alternative="greater").pvalue < 1e-3
+
+
+def test_many_hard_grains_near_the_orifice_slow_the_flow_at_high_fill():
+    """Fig. 6: above h = 37.5 cm the flow rate drops with more than 3 hard grains
+    within 5 d of the orifice; below, it does not."""
+    recs = runs(0.012, 0.10, seeds=range(4))
+    hi = pd.concat([A.flow_rate_vs_hard_near(r, min_height=0.375) for r in recs])
+
+    def split(df):
+        w = df.groupby(df["hard_near"] > 3).apply(
+            lambda g: np.average(g["W"], weights=g["grains"]), include_groups=False)
+        return w[False], w[True]
+    few, many = split(hi)
+    assert many < 0.95 * few
+    # below 37.5 cm no such decrease
+    lo = pd.concat([A.flow_rate_vs_hard_near(r, max_height=0.375) for r in recs])
+    few_lo, many_lo = split(lo)
+    assert many_lo / few_lo > 0.97
