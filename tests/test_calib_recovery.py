@@ -1,0 +1,129 @@
+"""Parameter recovery: records simulated with known parameters, fitted back.
+
+Each fit must put the truth inside its 95 % interval; the coverage tests check
+that those intervals are honest over repeated seeds. Seeds are explicit."""
+import numpy as np
+import pytest
+
+from clogmodel import Scene, Silo, default_params, simulate
+from clogmodel import physics
+from calibration.fits import (fit_arch_sizes, fit_beverloo, fit_blocking, fit_lateral_weight,
+                              fit_passing_sigma, fit_pressure, fit_release)
+
+BASE = default_params()
+TRUE_BLOCK = {"p_hyd_ref": 0.020, "p_hf_ref": 0.030, "pressure_scale": 1800.0,
+              "pressure_exponent": 5.0}
+
+
+def runs(seeds, scene=None, params=BASE):
+    return [simulate(scene or Scene(), params, seed=s) for s in seeds]
+
+
+@pytest.fixture(scope="module")
+def default_runs():
+    """Four 10,000-grain discharges of the paper's mixture with the built-in laws."""
+    return runs(range(4), params=BASE.with_changes({"flow": {"crowding": False}}))
+
+
+def test_blocking_law_recovered(default_runs):
+    f = fit_blocking(default_runs, BASE)
+    for key, truth in TRUE_BLOCK.items():
+        assert f[key].covers(truth), (key, f[key].value, f[key].ci)
+        assert f[key].ci[0] < f[key].value < f[key].ci[1]
+    assert f.data["pressure_law"] is True
+    assert f.params[("blocking", "pressure_dependence")] is True
+
+
+def test_orifice_length_recovered_across_orifices():
+    p = BASE.with_changes({"flow": {"crowding": False}})
+    recs = []
+    for i, D in enumerate((0.0105, 0.011, 0.0115, 0.012)):
+        recs += runs([10 + i, 20 + i], Scene(silo=Silo(orifice=D)), p)
+    f = fit_blocking(recs, BASE)
+    assert f["orifice_length"].covers(BASE.blocking.orifice_length), f["orifice_length"]
+    assert f["p_hf_ref"].covers(0.030) and f["p_hyd_ref"].covers(0.020)
+
+
+def _coverage(recs_for_seed, truths, seeds):
+    hits = {k: [] for k in truths}
+    for s in seeds:
+        f = fit_blocking(recs_for_seed(s), BASE)
+        for k, v in truths.items():
+            hits[k].append(f[k].covers(v))
+    return {k: float(np.mean(v)) for k, v in hits.items()}
+
+
+def test_coverage_constant_p():
+    """No pressure: each passage is Bernoulli(p) - the intervals must cover the truth
+    95 % of the time (40 cheap 3000-grain runs)."""
+    p = BASE.with_changes({"pressure": {"model": "none"}, "flow": {"crowding": False},
+                           "blocking": {"p_hyd_ref": 0.01, "p_hf_ref": 0.03}})
+    sc = Scene(grains=3000)
+    cov = _coverage(lambda s: [simulate(sc, p, seed=s)], {"p_hyd_ref": 0.01, "p_hf_ref": 0.03},
+                    range(500, 540))
+    for k, c in cov.items():
+        assert 0.85 <= c <= 1.0, (k, c)
+
+
+def test_coverage_pressure_law():
+    """The full pressure law, one 10,000-grain run per seed, 40 seeds."""
+    sc = Scene()
+    cov = _coverage(lambda s: [simulate(sc, BASE, seed=s)],
+                    {"p_hyd_ref": 0.020, "p_hf_ref": 0.030}, range(1000, 1040))
+    for k, c in cov.items():
+        assert 0.85 <= c <= 1.0, (k, c)
+
+
+def test_beverloo_recovered():
+    p = BASE.with_changes({"flow": {"crowding": False}})
+    recs = []
+    for i, D in enumerate((0.011, 0.012, 0.014, 0.017)):
+        recs += runs([40 + i], Scene(silo=Silo(orifice=D), x_hf=0.0, grains=6000), p)
+    f = fit_beverloo(recs, BASE)
+    fp = BASE.flow
+    for key, truth in (("beverloo_c", fp.beverloo_c), ("beverloo_k", fp.beverloo_k),
+                       ("softness_gain", fp.softness_gain)):
+        assert f[key].covers(truth), (key, f[key].value, f[key].ci)
+    assert f.data["reduced_chi2"] < 2
+
+
+def test_pressure_lengths_recovered():
+    recs = [simulate(Scene(x_hf=x, grains=3000), BASE, seed=1) for x in (0.0, 0.1, 0.3)]
+    f = fit_pressure(recs, BASE)
+    pp = BASE.pressure
+    assert f["screening_length_soft"].value == pytest.approx(pp.screening_length_soft, rel=1e-4)
+    assert f["screening_length_hard"].value == pytest.approx(pp.screening_length_hard, rel=1e-4)
+    assert f.params[("pressure", "model")] == "janssen"
+
+
+def test_hydrostatic_and_none_detected():
+    for model in ("hydrostatic", "none"):
+        p = BASE.with_changes({"pressure": {"model": model}})
+        f = fit_pressure([simulate(Scene(grains=2000), p, seed=2)], BASE)
+        assert f.params[("pressure", "model")] == model
+
+
+def test_arches_and_lateral_weight_recovered(default_runs):
+    f = fit_lateral_weight(default_runs, BASE)
+    assert f["lateral_weight"].covers(BASE.arch.lateral_weight), f["lateral_weight"]
+    a = fit_arch_sizes(default_runs, BASE)
+    truth = physics.arch_size_weights(Scene(), BASE.arch)
+    rho = round(Scene().silo.orifice / Scene().diameter, 4)
+    for j in range(5):
+        e = a[f"rho={rho:g},size={j + 2}"]
+        assert e.ci[0] - 1e-12 <= truth[j] <= e.ci[1] + 1e-12, (j, e, truth[j])
+    assert rho in a.params[("arch", "size_nodes")]
+
+
+def test_release_law_recovered():
+    recs = runs(range(10, 22), params=BASE.with_changes({"flow": {"crowding": False}}))
+    f = fit_release(recs, BASE)
+    lp = BASE.release
+    for key in ("permanent_soft", "permanent_per_hard", "scale", "hard_factor", "tail_exponent"):
+        assert f[key].covers(getattr(lp, key)), (key, f[key].value, f[key].ci)
+    assert f["hazard_ratio_hard_near"].ci[1] < 1  # hard grains near slow the release
+
+
+def test_passing_sigma_recovered(default_runs):
+    f = fit_passing_sigma(default_runs)
+    assert f["passing_sigma"].covers(BASE.flow.passing_sigma), f["passing_sigma"]
