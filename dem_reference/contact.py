@@ -1,0 +1,134 @@
+"""Pure Hertz-Mindlin pair laws (LIGGGHTS ``model hertz tangential history``).
+
+Every function here is a small ``@njit(cache=True)`` law of scalars: no arrays,
+no loops, no state. The loops that apply them live in :mod:`dem_reference.kernels`.
+SI units throughout: lengths [m], masses [kg], moduli [Pa], velocities [m/s],
+forces [N], times [s].
+
+The law (LIGGGHTS, Kloss et al. 2012)::
+
+    Y* = 1 / ((1-nu1^2)/Y1 + (1-nu2^2)/Y2)
+    G* = 1 / (2(2-nu1)(1+nu1)/Y1 + 2(2-nu2)(1+nu2)/Y2)
+    R* = R1 R2/(R1+R2),  m* = m1 m2/(m1+m2)
+    kn = 4/3 Y* sqrt(R* delta),   kt = 8 G* sqrt(R* delta)
+    beta = ln e / sqrt(ln^2 e + pi^2)
+    Sn = 2 Y* sqrt(R* delta),     St = 8 G* sqrt(R* delta)
+    gamma_n = -2 sqrt(5/6) beta sqrt(Sn m*),  gamma_t = -2 sqrt(5/6) beta sqrt(St m*)
+    F_n = kn delta + gamma_n v_app        (v_app: normal approach speed, > 0 closing)
+    F_t = -kt xi - gamma_t v_t,   |F_t| <= mu |F_n|  (spring xi rescaled when sliding)
+
+A wall is the limit R2 -> inf, m2 -> inf (pass ``inf``; see :func:`reduced`).
+The normal force is not clipped at zero (as in LIGGGHTS): the damping term makes
+it slightly attractive just before separation.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = ["effective_youngs", "effective_shear", "reduced", "damping_beta",
+           "hertz_coefficients", "normal_force", "tangential_force",
+           "rayleigh_time", "hertz_contact_time"]
+
+SQRT56 = math.sqrt(5.0 / 6.0)
+
+
+@njit(cache=True)
+def effective_youngs(y1, nu1, y2, nu2):
+    """Y* [Pa] of two materials (Young's moduli y [Pa], Poisson ratios nu)."""
+    return 1.0 / ((1.0 - nu1 * nu1) / y1 + (1.0 - nu2 * nu2) / y2)
+
+
+@njit(cache=True)
+def effective_shear(y1, nu1, y2, nu2):
+    """G* [Pa] of two materials (LIGGGHTS form)."""
+    return 1.0 / (2.0 * (2.0 - nu1) * (1.0 + nu1) / y1 + 2.0 * (2.0 - nu2) * (1.0 + nu2) / y2)
+
+
+@njit(cache=True)
+def reduced(a, b):
+    """a b / (a + b); ``b = inf`` gives ``a`` (a wall) [same unit as a]."""
+    if math.isinf(b):
+        return a
+    if math.isinf(a):
+        return b
+    return a * b / (a + b)
+
+
+@njit(cache=True)
+def damping_beta(e):
+    """beta = ln e / sqrt(ln^2 e + pi^2) [-] of a restitution e in (0, 1]."""
+    le = math.log(e)
+    return le / math.sqrt(le * le + math.pi * math.pi)
+
+
+@njit(cache=True)
+def hertz_coefficients(ystar, gstar, rstar, mstar, beta, delta):
+    """(kn [N/m], kt [N/m], gamma_n [kg/s], gamma_t [kg/s]) at overlap delta [m] > 0."""
+    sq = math.sqrt(rstar * delta)
+    kn = 4.0 / 3.0 * ystar * sq
+    kt = 8.0 * gstar * sq
+    sn = 2.0 * ystar * sq
+    gn = -2.0 * SQRT56 * beta * math.sqrt(sn * mstar)
+    gt = -2.0 * SQRT56 * beta * math.sqrt(kt * mstar)   # St = kt
+    return kn, kt, gn, gt
+
+
+@njit(cache=True)
+def normal_force(kn, gn, delta, v_app):
+    """Normal force magnitude [N] (> 0 repulsive): kn delta + gamma_n v_app.
+
+    delta: overlap [m]; v_app: approach speed along the normal [m/s] (> 0 closing)."""
+    return kn * delta + gn * v_app
+
+
+@njit(cache=True)
+def tangential_force(kt, gt, mu, fn, xi0, xi1, xi2, vt0, vt1, vt2):
+    """Mindlin spring + dashpot with a Coulomb cap.
+
+    kt [N/m], gt [kg/s], mu [-], fn: normal force [N]; xi: tangential spring
+    displacement [m] (already rotated into the tangent plane and incremented by
+    v_t dt); vt: tangential relative velocity [m/s] (of the first body relative to
+    the second at the contact point).
+
+    Returns (ft0, ft1, ft2, xi0, xi1, xi2, sliding): force on the first body [N],
+    the new spring [m] (rescaled so that -kt xi - gt vt equals the capped force
+    when sliding, as in LIGGGHTS) and 1 if the cap was active, else 0."""
+    f0 = -kt * xi0 - gt * vt0
+    f1 = -kt * xi1 - gt * vt1
+    f2 = -kt * xi2 - gt * vt2
+    fs = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    fmax = mu * abs(fn)
+    if fs > fmax:
+        if fs > 0.0 and kt > 0.0:
+            r = fmax / fs
+            f0 *= r
+            f1 *= r
+            f2 *= r
+            # spring consistent with the capped force: -kt xi - gt vt = f
+            xi0 = -(f0 + gt * vt0) / kt
+            xi1 = -(f1 + gt * vt1) / kt
+            xi2 = -(f2 + gt * vt2) / kt
+        else:
+            f0 = f1 = f2 = 0.0
+            xi0 = xi1 = xi2 = 0.0
+        return f0, f1, f2, xi0, xi1, xi2, 1
+    return f0, f1, f2, xi0, xi1, xi2, 0
+
+
+# -- time scales (plain Python: used by the setup, not in loops) --------------------
+
+def rayleigh_time(radius, density, youngs, poisson):
+    """LIGGGHTS Rayleigh time pi R sqrt(rho/G) / (0.1631 nu + 0.8766) [s].
+
+    radius [m], density [kg/m^3], youngs [Pa]; G = Y / (2 (1 + nu))."""
+    g = youngs / (2.0 * (1.0 + poisson))
+    return math.pi * radius * math.sqrt(density / g) / (0.1631 * poisson + 0.8766)
+
+
+def hertz_contact_time(mstar, rstar, ystar, speed):
+    """Elastic Hertz contact time 2.87 (m*^2 / (R* Y*^2 v))^(1/5) [s].
+
+    mstar [kg], rstar [m], ystar [Pa], speed: impact speed [m/s]."""
+    return 2.87 * (mstar * mstar / (rstar * ystar * ystar * speed)) ** 0.2

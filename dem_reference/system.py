@@ -1,0 +1,382 @@
+"""Python side of the DEM: settings, materials, the time-step limit, and
+:class:`System` (state + kernels for a set of grains in the quasi-2D cell).
+
+SI units throughout: [m], [s], [kg], [Pa], [N].
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from clogmodel.scene import Scene, SceneError, _check
+
+from . import kernels as K
+from .contact import (damping_beta, effective_shear, effective_youngs, hertz_contact_time,
+                      rayleigh_time)
+
+__all__ = ["DEMSettings", "DEMError", "DEMSettingsError", "System", "time_step_limit",
+           "materials_from_scene"]
+
+
+class DEMSettingsError(SceneError):
+    """A DEM setting outside its allowed range (one line)."""
+
+
+class DEMError(RuntimeError):
+    """A run that went unphysical: names the grain, its partner and the time."""
+
+    def __init__(self, message, grain=-1, partner=-1, t=math.nan, status=0):
+        super().__init__(message)
+        self.grain = grain
+        self.partner = partner
+        self.t = t
+        self.status = status
+
+
+@dataclass(frozen=True)
+class DEMSettings:
+    """Numerical settings of the DEM (SI units).
+
+    dt: time step [s]; None takes ``dt_safety`` times the stable limit
+        (:func:`time_step_limit`); a dt above the limit is refused.
+    dt_safety: fraction of the limit used when dt is None [-], in (0, 1].
+    impact_speed: reference impact speed of the Hertz contact-time criterion [m/s].
+    rayleigh_fraction: the limit is at most this fraction of the Rayleigh time [-].
+    collision_steps: the limit resolves the shortest Hertz contact in at least
+        this many steps [-].
+    skin: Verlet skin [m]; None: 0.2 d.
+    max_neighbors: slots per grain in the neighbour list.
+    max_overlap: largest allowed overlap / (R_i + R_j) (wall: / 2R) [-]; above it the
+        run stops with a :class:`DEMError`.
+    v_moving: a grain faster than this counts as moving (for the grain that
+        completed an arch) [m/s].
+    threads: numba threads (None: leave numba's setting); results do not depend on it.
+    """
+    dt: float | None = None
+    dt_safety: float = 1.0
+    impact_speed: float = 1.0
+    rayleigh_fraction: float = 0.2
+    collision_steps: float = 20.0
+    skin: float | None = None
+    max_neighbors: int = 32
+    max_overlap: float = 0.2
+    v_moving: float = 0.01
+    threads: int | None = None
+
+    def __post_init__(self):
+        f = "dem"
+        if self.dt is not None:
+            _check(f"{f}.dt", self.dt, 0, 1, lo_open=True, unit="s")
+        _check(f"{f}.dt_safety", self.dt_safety, 0, 1, lo_open=True)
+        _check(f"{f}.impact_speed", self.impact_speed, 0, 1e3, lo_open=True, unit="m/s")
+        _check(f"{f}.rayleigh_fraction", self.rayleigh_fraction, 0, 1, lo_open=True)
+        _check(f"{f}.collision_steps", self.collision_steps, 5, 1e6)
+        if self.skin is not None:
+            _check(f"{f}.skin", self.skin, 0, 1, lo_open=True, unit="m")
+        if not isinstance(self.max_neighbors, int) or not 4 <= self.max_neighbors <= 1000:
+            raise DEMSettingsError(f"dem.max_neighbors = {self.max_neighbors!r}: must be an "
+                                   "integer in [4, 1000]")
+        _check(f"{f}.max_overlap", self.max_overlap, 0, 1, lo_open=True)
+        _check(f"{f}.v_moving", self.v_moving, 0, 1e3, lo_open=True, unit="m/s")
+        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
+            raise DEMSettingsError(f"dem.threads = {self.threads!r}: must be a positive integer")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def materials_from_scene(scene: Scene) -> K.Materials:
+    """Pair and wall constants by species code (0 soft, 1 hard).
+
+    A wall has the Young's modulus and Poisson ratio of the grain touching it, and
+    R = m = inf; its friction is ``walls[name].friction`` for the plates and side
+    walls and ``bottom_friction`` for the bottom and the orifice edges."""
+    sp = scene.species
+    s = len(sp)
+    py = np.zeros((s, s))
+    pg = np.zeros((s, s))
+    pb = np.zeros((s, s))
+    pm = np.zeros((s, s))
+    for a in range(s):
+        for b in range(s):
+            A, B = sp[a], sp[b]
+            py[a, b] = effective_youngs(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
+                                        B.poisson_ratio)
+            pg[a, b] = effective_shear(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
+                                       B.poisson_ratio)
+            pp = scene.pair(A.name, B.name)
+            pb[a, b] = damping_beta(pp.restitution)
+            pm[a, b] = pp.friction
+    wy = np.array([effective_youngs(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
+                                    A.poisson_ratio) for A in sp])
+    wg = np.array([effective_shear(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
+                                   A.poisson_ratio) for A in sp])
+    wb = np.array([damping_beta(scene.walls[A.name].restitution) for A in sp])
+    wm = np.array([scene.walls[A.name].friction for A in sp])
+    wmb = np.array([scene.walls[A.name].bottom_friction for A in sp])
+    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb)
+
+
+def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings()) -> dict:
+    """The stable time step of a scene [s] and where it comes from.
+
+    limit = min(rayleigh_fraction * min_species dt_R, t_c_min / collision_steps),
+    dt_R the LIGGGHTS Rayleigh time, t_c_min the elastic Hertz contact time of the
+    stiffest contact (every species pair and every species with a wall) at
+    ``impact_speed``. Returns {"limit", "rayleigh", "contact_time", "stiffest"}."""
+    sp = scene.species
+    tr = min(rayleigh_time(A.radius, A.density, A.youngs_modulus, A.poisson_ratio) for A in sp)
+    best = (math.inf, "")
+    for a, A in enumerate(sp):
+        for B in sp[a:]:
+            ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
+                                  B.poisson_ratio)
+            rs = A.radius * B.radius / (A.radius + B.radius)
+            ms = A.mass * B.mass / (A.mass + B.mass)
+            tc = hertz_contact_time(ms, rs, ys, settings.impact_speed)
+            best = min(best, (tc, f"{A.name}-{B.name}"))
+        ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
+                              A.poisson_ratio)
+        tc = hertz_contact_time(A.mass, A.radius, ys, settings.impact_speed)
+        best = min(best, (tc, f"{A.name}-wall"))
+    limit = min(settings.rayleigh_fraction * tr, best[0] / settings.collision_steps)
+    return {"limit": limit, "rayleigh": tr, "contact_time": best[0], "stiffest": best[1]}
+
+
+def resolve_dt(scene: Scene, settings: DEMSettings) -> float:
+    """The time step to use [s]; refuses a requested dt above the stable limit."""
+    lim = time_step_limit(scene, settings)
+    if settings.dt is None:
+        return settings.dt_safety * lim["limit"]
+    if settings.dt > lim["limit"] * (1 + 1e-12):
+        raise DEMSettingsError(
+            f"dem.dt = {settings.dt!r}: must be in (0, {lim['limit']:.6g}] [s] (stable limit: "
+            f"min({settings.rayleigh_fraction:g} x Rayleigh time {lim['rayleigh']:.4g} s, "
+            f"Hertz contact time {lim['contact_time']:.4g} s of {lim['stiffest']} at "
+            f"{settings.impact_speed:g} m/s / {settings.collision_steps:g}))")
+    return float(settings.dt)
+
+
+class System:
+    """Grains in the quasi-2D cell of a scene, with the kernels to advance them.
+
+    scene: geometry (width, gap, orifice, gravity) and materials.
+    pos: (N, 3) centres [m]; species: (N,) codes 0 (soft) / 1 (hard);
+    vel, omega: (N, 3) [m/s], [rad/s] (default 0).
+    closed: orifice closed (bottom is a full plane) if True.
+    gravity: overrides scene.silo.gravity [m/s^2] (0 allowed, for collision tests).
+    y_exit: grains whose centre falls below it leave [m] (default -d).
+    top: upper end of the cell grid [m] (default: silo height); grains above share
+        the top row of cells (still correct, only slower).
+    """
+
+    def __init__(self, scene: Scene, pos, species, vel=None, omega=None, *,
+                 settings: DEMSettings = DEMSettings(), closed: bool = True,
+                 gravity: float | None = None, y_exit: float | None = None,
+                 top: float | None = None, bar_length: float = 0.04):
+        self.scene = scene
+        self.settings = settings
+        pos = np.array(pos, dtype=np.float64, ndmin=2)
+        n = pos.shape[0]
+        if pos.shape != (n, 3) or n < 1:
+            raise DEMSettingsError(f"pos: shape {pos.shape}, must be (N, 3) with N >= 1")
+        spc = np.asarray(species, dtype=np.int64).reshape(-1)
+        if spc.shape != (n,) or spc.min() < 0 or spc.max() > 1:
+            raise DEMSettingsError("species: must be N codes in {0 (soft), 1 (hard)}")
+        vel = np.zeros((n, 3)) if vel is None else np.array(vel, np.float64).reshape(n, 3)
+        omg = np.zeros((n, 3)) if omega is None else np.array(omega, np.float64).reshape(n, 3)
+        if not (np.isfinite(pos).all() and np.isfinite(vel).all() and np.isfinite(omg).all()):
+            raise DEMSettingsError("pos/vel/omega: must be finite")
+        sp = scene.species
+        rad = np.array([sp[c].radius for c in spc])
+        mass = np.array([sp[c].mass for c in spc])
+        self.dt = resolve_dt(scene, settings)
+        d = float(np.mean([s.diameter for s in sp]))
+        self.d = d
+        skin = settings.skin if settings.skin is not None else 0.2 * d
+        silo = scene.silo
+        g = silo.gravity if gravity is None else _check("gravity", gravity, 0, 1000,
+                                                         unit="m/s^2")
+        cell = 2.0 * rad.max() + skin
+        y0 = -2.0 * d
+        ytop = silo.height if top is None else top
+        nx = max(1, int(silo.width // cell))
+        ny = max(1, int((ytop - y0) // cell))
+        cell = max(cell, silo.width / nx)   # cells span the width exactly
+        xc = 0.5 * silo.width
+        self.config = K.Config(
+            width=silo.width, gap=silo.gap, xl=xc - 0.5 * silo.orifice,
+            xr=xc + 0.5 * silo.orifice, gravity=float(g), dt=self.dt, skin=float(skin),
+            cell=float(cell), nx=nx, ny=ny, y0=y0, closed=int(bool(closed)),
+            y_exit=float(-d if y_exit is None else y_exit),
+            max_overlap=settings.max_overlap, flush_accel=0.0, flush_radius=0.0,
+            bar_half=0.5 * bar_length, v_moving=settings.v_moving, near_radius=5.0 * d,
+            hard_code=1)
+        m = settings.max_neighbors
+        self.P = K.Particles(
+            pos=pos.copy(), vel=vel.copy(), omg=omg.copy(), frc=np.zeros((n, 3)),
+            trq=np.zeros((n, 3)), rad=rad, mass=mass, inertia=0.4 * mass * rad ** 2, spc=spc,
+            alive=np.ones(n, np.int64), moved=np.zeros(n), fbot=np.zeros(n), fbar=np.zeros(n),
+            err=np.zeros(n, np.int64), partner=np.full(n, -1, np.int64),
+            whist=np.zeros((n, K.N_WALLS, 3)))
+        self.NB = K.Neighbors(
+            idx=np.zeros((n, m), np.int64), cnt=np.zeros(n, np.int64), hist=np.zeros((n, m, 3)),
+            idx_old=np.zeros((n, m), np.int64), cnt_old=np.zeros(n, np.int64),
+            hist_old=np.zeros((n, m, 3)), xref=np.zeros((n, 3)),
+            head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64))
+        self.M = materials_from_scene(scene)
+        self.t = 0.0
+        self.ex_t = np.zeros(n)
+        self.ex_id = np.zeros(n, np.int64)
+        self.ex_near = np.zeros(n, np.int64)
+        self.counters = np.zeros(K.N_COUNTERS, np.int64)
+        self.acc = np.zeros(K.N_ACC)
+        self._check_inside()
+        self.refresh()
+
+    # -- state changes ------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.P.pos.shape[0]
+
+    def _threads(self):
+        if self.settings.threads is not None:
+            numba.set_num_threads(min(self.settings.threads, numba.config.NUMBA_NUM_THREADS))
+
+    def _check_inside(self):
+        P, C = self.P, self.config
+        a = P.alive == 1
+        x, y, z = P.pos[:, 0], P.pos[:, 1], P.pos[:, 2]
+        bad = a & ((x < 0) | (x > C.width) | (z < 0) | (z > C.gap)
+                   | ((y <= 0) & ((C.closed == 1) | (x <= C.xl) | (x >= C.xr))))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise DEMSettingsError(f"pos[{i}] = {P.pos[i].tolist()}: centre outside the cell")
+
+    def refresh(self):
+        """Rebuild the neighbour list and evaluate forces without advancing the
+        springs (after any change made from Python)."""
+        self._threads()
+        self.P.err[:] = 0
+        bad = K.build_neighbors(self.P, self.NB, self.config)
+        if bad >= 0:
+            self._raise(K.NEIGHBOR_OVERFLOW, bad, -1)
+        K.compute_forces(self.P, self.NB, self.M, self.config, 0.0, self.t)
+        self.counters[:] = np.where(np.arange(K.N_COUNTERS) == K.C_EXITS,
+                                    self.counters, self.counters * 0)
+        st = self.P.err.max()
+        if st:
+            i = int(np.flatnonzero(self.P.err)[0])
+            self._raise(int(self.P.err[i]), i, int(self.P.partner[i]))
+
+    def set_config(self, **changes):
+        """Change scalars of the run (e.g. closed=0, flush_accel=...)."""
+        self.config = self.config._replace(**changes)
+
+    def remove(self, ids):
+        """Take grains out of the silo (they are neither exits nor in the silo)."""
+        ids = np.asarray(ids, np.int64)
+        self.P.alive[ids] = 0
+        self.P.vel[ids] = 0.0
+        self.P.omg[ids] = 0.0
+        self.refresh()
+
+    # -- running ------------------------------------------------------------------
+    def _raise(self, status, i, partner):
+        what = K.STATUS_TEXT.get(status, f"status {status}")
+        P = self.P
+        if partner >= 0:
+            other = f"grain {partner}"
+        elif partner <= -1 and status in (K.OVERLAP, K.ESCAPED):
+            other = ("front plate", "back plate", "left wall", "right wall",
+                     "bottom left of the orifice", "bottom right of the orifice")[-1 - partner]
+        else:
+            other = ""
+        sp = self.scene.species[int(P.spc[i])].name
+        msg = (f"grain {i} ({sp}) at t = {self.t:.6g} s: {what}"
+               + (f" (with {other})" if other else "")
+               + f"; position {np.round(P.pos[i], 6).tolist()} m, velocity "
+               f"{np.round(P.vel[i], 4).tolist()} m/s, dt = {self.dt:.4g} s")
+        raise DEMError(msg, grain=i, partner=partner, t=self.t, status=status)
+
+    def step(self, nsteps: int):
+        """Advance nsteps time steps; raises DEMError on an unphysical state."""
+        nsteps = int(nsteps)
+        if nsteps <= 0:
+            return
+        self._threads()
+        self.counters[K.C_STATUS] = 0
+        done = K.advance(self.P, self.NB, self.M, self.config, nsteps, self.t, self.ex_t,
+                         self.ex_id, self.ex_near, self.counters, self.acc)
+        self.t += done * self.dt
+        st = int(self.counters[K.C_STATUS])
+        if st != 0:
+            self._raise(st, int(self.counters[K.C_BAD]), int(self.counters[K.C_PARTNER]))
+
+    def run_for(self, duration: float):
+        """Advance by duration [s] (rounded to whole steps)."""
+        self.step(int(round(duration / self.dt)))
+
+    # -- measurements ---------------------------------------------------------------
+    @property
+    def alive(self) -> np.ndarray:
+        return self.P.alive == 1
+
+    @property
+    def n_exits(self) -> int:
+        return int(self.counters[K.C_EXITS])
+
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy of the grains in the silo [J]."""
+        P, a = self.P, self.alive
+        return float(0.5 * np.sum(P.mass[a] * np.sum(P.vel[a] ** 2, 1))
+                     + 0.5 * np.sum(P.inertia[a] * np.sum(P.omg[a] ** 2, 1)))
+
+    def potential_energy(self) -> float:
+        """Gravitational energy m g y of the grains in the silo [J]."""
+        P, a = self.P, self.alive
+        return float(np.sum(P.mass[a] * self.config.gravity * P.pos[a, 1]))
+
+    def wall_overlaps(self) -> np.ndarray:
+        """(N, 6) overlap [m] of each grain with each wall (0 if none or gone):
+        front, back, left, right, bottom left and bottom right of the orifice."""
+        P, C = self.P, self.config
+        x, y, z = P.pos[:, 0], P.pos[:, 1], P.pos[:, 2]
+        R = P.rad
+        out = np.zeros((self.n, 6))
+        out[:, 0] = R - z
+        out[:, 1] = R - (C.gap - z)
+        out[:, 2] = R - x
+        out[:, 3] = R - (C.width - x)
+        if C.closed:
+            out[:, 4] = R - y
+        else:
+            for w, ex in ((4, np.minimum(x, C.xl)), (5, np.maximum(x, C.xr))):
+                out[:, w] = R - np.hypot(ex - x, np.minimum(y, 0.0) - y)
+        out[~self.alive] = 0.0
+        return np.clip(out, 0.0, None)
+
+    def elastic_energy(self) -> float:
+        """Hertz elastic energy 8/15 Y* sqrt(R*) delta^(5/2) of all contacts [J]."""
+        P, M = self.P, self.M
+        pairs = self.contacts()
+        e = 0.0
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            d = np.linalg.norm(P.pos[j] - P.pos[i], axis=1)
+            delta = P.rad[i] + P.rad[j] - d
+            rs = P.rad[i] * P.rad[j] / (P.rad[i] + P.rad[j])
+            ys = M.p_ystar[P.spc[i], P.spc[j]]
+            e += float(np.sum(8.0 / 15.0 * ys * np.sqrt(rs) * delta ** 2.5))
+        dw = self.wall_overlaps()
+        ys = M.w_ystar[P.spc]
+        e += float(np.sum(8.0 / 15.0 * ys[:, None] * np.sqrt(P.rad)[:, None] * dw ** 2.5))
+        return e
+
+    def contacts(self) -> np.ndarray:
+        """(n, 2) int64 grain pairs i < j in contact now."""
+        return K.contact_pairs(self.P, self.NB)
