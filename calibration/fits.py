@@ -100,7 +100,8 @@ def _base(base: Params | None) -> Params:
 
 
 def _log_ci(logv: float, se: float) -> tuple[float, float]:
-    return (math.exp(logv - Z * se), math.exp(logv + Z * se))
+    with np.errstate(over="ignore"):
+        return (float(np.exp(logv - Z * se)), float(np.exp(logv + Z * se)))
 
 
 def _zero_event_ub(n: int, level: float = LEVEL) -> tuple[float, float]:
@@ -878,6 +879,14 @@ def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
     res.data["theta"] = th
     for i, nm in enumerate(names):
         v, s = th[i], se[i]
+        if not math.isfinite(s) or s > 3.0:
+            key = {"logit_perm_soft": "permanent_soft", "logit_perm_hard": "permanent_per_hard",
+                   "log_scale": "scale", "log_hard_factor": "hard_factor",
+                   "log_alpha": "tail_exponent"}[nm]
+            res.estimates[key] = _unidentified(len(d), "s" if key == "scale" else "",
+                                               "flat likelihood (se > 3 on the log scale)")
+            res.add_note(f"{key} not identified by these durations (kept).")
+            continue
         if nm.startswith("logit"):
             key = "permanent_soft" if nm == "logit_perm_soft" else "permanent_per_hard"
             p = 1 / (1 + math.exp(-v))
