@@ -225,7 +225,9 @@ def experiment_record(mass: pd.DataFrame, clogs: pd.DataFrame | None = None,
         clogs_from = "stops"
     else:
         c = clogs.copy()
-        n_out = np.searchsorted(te, c["start"].to_numpy(), side="right")
+        st = c["start"].to_numpy(float)
+        # exits at the clog's start (to rounding of the mass curve) came before it
+        n_out = np.searchsorted(te, st + 1e-9 * np.maximum(np.abs(st), 1.0), side="right")
         clogs_from = "file"
     still = c["end"].isna().to_numpy()
     end = np.where(still, t_end, c["end"].to_numpy(float))

@@ -169,3 +169,28 @@ def test_cli_experiment_and_bad_input(tmp_path, capsys):
     assert "bad.csv:3: column 'm'" in err and "Traceback" not in err
     assert not (tmp_path / "b.toml").exists()
     assert main(["calibrate", str(tmp_path / "nope"), "--out", str(tmp_path / "c.toml")]) == 2
+
+
+def test_experiment_with_clogs_file(tmp_path):
+    """Mass curve + clogs file of the significant clogs (>= 1 s): the release fit uses
+    the arch columns and the left truncation at 1 s."""
+    recs = [simulate(Scene(), BASE, seed=s) for s in range(20, 32)]
+    exps = []
+    for i, rec in enumerate(recs):
+        c = rec.clogs[(rec.clogs["duration"] >= 1.0)]
+        cl = pd.DataFrame({"start": c["start"], "end": c["end"], "arch_size": c["arch_size"],
+                           "arch_hard": c["arch_hard"], "shell_hard": c["shell_hard"],
+                           "flushed": (c["ended"] == "flushed").astype(int)})
+        cp = tmp_path / f"clogs{i}.csv"
+        cl.to_csv(cp, index=False)
+        mass = read_mass_csv(_mass_csv_from(rec, tmp_path / f"mass{i}.csv"))
+        ex = experiment_record(mass, read_clogs_csv(cp), rec.scene, BASE)
+        assert len(ex.clogs) == len(c)
+        np.testing.assert_array_equal(ex.clogs["n_out"], c["n_out"])
+        exps.append(ex)
+    f = fit_release(exps, BASE)
+    assert "left-truncated" in f.note
+    lp = BASE.release
+    for key in ("permanent_soft", "permanent_per_hard", "scale", "hard_factor",
+                "tail_exponent"):
+        assert f[key].covers(getattr(lp, key)), (key, f[key])
