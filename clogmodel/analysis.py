@@ -241,13 +241,19 @@ def thomas_durian(sizes) -> dict:
 
 
 def summary(record: Record, threshold: float | None = None) -> dict:
-    """Headline statistics of one discharge (what ``clog run`` prints)."""
+    """Headline statistics of one discharge (what ``clog run`` prints): counts, times
+    [s], shares [-], ``flow_rate`` = mass out / time spent flowing (stops below the
+    threshold only) [kg/s]."""
     thr = _threshold(record, threshold)
     sig = significant_clogs(record, thr)
     sizes = avalanche_sizes(record, thr)
     hx = hard_fraction_in_arches(record, threshold=thr)
     pr = p_ratio_eq2(record, threshold=thr)
     n_sig = len(sig)
+    dt = np.diff(record.exits["t"].to_numpy())
+    flowing = dt < thr
+    flow = (float(exit_masses(record)[1:][flowing].sum() / dt[flowing].sum())
+            if flowing.any() and dt[flowing].sum() > 0 else math.nan)
     return {
         "engine": record.engine,
         "seed": record.seed,
@@ -265,5 +271,6 @@ def summary(record: Record, threshold: float | None = None) -> dict:
         "X_hf_ci": hx["ci"],
         "p_ratio_eq2": pr["ratio"],
         "p_ratio_ci": pr["ci"],
+        "flow_rate": flow,
         "wall_time": record.meta.get("wall_time", math.nan),
     }

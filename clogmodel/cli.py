@@ -101,6 +101,41 @@ def cmd_run(args) -> int:
     return 0
 
 
+SWEEP_EPILOG = """\
+A sweep file names a base scene and a [grid] or [random] design over any dotted
+scene/model key, with repetitions (see clogmodel/sweep.py or examples/sweep.toml).
+Results stream into DIR/results/*.parquet as runs finish; run the same command again
+to continue a sweep that was stopped: finished runs are not recomputed.
+
+On a cluster: start `dask scheduler` on one machine, `dask worker tcp://HOST:8786` on
+each worker machine (pip install distributed, and this package, on all of them), then
+`clog sweep SWEEP.toml --out DIR --scheduler tcp://HOST:8786`.
+
+`clog sweep plot DIR` draws the standard views into DIR/plots/.
+"""
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import load_sweep, run_sweep
+    if args.sweep == "plot":
+        from .sweep_plot import plot_sweep
+        if args.out is None:
+            raise SceneError("clog sweep plot DIR: give the sweep directory as --out DIR or "
+                             "as the second argument")
+        for p in plot_sweep(args.out):
+            print(p)
+        return 0
+    sweep = load_sweep(args.sweep)
+    if args.out is None:
+        raise SceneError("--out DIR is required (the results directory)")
+    t0 = time.perf_counter()
+    res = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,
+                    progress=not args.quiet)
+    print(f"clog sweep: {len(res)} runs of {sweep.n_runs} in {args.out}/results "
+          f"({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     parser = argparse.ArgumentParser(
@@ -117,6 +152,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR", help="record directory (default runs/<timestamp>)")
     run.add_argument("--no-plot", action="store_true", help="skip discharge.png")
     run.set_defaults(func=cmd_run)
+    sw = sub.add_parser("sweep", help="many discharges over a grid of parameters",
+                        description="Run a what-if sweep of the reduced model on all cores "
+                        "or a dask cluster; or `clog sweep plot DIR`.",
+                        epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sw.add_argument("sweep", metavar="SWEEP.toml|plot", help="sweep file, or 'plot'")
+    sw.add_argument("dir", nargs="?", metavar="DIR", help="with 'plot': the sweep directory")
+    sw.add_argument("--out", metavar="DIR", help="results directory")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler")
+    sw.add_argument("--workers", type=int, metavar="N", help="local threads (default: cores)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
     for mod in PLUGINS:
         try:
             m = importlib.import_module(mod)
@@ -137,6 +183,8 @@ def main(argv=None) -> int:
     if getattr(args, "seed", 0) is not None and getattr(args, "seed", 0) < 0:
         print(f"clog: error: --seed {args.seed}: must be a non-negative integer", file=sys.stderr)
         return 2
+    if getattr(args, "command", None) == "sweep" and args.dir and args.out is None:
+        args.out = args.dir
     try:
         return int(args.func(args) or 0)
     except SceneError as e:

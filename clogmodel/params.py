@@ -256,10 +256,10 @@ PARAM_SECTIONS = tuple(_CLASSES)
 def params_from_dict(d: Mapping, base: Params | None = None) -> Params:
     """{section: {key: value}} -> Params; missing keys come from ``base`` (default:
     the built-in parameters). Unknown sections or keys raise SceneError."""
-    if base is None and not _DEFAULT:
-        base_d: dict = {}
-    else:
-        base_d = (base or default_params()).to_dict()
+    return _from_dict(d, (base or default_params()).to_dict())
+
+
+def _from_dict(d: Mapping, base_d: Mapping) -> Params:
     out = {}
     for sec in d:
         if sec not in _CLASSES:
@@ -288,5 +288,5 @@ def default_params() -> Params:
     """The built-in parameters (``clogmodel/data/default_params.toml``)."""
     if not _DEFAULT:
         text = resources.files("clogmodel").joinpath("data/default_params.toml").read_text()
-        _DEFAULT.append(params_from_dict(tomllib.loads(text)))
+        _DEFAULT.append(_from_dict(tomllib.loads(text), {}))
     return _DEFAULT[0]

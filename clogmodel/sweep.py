@@ -1,0 +1,274 @@
+"""What-if sweeps: many discharges over a grid or a random design of scene and model
+parameters, on all local cores or on a dask.distributed cluster.
+
+A sweep file (TOML)::
+
+    [sweep]
+    seed = 42               # the sweep's seed; each run's seed derives from it and the point
+    repetitions = 10        # seeds per point
+    scene = "scene.toml"    # optional base scene file, relative to the sweep file
+    engine = "clogmodel"    # the reduced model (the DEM engine is not yet available here)
+
+    [base]                  # optional: any scene/model values, as in a scene file
+    fill.grains = 10000
+
+    [grid]                  # full factorial over dotted keys ...
+    "silo.orifice" = [0.011, 0.012, 0.013]
+    "mixture.x_hf" = [0.0, 0.05, 0.10]
+
+    [random]                # ... or n points drawn uniformly in [lo, hi] per key
+    n = 200
+    "silo.orifice" = [0.0105, 0.014]
+
+Results stream into ``OUT/results/part-*.parquet`` (one row per run: point, repetition,
+seed, the parameters, summary statistics) as chunks finish; running the same command
+again skips the runs already there, so a killed sweep continues where it stopped.
+A run's seed depends only on the sweep seed, the point's parameter values and the
+repetition, so results do not depend on where or in which order they ran.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import time
+import tomllib
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .scene import SceneError
+
+__all__ = ["Sweep", "load_sweep", "run_sweep", "read_results", "run_seed", "SUMMARY_COLUMNS"]
+
+SUMMARY_COLUMNS = ("grains_out", "t_end", "clogs", "clogs_all", "released_share", "flushed",
+                   "avalanches", "mean_avalanche", "X_hf", "p_ratio_eq2", "flow_rate",
+                   "wall_time")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep: base settings (nested dict in the scene-file layout), the points (each
+    a dict of dotted key -> value), repetitions, the sweep seed and the engine."""
+    base: dict
+    points: tuple
+    repetitions: int = 1
+    seed: int = 0
+    engine: str = "clogmodel"
+    keys: tuple = field(default=())
+
+    def point_key(self, i: int) -> str:
+        return json.dumps(self.points[i], sort_keys=True)
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.points) * self.repetitions
+
+
+def run_seed(sweep_seed: int, point_key: str, repetition: int) -> int:
+    """The seed of one run: a function of the sweep seed, the point and the repetition."""
+    ss = np.random.SeedSequence([sweep_seed, zlib.crc32(point_key.encode()), repetition])
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def _dotted_to_nested(d: dict) -> dict:
+    """{"silo.orifice": 0.012} -> {"silo": {"orifice": 0.012}}"""
+    out: dict = {}
+    for key, v in d.items():
+        parts = key.split(".")
+        if len(parts) < 2:
+            raise SceneError(f"{key}: a sweep key must be section.key (e.g. silo.orifice)")
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = v
+    return out
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in a.items()}
+    for k, v in b.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def load_sweep(path) -> Sweep:
+    """Read and validate a sweep file (every point is checked to build a valid scene)."""
+    path = Path(path)
+    try:
+        d = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: not valid TOML ({e})") from None
+    for k in d:
+        if k not in ("sweep", "base", "grid", "random"):
+            raise SceneError(f"{k}: unknown section of a sweep file (sweep, base, grid, random)")
+    s = d.get("sweep", {})
+    for k in s:
+        if k not in ("seed", "repetitions", "scene", "engine"):
+            raise SceneError(f"sweep.{k}: unknown key (seed, repetitions, scene, engine)")
+    seed, reps = s.get("seed", 0), s.get("repetitions", 1)
+    if not isinstance(seed, int) or seed < 0:
+        raise SceneError(f"sweep.seed = {seed!r}: must be a non-negative integer")
+    if not isinstance(reps, int) or reps < 1:
+        raise SceneError(f"sweep.repetitions = {reps!r}: must be a positive integer")
+    engine = s.get("engine", "clogmodel")
+    if engine not in ("clogmodel",):
+        raise SceneError(f"sweep.engine = {engine!r}: only 'clogmodel' is supported so far")
+    base = {}
+    if "scene" in s:
+        scene_path = (path.parent / s["scene"])
+        try:
+            base = tomllib.loads(scene_path.read_text())
+        except FileNotFoundError:
+            raise SceneError(f"sweep.scene = {s['scene']!r}: no such file") from None
+    base = _merge(base, d.get("base", {}))
+    if "grid" in d and "random" in d:
+        raise SceneError("give [grid] or [random], not both")
+    if "grid" in d:
+        g = d["grid"]
+        keys = tuple(g)
+        for k, v in g.items():
+            if not isinstance(v, list) or not v:
+                raise SceneError(f"grid.{k} = {v!r}: must be a non-empty list of values")
+        points = tuple(dict(zip(keys, combo)) for combo in itertools.product(*g.values()))
+    elif "random" in d:
+        r = dict(d["random"])
+        n = r.pop("n", None)
+        if not isinstance(n, int) or n < 1:
+            raise SceneError(f"random.n = {n!r}: must be a positive integer")
+        keys = tuple(r)
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED]))
+        cols = {}
+        for k, v in r.items():
+            if not (isinstance(v, list) and len(v) == 2 and all(
+                    isinstance(x, (int, float)) for x in v) and v[0] <= v[1]):
+                raise SceneError(f"random.{k} = {v!r}: must be [low, high]")
+            cols[k] = rng.uniform(v[0], v[1], n)
+        points = tuple({k: float(cols[k][i]) for k in keys} for i in range(n))
+    else:
+        keys, points = (), ({},)
+    sweep = Sweep(base=base, points=points, repetitions=reps, seed=seed, engine=engine,
+                  keys=keys)
+    for i, p in enumerate(sweep.points):  # fail now, not on a worker in an hour
+        try:
+            _build(sweep.base, p)
+        except SceneError as e:
+            raise SceneError(f"sweep point {i} {sweep.point_key(i)}: {e}") from None
+    return sweep
+
+
+def _build(base: dict, point: dict):
+    from .config import build
+    return build(_merge(base, _dotted_to_nested(point)))
+
+
+def _run_chunk(base: dict, tasks: list) -> list[dict]:
+    """Run a chunk of (point index, point, repetition, seed) tasks; one row each."""
+    from .analysis import summary
+    from .model import simulate
+    rows = []
+    for i, point, rep, seed in tasks:
+        scene, params = _build(base, point)
+        s = summary(simulate(scene, params, seed))
+        row = {"point": i, "repetition": rep, "seed": seed,
+               "point_key": json.dumps(point, sort_keys=True)}
+        row.update(point)
+        row.update({k: s[k] for k in SUMMARY_COLUMNS})
+        rows.append(row)
+    return rows
+
+
+def read_results(out_dir) -> pd.DataFrame:
+    """All rows written so far by a sweep into ``out_dir``."""
+    parts = sorted((Path(out_dir) / "results").glob("part-*.parquet"))
+    if not parts:
+        return pd.DataFrame()
+    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+
+
+class _Writer:
+    """Buffers rows and writes them as atomic Parquet parts."""
+
+    def __init__(self, out_dir: Path, every_s: float = 2.0, every_rows: int = 5000):
+        self.dir = out_dir / "results"
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.rows: list = []
+        self.last = time.monotonic()
+        self.every_s, self.every_rows = every_s, every_rows
+        self.n = len(list(self.dir.glob("part-*.parquet")))
+
+    def add(self, rows):
+        self.rows.extend(rows)
+        if len(self.rows) >= self.every_rows or time.monotonic() - self.last > self.every_s:
+            self.flush()
+
+    def flush(self):
+        if not self.rows:
+            return
+        name = f"part-{self.n:06d}-{os.getpid()}.parquet"
+        tmp = self.dir / f".{name}.tmp"
+        pd.DataFrame(self.rows).to_parquet(tmp, index=False)
+        os.replace(tmp, self.dir / name)
+        self.n += 1
+        self.rows = []
+        self.last = time.monotonic()
+
+
+def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: int | None = None,
+              chunk: int = 64, progress: bool = True) -> pd.DataFrame:
+    """Run every (point, repetition) of ``sweep`` not yet in ``out_dir``; returns all
+    results. ``scheduler``: address of a dask.distributed scheduler (else local threads,
+    ``workers`` of them, default all cores)."""
+    from tqdm.auto import tqdm
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    spec = {"seed": sweep.seed, "repetitions": sweep.repetitions, "engine": sweep.engine,
+            "base": sweep.base, "points": list(sweep.points)}
+    spec_path = out_dir / "sweep.json"
+    if spec_path.exists():
+        old = json.loads(spec_path.read_text())
+        if old != json.loads(json.dumps(spec)):
+            raise SceneError(f"{out_dir}: holds a different sweep; use another --out")
+    else:
+        spec_path.write_text(json.dumps(spec, indent=1))
+    done = read_results(out_dir)
+    done_keys = set(zip(done["point_key"], done["repetition"])) if len(done) else set()
+    tasks = []
+    for i in range(len(sweep.points)):
+        key = sweep.point_key(i)
+        for rep in range(sweep.repetitions):
+            if (key, rep) not in done_keys:
+                tasks.append((i, sweep.points[i], rep, run_seed(sweep.seed, key, rep)))
+    chunks = [tasks[j:j + chunk] for j in range(0, len(tasks), chunk)]
+    writer = _Writer(out_dir)
+    bar = tqdm(total=sweep.n_runs, initial=sweep.n_runs - len(tasks), disable=not progress,
+               desc="sweep", unit="run")
+    try:
+        if scheduler:
+            from distributed import Client, as_completed
+            with Client(scheduler) as client:
+                futures = [client.submit(_run_chunk, sweep.base, c, pure=False) for c in chunks]
+                for fut in as_completed(futures):
+                    rows = fut.result()
+                    writer.add(rows)
+                    bar.update(len(rows))
+        else:
+            from concurrent.futures import ThreadPoolExecutor, as_completed as done_iter
+            with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+                futures = [pool.submit(_run_chunk, sweep.base, c) for c in chunks]
+                for fut in done_iter(futures):
+                    rows = fut.result()
+                    writer.add(rows)
+                    bar.update(len(rows))
+    finally:
+        writer.flush()  # what finished is kept, whatever stopped us
+        bar.close()
+    return read_results(out_dir)

@@ -1,0 +1,91 @@
+"""Sweeps: reproducible seeds, resume without recomputing, the dask path."""
+import pandas as pd
+import pytest
+
+from clogmodel import SceneError
+from clogmodel.cli import main
+from clogmodel.sweep import load_sweep, read_results, run_seed, run_sweep
+
+SWEEP = """
+[sweep]
+seed = 7
+repetitions = 3
+[base]
+fill = {grains = 1500}
+[grid]
+"silo.orifice" = [0.011, 0.012]
+"mixture.x_hf" = [0.0, 0.1]
+"""
+
+
+def _key(df):
+    return df.sort_values(["point_key", "repetition"]).reset_index(drop=True).drop(
+        columns=["wall_time"])
+
+
+@pytest.fixture
+def sweep_file(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(SWEEP)
+    return p
+
+
+def test_grid_and_seeds_do_not_depend_on_workers(sweep_file, tmp_path):
+    sw = load_sweep(sweep_file)
+    assert len(sw.points) == 4 and sw.n_runs == 12
+    a = run_sweep(sw, tmp_path / "a", workers=1, chunk=1, progress=False)
+    b = run_sweep(sw, tmp_path / "b", workers=2, chunk=5, progress=False)
+    pd.testing.assert_frame_equal(_key(a), _key(b))
+    assert a["seed"].nunique() == 12
+    assert run_seed(7, sw.point_key(0), 0) == run_seed(7, sw.point_key(0), 0)
+
+
+def test_resume_does_not_recompute(sweep_file, tmp_path):
+    sw = load_sweep(sweep_file)
+    out = tmp_path / "r"
+    partial = run_sweep(sw, tmp_path / "full", progress=False)
+    # write the first 5 rows as if the sweep had been killed, then run again
+    (out / "results").mkdir(parents=True)
+    import json
+    (out / "sweep.json").write_text((tmp_path / "full" / "sweep.json").read_text())
+    done = _key(partial).head(5)
+    done.assign(wall_time=-1.0).to_parquet(out / "results" / "part-000000-1.parquet")
+    res = run_sweep(sw, out, progress=False)
+    assert len(res) == 12
+    assert (res["wall_time"] == -1.0).sum() == 5            # the 5 were not rerun
+    pd.testing.assert_frame_equal(_key(res), _key(partial))  # and the rest agree
+    json.loads((out / "sweep.json").read_text())
+
+
+def test_a_different_sweep_in_the_same_directory_is_refused(sweep_file, tmp_path):
+    run_sweep(load_sweep(sweep_file), tmp_path / "o", progress=False)
+    sweep_file.write_text(SWEEP.replace("seed = 7", "seed = 8"))
+    with pytest.raises(SceneError, match="different sweep"):
+        run_sweep(load_sweep(sweep_file), tmp_path / "o", progress=False)
+
+
+def test_bad_points_fail_before_running(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('[grid]\n"silo.orifice" = [0.011, -0.01]\n')
+    with pytest.raises(SceneError, match="sweep point 1.*silo.orifice = -0.01"):
+        load_sweep(p)
+
+
+def test_dask_cluster_gives_the_same_rows(sweep_file, tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed not installed")
+    sw = load_sweep(sweep_file)
+    local = run_sweep(sw, tmp_path / "local", progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        remote = run_sweep(sw, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                           chunk=4, progress=False)
+    pd.testing.assert_frame_equal(_key(local), _key(remote))
+
+
+def test_cli_sweep_and_plot(sweep_file, tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--quiet"]) == 0
+    assert len(read_results(out)) == 12
+    assert main(["sweep", "plot", str(out)]) == 0
+    assert (out / "plots" / "avalanche_D_xhf.png").exists()
+    assert (out / "plots" / "flow_vs_D.png").exists()
