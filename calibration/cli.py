@@ -87,3 +87,14 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FITTED.toml", help="parameter file to write")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     p.set_defaults(func=cmd_calibrate)
+    from .validate import cmd_validate
+    v = sub.add_parser("validate", help="compare records with the model at fitted parameters",
+                       description="Run the model on each record's scene with PARAMS.toml and "
+                       "compare avalanche sizes (KS), X_hf in arches (binomial interval) and "
+                       "clog durations (log-rank) at the 5 %% level. Exit 0: all pass, 1: a "
+                       "failure, 2: bad input.")
+    v.add_argument("params", metavar="PARAMS.toml", help="fitted parameter file")
+    v.add_argument("rundirs", nargs="+", metavar="RUNDIR", help="record directories")
+    v.add_argument("--seeds", type=int, default=5, help="model runs per record (default 5)")
+    v.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    v.set_defaults(func=cmd_validate)
