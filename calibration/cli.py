@@ -57,7 +57,7 @@ def cmd_calibrate(args) -> int:
     out = Path(args.out)
     fits = calibrate(records, base)
     out.parent.mkdir(parents=True, exist_ok=True)
-    params = write_toml(out, fits, base, sources)
+    write_toml(out, fits, base, sources)
     rep = write_report(out.with_name("report.md"), fits, out, sources, plots=not args.no_plot)
     b = fits["blocking"]
     print(f"clog calibrate: {len(records)} record(s) -> {out}")
@@ -67,7 +67,6 @@ def cmd_calibrate(args) -> int:
             print(f"  {key:<16} {e.value:.4g}  (95 % CI {e.ci[0]:.4g} .. {e.ci[1]:.4g})"
                   + (f"  {e.note}" if e.upper_bound is not None or not e.identified else ""))
     print(f"  report           {rep}")
-    _ = params
     return 0
 
 

@@ -274,7 +274,10 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
             for nm, key, unit in (("log_pc", "pressure_scale", "Pa"),
                                   ("log_n", "pressure_exponent", "")):
                 v, s = kw[nm], skw[nm]
-                est[key] = Estimate(math.exp(v), math.exp(v) * s, _log_ci(v, s), k_s, unit)
+                est[key] = Estimate(math.exp(v), math.exp(v) * s, _log_ci(v, s), k_s, unit,
+                                    "Wald interval; under-covers with one run (about 0.8 "
+                                    "measured for the exponent)" if key == "pressure_exponent"
+                                    else "")
         if "log_p_hf" in kw:
             c, sc = kw["log_p_hf"], skw["log_p_hf"]
             est["p_hf_ref"] = Estimate(math.exp(c), math.exp(c) * sc, _log_ci(c, sc), k_h, "",
