@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .scene import SceneError
 
-PLUGINS = ("dem_reference.cli", "calibration.cli")
+PLUGINS = ("dem_reference.cli", "calibration.cli", "paper.report")
 
 RUN_EPILOG = """\
 examples:
