@@ -1,0 +1,182 @@
+"""The Scene as a LIGGGHTS 3.8 input deck (the paper's own DEM code).
+
+:func:`write_deck` writes ``in.silo`` and ``bottom.stl`` (the bottom plate with its
+centred slit) for any :class:`clogmodel.Scene`, so a user can rerun our scene in
+LIGGGHTS: materials per species, walls, insertion, settling with the orifice
+plugged, then discharge with grains removed below the plate. ``liggghts -in in.silo``
+runs it (``mpirun --allow-run-as-root -np 2 liggghts -in in.silo`` on two ranks).
+
+Atom types: 1 = soft species, 2 = hard species, 3 = front/back plates and side walls,
+4 = bottom plate, orifice edges and the plug. LIGGGHTS takes a wall's elastic
+constants from its type; walls get the hard species' Young's modulus and Poisson
+ratio. Wall friction and restitution per species come from ``scene.walls`` (type 3:
+``friction``, type 4: ``bottom_friction``).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from clogmodel import Scene
+
+__all__ = ["write_deck", "liggghts_timestep_limit", "DeckSettings"]
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class DeckSettings:
+    """dt: timestep [s]; skin: neighbour skin [m]; settle_time: settling with the
+    orifice plugged [s]; discharge_time: discharge after the plug is removed [s];
+    thermo_every: steps between log lines; dump_every: steps between dumps (0: none)."""
+    dt: float = 1e-5
+    skin: float = 1e-3
+    settle_time: float = 1.0
+    discharge_time: float = 1.0
+    thermo_every: int = 1000
+    dump_every: int = 0
+
+
+def _is_prime(n: int) -> bool:
+    if n < 2:
+        return False
+    for p in range(2, int(math.isqrt(n)) + 1):
+        if n % p == 0:
+            return False
+    return True
+
+
+def _prime_seed(seed: int, k: int) -> int:
+    """LIGGGHTS wants prime seeds > 10000: the k-th prime from a seed-dependent start."""
+    n = 10007 + (seed * 7919 + k * 104729) % 10_000_000
+    while not _is_prime(n):
+        n += 1
+    return n
+
+
+def liggghts_timestep_limit(scene: Scene) -> float:
+    """Rayleigh time of the stiffest species [s] (LIGGGHTS warns above 20-30 % of it):
+    pi R sqrt(rho/G) / (0.1631 nu + 0.8766), G = Y / (2 (1 + nu))."""
+    out = math.inf
+    for s in scene.species:
+        G = s.youngs_modulus / (2 * (1 + s.poisson_ratio))
+        out = min(out, math.pi * s.radius * math.sqrt(s.density / G)
+                  / (0.1631 * s.poisson_ratio + 0.8766))
+    return out
+
+
+def _bottom_stl(scene: Scene) -> str:
+    W, gap, D = scene.silo.width, scene.silo.gap, scene.silo.orifice
+    a, b = 0.5 * (W - D), 0.5 * (W + D)
+    tris = []
+    for x0, x1 in ((0.0, a), (b, W)):
+        if x1 <= x0:
+            continue
+        p = [(x0, 0.0, 0.0), (x1, 0.0, 0.0), (x1, 0.0, gap), (x0, 0.0, gap)]
+        tris += [(p[0], p[1], p[2]), (p[0], p[2], p[3])]
+    lines = ["solid bottom"]
+    for t in tris:
+        lines.append("  facet normal 0 1 0\n    outer loop")
+        lines += [f"      vertex {x:.9g} {y:.9g} {z:.9g}" for x, y, z in t]
+        lines.append("    endloop\n  endfacet")
+    lines.append("endsolid bottom")
+    return "\n".join(lines) + "\n"
+
+
+def write_deck(scene: Scene, out_dir, seed: int = 0,
+               settings: DeckSettings = DeckSettings()) -> Path:
+    """Write ``in.silo`` and ``bottom.stl`` for ``scene`` into ``out_dir``; returns the
+    deck's path. SI units throughout; the timestep is refused above the Rayleigh limit."""
+    from clogmodel.scene import SceneError
+    limit = liggghts_timestep_limit(scene)
+    if settings.dt > limit:
+        raise SceneError(f"dt = {settings.dt:g}: above the Rayleigh limit {limit:.3g} s of the "
+                         "stiffest species")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bottom.stl").write_text(_bottom_stl(scene))
+    soft, hard = scene.species
+    s = scene.silo
+    types = [soft, hard]
+    Y = [soft.youngs_modulus, hard.youngs_modulus, hard.youngs_modulus, hard.youngs_modulus]
+    nu = [soft.poisson_ratio, hard.poisson_ratio, hard.poisson_ratio, hard.poisson_ratio]
+
+    def e(i, j):
+        if i < 2 and j < 2:
+            return scene.pair(types[i].name, types[j].name).restitution
+        if i < 2 or j < 2:
+            sp = types[min(i, j)].name
+            return scene.walls[sp].restitution
+        return 0.5
+
+    def mu(i, j):
+        if i < 2 and j < 2:
+            return scene.pair(types[i].name, types[j].name).friction
+        if i < 2 or j < 2:
+            sp, wall = types[min(i, j)].name, max(i, j)
+            w = scene.walls[sp]
+            return w.friction if wall == 2 else w.bottom_friction
+        return 0.0
+
+    mat = lambda f: " ".join(f"{f(i, j):.6g}" for i in range(4) for j in range(4))  # noqa: E731
+    d = max(soft.diameter, hard.diameter)
+    # insertion region: the upper part of the container, loose enough to pack at random
+    fill_h = scene.initial_fill_height
+    y0, y1 = min(fill_h, s.height - 2 * d), s.height
+    if y1 - y0 < 2 * fill_h:  # not enough room above the fill: insert over the whole cell
+        y0 = d
+    settle = int(round(settings.settle_time / settings.dt))
+    discharge = int(round(settings.discharge_time / settings.dt))
+    every = max(1, int(round(0.01 / settings.dt)))
+    dump = (f"dump dmp all custom {settings.dump_every} dump.silo id type x y z vx vy vz "
+            f"fx fy fz radius\n" if settings.dump_every else "")
+    deck = f"""# LIGGGHTS 3.8 deck written by dem_reference.liggghts for a clogmodel Scene
+# silo {s.width:g} x {s.height:g} m, gap {s.gap:g} m, orifice {s.orifice:g} m;
+# {scene.grains} grains, x_hf = {scene.x_hf:g}; seed {seed}. SI units.
+atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+soft_particles yes
+region domain block 0 {s.width:.9g} {-0.1:.9g} {s.height:.9g} 0 {s.gap:.9g} units box
+create_box 4 domain
+neighbor {settings.skin:.9g} bin
+neigh_modify delay 0
+# types: 1 {soft.name}, 2 {hard.name}, 3 plates and side walls, 4 bottom, edges, plug
+fix m1 all property/global youngsModulus peratomtype {' '.join(f'{v:.6g}' for v in Y)}
+fix m2 all property/global poissonsRatio peratomtype {' '.join(f'{v:.6g}' for v in nu)}
+fix m3 all property/global coefficientRestitution peratomtypepair 4 {mat(e)}
+fix m4 all property/global coefficientFriction peratomtypepair 4 {mat(mu)}
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep {settings.dt:.9g}
+fix gravi all gravity {s.gravity:.9g} vector 0.0 -1.0 0.0
+fix wfront all wall/gran model hertz tangential history primitive type 3 zplane 0.0
+fix wback all wall/gran model hertz tangential history primitive type 3 zplane {s.gap:.9g}
+fix wleft all wall/gran model hertz tangential history primitive type 3 xplane 0.0
+fix wright all wall/gran model hertz tangential history primitive type 3 xplane {s.width:.9g}
+fix bottom all mesh/surface file bottom.stl type 4
+fix wbottom all wall/gran model hertz tangential history mesh n_meshes 1 meshes bottom
+fix plug all wall/gran model hertz tangential history primitive type 4 yplane 0.0
+fix pts1 all particletemplate/sphere {_prime_seed(seed, 1)} atom_type 1 density constant {soft.density:.9g} radius constant {soft.radius:.9g}
+fix pts2 all particletemplate/sphere {_prime_seed(seed, 2)} atom_type 2 density constant {hard.density:.9g} radius constant {hard.radius:.9g}
+fix pdd all particledistribution/discrete {_prime_seed(seed, 3)} 2 pts1 {1 - scene.x_hf:.9g} pts2 {scene.x_hf:.9g}
+region ins block 0 {s.width:.9g} {y0:.9g} {y1:.9g} 0 {s.gap:.9g} units box
+fix ins all insert/pack seed {_prime_seed(seed, 4)} distributiontemplate pdd insert_every once overlapcheck yes all_in yes particles_in_region {scene.grains} region ins
+fix integr all nve/sphere
+compute ke all ke
+thermo_style custom step atoms c_ke cpu
+thermo {settings.thermo_every}
+thermo_modify lost ignore norm no
+{dump}# settle with the orifice plugged
+run {settle}
+# discharge: remove the plug; grains below the plate leave
+unfix plug
+region below block INF INF INF {-d:.9g} INF INF units box
+run {discharge} every {every} "delete_atoms region below"
+"""
+    path = out / "in.silo"
+    path.write_text(deck)
+    return path
