@@ -16,6 +16,12 @@ clogs   one row per blocking event: ``start``, ``end``, ``duration`` [s], ``ende
 series  the fill as a function of time: ``t`` [s], ``grains_left``,
         ``fill_height`` [m], ``pressure`` [Pa] (orifice pressure).
 
+In the reduced model the first grain to leave after a clog (or at the start) passes
+without a blocking trial (Thomas & Durian: the grain that completed the arch passes
+first once the arch breaks); every later exit is a trial that did not block, and
+every clog is one that did. The orifice pressure of an exit is that of the series at
+its time (interpolated; the series is sampled every N/2000 exits).
+
 ``meta`` holds the provenance (scene, model parameters, seed, engine, version,
 how the run ended, its simulated and wall time).
 
