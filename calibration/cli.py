@@ -97,3 +97,71 @@ def register(sub) -> None:
     v.add_argument("--seeds", type=int, default=5, help="model runs per record (default 5)")
     v.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     v.set_defaults(func=cmd_validate)
+    register_tradeoff(sub)
+
+
+def cmd_tradeoff(args) -> int:
+    """Table of wall time and errors per fidelity level; --tolerance picks a level."""
+    import shlex
+    import sys
+
+    from clogmodel.config import load_scene_file
+    from clogmodel.scene import SceneError
+
+    from .data import DataError, load_records
+    from .tradeoff import OBSERVABLES, pick_level, tradeoff, write_table
+    tol = {}
+    for t in args.tolerance or ():
+        key, _, val = t.partition("=")
+        if key not in OBSERVABLES:
+            raise SceneError(f"--tolerance {t!r}: unknown observable (one of "
+                             f"{', '.join(OBSERVABLES)})")
+        try:
+            tol[key] = float(val)
+        except ValueError:
+            raise SceneError(f"--tolerance {t!r}: expected OBSERVABLE=NUMBER") from None
+    scene, params = load_scene_file(args.scene, args.overrides, args.params)
+    try:
+        reference = load_records(args.reference) if args.reference else None
+    except DataError as e:
+        print(f"clog tradeoff: error: {e}", file=sys.stderr)
+        return 2
+    if reference:
+        scene = reference[0].scene
+    df = tradeoff(scene, reference, runs=args.runs, seed=args.seed, full=params,
+                  progress=not args.quiet)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    command = "clog tradeoff " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    write_table(df, out, command)
+    df.to_csv(out.with_suffix(".csv"), index=False)
+    print(out.read_text())
+    if tol:
+        level, why = pick_level(df, tol)
+        print(f"picked: {level or 'none'} — {why}")
+        return 0 if level else 1
+    return 0
+
+
+def register_tradeoff(sub) -> None:
+    t = sub.add_parser("tradeoff", help="speed/accuracy table across model fidelities",
+                       description="Run each fidelity level of the reduced model (constant p, "
+                       "+pressure, +reservoir, +arch, full) on a scene and tabulate wall time "
+                       "per discharge and the error of each observable against a reference "
+                       "(DEM records with --reference, else the full model), with standard "
+                       "errors. --tolerance OBS=MAX picks the cheapest level within it "
+                       "(observables: mean_avalanche, flow_rate, W_profile, X_hf, "
+                       "released_share, clogs; relative errors except X_hf and "
+                       "released_share, absolute).")
+    t.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene (default: the paper's)")
+    t.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="SECTION.KEY=VALUE", help="override a scene/model value")
+    t.add_argument("--params", metavar="PARAMS.toml", help="parameters of the full model")
+    t.add_argument("--reference", nargs="*", metavar="RUNDIR", help="reference records")
+    t.add_argument("--runs", type=int, default=16, help="runs per level (default 16)")
+    t.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    t.add_argument("--tolerance", action="append", metavar="OBS=MAX",
+                   help="pick the cheapest level within this error (repeatable)")
+    t.add_argument("--out", default="tradeoff.md", metavar="FILE.md", help="table (and .csv)")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_tradeoff)

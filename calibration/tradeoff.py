@@ -1,0 +1,227 @@
+"""The speed/accuracy trade across fidelity levels of the reduced model.
+
+``clog tradeoff`` runs each level on the reference's scene, measures its wall time per
+discharge and its error on each observable against the reference (records of a
+higher-fidelity engine given with ``--reference``, or else runs of the full reduced
+model), and writes a table with the statistical uncertainty of every error (the
+standard error from the spread over runs, with the number of runs and their seeds).
+
+The levels are cumulative:
+
+=============  ==================================================================
+constant_p     one constant p per species (the reference's per-passage rates of
+               blocking events that last >= 1 s), constant Beverloo C matched to the
+               reference's flow rate, no pressure, i.i.d. arrivals, no arch
+               composition, every clog flushed
++ pressure     Janssen orifice pressure, p_hyd(P), C(P)
++ reservoir    the grains near the orifice are state; crowding slows the flow
++ arch         arch size, species and sites; hard grains in the next shell
+full           + the release law (clogs dissolve by themselves)
+=============  ==================================================================
+
+Levels without the release law keep only the blocking events that last (their p are
+the full model's times the reference's share of lasting events per species). Beyond
+that and the constant-p level's rates and flow constant, which stand in for the laws
+the level lacks, no level's numbers are tuned to the reference. An observable a level
+does not model (X_hf without arches) shows as "not modelled".
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from clogmodel import Params, Record, Scene, analysis as A, default_params, derive_seeds
+from clogmodel import simulate
+from clogmodel.physics import flow_rate
+
+__all__ = ["LEVELS", "level_params", "tradeoff", "pick_level", "OBSERVABLES"]
+
+LEVELS = ("constant_p", "+pressure", "+reservoir", "+arch", "full")
+OBSERVABLES = {
+    "mean_avalanche": "relative error of the mean avalanche size (stops >= 1 s)",
+    "flow_rate": "relative error of the mean flow rate during avalanches",
+    "W_profile": "mean relative error of W(h) over 10 cm height bins",
+    "X_hf": "absolute error of X_hf in arches",
+    "released_share": "absolute error of the share of clogs released by themselves",
+    "clogs": "relative error of the number of clogs per discharge",
+}
+
+
+def _rates(records: list[Record]) -> tuple[float, float]:
+    """Per-passage rates (soft, hard) of blocking events that stop the flow for at
+    least the analysis threshold, in the reference records."""
+    from .data import passage_events
+    ev = pd.concat([passage_events(r) for r in records])
+    soft, hard = ev[ev.hard == 0], ev[ev.hard == 1]
+    fs, fh = _significant_share(records)
+    ps = soft.blocked.mean() * fs if len(soft) else 0.0
+    ph = hard.blocked.mean() * fh if len(hard) else ps
+    return float(ps), float(ph)
+
+
+def _significant_share(records: list[Record]) -> tuple[float, float]:
+    """Share of blocking events that stop the flow >= threshold, by completing species
+    (soft, hard): a level without the release law has only those."""
+    out = []
+    for hard in (False, True):
+        n = k = 0
+        for r in records:
+            c = r.clogs
+            name = r.scene.hard.name if hard else r.scene.soft.name
+            sel = c["completing"].astype(str) == name
+            n += int(sel.sum())
+            k += int(A.significant_clogs(r).pipe(
+                lambda d: (d["completing"].astype(str) == name).sum()))
+        out.append(k / n if n else 1.0)
+    return out[0], out[1]
+
+
+def level_params(level: str, scene: Scene, reference: list[Record],
+                 full: Params | None = None) -> Params:
+    """The parameters of one fidelity level (see the module docstring)."""
+    full = full or default_params()
+    if level not in LEVELS:
+        raise ValueError(f"level {level!r}: one of {', '.join(LEVELS)}")
+    i = LEVELS.index(level)
+    ch: dict = {}
+    if i < 1:
+        ps, ph = _rates(reference)
+        w_ref = np.nanmean([A.summary(r)["flow_rate"] for r in reference])
+        w0 = float(flow_rate(scene, full.flow, 0.0))
+        ch["pressure"] = {"model": "none"}
+        ch["blocking"] = {"pressure_dependence": False, "p_hyd_ref": ps, "p_hf_ref": ph,
+                          "reference_orifice": scene.silo.orifice}
+        ch["flow"] = {"beverloo_c": full.flow.beverloo_c * (w_ref / w0 if w0 > 0 else 1.0)}
+    if i < 2:
+        ch["reservoir"] = {"enabled": False}
+        ch.setdefault("flow", {})["crowding"] = False
+    if i < 3:
+        ch["arch"] = {"enabled": False}
+    if i < 4:
+        ch["release"] = {"enabled": False}
+        if i >= 1:
+            # without the release law only the blocking events that last are clogs
+            fs, fh = _significant_share(reference)
+            ch["blocking"] = {"p_hyd_ref": full.blocking.p_hyd_ref * fs,
+                              "p_hf_ref": full.blocking.p_hf_ref * fh}
+    return full.with_changes(ch)
+
+
+def _observables(r: Record) -> dict:
+    s = A.summary(r)
+    f = A.flow_rate_vs_height(r, bin_width=0.1)
+    return {"mean_avalanche": s["mean_avalanche"], "flow_rate": s["flow_rate"],
+            "X_hf": s["X_hf"], "released_share": s["released_share"], "clogs": s["clogs"],
+            "W_h": dict(zip(np.round(f.h, 3), f.W))}
+
+
+def _mean_se(v):
+    v = np.asarray([x for x in v if x is not None and np.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, math.nan
+    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
+
+
+def _profile(obs):
+    bins = sorted({h for o in obs for h in o["W_h"]})
+    return {h: _mean_se([o["W_h"].get(h, np.nan) for o in obs]) for h in bins}
+
+
+def _errors(obs, ref):
+    out = {}
+    for key in ("mean_avalanche", "flow_rate", "clogs"):
+        (m, se), (mr, ser) = _mean_se([o[key] for o in obs]), _mean_se([o[key] for o in ref])
+        e = abs(m / mr - 1) if mr else math.nan
+        se_e = math.hypot(_nz(se) / mr, _nz(ser) * m / mr ** 2) if mr else math.nan
+        out[key] = (e, se_e)
+    for key in ("X_hf", "released_share"):
+        (m, se), (mr, ser) = _mean_se([o[key] for o in obs]), _mean_se([o[key] for o in ref])
+        out[key] = (abs(m - mr), math.hypot(_nz(se), _nz(ser)))
+    p, pr = _profile(obs), _profile(ref)
+    common = [h for h in pr if h in p and pr[h][0] > 0 and np.isfinite(p[h][0])]
+    if common:
+        errs = [abs(p[h][0] / pr[h][0] - 1) for h in common]
+        ses = [math.hypot(_nz(p[h][1]) / pr[h][0], _nz(pr[h][1]) * p[h][0] / pr[h][0] ** 2)
+               for h in common]
+        out["W_profile"] = (float(np.mean(errs)), float(np.sqrt(np.sum(np.square(ses))))
+                            / len(common))
+    else:
+        out["W_profile"] = (math.nan, math.nan)
+    return out
+
+
+def _nz(x):
+    return 0.0 if not np.isfinite(x) else x
+
+
+def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int = 16,
+             seed: int = 0, full: Params | None = None, progress: bool = True) -> pd.DataFrame:
+    """One row per level: wall time per discharge [s] and each observable's error
+    (``err_*``) with its standard error (``se_*``) against the reference."""
+    from tqdm.auto import tqdm
+    full = full or default_params()
+    ref_seeds = derive_seeds(seed, runs)
+    ref_note = "records given"
+    if not reference:
+        reference = [simulate(scene, full, s) for s in ref_seeds]
+        ref_note = f"full reduced model, {runs} runs, seeds derive_seeds({seed}, {runs})"
+    ref_obs = [_observables(r) for r in reference]
+    rows = []
+    run_seeds = derive_seeds(seed + 1, runs)
+    simulate(scene, full, 0)  # compile before timing
+    for level in tqdm(LEVELS, desc="levels", disable=not progress):
+        params = level_params(level, scene, reference, full)
+        walls, obs = [], []
+        for s in run_seeds:
+            t = time.perf_counter()
+            r = simulate(scene, params, s)
+            walls.append(time.perf_counter() - t)
+            obs.append(_observables(r))
+        row = {"level": level, "wall_per_discharge_s": float(np.median(walls)), "runs": runs}
+        for k, (e, se) in _errors(obs, ref_obs).items():
+            row[f"err_{k}"] = e
+            row[f"se_{k}"] = se
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    df.attrs["reference"] = ref_note
+    df.attrs["seeds"] = f"derive_seeds({seed + 1}, {runs})"
+    return df
+
+
+def pick_level(table: pd.DataFrame, tolerance: dict) -> tuple[str | None, str]:
+    """The cheapest level whose errors are within ``tolerance`` ({observable: max error})
+    for the named observables, with the reason."""
+    for k in tolerance:
+        if k not in OBSERVABLES:
+            raise ValueError(f"--tolerance {k}: unknown observable ({', '.join(OBSERVABLES)})")
+    for row in table.sort_values("wall_per_discharge_s").itertuples():
+        bad = [k for k, tol in tolerance.items() if not getattr(row, f"err_{k}") <= tol]
+        if not bad:
+            within = ", ".join(f"{k} {getattr(row, f'err_{k}'):.3g} <= {tol:g}"
+                               for k, tol in tolerance.items())
+            return row.level, (f"cheapest level within tolerance ({within}) at "
+                               f"{row.wall_per_discharge_s * 1e3:.2f} ms per discharge")
+    return None, "no level meets the tolerance"
+
+
+def write_table(df: pd.DataFrame, path: Path, command: str) -> Path:
+    """Markdown table of the trade with the command and the statistics stated."""
+    lines = [f"# Speed/accuracy trade of the reduced model", "",
+             f"Made by `{command}`.", "",
+             f"Reference: {df.attrs.get('reference', '')}. Each level: {int(df.runs.iloc[0])} "
+             f"runs, seeds {df.attrs.get('seeds', '')}. Errors are against the reference means; "
+             "+- is one standard error from the spread over runs.", "",
+             "| level | ms per discharge | " + " | ".join(OBSERVABLES) + " |",
+             "|---|---|" + "---|" * len(OBSERVABLES)]
+    for r in df.itertuples():
+        cells = [f"{getattr(r, f'err_{k}'):.3g} ± {getattr(r, f'se_{k}'):.2g}"
+                 if np.isfinite(getattr(r, f"err_{k}")) else "not modelled" for k in OBSERVABLES]
+        lines.append(f"| {r.level} | {r.wall_per_discharge_s * 1e3:.2f} | " + " | ".join(cells)
+                     + " |")
+    lines += ["", "Observables:", ""] + [f"- `{k}`: {v}" for k, v in OBSERVABLES.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
