@@ -16,7 +16,7 @@ Figures (all measured in this run, on this machine):
                           (median of repeats)
   batch_runs, batch_s, batch_runs_per_s
                           discharges over an (x_hf, D) grid on all cores, each reduced
-                          to its summary
+                          to its summary (simulate_many(summary_only=True))
   second_process_first_result_s
                           a fresh Python process: import + first simulate() (cached
                           compilation), and its total wall time
@@ -93,7 +93,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes (a few seconds)")
     args = ap.parse_args()
-    from clogmodel import Scene, Silo, analysis, default_params, simulate, simulate_many
+    from clogmodel import Scene, Silo, default_params, simulate, simulate_many
 
     n_kernel = 2_000_000 if args.quick else 20_000_000
     n_batch = 1000 if args.quick else 10_000
@@ -131,7 +131,7 @@ def main():
     reps = n_batch // len(scenes)
     all_scenes = [s for s in scenes for _ in range(reps)]
     t = time.perf_counter()
-    res = simulate_many(all_scenes, range(len(all_scenes)), reduce=analysis.summary,
+    res = simulate_many(all_scenes, range(len(all_scenes)), summary_only=True,
                         progress=False)
     dt = time.perf_counter() - t
     out.update(batch_runs=len(res), batch_s=dt, batch_runs_per_s=len(res) / dt)

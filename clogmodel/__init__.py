@@ -10,11 +10,11 @@ __version__ = "0.1.0"
 from .scene import Scene, Silo, Species, PairProps, WallProps, SceneError, pair_key  # noqa: E402
 from .params import Params, default_params, params_from_dict  # noqa: E402
 from .record import Record, load_record, RecordError  # noqa: E402
-from .model import simulate, simulate_many, derive_seeds  # noqa: E402
+from .model import simulate, simulate_many, simulate_summary, derive_seeds  # noqa: E402
 from .config import load_scene_file, apply_overrides  # noqa: E402
 from . import analysis  # noqa: E402
 
 __all__ = ["Scene", "Silo", "Species", "PairProps", "WallProps", "SceneError", "pair_key",
            "Params", "default_params", "params_from_dict", "Record", "load_record",
-           "RecordError", "simulate", "simulate_many", "derive_seeds", "load_scene_file",
+           "RecordError", "simulate", "simulate_many", "simulate_summary", "derive_seeds", "load_scene_file",
            "apply_overrides", "analysis", "__version__"]

@@ -17,7 +17,7 @@ from .record import Record
 __all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs_height",
            "flow_rate_vs_hard_near", "significant_clogs", "survival", "clog_survival",
            "arch_size_histogram", "hard_fraction_in_arches", "p_ratio_eq2", "passing_times",
-           "thomas_durian", "summary", "binomial_ci"]
+           "thomas_durian", "summary", "summary_arrays", "binomial_ci"]
 
 
 def _threshold(record: Record, threshold):
@@ -45,14 +45,18 @@ def avalanche_sizes(record: Record, threshold: float | None = None, *,
     The final avalanche counts only if a stop >= threshold ended it (the silo did
     not simply run empty), unless ``include_last`` says otherwise."""
     thr = _threshold(record, threshold)
-    t = record.exits["t"].to_numpy()
+    return _sizes_from_times(record.exits["t"].to_numpy(), thr, record.t_end,
+                             record.meta.get("end_reason") == "blocked", include_last)
+
+
+def _sizes_from_times(t, thr, t_end, ended_blocked, include_last=None) -> np.ndarray:
     if t.size == 0:
         return np.zeros(0, np.int64)
     cuts = np.flatnonzero(np.diff(t) >= thr) + 1
     edges = np.concatenate([[0], cuts, [t.size]])
     sizes = np.diff(edges)
     if include_last is None:
-        include_last = (record.t_end - t[-1]) >= thr or record.meta.get("end_reason") == "blocked"
+        include_last = (t_end - t[-1]) >= thr or ended_blocked
     return sizes if include_last else sizes[:-1]
 
 
@@ -245,32 +249,43 @@ def summary(record: Record, threshold: float | None = None) -> dict:
     [s], shares [-], ``flow_rate`` = mass out / time spent flowing (stops below the
     threshold only) [kg/s]."""
     thr = _threshold(record, threshold)
-    sig = significant_clogs(record, thr)
-    sizes = avalanche_sizes(record, thr)
-    hx = hard_fraction_in_arches(record, threshold=thr)
-    pr = p_ratio_eq2(record, threshold=thr)
-    n_sig = len(sig)
-    dt = np.diff(record.exits["t"].to_numpy())
+    c = record.clogs
+    out = {"engine": record.engine, "seed": record.seed, "grains": record.n_grains,
+           "grains_out": record.n_out, "t_end": record.t_end,
+           "end_reason": record.meta.get("end_reason", ""), "clogs_all": len(c)}
+    out.update(summary_arrays(
+        record.exits["t"].to_numpy(), exit_masses(record), record.t_end,
+        record.meta.get("end_reason") == "blocked", c["duration"].to_numpy(),
+        (c["ended"] == "released").to_numpy(), (c["ended"] == "flushed").to_numpy(),
+        c["arch_size"].to_numpy(), c["arch_hard"].to_numpy(), record.scene.x_hf, thr))
+    out["wall_time"] = record.meta.get("wall_time", math.nan)
+    return out
+
+
+def summary_arrays(t, masses, t_end, ended_blocked, duration, released, flushed, arch_size,
+                   arch_hard, x_hf, thr) -> dict:
+    """The statistics of :func:`summary` from plain arrays (exit times [s] and masses
+    [kg]; per clog: duration [s], released/flushed flags, arch size, hard grains in
+    it). Shared by the Record path and the lean batch path of the model."""
+    sig = (duration >= thr) | ~released
+    n_sig = int(sig.sum())
+    sizes = _sizes_from_times(t, thr, t_end, ended_blocked)
+    a = sig & (arch_size > 0)
+    hard, grains = int(arch_hard[a].sum()), int(arch_size[a].sum())
+    X = hard / grains if grains else math.nan
+    lo, hi = binomial_ci(hard, grains)
+    dt = np.diff(t)
     flowing = dt < thr
-    flow = (float(exit_masses(record)[1:][flowing].sum() / dt[flowing].sum())
-            if flowing.any() and dt[flowing].sum() > 0 else math.nan)
+    span = dt[flowing].sum()
     return {
-        "engine": record.engine,
-        "seed": record.seed,
-        "grains": record.n_grains,
-        "grains_out": record.n_out,
-        "t_end": record.t_end,
-        "end_reason": record.meta.get("end_reason", ""),
         "clogs": n_sig,
-        "clogs_all": len(record.clogs),
-        "released_share": float((sig["ended"] == "released").mean()) if n_sig else math.nan,
-        "flushed": int((sig["ended"] == "flushed").sum()),
+        "released_share": float(released[sig].mean()) if n_sig else math.nan,
+        "flushed": int((flushed & sig).sum()),
         "avalanches": int(sizes.size),
         "mean_avalanche": float(sizes.mean()) if sizes.size else math.nan,
-        "X_hf": hx["X"],
-        "X_hf_ci": hx["ci"],
-        "p_ratio_eq2": pr["ratio"],
-        "p_ratio_ci": pr["ci"],
-        "flow_rate": flow,
-        "wall_time": record.meta.get("wall_time", math.nan),
+        "X_hf": X,
+        "X_hf_ci": (lo, hi),
+        "p_ratio_eq2": float(eq2_ratio(X, x_hf)),
+        "p_ratio_ci": (float(eq2_ratio(lo, x_hf)), float(eq2_ratio(hi, x_hf))),
+        "flow_rate": float(masses[1:][flowing].sum() / span) if span > 0 else math.nan,
     }

@@ -24,7 +24,7 @@ from .record import Record, empty_tables, make_clogs_frame
 from .rng import seed_state
 from .scene import Scene, SceneError
 
-__all__ = ["simulate", "simulate_many", "derive_seeds", "MAX_TABLE_BINS"]
+__all__ = ["simulate", "simulate_many", "simulate_summary", "derive_seeds", "MAX_TABLE_BINS"]
 
 ENGINE = "clogmodel"
 MAX_TABLE_BINS = 65536      # fill tables are exact per grain up to this many grains
@@ -118,6 +118,7 @@ class _Prepared:
         p_max = max(float(ps.max()) if ps.size else 0.0, self.p_hf)
         self.clog_capacity = int(min(N + 1, 1.5 * N * p_max + 64))
         self.record_exits = bool(record_exits)
+        self.masses = np.array([s.mass for s in scene.species])
 
 
 def _run_kernel(prep: _Prepared, seed: int):
@@ -194,6 +195,49 @@ def simulate(scene: Scene | None = None, params: Params | None = None, seed: int
     return Record(exits, clogs, series, meta)
 
 
+def simulate_summary(scene: Scene | None = None, params: Params | None = None,
+                     seed: int = 0) -> dict:
+    """The statistics of :func:`clogmodel.analysis.summary` for one discharge, computed
+    straight from the kernel's buffers (no record is built): the lean path for sweeps.
+    Gives the same values as ``analysis.summary(simulate(scene, params, seed))``."""
+    scene = Scene() if scene is None else scene
+    params = default_params() if params is None else params
+    t0 = time.perf_counter()
+    return summary_prepared(_Prepared(scene, params, True), seed, t0)
+
+
+def summary_prepared(prep: "_Prepared", seed: int, t0: float | None = None) -> dict:
+    """:func:`simulate_summary` for an already prepared (scene, params): sweeps reuse
+    one preparation for every repetition of a point."""
+    from .analysis import summary_arrays
+    t0 = time.perf_counter() if t0 is None else t0
+    seed = _check_seed(seed)
+    scene, params = prep.scene, prep.params
+    base = {"engine": ENGINE, "seed": seed, "grains": scene.grains}
+    thr = params.analysis.stop_threshold
+    if prep.no_flow:
+        z = np.zeros(0)
+        out = {**base, "grains_out": 0, "t_end": 0.0, "end_reason": "no_flow", "clogs_all": 0}
+        out.update(summary_arrays(z, z, 0.0, False, z, z.astype(bool), z.astype(bool),
+                                  z.astype(int), z.astype(int), scene.x_hf, thr))
+        out["wall_time"] = time.perf_counter() - t0
+        return out
+    status, state, buf = _run_kernel(prep, seed)
+    n_out, n_clogs = int(state.ints[K.I_OUT]), int(state.ints[K.I_CLOGS])
+    ci = buf.clog_i[:n_clogs]
+    masses = prep.masses[buf.exit_sp[:n_out]]
+    end = K.STATUS_NAMES[status]
+    t_end = float(state.floats[K.F_T])
+    out = {**base, "grains_out": n_out, "t_end": t_end, "end_reason": end,
+           "clogs_all": n_clogs}
+    out.update(summary_arrays(buf.exit_t[:n_out], masses, t_end, end == "blocked",
+                              buf.clog_t[:n_clogs, 1], ci[:, K.C_ENDED] == K.RELEASED,
+                              ci[:, K.C_ENDED] == K.FLUSHED, ci[:, K.C_SIZE],
+                              ci[:, K.C_ARCH_HARD], scene.x_hf, thr))
+    out["wall_time"] = time.perf_counter() - t0
+    return out
+
+
 def _meta(prep: _Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict:
     return {
         "engine": ENGINE, "version": _version(), "seed": seed,
@@ -209,7 +253,7 @@ def _meta(prep: _Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dic
 def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable[int] = (0,),
                   params: Params | Sequence[Params] | None = None, *, workers: int | None = None,
                   record_exits: bool = True, progress: bool | None = None,
-                  reduce=None) -> list:
+                  reduce=None, summary_only: bool = False) -> list:
     """Run many discharges across cores; returns one result per (scene, seed) pair.
 
     scenes: one Scene (used for every seed) or a sequence, one per seed.
@@ -218,6 +262,7 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
     workers: threads (default: all cores); results do not depend on it.
     reduce: optional function Record -> value applied in the worker (e.g.
         ``clogmodel.analysis.summary``) so that only the reduced values are kept.
+    summary_only: return :func:`simulate_summary` dicts (no records built; fastest).
     """
     seeds = [_check_seed(s) for s in seeds]
     n = len(seeds)
@@ -233,6 +278,8 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
     workers = workers or os.cpu_count() or 1
 
     def one(i):
+        if summary_only:
+            return simulate_summary(scenes[i], params[i], seeds[i])
         r = simulate(scenes[i], params[i], seeds[i], record_exits=record_exits)
         return reduce(r) if reduce is not None else r
 

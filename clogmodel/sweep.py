@@ -172,12 +172,13 @@ def _build(base: dict, point: dict):
 
 def _run_chunk(base: dict, tasks: list) -> list[dict]:
     """Run a chunk of (point index, point, repetition, seed) tasks; one row each."""
-    from .analysis import summary
-    from .model import simulate
+    from .model import _Prepared, summary_prepared
     rows = []
+    prepared: dict = {}  # one preparation per point, reused by its repetitions
     for i, point, rep, seed in tasks:
-        scene, params = _build(base, point)
-        s = summary(simulate(scene, params, seed))
+        if i not in prepared:
+            prepared = {i: _Prepared(*_build(base, point), True)}
+        s = summary_prepared(prepared[i], seed)
         row = {"point": i, "repetition": rep, "seed": seed,
                "point_key": json.dumps(point, sort_keys=True)}
         row.update(point)

@@ -190,3 +190,23 @@ def test_hundred_million_grains_times_stay_accurate(bare_params):
     assert rec.n_out == N
     assert rec.t_end == pytest.approx(N * tau, rel=1e-12)
     assert rec.series["grains_left"].iloc[-1] == 0
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(x_hf=0.0), dict(silo=Silo(orifice=0.005)),
+                                dict(silo=Silo(orifice=0.013), x_hf=1.0)])
+def test_lean_summary_equals_record_summary(kw):
+    """The sweep's lean path gives the same statistics as analysis of the record."""
+    from clogmodel import simulate_summary
+    scene = Scene(grains=3000, **kw)
+    a = A.summary(simulate(scene, seed=5))
+    b = simulate_summary(scene, seed=5)
+    for k in a:
+        if k == "wall_time":
+            continue
+        va, vb = a[k], b[k]
+        if isinstance(va, tuple):
+            assert np.allclose(va, vb, equal_nan=True), k
+        elif isinstance(va, float):
+            assert va == pytest.approx(vb, nan_ok=True), k
+        else:
+            assert va == vb, k
