@@ -7,6 +7,11 @@ observable, each with a test at the 5 % level:
 avalanche sizes   two-sample Kolmogorov-Smirnov (stops >= analysis.stop_threshold [s])
 X_hf in arches    the simulated share lies inside the data's 95 % Wilson interval
 clog durations    log-rank test (statsmodels survdiff); flushed/blocked = censored [s]
+W(h)              flow rate during avalanches per 10 cm fill-height bin: a t test per
+                  bin (the model's run-to-run spread stands for the records'),
+                  Bonferroni-corrected over the bins [kg/s]
+P(h)              orifice pressure against fill height (records' series): relative
+                  error below REL_TOL at every height both cover [Pa]
 """
 from __future__ import annotations
 
@@ -23,6 +28,7 @@ from clogmodel.record import Record
 __all__ = ["validate"]
 
 ALPHA = 0.05
+REL_TOL = 0.10
 
 
 def _durations(recs):
@@ -71,7 +77,57 @@ def validate(records: list[Record], params: Params, n_seeds: int = 5, seed: int 
                      float(p), bool(p >= ALPHA), ""))
     else:
         rows.append(("clog durations", "-", None, None, "fewer than 5 released clogs"))
+    rows.append(_ztest_row("W(h)", [_w_of_h(r) for r in records], [_w_of_h(r) for r in sims]))
+    rows.append(_profile_row("P(h)", [_p_of_h(r) for r in records], [_p_of_h(r) for r in sims]))
     return rows
+
+
+def _w_of_h(r: Record) -> dict:
+    f = analysis.flow_rate_vs_height(r, bin_width=0.1)
+    return dict(zip(np.round(f["h"], 3), f["W"]))
+
+
+def _p_of_h(r: Record) -> dict:
+    s = r.series
+    if len(s) < 2 or not np.isfinite(s["pressure"]).all() or (s["pressure"] == 0).all():
+        return {}
+    h = s["fill_height"].to_numpy()
+    o = np.argsort(h)
+    grid = np.round(np.arange(0.05, h.max(), 0.1), 3)
+    return dict(zip(grid, np.interp(grid, h[o], s["pressure"].to_numpy()[o])))
+
+
+def _ztest_row(name, data, model):
+    keys = sorted({k for d in data for k in d} & {k for d in model for k in d})
+    zs = []
+    for k in keys:
+        dv = np.array([d[k] for d in data if k in d and np.isfinite(d[k])])
+        mv = np.array([d[k] for d in model if k in d and np.isfinite(d[k])])
+        if dv.size < 1 or mv.size < 2 or mv.std(ddof=1) == 0:
+            continue
+        z = (dv.mean() - mv.mean()) / (mv.std(ddof=1) * math.sqrt(1 / dv.size + 1 / mv.size))
+        zs.append((abs(z), k, mv.size - 1))
+    if len(zs) < 2:
+        return (name, "-", None, None, "fewer than 2 comparable height bins")
+    zmax, where, dof = max(zs)
+    # the spread is estimated from the model runs: Student t; Bonferroni over the bins
+    p = min(1.0, len(zs) * 2 * stats.t.sf(zmax, dof))
+    return (name, f"max |t| = {zmax:.2f} at h = {where:g} m over {len(zs)} bins", float(p),
+            bool(p >= ALPHA), "")
+
+
+def _profile_row(name, data, model):
+    def mean(dicts):
+        keys = sorted({k for d in dicts for k in d})
+        return {k: np.nanmean([d.get(k, np.nan) for d in dicts]) for k in keys}
+    d, m = mean(data), mean(model)
+    common = [k for k in d if k in m and np.isfinite(d[k]) and d[k] > 0 and np.isfinite(m[k])]
+    if len(common) < 2:
+        return (name, "-", None, None, "fewer than 2 comparable height bins")
+    rel = np.array([abs(m[k] / d[k] - 1) for k in common])
+    worst = common[int(rel.argmax())]
+    return (name, f"max relative error {rel.max():.3f} at h = {worst:g} m over {len(common)} "
+            f"bins (tolerance {REL_TOL:g})", None, bool(rel.max() <= REL_TOL), "")
 
 
 def cmd_validate(args) -> int:
