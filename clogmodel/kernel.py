@@ -133,6 +133,30 @@ def _draw_bulk(k, rng, ints):
     return n, sp
 
 
+@njit(inline="always")
+def _kahan_add(t, comp, dt):
+    """Kahan-compensated t += dt: returns (t, comp). Times stay accurate over 1e8
+    passages."""
+    y = dt - comp
+    tn = t + y
+    return tn, (tn - t) - y
+
+
+@njit(inline="always")
+def _bulk_species(s0, s1, s2, s3, n_bulk, bulk_hard, N, n_hard):
+    """Species of the next bulk grain, hard with probability (hard left)/(grains left)
+    (so the bulk order is a uniformly random permutation of the fill): returns
+    (species, bulk_hard, s0, s1, s2, s3)."""
+    sp = 0
+    hard_left = n_hard - bulk_hard
+    if hard_left > 0:
+        u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
+        if u * (N - n_bulk) < hard_left:
+            sp = 1
+            bulk_hard += 1
+    return sp, bulk_hard, s0, s1, s2, s3
+
+
 @njit(cache=True)
 def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, arch):
     """Arch of a new clog into arch[:] (species by site, -1 empty) and row[] counts.
@@ -264,13 +288,8 @@ def discharge(k, tables, state, out):
             sp = pend_sp
         else:
             gid = n_bulk
-            sp = 0
-            hard_left = n_hard - bulk_hard
-            if hard_left > 0:
-                u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
-                if u * (N - n_bulk) < hard_left:
-                    sp = 1
-                    bulk_hard += 1
+            sp, bulk_hard, s0, s1, s2, s3 = _bulk_species(s0, s1, s2, s3, n_bulk, bulk_hard,
+                                                          N, n_hard)
             n_bulk += 1
         pending = -1
         near = res_hard if k.use_reservoir else -1
@@ -334,11 +353,7 @@ def discharge(k, tables, state, out):
                     t = start + life
                     comp = 0.0
                     break
-                # t += life (Kahan-compensated, as below)
-                y = life - comp
-                tn = t + y
-                comp = (tn - t) - y
-                t = tn
+                t, comp = _kahan_add(t, comp, life)
                 continue
         first = 0
         # 3. it passes
@@ -363,11 +378,7 @@ def discharge(k, tables, state, out):
             comp = 0.0
             status = TIME_LIMIT
             break
-        # t += dt, Kahan-compensated: times stay accurate over 1e8 passages
-        y = dt - comp
-        tn = t + y
-        comp = (tn - t) - y
-        t = tn
+        t, comp = _kahan_add(t, comp, dt)
         if k.record_exits:
             out.exit_t[n_out] = t
             out.exit_id[n_out] = gid
@@ -385,13 +396,8 @@ def discharge(k, tables, state, out):
         if k.use_reservoir:
             res_hard -= sp
             if n_bulk < N:
-                nsp = 0
-                hard_left = n_hard - bulk_hard
-                if hard_left > 0:
-                    u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
-                    if u * (N - n_bulk) < hard_left:
-                        nsp = 1
-                        bulk_hard += 1
+                nsp, bulk_hard, s0, s1, s2, s3 = _bulk_species(s0, s1, s2, s3, n_bulk,
+                                                               bulk_hard, N, n_hard)
                 res_id[slot] = n_bulk
                 res_sp[slot] = nsp
                 res_hard += nsp
