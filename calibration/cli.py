@@ -96,6 +96,7 @@ def register(sub) -> None:
     v.add_argument("rundirs", nargs="+", metavar="RUNDIR", help="record directories")
     v.add_argument("--seeds", type=int, default=5, help="model runs per record (default 5)")
     v.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    v.add_argument("--plots", metavar="DIR", help="draw the overlays of records and model here")
     v.set_defaults(func=cmd_validate)
     register_tradeoff(sub)
 

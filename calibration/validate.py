@@ -25,7 +25,7 @@ from clogmodel.model import derive_seeds, simulate
 from clogmodel.params import Params
 from clogmodel.record import Record
 
-__all__ = ["validate"]
+__all__ = ["validate", "model_runs", "compare", "plot_overlays"]
 
 ALPHA = 0.05
 REL_TOL = 0.10
@@ -40,13 +40,24 @@ def _durations(recs):
     return (np.concatenate(t), np.concatenate(e)) if t else (np.zeros(0), np.zeros(0, int))
 
 
-def validate(records: list[Record], params: Params, n_seeds: int = 5, seed: int = 0) -> list:
-    """Rows (observable, statistic, p_value or None, passed, note); passed is None
-    when the observable cannot be compared (too little data)."""
+def model_runs(records: list[Record], params: Params, n_seeds: int = 5,
+               seed: int = 0) -> list[Record]:
+    """The model on each record's scene, n_seeds seeds each (derived from seed)."""
     sims = []
     for i, r in enumerate(records):
         for s in derive_seeds(seed + i, n_seeds):
             sims.append(simulate(r.scene, params, seed=s))
+    return sims
+
+
+def validate(records: list[Record], params: Params, n_seeds: int = 5, seed: int = 0) -> list:
+    """Rows (observable, statistic, p_value or None, passed, note); passed is None
+    when the observable cannot be compared (too little data)."""
+    return compare(records, model_runs(records, params, n_seeds, seed))
+
+
+def compare(records: list[Record], sims: list[Record]) -> list:
+    """The comparison of :func:`validate` between records and model runs."""
     rows = []
     a = np.concatenate([analysis.avalanche_sizes(r) for r in records])
     b = np.concatenate([analysis.avalanche_sizes(r) for r in sims])
@@ -143,7 +154,11 @@ def cmd_validate(args) -> int:
         print(f"clog validate: error: {e}", file=sys.stderr)
         return 2
     _, params = load_scene_file(None, (), args.params)
-    rows = validate(records, params, n_seeds=args.seeds, seed=args.seed)
+    sims = model_runs(records, params, n_seeds=args.seeds, seed=args.seed)
+    rows = compare(records, sims)
+    if args.plots:
+        for p in plot_overlays(records, sims, args.plots):
+            print(f"  plot {p}")
     print(f"clog validate: {len(records)} record(s) against {args.params} "
           f"({args.seeds} model runs each)")
     for name, stat, p, ok, note in rows:
@@ -151,3 +166,43 @@ def cmd_validate(args) -> int:
         ps = "" if p is None else f"  p = {p:.3g}"
         print(f"  {name:<16} {verdict:<5} {stat}{ps}{'  ' + note if note else ''}")
     return 1 if any(ok is False for *_, ok, _n in rows) else 0
+
+
+def plot_overlays(records: list[Record], sims: list[Record], out_dir) -> list:
+    """Overlays of records (data) and model runs: avalanche-size CCDF, W(h), P(T > tau)
+    of released clogs and P(h); one PNG in ``out_dir``."""
+    from pathlib import Path
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, axs = plt.subplots(2, 2, figsize=(9, 7), constrained_layout=True)
+    for recs, label, style in ((records, "records", "k-"), (sims, "model", "C1--")):
+        a = np.sort(np.concatenate([analysis.avalanche_sizes(r) for r in recs]))
+        if a.size:
+            axs[0, 0].loglog(a, 1 - np.arange(a.size) / a.size, style, label=label)
+        w = [_w_of_h(r) for r in recs]
+        keys = sorted({k for d in w for k in d})
+        axs[0, 1].plot(keys, [1e3 * np.nanmean([d.get(k, np.nan) for d in w]) for k in keys],
+                       style, marker="o", ms=3, label=label)
+        t, e = _durations(recs)
+        d = np.sort(t[e == 1])
+        if d.size:
+            axs[1, 0].loglog(d, 1 - np.arange(d.size) / d.size, style, label=label)
+        p = [_p_of_h(r) for r in recs]
+        keys = sorted({k for q in p for k in q})
+        if keys:
+            axs[1, 1].plot(keys, [np.nanmean([q.get(k, np.nan) for q in p]) for k in keys],
+                           style, marker="o", ms=3, label=label)
+    axs[0, 0].set(xlabel="avalanche size S [grains]", ylabel="P(size >= S)")
+    axs[0, 1].set(xlabel="fill height h [m]", ylabel="W [g/s]")
+    axs[1, 0].set(xlabel="clog duration tau [s]", ylabel="P(T > tau), released clogs")
+    axs[1, 1].set(xlabel="fill height h [m]", ylabel="orifice pressure P [Pa]")
+    for ax in axs.flat:
+        ax.legend(fontsize=8)
+    path = out / "validate_overlays.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]

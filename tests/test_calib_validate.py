@@ -27,6 +27,7 @@ def test_cli_validate(tmp_path, capsys):
     simulate(Scene(), BASE, seed=33).save(d)
     p = tmp_path / "wrong.toml"
     p.write_text("[blocking]\np_hyd_ref = 0.1\np_hf_ref = 0.2\n")
-    assert main(["validate", str(p), str(d), "--seeds", "3"]) == 1
+    assert main(["validate", str(p), str(d), "--seeds", "3", "--plots", str(tmp_path)]) == 1
     assert "FAIL" in capsys.readouterr().out
+    assert (tmp_path / "validate_overlays.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["validate", str(p), str(tmp_path / "missing")]) == 2
