@@ -321,6 +321,7 @@ class Intervals:
     mass: np.ndarray
     pressure: np.ndarray
     height: np.ndarray
+    near: np.ndarray  # hard grains near the orifice at the later exit (-1: unknown)
 
 
 def passing_intervals(record: Record, stop_threshold: float | None = None) -> Intervals:
@@ -332,7 +333,7 @@ def passing_intervals(record: Record, stop_threshold: float | None = None) -> In
     n = len(ex)
     if n < 2:
         z = np.zeros(0)
-        return Intervals(z, z, z, z)
+        return Intervals(z, z, z, z, np.zeros(0, np.int64))
     t = ex["t"].to_numpy(float)
     dt = np.diff(t)
     keep = np.ones(n - 1, bool)   # interval i ends at exit i + 1
@@ -354,4 +355,5 @@ def passing_intervals(record: Record, stop_threshold: float | None = None) -> In
     P = _series_pressure(record, left)
     h = physics.fill_height(scene, left)
     k = keep & (dt > 0)
-    return Intervals(dt[k], m[k], P[k], h[k])
+    near = ex["hard_near"].to_numpy(np.int64)[1:] if "hard_near" in ex else np.full(n - 1, -1)
+    return Intervals(dt[k], m[k], P[k], h[k], near[k])

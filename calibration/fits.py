@@ -425,10 +425,17 @@ def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
 
 
 # ------------------------------------------------------------------------ flow rate
-def _flow_points(records, chunk: int):
+def _flow_points(records, chunk: int, fp=None):
+    """Flow-rate points from chunks of clean passing intervals. With ``fp.crowding``,
+    the crowded intervals (more than crowding_threshold hard grains near the orifice
+    above crowding_min_height) are left out: the model applies crowding on top of the
+    fitted law, so the law is fitted to the uncrowded flow."""
     rows = []
     for i, r in enumerate(records):
         iv = passing_intervals(r)
+        if fp is not None and fp.crowding:
+            ok = ~((iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height))
+            iv = type(iv)(iv.dt[ok], iv.mass[ok], iv.pressure[ok], iv.height[ok], iv.near[ok])
         sc = r.scene
         n = iv.dt.size
         for a in range(0, n - chunk // 2, chunk):
@@ -455,10 +462,11 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     squares (scipy curve_fit, covariance scaled by the residuals) to
     W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0 phi gap
     sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa] from the
-    base. k needs two orifices at least, G a pressure span."""
+    base. k needs two orifices at least, G a pressure span. With crowding on in the
+    base, crowded intervals are left out (see :func:`_flow_points`)."""
     fp = _base(base).flow
     res = FitResult("beverloo")
-    pts = _flow_points(records, chunk)
+    pts = _flow_points(records, chunk, fp)
     res.n = len(pts)
     res.data["points"] = pts
     if len(pts) < 2:
@@ -470,7 +478,10 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
     rhos = np.unique(np.round(D / d, 6))
     fit_k = rhos.size >= 2
-    fit_G = float(np.ptp(P * supp * fp.softness_pressure)) > 50.0
+    # the gain is identifiable only where it moves W: a relative change of at least
+    # 10 % across the data at the base gain (hard grains suppress it)
+    fit_G = fp.softness_gain * float(np.ptp(P * supp)) > 0.10 or (
+        fp.softness_gain == 0 and float(np.ptp(P * supp * fp.softness_pressure)) > 50.0)
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
         (["softness_gain"] if fit_G else [])
 
