@@ -52,7 +52,7 @@ def test_13mm_practically_no_clogs_until_low_fill():
 
 @pytest.mark.parametrize("x", [0.05, 0.10])
 def test_hard_grains_twice_overrepresented_in_arches(x):
-    """X_hf ~ 2 x_hf, and so p_hf/p_hyd ~ 2.2 by Eq. 2 (Fig. 11, all three orifices).
+    """X_hf ~ 2 x_hf, and so p_hf/p_hyd ~ 2.2 by Eq. 2 (Fig. 11; here at 11 mm).
     Band: X_hf/x_hf in [1.5, 3]."""
     recs = runs(0.011, x)
     hard = sum(A.hard_fraction_in_arches(r)["hard"] for r in recs)
