@@ -110,6 +110,7 @@ class Config(NamedTuple):
     v_moving: float       # speed above which a grain counts as moving [m/s]
     near_radius: float    # radius of the half circle for hard_near [m]
     hard_code: int        # species code of the hard species
+    drag: float           # linear drag -m drag v on every grain [1/s] (filling only; 0: off)
 
 
 @njit(cache=True)
@@ -285,6 +286,7 @@ def compute_forces(P, NB, M, C, hist_dt, t):
     c_gap = C.gap
     c_width = C.width
     c_closed = C.closed
+    c_drag = C.drag
     for i in prange(n):
         frc[i, 0] = 0.0
         frc[i, 1] = 0.0
@@ -464,6 +466,10 @@ def compute_forces(P, NB, M, C, hist_dt, t):
                     fbar[i] += gy
         # -- body forces -------------------------------------------------------------------
         fy -= mass[i] * c_gravity
+        if c_drag > 0.0:
+            fx -= mass[i] * c_drag * vel[i, 0]
+            fy -= mass[i] * c_drag * vel[i, 1]
+            fz -= mass[i] * c_drag * vel[i, 2]
         if c_flush_accel > 0.0:
             ex = xi_ - 0.5 * (c_xl + c_xr)
             if ex * ex + yi_ * yi_ < c_flush_radius * c_flush_radius:

@@ -55,6 +55,9 @@ class DEMSettings:
     v_moving: a grain faster than this counts as moving (for the grain that
         completed an arch) [m/s].
     threads: numba threads (None: leave numba's setting); results do not depend on it.
+        Default 1: the step loop opens three parallel regions per step, whose launch
+        cost dominates for small silos and on a loaded machine (measured on the
+        2-core dev box: 1 thread ~10x faster than 2 at 600 grains).
     """
     dt: float | None = None
     dt_safety: float = 1.0
@@ -65,7 +68,7 @@ class DEMSettings:
     max_neighbors: int = 32
     max_overlap: float = 0.2
     v_moving: float = 0.01
-    threads: int | None = None
+    threads: int | None = 1
 
     def __post_init__(self):
         f = "dem"
@@ -215,7 +218,7 @@ class System:
             y_exit=float(-d if y_exit is None else y_exit),
             max_overlap=settings.max_overlap, flush_accel=0.0, flush_radius=0.0,
             bar_half=0.5 * bar_length, v_moving=settings.v_moving, near_radius=5.0 * d,
-            hard_code=1)
+            hard_code=1, drag=0.0)
         m = settings.max_neighbors
         self.P = K.Particles(
             pos=pos.copy(), vel=vel.copy(), omg=omg.copy(), frc=np.zeros((n, 3)),
@@ -318,8 +321,9 @@ class System:
             self._raise(st, int(self.counters[K.C_BAD]), int(self.counters[K.C_PARTNER]))
 
     def run_for(self, duration: float):
-        """Advance by duration [s] (rounded to whole steps)."""
-        self.step(int(round(duration / self.dt)))
+        """Advance by duration [s] (rounded to whole steps, at least one if > 0)."""
+        if duration > 0:
+            self.step(max(1, int(round(duration / self.dt))))
 
     # -- measurements ---------------------------------------------------------------
     @property

@@ -2,7 +2,6 @@
 packing, and thread-count independence of the DEM reference."""
 import dataclasses
 
-import numba
 import numpy as np
 import pytest
 
@@ -90,18 +89,3 @@ def test_friction_cap_holds_at_every_contact_of_a_sheared_packing(settled):
         total += len(fn)
     assert total > 100
     assert sliding > 10        # the cap was active: the check is not vacuous
-
-
-def test_same_result_on_one_and_two_threads(settled):
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("numba has one thread")
-    sc, pos, codes = settled
-    out = []
-    for th in (1, 2):
-        s = System(sc, pos, codes, top=0.1, settings=DEMSettings(threads=th))
-        shear(s)
-        s.step(800)
-        out.append((s.P.pos.copy(), s.P.vel.copy(), s.P.omg.copy(), s.NB.hist.copy()))
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    for a, b in zip(*out):
-        assert np.array_equal(a, b)

@@ -1,0 +1,95 @@
+"""``clog dem ...``: the DEM reference on the command line (registered by clogmodel.cli)."""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+import time
+from pathlib import Path
+
+from clogmodel.scene import SceneError
+
+DEM_EPILOG = """\
+examples:
+  clog dem run --set silo.width=0.1 --set fill.grains=600 --set silo.orifice=0.012 \\
+      --duration 5 --out runs/dem600
+  clog dem run examples/scene.toml --seed 2 --save-packing fill.npz --duration 20
+  clog dem run --packing fill.npz --duration 20 --out runs/again
+
+--set takes section.key=value of the scene (silo, fill, mixture, species.NAME,
+pairs.A-B, walls.NAME) and analysis.stop_threshold; the reduced model's other
+sections are accepted and ignored. Units are SI: [m], [s], [kg], [Pa].
+The DEM is expensive: about 1e6-1e7 grain-steps per second per core, with
+time steps of ~1e-5 s for the paper's hard grains.
+
+output: DIR/exits.parquet, clogs.parquet, series.parquet, record.json.
+exit codes: 0 ok, 1 the run went unphysical (message names the grain),
+2 bad input (nothing written).
+"""
+
+
+def register(sub) -> None:
+    """Add ``clog dem run`` to the ``clog`` subparsers."""
+    dem = sub.add_parser("dem", help="the Hertz-Mindlin DEM reference (slow, physical)",
+                         description="Hertz-Mindlin DEM of the quasi-2D silo.")
+    dsub = dem.add_subparsers(dest="dem_command", metavar="DEM_COMMAND")
+    run = dsub.add_parser("run", help="fill and discharge a silo with the DEM",
+                          description="Fill the silo (or load a packing), discharge it with "
+                          "the paper's clog-clearing protocol and write the record.",
+                          epilog=DEM_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    run.add_argument("scene", nargs="?", metavar="SCENE.toml",
+                     help="scene file (default: the paper's scene built in)")
+    run.add_argument("--set", dest="overrides", action="append", default=[],
+                     metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
+    run.add_argument("--out", metavar="DIR", help="record directory (default runs/dem-<timestamp>)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the fill (default 0)")
+    run.add_argument("--duration", type=float, default=10.0,
+                     help="simulated discharge time [s] (default 10)")
+    run.add_argument("--dt", type=float, default=None,
+                     help="time step [s] (default: the stable limit)")
+    run.add_argument("--threads", type=int, default=1, help="numba threads (default 1)")
+    run.add_argument("--packing", metavar="FILE.npz", help="start from a saved packing")
+    run.add_argument("--save-packing", metavar="FILE.npz", help="save the settled fill")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_dem_run)
+    dem.set_defaults(func=lambda args: (dem.print_help(), 2)[1])
+
+
+def cmd_dem_run(args) -> int:
+    from clogmodel.analysis import summary
+    from clogmodel.cli import print_summary
+    from clogmodel.config import load_scene_file
+
+    from .silo import Packing, Protocol, discharge, fill
+    from .system import DEMError, DEMSettings
+    scene, params = load_scene_file(args.scene, args.overrides)
+    if args.seed is None or args.seed < 0:
+        raise SceneError(f"--seed {args.seed}: must be a non-negative integer")
+    if not args.duration > 0:
+        raise SceneError(f"--duration {args.duration!r}: must be > 0 [s]")
+    settings = DEMSettings(dt=args.dt, threads=args.threads)
+    protocol = Protocol(stop_threshold=params.analysis.stop_threshold)
+    out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
+        "dem-%Y%m%d-%H%M%S")
+    progress = not args.no_progress
+    t0 = time.perf_counter()
+    try:
+        if args.packing:
+            packing = Packing.load(args.packing)
+            packing.check(scene)
+        else:
+            packing = fill(scene, args.seed, settings, protocol, progress)
+            if args.save_packing:
+                packing.save(args.save_packing)
+        rec = discharge(scene, args.seed, args.duration, packing=packing, settings=settings,
+                        protocol=protocol, progress=progress)
+    except DEMError as e:
+        print(f"clog dem: the run went unphysical: {e}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - t0
+    rec.save(out)
+    print(f"clog dem run: {scene.grains} grains, x_hf = {scene.x_hf:g}, "
+          f"D = {scene.silo.orifice * 1e3:g} mm, seed {rec.seed}, dt = "
+          f"{rec.meta['params']['dem']['dt']:.3g} s")
+    print_summary(summary(rec), wall, out)
+    return 0
