@@ -205,9 +205,10 @@ def slow_run(sc, pos, vel, omg, codes, dt, nsteps):
     return np.array(x), np.array(v), np.array(w)
 
 
-def test_kernel_matches_slow_reference_oblique_frictional():
-    """Three grains, oblique frictional impacts with spin: kernel == plain Python."""
-    sc = make_scene(mu=0.4)
+@pytest.mark.parametrize("mu", [0.0, 0.4, 1.0])
+def test_kernel_matches_slow_reference_oblique_frictional(mu):
+    """Three grains, oblique impacts with spin, mu 0 to 1: kernel == plain Python."""
+    sc = make_scene(mu=mu)
     c = 0.05
     pos = [[c, c, c], [c + 0.00601, c + 0.0025, c + 0.0004], [c - 0.0058, c - 0.002, c]]
     vel = [[0.2, 0.05, 0.0], [-0.3, 0.0, 0.02], [0.25, 0.1, -0.01]]
@@ -222,9 +223,12 @@ def test_kernel_matches_slow_reference_oblique_frictional():
     assert np.abs(s.P.pos - xs).max() < 1e-12
     assert np.abs(s.P.vel - vs).max() < 1e-9 * scale_v
     assert np.abs(s.P.omg - ws).max() < 1e-9 * np.abs(ws).max()
-    # the impacts really happened, with sliding and rolling
+    # the impacts really happened; with friction they changed the spins
     assert np.abs(vs - np.array(vel)).max() > 0.05
-    assert np.abs(ws - np.array(omg)).max() > 1.0
+    if mu > 0:
+        assert np.abs(ws - np.array(omg)).max() > 1.0
+    else:
+        assert np.array_equal(ws, np.array(omg, float))
 
 
 def test_momentum_conserved_in_pair_contacts():

@@ -116,3 +116,24 @@ def test_orifice_edge_holds_a_grain_bridge():
     assert 0 < y_geo - s.P.pos[0, 1] < 2e-4
     assert s.n_exits == 0
     assert s.acc[1] > 0     # bottom impulse: the edges carry it
+
+
+def test_grain_sliding_on_the_bottom_ends_up_rolling_at_five_sevenths():
+    """Bottom friction (walls.bottom_friction, not the plates'): a sliding sphere
+    decelerates at mu_b g, then rolls at 5/7 of its initial speed."""
+    silo = Silo(width=0.2, gap=0.02, height=0.1, orifice=0.01)
+    sc = Scene(silo=silo, grains=2)
+    sc = sc.replace(walls={"hyd": WallProps(0.0, 0.3, 0.5), "hf": WallProps(0.0, 0.3, 0.5)},
+                    species=(sc.soft, dataclasses.replace(sc.hard, youngs_modulus=1e5)))
+    R = sc.soft.radius
+    s = System(sc, [[0.03, R - 3.9e-5, 0.01]], [0], vel=[[0.3, 0, 0]], closed=True,
+               settings=DEMSettings(dt_safety=0.5))
+    s.run_for(0.005)       # slip ends at 0.3 / (3.5 mu g) = 0.029 s
+    v1, t1 = s.P.vel[0, 0], s.t
+    s.run_for(0.01)
+    a = (s.P.vel[0, 0] - v1) / (s.t - t1)
+    assert a == pytest.approx(-0.3 * 9.81, rel=0.02)
+    s.run_for(0.1)
+    assert s.P.vel[0, 0] == pytest.approx(5 / 7 * 0.3, rel=0.01)
+    lever = R - s.wall_overlaps()[0, 4]          # the contact point is on the plate
+    assert s.P.omg[0, 2] * lever == pytest.approx(-s.P.vel[0, 0], rel=1e-3)   # rolling
