@@ -7,7 +7,8 @@ A sweep file (TOML)::
     seed = 42               # the sweep's seed; each run's seed derives from it and the point
     repetitions = 10        # seeds per point
     scene = "scene.toml"    # optional base scene file, relative to the sweep file
-    engine = "clogmodel"    # the reduced model (the DEM engine is not yet available here)
+    engine = "clogmodel"    # the reduced model; "dem_reference" runs the DEM (slow)
+    duration = 10.0         # DEM only: simulated discharge time per run [s]
 
     [base]                  # optional: any scene/model values, as in a scene file
     fill.grains = 10000
@@ -25,6 +26,10 @@ seed, the parameters, summary statistics) as chunks finish; running the same com
 again skips the runs already there, so a killed sweep continues where it stopped.
 A run's seed depends only on the sweep seed, the point's parameter values and the
 repetition, so results do not depend on where or in which order they ran.
+
+With ``engine = "dem_reference"`` each run is one DEM fill + discharge (a task of its
+own) and its full record is kept in ``OUT/records/<point>-<repetition>/``; a DEM run
+does not checkpoint yet, so a lost worker costs that whole run.
 """
 from __future__ import annotations
 
@@ -59,6 +64,7 @@ class Sweep:
     seed: int = 0
     engine: str = "clogmodel"
     keys: tuple = field(default=())
+    duration: float = 10.0
 
     def point_key(self, i: int) -> str:
         return json.dumps(self.points[i], sort_keys=True)
@@ -112,16 +118,20 @@ def load_sweep(path) -> Sweep:
             raise SceneError(f"{k}: unknown section of a sweep file (sweep, base, grid, random)")
     s = d.get("sweep", {})
     for k in s:
-        if k not in ("seed", "repetitions", "scene", "engine"):
-            raise SceneError(f"sweep.{k}: unknown key (seed, repetitions, scene, engine)")
+        if k not in ("seed", "repetitions", "scene", "engine", "duration"):
+            raise SceneError(f"sweep.{k}: unknown key (seed, repetitions, scene, engine, "
+                             "duration)")
     seed, reps = s.get("seed", 0), s.get("repetitions", 1)
     if not isinstance(seed, int) or seed < 0:
         raise SceneError(f"sweep.seed = {seed!r}: must be a non-negative integer")
     if not isinstance(reps, int) or reps < 1:
         raise SceneError(f"sweep.repetitions = {reps!r}: must be a positive integer")
     engine = s.get("engine", "clogmodel")
-    if engine not in ("clogmodel",):
-        raise SceneError(f"sweep.engine = {engine!r}: only 'clogmodel' is supported so far")
+    if engine not in ENGINES:
+        raise SceneError(f"sweep.engine = {engine!r}: one of {', '.join(ENGINES)}")
+    duration = s.get("duration", 10.0)
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
+        raise SceneError(f"sweep.duration = {duration!r}: must be > 0 [s]")
     base = {}
     if "scene" in s:
         scene_path = (path.parent / s["scene"])
@@ -156,7 +166,7 @@ def load_sweep(path) -> Sweep:
     else:
         keys, points = (), ({},)
     sweep = Sweep(base=base, points=points, repetitions=reps, seed=seed, engine=engine,
-                  keys=keys)
+                  keys=keys, duration=float(duration))
     for i, p in enumerate(sweep.points):  # fail now, not on a worker in an hour
         try:
             _build(sweep.base, p)
@@ -170,15 +180,28 @@ def _build(base: dict, point: dict):
     return build(_merge(base, _dotted_to_nested(point)))
 
 
-def _run_chunk(base: dict, tasks: list) -> list[dict]:
+ENGINES = ("clogmodel", "dem_reference")
+
+
+def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: float = 10.0,
+               records_dir: str | None = None) -> list[dict]:
     """Run a chunk of (point index, point, repetition, seed) tasks; one row each."""
     from .model import _Prepared, summary_prepared
     rows = []
     prepared: dict = {}  # one preparation per point, reused by its repetitions
     for i, point, rep, seed in tasks:
-        if i not in prepared:
-            prepared = {i: _Prepared(*_build(base, point), True)}
-        s = summary_prepared(prepared[i], seed)
+        if engine == "dem_reference":
+            from dem_reference import discharge
+
+            from .analysis import summary
+            rec = discharge(_build(base, point)[0], seed=seed, duration=duration)
+            if records_dir:
+                rec.save(Path(records_dir) / f"{i:05d}-{rep:03d}")
+            s = summary(rec)
+        else:
+            if i not in prepared:
+                prepared = {i: _Prepared(*_build(base, point), True)}
+            s = summary_prepared(prepared[i], seed)
         row = {"point": i, "repetition": rep, "seed": seed,
                "point_key": json.dumps(point, sort_keys=True)}
         row.update(point)
@@ -233,6 +256,9 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     out_dir.mkdir(parents=True, exist_ok=True)
     spec = {"seed": sweep.seed, "repetitions": sweep.repetitions, "engine": sweep.engine,
             "base": sweep.base, "points": list(sweep.points)}
+    if sweep.engine != "clogmodel":
+        spec["duration"] = sweep.duration
+        chunk = 1  # a DEM run is a task of its own
     spec_path = out_dir / "sweep.json"
     if spec_path.exists():
         old = json.loads(spec_path.read_text())
@@ -249,6 +275,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             if (key, rep) not in done_keys:
                 tasks.append((i, sweep.points[i], rep, run_seed(sweep.seed, key, rep)))
     chunks = [tasks[j:j + chunk] for j in range(0, len(tasks), chunk)]
+    extra = (sweep.engine, sweep.duration, str(out_dir / "records"))
     writer = _Writer(out_dir)
     bar = tqdm(total=sweep.n_runs, initial=sweep.n_runs - len(tasks), disable=not progress,
                desc="sweep", unit="run")
@@ -256,7 +283,8 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         if scheduler:
             from distributed import Client, as_completed
             with Client(scheduler) as client:
-                futures = [client.submit(_run_chunk, sweep.base, c, pure=False) for c in chunks]
+                futures = [client.submit(_run_chunk, sweep.base, c, *extra, pure=False)
+                           for c in chunks]
                 for fut in as_completed(futures):
                     rows = fut.result()
                     writer.add(rows)
@@ -264,7 +292,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         else:
             from concurrent.futures import ThreadPoolExecutor, as_completed as done_iter
             with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-                futures = [pool.submit(_run_chunk, sweep.base, c) for c in chunks]
+                futures = [pool.submit(_run_chunk, sweep.base, c, *extra) for c in chunks]
                 for fut in done_iter(futures):
                     rows = fut.result()
                     writer.add(rows)
