@@ -89,3 +89,15 @@ def test_cli_sweep_and_plot(sweep_file, tmp_path, capsys):
     assert main(["sweep", "plot", str(out)]) == 0
     assert (out / "plots" / "avalanche_D_xhf.png").exists()
     assert (out / "plots" / "flow_vs_D.png").exists()
+
+
+def test_dem_engine_sweep_keeps_records(tmp_path):
+    """A sweep may name the DEM: each run is a task of its own and keeps its record."""
+    p = tmp_path / "dem.toml"
+    p.write_text('[sweep]\nengine = "dem_reference"\nduration = 0.1\nseed = 1\n'
+                 '[base]\nsilo = {width = 0.05, orifice = 0.012}\nfill = {grains = 60}\n')
+    res = run_sweep(load_sweep(p), tmp_path / "out", progress=False)
+    assert len(res) == 1 and res["grains_out"].iloc[0] >= 0
+    from clogmodel import load_record
+    rec = load_record(tmp_path / "out" / "records" / "00000-000")
+    assert rec.engine == "dem_reference" and rec.seed == res["seed"].iloc[0]
