@@ -104,7 +104,8 @@ class Config(NamedTuple):
     closed: int           # 1: orifice closed (bottom is a full plane)
     y_exit: float         # grains below this height exit [m]
     max_overlap: float    # allowed overlap / (R_i + R_j) [-]
-    flush_accel: float    # upward acceleration during an air flush [m/s^2] (0: off)
+    flush_rate: float     # air flush: drag rate towards the upward air speed [1/s] (0: off)
+    flush_speed: float    # air flush: upward air speed [m/s]
     flush_radius: float   # radius around (xc, 0) pushed by the flush [m]
     bar_half: float       # half length of the pressure bar [m]
     v_moving: float       # speed above which a grain counts as moving [m/s]
@@ -278,7 +279,8 @@ def compute_forces(P, NB, M, C, hist_dt, t):
     w_mub = M.w_mub
     c_max_overlap = C.max_overlap
     c_gravity = C.gravity
-    c_flush_accel = C.flush_accel
+    c_flush_rate = C.flush_rate
+    c_flush_speed = C.flush_speed
     c_flush_radius = C.flush_radius
     c_xl = C.xl
     c_xr = C.xr
@@ -470,10 +472,12 @@ def compute_forces(P, NB, M, C, hist_dt, t):
             fx -= mass[i] * c_drag * vel[i, 0]
             fy -= mass[i] * c_drag * vel[i, 1]
             fz -= mass[i] * c_drag * vel[i, 2]
-        if c_flush_accel > 0.0:
+        if c_flush_rate > 0.0:
             ex = xi_ - 0.5 * (c_xl + c_xr)
             if ex * ex + yi_ * yi_ < c_flush_radius * c_flush_radius:
-                fy += mass[i] * c_flush_accel
+                # drag of an upward air stream: pushes at most m rate speed, and never
+                # faster than the air
+                fy += mass[i] * c_flush_rate * (c_flush_speed - vel[i, 1])
         frc[i, 0] = fx
         frc[i, 1] = fy
         frc[i, 2] = fz

@@ -9,8 +9,8 @@ out. Every ``check_interval`` (1 s) the exits of the last interval are counted;
 if there were none, the clog is recorded with its arch (see
 :mod:`dem_reference.arch`) and cleared: grains within ``flush_remove_radius``
 (5 mm) of the orifice centre are removed, and grains within ``flush_radius``
-of it get an upward acceleration ``flush_accel`` for ``flush_duration`` (0.1 s),
-an air flush. Stops that end by themselves are recorded as "released" with the
+of it are dragged upwards by an air stream (``flush_speed``, ``flush_rate``) for
+``flush_duration`` (0.1 s), an air flush. Stops that end by themselves are recorded as "released" with the
 arch seen ``arch_probe`` after the last exit. The grain count is conserved:
 in silo + exited + removed by flushes = N (``meta["removed"]``).
 """
@@ -48,10 +48,14 @@ class Protocol:
     check_interval: exits are counted every this long; none means a clog [s].
     flush_remove_radius: grains this close to the orifice centre are removed [m].
     flush_radius: grains this close to the orifice centre are flushed upwards [m];
-        None: 3 d.
-    flush_accel: upward acceleration of the flush, on top of gravity [m/s^2]. The
-        paper gives no magnitude; 6 g clears 1-s clogs of a 4 cm, 60-grain silo in
-        one or two flushes (2 g did not: the arch carries the column above).
+        None: 5 d (the half circle of ``hard_near``).
+    flush_speed: upward speed of the air stream of the flush [m/s].
+    flush_rate: drag rate of the air on a grain [1/s]: a grain within flush_radius
+        gets the force m flush_rate (flush_speed - v_y), at most m flush_rate
+        flush_speed when held (default 1000/s x 0.2 m/s = 20 g) and never
+        faster than the air, so a flush lifts a blocked arch against the column
+        above without throwing a small fill around. The paper gives no magnitude:
+        "moved upwards within 0.1 s"; 0.2 m/s x 0.1 s = 2 cm.
     flush_duration: length of the flush [s].
     arch_probe: a stop this long gets its arch recorded (for stops that end by
         themselves before a check) [s].
@@ -67,7 +71,8 @@ class Protocol:
     check_interval: float = 1.0
     flush_remove_radius: float = 5e-3
     flush_radius: float | None = None
-    flush_accel: float = 6 * 9.81
+    flush_speed: float = 0.2
+    flush_rate: float = 1000.0
     flush_duration: float = 0.1
     arch_probe: float = 0.5
     sample_interval: float = 0.05
@@ -83,7 +88,8 @@ class Protocol:
         _check(f"{p}.flush_remove_radius", self.flush_remove_radius, 0, 1, unit="m")
         if self.flush_radius is not None:
             _check(f"{p}.flush_radius", self.flush_radius, 0, 1, unit="m")
-        _check(f"{p}.flush_accel", self.flush_accel, 0, 1e4, unit="m/s^2")
+        _check(f"{p}.flush_speed", self.flush_speed, 0, 100, unit="m/s")
+        _check(f"{p}.flush_rate", self.flush_rate, 0, 1e5, unit="1/s")
         _check(f"{p}.flush_duration", self.flush_duration, 0, 1e3, unit="s")
         _check(f"{p}.arch_probe", self.arch_probe, 0, 1e4, lo_open=True, unit="s")
         _check(f"{p}.sample_interval", self.sample_interval, 0, 10, lo_open=True, unit="s")
@@ -256,7 +262,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     top = max(scene.silo.height, packing.pos[:, 1].max() + scene.diameter)
     s = System(scene, packing.pos, packing.species, vel=packing.vel, omega=packing.omega,
                settings=settings, closed=False, top=top, bar_length=protocol.bar_length)
-    flush_radius = protocol.flush_radius if protocol.flush_radius is not None else 3 * s.d
+    flush_radius = protocol.flush_radius if protocol.flush_radius is not None else 5 * s.d
     s.set_config(flush_radius=flush_radius)
     s.refresh()
     xc = 0.5 * scene.silo.width
@@ -307,7 +313,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
             last_exit = s.ex_t[ne - 1]
             n_seen = ne
         if flush_end >= 0 and s.t >= flush_end - 1e-12:
-            s.set_config(flush_accel=0.0)
+            s.set_config(flush_rate=0.0)
             flush_end = -1.0
         series.append((s.t, left(), fill_height(s), p_last))
         if left() == 0:
@@ -329,8 +335,9 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
                 removed += len(gone)
                 if len(gone):
                     s.remove(gone)
-                if protocol.flush_duration > 0 and protocol.flush_accel > 0:
-                    s.set_config(flush_accel=protocol.flush_accel)
+                if protocol.flush_duration > 0 and protocol.flush_rate > 0:
+                    s.set_config(flush_rate=protocol.flush_rate,
+                                 flush_speed=protocol.flush_speed)
                     flush_end = s.t + protocol.flush_duration
                 # the stop is over for the record; the next stop starts now
                 last_exit = s.t

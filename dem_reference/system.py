@@ -216,7 +216,7 @@ class System:
             xr=xc + 0.5 * silo.orifice, gravity=float(g), dt=self.dt, skin=float(skin),
             cell=float(cell), nx=nx, ny=ny, y0=y0, closed=int(bool(closed)),
             y_exit=float(-d if y_exit is None else y_exit),
-            max_overlap=settings.max_overlap, flush_accel=0.0, flush_radius=0.0,
+            max_overlap=settings.max_overlap, flush_rate=0.0, flush_speed=0.0, flush_radius=0.0,
             bar_half=0.5 * bar_length, v_moving=settings.v_moving, near_radius=5.0 * d,
             hard_code=1, drag=0.0)
         m = settings.max_neighbors
@@ -269,15 +269,14 @@ class System:
         if bad >= 0:
             self._raise(K.NEIGHBOR_OVERFLOW, bad, -1)
         K.compute_forces(self.P, self.NB, self.M, self.config, 0.0, self.t)
-        self.counters[:] = np.where(np.arange(K.N_COUNTERS) == K.C_EXITS,
-                                    self.counters, self.counters * 0)
+        self.counters[[K.C_STATUS, K.C_BAD, K.C_PARTNER]] = 0
         st = self.P.err.max()
         if st:
             i = int(np.flatnonzero(self.P.err)[0])
             self._raise(int(self.P.err[i]), i, int(self.P.partner[i]))
 
     def set_config(self, **changes):
-        """Change scalars of the run (e.g. closed=0, flush_accel=...)."""
+        """Change scalars of the run (e.g. closed=0, flush_rate=...)."""
         self.config = self.config._replace(**changes)
 
     def remove(self, ids):

@@ -137,3 +137,14 @@ def test_grain_sliding_on_the_bottom_ends_up_rolling_at_five_sevenths():
     assert s.P.vel[0, 0] == pytest.approx(5 / 7 * 0.3, rel=0.01)
     lever = R - s.wall_overlaps()[0, 4]          # the contact point is on the plate
     assert s.P.omg[0, 2] * lever == pytest.approx(-s.P.vel[0, 0], rel=1e-3)   # rolling
+
+
+def test_grain_through_a_wall_stops_and_names_it():
+    silo = Silo(width=0.05, gap=0.01, height=0.1, orifice=0.01)
+    sc = soft_scene(silo)
+    s = System(sc, [[0.02, 0.02, 0.005], [0.035, 0.02, 0.005]], [0, 0], gravity=0.0)
+    s.P.pos[1, 0] = 0.0501          # teleported past the right wall
+    with pytest.raises(DEMError) as ei:
+        s.step(2)
+    assert ei.value.grain == 1
+    assert "escaped" in str(ei.value) and "right wall" in str(ei.value)
