@@ -107,7 +107,9 @@ class Protocol:
 class Packing:
     """A settled fill: centres ``pos`` (N, 3) [m], ``vel`` [m/s], ``omega`` [rad/s],
     ``species`` codes (N,), the ``seed`` and ``scene`` (dict) it was made from, and
-    how settling went (``settle_time`` [s], ``settled``)."""
+    how settling went (``settle_time`` [s], ``settled``). The tangential springs
+    are not stored: a discharge from a packing starts with them at zero (the
+    grains re-seat within a few contact times)."""
     pos: np.ndarray
     vel: np.ndarray
     omega: np.ndarray

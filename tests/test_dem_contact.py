@@ -317,10 +317,11 @@ def test_extreme_stiffness_ratio(ratio):
 
 
 def test_restitution_at_the_dt_limit():
-    """At the stable limit the stiffest pair is resolved by ~23 steps: e within 2 %."""
+    """At the stable limit the stiffest pair (hf-hf, 0.26 ms at 0.5 m/s) is resolved
+    by ~24 steps: e within 1 % (measured -0.47 %)."""
     sc = make_scene()
     got, tcon, s = collide(sc, 1, 1, dt_safety=1.0)
-    assert abs(got / 0.8 - 1) < 0.02
+    assert abs(got / 0.8 - 1) < 0.01
     got, tcon, s = collide(sc, 0, 0, dt_safety=1.0)
     assert abs(got / 0.5 - 1) < 0.005
 

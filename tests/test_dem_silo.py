@@ -145,6 +145,17 @@ def test_cli_dem_run(tmp_path, capsys):
     rec = load_record(out)
     assert rec.engine == "dem_reference" and rec.meta["n_grains"] == 40
     assert "grains out" in capsys.readouterr().out
+    # save the fill, then start from it: the same record
+    pk = tmp_path / "fill.npz"
+    assert main(args[:-3] + ["--out", str(tmp_path / "a"), "--save-packing", str(pk),
+                             "--no-progress"]) == 0
+    assert main(args[:-3] + ["--out", str(tmp_path / "b"), "--packing", str(pk),
+                             "--no-progress"]) == 0
+    a, b = load_record(tmp_path / "a"), load_record(tmp_path / "b")
+    pd.testing.assert_frame_equal(a.exits, b.exits)
+    assert main(args[:-3] + ["--packing", str(pk), "--set", "fill.grains=41",
+                             "--out", str(tmp_path / "y")]) == 2
+    capsys.readouterr()
     assert main(args[:-5] + ["--dt", "1.0", "--out", str(tmp_path / "x")]) == 2
     assert "dem.dt" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
