@@ -56,8 +56,11 @@ class DEMSettings:
         completed an arch) [m/s].
     threads: numba threads (None: leave numba's setting); results do not depend on it.
         Default 1: the step loop opens three parallel regions per step, whose launch
-        cost dominates for small silos and on a loaded machine (measured on the
-        2-core dev box: 1 thread ~10x faster than 2 at 600 grains).
+        cost dominates for small silos and on a loaded machine. Measured on the
+        2-core dev box, 600 grains (bench/bench_dem.py): 1 thread 3.7-4.1e6
+        grain-steps/s; 2 threads 0.8e6 with numba's default TBB layer, 4.1e6
+        with NUMBA_THREADING_LAYER=omp; at 3000 grains (omp) 3.1e6 on 1 thread,
+        4.6e6 on 2.
     """
     dt: float | None = None
     dt_safety: float = 1.0
