@@ -127,14 +127,19 @@ def materials_from_scene(scene: Scene) -> K.Materials:
     return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb)
 
 
-def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings()) -> dict:
+def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
+                    species=None) -> dict:
     """The stable time step of a scene [s] and where it comes from.
 
     limit = min(rayleigh_fraction * min_species dt_R, t_c_min / collision_steps),
     dt_R the LIGGGHTS Rayleigh time, t_c_min the elastic Hertz contact time of the
     stiffest contact (every species pair and every species with a wall) at
-    ``impact_speed``. Returns {"limit", "rayleigh", "contact_time", "stiffest"}."""
+    ``impact_speed``. species: the species codes present (None: both); a fill
+    without hard grains (x_hf = 0) is limited by the soft species only.
+    Returns {"limit", "rayleigh", "contact_time", "stiffest"}."""
     sp = scene.species
+    if species is not None:
+        sp = tuple(scene.species[c] for c in sorted(set(int(c) for c in species)))
     tr = min(rayleigh_time(A.radius, A.density, A.youngs_modulus, A.poisson_ratio) for A in sp)
     best = (math.inf, "")
     for a, A in enumerate(sp):
@@ -153,9 +158,10 @@ def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings()) -> dict
     return {"limit": limit, "rayleigh": tr, "contact_time": best[0], "stiffest": best[1]}
 
 
-def resolve_dt(scene: Scene, settings: DEMSettings) -> float:
-    """The time step to use [s]; refuses a requested dt above the stable limit."""
-    lim = time_step_limit(scene, settings)
+def resolve_dt(scene: Scene, settings: DEMSettings, species=None) -> float:
+    """The time step to use [s]; refuses a requested dt above the stable limit
+    (of the species codes present, None: both)."""
+    lim = time_step_limit(scene, settings, species)
     if settings.dt is None:
         return settings.dt_safety * lim["limit"]
     if settings.dt > lim["limit"] * (1 + 1e-12):
@@ -200,7 +206,7 @@ class System:
         sp = scene.species
         rad = np.array([sp[c].radius for c in spc])
         mass = np.array([sp[c].mass for c in spc])
-        self.dt = resolve_dt(scene, settings)
+        self.dt = resolve_dt(scene, settings, np.unique(spc))
         d = float(np.mean([s.diameter for s in sp]))
         self.d = d
         skin = settings.skin if settings.skin is not None else 0.2 * d

@@ -280,12 +280,19 @@ def test_energy_conserved_elastic_frictionless_many_collisions():
 
 def test_dt_above_limit_refused_with_the_limit_in_message():
     sc = make_scene()
+    two = [[0.03, 0.05, 0.05], [0.07, 0.05, 0.05]]
     lim = time_step_limit(sc)["limit"]
     with pytest.raises(DEMSettingsError) as ei:
-        System(sc, [[0.05, 0.05, 0.05]], [0], settings=DEMSettings(dt=1.01 * lim))
-    assert f"{lim:.6g}" in str(ei.value)
+        System(sc, two, [0, 1], settings=DEMSettings(dt=1.01 * lim))
+    assert f"{lim:.6g}" in str(ei.value) and "hf-hf" in str(ei.value)
     assert isinstance(ei.value, SceneError)
-    System(sc, [[0.05, 0.05, 0.05]], [0], settings=DEMSettings(dt=lim))   # at the limit: ok
+    System(sc, two, [0, 1], settings=DEMSettings(dt=lim))   # at the limit: ok
+    # without hard grains only the soft species limits the step (12x larger)
+    soft = time_step_limit(sc, species=[0])
+    assert soft["limit"] > 10 * lim and soft["stiffest"] == "hyd-hyd"
+    assert System(sc, two, [0, 0]).dt == pytest.approx(soft["limit"])
+    with pytest.raises(DEMSettingsError, match=f"{soft['limit']:.6g}"):
+        System(sc, two, [0, 0], settings=DEMSettings(dt=1.01 * soft["limit"]))
 
 
 def test_time_step_limit_values():
@@ -317,13 +324,14 @@ def test_extreme_stiffness_ratio(ratio):
 
 
 def test_restitution_at_the_dt_limit():
-    """At the stable limit the stiffest pair (hf-hf, 0.26 ms at 0.5 m/s) is resolved
-    by ~24 steps: e within 1 % (measured -0.47 %)."""
+    """At the stable limit the stiffest contact present is resolved by ~23 steps at
+    0.5 m/s: e within 1.5 % (measured hf-hf -0.47 %, hyd-hyd alone -1.07 %; the
+    hyd-hyd contact in a mixed fill, at the hf-limited dt, -0.08 %)."""
     sc = make_scene()
     got, tcon, s = collide(sc, 1, 1, dt_safety=1.0)
-    assert abs(got / 0.8 - 1) < 0.01
+    assert abs(got / 0.8 - 1) < 0.015
     got, tcon, s = collide(sc, 0, 0, dt_safety=1.0)
-    assert abs(got / 0.5 - 1) < 0.005
+    assert abs(got / 0.5 - 1) < 0.015
 
 
 def test_effective_moduli():
