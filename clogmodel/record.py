@@ -8,7 +8,7 @@ exits   one row per grain that left: ``t`` [s], ``grain`` (id), ``species`` (nam
 clogs   one row per blocking event: ``start``, ``end``, ``duration`` [s], ``ended``
         ("released" by itself, "flushed" by air, "blocked" still at the end),
         ``n_out`` (grains out before it), ``completing`` (species of the grain that
-        completed the arch, "" if unknown), ``arch_size``, ``arch`` (species by site
+        completed the arch; missing (NaN) when the engine cannot tell), ``arch_size``, ``arch`` (species by site
         from one orifice edge to the other, joined by "|"; the first and last sites
         are lateral, the others central), ``arch_hard``, ``arch_hard_lateral``,
         ``shell_size``, ``shell_hard`` (hard grains in the next shell), ``hard_near``,
