@@ -51,7 +51,38 @@ def register(sub) -> None:
     run.add_argument("--packing", metavar="FILE.npz", help="start from a saved packing")
     run.add_argument("--save-packing", metavar="FILE.npz", help="save the settled fill")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--snapshot-every", type=float, default=0.0, metavar="S",
+                     help="particle snapshot every S simulated seconds [s] (default: none)")
+    run.add_argument("--snapshot-formats", default="npz,vtk,dump", metavar="LIST",
+                     help="of npz (for `clog dem show`), vtk (ParaView), dump (OVITO); "
+                     "default all three")
+    run.add_argument("--force", action="store_true",
+                     help="replace a finished run in --out (refused otherwise)")
     run.set_defaults(func=cmd_dem_run)
+    show = dsub.add_parser("show", help="PNG of a DEM run's silo at a chosen time",
+                           description="Render the silo of a DEM run (from its snapshots, "
+                           "written with --snapshot-every) at the snapshot nearest to --time, "
+                           "grains coloured by species, like the paper's Fig. 1.")
+    show.add_argument("rundir", metavar="RUNDIR", help="DEM run directory")
+    show.add_argument("--time", type=float, default=None, help="simulated time [s] "
+                      "(default: the last snapshot)")
+    show.add_argument("--out", metavar="PNG", help="image path (default RUNDIR/silo_<t>.png)")
+    show.set_defaults(func=cmd_dem_show)
+    ex = dsub.add_parser("export-liggghts", help="write the scene as a LIGGGHTS 3.8 deck",
+                         description="Write in.silo and bottom.stl so that `liggghts -in "
+                         "in.silo` (the paper's own DEM code) runs the same scene: materials "
+                         "by type, walls, a slit bottom mesh, insertion, settling with the "
+                         "orifice plugged, discharge.")
+    ex.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene file")
+    ex.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
+    ex.add_argument("--out", required=True, metavar="DIR", help="deck directory")
+    ex.add_argument("--seed", type=int, default=0, help="insertion seed (default 0)")
+    ex.add_argument("--dt", type=float, default=None,
+                    help="time step [s] (default: our DEM's stable limit for the scene)")
+    ex.add_argument("--settle-time", type=float, default=1.0, help="[s] (default 1)")
+    ex.add_argument("--discharge-time", type=float, default=10.0, help="[s] (default 10)")
+    ex.set_defaults(func=cmd_dem_export)
     dem.set_defaults(func=lambda args: (dem.print_help(), 2)[1])
 
 
@@ -71,6 +102,17 @@ def cmd_dem_run(args) -> int:
     protocol = Protocol(stop_threshold=params.analysis.stop_threshold)
     out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
         "dem-%Y%m%d-%H%M%S")
+    if (out / "record.json").exists() and not args.force:
+        raise SceneError(f"--out {out}: holds a finished run; pass --force to replace it")
+    formats = tuple(f.strip() for f in args.snapshot_formats.split(",") if f.strip())
+    for f in formats:
+        if f not in ("npz", "vtk", "dump"):
+            raise SceneError(f"--snapshot-formats {args.snapshot_formats!r}: {f!r} is not one "
+                             "of npz, vtk, dump")
+    if args.snapshot_every < 0:
+        raise SceneError(f"--snapshot-every {args.snapshot_every!r}: must be >= 0 [s]")
+    # snapshots are staged beside the record and moved in once it is complete
+    snap_dir = out.with_name(f".{out.name}.snapshots")
     progress = not args.no_progress
     t0 = time.perf_counter()
     try:
@@ -82,14 +124,56 @@ def cmd_dem_run(args) -> int:
             if args.save_packing:
                 packing.save(args.save_packing)
         rec = discharge(scene, args.seed, args.duration, packing=packing, settings=settings,
-                        protocol=protocol, progress=progress)
+                        protocol=protocol, progress=progress,
+                        snapshot_every=args.snapshot_every, snapshot_dir=snap_dir,
+                        snapshot_formats=formats)
     except DEMError as e:
         print(f"clog dem: the run went unphysical: {e}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0
     rec.save(out)
+    if snap_dir.exists():
+        import os
+        os.replace(snap_dir, out / "snapshots")
     print(f"clog dem run: {scene.grains} grains, x_hf = {scene.x_hf:g}, "
           f"D = {scene.silo.orifice * 1e3:g} mm, seed {rec.seed}, dt = "
           f"{rec.meta['params']['dem']['dt']:.3g} s")
     print_summary(summary(rec), wall, out)
+    return 0
+
+
+def cmd_dem_show(args) -> int:
+    import numpy as np
+
+    from clogmodel import load_record
+
+    from .snapshots import list_snapshots, read_snapshot, render_png
+    rec = load_record(args.rundir)
+    snaps = list_snapshots(args.rundir)
+    if not snaps:
+        raise SceneError(f"{args.rundir}: no snapshots (run `clog dem run` with "
+                         "--snapshot-every S)")
+    data = [read_snapshot(p) for p in snaps] if args.time is not None else [read_snapshot(
+        snaps[-1])]
+    if args.time is not None:
+        times = np.array([float(d["t"]) for d in data])
+        data = [data[int(np.abs(times - args.time).argmin())]]
+    snap = data[0]
+    scene = rec.scene
+    out = Path(args.out) if args.out else Path(args.rundir) / f"silo_{float(snap['t']):.3f}s.png"
+    render_png(snap, out, width=scene.silo.width, orifice=scene.silo.orifice)
+    print(out)
+    return 0
+
+
+def cmd_dem_export(args) -> int:
+    from clogmodel.config import load_scene_file
+
+    from .liggghts import DeckSettings, write_deck
+    from .system import DEMSettings, resolve_dt
+    scene, _ = load_scene_file(args.scene, args.overrides)
+    dt = args.dt if args.dt is not None else resolve_dt(scene, DEMSettings())
+    path = write_deck(scene, args.out, seed=args.seed, settings=DeckSettings(
+        dt=dt, settle_time=args.settle_time, discharge_time=args.discharge_time))
+    print(f"{path}  (run: cd {args.out} && liggghts -in in.silo; dt = {dt:.3g} s)")
     return 0

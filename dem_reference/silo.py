@@ -244,9 +244,15 @@ def fill_height(system, slices: int = 10) -> float:
 
 def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
               packing: Packing | None = None, settings: DEMSettings = DEMSettings(),
-              protocol: Protocol = Protocol(), progress: bool = False) -> Record:
+              protocol: Protocol = Protocol(), progress: bool = False,
+              snapshot_every: float = 0.0, snapshot_dir=None,
+              snapshot_formats=("npz",)) -> Record:
     """Fill (or take ``packing``), open the orifice and discharge for ``duration``
     [s] of simulated time or until the silo is empty; returns the Record.
+
+    snapshot_every: write a particle snapshot every this many simulated seconds [s]
+    (0: none) into ``snapshot_dir`` in ``snapshot_formats`` ("npz", "vtk", "dump"; see
+    :mod:`dem_reference.snapshots`), the first at the opening of the orifice.
 
     seed: seeds the fill (ignored with a packing: the packing's seed is recorded).
     Raises :class:`~dem_reference.system.DEMError` if the run goes unphysical."""
@@ -294,6 +300,21 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
         return (start, dur, ints, arch.site_codes(), t_h, press)
 
     series.append((0.0, left(), fill_height(s), 0.0))
+    next_snap = 0.0 if snapshot_every > 0 and snapshot_dir is not None else math.inf
+    box = ((0.0, scene.silo.width), (-0.1, top), (0.0, gap))
+
+    def snapshot():
+        from .snapshots import write_snapshot
+        P = s.P
+        a = np.flatnonzero(P.alive == 1)
+        step = int(round(s.t / s.dt))
+        write_snapshot(snapshot_dir, step, {
+            "t": s.t, "id": a, "species": P.spc[a].astype(np.int8), "x": P.pos[a].copy(),
+            "v": P.vel[a].copy(), "radius": P.rad[a].copy(), "f": P.frc[a].copy()},
+            box, formats=snapshot_formats)
+    if next_snap == 0.0:
+        snapshot()  # the packing as the orifice opens
+        next_snap = snapshot_every
     total_steps = max(1, int(round(duration / s.dt)))
     chunk_steps = max(1, int(round(chunk / s.dt)))
     steps_done = 0
@@ -318,6 +339,9 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
             s.set_config(flush_rate=0.0)
             flush_end = -1.0
         series.append((s.t, left(), fill_height(s), p_last))
+        if s.t >= next_snap - 0.5 * s.dt:
+            snapshot()
+            next_snap += snapshot_every
         if left() == 0:
             end_reason = "empty"
             break

@@ -51,3 +51,26 @@ def test_png(tmp_path):
     s["box"] = np.asarray(BOX)
     p = render_png(s, tmp_path / "silo.png", orifice=0.012)
     assert p.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_dem_run_snapshots_show_refuse_and_export(tmp_path, capsys):
+    from clogmodel.cli import main
+    out = tmp_path / "run"
+    tiny = ["--set", "silo.width=0.05", "--set", "fill.grains=40", "--set",
+            "silo.orifice=0.012"]
+    assert main(["dem", "run", *tiny, "--duration", "0.1", "--snapshot-every", "0.05",
+                 "--out", str(out), "--no-progress"]) == 0
+    snaps = list_snapshots(out)
+    assert len(snaps) == 3 and float(read_snapshot(snaps[0])["t"]) == 0.0
+    assert len(list((out / "snapshots").glob("*.vtu"))) == 3
+    assert len(list((out / "snapshots").glob("*.dump"))) == 3
+    assert not list(tmp_path.glob(".*"))  # the staging directory is gone
+    assert main(["dem", "show", str(out), "--time", "0.05", "--out",
+                 str(tmp_path / "s.png")]) == 0
+    assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
+    # a finished run is not overwritten unless told to
+    assert main(["dem", "run", *tiny, "--duration", "0.05", "--out", str(out),
+                 "--no-progress"]) == 2
+    assert "pass --force" in capsys.readouterr().err
+    assert main(["dem", "export-liggghts", *tiny, "--out", str(tmp_path / "deck")]) == 0
+    assert "particles_in_region 40" in (tmp_path / "deck" / "in.silo").read_text()
