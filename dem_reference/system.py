@@ -98,7 +98,8 @@ class DEMSettings:
 def materials_from_scene(scene: Scene) -> K.Materials:
     """Pair and wall constants by species code (0 soft, 1 hard).
 
-    A wall has the Young's modulus and Poisson ratio of the grain touching it, and
+    A wall has the Young's modulus and Poisson ratio of the stiffest species (the
+    container is far stiffer than a hydrogel; the LIGGGHTS deck does the same), and
     R = m = inf; its friction is ``walls[name].friction`` for the plates and side
     walls and ``bottom_friction`` for the bottom and the orifice edges."""
     sp = scene.species
@@ -117,10 +118,13 @@ def materials_from_scene(scene: Scene) -> K.Materials:
             pp = scene.pair(A.name, B.name)
             pb[a, b] = damping_beta(pp.restitution)
             pm[a, b] = pp.friction
-    wy = np.array([effective_youngs(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
-                                    A.poisson_ratio) for A in sp])
-    wg = np.array([effective_shear(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
-                                   A.poisson_ratio) for A in sp])
+    # the container (glass plates, aluminium) is far stiffer than a hydrogel: walls take
+    # the elastic constants of the stiffest species, as in the LIGGGHTS deck
+    W = max(sp, key=lambda A: A.youngs_modulus)
+    wy = np.array([effective_youngs(A.youngs_modulus, A.poisson_ratio, W.youngs_modulus,
+                                    W.poisson_ratio) for A in sp])
+    wg = np.array([effective_shear(A.youngs_modulus, A.poisson_ratio, W.youngs_modulus,
+                                   W.poisson_ratio) for A in sp])
     wb = np.array([damping_beta(scene.walls[A.name].restitution) for A in sp])
     wm = np.array([scene.walls[A.name].friction for A in sp])
     wmb = np.array([scene.walls[A.name].bottom_friction for A in sp])

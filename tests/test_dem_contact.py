@@ -35,11 +35,13 @@ def make_scene(e=None, mu=None, y_hard=None, e_wall=None, mu_wall=None, silo=BOX
 
 
 def reduced_props(sc, a, b=None):
-    """(Y*, R*, m*) of species codes a, b (b None: a wall)."""
+    """(Y*, R*, m*) of species codes a, b (b None: a wall, which has the elastic
+    constants of the stiffest species)."""
     A = sc.species[a]
     if b is None:
-        return (effective_youngs(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
-                                 A.poisson_ratio), A.radius, A.mass)
+        W = max(sc.species, key=lambda s: s.youngs_modulus)
+        return (effective_youngs(A.youngs_modulus, A.poisson_ratio, W.youngs_modulus,
+                                 W.poisson_ratio), A.radius, A.mass)
     B = sc.species[b]
     return (effective_youngs(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
                              B.poisson_ratio),

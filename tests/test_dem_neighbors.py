@@ -60,7 +60,7 @@ def test_history_survives_rebuilds(settled):
     """A small skin (rebuild every few steps) gives the same run as a huge one."""
     sc, pos, codes = settled
     runs = []
-    for skin in (2e-4, 0.02):
+    for skin in (2e-4, 0.04):
         s = System(sc, pos, codes, top=0.1, settings=DEMSettings(skin=skin, max_neighbors=64))
         shear(s)
         s.step(1500)
