@@ -1,50 +1,109 @@
-"""Throughput of the DEM reference: grain-steps per second of a settled small silo
-discharging, on 1 and 2 numba threads.
+"""DEM throughput against the peer, LIGGGHTS 3.8, on the same grains; one JSON line.
 
-    /work/venv/bin/python bench/bench_dem.py [--grains 600] [--steps 3000] [--threads 1 2]
+    python bench/bench_dem.py [--grains 600] [--steps 2000] [--packing FILE.npz]
 
-Fills a 10 cm silo (D = 12 mm, 10 % hard, the paper's materials) once, then for
-each thread count opens the orifice and times ``steps`` steps (after a warm-up).
+Fills a silo (10 cm wide per 600 grains, D = 12 mm, 10 % hard, the paper's materials)
+with our DEM once (or loads ``--packing``), then runs the discharge phase (orifice
+open) from that packing for ``--steps`` steps in both codes, with the same time step
+and neighbour skin:
+  - ours on 1 and 2 numba threads (threading layer omp unless NUMBA_THREADING_LAYER
+    is set; TBB was measured 5x slower here);
+  - LIGGGHTS (``apt-get install -y liggghts``) on 1 and 2 MPI ranks, from a deck of the
+    same packing (dem_reference.liggghts.write_packing_deck), timed by its own
+    "Loop time" line.
+Figures: particle-steps per second for each, and the ratios ours/LIGGGHTS at equal
+cores. Memory per grain of our state is reported too. Without LIGGGHTS the peer
+figures are null and say why.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
 import time
 
-import numba
+os.environ.setdefault("NUMBA_THREADING_LAYER", "omp")
+
+
+def _liggghts(deck_dir, ranks: int):
+    exe = shutil.which("liggghts")
+    if exe is None:
+        return None, "liggghts not installed"
+    cmd = [exe, "-in", "in.packing", "-log", "none"]
+    if ranks > 1:
+        mpirun = shutil.which("mpirun")
+        if mpirun is None:
+            return None, "mpirun not installed"
+        cmd = [mpirun, "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)] + cmd
+    r = subprocess.run(cmd, cwd=deck_dir, capture_output=True, text=True, timeout=3600)
+    m = re.findall(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms",
+                   r.stdout)
+    if r.returncode != 0 or not m:
+        return None, (r.stdout + r.stderr)[-300:]
+    t, _, steps, atoms = m[-1]
+    return int(steps) * int(atoms) / float(t), ""
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grains", type=int, default=600)
-    ap.add_argument("--steps", type=int, default=3000)
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--packing", help="a saved packing (npz) to start from")
     a = ap.parse_args(argv)
+    import numba
+    import numpy as np
+
     from clogmodel import Scene, Silo
-    from dem_reference.silo import fill
+    from dem_reference.liggghts import DeckSettings, write_packing_deck
+    from dem_reference.silo import Packing, fill
     from dem_reference.system import DEMSettings, System
+
     width = max(0.1, 0.1 * a.grains / 600)
-    sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.4), grains=a.grains)
+    sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains)
+    out = {"bench": "dem", "grains": a.grains, "width_m": width, "steps": a.steps,
+           "threading_layer": os.environ["NUMBA_THREADING_LAYER"]}
     t0 = time.perf_counter()
-    pk = fill(sc, a.seed)
-    print(f"fill: {a.grains} grains, {pk.settle_time:.2f} s simulated in "
-          f"{time.perf_counter() - t0:.1f} s wall (incl. compile)")
-    for th in a.threads:
+    pk = Packing.load(a.packing) if a.packing else fill(sc, a.seed)
+    out["fill_wall_s"] = time.perf_counter() - t0
+    settings = DEMSettings()
+    for th in (1, 2):
         if th > numba.config.NUMBA_NUM_THREADS:
-            print(f"{th} threads: skipped (numba has {numba.config.NUMBA_NUM_THREADS})")
+            out[f"ours_{th}t"] = None
             continue
         s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
-                   settings=DEMSettings(threads=th), top=0.4)
-        s.step(200)
+                   settings=DEMSettings(threads=th), top=0.8)
+        s.step(100)
+        n0 = int(s.alive.sum())
         t0 = time.perf_counter()
         s.step(a.steps)
         wall = time.perf_counter() - t0
-        n = int(s.alive.sum())
-        print(f"{th} thread(s): {n} grains x {a.steps} steps (dt {s.dt:.3g} s) in {wall:.2f} s"
-              f" -> {n * a.steps / wall:.3g} grain-steps/s, "
-              f"{a.steps * s.dt / wall:.3g} simulated s per wall s")
+        n1 = int(s.alive.sum())
+        out[f"ours_{th}t"] = 0.5 * (n0 + n1) * a.steps / wall
+        out["dt"] = s.dt
+        out["skin"] = s.config.skin
+        if th == 1:
+            state = sum(v.nbytes for v in s.P) + sum(v.nbytes for v in s.NB)
+            out["state_bytes_per_grain"] = state / s.n
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    with tempfile.TemporaryDirectory() as d:
+        write_packing_deck(sc, pk.pos, pk.species, d, a.steps,
+                           DeckSettings(dt=out["dt"], skin=out["skin"],
+                                        thermo_every=max(1, a.steps)), vel=pk.vel)
+        for ranks in (1, 2):
+            rate, why = _liggghts(d, ranks)
+            out[f"liggghts_{ranks}r"] = rate
+            if why:
+                out[f"liggghts_{ranks}r_note"] = why
+    for n in (1, 2):
+        ours, peer = out.get(f"ours_{n}t"), out.get(f"liggghts_{n}r")
+        out[f"ratio_{n}core"] = ours / peer if ours and peer else None
+    print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
+                      for k, v in out.items()}))
 
 
 if __name__ == "__main__":

@@ -83,18 +83,19 @@ def _bottom_stl(scene: Scene) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_deck(scene: Scene, out_dir, seed: int = 0,
-               settings: DeckSettings = DeckSettings()) -> Path:
-    """Write ``in.silo`` and ``bottom.stl`` for ``scene`` into ``out_dir``; returns the
-    deck's path. SI units throughout; the timestep is refused above the Rayleigh limit."""
-    from clogmodel.scene import SceneError
-    limit = liggghts_timestep_limit(scene)
-    if settings.dt > limit:
-        raise SceneError(f"dt = {settings.dt:g}: above the Rayleigh limit {limit:.3g} s of the "
-                         "stiffest species")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "bottom.stl").write_text(_bottom_stl(scene))
+_PREAMBLE = """atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+soft_particles yes
+"""
+
+
+def _physics(scene: Scene, settings: DeckSettings) -> str:
+    """Materials by atom type, the pair style, gravity and the walls (types: 1 soft,
+    2 hard, 3 plates and side walls, 4 bottom and orifice edges)."""
     soft, hard = scene.species
     s = scene.silo
     types = [soft, hard]
@@ -105,44 +106,19 @@ def write_deck(scene: Scene, out_dir, seed: int = 0,
         if i < 2 and j < 2:
             return scene.pair(types[i].name, types[j].name).restitution
         if i < 2 or j < 2:
-            sp = types[min(i, j)].name
-            return scene.walls[sp].restitution
+            return scene.walls[types[min(i, j)].name].restitution
         return 0.5
 
     def mu(i, j):
         if i < 2 and j < 2:
             return scene.pair(types[i].name, types[j].name).friction
         if i < 2 or j < 2:
-            sp, wall = types[min(i, j)].name, max(i, j)
-            w = scene.walls[sp]
-            return w.friction if wall == 2 else w.bottom_friction
+            w = scene.walls[types[min(i, j)].name]
+            return w.friction if max(i, j) == 2 else w.bottom_friction
         return 0.0
 
     mat = lambda f: " ".join(f"{f(i, j):.6g}" for i in range(4) for j in range(4))  # noqa: E731
-    d = max(soft.diameter, hard.diameter)
-    # insertion region: the upper part of the container, loose enough to pack at random
-    fill_h = scene.initial_fill_height
-    y0, y1 = min(fill_h, s.height - 2 * d), s.height
-    if y1 - y0 < 2 * fill_h:  # not enough room above the fill: insert over the whole cell
-        y0 = d
-    settle = int(round(settings.settle_time / settings.dt))
-    discharge = int(round(settings.discharge_time / settings.dt))
-    every = max(1, int(round(0.01 / settings.dt)))
-    dump = (f"dump dmp all custom {settings.dump_every} dump.silo id type x y z vx vy vz "
-            f"fx fy fz radius\n" if settings.dump_every else "")
-    deck = f"""# LIGGGHTS 3.8 deck written by dem_reference.liggghts for a clogmodel Scene
-# silo {s.width:g} x {s.height:g} m, gap {s.gap:g} m, orifice {s.orifice:g} m;
-# {scene.grains} grains, x_hf = {scene.x_hf:g}; seed {seed}. SI units.
-atom_style granular
-atom_modify map array
-boundary f f f
-newton off
-communicate single vel yes
-units si
-soft_particles yes
-region domain block 0 {s.width:.9g} {-0.1:.9g} {s.height:.9g} 0 {s.gap:.9g} units box
-create_box 4 domain
-neighbor {settings.skin:.9g} bin
+    return f"""neighbor {settings.skin:.9g} bin
 neigh_modify delay 0
 # types: 1 {soft.name}, 2 {hard.name}, 3 plates and side walls, 4 bottom, edges, plug
 fix m1 all property/global youngsModulus peratomtype {' '.join(f'{v:.6g}' for v in Y)}
@@ -159,18 +135,89 @@ fix wleft all wall/gran model hertz tangential history primitive type 3 xplane 0
 fix wright all wall/gran model hertz tangential history primitive type 3 xplane {s.width:.9g}
 fix bottom all mesh/surface file bottom.stl type 4
 fix wbottom all wall/gran model hertz tangential history mesh n_meshes 1 meshes bottom
-fix plug all wall/gran model hertz tangential history primitive type 4 yplane 0.0
+"""
+
+
+def _integrate(settings: DeckSettings) -> str:
+    return f"""fix integr all nve/sphere
+compute ke all ke
+thermo_style custom step atoms c_ke cpu
+thermo {settings.thermo_every}
+thermo_modify lost ignore norm no
+"""
+
+
+def write_packing_deck(scene: Scene, pos, species, out_dir, steps: int,
+                       settings: DeckSettings = DeckSettings(), vel=None) -> Path:
+    """A deck that starts from a given packing (our DEM's, so both codes run the same
+    grains) and runs ``steps`` steps with the orifice open: ``in.packing``,
+    ``packing.data`` and ``bottom.stl``. pos [m] (n, 3), species codes (n,), vel [m/s]."""
+    import numpy as np
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bottom.stl").write_text(_bottom_stl(scene))
+    s = scene.silo
+    pos = np.asarray(pos, float)
+    sp = np.asarray(species, int)
+    top = max(s.height, float(pos[:, 1].max()) + scene.diameter)
+    lines = ["LAMMPS data file: a packing from dem_reference", "",
+             f"{len(pos)} atoms", "4 atom types", "",
+             f"0 {s.width:.9g} xlo xhi", f"{-0.1:.9g} {top:.9g} ylo yhi",
+             f"0 {s.gap:.9g} zlo zhi", "", "Atoms", ""]
+    for i, (x, c) in enumerate(zip(pos, sp)):
+        spc = scene.species[c]
+        lines.append(f"{i + 1} {c + 1} {spc.diameter:.9g} {spc.density:.9g} "
+                     f"{x[0]:.9g} {x[1]:.9g} {x[2]:.9g}")
+    if vel is not None:
+        lines += ["", "Velocities", ""]
+        lines += [f"{i + 1} {v[0]:.9g} {v[1]:.9g} {v[2]:.9g} 0 0 0"
+                  for i, v in enumerate(np.asarray(vel, float))]
+    (out / "packing.data").write_text("\n".join(lines) + "\n")
+    deck = (f"# LIGGGHTS 3.8 timing deck from a dem_reference packing: {len(pos)} grains\n"
+            + _PREAMBLE + "read_data packing.data\n" + _physics(scene, settings)
+            + _integrate(settings) + f"run {int(steps)}\n")
+    path = out / "in.packing"
+    path.write_text(deck)
+    return path
+
+
+def write_deck(scene: Scene, out_dir, seed: int = 0,
+               settings: DeckSettings = DeckSettings()) -> Path:
+    """Write ``in.silo`` and ``bottom.stl`` for ``scene`` into ``out_dir``; returns the
+    deck's path. SI units throughout; the timestep is refused above the Rayleigh limit."""
+    from clogmodel.scene import SceneError
+    limit = liggghts_timestep_limit(scene)
+    if settings.dt > limit:
+        raise SceneError(f"dt = {settings.dt:g}: above the Rayleigh limit {limit:.3g} s of the "
+                         "stiffest species")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bottom.stl").write_text(_bottom_stl(scene))
+    soft, hard = scene.species
+    s = scene.silo
+    d = max(soft.diameter, hard.diameter)
+    # insertion region: the upper part of the container, loose enough to pack at random
+    fill_h = scene.initial_fill_height
+    y0, y1 = min(fill_h, s.height - 2 * d), s.height
+    if y1 - y0 < 2 * fill_h:  # not enough room above the fill: insert over the whole cell
+        y0 = d
+    settle = int(round(settings.settle_time / settings.dt))
+    discharge = int(round(settings.discharge_time / settings.dt))
+    every = max(1, int(round(0.01 / settings.dt)))
+    dump = (f"dump dmp all custom {settings.dump_every} dump.silo id type x y z vx vy vz "
+            f"fx fy fz radius\n" if settings.dump_every else "")
+    header = (f"# LIGGGHTS 3.8 deck written by dem_reference.liggghts for a clogmodel Scene\n"
+              f"# silo {s.width:g} x {s.height:g} m, gap {s.gap:g} m, orifice {s.orifice:g} m;\n"
+              f"# {scene.grains} grains, x_hf = {scene.x_hf:g}; seed {seed}. SI units.\n")
+    box = (f"region domain block 0 {s.width:.9g} {-0.1:.9g} {s.height:.9g} 0 {s.gap:.9g} "
+           f"units box\ncreate_box 4 domain\n")
+    deck = header + _PREAMBLE + box + _physics(scene, settings) + f"""fix plug all wall/gran model hertz tangential history primitive type 4 yplane 0.0
 fix pts1 all particletemplate/sphere {_prime_seed(seed, 1)} atom_type 1 density constant {soft.density:.9g} radius constant {soft.radius:.9g}
 fix pts2 all particletemplate/sphere {_prime_seed(seed, 2)} atom_type 2 density constant {hard.density:.9g} radius constant {hard.radius:.9g}
 fix pdd all particledistribution/discrete {_prime_seed(seed, 3)} 2 pts1 {1 - scene.x_hf:.9g} pts2 {scene.x_hf:.9g}
 region ins block 0 {s.width:.9g} {y0:.9g} {y1:.9g} 0 {s.gap:.9g} units box
 fix ins all insert/pack seed {_prime_seed(seed, 4)} distributiontemplate pdd insert_every once overlapcheck yes all_in yes particles_in_region {scene.grains} region ins
-fix integr all nve/sphere
-compute ke all ke
-thermo_style custom step atoms c_ke cpu
-thermo {settings.thermo_every}
-thermo_modify lost ignore norm no
-{dump}# settle with the orifice plugged
+""" + _integrate(settings) + f"""{dump}# settle with the orifice plugged
 run {settle}
 # discharge: remove the plug; grains below the plate leave
 unfix plug
