@@ -57,7 +57,12 @@ def register(sub) -> None:
                      help="of npz (for `clog dem show`), vtk (ParaView), dump (OVITO); "
                      "default all three")
     run.add_argument("--force", action="store_true",
-                     help="replace a finished run in --out (refused otherwise)")
+                     help="replace a finished or interrupted run in --out (refused otherwise)")
+    run.add_argument("--checkpoint-every", type=float, default=0.0, metavar="S",
+                     help="write a checkpoint every S simulated seconds [s] (default: none)")
+    run.add_argument("--resume", metavar="DIR",
+                     help="continue the interrupted run of --out DIR from its checkpoint "
+                     "(the record is bit-identical to an uninterrupted run)")
     run.set_defaults(func=cmd_dem_run)
     show = dsub.add_parser("show", help="PNG of a DEM run's silo at a chosen time",
                            description="Render the silo of a DEM run (from its snapshots, "
@@ -87,54 +92,95 @@ def register(sub) -> None:
 
 
 def cmd_dem_run(args) -> int:
+    """Fill + discharge, staged in a hidden directory beside --out (packing, checkpoint,
+    snapshots) so that a killed run continues with --resume; the record lands in --out
+    only when complete."""
+    import json
+    import os
+    import shutil
+
     from clogmodel.analysis import summary
     from clogmodel.cli import print_summary
     from clogmodel.config import load_scene_file
+    from clogmodel.scene import scene_from_dict
 
     from .silo import Packing, Protocol, discharge, fill
     from .system import DEMError, DEMSettings
-    scene, params = load_scene_file(args.scene, args.overrides)
-    if args.seed is None or args.seed < 0:
-        raise SceneError(f"--seed {args.seed}: must be a non-negative integer")
-    if not args.duration > 0:
-        raise SceneError(f"--duration {args.duration!r}: must be > 0 [s]")
-    settings = DEMSettings(dt=args.dt, threads=args.threads)
-    protocol = Protocol(stop_threshold=params.analysis.stop_threshold)
-    out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
-        "dem-%Y%m%d-%H%M%S")
-    if (out / "record.json").exists() and not args.force:
-        raise SceneError(f"--out {out}: holds a finished run; pass --force to replace it")
-    formats = tuple(f.strip() for f in args.snapshot_formats.split(",") if f.strip())
-    for f in formats:
-        if f not in ("npz", "vtk", "dump"):
-            raise SceneError(f"--snapshot-formats {args.snapshot_formats!r}: {f!r} is not one "
-                             "of npz, vtk, dump")
-    if args.snapshot_every < 0:
-        raise SceneError(f"--snapshot-every {args.snapshot_every!r}: must be >= 0 [s]")
-    # snapshots are staged beside the record and moved in once it is complete
-    snap_dir = out.with_name(f".{out.name}.snapshots")
-    progress = not args.no_progress
-    t0 = time.perf_counter()
-    try:
+    if args.resume:
+        out = Path(args.resume)
+        stage = out.with_name(f".{out.name}.run")
+        if not (stage / "args.json").exists():
+            raise SceneError(f"--resume {out}: no interrupted run there (nothing in {stage})")
+        a = json.loads((stage / "args.json").read_text())
+        scene = scene_from_dict(a["scene"])
+        seed, duration = a["seed"], a["duration"]
+        settings = DEMSettings(**a["settings"])
+        protocol = Protocol(**a["protocol"])
+        snapshot_every, formats = a["snapshot_every"], tuple(a["snapshot_formats"])
+        checkpoint_every = a["checkpoint_every"]
+        packing = Packing.load(stage / "packing.npz")
+    else:
+        scene, params = load_scene_file(args.scene, args.overrides)
+        seed, duration = args.seed, args.duration
+        if seed is None or seed < 0:
+            raise SceneError(f"--seed {seed}: must be a non-negative integer")
+        if not duration > 0:
+            raise SceneError(f"--duration {duration!r}: must be > 0 [s]")
+        settings = DEMSettings(dt=args.dt, threads=args.threads)
+        protocol = Protocol(stop_threshold=params.analysis.stop_threshold)
+        out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
+            "dem-%Y%m%d-%H%M%S")
+        stage = out.with_name(f".{out.name}.run")
+        if (out / "record.json").exists() and not args.force:
+            raise SceneError(f"--out {out}: holds a finished run; pass --force to replace it")
+        if (stage / "args.json").exists() and not args.force:
+            raise SceneError(f"--out {out}: an interrupted run is there; continue it with "
+                             f"--resume {out}, or pass --force to start over")
+        formats = tuple(f.strip() for f in args.snapshot_formats.split(",") if f.strip())
+        for f in formats:
+            if f not in ("npz", "vtk", "dump"):
+                raise SceneError(f"--snapshot-formats {args.snapshot_formats!r}: {f!r} is not "
+                                 "one of npz, vtk, dump")
+        snapshot_every, checkpoint_every = args.snapshot_every, args.checkpoint_every
+        for name, v in (("--snapshot-every", snapshot_every),
+                        ("--checkpoint-every", checkpoint_every)):
+            if v < 0:
+                raise SceneError(f"{name} {v!r}: must be >= 0 [s]")
+        packing = None
         if args.packing:
             packing = Packing.load(args.packing)
             packing.check(scene)
-        else:
-            packing = fill(scene, args.seed, settings, protocol, progress)
+    progress = not args.no_progress
+    t0 = time.perf_counter()
+    try:
+        if not args.resume:
+            if stage.exists():
+                shutil.rmtree(stage)
+            stage.mkdir(parents=True)
+            if packing is None:
+                packing = fill(scene, seed, settings, protocol, progress)
             if args.save_packing:
                 packing.save(args.save_packing)
-        rec = discharge(scene, args.seed, args.duration, packing=packing, settings=settings,
+            packing.save(stage / "packing.npz")
+            (stage / "args.json").write_text(json.dumps({
+                "scene": scene.to_dict(), "seed": seed, "duration": duration,
+                "settings": settings.to_dict(), "protocol": protocol.to_dict(),
+                "snapshot_every": snapshot_every, "snapshot_formats": list(formats),
+                "checkpoint_every": checkpoint_every}, indent=1))
+        rec = discharge(scene, seed, duration, packing=packing, settings=settings,
                         protocol=protocol, progress=progress,
-                        snapshot_every=args.snapshot_every, snapshot_dir=snap_dir,
-                        snapshot_formats=formats)
+                        snapshot_every=snapshot_every, snapshot_dir=stage / "snapshots",
+                        snapshot_formats=formats,
+                        checkpoint=stage / "checkpoint.npz" if checkpoint_every > 0 else None,
+                        checkpoint_every=checkpoint_every)
     except DEMError as e:
         print(f"clog dem: the run went unphysical: {e}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0
-    rec.save(out)
-    if snap_dir.exists():
-        import os
-        os.replace(snap_dir, out / "snapshots")
+    rec.save(out, overwrite=True)
+    if (stage / "snapshots").exists():
+        os.replace(stage / "snapshots", out / "snapshots")
+    shutil.rmtree(stage, ignore_errors=True)
     print(f"clog dem run: {scene.grains} grains, x_hf = {scene.x_hf:g}, "
           f"D = {scene.silo.orifice * 1e3:g} mm, seed {rec.seed}, dt = "
           f"{rec.meta['params']['dem']['dt']:.3g} s")

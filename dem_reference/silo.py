@@ -246,13 +246,18 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
               packing: Packing | None = None, settings: DEMSettings = DEMSettings(),
               protocol: Protocol = Protocol(), progress: bool = False,
               snapshot_every: float = 0.0, snapshot_dir=None,
-              snapshot_formats=("npz",)) -> Record:
+              snapshot_formats=("npz",), checkpoint=None,
+              checkpoint_every: float = 0.0) -> Record:
     """Fill (or take ``packing``), open the orifice and discharge for ``duration``
     [s] of simulated time or until the silo is empty; returns the Record.
 
     snapshot_every: write a particle snapshot every this many simulated seconds [s]
     (0: none) into ``snapshot_dir`` in ``snapshot_formats`` ("npz", "vtk", "dump"; see
     :mod:`dem_reference.snapshots`), the first at the opening of the orifice.
+    checkpoint: a file path; every ``checkpoint_every`` simulated seconds [s] the whole
+    state of the run (grains, contact history, exits, clogs so far, counters, clock)
+    is written there atomically, and if the file exists when the call starts the run
+    continues from it. The record is then bit-identical to an uninterrupted run.
 
     seed: seeds the fill (ignored with a packing: the packing's seed is recorded).
     Raises :class:`~dem_reference.system.DEMError` if the run goes unphysical."""
@@ -312,12 +317,23 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
             "t": s.t, "id": a, "species": P.spc[a].astype(np.int8), "x": P.pos[a].copy(),
             "v": P.vel[a].copy(), "radius": P.rad[a].copy(), "f": P.frc[a].copy()},
             box, formats=snapshot_formats)
-    if next_snap == 0.0:
-        snapshot()  # the packing as the orifice opens
-        next_snap = snapshot_every
     total_steps = max(1, int(round(duration / s.dt)))
     chunk_steps = max(1, int(round(chunk / s.dt)))
     steps_done = 0
+    next_ckpt = checkpoint_every if checkpoint is not None and checkpoint_every > 0 else math.inf
+    loop_keys = ("removed", "clog_rows", "series", "last_exit", "n_seen", "probe",
+                 "next_check", "window_start_exits", "flush_end", "p_last", "end_reason",
+                 "steps_done", "next_snap", "next_ckpt")
+    if checkpoint is not None and Path(checkpoint).exists():
+        loop = _load_checkpoint(checkpoint, s)
+        (removed, clog_rows, series, last_exit, n_seen, probe, next_check,
+         window_start_exits, flush_end, p_last, end_reason, steps_done, next_snap,
+         next_ckpt) = (loop[k] for k in loop_keys)
+        if bar is not None:
+            bar.update(s.t)
+    elif next_snap == 0.0:
+        snapshot()  # the packing as the orifice opens
+        next_snap = snapshot_every
     while steps_done < total_steps:
         k = min(chunk_steps, total_steps - steps_done)
         s.acc[:] = 0.0
@@ -372,6 +388,9 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
         if bar is not None:
             bar.update(el)
             bar.set_postfix_str(f"out {ne}, clogs {len(clog_rows)}")
+        if s.t >= next_ckpt - 0.5 * s.dt:
+            next_ckpt += checkpoint_every
+            _save_checkpoint(checkpoint, s, {k: v for k, v in locals().items() if k in loop_keys})
     if bar is not None:
         bar.close()
     # a stop in progress at the end
@@ -417,6 +436,37 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
         "rebuilds": int(s.counters[K.C_REBUILDS]),
     }
     return Record(exits, clogs, series_df, meta)
+
+
+def _save_checkpoint(path, system, loop: dict) -> None:
+    """The System's state and the protocol's loop state in one npz, written to a
+    temporary file, flushed and renamed: a kill at any moment leaves the previous
+    checkpoint or the new one, never half of one."""
+    import os
+    import pickle
+    path = Path(path)
+    st = system.state()
+    st["loop"] = np.frombuffer(pickle.dumps(loop), np.uint8)
+    st["format"] = np.array(CHECKPOINT_FORMAT)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        np.savez(f, **st)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _load_checkpoint(path, system) -> dict:
+    import pickle
+    with np.load(path, allow_pickle=False) as z:
+        st = {k: z[k] for k in z.files}
+    if str(st.get("format", "")) != CHECKPOINT_FORMAT:
+        raise SceneError(f"checkpoint {str(path)!r}: not a {CHECKPOINT_FORMAT} file")
+    system.restore(st)
+    return pickle.loads(st["loop"].tobytes())
+
+
+CHECKPOINT_FORMAT = "dem_reference-checkpoint/1"
 
 
 def simulate(scene: Scene | None = None, seed: int = 0, duration: float = 10.0, **kw) -> Record:

@@ -300,6 +300,33 @@ class System:
         self.P.omg[ids] = 0.0
         self.refresh()
 
+    # -- checkpoints ----------------------------------------------------------------
+    def state(self) -> dict:
+        """Everything that determines the future of the run, as arrays: grains,
+        neighbour list with its contact history, exits, counters, clock and the
+        run's scalars. :meth:`restore` puts it back bit for bit."""
+        out = {f"P_{k}": v.copy() for k, v in self.P._asdict().items()}
+        out.update({f"NB_{k}": v.copy() for k, v in self.NB._asdict().items()})
+        out.update(ex_t=self.ex_t.copy(), ex_id=self.ex_id.copy(), ex_near=self.ex_near.copy(),
+                   counters=self.counters.copy(), acc=self.acc.copy(), t=np.float64(self.t),
+                   config=np.array([float(v) for v in self.config], np.float64))
+        return out
+
+    def restore(self, st: dict) -> None:
+        """Put back a :meth:`state` of a System built for the same scene and grains."""
+        for name, nt in (("P", self.P), ("NB", self.NB)):
+            for k, v in nt._asdict().items():
+                a = st[f"{name}_{k}"]
+                if a.shape != v.shape:
+                    raise DEMSettingsError(f"checkpoint: {name}.{k} has shape {a.shape}, the "
+                                           f"run has {v.shape}")
+                v[...] = a
+        for k in ("ex_t", "ex_id", "ex_near", "counters", "acc"):
+            getattr(self, k)[...] = st[k]
+        self.t = float(st["t"])
+        types = [type(v) for v in self.config]
+        self.config = K.Config(*[tp(v) for tp, v in zip(types, st["config"])])
+
     # -- running ------------------------------------------------------------------
     def _raise(self, status, i, partner):
         what = K.STATUS_TEXT.get(status, f"status {status}")
