@@ -334,6 +334,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     elif next_snap == 0.0:
         snapshot()  # the packing as the orifice opens
         next_snap = snapshot_every
+    t_chunk = time.perf_counter()
     while steps_done < total_steps:
         k = min(chunk_steps, total_steps - steps_done)
         s.acc[:] = 0.0
@@ -387,7 +388,10 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
             next_check += protocol.check_interval
         if bar is not None:
             bar.update(el)
-            bar.set_postfix_str(f"out {ne}, clogs {len(clog_rows)}")
+            now = time.perf_counter()
+            rate = left() * k / max(now - t_chunk, 1e-9)
+            t_chunk = now
+            bar.set_postfix_str(f"out {ne}, clogs {len(clog_rows)}, {rate:.2g} grain-steps/s")
         if s.t >= next_ckpt - 0.5 * s.dt:
             next_ckpt += checkpoint_every
             _save_checkpoint(checkpoint, s, {k: v for k, v in locals().items() if k in loop_keys})
