@@ -54,7 +54,12 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--packing", help="a saved packing (npz) to start from")
+    ap.add_argument("--scaling", action="store_true",
+                    help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
+                    "falling under gravity), the fitted exponent and bytes per grain")
     a = ap.parse_args(argv)
+    if a.scaling:
+        return scaling()
     import numba
     import numpy as np
 
@@ -103,6 +108,35 @@ def main(argv=None):
         ours, peer = out.get(f"ours_{n}t"), out.get(f"liggghts_{n}r")
         out[f"ratio_{n}core"] = ours / peer if ours and peer else None
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
+                      for k, v in out.items()}))
+
+
+def scaling(ns=(500, 2000, 8000, 40000), steps=200):
+    """Seconds per step against N on 1 thread; fits cost ~ N^b."""
+    import numpy as np
+
+    from clogmodel import Scene, Silo
+    from dem_reference.silo import insertion_positions
+    from dem_reference.system import DEMSettings, System
+    out = {"bench": "dem_scaling", "steps": steps, "N": [], "s_per_step": [],
+           "bytes_per_grain": []}
+    for n in ns:
+        sc = Scene(silo=Silo(width=0.1 * n / 600, orifice=0.012, height=0.8), grains=n)
+        pos, vel, codes = insertion_positions(sc, 1)
+        s = System(sc, pos, codes, vel=vel, settings=DEMSettings(threads=1),
+                   top=float(pos[:, 1].max()) + 0.01)
+        s.step(20)
+        t = time.perf_counter()
+        s.step(steps)
+        out["N"].append(n)
+        out["s_per_step"].append((time.perf_counter() - t) / steps)
+        out["bytes_per_grain"].append((sum(v.nbytes for v in s.P) + sum(v.nbytes for v in s.NB))
+                                      / n)
+    b, _ = np.polyfit(np.log(out["N"]), np.log(out["s_per_step"]), 1)
+    out["fitted_exponent"] = float(b)
+    out["grain_steps_per_s"] = [n / t for n, t in zip(out["N"], out["s_per_step"])]
+    print(json.dumps({k: ([float(f"{x:.4g}") for x in v] if isinstance(v, list) else
+                          (float(f"{v:.4g}") if isinstance(v, float) else v))
                       for k, v in out.items()}))
 
 
