@@ -68,13 +68,18 @@ def main(argv=None):
     from dem_reference.silo import Packing, fill
     from dem_reference.system import DEMSettings, System
 
-    width = max(0.1, 0.1 * a.grains / 600)
-    sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains)
-    out = {"bench": "dem", "grains": a.grains, "width_m": width, "steps": a.steps,
-           "threading_layer": os.environ["NUMBA_THREADING_LAYER"]}
     t0 = time.perf_counter()
-    pk = Packing.load(a.packing) if a.packing else fill(sc, a.seed)
-    out["fill_wall_s"] = time.perf_counter() - t0
+    if a.packing:  # the packing's own scene
+        from clogmodel.scene import scene_from_dict
+        pk = Packing.load(a.packing)
+        sc = scene_from_dict(pk.scene)
+    else:
+        width = max(0.1, 0.1 * a.grains / 600)
+        sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains)
+        pk = fill(sc, a.seed)
+    out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width, "steps": a.steps,
+           "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
+           "fill_wall_s": time.perf_counter() - t0}
     settings = DEMSettings()
     for th in (1, 2):
         if th > numba.config.NUMBA_NUM_THREADS:
