@@ -54,6 +54,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--packing", help="a saved packing (npz) to start from")
+    ap.add_argument("--max-overlap", type=float, default=0.2,
+                    help="DEM guard: largest overlap / d before the run stops (default 0.2)")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
@@ -80,13 +82,12 @@ def main(argv=None):
     out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width, "steps": a.steps,
            "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
            "fill_wall_s": time.perf_counter() - t0}
-    settings = DEMSettings()
     for th in (1, 2):
         if th > numba.config.NUMBA_NUM_THREADS:
             out[f"ours_{th}t"] = None
             continue
         s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
-                   settings=DEMSettings(threads=th), top=0.8)
+                   settings=DEMSettings(threads=th, max_overlap=a.max_overlap), top=0.8)
         s.step(100)
         n0 = int(s.alive.sum())
         t0 = time.perf_counter()
