@@ -70,6 +70,12 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
+def cmd_validate(args) -> int:
+    """``clog validate`` (imported when used: scipy.stats is slow to import)."""
+    from .validate import cmd_validate as run
+    return run(args)
+
+
 def register(sub) -> None:
     """Add ``calibrate`` to the ``clog`` subcommands."""
     p = sub.add_parser("calibrate", help="fit the reduced model to records / experiments",
@@ -86,7 +92,6 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FITTED.toml", help="parameter file to write")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     p.set_defaults(func=cmd_calibrate)
-    from .validate import cmd_validate
     v = sub.add_parser("validate", help="compare records with the model at fitted parameters",
                        description="Run the model on each record's scene with PARAMS.toml and "
                        "compare avalanche sizes (KS), X_hf in arches (binomial interval) and "
