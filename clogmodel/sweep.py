@@ -28,8 +28,10 @@ A run's seed depends only on the sweep seed, the point's parameter values and th
 repetition, so results do not depend on where or in which order they ran.
 
 With ``engine = "dem_reference"`` each run is one DEM fill + discharge (a task of its
-own) and its full record is kept in ``OUT/records/<point>-<repetition>/``; a DEM run
-does not checkpoint yet, so a lost worker costs that whole run.
+own) and its full record is kept in ``OUT/records/<point>-<repetition>/``. A DEM run
+checkpoints every simulated second beside its record, so after a lost worker the
+same command continues it from its last checkpoint (on a cluster OUT must be on a
+filesystem every worker sees).
 """
 from __future__ import annotations
 
@@ -191,13 +193,7 @@ def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: flo
     prepared: dict = {}  # one preparation per point, reused by its repetitions
     for i, point, rep, seed in tasks:
         if engine == "dem_reference":
-            from dem_reference import discharge
-
-            from .analysis import summary
-            rec = discharge(_build(base, point)[0], seed=seed, duration=duration)
-            if records_dir:
-                rec.save(Path(records_dir) / f"{i:05d}-{rep:03d}")
-            s = summary(rec)
+            s = _dem_point(base, point, i, rep, seed, duration, records_dir)
         else:
             if i not in prepared:
                 prepared = {i: _Prepared(*_build(base, point), True)}
@@ -208,6 +204,34 @@ def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: flo
         row.update({k: s[k] for k in SUMMARY_COLUMNS})
         rows.append(row)
     return rows
+
+
+def _dem_point(base, point, i, rep, seed, duration, records_dir, checkpoint_every=1.0):
+    """One DEM run of a sweep. With a records directory it checkpoints every
+    ``checkpoint_every`` simulated seconds beside its record, so a run whose worker was
+    lost continues from its last checkpoint when the sweep is run again."""
+    from dem_reference.silo import Packing, discharge, fill
+
+    from .analysis import summary
+    scene = _build(base, point)[0]
+    if not records_dir:
+        return summary(discharge(scene, seed=seed, duration=duration))
+    name = f"{i:05d}-{rep:03d}"
+    stage = Path(records_dir) / f".{name}.run"
+    stage.mkdir(parents=True, exist_ok=True)
+    pk_path = stage / "packing.npz"
+    if pk_path.exists():
+        packing = Packing.load(pk_path)
+    else:
+        packing = fill(scene, seed)
+        packing.save(stage / ".packing.tmp.npz")
+        os.replace(stage / ".packing.tmp.npz", pk_path)
+    rec = discharge(scene, seed=seed, duration=duration, packing=packing,
+                    checkpoint=stage / "checkpoint.npz", checkpoint_every=checkpoint_every)
+    rec.save(Path(records_dir) / name)
+    import shutil
+    shutil.rmtree(stage, ignore_errors=True)
+    return summary(rec)
 
 
 def read_results(out_dir) -> pd.DataFrame:
