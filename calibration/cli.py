@@ -159,10 +159,8 @@ def register_tradeoff(sub) -> None:
                        "(observables: mean_avalanche, flow_rate, W_profile, X_hf, "
                        "released_share, clogs; relative errors except X_hf and "
                        "released_share, absolute).")
-    t.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene (default: the paper's)")
-    t.add_argument("--set", dest="overrides", action="append", default=[],
-                   metavar="SECTION.KEY=VALUE", help="override a scene/model value")
-    t.add_argument("--params", metavar="PARAMS.toml", help="parameters of the full model")
+    from clogmodel.cli import add_scene_args
+    add_scene_args(t)
     t.add_argument("--reference", nargs="*", metavar="RUNDIR", help="reference records")
     t.add_argument("--runs", type=int, default=16, help="runs per level (default 16)")
     t.add_argument("--seed", type=int, default=0, help="seed (default 0)")

@@ -68,13 +68,16 @@ def print_summary(s: dict, wall: float, out_dir: Path | None, file=None) -> None
         print(f"  {k:<{w}}  {v}", file=file)
 
 
-def _add_scene_args(p: argparse.ArgumentParser) -> None:
+def add_scene_args(p: argparse.ArgumentParser, params: bool = True) -> None:
+    """The scene arguments every command shares: SCENE.toml, --set and (for the
+    reduced model) --params."""
     p.add_argument("scene", nargs="?", metavar="SCENE.toml",
                    help="scene file (default: the paper's scene built in)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
-    p.add_argument("--params", metavar="PARAMS.toml",
-                   help="model parameter file, e.g. from `clog calibrate`")
+    if params:
+        p.add_argument("--params", metavar="PARAMS.toml",
+                       help="model parameter file, e.g. from `clog calibrate`")
 
 
 def cmd_run(args) -> int:
@@ -147,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Simulate one discharge with the reduced-order model, "
                          "print a summary, write the record and discharge.png.",
                          epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_scene_args(run)
+    add_scene_args(run)
     run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     run.add_argument("--out", metavar="DIR", help="record directory (default runs/<timestamp>)")
     run.add_argument("--no-plot", action="store_true", help="skip discharge.png")

@@ -37,10 +37,8 @@ def register(sub) -> None:
                           description="Fill the silo (or load a packing), discharge it with "
                           "the paper's clog-clearing protocol and write the record.",
                           epilog=DEM_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    run.add_argument("scene", nargs="?", metavar="SCENE.toml",
-                     help="scene file (default: the paper's scene built in)")
-    run.add_argument("--set", dest="overrides", action="append", default=[],
-                     metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
+    from clogmodel.cli import add_scene_args
+    add_scene_args(run, params=False)
     run.add_argument("--out", metavar="DIR", help="record directory (default runs/dem-<timestamp>)")
     run.add_argument("--seed", type=int, default=0, help="seed of the fill (default 0)")
     run.add_argument("--duration", type=float, default=10.0,
@@ -78,9 +76,7 @@ def register(sub) -> None:
                          "in.silo` (the paper's own DEM code) runs the same scene: materials "
                          "by type, walls, a slit bottom mesh, insertion, settling with the "
                          "orifice plugged, discharge.")
-    ex.add_argument("scene", nargs="?", metavar="SCENE.toml", help="scene file")
-    ex.add_argument("--set", dest="overrides", action="append", default=[],
-                    metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
+    add_scene_args(ex, params=False)
     ex.add_argument("--out", required=True, metavar="DIR", help="deck directory")
     ex.add_argument("--seed", type=int, default=0, help="insertion seed (default 0)")
     ex.add_argument("--dt", type=float, default=None,
