@@ -116,7 +116,8 @@ class _Prepared:
             use_crowding=fp.crowding and rp.enabled, record_exits=bool(record_exits),
             series_stride=max(1, N // MAX_SERIES))
         p_max = max(float(ps.max()) if ps.size else 0.0, self.p_hf)
-        self.clog_capacity = int(min(N + 1, 1.5 * N * p_max + 64))
+        # a first guess; the kernel stops when it is full and the buffers grow
+        self.clog_capacity = int(min(N + 1, 1.5 * N * p_max + 64, 1 << 20))
         self.record_exits = bool(record_exits)
         self.masses = np.array([s.mass for s in scene.species])
 
