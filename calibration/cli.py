@@ -126,6 +126,21 @@ def cmd_tradeoff(args) -> int:
             tol[key] = float(val)
         except ValueError:
             raise SceneError(f"--tolerance {t!r}: expected OBSERVABLE=NUMBER") from None
+    if args.dem:
+        from .tradeoff_dem import dem_tradeoff, write_dem_table
+        if args.scene or args.overrides:
+            scene, _ = load_scene_file(args.scene, args.overrides)
+        else:
+            from clogmodel import Scene, Silo
+            scene = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600)
+        df = dem_tradeoff(scene, seeds=tuple(args.dem_seeds), duration=args.duration)
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_dem_table(df, out, "clog tradeoff " + " ".join(shlex.quote(a)
+                                                             for a in sys.argv[2:]))
+        df.to_csv(out.with_suffix(".csv"), index=False)
+        print(out.read_text())
+        return 0
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
     try:
         reference = load_records(args.reference) if args.reference else None
@@ -168,4 +183,12 @@ def register_tradeoff(sub) -> None:
                    help="pick the cheapest level within this error (repeatable)")
     t.add_argument("--out", default="tradeoff.md", metavar="FILE.md", help="table (and .csv)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument("--dem", action="store_true",
+                   help="instead: the DEM's levels (paper's stiffness at dt 50 %% and 100 %% of "
+                   "the limit, hard Y/10 and /100, a silo twice as wide) on SCENE (default: "
+                   "10 cm, 600 grains)")
+    t.add_argument("--duration", type=float, default=3.0,
+                   help="with --dem: simulated discharge per run [s] (default 3)")
+    t.add_argument("--dem-seeds", type=int, nargs="+", default=[1, 2], metavar="SEED",
+                   help="with --dem: fill seeds (default 1 2)")
     t.set_defaults(func=cmd_tradeoff)

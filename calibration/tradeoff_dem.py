@@ -1,0 +1,122 @@
+"""The speed/accuracy trade of the DEM's usual speed tricks.
+
+Levels (all on the same scene, same fill seeds):
+
+============  ===================================================================
+reference     the paper's stiffness, time step at 50 % of the stable limit
+paper         the paper's stiffness, time step at the limit
+hard_Y/10     hard grains' Young's modulus / 10 (the time step grows with it)
+hard_Y/100    hard grains' Young's modulus / 100
+width x2      the silo twice as wide (twice the grains), paper's stiffness
+============  ===================================================================
+
+For each level: wall time per simulated second, and the error of each observable
+against the reference, with its standard error from the spread over the seeds:
+flow rate during avalanches (relative), clogs per 1000 grains out (relative),
+mean bar pressure (relative). DEM runs are short here, so the errors are statistical
+as much as systematic: read them with their standard errors.
+"""
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from clogmodel import Scene, Silo, analysis as A
+
+__all__ = ["DEM_LEVELS", "dem_level_scene", "dem_tradeoff", "write_dem_table"]
+
+DEM_LEVELS = ("reference", "paper", "hard_Y/10", "hard_Y/100", "width x2")
+DEM_OBSERVABLES = {"flow_rate": "relative error of the flow rate during avalanches",
+                   "clog_rate": "relative error of clogs per 1000 grains out",
+                   "pressure": "relative error of the mean pressure on the 4 cm bar"}
+
+
+def dem_level_scene(level: str, scene: Scene) -> tuple[Scene, float]:
+    """(scene, dt_safety) of a level."""
+    soft, hard = scene.species
+    if level in ("reference", "paper"):
+        return scene, 0.5 if level == "reference" else 1.0
+    if level.startswith("hard_Y/"):
+        f = float(level.split("/")[1])
+        return scene.replace(species=(soft, replace(hard, youngs_modulus=hard.youngs_modulus
+                                                    / f))), 1.0
+    if level == "width x2":
+        return scene.replace(silo=replace(scene.silo, width=2 * scene.silo.width),
+                             grains=2 * scene.grains), 1.0
+    raise ValueError(f"level {level!r}: one of {', '.join(DEM_LEVELS)}")
+
+
+def _one(args):
+    import time
+
+    from dem_reference.silo import discharge
+    from dem_reference.system import DEMSettings
+    level, scene_d, seed, duration = args
+    from clogmodel.scene import scene_from_dict
+    scene, safety = dem_level_scene(level, scene_from_dict(scene_d))
+    t = time.perf_counter()
+    rec = discharge(scene, seed=seed, duration=duration, settings=DEMSettings(dt_safety=safety))
+    wall = time.perf_counter() - t
+    s = A.summary(rec)
+    out = max(s["grains_out"], 1)
+    p = rec.series["pressure"].to_numpy()
+    return {"level": level, "seed": seed, "wall_per_sim_s": wall / rec.t_end,
+            "flow_rate": s["flow_rate"], "clog_rate": 1000.0 * s["clogs_all"] / out,
+            "pressure": float(np.mean(p[1:])) if p.size > 1 else math.nan,
+            "dt": rec.meta["params"]["dem"]["dt"]}
+
+
+def dem_tradeoff(scene: Scene | None = None, *, seeds=(1, 2), duration: float = 3.0,
+                 levels=DEM_LEVELS, workers: int | None = None) -> pd.DataFrame:
+    """Run every level for every seed (in parallel processes) and tabulate."""
+    scene = scene or Scene(silo=Silo(width=0.1, orifice=0.012), grains=600)
+    jobs = [(lv, scene.to_dict(), s, duration) for lv in levels for s in seeds]
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        runs = pd.DataFrame(list(pool.map(_one, jobs)))
+    ref = runs[runs.level == "reference"]
+    rows = []
+    for lv in levels:
+        r = runs[runs.level == lv]
+        row = {"level": lv, "runs": len(r), "dt": float(r["dt"].iloc[0]),
+               "wall_per_sim_s": float(r["wall_per_sim_s"].median())}
+        for k in DEM_OBSERVABLES:
+            m, mr = r[k].mean(), ref[k].mean()
+            se = math.hypot(_se(r[k]), _se(ref[k]) * m / mr) / abs(mr) if mr else math.nan
+            row[f"err_{k}"] = abs(m / mr - 1) if mr else math.nan
+            row[f"se_{k}"] = se
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    df.attrs.update(seeds=list(seeds), duration=duration, grains=scene.grains,
+                    width=scene.silo.width)
+    return df
+
+
+def _se(x):
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else math.nan
+
+
+def write_dem_table(df: pd.DataFrame, path, command: str):
+    a = df.attrs
+    lines = ["# Speed/accuracy trade of the DEM", "", f"Made by `{command}`.", "",
+             f"{a['grains']} grains, {a['width'] * 100:g} cm silo, D = 12 mm, 10 % hard; "
+             f"{a['duration']:g} s of discharge per run; fill seeds {a['seeds']}. Errors "
+             "against the reference level (paper's stiffness, dt at 50 % of the limit); ± is "
+             "one standard error from the spread over the seeds.", "",
+             "| level | dt [s] | wall s per simulated s | " + " | ".join(DEM_OBSERVABLES) + " |",
+             "|---|---|---|" + "---|" * len(DEM_OBSERVABLES)]
+    for r in df.itertuples():
+        cells = [f"{getattr(r, f'err_{k}'):.3g} ± {getattr(r, f'se_{k}'):.2g}"
+                 for k in DEM_OBSERVABLES]
+        lines.append(f"| {r.level} | {r.dt:.3g} | {r.wall_per_sim_s:.3g} | " + " | ".join(cells)
+                     + " |")
+    lines += ["", "Observables:", ""] + [f"- `{k}`: {v}" for k, v in DEM_OBSERVABLES.items()]
+    from pathlib import Path
+    Path(path).write_text("\n".join(lines) + "\n")
+    return path
