@@ -99,9 +99,11 @@ def _base(base: Params | None) -> Params:
     return default_params() if base is None else base
 
 
-def _log_ci(logv: float, se: float) -> tuple[float, float]:
+def _log_ci(logv: float, se: float, upper: float = math.inf) -> tuple[float, float]:
+    """Wald interval on the log scale; ``upper`` caps it (1 for a probability)."""
     with np.errstate(over="ignore"):
-        return (float(np.exp(logv - Z * se)), float(np.exp(logv + Z * se)))
+        return (min(float(np.exp(logv - Z * se)), upper),
+                min(float(np.exp(logv + Z * se)), upper))
 
 
 def _zero_event_ub(n: int, level: float = LEVEL) -> tuple[float, float]:
@@ -266,7 +268,7 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
         skw = dict(zip(names, se))
         if "log_p_hyd" in kw:
             a, sa = kw["log_p_hyd"], skw["log_p_hyd"]
-            est["p_hyd_ref"] = Estimate(math.exp(a), math.exp(a) * sa, _log_ci(a, sa), k_s, "",
+            est["p_hyd_ref"] = Estimate(math.exp(a), math.exp(a) * sa, _log_ci(a, sa, 1.0), k_s, "",
                                         f"{k_s} blocks in {n_s} soft passages"
                                         + ("; at zero pressure" if chosen else
                                            "; pressure-independent"))
@@ -280,7 +282,7 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
                                     else "")
         if "log_p_hf" in kw:
             c, sc = kw["log_p_hf"], skw["log_p_hf"]
-            est["p_hf_ref"] = Estimate(math.exp(c), math.exp(c) * sc, _log_ci(c, sc), k_h, "",
+            est["p_hf_ref"] = Estimate(math.exp(c), math.exp(c) * sc, _log_ci(c, sc, 1.0), k_h, "",
                                        f"{k_h} blocks in {n_h} hard passages")
         if "inv_lD_per_mm" in kw:
             q, sq = kw["inv_lD_per_mm"], skw["inv_lD_per_mm"]

@@ -194,3 +194,17 @@ def test_experiment_with_clogs_file(tmp_path):
     for key in ("permanent_soft", "permanent_per_hard", "scale", "hard_factor",
                 "tail_exponent"):
         assert f[key].covers(getattr(lp, key)), (key, f[key])
+
+
+def test_calibrate_a_dem_record():
+    """The stored DEM record calibrates; probabilities keep their intervals in [0, 1]."""
+    from pathlib import Path
+
+    from calibration.fits import calibrate
+    from clogmodel import load_record
+    rec = load_record(Path(__file__).parents[1] / "dem_reference" / "data" / "ref3000")
+    fits = calibrate([rec])
+    b = fits["blocking"]
+    for key in ("p_hyd_ref", "p_hf_ref"):
+        lo, hi = b[key].ci
+        assert 0.0 <= lo <= b[key].value <= hi <= 1.0
