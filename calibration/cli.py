@@ -184,8 +184,8 @@ def register_tradeoff(sub) -> None:
     t.add_argument("--out", default="tradeoff.md", metavar="FILE.md", help="table (and .csv)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.add_argument("--dem", action="store_true",
-                   help="instead: the DEM's levels (paper's stiffness at dt 50 %% and 100 %% of "
-                   "the limit, hard Y/10 and /100, a silo twice as wide) on SCENE (default: "
+                   help="instead: the DEM levels (the paper stiffness at dt 50 %% and 100 %% of "
+                   "the limit, hard Y/10 and /100, silos 2x and 4x as wide) on SCENE (default: "
                    "10 cm, 600 grains)")
     t.add_argument("--duration", type=float, default=3.0,
                    help="with --dem: simulated discharge per run [s] (default 3)")

@@ -8,6 +8,7 @@ paper         the paper's stiffness, time step at the limit
 hard_Y/10     hard grains' Young's modulus / 10 (the time step grows with it)
 hard_Y/100    hard grains' Young's modulus / 100
 width x2      the silo twice as wide (twice the grains), paper's stiffness
+width x4      four times as wide (10 -> 40 cm: the paper's width)
 ============  ===================================================================
 
 For each level: wall time per simulated second, and the error of each observable
@@ -30,7 +31,7 @@ from clogmodel import Scene, Silo, analysis as A
 
 __all__ = ["DEM_LEVELS", "dem_level_scene", "dem_tradeoff", "write_dem_table"]
 
-DEM_LEVELS = ("reference", "paper", "hard_Y/10", "hard_Y/100", "width x2")
+DEM_LEVELS = ("reference", "paper", "hard_Y/10", "hard_Y/100", "width x2", "width x4")
 DEM_OBSERVABLES = {"flow_rate": "relative error of the flow rate during avalanches",
                    "clog_rate": "relative error of clogs per 1000 grains out",
                    "pressure": "relative error of the mean pressure on the 4 cm bar"}
@@ -45,9 +46,10 @@ def dem_level_scene(level: str, scene: Scene) -> tuple[Scene, float]:
         f = float(level.split("/")[1])
         return scene.replace(species=(soft, replace(hard, youngs_modulus=hard.youngs_modulus
                                                     / f))), 1.0
-    if level == "width x2":
-        return scene.replace(silo=replace(scene.silo, width=2 * scene.silo.width),
-                             grains=2 * scene.grains), 1.0
+    if level.startswith("width x"):
+        f = int(level.split("x")[1])
+        return scene.replace(silo=replace(scene.silo, width=f * scene.silo.width),
+                             grains=f * scene.grains), 1.0
     raise ValueError(f"level {level!r}: one of {', '.join(DEM_LEVELS)}")
 
 

@@ -24,3 +24,8 @@ def test_tiny_table(tmp_path):
                                                                        "err_flow_rate"])
     # a softer hard species allows a larger stable time step: cheaper per simulated second
     assert t.loc["hard_Y/10", "dt"] > t.loc["paper", "dt"] > t.loc["reference", "dt"]
+
+
+def test_width_levels():
+    s, _ = dem_level_scene("width x4", TINY)
+    assert s.silo.width == 0.2 and s.grains == 160 and s.species == TINY.species
