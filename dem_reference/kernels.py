@@ -611,33 +611,6 @@ def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
 
 
 @njit(cache=True)
-def contact_pairs(P, NB):
-    """Grain-grain contacts (overlap > 0) as an (n, 2) int64 array of i < j."""
-    n = P.pos.shape[0]
-    total = 0
-    for i in range(n):
-        total += NB.cnt[i]
-    out = np.empty((total, 2), np.int64)
-    c = 0
-    for i in range(n):
-        if P.alive[i] == 0:
-            continue
-        for k in range(NB.cnt[i]):
-            j = NB.idx[i, k]
-            if j <= i or P.alive[j] == 0:
-                continue
-            dx = P.pos[j, 0] - P.pos[i, 0]
-            dy = P.pos[j, 1] - P.pos[i, 1]
-            dz = P.pos[j, 2] - P.pos[i, 2]
-            rs = P.rad[i] + P.rad[j]
-            if dx * dx + dy * dy + dz * dz < rs * rs:
-                out[c, 0] = i
-                out[c, 1] = j
-                c += 1
-    return out[:c]
-
-
-@njit(cache=True)
 def contact_forces(P, NB, M):
     """Diagnostic: every grain-grain contact with its stored spring, evaluated at
     the current state without changing anything. Returns (pairs (n, 2) int64,

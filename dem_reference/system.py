@@ -422,4 +422,4 @@ class System:
 
     def contacts(self) -> np.ndarray:
         """(n, 2) int64 grain pairs i < j in contact now."""
-        return K.contact_pairs(self.P, self.NB)
+        return K.contact_forces(self.P, self.NB, self.M)[0]
