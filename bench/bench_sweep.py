@@ -28,7 +28,9 @@ def main():
     ap.add_argument("--points", type=int, default=10_000)
     ap.add_argument("--no-dask", action="store_true")
     args = ap.parse_args()
+    from clogmodel import kernel as K
     from clogmodel import model as M
+    from clogmodel.rng import seed_state
     from clogmodel.sweep import Sweep, run_seed, run_sweep
 
     reps = 100 if args.points >= 100 else 1
@@ -48,11 +50,14 @@ def main():
     for i, p in enumerate(points):
         scene, params = _build({}, p)
         prep = M._Prepared(scene, params, True)
+        if prep.no_flow:
+            continue
+        buf = M._new_buffers(prep.kparams, prep.kparams.n_grains, 1 << 16)
         for rep in range(reps):
-            if prep.no_flow:
-                continue
+            state = K.new_state(seed_state(run_seed(1, sweep.point_key(i), rep)),
+                                prep.reservoir_size)
             t = time.perf_counter()
-            M._run_kernel(prep, run_seed(1, sweep.point_key(i), rep))
+            K.discharge(prep.kparams, prep.tables, state, buf)  # the kernel call alone
             kernel_total += time.perf_counter() - t
     out["bare_kernel_s_per_core"] = kernel_total / cores
 

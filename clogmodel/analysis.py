@@ -266,26 +266,33 @@ def summary_arrays(t, masses, t_end, ended_blocked, duration, released, flushed,
                    arch_hard, x_hf, thr) -> dict:
     """The statistics of :func:`summary` from plain arrays (exit times [s] and masses
     [kg]; per clog: duration [s], released/flushed flags, arch size, hard grains in
-    it). Shared by the Record path and the lean batch path of the model."""
-    sig = (duration >= thr) | ~released
-    n_sig = int(sig.sum())
-    sizes = _sizes_from_times(t, thr, t_end, ended_blocked)
-    a = sig & (arch_size > 0)
-    hard, grains = int(arch_hard[a].sum()), int(arch_size[a].sum())
-    X = hard / grains if grains else math.nan
-    lo, hi = binomial_ci(hard, grains)
-    dt = np.diff(t)
-    flowing = dt < thr
-    span = dt[flowing].sum()
+    it). The sums come from :func:`clogmodel.batch.summary_stats`, the jitted reduction
+    the model's batch path runs too, so both paths give the same numbers."""
+    from . import batch as B
+    from . import kernel as K
+    released = np.asarray(released, bool)
+    ended = np.where(released, K.RELEASED,
+                     np.where(np.asarray(flushed, bool), K.FLUSHED, K.STILL_BLOCKED))
+    st = np.empty(B.N_STATS)
+    B.summary_stats(np.ascontiguousarray(t, float), np.ascontiguousarray(masses, float),
+                    float(t_end), bool(ended_blocked), np.ascontiguousarray(duration, float),
+                    ended.astype(np.int64), np.asarray(arch_size, np.int64),
+                    np.asarray(arch_hard, np.int64), float(thr), st)
+    return row_from_columns(B.finish(st, x_hf), 0)
+
+
+def row_from_columns(cols: dict, i: int) -> dict:
+    """One run's summary dict (the layout of :func:`summary`) from the column arrays
+    of :func:`clogmodel.batch.finish`."""
     return {
-        "clogs": n_sig,
-        "released_share": float(released[sig].mean()) if n_sig else math.nan,
-        "flushed": int((flushed & sig).sum()),
-        "avalanches": int(sizes.size),
-        "mean_avalanche": float(sizes.mean()) if sizes.size else math.nan,
-        "X_hf": X,
-        "X_hf_ci": (lo, hi),
-        "p_ratio_eq2": float(eq2_ratio(X, x_hf)),
-        "p_ratio_ci": (float(eq2_ratio(lo, x_hf)), float(eq2_ratio(hi, x_hf))),
-        "flow_rate": float(masses[1:][flowing].sum() / span) if span > 0 else math.nan,
+        "clogs": int(cols["clogs"][i]),
+        "released_share": float(cols["released_share"][i]),
+        "flushed": int(cols["flushed"][i]),
+        "avalanches": int(cols["avalanches"][i]),
+        "mean_avalanche": float(cols["mean_avalanche"][i]),
+        "X_hf": float(cols["X_hf"][i]),
+        "X_hf_ci": (float(cols["X_hf_lo"][i]), float(cols["X_hf_hi"][i])),
+        "p_ratio_eq2": float(cols["p_ratio_eq2"][i]),
+        "p_ratio_ci": (float(cols["p_ratio_lo"][i]), float(cols["p_ratio_hi"][i])),
+        "flow_rate": float(cols["flow_rate"][i]),
     }

@@ -126,13 +126,8 @@ def _run_kernel(prep: _Prepared, seed: int):
     k = prep.kparams
     N = k.n_grains
     state = K.new_state(seed_state(seed), prep.reservoir_size)
-    m = N if prep.record_exits else 0
     cap = prep.clog_capacity
-    out = K.Buffers(np.empty(m), np.empty(m, np.int64), np.empty(m, np.int8),
-                    np.empty(m, np.int16), np.empty((cap, 2)), np.empty((cap, K.N_CLOG_INT),
-                                                                         np.int64),
-                    np.empty((cap, K.MAX_ARCH), np.int8),
-                    np.empty((N // k.series_stride + 2, 2)))
+    out = _new_buffers(k, N if prep.record_exits else 0, cap)
     while True:
         status = K.discharge(k, prep.tables, state, out)
         if status != K.RUNNING:
@@ -142,6 +137,15 @@ def _run_kernel(prep: _Prepared, seed: int):
         out = out._replace(clog_t=_grow(out.clog_t, cap, n), clog_i=_grow(out.clog_i, cap, n),
                            clog_arch=_grow(out.clog_arch, cap, n))
     return status, state, out
+
+
+def _new_buffers(k: K.KParams, m: int, cap: int) -> K.Buffers:
+    """Kernel output buffers: m exit rows, cap clog rows, the fill series."""
+    return K.Buffers(np.empty(m), np.empty(m, np.int64), np.empty(m, np.int8),
+                     np.empty(m, np.int16), np.empty((cap, 2)),
+                     np.empty((cap, K.N_CLOG_INT), np.int64),
+                     np.empty((cap, K.MAX_ARCH), np.int8),
+                     np.empty((k.n_grains // k.series_stride + 2, 2)))
 
 
 def _grow(a, cap, n):
@@ -239,6 +243,44 @@ def summary_prepared(prep: "_Prepared", seed: int, t0: float | None = None) -> d
     return out
 
 
+def summaries_prepared(prep: "_Prepared", seeds: Sequence[int]) -> list[dict]:
+    """:func:`summary_prepared` for many seeds of one (scene, params) in one jitted,
+    nogil call (:func:`clogmodel.batch.discharge_batch`): the sweep's inner loop.
+    Same values as one :func:`summary_prepared` per seed; ``wall_time`` is the batch's
+    wall time divided by the runs [s]."""
+    from . import batch as B
+    from .analysis import row_from_columns
+    t0 = time.perf_counter()
+    seeds = [_check_seed(s) for s in seeds]
+    if prep.no_flow or not seeds:
+        return [summary_prepared(prep, s) for s in seeds]
+    k = prep.kparams
+    N = k.n_grains
+    rngs = np.stack([seed_state(s) for s in seeds])
+    state = K.new_state(rngs[0], prep.reservoir_size)
+    cap = prep.clog_capacity
+    buf = _new_buffers(k, N, cap)
+    res = np.empty((len(seeds), B.N_BATCH))
+    B.discharge_batch(k, prep.tables, rngs, state, buf, prep.masses,
+                      float(prep.params.analysis.stop_threshold), res)
+    cols = B.finish(res[:, :B.N_STATS], prep.scene.x_hf)
+    wall = (time.perf_counter() - t0) / len(seeds)
+    base = {"engine": ENGINE, "grains": prep.scene.grains}
+    rows = []
+    for r, seed in enumerate(seeds):
+        status = int(res[r, B.B_STATUS])
+        if status == K.RUNNING:  # its clog buffer filled up: rerun it with growing buffers
+            rows.append(summary_prepared(prep, seed))
+            continue
+        row = {**base, "seed": seed, "grains_out": int(res[r, B.B_OUT]),
+               "t_end": float(res[r, B.B_TEND]), "end_reason": K.STATUS_NAMES[status],
+               "clogs_all": int(res[r, B.B_CLOGS])}
+        row.update(row_from_columns(cols, r))
+        row["wall_time"] = wall
+        rows.append(row)
+    return rows
+
+
 def _meta(prep: _Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict:
     return {
         "engine": ENGINE, "version": _version(), "seed": seed,
@@ -278,14 +320,35 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
                          f"for {n} seeds; give one, or one per seed")
     workers = workers or os.cpu_count() or 1
 
+    from tqdm.auto import tqdm
+    show = progress if progress is not None else n >= 200
+    if summary_only:
+        # runs of the same (scene, params) go to the kernel in batches of up to 64
+        batches, j = [], 0
+        while j < n:
+            e = j + 1
+            while (e < n and e - j < 64 and scenes[e] == scenes[j]
+                   and params[e] == params[j]):
+                e += 1
+            batches.append((j, e))
+            j = e
+
+        def batch(be):
+            j, e = be
+            return summaries_prepared(_Prepared(scenes[j], params[j], True), seeds[j:e])
+
+        out: list = []
+        with ThreadPoolExecutor(max_workers=workers) as pool, \
+                tqdm(total=n, disable=not show, desc="discharges", unit="run") as bar:
+            for rows in pool.map(batch, batches):
+                out.extend(rows)
+                bar.update(len(rows))
+        return out
+
     def one(i):
-        if summary_only:
-            return simulate_summary(scenes[i], params[i], seeds[i])
         r = simulate(scenes[i], params[i], seeds[i], record_exits=record_exits)
         return reduce(r) if reduce is not None else r
 
-    from tqdm.auto import tqdm
-    show = progress if progress is not None else n >= 200
     with ThreadPoolExecutor(max_workers=workers) as pool:
         it = pool.map(one, range(n))
         return list(tqdm(it, total=n, disable=not show, desc="discharges", unit="run"))

@@ -187,22 +187,32 @@ ENGINES = ("clogmodel", "dem_reference")
 
 def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: float = 10.0,
                records_dir: str | None = None) -> list[dict]:
-    """Run a chunk of (point index, point, repetition, seed) tasks; one row each."""
-    from .model import _Prepared, summary_prepared
+    """Run a chunk of (point index, point, repetition, seed) tasks; one row each. The
+    reduced model runs each point's repetitions in one batch call
+    (:func:`clogmodel.model.summaries_prepared`: one preparation, one nogil kernel call)."""
+    from .model import _Prepared, summaries_prepared
     rows = []
-    prepared: dict = {}  # one preparation per point, reused by its repetitions
-    for i, point, rep, seed in tasks:
+    j = 0
+    while j < len(tasks):
+        i, point = tasks[j][0], tasks[j][1]
         if engine == "dem_reference":
-            s = _dem_point(base, point, i, rep, seed, duration, records_dir)
+            group = tasks[j:j + 1]
+            sums = [_dem_point(base, point, i, group[0][2], group[0][3], duration,
+                               records_dir)]
         else:
-            if i not in prepared:
-                prepared = {i: _Prepared(*_build(base, point), True)}
-            s = summary_prepared(prepared[i], seed)
-        row = {"point": i, "repetition": rep, "seed": seed,
-               "point_key": json.dumps(point, sort_keys=True)}
-        row.update(point)
-        row.update({k: s[k] for k in SUMMARY_COLUMNS})
-        rows.append(row)
+            e = j
+            while e < len(tasks) and tasks[e][0] == i:
+                e += 1
+            group = tasks[j:e]
+            sums = summaries_prepared(_Prepared(*_build(base, point), True),
+                                      [t[3] for t in group])
+        key = json.dumps(point, sort_keys=True)
+        for (_, _, rep, seed), s in zip(group, sums):
+            row = {"point": i, "repetition": rep, "seed": seed, "point_key": key}
+            row.update(point)
+            row.update({k: s[k] for k in SUMMARY_COLUMNS})
+            rows.append(row)
+        j += len(group)
     return rows
 
 

@@ -210,3 +210,38 @@ def test_lean_summary_equals_record_summary(kw):
             assert va == pytest.approx(vb, nan_ok=True), k
         else:
             assert va == vb, k
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(x_hf=0.0), dict(silo=Silo(orifice=0.0105)),
+                                dict(silo=Silo(orifice=0.013), x_hf=1.0)])
+def test_batch_summaries_equal_one_by_one(kw):
+    """The sweep's batch path (one jitted call for all seeds of a point, buffers reused)
+    gives bit for bit the statistics of one lean run per seed, including a run whose
+    clog buffer overflows and is rerun with growing buffers."""
+    from clogmodel import default_params
+    from clogmodel import model as M
+    prep = M._Prepared(Scene(grains=3000, **kw), default_params(), True)
+    seeds = [3, 1, 4, 1, 5]
+    one = [M.summary_prepared(prep, s) for s in seeds]
+    prep.clog_capacity = 3  # forces the overflow path for every run that clogs > 3 times
+    batch = M.summaries_prepared(prep, seeds)
+    if not kw:  # the default scene (11 mm) clogs often: the overflow path is exercised
+        assert any(r["clogs_all"] > 3 for r in one)
+    for a, b in zip(one, batch):
+        for k in a:
+            if k == "wall_time":
+                continue
+            assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) or \
+                np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+def test_simulate_many_summary_only_batches_do_not_depend_on_threads():
+    from clogmodel import simulate_many, derive_seeds
+    seeds = derive_seeds(7, 70)
+    scenes = [Scene(grains=2000)] * 40 + [Scene(grains=2000, x_hf=0.05)] * 30
+    a = simulate_many(scenes, seeds, summary_only=True, workers=1, progress=False)
+    b = simulate_many(scenes, seeds, summary_only=True, workers=2, progress=False)
+    import pandas as pd
+    pd.testing.assert_frame_equal(pd.DataFrame(a).drop(columns="wall_time"),
+                                  pd.DataFrame(b).drop(columns="wall_time"), check_exact=True)
+    assert [r["seed"] for r in a] == seeds
