@@ -9,6 +9,7 @@ A sweep file (TOML)::
     scene = "scene.toml"    # optional base scene file, relative to the sweep file
     engine = "clogmodel"    # the reduced model; "dem_reference" runs the DEM (slow)
     duration = 10.0         # DEM only: simulated discharge time per run [s]
+    checkpoint_every = 1.0  # DEM only: checkpoint interval of each run [s simulated]
 
     [base]                  # optional: any scene/model values, as in a scene file
     fill.grains = 10000
@@ -67,6 +68,7 @@ class Sweep:
     engine: str = "clogmodel"
     keys: tuple = field(default=())
     duration: float = 10.0
+    checkpoint_every: float = 1.0
 
     def point_key(self, i: int) -> str:
         return json.dumps(self.points[i], sort_keys=True)
@@ -120,9 +122,10 @@ def load_sweep(path) -> Sweep:
             raise SceneError(f"{k}: unknown section of a sweep file (sweep, base, grid, random)")
     s = d.get("sweep", {})
     for k in s:
-        if k not in ("seed", "repetitions", "scene", "engine", "duration"):
+        if k not in ("seed", "repetitions", "scene", "engine", "duration",
+                     "checkpoint_every"):
             raise SceneError(f"sweep.{k}: unknown key (seed, repetitions, scene, engine, "
-                             "duration)")
+                             "duration, checkpoint_every)")
     seed, reps = s.get("seed", 0), s.get("repetitions", 1)
     if not isinstance(seed, int) or seed < 0:
         raise SceneError(f"sweep.seed = {seed!r}: must be a non-negative integer")
@@ -134,6 +137,9 @@ def load_sweep(path) -> Sweep:
     duration = s.get("duration", 10.0)
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
         raise SceneError(f"sweep.duration = {duration!r}: must be > 0 [s]")
+    ckpt = s.get("checkpoint_every", 1.0)
+    if isinstance(ckpt, bool) or not isinstance(ckpt, (int, float)) or not ckpt > 0:
+        raise SceneError(f"sweep.checkpoint_every = {ckpt!r}: must be > 0 [s]")
     base = {}
     if "scene" in s:
         scene_path = (path.parent / s["scene"])
@@ -168,7 +174,7 @@ def load_sweep(path) -> Sweep:
     else:
         keys, points = (), ({},)
     sweep = Sweep(base=base, points=points, repetitions=reps, seed=seed, engine=engine,
-                  keys=keys, duration=float(duration))
+                  keys=keys, duration=float(duration), checkpoint_every=float(ckpt))
     for i, p in enumerate(sweep.points):  # fail now, not on a worker in an hour
         try:
             _build(sweep.base, p)
@@ -186,7 +192,7 @@ ENGINES = ("clogmodel", "dem_reference")
 
 
 def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: float = 10.0,
-               records_dir: str | None = None) -> list[dict]:
+               records_dir: str | None = None, checkpoint_every: float = 1.0) -> list[dict]:
     """Run a chunk of (point index, point, repetition, seed) tasks; one row each. The
     reduced model runs each point's repetitions in one batch call
     (:func:`clogmodel.model.summaries_prepared`: one preparation, one nogil kernel call)."""
@@ -198,7 +204,7 @@ def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: flo
         if engine == "dem_reference":
             group = tasks[j:j + 1]
             sums = [_dem_point(base, point, i, group[0][2], group[0][3], duration,
-                               records_dir)]
+                               records_dir, checkpoint_every)]
         else:
             e = j
             while e < len(tasks) and tasks[e][0] == i:
@@ -292,6 +298,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             "base": sweep.base, "points": list(sweep.points)}
     if sweep.engine != "clogmodel":
         spec["duration"] = sweep.duration
+        spec["checkpoint_every"] = sweep.checkpoint_every
         chunk = 1  # a DEM run is a task of its own
     spec_path = out_dir / "sweep.json"
     if spec_path.exists():
@@ -309,7 +316,7 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             if (key, rep) not in done_keys:
                 tasks.append((i, sweep.points[i], rep, run_seed(sweep.seed, key, rep)))
     chunks = [tasks[j:j + chunk] for j in range(0, len(tasks), chunk)]
-    extra = (sweep.engine, sweep.duration, str(out_dir / "records"))
+    extra = (sweep.engine, sweep.duration, str(out_dir / "records"), sweep.checkpoint_every)
     writer = _Writer(out_dir)
     bar = tqdm(total=sweep.n_runs, initial=sweep.n_runs - len(tasks), disable=not progress,
                desc="sweep", unit="run")

@@ -101,3 +101,48 @@ def test_dem_engine_sweep_keeps_records(tmp_path):
     from clogmodel import load_record
     rec = load_record(tmp_path / "out" / "records" / "00000-000")
     assert rec.engine == "dem_reference" and rec.seed == res["seed"].iloc[0]
+
+
+def test_dem_sweep_worker_killed_mid_point_resumes_bit_identical(tmp_path):
+    """A DEM sweep killed (SIGKILL) while a point is running, after it has written a
+    checkpoint: running the same command again continues that point from its checkpoint,
+    and its record and result row equal an uninterrupted sweep's, bit for bit."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import pandas as pd
+
+    from clogmodel import load_record
+    from clogmodel.cli import main
+    text = ('[sweep]\nengine = "dem_reference"\nduration = 0.3\ncheckpoint_every = 0.05\n'
+            'seed = 2\n[base]\nsilo = {width = 0.05, orifice = 0.012}\nfill = {grains = 100}\n')
+    p = tmp_path / "dem.toml"
+    p.write_text(text)
+    ref, out = tmp_path / "ref", tmp_path / "killed"
+    assert main(["sweep", str(p), "--out", str(ref), "--quiet"]) == 0
+    cmd = [sys.executable, "-m", "clogmodel.cli", "sweep", str(p), "--out", str(out),
+           "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = out / "records" / ".00000-000.run" / "checkpoint.npz"
+    t0 = time.monotonic()
+    while not ckpt.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.005)
+    first = ckpt.stat().st_mtime_ns if ckpt.exists() else None
+    while ckpt.exists() and ckpt.stat().st_mtime_ns == first and proc.poll() is None:
+        time.sleep(0.002)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    if proc.returncode == 0:
+        pytest.skip("the sweep finished before it could be killed (machine too fast)")
+    assert ckpt.exists() and not (out / "records" / "00000-000").exists()
+    assert main(["sweep", str(p), "--out", str(out), "--quiet"]) == 0
+    a, b = load_record(ref / "records" / "00000-000"), load_record(out / "records" / "00000-000")
+    for name in ("exits", "clogs", "series"):
+        pd.testing.assert_frame_equal(getattr(a, name), getattr(b, name), check_exact=True)
+    ra = read_results(ref).drop(columns="wall_time")
+    rb = read_results(out).drop(columns="wall_time")
+    pd.testing.assert_frame_equal(ra, rb, check_exact=True)
+    assert not ckpt.parent.exists()
