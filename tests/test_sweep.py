@@ -146,3 +146,11 @@ def test_dem_sweep_worker_killed_mid_point_resumes_bit_identical(tmp_path):
     rb = read_results(out).drop(columns="wall_time")
     pd.testing.assert_frame_equal(ra, rb, check_exact=True)
     assert not ckpt.parent.exists()
+
+
+def test_example_dem_sweep_is_the_papers_design():
+    """examples/sweep_dem.toml: 4 packings per (D, mu_hf-hyd) set, checkpointing."""
+    from pathlib import Path
+    s = load_sweep(Path(__file__).parents[1] / "examples" / "sweep_dem.toml")
+    assert s.engine == "dem_reference" and s.repetitions == 4 and s.checkpoint_every < s.duration
+    assert len(s.points) == 9
