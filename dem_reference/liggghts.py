@@ -134,8 +134,14 @@ fix wback all wall/gran model hertz tangential history primitive type 3 zplane {
 fix wleft all wall/gran model hertz tangential history primitive type 3 xplane 0.0
 fix wright all wall/gran model hertz tangential history primitive type 3 xplane {s.width:.9g}
 fix bottom all mesh/surface file bottom.stl type 4
-fix wbottom all wall/gran model hertz tangential history mesh n_meshes 1 meshes bottom
 """
+
+
+# the closed bottom is the plane y = 0 alone (our DEM's closed orifice); the slit mesh
+# becomes a wall only when the plug is removed, so no grain touches both at once
+_PLUG = "fix plug all wall/gran model hertz tangential history primitive type 4 yplane 0.0\n"
+_SLIT = ("fix wbottom all wall/gran model hertz tangential history mesh n_meshes 1 "
+         "meshes bottom\n")
 
 
 def _integrate(settings: DeckSettings) -> str:
@@ -148,10 +154,13 @@ thermo_modify lost ignore norm no
 
 
 def write_packing_deck(scene: Scene, pos, species, out_dir, steps: int,
-                       settings: DeckSettings = DeckSettings(), vel=None) -> Path:
+                       settings: DeckSettings = DeckSettings(), vel=None,
+                       closed: bool = False, dump_final: bool = False) -> Path:
     """A deck that starts from a given packing (our DEM's, so both codes run the same
-    grains) and runs ``steps`` steps with the orifice open: ``in.packing``,
-    ``packing.data`` and ``bottom.stl``. pos [m] (n, 3), species codes (n,), vel [m/s]."""
+    grains) and runs ``steps`` steps with the orifice open (``closed``: plugged by the
+    plane y = 0): ``in.packing``, ``packing.data`` and ``bottom.stl``. pos [m] (n, 3),
+    species codes (n,), vel [m/s]. ``dump_final``: the last step's grains go to
+    ``final.dump`` (id type x y z vx vy vz radius)."""
     import numpy as np
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -175,7 +184,10 @@ def write_packing_deck(scene: Scene, pos, species, out_dir, steps: int,
     (out / "packing.data").write_text("\n".join(lines) + "\n")
     deck = (f"# LIGGGHTS 3.8 timing deck from a dem_reference packing: {len(pos)} grains\n"
             + _PREAMBLE + "read_data packing.data\n" + _physics(scene, settings)
-            + _integrate(settings) + f"run {int(steps)}\n")
+            + (_PLUG if closed else _SLIT) + _integrate(settings)
+            + (f"dump fin all custom {int(steps)} final.dump id type x y z vx vy vz radius\n"
+               if dump_final else "")
+            + f"run {int(steps)}\n")
     path = out / "in.packing"
     path.write_text(deck)
     return path
@@ -211,8 +223,7 @@ def write_deck(scene: Scene, out_dir, seed: int = 0,
               f"# {scene.grains} grains, x_hf = {scene.x_hf:g}; seed {seed}. SI units.\n")
     box = (f"region domain block 0 {s.width:.9g} {-0.1:.9g} {s.height:.9g} 0 {s.gap:.9g} "
            f"units box\ncreate_box 4 domain\n")
-    deck = header + _PREAMBLE + box + _physics(scene, settings) + f"""fix plug all wall/gran model hertz tangential history primitive type 4 yplane 0.0
-fix pts1 all particletemplate/sphere {_prime_seed(seed, 1)} atom_type 1 density constant {soft.density:.9g} radius constant {soft.radius:.9g}
+    deck = header + _PREAMBLE + box + _physics(scene, settings) + _PLUG + f"""fix pts1 all particletemplate/sphere {_prime_seed(seed, 1)} atom_type 1 density constant {soft.density:.9g} radius constant {soft.radius:.9g}
 fix pts2 all particletemplate/sphere {_prime_seed(seed, 2)} atom_type 2 density constant {hard.density:.9g} radius constant {hard.radius:.9g}
 fix pdd all particledistribution/discrete {_prime_seed(seed, 3)} 2 pts1 {1 - scene.x_hf:.9g} pts2 {scene.x_hf:.9g}
 region ins block 0 {s.width:.9g} {y0:.9g} {y1:.9g} 0 {s.gap:.9g} units box
@@ -221,7 +232,7 @@ fix ins all insert/pack seed {_prime_seed(seed, 4)} distributiontemplate pdd ins
 run {settle}
 # discharge: remove the plug; grains below the plate leave
 unfix plug
-region below block INF INF INF {-d:.9g} INF INF units box
+""" + _SLIT + f"""region below block INF INF INF {-d:.9g} INF INF units box
 run {discharge} every {every} "delete_atoms region below"
 """
     path = out / "in.silo"

@@ -22,6 +22,9 @@ def test_deck_carries_the_scene(tmp_path):
     mu = [[float(m[4 * i + j]) for j in range(4)] for i in range(4)]
     assert mu[0][0] == 0.02 and mu[0][1] == mu[1][0] == 0.2 and mu[1][1] == 0.6
     assert mu[0][2] == 0.02 and mu[0][3] == 0.2 and mu[1][2] == 0.6
+    # settling: the plane y = 0 alone; the slit mesh is a wall only once the plug is gone
+    # (a grain on the plate never feels two bottoms)
+    assert deck.index("unfix plug") < deck.index("meshes bottom")
     stl = (tmp_path / "bottom.stl").read_text()
     assert stl.count("facet normal") == 4  # two plates beside the slit, two triangles each
     xs = sorted({float(v.split()[1]) for v in stl.splitlines() if "vertex" in v})
