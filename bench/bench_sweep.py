@@ -9,7 +9,9 @@ model on the default 10,000-grain scene, run
     dask overhead per task,
 against the bare kernel time of the same runs (the discharge kernel alone, summed over
 the runs and divided by the cores). Figures: points_per_s_local, points_per_s_dask,
-ratio_local_to_bare_kernel (goal <= 2), dask_overhead_per_task_ms.
+ratio_local_to_bare_kernel (goal <= 2; it needs the cores to be free),
+ratio_1worker_to_bare_kernel (one worker against the summed kernel time: the sweep's
+own overhead, insensitive to what else runs), dask_overhead_per_task_ms.
 """
 from __future__ import annotations
 
@@ -68,6 +70,14 @@ def main():
     out["local_s"] = local
     out["points_per_s_local"] = sweep.n_runs / local
     out["ratio_local_to_bare_kernel"] = local / out["bare_kernel_s_per_core"]
+    # one worker against the summed kernel time: the sweep's own overhead per run,
+    # whatever else the machine's cores are doing
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        run_sweep(sweep, Path(d) / "local1", chunk=256, progress=False, workers=1)
+        local1 = time.perf_counter() - t
+    out["local_1worker_s"] = local1
+    out["ratio_1worker_to_bare_kernel"] = local1 / kernel_total
 
     if not args.no_dask:
         from distributed import Client, LocalCluster
