@@ -28,7 +28,8 @@ import math
 from numba import njit
 
 __all__ = ["effective_youngs", "effective_shear", "reduced", "damping_beta",
-           "hertz_coefficients", "normal_force", "tangential_force",
+           "hertz_coefficients", "hertz_prefactors", "hertz_scaled", "normal_force",
+           "tangential_force",
            "rayleigh_time", "hertz_contact_time"]
 
 SQRT56 = math.sqrt(5.0 / 6.0)
@@ -76,6 +77,30 @@ def hertz_coefficients(ystar, gstar, rstar, mstar, beta, delta):
 
 
 @njit(cache=True)
+def hertz_prefactors(ystar, gstar, rstar, mstar, beta):
+    """The delta-free factors of :func:`hertz_coefficients` of one material pair:
+    (kn0 [N/m^1.5], kt0 [N/m^1.5], gn0 [kg/(s m^0.25)], gt0 [kg/(s m^0.25)]) with
+    kn = kn0 sqrt(delta), kt = kt0 sqrt(delta), gamma = g0 delta^(1/4)
+    (see :func:`hertz_scaled`)."""
+    sr = math.sqrt(rstar)
+    kn0 = 4.0 / 3.0 * ystar * sr
+    kt0 = 8.0 * gstar * sr
+    gn0 = -2.0 * SQRT56 * beta * math.sqrt(2.0 * ystar * sr * mstar)
+    gt0 = -2.0 * SQRT56 * beta * math.sqrt(kt0 * mstar)
+    return kn0, kt0, gn0, gt0
+
+
+@njit(cache=True)
+def hertz_scaled(kn0, kt0, gn0, gt0, delta):
+    """(kn, kt, gamma_n, gamma_t) at overlap delta [m] > 0 from the factors of
+    :func:`hertz_prefactors`: the same law as :func:`hertz_coefficients` (equal up
+    to rounding) with two square roots instead of three."""
+    sq = math.sqrt(delta)
+    q4 = math.sqrt(sq)
+    return kn0 * sq, kt0 * sq, gn0 * q4, gt0 * q4
+
+
+@njit(cache=True)
 def normal_force(kn, gn, delta, v_app):
     """Normal force magnitude [N] (> 0 repulsive): kn delta + gamma_n v_app.
 
@@ -98,9 +123,10 @@ def tangential_force(kt, gt, mu, fn, xi0, xi1, xi2, vt0, vt1, vt2):
     f0 = -kt * xi0 - gt * vt0
     f1 = -kt * xi1 - gt * vt1
     f2 = -kt * xi2 - gt * vt2
-    fs = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    fs2 = f0 * f0 + f1 * f1 + f2 * f2
     fmax = mu * abs(fn)
-    if fs > fmax:
+    if fs2 > fmax * fmax:   # |F_t| > mu |F_n|, without a square root when sticking
+        fs = math.sqrt(fs2)
         if fs > 0.0 and kt > 0.0:
             r = fmax / fs
             f0 *= r

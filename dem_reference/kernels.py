@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from .contact import hertz_coefficients, normal_force, tangential_force
+from .contact import hertz_coefficients, hertz_scaled, normal_force, tangential_force
 
 # status codes of a run (counters[C_STATUS])
 OK, OVERLAP, ESCAPED, NOT_FINITE, NEIGHBOR_OVERFLOW = 0, 1, 2, 3, 4
@@ -60,23 +60,46 @@ class Particles(NamedTuple):
     err: np.ndarray      # (N,) int64 error code found in the force loop
     partner: np.ndarray  # (N,) int64 partner (grain id, or -1-wall) of that error
     whist: np.ndarray    # (N, 6, 3) tangential spring with each wall [m]
+    wmask: np.ndarray    # (N,) int64 bit w set: whist[:, w] may be nonzero
 
 
 class Neighbors(NamedTuple):
-    """Verlet list with skin; history keyed by partner id, kept over rebuilds."""
-    idx: np.ndarray       # (N, M) int64 partner ids
-    cnt: np.ndarray       # (N,) int64
-    hist: np.ndarray      # (N, M, 3) tangential spring of grain i against idx[i, k] [m]
-    idx_old: np.ndarray
-    cnt_old: np.ndarray
+    """Verlet list with skin, and the pairs in compressed rows.
+
+    idx/cnt: every partner of grain i, forward ones (j > i) first, then reverse
+    ones (j < i). Each pair (i < j) is stored once, in the row of i: pair slots
+    off[i] .. off[i+1]-1 hold the partner pj, the tangential spring hist and the
+    force slot pf of a step; the reverse pairs of grain j are listed, in a fixed
+    order, in rl[roff[j] .. roff[j+1]-1]. History is kept over rebuilds."""
+    idx: np.ndarray       # (N, M) int64 partner ids: [0, nf) forward, [nf, cnt) reverse
+    cnt: np.ndarray       # (N,) int64 all partners
+    nf: np.ndarray        # (N,) int64 forward partners
+    off: np.ndarray       # (N + 1,) int64 first pair slot of each grain
+    pj: np.ndarray        # (cap,) int64 partner (the higher grain) of each pair slot
+    hist: np.ndarray      # (cap, 3) spring of the lower grain against pj [m]
+    roff: np.ndarray      # (N + 1,) int64 first entry of each grain in rl
+    rl: np.ndarray        # (cap,) int64 pair slots where the grain is the higher one
+    pf: np.ndarray        # (cap, 8) scratch of a step: force on the lower grain [N],
+    #                       n x F_t [N], lever arms of the lower and the higher grain [m]
+    flag: np.ndarray      # (N,) int64 scratch: what the drift found (F_* bits)
+    off_old: np.ndarray   # scratch of a rebuild: the previous pairs
+    pj_old: np.ndarray
     hist_old: np.ndarray
     xref: np.ndarray      # (N, 3) positions at the last build [m]
-    head: np.ndarray      # (ncells,) int64 cell list heads
-    nxt: np.ndarray       # (N,) int64 cell list links
+    head: np.ndarray      # (ncells,) int64 cell list heads (scratch)
+    nxt: np.ndarray       # (N,) int64 cell list links (scratch)
+
+
+# Neighbors fields that a checkpoint need not keep (rebuilt before they are read)
+NB_SCRATCH = ("pf", "flag", "off_old", "pj_old", "hist_old", "head", "nxt")
+# per-grain flags of the drift
+F_NOT_FINITE, F_EXIT, F_MOVED = 1, 2, 4
 
 
 class Materials(NamedTuple):
-    """Pair and wall constants, indexed by species code."""
+    """Pair and wall constants, indexed by species code. The *_kn0 .. *_gt0 are the
+    delta-free factors of the Hertz law (contact.hertz_prefactors) of each species
+    pair and each species with a wall; p_ap: R_a / (R_a + R_b) [-]."""
     p_ystar: np.ndarray   # (S, S) [Pa]
     p_gstar: np.ndarray   # (S, S) [Pa]
     p_beta: np.ndarray    # (S, S) [-]
@@ -86,6 +109,15 @@ class Materials(NamedTuple):
     w_beta: np.ndarray    # (S,) [-]
     w_mu: np.ndarray      # (S,) plates and side walls [-]
     w_mub: np.ndarray     # (S,) bottom blocks and orifice edges [-]
+    p_kn0: np.ndarray     # (S, S)
+    p_kt0: np.ndarray
+    p_gn0: np.ndarray
+    p_gt0: np.ndarray
+    p_ap: np.ndarray      # (S, S) [-]
+    w_kn0: np.ndarray     # (S,)
+    w_kt0: np.ndarray
+    w_gn0: np.ndarray
+    w_gt0: np.ndarray
 
 
 class Config(NamedTuple):
@@ -131,8 +163,10 @@ def _cell_of(C, x, y):
 
 @njit(cache=True, parallel=True)
 def build_neighbors(P, NB, C):
-    """Rebuild the Verlet list (cutoff R_i + R_j + skin); copy the history of
-    pairs that were already listed. Returns the first overflowing grain or -1."""
+    """Rebuild the Verlet list (cutoff R_i + R_j + skin): forward partners (j > i)
+    first, then reverse ones; the pair slots and the reverse lists; the spring of
+    pairs that were already listed is kept. Returns the first overflowing grain
+    or -1."""
     n = P.pos.shape[0]
     pos = P.pos
     rad = P.rad
@@ -140,9 +174,14 @@ def build_neighbors(P, NB, C):
     err = P.err
     idx = NB.idx
     ncnt = NB.cnt
+    nf = NB.nf
+    off = NB.off
+    pj = NB.pj
     hist = NB.hist
-    idx_old = NB.idx_old
-    cnt_old = NB.cnt_old
+    roff = NB.roff
+    rl = NB.rl
+    off_old = NB.off_old
+    pj_old = NB.pj_old
     hist_old = NB.hist_old
     xref = NB.xref
     head = NB.head
@@ -151,15 +190,15 @@ def build_neighbors(P, NB, C):
     c_nx = C.nx
     c_ny = C.ny
     m = idx.shape[1]
-    # keep the old list for the history look-up
-    for i in prange(n):
-        c = ncnt[i]
-        cnt_old[i] = c
-        for k in range(c):
-            idx_old[i, k] = idx[i, k]
-            hist_old[i, k, 0] = hist[i, k, 0]
-            hist_old[i, k, 1] = hist[i, k, 1]
-            hist_old[i, k, 2] = hist[i, k, 2]
+    cap = pj.shape[0]
+    # keep the old pairs for the history look-up
+    for i in prange(n + 1):
+        off_old[i] = off[i]
+    for p in prange(off[n]):
+        pj_old[p] = pj[p]
+        hist_old[p, 0] = hist[p, 0]
+        hist_old[p, 1] = hist[p, 1]
+        hist_old[p, 2] = hist[p, 2]
     # cell list (serial, by index: deterministic order)
     head[:] = -1
     for i in range(n - 1, -1, -1):
@@ -171,13 +210,15 @@ def build_neighbors(P, NB, C):
         head[c] = i
     for i in prange(n):
         ncnt[i] = 0
+        nf[i] = 0
         xref[i, 0] = pos[i, 0]
         xref[i, 1] = pos[i, 1]
         xref[i, 2] = pos[i, 2]
         if alive[i] == 0:
             continue
         cx, cy = _cell_of(C, pos[i, 0], pos[i, 1])
-        cc = 0
+        cf = 0   # forward partners, written from slot 0 up
+        cr = 0   # reverse partners, written from slot m - 1 down
         for ddy in range(-1, 2):
             yy = cy + ddy
             if yy < 0 or yy >= c_ny:
@@ -194,26 +235,64 @@ def build_neighbors(P, NB, C):
                         dz = pos[j, 2] - pos[i, 2]
                         rc = rad[i] + rad[j] + c_skin
                         if dx * dx + dy * dy + dz * dz < rc * rc:
-                            if cc < m:
-                                idx[i, cc] = j
-                                h0 = 0.0
-                                h1 = 0.0
-                                h2 = 0.0
-                                for k in range(cnt_old[i]):
-                                    if idx_old[i, k] == j:
-                                        h0 = hist_old[i, k, 0]
-                                        h1 = hist_old[i, k, 1]
-                                        h2 = hist_old[i, k, 2]
-                                        break
-                                hist[i, cc, 0] = h0
-                                hist[i, cc, 1] = h1
-                                hist[i, cc, 2] = h2
-                            cc += 1
+                            if j > i:
+                                if cf + cr < m:
+                                    idx[i, cf] = j
+                                cf += 1
+                            else:
+                                if cf + cr < m:
+                                    idx[i, m - 1 - cr] = j
+                                cr += 1
                     j = nxt[j]
-        if cc > m:
+        if cf + cr > m:
             err[i] = NEIGHBOR_OVERFLOW
-            cc = m
-        ncnt[i] = cc
+            cr = min(cr, m)
+            cf = m - cr
+        # the reverse block [m - cr, m) moves down behind the forward one
+        for r in range(cr):
+            idx[i, cf + r] = idx[i, m - cr + r]
+        nf[i] = cf
+        ncnt[i] = cf + cr
+    # pair slots and reverse lists (serial prefix sums; cap only binds on overflow)
+    off[0] = 0
+    roff[0] = 0
+    for i in range(n):
+        a = nf[i]
+        b = ncnt[i] - nf[i]
+        if off[i] + a > cap or roff[i] + b > cap:
+            err[i] = NEIGHBOR_OVERFLOW
+            a = min(a, cap - off[i])
+            b = min(b, cap - roff[i])
+        off[i + 1] = off[i] + a
+        roff[i + 1] = roff[i] + b
+    for i in prange(n):
+        o = off[i]
+        o0 = off_old[i]
+        o1 = off_old[i + 1]
+        for k in range(off[i + 1] - o):
+            j = idx[i, k]
+            pj[o + k] = j
+            h0 = 0.0
+            h1 = 0.0
+            h2 = 0.0
+            for q in range(o0, o1):
+                if pj_old[q] == j:
+                    h0 = hist_old[q, 0]
+                    h1 = hist_old[q, 1]
+                    h2 = hist_old[q, 2]
+                    break
+            hist[o + k, 0] = h0
+            hist[o + k, 1] = h1
+            hist[o + k, 2] = h2
+    for i in prange(n):
+        ro = roff[i]
+        for r in range(roff[i + 1] - ro):
+            j = idx[i, nf[i] + r]
+            rl[ro + r] = -1   # only with an overflow (the run stops)
+            for q in range(off[j], off[j + 1]):
+                if pj[q] == i:
+                    rl[ro + r] = q
+                    break
     bad = -1
     for i in range(n):
         if err[i] == NEIGHBOR_OVERFLOW:
@@ -244,12 +323,12 @@ def _wall_point(w, x, y, z, width, gap, closed, xl, xr):
 
 
 @njit(cache=True, parallel=True)
-def compute_forces(P, NB, M, C, hist_dt, t):
-    """Forces and torques on every grain at the current positions and velocities.
-
-    hist_dt: time step used to advance the tangential springs [s] (0 to evaluate
-    without changing them). Writes P.frc, P.trq, P.fbot, P.fbar, P.err and the
-    histories; reads nothing another grain writes."""
+def _pair_forces(P, NB, M, C, hist_dt):
+    """First half of a force evaluation: per grain its walls and body forces
+    (into P.frc, P.trq, P.fbot, P.fbar), and the force of each of its forward
+    pairs, evaluated once, into its slot of NB.pf (zeros if not touching). Advances
+    the springs by hist_dt [s] (0: evaluate only). Reads nothing another grain
+    writes."""
     n = P.pos.shape[0]
     pos = P.pos
     vel = P.vel
@@ -265,18 +344,23 @@ def compute_forces(P, NB, M, C, hist_dt, t):
     err = P.err
     partner = P.partner
     whist = P.whist
-    idx = NB.idx
-    cnt = NB.cnt
+    off = NB.off
+    pj = NB.pj
     hist = NB.hist
-    p_ystar = M.p_ystar
-    p_gstar = M.p_gstar
-    p_beta = M.p_beta
+    pf = NB.pf
+    wmask = P.wmask
     p_mu = M.p_mu
-    w_ystar = M.w_ystar
-    w_gstar = M.w_gstar
-    w_beta = M.w_beta
+    p_kn0 = M.p_kn0
+    p_kt0 = M.p_kt0
+    p_gn0 = M.p_gn0
+    p_gt0 = M.p_gt0
+    p_ap = M.p_ap
     w_mu = M.w_mu
     w_mub = M.w_mub
+    w_kn0 = M.w_kn0
+    w_kt0 = M.w_kt0
+    w_gn0 = M.w_gn0
+    w_gt0 = M.w_gt0
     c_max_overlap = C.max_overlap
     c_gravity = C.gravity
     c_flush_rate = C.flush_rate
@@ -290,117 +374,47 @@ def compute_forces(P, NB, M, C, hist_dt, t):
     c_closed = C.closed
     c_drag = C.drag
     for i in prange(n):
-        frc[i, 0] = 0.0
-        frc[i, 1] = 0.0
-        frc[i, 2] = 0.0
-        trq[i, 0] = 0.0
-        trq[i, 1] = 0.0
-        trq[i, 2] = 0.0
         fbot[i] = 0.0
         fbar[i] = 0.0
         if alive[i] == 0:
+            for a in range(3):
+                frc[i, a] = 0.0
+                trq[i, a] = 0.0
+            for p in range(off[i], off[i + 1]):
+                for a in range(8):
+                    pf[p, a] = 0.0
             continue
         si = spc[i]
+        xi_ = pos[i, 0]
+        yi_ = pos[i, 1]
+        zi_ = pos[i, 2]
+        ri = rad[i]
         fx = 0.0
         fy = 0.0
         fz = 0.0
         tx = 0.0
         ty = 0.0
         tz = 0.0
-        # -- grain-grain: canonical order p < q, force on p ------------------------
-        for k in range(cnt[i]):
-            j = idx[i, k]
-            if alive[j] == 0:
-                hist[i, k, 0] = 0.0
-                hist[i, k, 1] = 0.0
-                hist[i, k, 2] = 0.0
-                continue
-            if i < j:
-                p = np.int64(i)
-                q = j
-                sgn = 1.0
-            else:
-                p = j
-                q = np.int64(i)
-                sgn = -1.0
-            dx = pos[q, 0] - pos[p, 0]
-            dy = pos[q, 1] - pos[p, 1]
-            dz = pos[q, 2] - pos[p, 2]
-            rsum = rad[p] + rad[q]
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= rsum * rsum:
-                hist[i, k, 0] = 0.0
-                hist[i, k, 1] = 0.0
-                hist[i, k, 2] = 0.0
-                continue
-            r = math.sqrt(r2)
-            delta = rsum - r
-            if delta > c_max_overlap * rsum and err[i] == 0:
-                err[i] = OVERLAP
-                partner[i] = j
-            nx = dx / r
-            ny = dy / r
-            nz = dz / r
-            ap = r * rad[p] / rsum
-            aq = r * rad[q] / rsum
-            # omega x n for both
-            wp0 = omg[p, 1] * nz - omg[p, 2] * ny
-            wp1 = omg[p, 2] * nx - omg[p, 0] * nz
-            wp2 = omg[p, 0] * ny - omg[p, 1] * nx
-            wq0 = omg[q, 1] * nz - omg[q, 2] * ny
-            wq1 = omg[q, 2] * nx - omg[q, 0] * nz
-            wq2 = omg[q, 0] * ny - omg[q, 1] * nx
-            vr0 = (vel[p, 0] - vel[q, 0]) + (ap * wp0 + aq * wq0)
-            vr1 = (vel[p, 1] - vel[q, 1]) + (ap * wp1 + aq * wq1)
-            vr2 = (vel[p, 2] - vel[q, 2]) + (ap * wp2 + aq * wq2)
-            vapp = vr0 * nx + vr1 * ny + vr2 * nz
-            vt0 = vr0 - vapp * nx
-            vt1 = vr1 - vapp * ny
-            vt2 = vr2 - vapp * nz
-            # spring of p against q, rotated into the tangent plane, advanced
-            x0 = sgn * hist[i, k, 0]
-            x1 = sgn * hist[i, k, 1]
-            x2 = sgn * hist[i, k, 2]
-            xn = x0 * nx + x1 * ny + x2 * nz
-            x0 = x0 - xn * nx + vt0 * hist_dt
-            x1 = x1 - xn * ny + vt1 * hist_dt
-            x2 = x2 - xn * nz + vt2 * hist_dt
-            sp = spc[p]
-            sq = spc[q]
-            rstar = rad[p] * rad[q] / rsum
-            mstar = mass[p] * mass[q] / (mass[p] + mass[q])
-            kn, kt, gn, gt = hertz_coefficients(p_ystar[sp, sq], p_gstar[sp, sq], rstar,
-                                                mstar, p_beta[sp, sq], delta)
-            fn = normal_force(kn, gn, delta, vapp)
-            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, p_mu[sp, sq], fn,
-                                                          x0, x1, x2, vt0, vt1, vt2)
-            hist[i, k, 0] = sgn * x0
-            hist[i, k, 1] = sgn * x1
-            hist[i, k, 2] = sgn * x2
-            # force on p: -fn n + ft ; torque on p: ap n x ft ; on q: aq n x ft
-            c0 = ny * f2 - nz * f1
-            c1 = nz * f0 - nx * f2
-            c2 = nx * f1 - ny * f0
-            if i == p:
-                fx += -fn * nx + f0
-                fy += -fn * ny + f1
-                fz += -fn * nz + f2
-                tx += ap * c0
-                ty += ap * c1
-                tz += ap * c2
-            else:
-                fx -= -fn * nx + f0
-                fy -= -fn * ny + f1
-                fz -= -fn * nz + f2
-                tx += aq * c0
-                ty += aq * c1
-                tz += aq * c2
-        # -- walls ---------------------------------------------------------------------
-        xi_ = pos[i, 0]
-        yi_ = pos[i, 1]
-        zi_ = pos[i, 2]
-        ri = rad[i]
+        # -- walls: a wall farther than R (a lower bound of the distance) is skipped
+        wm = wmask[i]
         for w in range(6):
+            if w == 0:
+                reach = zi_ < ri
+            elif w == 1:
+                reach = c_gap - zi_ < ri
+            elif w == 2:
+                reach = xi_ < ri
+            elif w == 3:
+                reach = c_width - xi_ < ri
+            else:
+                reach = yi_ < ri
+            if not reach:
+                if (wm >> w) & 1:
+                    whist[i, w, 0] = 0.0
+                    whist[i, w, 1] = 0.0
+                    whist[i, w, 2] = 0.0
+                    wm &= ~(1 << w)
+                continue
             cxp, cyp, czp, on, inside = _wall_point(w, xi_, yi_, zi_, c_width, c_gap, c_closed, c_xl, c_xr)
             if not on:
                 whist[i, w, 0] = 0.0
@@ -426,9 +440,10 @@ def compute_forces(P, NB, M, C, hist_dt, t):
             if delta > c_max_overlap * 2.0 * ri and err[i] == 0:
                 err[i] = OVERLAP
                 partner[i] = -1 - w
-            nx = dx / r
-            ny = dy / r
-            nz = dz / r
+            ir = 1.0 / r
+            nx = dx * ir
+            ny = dy * ir
+            nz = dz * ir
             a = r
             vr0 = vel[i, 0] + a * (omg[i, 1] * nz - omg[i, 2] * ny)
             vr1 = vel[i, 1] + a * (omg[i, 2] * nx - omg[i, 0] * nz)
@@ -445,14 +460,14 @@ def compute_forces(P, NB, M, C, hist_dt, t):
             x1 = x1 - xn * ny + vt1 * hist_dt
             x2 = x2 - xn * nz + vt2 * hist_dt
             mu = w_mu[si] if w < 4 else w_mub[si]
-            kn, kt, gn, gt = hertz_coefficients(w_ystar[si], w_gstar[si], ri, mass[i],
-                                                w_beta[si], delta)
+            kn, kt, gn, gt = hertz_scaled(w_kn0[si], w_kt0[si], w_gn0[si], w_gt0[si], delta)
             fn = normal_force(kn, gn, delta, vapp)
             f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, mu, fn,
                                                           x0, x1, x2, vt0, vt1, vt2)
             whist[i, w, 0] = x0
             whist[i, w, 1] = x1
             whist[i, w, 2] = x2
+            wm |= 1 << w
             gx = -fn * nx + f0
             gy = -fn * ny + f1
             gz = -fn * nz + f2
@@ -478,37 +493,127 @@ def compute_forces(P, NB, M, C, hist_dt, t):
                 # drag of an upward air stream: pushes at most m rate speed, and never
                 # faster than the air
                 fy += mass[i] * c_flush_rate * (c_flush_speed - vel[i, 1])
+        wmask[i] = wm
         frc[i, 0] = fx
         frc[i, 1] = fy
         frc[i, 2] = fz
         trq[i, 0] = tx
         trq[i, 1] = ty
         trq[i, 2] = tz
+        # -- forward pairs (i < j): force on i, torques on both, once per pair -----------
+        vxi = vel[i, 0]
+        vyi = vel[i, 1]
+        vzi = vel[i, 2]
+        wxi = omg[i, 0]
+        wyi = omg[i, 1]
+        wzi = omg[i, 2]
+        for k in range(off[i], off[i + 1]):
+            j = pj[k]
+            dx = pos[j, 0] - xi_
+            dy = pos[j, 1] - yi_
+            dz = pos[j, 2] - zi_
+            rsum = ri + rad[j]
+            r2 = dx * dx + dy * dy + dz * dz
+            if r2 >= rsum * rsum or alive[j] == 0:
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+                for a in range(8):
+                    pf[k, a] = 0.0
+                continue
+            r = math.sqrt(r2)
+            delta = rsum - r
+            if delta > c_max_overlap * rsum and err[i] == 0:
+                err[i] = OVERLAP
+                partner[i] = j
+            ir = 1.0 / r
+            nx = dx * ir
+            ny = dy * ir
+            nz = dz * ir
+            sj = spc[j]
+            ap = r * p_ap[si, sj]
+            aq = r * p_ap[sj, si]
+            # omega x n for both
+            wp0 = wyi * nz - wzi * ny
+            wp1 = wzi * nx - wxi * nz
+            wp2 = wxi * ny - wyi * nx
+            wq0 = omg[j, 1] * nz - omg[j, 2] * ny
+            wq1 = omg[j, 2] * nx - omg[j, 0] * nz
+            wq2 = omg[j, 0] * ny - omg[j, 1] * nx
+            vr0 = (vxi - vel[j, 0]) + (ap * wp0 + aq * wq0)
+            vr1 = (vyi - vel[j, 1]) + (ap * wp1 + aq * wq1)
+            vr2 = (vzi - vel[j, 2]) + (ap * wp2 + aq * wq2)
+            vapp = vr0 * nx + vr1 * ny + vr2 * nz
+            vt0 = vr0 - vapp * nx
+            vt1 = vr1 - vapp * ny
+            vt2 = vr2 - vapp * nz
+            # spring of i against j, rotated into the tangent plane, advanced
+            x0 = hist[k, 0]
+            x1 = hist[k, 1]
+            x2 = hist[k, 2]
+            xn = x0 * nx + x1 * ny + x2 * nz
+            x0 = x0 - xn * nx + vt0 * hist_dt
+            x1 = x1 - xn * ny + vt1 * hist_dt
+            x2 = x2 - xn * nz + vt2 * hist_dt
+            kn, kt, gn, gt = hertz_scaled(p_kn0[si, sj], p_kt0[si, sj], p_gn0[si, sj],
+                                          p_gt0[si, sj], delta)
+            fn = normal_force(kn, gn, delta, vapp)
+            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, p_mu[si, sj], fn,
+                                                          x0, x1, x2, vt0, vt1, vt2)
+            hist[k, 0] = x0
+            hist[k, 1] = x1
+            hist[k, 2] = x2
+            # force on i: -fn n + ft; torque on i: ap n x ft, on j: aq n x ft
+            pf[k, 0] = -fn * nx + f0
+            pf[k, 1] = -fn * ny + f1
+            pf[k, 2] = -fn * nz + f2
+            pf[k, 3] = ny * f2 - nz * f1
+            pf[k, 4] = nz * f0 - nx * f2
+            pf[k, 5] = nx * f1 - ny * f0
+            pf[k, 6] = ap
+            pf[k, 7] = aq
 
 
 @njit(cache=True)
-def _scan_errors(P, counters):
-    n = P.pos.shape[0]
-    for i in range(n):
-        if P.err[i] != 0:
-            counters[C_STATUS] = P.err[i]
-            counters[C_BAD] = i
-            counters[C_PARTNER] = P.partner[i]
-            return True
-    return False
+def _gather_one(i, NB):
+    """Pair force and torque on grain i: its own pair slots, then its reverse
+    ones, in list order."""
+    pf = NB.pf
+    rl = NB.rl
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for p in range(NB.off[i], NB.off[i + 1]):
+        a = pf[p, 6]
+        fx += pf[p, 0]
+        fy += pf[p, 1]
+        fz += pf[p, 2]
+        tx += a * pf[p, 3]
+        ty += a * pf[p, 4]
+        tz += a * pf[p, 5]
+    for r in range(NB.roff[i], NB.roff[i + 1]):
+        p = rl[r]
+        if p < 0:
+            continue
+        a = pf[p, 7]
+        fx -= pf[p, 0]
+        fy -= pf[p, 1]
+        fz -= pf[p, 2]
+        tx += a * pf[p, 3]
+        ty += a * pf[p, 4]
+        tz += a * pf[p, 5]
+    return fx, fy, fz, tx, ty, tz
 
 
 @njit(cache=True, parallel=True)
-def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
-    """Advance nsteps velocity-Verlet steps of C.dt from time t0 [s].
-
-    P.frc/P.trq must hold the forces of the current state (see
-    :func:`compute_forces` with hist_dt = 0). Exits (centre below C.y_exit) are
-    appended to ex_t [s], ex_id, ex_near (hard grains within near_radius above
-    the orifice centre when it left) at counters[C_EXITS] and removed. Stops at
-    the first error: counters[C_STATUS] != 0, counters[C_BAD] the grain.
-    acc[A_BAR], acc[A_BOTTOM] accumulate the impulses [N s] on the bar and the
-    whole bottom, acc[A_MAXOVL] nothing (reserved). Returns the steps done."""
+def _gather(P, NB, C, mode, t):
+    """Second half of a force evaluation, per grain: sums its pair slots into
+    P.frc, P.trq. mode 0: nothing else; mode 1: also the second half kick of the
+    step that ends at t [s] (and P.moved); mode 2: also the first half kick and the
+    drift of the next step, with NB.flag set (F_* bits) for the serial scan."""
     n = P.pos.shape[0]
     pos = P.pos
     vel = P.vel
@@ -519,47 +624,174 @@ def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
     inertia = P.inertia
     alive = P.alive
     moved = P.moved
-    fbot = P.fbot
-    fbar = P.fbar
-    spc = P.spc
+    flag = NB.flag
     xref = NB.xref
-    v_moving = C.v_moving
     dt = C.dt
     hdt = 0.5 * dt
-    xc = 0.5 * (C.xl + C.xr)
+    v_moving2 = C.v_moving * C.v_moving
     half_skin2 = 0.25 * C.skin * C.skin
+    y_exit = C.y_exit
+    for i in prange(n):
+        flag[i] = 0
+        if alive[i] == 0:
+            continue
+        fx, fy, fz, tx, ty, tz = _gather_one(i, NB)
+        fx += frc[i, 0]
+        fy += frc[i, 1]
+        fz += frc[i, 2]
+        tx += trq[i, 0]
+        ty += trq[i, 1]
+        tz += trq[i, 2]
+        frc[i, 0] = fx
+        frc[i, 1] = fy
+        frc[i, 2] = fz
+        trq[i, 0] = tx
+        trq[i, 1] = ty
+        trq[i, 2] = tz
+        if mode == 0:
+            continue
+        # second half kick (the same arithmetic as the first)
+        im = 1.0 / mass[i]
+        ii = 1.0 / inertia[i]
+        v0 = vel[i, 0] + hdt * fx * im
+        v1 = vel[i, 1] + hdt * fy * im
+        v2 = vel[i, 2] + hdt * fz * im
+        w0 = omg[i, 0] + hdt * tx * ii
+        w1 = omg[i, 1] + hdt * ty * ii
+        w2 = omg[i, 2] + hdt * tz * ii
+        if v0 * v0 + v1 * v1 + v2 * v2 > v_moving2:
+            moved[i] = t
+        if mode == 2:
+            # first half kick and drift of the next step
+            v0 += hdt * fx * im
+            v1 += hdt * fy * im
+            v2 += hdt * fz * im
+            w0 += hdt * tx * ii
+            w1 += hdt * ty * ii
+            w2 += hdt * tz * ii
+            x = pos[i, 0] + dt * v0
+            y = pos[i, 1] + dt * v1
+            z = pos[i, 2] + dt * v2
+            pos[i, 0] = x
+            pos[i, 1] = y
+            pos[i, 2] = z
+            flag[i] = _drift_flag(x, y, z, v0, v1, v2, xref[i, 0], xref[i, 1], xref[i, 2],
+                                  y_exit, half_skin2)
+        vel[i, 0] = v0
+        vel[i, 1] = v1
+        vel[i, 2] = v2
+        omg[i, 0] = w0
+        omg[i, 1] = w1
+        omg[i, 2] = w2
+
+
+@njit(cache=True)
+def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, half_skin2):
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+            and math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)):
+        return F_NOT_FINITE
+    if y < y_exit:
+        return F_EXIT
+    d0 = x - x0
+    d1 = y - y0
+    d2 = z - z0
+    if d0 * d0 + d1 * d1 + d2 * d2 > half_skin2:
+        return F_MOVED
+    return 0
+
+
+@njit(cache=True, parallel=True)
+def _kick_drift(P, NB, C):
+    """First half kick and drift of a step, with NB.flag (as in :func:`_gather`)."""
+    n = P.pos.shape[0]
+    pos = P.pos
+    vel = P.vel
+    omg = P.omg
+    frc = P.frc
+    trq = P.trq
+    mass = P.mass
+    inertia = P.inertia
+    alive = P.alive
+    flag = NB.flag
+    xref = NB.xref
+    dt = C.dt
+    hdt = 0.5 * dt
+    half_skin2 = 0.25 * C.skin * C.skin
+    y_exit = C.y_exit
+    for i in prange(n):
+        flag[i] = 0
+        if alive[i] == 0:
+            continue
+        im = 1.0 / mass[i]
+        ii = 1.0 / inertia[i]
+        for a in range(3):
+            vel[i, a] += hdt * frc[i, a] * im
+            omg[i, a] += hdt * trq[i, a] * ii
+            pos[i, a] += dt * vel[i, a]
+        flag[i] = _drift_flag(pos[i, 0], pos[i, 1], pos[i, 2], vel[i, 0], vel[i, 1],
+                              vel[i, 2], xref[i, 0], xref[i, 1], xref[i, 2], y_exit,
+                              half_skin2)
+
+
+@njit(cache=True)
+def compute_forces(P, NB, M, C, hist_dt, t):
+    """Forces and torques on every grain at the current positions and velocities.
+
+    hist_dt: time step used to advance the tangential springs [s] (0 to evaluate
+    without changing them). Writes P.frc, P.trq, P.fbot, P.fbar, P.err, NB.pf and
+    the springs."""
+    _pair_forces(P, NB, M, C, hist_dt)
+    _gather(P, NB, C, 0, t)
+
+
+@njit(cache=True)
+def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
+    """Advance nsteps velocity-Verlet steps of C.dt from time t0 [s].
+
+    P.frc/P.trq must hold the forces of the current state (see
+    :func:`compute_forces` with hist_dt = 0). Exits (centre below C.y_exit) are
+    appended to ex_t [s], ex_id, ex_near (hard grains within near_radius above
+    the orifice centre when it left) at counters[C_EXITS] and removed. Stops at
+    the first error: counters[C_STATUS] != 0, counters[C_BAD] the grain.
+    acc[A_BAR], acc[A_BOTTOM] accumulate the impulses [N s] on the bar and the
+    whole bottom, acc[A_MAXOVL] nothing (reserved). Returns the steps done.
+
+    Two parallel regions per step: the pair/wall forces, then the gather with the
+    second half kick fused with the first half kick and drift of the next step;
+    between them cheap serial scans of per-grain flags (exits, finiteness,
+    rebuild, errors) and the bottom-force sums, in index order."""
+    n = P.pos.shape[0]
+    pos = P.pos
+    alive = P.alive
+    fbot = P.fbot
+    fbar = P.fbar
+    err = P.err
+    spc = P.spc
+    flag = NB.flag
+    dt = C.dt
+    xc = 0.5 * (C.xl + C.xr)
+    r2n = C.near_radius * C.near_radius
+    if nsteps <= 0:
+        return 0
+    _kick_drift(P, NB, C)
     for s in range(nsteps):
         t = t0 + (s + 1) * dt
-        for i in prange(n):
-            if alive[i] == 0:
-                continue
-            im = 1.0 / mass[i]
-            ii = 1.0 / inertia[i]
-            for a in range(3):
-                vel[i, a] += hdt * frc[i, a] * im
-                omg[i, a] += hdt * trq[i, a] * ii
-                pos[i, a] += dt * vel[i, a]
-        # exits, finiteness, displacement since the last build (serial)
-        maxd2 = 0.0
+        # exits, finiteness, displacement since the last build (flags of the drift)
+        rebuild = False
         for i in range(n):
-            if alive[i] == 0:
+            f = flag[i]
+            if f == 0:
                 continue
-            x = pos[i, 0]
-            y = pos[i, 1]
-            z = pos[i, 2]
-            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
-                    and math.isfinite(vel[i, 0]) and math.isfinite(vel[i, 1])
-                    and math.isfinite(vel[i, 2])):
+            if f == F_NOT_FINITE:
                 counters[C_STATUS] = NOT_FINITE
                 counters[C_BAD] = i
                 counters[C_PARTNER] = -1
                 return s
-            if y < C.y_exit:
+            if f == F_EXIT:
                 k = counters[C_EXITS]
                 ex_t[k] = t
                 ex_id[k] = i
                 near = 0
-                r2n = C.near_radius * C.near_radius
                 for j in range(n):
                     if alive[j] == 1 and j != i and spc[j] == C.hard_code:
                         ex = pos[j, 0] - xc
@@ -569,14 +801,9 @@ def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
                 ex_near[k] = near
                 counters[C_EXITS] = k + 1
                 alive[i] = 0
-                continue
-            d0 = x - xref[i, 0]
-            d1 = y - xref[i, 1]
-            d2 = z - xref[i, 2]
-            dd = d0 * d0 + d1 * d1 + d2 * d2
-            if dd > maxd2:
-                maxd2 = dd
-        if maxd2 > half_skin2:
+            else:
+                rebuild = True
+        if rebuild:
             bad = build_neighbors(P, NB, C)
             counters[C_REBUILDS] += 1
             if bad >= 0:
@@ -584,26 +811,22 @@ def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
                 counters[C_BAD] = bad
                 counters[C_PARTNER] = -1
                 return s
-        compute_forces(P, NB, M, C, dt, t)
-        for i in prange(n):
-            if alive[i] == 0:
-                continue
-            im = 1.0 / mass[i]
-            ii = 1.0 / inertia[i]
-            v2 = 0.0
-            for a in range(3):
-                vel[i, a] += hdt * frc[i, a] * im
-                omg[i, a] += hdt * trq[i, a] * ii
-                v2 += vel[i, a] * vel[i, a]
-            if v2 > v_moving * v_moving:
-                moved[i] = t
-        if _scan_errors(P, counters):
-            return s + 1
+        _pair_forces(P, NB, M, C, dt)
+        bad = -1
         fb = 0.0
         fba = 0.0
         for i in range(n):
+            if err[i] != 0 and bad < 0:
+                bad = i
             fb += fbot[i]
             fba += fbar[i]
+        last = bad >= 0 or s == nsteps - 1
+        _gather(P, NB, C, 1 if last else 2, t)
+        if bad >= 0:
+            counters[C_STATUS] = err[bad]
+            counters[C_BAD] = bad
+            counters[C_PARTNER] = P.partner[bad]
+            return s + 1
         acc[A_BAR] += fba * dt
         acc[A_BOTTOM] += fb * dt
         counters[C_STEPS] += 1
@@ -617,18 +840,16 @@ def contact_forces(P, NB, M):
     vals (n, 4): normal force [N], |tangential force| before the cap [N],
     friction mu [-], overlap [m]). Tangential force = -kt xi - gamma_t v_t."""
     n = P.pos.shape[0]
-    total = 0
-    for i in range(n):
-        total += NB.cnt[i]
+    total = NB.off[n]
     pairs = np.empty((total, 2), np.int64)
     vals = np.empty((total, 4))
     c = 0
     for i in range(n):
         if P.alive[i] == 0:
             continue
-        for k in range(NB.cnt[i]):
-            j = NB.idx[i, k]
-            if j <= i or P.alive[j] == 0:
+        for k in range(NB.off[i], NB.off[i + 1]):
+            j = NB.pj[k]
+            if P.alive[j] == 0:
                 continue
             dx = P.pos[j, 0] - P.pos[i, 0]
             dy = P.pos[j, 1] - P.pos[i, 1]
@@ -662,9 +883,9 @@ def contact_forces(P, NB, M):
             kn, kt, gn, gt = hertz_coefficients(M.p_ystar[si, sj], M.p_gstar[si, sj], rstar,
                                                 mstar, M.p_beta[si, sj], delta)
             fn = normal_force(kn, gn, delta, vapp)
-            f0 = -kt * NB.hist[i, k, 0] - gt * (vr[0] - vapp * nx)
-            f1 = -kt * NB.hist[i, k, 1] - gt * (vr[1] - vapp * ny)
-            f2 = -kt * NB.hist[i, k, 2] - gt * (vr[2] - vapp * nz)
+            f0 = -kt * NB.hist[k, 0] - gt * (vr[0] - vapp * nx)
+            f1 = -kt * NB.hist[k, 1] - gt * (vr[1] - vapp * ny)
+            f2 = -kt * NB.hist[k, 2] - gt * (vr[2] - vapp * nz)
             pairs[c, 0] = i
             pairs[c, 1] = j
             vals[c, 0] = fn

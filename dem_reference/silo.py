@@ -470,7 +470,7 @@ def _load_checkpoint(path, system) -> dict:
     return pickle.loads(st["loop"].tobytes())
 
 
-CHECKPOINT_FORMAT = "dem_reference-checkpoint/1"
+CHECKPOINT_FORMAT = "dem_reference-checkpoint/2"   # 2: half neighbour list
 
 
 def simulate(scene: Scene | None = None, seed: int = 0, duration: float = 10.0, **kw) -> Record:

@@ -16,7 +16,7 @@ from clogmodel.scene import Scene, SceneError, _check
 
 from . import kernels as K
 from .contact import (damping_beta, effective_shear, effective_youngs, hertz_contact_time,
-                      rayleigh_time)
+                      hertz_prefactors, rayleigh_time)
 
 __all__ = ["DEMSettings", "DEMError", "DEMSettingsError", "System", "time_step_limit",
            "materials_from_scene"]
@@ -128,7 +128,20 @@ def materials_from_scene(scene: Scene) -> K.Materials:
     wb = np.array([damping_beta(scene.walls[A.name].restitution) for A in sp])
     wm = np.array([scene.walls[A.name].friction for A in sp])
     wmb = np.array([scene.walls[A.name].bottom_friction for A in sp])
-    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb)
+    # delta-free Hertz factors of each species pair and each species with a wall
+    pk = np.zeros((4, s, s))
+    pa = np.zeros((s, s))
+    wk = np.zeros((4, s))
+    for a in range(s):
+        A = sp[a]
+        for b in range(s):
+            B = sp[b]
+            rs = A.radius * B.radius / (A.radius + B.radius)
+            ms = A.mass * B.mass / (A.mass + B.mass)
+            pk[:, a, b] = hertz_prefactors(py[a, b], pg[a, b], rs, ms, pb[a, b])
+            pa[a, b] = A.radius / (A.radius + B.radius)
+        wk[:, a] = hertz_prefactors(wy[a], wg[a], A.radius, A.mass, wb[a])
+    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb, *pk, pa, *wk)
 
 
 def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
@@ -238,11 +251,16 @@ class System:
             trq=np.zeros((n, 3)), rad=rad, mass=mass, inertia=0.4 * mass * rad ** 2, spc=spc,
             alive=np.ones(n, np.int64), moved=np.zeros(n), fbot=np.zeros(n), fbar=np.zeros(n),
             err=np.zeros(n, np.int64), partner=np.full(n, -1, np.int64),
-            whist=np.zeros((n, K.N_WALLS, 3)))
+            whist=np.zeros((n, K.N_WALLS, 3)), wmask=np.zeros(n, np.int64))
+        cap = (n * m) // 2 + 1   # pairs: at most N M / 2
         self.NB = K.Neighbors(
-            idx=np.zeros((n, m), np.int64), cnt=np.zeros(n, np.int64), hist=np.zeros((n, m, 3)),
-            idx_old=np.zeros((n, m), np.int64), cnt_old=np.zeros(n, np.int64),
-            hist_old=np.zeros((n, m, 3)), xref=np.zeros((n, 3)),
+            idx=np.zeros((n, m), np.int64), cnt=np.zeros(n, np.int64),
+            nf=np.zeros(n, np.int64), off=np.zeros(n + 1, np.int64),
+            pj=np.zeros(cap, np.int64), hist=np.zeros((cap, 3)),
+            roff=np.zeros(n + 1, np.int64), rl=np.zeros(cap, np.int64),
+            pf=np.zeros((cap, 8)), flag=np.zeros(n, np.int64),
+            off_old=np.zeros(n + 1, np.int64), pj_old=np.zeros(cap, np.int64),
+            hist_old=np.zeros((cap, 3)), xref=np.zeros((n, 3)),
             head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64))
         self.M = materials_from_scene(scene)
         self.t = 0.0
@@ -304,9 +322,12 @@ class System:
     def state(self) -> dict:
         """Everything that determines the future of the run, as arrays: grains,
         neighbour list with its contact history, exits, counters, clock and the
-        run's scalars. :meth:`restore` puts it back bit for bit."""
+        run's scalars. :meth:`restore` puts it back bit for bit. The scratch arrays
+        of the neighbour list (kernels.NB_SCRATCH) are left out. A state written
+        before the half neighbour list (no NB_off) does not load."""
         out = {f"P_{k}": v.copy() for k, v in self.P._asdict().items()}
-        out.update({f"NB_{k}": v.copy() for k, v in self.NB._asdict().items()})
+        out.update({f"NB_{k}": v.copy() for k, v in self.NB._asdict().items()
+                    if k not in K.NB_SCRATCH})
         out.update(ex_t=self.ex_t.copy(), ex_id=self.ex_id.copy(), ex_near=self.ex_near.copy(),
                    counters=self.counters.copy(), acc=self.acc.copy(), t=np.float64(self.t),
                    config=np.array([float(v) for v in self.config], np.float64))
@@ -314,8 +335,13 @@ class System:
 
     def restore(self, st: dict) -> None:
         """Put back a :meth:`state` of a System built for the same scene and grains."""
+        if "NB_off" not in st:
+            raise DEMSettingsError("checkpoint: written by an older DEM (full neighbour "
+                                   "list, no NB_off); it cannot be resumed by this version")
         for name, nt in (("P", self.P), ("NB", self.NB)):
             for k, v in nt._asdict().items():
+                if name == "NB" and k in K.NB_SCRATCH:
+                    continue
                 a = st[f"{name}_{k}"]
                 if a.shape != v.shape:
                     raise DEMSettingsError(f"checkpoint: {name}.{k} has shape {a.shape}, the "
