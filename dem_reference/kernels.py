@@ -322,7 +322,7 @@ def _wall_point(w, x, y, z, width, gap, closed, xl, xr):
     return max(x, xr), min(y, 0.0), z, True, (x >= xr and y <= 0.0)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath={"contract"})
 def _pair_forces(P, NB, M, C, hist_dt):
     """First half of a force evaluation: per grain its walls and body forces
     (into P.frc, P.trq, P.fbot, P.fbar), and the force of each of its forward
@@ -397,12 +397,51 @@ def _pair_forces(P, NB, M, C, hist_dt):
         tz = 0.0
         # -- walls: a wall farther than R (a lower bound of the distance) is skipped
         wm = wmask[i]
-        for w in range(6):
+        # the plates z = 0 and z = gap: normal (0, 0, -+1), distance r = |dz|; the
+        # general contact below with the zero components of n dropped
+        for w in range(2):
             if w == 0:
-                reach = zi_ < ri
-            elif w == 1:
-                reach = c_gap - zi_ < ri
-            elif w == 2:
+                r = zi_
+                sz = -1.0
+            else:
+                r = c_gap - zi_
+                sz = 1.0
+            if r >= ri:
+                if (wm >> w) & 1:
+                    whist[i, w, 0] = 0.0
+                    whist[i, w, 1] = 0.0
+                    whist[i, w, 2] = 0.0
+                    wm &= ~(1 << w)
+                continue
+            if r <= 0.0:
+                if err[i] == 0:
+                    err[i] = ESCAPED
+                    partner[i] = -1 - w
+                continue
+            delta = ri - r
+            if delta > c_max_overlap * 2.0 * ri and err[i] == 0:
+                err[i] = OVERLAP
+                partner[i] = -1 - w
+            vt0 = vel[i, 0] + r * (omg[i, 1] * sz)
+            vt1 = vel[i, 1] - r * (omg[i, 0] * sz)
+            vapp = vel[i, 2] * sz
+            x0 = whist[i, w, 0] + vt0 * hist_dt
+            x1 = whist[i, w, 1] + vt1 * hist_dt
+            kn, kt, gn, gt = hertz_scaled(w_kn0[si], w_kt0[si], w_gn0[si], w_gt0[si], delta)
+            fn = normal_force(kn, gn, delta, vapp)
+            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, w_mu[si], fn,
+                                                          x0, x1, 0.0, vt0, vt1, 0.0)
+            whist[i, w, 0] = x0
+            whist[i, w, 1] = x1
+            whist[i, w, 2] = 0.0
+            wm |= 1 << w
+            fx += f0
+            fy += f1
+            fz += -fn * sz
+            tx += r * (-sz * f1)
+            ty += r * (sz * f0)
+        for w in range(2, 6):
+            if w == 2:
                 reach = xi_ < ri
             elif w == 3:
                 reach = c_width - xi_ < ri
@@ -533,16 +572,13 @@ def _pair_forces(P, NB, M, C, hist_dt):
             sj = spc[j]
             ap = r * p_ap[si, sj]
             aq = r * p_ap[sj, si]
-            # omega x n for both
-            wp0 = wyi * nz - wzi * ny
-            wp1 = wzi * nx - wxi * nz
-            wp2 = wxi * ny - wyi * nx
-            wq0 = omg[j, 1] * nz - omg[j, 2] * ny
-            wq1 = omg[j, 2] * nx - omg[j, 0] * nz
-            wq2 = omg[j, 0] * ny - omg[j, 1] * nx
-            vr0 = (vxi - vel[j, 0]) + (ap * wp0 + aq * wq0)
-            vr1 = (vyi - vel[j, 1]) + (ap * wp1 + aq * wq1)
-            vr2 = (vzi - vel[j, 2]) + (ap * wp2 + aq * wq2)
+            # relative velocity at the contact: v_i - v_j + (ap w_i + aq w_j) x n
+            ww0 = ap * wxi + aq * omg[j, 0]
+            ww1 = ap * wyi + aq * omg[j, 1]
+            ww2 = ap * wzi + aq * omg[j, 2]
+            vr0 = (vxi - vel[j, 0]) + (ww1 * nz - ww2 * ny)
+            vr1 = (vyi - vel[j, 1]) + (ww2 * nx - ww0 * nz)
+            vr2 = (vzi - vel[j, 2]) + (ww0 * ny - ww1 * nx)
             vapp = vr0 * nx + vr1 * ny + vr2 * nz
             vt0 = vr0 - vapp * nx
             vt1 = vr1 - vapp * ny
