@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -18,7 +19,7 @@ import pandas as pd
 from clogmodel import Scene, Silo, analysis as A, default_params, derive_seeds, simulate_many
 from clogmodel.config import load_scene_file
 
-__all__ = ["Settings", "produce", "ORIFICES", "MIXTURES"]
+__all__ = ["Settings", "produce", "dem_sources", "ORIFICES", "MIXTURES"]
 
 ORIFICES = (0.011, 0.012, 0.013)       # [m], Fig. 4a, 10
 MIXTURES = (0.0, 0.05, 0.10)           # x_hf, Fig. 4b, 5
@@ -71,7 +72,8 @@ def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> 
     from tqdm.auto import tqdm
     data_dir = Path(out_dir) / "data"
     manifest = data_dir / "manifest.json"
-    if manifest.exists() and json.loads(manifest.read_text()).get("key") == settings.key():
+    key = f"{settings.key()}-{dem_fingerprint(settings)}"
+    if manifest.exists() and json.loads(manifest.read_text()).get("key") == key:
         return {p.stem: pd.read_parquet(p) for p in data_dir.glob("*.parquet")}
     data_dir.mkdir(parents=True, exist_ok=True)
     tables: dict[str, list] = {k: [] for k in (
@@ -112,24 +114,137 @@ def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> 
                 df[col] = df[col].astype(str)
         out[name] = df
     out["pressure"] = _pressure_table(settings)
-    out["dem_summary"] = _dem_tables(settings)
+    out.update(_dem_tables(settings))
     for name, df in out.items():
         df.to_parquet(data_dir / f"{name}.parquet", index=False)
-    manifest.write_text(json.dumps({"key": settings.key(), "settings": asdict(settings),
+    manifest.write_text(json.dumps({"key": key, "settings": asdict(settings),
+                                    "dem_sources": [str(d) for d in dem_sources(settings)],
                                     "engine": "clogmodel", "params": _params(settings).to_dict()},
                                    indent=1, default=str))
     return out
 
 
-def _dem_tables(settings) -> pd.DataFrame:
-    """Summaries of the DEM records the user passed (empty if none)."""
+# -- DEM side (Fig. 12-18) ------------------------------------------------------------
+
+DEM_DATA = Path(__file__).resolve().parent / "dem_data"
+
+
+def _ref3000() -> Path:
+    """dem_reference/data/ref3000, where the installed dem_reference package has it."""
+    import dem_reference  # lazy package: no numba at import
+    return Path(dem_reference.__file__).resolve().parent / "data" / "ref3000"
+
+
+
+def dem_sources(settings: Settings) -> list[Path]:
+    """The DEM record directories the figures read: ``settings.dem_runs`` when given,
+    else the shipped reduced-scene runs (paper/dem_data/*/) and ref3000."""
+    if settings.dem_runs:
+        return [Path(d) for d in settings.dem_runs]
+    runs = sorted(p.parent for p in DEM_DATA.glob("*/record.json"))
+    if (_ref3000() / "record.json").exists():
+        runs.append(_ref3000())
+    return runs
+
+
+def dem_fingerprint(settings: Settings) -> str:
+    """Changes when a DEM source changes (names, sizes and mtimes of its files)."""
+    parts = []
+    for d in dem_sources(settings) + [DEM_DATA / "columns.parquet"]:
+        for f in sorted(Path(d).glob("*")) if Path(d).is_dir() else [Path(d)]:
+            if f.exists():
+                st = f.stat()
+                parts.append(f"{f}:{st.st_size}:{st.st_mtime_ns}")
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
+
+
+def _dem_run_name(d: Path) -> str:
+    return d.name
+
+
+def _flow_se(r) -> tuple[float, float]:
+    """Flow rate during avalanches [kg/s] and its standard error from the spread of the
+    passing times (exits taken as independent: se/W = cv(dt)/sqrt(n))."""
+    dt = A.passing_times(r)
+    W = A.summary(r)["flow_rate"]
+    if dt.size < 3 or not np.isfinite(W):
+        return W, math.nan
+    return W, W * float(dt.std(ddof=1) / dt.mean()) / math.sqrt(dt.size)
+
+
+FLOW_BAND = (0.13, 0.20)   # [m] bed heights of Fig. 15's flow rate (the paper: 40-50 cm)
+
+
+def _band_flow(tr: pd.DataFrame, h: np.ndarray, band=FLOW_BAND) -> tuple[float, float, int]:
+    """Flow rate [kg/s] during avalanches while the bed is within ``band`` [m]: the
+    slope of the trimmed curve (:func:`clogmodel.analysis.trimmed_mass_curve`) over the
+    exits in the band, its standard error from the spread of their passing times, and
+    the number of exits."""
+    sel = np.flatnonzero((h >= band[0]) & (h < band[1]))
+    if sel.size < 10:
+        return math.nan, math.nan, int(sel.size)
+    tt, m = tr["t_trimmed"].to_numpy()[sel], tr["m"].to_numpy()[sel]
+    span = tt[-1] - tt[0]
+    if span <= 0:
+        return math.nan, math.nan, int(sel.size)
+    W = (m[-1] - m[0]) / span
+    dt = np.diff(tt)
+    return float(W), float(W * dt.std(ddof=1) / dt.mean() / math.sqrt(dt.size)), int(sel.size)
+
+
+def _dem_tables(settings) -> dict[str, pd.DataFrame]:
+    """Tables of the DEM records (Fig. 12-18 and the DEM claims). Empty frames when
+    there are none."""
     from clogmodel import load_record
-    rows = []
-    for d in settings.dem_runs:
+    t: dict[str, list] = {k: [] for k in ("dem_summary", "dem_mass", "dem_series",
+                                          "dem_flow_h", "dem_passing", "dem_clogs")}
+    for d in dem_sources(settings):
         r = load_record(d)
+        sc = r.scene
+        name = _dem_run_name(Path(d))
+        tag = {"run": name, "D": sc.silo.orifice, "x_hf": sc.x_hf,
+               "mu": sc.pair(sc.soft.name, sc.hard.name).friction,
+               "grains": r.n_grains, "width": sc.silo.width, "seed": r.seed}
+        gm = sc.grain_mass
         s = A.summary(r)
-        rows.append({"run": str(d), "engine": r.engine,
-                     **{k: v for k, v in s.items() if not isinstance(v, tuple)},
-                     "max_overlap": r.meta.get("max_overlap", np.nan),
-                     "D": r.scene.silo.orifice, "x_hf": r.scene.x_hf})
-    return pd.DataFrame(rows)
+        W, W_se = _flow_se(r)
+        ser = r.series
+        t["dem_summary"].append({
+            **tag, "engine": r.engine, "grain_mass": gm, "t_end": r.t_end, "grains_out": r.n_out,
+            "clogs_all": s["clogs_all"],
+            "flushed": int((r.clogs["ended"] == "flushed").sum()),
+            "released": int((r.clogs["ended"] == "released").sum()),
+            "flow_rate": W, "flow_rate_se": W_se,
+            "h0": float(ser["fill_height"].iloc[0]) if len(ser) else math.nan,
+            "h1": float(ser["fill_height"].iloc[-1]) if len(ser) else math.nan,
+            "max_overlap": float(r.meta.get("max_overlap", math.nan)),
+            "max_overlap_y": float(r.meta.get("max_overlap_y", math.nan)),
+            "wall_time": float(r.meta.get("wall_time", math.nan)), "source": str(d)})
+        tr = A.trimmed_mass_curve(r)
+        h = (np.interp(tr["t"], ser["t"], ser["fill_height"]) if len(ser)
+             else np.full(len(tr), np.nan))
+        Wb, Wb_se, nb = _band_flow(tr, h)
+        t["dem_summary"][-1].update(flow_band=Wb, flow_band_se=Wb_se, band_grains=nb)
+        if len(tr):
+            step = max(1, len(tr) // 2000)
+            t["dem_mass"].append(tr.assign(h=h, **tag).iloc[::step])
+        t["dem_series"].append(ser.assign(**tag))
+        t["dem_flow_h"].append(A.flow_rate_vs_height(r, bin_width=0.02, min_grains=15)
+                               .assign(**tag))
+        t["dem_passing"].append(pd.DataFrame({"dt": A.passing_times(r)}).assign(**tag))
+        c = r.clogs.drop(columns=["arch"]).assign(**tag)
+        c["significant"] = (c["duration"] >= 1.0) | (c["ended"] != "released")
+        t["dem_clogs"].append(c)
+    out = {}
+    for k, parts in t.items():
+        frames = [p if isinstance(p, pd.DataFrame) else pd.DataFrame([p]) for p in parts]
+        df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+        for col in df.columns:
+            if isinstance(df[col].dtype, pd.CategoricalDtype):
+                df[col] = df[col].astype(str)
+        out[k] = df
+    if len(out["dem_flow_h"]):
+        out["dem_flow_h"] = out["dem_flow_h"].astype({"h": float, "W": float, "grains": float})
+    cols = DEM_DATA / "columns.parquet"
+    out["dem_columns"] = pd.read_parquet(cols) if cols.exists() else pd.DataFrame()
+    return out

@@ -15,17 +15,7 @@ __all__ = ["FIGURES", "beverloo_fit"]
 AREAL = 3.70  # rho0*phi*gap of the default scene [kg/m^2] (only for the fit's C)
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _save(fig, path):
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
-    return Path(path)
+from .plotting import _plt, _save  # noqa: F401  (re-exported)
 
 
 def fig02(t, path):
@@ -234,5 +224,9 @@ FIGURES = {
     "fig08_clog_duration": (fig08, "clog duration vs hard grains near, survival (Fig. 8)"),
     "fig10_arch_sizes": (fig10, "arch sizes per D and mixture (Fig. 10)"),
     "fig11_xhf_arches": (fig11, "X_hf in arches and next shell (Fig. 11)"),
-    "fig17_passing_times": (fig17, "passing-time distribution (cf. Fig. 17)"),
+    "fig17_passing_times": (fig17, "passing-time distribution, reduced model (cf. Fig. 17)"),
 }
+
+from .figures_dem import DEM_FIGURES  # noqa: E402
+
+FIGURES.update(DEM_FIGURES)

@@ -6,8 +6,9 @@ import time
 from pathlib import Path
 
 from .claims import claims_table
-from .data import Settings, produce
+from .data import Settings, dem_sources, produce
 from .figures import FIGURES
+from .figures_dem import DEM_FIGURES, scene_label
 
 __all__ = ["make_report", "register"]
 
@@ -33,7 +34,7 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
              f"Reduced model (`clogmodel`), {settings.seeds} seeds per condition, sweep seed "
              f"{settings.seed}, parameters: "
              f"{settings.params_file or 'built-in defaults (clogmodel/data/default_params.toml)'}."
-             f" DEM records: {len(settings.dem_runs) or 'none'}.", "",
+             f" DEM records: {_dem_origin(settings)}.", "",
              "## Claims", "",
              "| claim | paper | band | ours | ± se | where | source | verdict |",
              "|---|---|---|---|---|---|---|---|"]
@@ -43,22 +44,72 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
     bad = claims[claims.verdict == "disagrees"]
     lines += ["", f"{(claims.verdict == 'agrees').sum()} of {len(claims)} claims agree; "
               f"{len(bad)} disagree" + (": " + "; ".join(bad.claim) if len(bad) else "") +
+              f"; {(claims.verdict == 'inconclusive').sum()} are inconclusive (our "
+              "± 2 se straddles no effect)"
               f"; {(claims.verdict == 'no data').sum()} lack data.", ""]
-    lines += ["## Figures", ""]
+    lines += ["## Figures: experiment side (reduced model)", ""]
     for name, (path, caption) in figs.items():
-        lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
-    lines += ["## Simulation-side figures (Fig. 12-18)", "",
-              "These need DEM records (`clog dem run`), passed with `--dem RUNDIR`; their "
-              "summaries:" if len(settings.dem_runs) else
-              "No DEM records were given (`clog paper --dem RUNDIR ...`), so the DEM-side "
-              "figures are not drawn.", ""]
-    dem = tables.get("dem_summary")
-    if dem is not None and len(dem):
-        lines.append(dem.to_markdown(index=False) if hasattr(dem, "to_markdown") else
-                     dem.to_string(index=False))
+        if name not in DEM_FIGURES:
+            lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
+    lines += _dem_section(tables, settings, figs)
     lines += ["", f"Made in {time.perf_counter() - t0:.1f} s."]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return out / "report.md"
+
+
+def _dem_origin(settings) -> str:
+    n = len(dem_sources(settings))
+    if settings.dem_runs:
+        return f"{n} given with --dem"
+    return (f"{n} shipped (paper/dem_data/, reduced scenes, and "
+            "dem_reference/data/ref3000)" if n else "none found")
+
+
+def _table(df) -> list[str]:
+    if df is None or len(df) == 0:
+        return ["(none)"]
+    cols = list(df.columns)
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in df.itertuples(index=False):
+        out.append("| " + " | ".join(_fmt(v) if isinstance(v, float) else str(v)
+                                     for v in row) + " |")
+    return out
+
+
+def _dem_section(tables, settings, figs) -> list[str]:
+    s = tables.get("dem_summary")
+    lines = ["## Figures: simulation side (DEM, Fig. 12-18)", ""]
+    if s is None or len(s) == 0:
+        lines += ["No DEM records found (shipped data missing and no `--dem RUNDIR`): the "
+                  "DEM figures are empty and the DEM claims say \"no data\".", ""]
+    else:
+        lines += ["**These are reduced scenes, not the paper's runs.** The paper's DEM has "
+                  "10,000 grains in a 40 cm silo filled to about 80 cm, four packings per "
+                  f"condition. Ours: {scene_label(s)} "
+                  f"({len(s)} records"
+                  + ("; shipped in `paper/dem_data/`, made by "
+                     "`paper/dem_data/make_dem_data.py`, plus `dem_reference/data/ref3000`"
+                     if not settings.dem_runs else ", given with --dem")
+                  + "), the paper's materials and stiffness. Bed heights, avalanche "
+                  "statistics and clog counts are therefore far from the paper's: compare "
+                  "trends, not magnitudes. Each figure's title states its grain numbers and "
+                  "durations.",
+                  "", "DEM records read:", ""]
+        cols = ["run", "grains", "width", "D", "x_hf", "mu", "seed", "t_end", "grains_out",
+                "clogs_all", "flow_rate", "h0", "h1", "max_overlap", "wall_time"]
+        lines += _table(s[[c for c in cols if c in s.columns]]) + [""]
+        col = tables.get("dem_columns")
+        if col is not None and len(col):
+            lines += ["Settled columns (Fig. 16; bottom force F, weight W):", ""]
+            c = col.assign(F_over_W=col["F"] / col["W"])
+            keep = ["x_hf", "mu", "grains", "width", "h", "F", "W", "F_over_W",
+                    "max_overlap_fill", "mean_overlap_bottom", "p95_overlap_bottom",
+                    "wall_time"]
+            lines += _table(c[[k for k in keep if k in c.columns]]) + [""]
+    for name, (path, caption) in figs.items():
+        if name in DEM_FIGURES:
+            lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
+    return lines
 
 
 def cmd_paper(args) -> int:

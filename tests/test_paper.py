@@ -1,8 +1,13 @@
 """`clog paper --quick`: every figure drawn from cached data, the claims table honest."""
+import math
+
+import numpy as np
 import pandas as pd
 
 from clogmodel.cli import main
+from paper.data import DEM_DATA, Settings, _dem_tables, _ref3000, dem_sources
 from paper.figures import FIGURES
+from paper.figures_dem import DEM_FIGURES
 
 
 def test_paper_quick(tmp_path, capsys):
@@ -13,12 +18,49 @@ def test_paper_quick(tmp_path, capsys):
         png = out / f"{name}.png"
         assert png.read_bytes()[:4] == b"\x89PNG"
         assert f"]({name}.png)" in report
+    assert set(DEM_FIGURES) <= set(FIGURES)          # Fig. 12-18 are drawn too
+    assert "reduced scenes" in report                # and say what they are
     claims = pd.read_csv(out / "claims.csv")
-    assert set(claims.verdict) <= {"agrees", "disagrees", "no data"}
+    assert set(claims.verdict) <= {"agrees", "disagrees", "inconclusive", "no data"}
     assert (claims.verdict == "agrees").sum() >= len(claims) // 2
-    # DEM-only claims say they lack data rather than inventing a value
-    assert claims.loc[claims.claim.str.contains("overlap"), "verdict"].item() == "no data"
+    # the DEM claims exist, each with a finite value or an explicit "no data"
+    dem = claims[claims.source.str.contains("DEM") | claims.paper.str.contains("DEM")]
+    for claim in ("maximum overlap / d (DEM, full silo)", "passing-time peak (DEM), 600 grains",
+                  "F/W, pure hydrogel column (tallest column)", "X_hf / x_hf in DEM arches"):
+        assert claim in set(dem.claim), claim
+    for r in dem.itertuples():
+        assert (r.verdict == "no data") != math.isfinite(r.ours), r.claim
+    # the shipped DEM data feed the overlap claim: a value, not "no data"
+    ov = claims.loc[claims.claim == "maximum overlap / d (DEM, full silo)"].iloc[0]
+    assert ov.verdict != "no data" and 0.0 < ov.ours < 0.5
+    # the exit speed is not in any record: said, not invented
+    assert claims.loc[claims.claim.str.contains("exit speed"), "verdict"].item() == "no data"
     # figures are data in, picture out: a second run loads the cached tables
     manifest = (out / "data" / "manifest.json").stat().st_mtime_ns
     assert main(["paper", "--out", str(out), "--quick", "--quiet"]) == 0
     assert (out / "data" / "manifest.json").stat().st_mtime_ns == manifest
+
+
+def test_shipped_dem_data_small_and_complete():
+    runs = dem_sources(Settings())
+    assert _ref3000() in runs and len(runs) >= 10
+    size = sum(f.stat().st_size for f in DEM_DATA.rglob("*") if f.is_file())
+    assert size < 5e6                                   # a few MB at most
+    assert (DEM_DATA / "columns.parquet").exists()
+    assert "make_dem_data.py" in (DEM_DATA / "README.md").read_text()
+
+
+def test_dem_figures_from_given_runs(tmp_path):
+    """--dem RUNDIR: the DEM figures and claims from the given records only (here
+    ref3000); what those records cannot show is drawn empty or said to lack data."""
+    from paper.claims import dem_claims
+    t = _dem_tables(Settings(dem_runs=(str(_ref3000()),)))
+    assert list(t["dem_summary"]["run"]) == ["ref3000"]
+    for name, (fn, _) in DEM_FIGURES.items():
+        assert fn(t, tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    rows = []
+    dem_claims(t, lambda claim, paper, band, value, se, where, source="", null=None:
+               rows.append((claim, value)))
+    vals = dict(rows)
+    assert np.isfinite(vals["passing-time peak (DEM), 3000 grains"])
+    assert not np.isfinite(vals["W(mu 0.3) / W(mu 0.05), 10 %"])   # one mu only: no data

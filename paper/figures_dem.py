@@ -1,0 +1,388 @@
+"""The DEM-side figures (the paper's Fig. 12-18): data in, picture out.
+
+Each ``demNN`` takes the dict of tables (the ``dem_*`` tables of :mod:`paper.data`,
+made from the shipped reduced-scene records in ``paper/dem_data/`` and
+``dem_reference/data/ref3000`` or from ``clog paper --dem RUNDIR ...``) and a path,
+draws and returns the path. None simulates. Every title names the scene (grains,
+width, simulated time) so that nobody takes these for the paper's 10,000-grain,
+40 cm runs. A panel without data says so in the picture.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .plotting import _plt, _save
+
+__all__ = ["DEM_FIGURES", "scene_label", "pick", "first_seed", "flow_by_orifice",
+           "column_means"]
+
+MU_LEVELS = (0.05, 0.2, 0.3)
+X_COLORS = {0.0: "tab:blue", 0.05: "tab:orange", 0.1: "tab:red"}
+
+
+def _color(x):
+    return X_COLORS.get(round(float(x), 3), "tab:gray")
+
+
+def scene_label(s: pd.DataFrame) -> str:
+    """'600 grains, 10 cm, 3-8 s' from rows of dem_summary."""
+    if s is None or len(s) == 0:
+        return "no DEM records"
+    g = sorted({int(v) for v in s["grains"]})
+    w = sorted({float(v) * 100 for v in s["width"]})
+    t0, t1 = float(s["t_end"].min()), float(s["t_end"].max())
+    tt = f"{t0:.0f} s" if abs(t1 - t0) < 0.5 else f"{t0:.0f}-{t1:.0f} s"
+    return (f"DEM, {'/'.join(map(str, g))} grains, {'/'.join(f'{v:g}' for v in w)} cm wide, "
+            f"{tt} simulated")
+
+
+def pick(t, D=None, x=None, mu=None, grains=None) -> pd.DataFrame:
+    """Rows of dem_summary that match (None: any; mu is ignored for pure hydrogel)."""
+    s = t.get("dem_summary", pd.DataFrame())
+    if len(s) == 0:
+        return s
+    ok = np.ones(len(s), bool)
+    if D is not None:
+        ok &= np.isclose(s["D"], D)
+    if x is not None:
+        ok &= np.isclose(s["x_hf"], x)
+    if mu is not None:
+        ok &= np.isclose(s["mu"], mu) | np.isclose(s["x_hf"], 0.0)
+    if grains is not None:
+        ok &= s["grains"] == grains
+    return s[ok]
+
+
+def first_seed(runs: pd.DataFrame) -> pd.DataFrame:
+    """One run per condition: the lowest fill seed of each (x_hf, mu, D, grains)."""
+    if len(runs) == 0:
+        return runs
+    keep = runs.groupby(["x_hf", "mu", "D", "grains"])["seed"].transform("min")
+    return runs[runs["seed"] == keep]
+
+
+def flow_by_orifice(runs: pd.DataFrame, col: str = "flow_band") -> pd.DataFrame:
+    """Flow rate ``col`` (default: within the bed-height band FLOW_BAND of
+    :mod:`paper.data`) per (x_hf, mu, D) averaged over seeds: W, se (the larger of
+    the spread over seeds and the runs' own standard errors), seeds."""
+    rows = []
+    runs = runs[np.isfinite(runs[col])] if len(runs) else runs
+    for (x, mu, D), g in runs.groupby(["x_hf", "mu", "D"]):
+        w = g[col].to_numpy(float)
+        within = float(np.sqrt(np.nansum(g[f"{col}_se"].to_numpy(float) ** 2))) / len(w)
+        between = float(w.std(ddof=1) / np.sqrt(len(w))) if len(w) > 1 else 0.0
+        rows.append({"x_hf": x, "mu": mu, "D": D, "W": float(w.mean()),
+                     "se": max(within, between), "seeds": len(w)})
+    return pd.DataFrame(rows, columns=["x_hf", "mu", "D", "W", "se", "seeds"])
+
+
+def column_means(col: pd.DataFrame) -> pd.DataFrame:
+    """Settled columns averaged over fill seeds per (x_hf, mu, grains): h, F, W, F/W
+    (FW) and its standard error FW_se (nan with one seed), seeds."""
+    if len(col) == 0:
+        return pd.DataFrame(columns=["x_hf", "mu", "grains", "width", "h", "F", "W", "FW",
+                                     "FW_se", "seeds"])
+    c = col.assign(FW=col["F"] / col["W"])
+    g = c.groupby(["x_hf", "mu", "grains"])
+    out = g.agg(width=("width", "first"), h=("h", "mean"), F=("F", "mean"), W=("W", "mean"),
+                FW=("FW", "mean"), FW_sd=("FW", "std"), seeds=("FW", "size")).reset_index()
+    out["FW_se"] = out["FW_sd"] / np.sqrt(out["seeds"])
+    return out.drop(columns="FW_sd")
+
+
+def _rows(t, name, runs):
+    df = t.get(name, pd.DataFrame())
+    if len(df) == 0 or len(runs) == 0:
+        return df.iloc[0:0]
+    return df[df["run"].isin(list(runs["run"]))]
+
+
+def _nodata(ax, text="no DEM data"):
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
+
+
+def _main_runs(t):
+    """The reduced-scene runs (the most common grain count), not ref3000."""
+    s = t.get("dem_summary", pd.DataFrame())
+    if len(s) == 0:
+        return None
+    return int(s["grains"].mode().iloc[0])
+
+
+def dem12(t, path):
+    """m(t) raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2, x_hf = 0, 5, 10 % (Fig. 12)."""
+    plt = _plt()
+    n = _main_runs(t)
+    runs = first_seed(pick(t, D=0.011, mu=0.2, grains=n))
+    fig, axs = plt.subplots(2, 1, figsize=(6, 6), sharex=False, constrained_layout=True)
+    m = _rows(t, "dem_mass", runs)
+    c = _rows(t, "dem_clogs", runs)
+    for r in runs.sort_values("x_hf").itertuples():
+        mm = m[m["run"] == r.run]
+        k = int(((c["run"] == r.run) & c["significant"]).sum())
+        lab = f"x_hf = {r.x_hf:g} ({r.grains_out} out, {k} stops >= 1 s)"
+        tt = np.r_[0.0, mm["t"].to_numpy(), r.t_end]       # the last plateau too
+        mg = np.r_[0.0, mm["m"].to_numpy(), mm["m"].iloc[-1] if len(mm) else 0.0] * 1e3
+        axs[0].plot(tt, mg, color=_color(r.x_hf), label=lab)
+        cc = c[c["run"] == r.run]
+        for ended, mk in (("flushed", "v"), ("released", "o")):
+            q = cc[cc["ended"] == ended]
+            axs[0].plot(q["start"], np.interp(q["start"], tt, mg), mk, ms=5, mfc="none",
+                        color=_color(r.x_hf))
+        axs[1].plot(mm["t_trimmed"], mm["m"] * 1e3, color=_color(r.x_hf))
+    if len(runs) == 0:
+        _nodata(axs[0])
+    axs[0].set(xlabel="t [s]", ylabel="discharged mass [g]",
+               title=f"(a) D = 11 mm, mu_hyd-hf = 0.2: raw\n{scene_label(runs)}")
+    axs[1].set(xlabel="trimmed t [s]", ylabel="discharged mass [g]",
+               title="(b) stops >= 1 s trimmed")
+    axs[0].plot([], [], "kv", mfc="none", label="stop ended by a flush")
+    axs[0].plot([], [], "ko", mfc="none", label="stop ended by itself")
+    axs[0].legend(fontsize=7)
+    return _save(fig, path)
+
+
+def dem13(t, path):
+    """h(t) on the trimmed clock, 5 %, mu = 0.05, D = 12 mm, with h vs remaining mass
+    (Fig. 13a)."""
+    plt = _plt()
+    n = _main_runs(t)
+    runs = first_seed(pick(t, D=0.012, x=0.05, mu=0.05, grains=n))
+    if len(runs) == 0:
+        runs = first_seed(pick(t, D=0.012, x=0.05, grains=n))
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)
+    m = _rows(t, "dem_mass", runs)
+    for r in runs.itertuples():
+        mm = m[m["run"] == r.run]
+        axs[0].plot(mm["t_trimmed"], mm["h"] * 100, label=f"mu_hyd-hf = {r.mu:g}")
+        axs[1].plot((r.grains * r.grain_mass - mm["m"]) * 1e3, mm["h"] * 100)
+    if len(runs) == 0:
+        _nodata(axs[0])
+        _nodata(axs[1])
+    axs[0].set(xlabel="trimmed t [s]", ylabel="bed height h [cm]",
+               title=f"(a) 5 % hard, D = 12 mm\n{scene_label(runs)}")
+    axs[1].set(xlabel="mass in the silo [g]", ylabel="h [cm]",
+               title="(b) h against the mass left (cf. inset)")
+    if len(runs):
+        axs[0].legend(fontsize=8)
+    return _save(fig, path)
+
+
+def dem14(t, path):
+    """Flow rate against bed height at D = 12 mm for each mu_hyd-hf (Fig. 13b, 14)."""
+    plt = _plt()
+    n = _main_runs(t)
+    fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True, constrained_layout=True)
+    fh = t.get("dem_flow_h", pd.DataFrame())
+    for ax, mu in zip(axs, MU_LEVELS):
+        runs = pick(t, D=0.012, mu=mu, grains=n)
+        drawn = 0
+        for r in runs.sort_values(["x_hf", "seed"]).itertuples():
+            f = fh[fh["run"] == r.run] if len(fh) else fh
+            if len(f) == 0:
+                continue
+            ax.plot(f["h"] * 100, f["W"] * 1e3, "o-" if r.seed == 1 else "s--",
+                    color=_color(r.x_hf), ms=4,
+                    label=f"x_hf = {r.x_hf:g}, seed {r.seed} ({r.t_end:.0f} s)")
+            drawn += 1
+        if not drawn:
+            _nodata(ax)
+        else:
+            ax.legend(fontsize=7)
+        ax.set(xlabel="bed height h [cm]", title=f"mu_hyd-hf = {mu:g}")
+    axs[0].set_ylabel("flow rate W [g/s]")
+    fig.suptitle(f"Flow rate vs height, D = 12 mm, 2 cm bins ({scene_label(pick(t, grains=n))})",
+                 fontsize=9)
+    return _save(fig, path)
+
+
+def dem15(t, path):
+    """Flow rate during avalanches against D for three mu_hyd-hf (Fig. 15)."""
+    plt = _plt()
+    n = _main_runs(t)
+    fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True, constrained_layout=True)
+    for ax, mu in zip(axs, MU_LEVELS):
+        runs = pick(t, mu=mu, grains=n)
+        drawn = 0
+        fr = flow_by_orifice(runs)
+        for x, g in fr.groupby("x_hf"):
+            g = g.sort_values("D")
+            ax.errorbar(g["D"] * 1e3, g["W"] * 1e3, yerr=2 * g["se"] * 1e3,
+                        fmt="o-", color=_color(x), capsize=3,
+                        label=f"x_hf = {x:g} ({int(g['seeds'].min())}-{int(g['seeds'].max())}"
+                              " seeds)")
+            drawn += 1
+        big = pick(t, mu=mu)
+        big = big[big["grains"] != n] if n is not None else big
+        for r in big.itertuples():
+            ax.errorbar(r.D * 1e3, r.flow_rate * 1e3, yerr=2 * r.flow_rate_se * 1e3, fmt="*",
+                        ms=10, color=_color(r.x_hf),
+                        label=f"{r.grains} grains, {r.width * 100:g} cm, h {r.h1 * 100:.0f}-"
+                              f"{r.h0 * 100:.0f} cm")
+        if not drawn:
+            _nodata(ax)
+        else:
+            ax.legend(fontsize=7)
+        ax.set(xlabel="orifice D [mm]", title=f"mu_hyd-hf = {mu:g}")
+    axs[0].set_ylabel("flow rate W [g/s] (± 2 se)")
+    from .data import FLOW_BAND
+    fig.suptitle(f"Flow rate during avalanches vs orifice, bed height {FLOW_BAND[0] * 100:g}-"
+                 f"{FLOW_BAND[1] * 100:g} cm (the paper: 40-50 cm); stars: whole run; "
+                 f"{scene_label(pick(t, grains=n))}", fontsize=9)
+    return _save(fig, path)
+
+
+def dem16(t, path):
+    """Bottom force against column height for settled columns (Fig. 16)."""
+    plt = _plt()
+    col = t.get("dem_columns", pd.DataFrame())
+    fig, axs = plt.subplots(1, 3, figsize=(14, 3.8), constrained_layout=True)
+    if len(col) == 0:
+        _nodata(axs[0])
+        _nodata(axs[1])
+    # (c) during discharge: the pressure on the 4 cm bar around the orifice, by height
+    n = _main_runs(t)
+    runs = first_seed(pick(t, D=0.012, grains=n))
+    ser = _rows(t, "dem_series", runs)
+    for r in runs.sort_values(["x_hf", "mu"]).itertuples():
+        q = ser[(ser["run"] == r.run) & (ser["t"] > 0)]
+        if len(q) < 5:
+            continue
+        b = np.floor(q["fill_height"] / 0.02)
+        g = q.groupby(b)["pressure"].mean()
+        lab = "pure" if r.x_hf == 0 else f"x_hf {r.x_hf:g}, mu {r.mu:g}"
+        axs[2].plot((g.index + 0.5) * 2, g.to_numpy(), "o-", ms=3, color=_color(r.x_hf),
+                    label=f"{lab} ({r.t_end:.0f} s)")
+    if len(runs) == 0:
+        _nodata(axs[2])
+    else:
+        axs[2].legend(fontsize=7)
+    axs[2].set(xlabel="bed height h [cm]", ylabel="bar pressure [Pa]",
+               title=f"(c) during discharge, D = 12 mm, 4 cm bar\n{scene_label(runs)}")
+    axs[2].title.set_fontsize(8)
+    for (x, mu), g in column_means(col).groupby(["x_hf", "mu"]) if len(col) else []:
+        g = g.sort_values("h")
+        lab = "pure hydrogel" if x == 0 else f"x_hf = {x:g}, mu_hyd-hf = {mu:g}"
+        ls = "-" if x == 0 or mu < 0.5 else "--"
+        c = _color(x) if mu < 0.5 else "tab:purple"
+        axs[0].plot(g["h"] * 100, g["F"], "o" + ls, color=c, label=lab)
+        axs[1].errorbar(g["h"] * 100, g["FW"], yerr=2 * g["FW_se"].fillna(0), fmt="o" + ls,
+                        color=c, capsize=3, label=lab)
+    if len(col):
+        g = col.sort_values("h")
+        axs[0].plot(g["h"] * 100, g["W"], ":", color="k", lw=0.8, label="weight (hydrostatic)")
+        w = sorted({float(v) * 100 for v in col["width"]})
+        n = f"{int(col['grains'].min())}-{int(col['grains'].max())} grains"
+        fig.suptitle(f"Settled closed DEM columns, {'/'.join(f'{v:g}' for v in w)} cm wide, "
+                     f"{n}, bottom lowered by 0.1 d (tests/test_dem_janssen.py approach)",
+                     fontsize=9)
+    axs[0].set(xlabel="bed height h [cm]", ylabel="bottom force F [N]",
+               title="(a) settled columns")
+    axs[1].set(xlabel="bed height h [cm]", ylabel="F / weight", ylim=(0, 1.1),
+               title="(b) F / weight (± 2 se over fill seeds where several)")
+    axs[1].axhline(1, color="k", lw=0.6, ls=":")
+    if len(col):
+        axs[0].legend(fontsize=7)
+    return _save(fig, path)
+
+
+def dem17(t, path):
+    """Passing-time density, log-log with a linear inset, D = 12 mm (Fig. 17)."""
+    plt = _plt()
+    runs = pick(t, D=0.012)
+    p = _rows(t, "dem_passing", runs)
+    fig, (ax, ins) = plt.subplots(1, 2, figsize=(10, 4.0), constrained_layout=True)
+    bins = np.logspace(-4, 0, 41)
+    lin = np.arange(0, 0.0305, 0.001)
+    for r in runs.sort_values(["grains", "x_hf", "mu"]).itertuples():
+        dt = p.loc[p["run"] == r.run, "dt"].to_numpy()
+        if dt.size < 20:
+            continue
+        h, e = np.histogram(dt, bins=bins, density=True)
+        ok = h > 0
+        lab = (f"x_hf = {r.x_hf:g}" + (f", mu {r.mu:g}" if r.x_hf > 0 else "")
+               + f" ({r.grains} gr., n = {dt.size})")
+        ls = "--" if r.grains > 1000 else "-"
+        ax.loglog(np.sqrt(e[1:] * e[:-1])[ok], h[ok], ls, color=_color(r.x_hf), label=lab)
+        hl, el = np.histogram(dt, bins=lin)
+        ins.plot(0.5 * (el[1:] + el[:-1]) * 1e3, hl / max(dt.size, 1) / 1e-3, ls,
+                 color=_color(r.x_hf), lw=1)
+    for a in (ax,):
+        a.axvline(0.006, color="k", lw=0.7, ls=":")
+    ins.axvline(6, color="k", lw=0.7, ls=":")
+    ins.set(xlabel="dt [ms]", ylabel="p(dt) [1/s]", title="(b) linear axes, 1 ms bins "
+            "(the paper's inset)")
+    if len(p) == 0:
+        _nodata(ax)
+    ax.set(xlabel="passing time dt [s]", ylabel="p(dt) [1/s]",
+           title=f"(a) D = 12 mm; dotted: the paper's peak 6 ms\n{scene_label(runs)}")
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=7, loc="lower left")
+    return _save(fig, path)
+
+
+def dem18(t, path):
+    """X_hf of the arches of DEM clogs, all and two-grain, against the bulk (Fig. 18)."""
+    plt = _plt()
+    c = t.get("dem_clogs", pd.DataFrame())
+    c = c[c["significant"] & (c["arch_size"] > 0) & (c["x_hf"] > 0)] if len(c) else c
+    fig, ax = plt.subplots(figsize=(13, 4.0), constrained_layout=True)
+    if len(c) == 0:
+        _nodata(ax, "no DEM clogs of mixtures")
+        ax.set_title("X_hf in DEM arches: no data")
+        return _save(fig, path)
+    groups = c.groupby(["mu", "x_hf", "D", "grains"])
+    labels = []
+    for i, ((mu, x, D, n), g) in enumerate(groups):
+        for k, (kind, q) in enumerate((("all", g), ("2-grain", g[g["arch_size"] == 2]))):
+            X = q["arch_hard"].sum() / q["arch_size"].sum() if len(q) else np.nan
+            xpos = i + (k - 0.5) * 0.38
+            if np.isfinite(X):
+                ax.bar(xpos, X, width=0.36, color="tab:red" if k == 0 else "tab:pink",
+                       label="all arches" if i == 0 and k == 0 else None)
+            ax.text(xpos, (X if np.isfinite(X) else 0) + 0.01, str(len(q)), ha="center",
+                    fontsize=7)
+        ax.hlines(x, i - 0.45, i + 0.45, colors="k", linestyles="--", lw=0.8)
+        labels.append(f"mu {mu:g}\n{x * 100:g} %, {D * 1e3:g} mm" + (f"\n{n} gr." if n > 1000
+                                                                    else ""))
+    from matplotlib.patches import Patch
+    pink = Patch(color="tab:pink", label="2-grain arches")
+    # pooled over mu, D and scene per bulk x_hf, with the 95 % Wilson interval
+    from clogmodel.analysis import binomial_ci
+    i0 = len(labels)
+    ax.axvline(i0 - 0.5, color="k", lw=0.8, ls=":")
+    for j, (x, g) in enumerate(c.groupby("x_hf")):
+        hard, size = int(g["arch_hard"].sum()), int(g["arch_size"].sum())
+        X = hard / size
+        lo, hi = binomial_ci(hard, size)
+        ax.bar(i0 + j, X, width=0.5, color="tab:brown", label="pooled, 95 % CI" if j == 0
+               else None)
+        ax.errorbar(i0 + j, X, yerr=[[X - lo], [hi - X]], color="k", capsize=4)
+        ax.text(i0 + j + 0.28, X + 0.01, str(len(g)), fontsize=7)
+        ax.hlines(x, i0 + j - 0.45, i0 + j + 0.45, colors="k", linestyles="--", lw=0.8)
+        labels.append(f"pooled\n{x * 100:g} %")
+    ax.set_xticks(range(len(labels)), labels, fontsize=6)
+    ax.set_ylabel("X_hf in the arch")
+    h, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=h[:1] + [pink] + h[1:], fontsize=8)
+    s = t["dem_summary"]
+    ax.set_title(f"Hard share in arches of DEM clogs (numbers: clogs; dashed: bulk x_hf); "
+                 f"{len(c)} clogs in all, from {scene_label(s[s['x_hf'] > 0])}", fontsize=8)
+    return _save(fig, path)
+
+
+DEM_FIGURES = {
+    "fig12_dem_mass_time": (dem12, "DEM m(t), raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2 "
+                            "(Fig. 12; reduced scenes)"),
+    "fig13_dem_height_time": (dem13, "DEM bed height h(t) on the trimmed clock, 5 %, "
+                              "D = 12 mm (Fig. 13; reduced scene)"),
+    "fig14_dem_flow_vs_height": (dem14, "DEM flow rate vs bed height, D = 12 mm, three "
+                                 "mu_hyd-hf (Fig. 13b-14; reduced scenes)"),
+    "fig15_dem_flow_vs_orifice": (dem15, "DEM flow rate vs orifice for three mu_hyd-hf "
+                                  "(Fig. 15; reduced scenes)"),
+    "fig16_dem_bottom_force": (dem16, "DEM bottom force vs bed height, settled columns "
+                               "(Fig. 16)"),
+    "fig17_dem_passing_times": (dem17, "DEM passing-time distribution, D = 12 mm (Fig. 17)"),
+    "fig18_dem_xhf_arches": (dem18, "DEM X_hf in the blocking arches (Fig. 18; few clogs)"),
+}
