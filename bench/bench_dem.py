@@ -14,6 +14,15 @@ and neighbour skin:
 Figures: particle-steps per second for each, and the ratios ours/LIGGGHTS at equal
 cores. Memory per grain of our state is reported too. Without LIGGGHTS the peer
 figures are null and say why.
+
+    python bench/bench_dem.py --packing FILE.npz --profile [--threads 1]
+
+times each kernel of our step separately on the packing (best of 5, microseconds):
+the pair pass (walls, body forces and each pair force once, kernels._pair_forces),
+the gather (kernels._gather: per-grain sums of the pair slots), a neighbour
+rebuild, and a whole step (two parallel regions: pair pass, then gather fused with
+the half kicks and the drift; serial flag scans between), with the rest (kicks,
+drift, scans, launches) as the difference.
 """
 from __future__ import annotations
 
@@ -56,6 +65,9 @@ def main(argv=None):
     ap.add_argument("--packing", help="a saved packing (npz) to start from")
     ap.add_argument("--max-overlap", type=float, default=0.2,
                     help="DEM guard: largest overlap / d before the run stops (default 0.2)")
+    ap.add_argument("--profile", action="store_true",
+                    help="instead: time each kernel of our step on --packing (or a fill)")
+    ap.add_argument("--threads", type=int, default=1, help="numba threads of --profile")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
@@ -79,6 +91,8 @@ def main(argv=None):
         width = max(0.1, 0.1 * a.grains / 600)
         sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains)
         pk = fill(sc, a.seed)
+    if a.profile:
+        return profile(sc, pk, a.threads, a.max_overlap)
     out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width, "steps": a.steps,
            "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
            "fill_wall_s": time.perf_counter() - t0}
@@ -113,6 +127,38 @@ def main(argv=None):
     for n in (1, 2):
         ours, peer = out.get(f"ours_{n}t"), out.get(f"liggghts_{n}r")
         out[f"ratio_{n}core"] = ours / peer if ours and peer else None
+    print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
+                      for k, v in out.items()}))
+
+
+def profile(sc, pk, threads, max_overlap, reps=5):
+    """Per-kernel times [us] of the discharge phase from a packing."""
+    from dem_reference import kernels as K
+    from dem_reference.system import DEMSettings, System
+    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
+               settings=DEMSettings(threads=threads, max_overlap=max_overlap), top=0.8)
+    s.step(100)
+
+    def best(f, inner):
+        b = float("inf")
+        for _ in range(reps):
+            t = time.perf_counter()
+            for _ in range(inner):
+                f()
+            b = min(b, (time.perf_counter() - t) / inner)
+        return 1e6 * b
+    r0, s0 = int(s.counters[K.C_REBUILDS]), int(s.counters[K.C_STEPS])
+    step = best(lambda: s.step(200), 1) / 200
+    per = (int(s.counters[K.C_REBUILDS]) - r0) / (int(s.counters[K.C_STEPS]) - s0)
+    out = {"bench": "dem_profile", "grains": int(s.alive.sum()), "threads": threads,
+           "step_us": step,
+           "pair_us": best(lambda: K._pair_forces(s.P, s.NB, s.M, s.config, 0.0), 40),
+           "gather_us": best(lambda: K._gather(s.P, s.NB, s.config, 0, s.t), 40),
+           "rebuild_us": best(lambda: K.build_neighbors(s.P, s.NB, s.config), 5),
+           "rebuilds_per_step": per}
+    out["rest_us"] = (step - out["pair_us"] - out["gather_us"]
+                      - out["rebuild_us"] * per)
+    out["grain_steps_per_s"] = out["grains"] / step * 1e6
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
                       for k, v in out.items()}))
 

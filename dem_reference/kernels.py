@@ -3,11 +3,22 @@
 Kernels take NamedTuples of arrays (:class:`Particles`, :class:`Neighbors`,
 :class:`Materials`) and one NamedTuple of scalars (:class:`Config`), so that
 the number of distinct compiled signatures stays one per kernel. Nothing is
-allocated in the step loop. The force loop is a race-free per-grain gather over
-a full neighbour list: each pair is evaluated by both its grains in the same
-canonical order (lower index first), so that the two evaluations, and the two
-copies of the tangential history, agree bit for bit. Reductions are serial, so
-a run gives the same numbers on any thread count.
+allocated in the step loop.
+
+Half neighbour list: each pair (i < j) is stored once, in compressed rows by its
+lower grain (``Neighbors.off``/``pj``), with its one tangential spring. A force
+evaluation is two race-free parallel passes: :func:`_pair_forces` computes, per
+grain, its wall and body forces and the force of each of its pairs once, into
+the pair's slot of ``Neighbors.pf``; :func:`_gather` then sums, per grain, its own
+slots and its reverse slots (``Neighbors.rl``, fixed at the rebuild) in a fixed
+order, and in :func:`advance` also does the second half kick and the first half
+kick and drift of the next step. No atomics and no thread-dependent sums: a run
+gives the same bits on any thread count. The per-step checks (exits,
+finiteness, displacement since the last rebuild, errors) are per-grain flags
+written in the parallel passes and scanned serially in index order; the
+bottom-force sums are serial too. The pair laws are the pure functions of
+:mod:`dem_reference.contact`, with the species-pair factors precomputed
+(``Materials.*_kn0`` .. ``*_gt0``).
 
 Geometry (SI units, [m]): front/back plates z = 0 and z = gap, side walls x = 0
 and x = width, a bottom plate y <= 0 with a slit xl < x < xr through it. The
@@ -398,14 +409,24 @@ def _pair_forces(P, NB, M, C, hist_dt):
         # -- walls: a wall farther than R (a lower bound of the distance) is skipped
         wm = wmask[i]
         # the plates z = 0 and z = gap: normal (0, 0, -+1), distance r = |dz|; the
-        # general contact below with the zero components of n dropped
-        for w in range(2):
-            if w == 0:
-                r = zi_
-                sz = -1.0
-            else:
-                r = c_gap - zi_
-                sz = 1.0
+        # general contact below with the zero components of n dropped. With
+        # gap >= 2 R only the nearer plate can touch (chosen without a branch)
+        zf = c_gap - zi_
+        if c_gap >= 2.0 * ri:
+            w0 = np.int64(zf < zi_)
+            nw = 1
+            wfar = 1 - w0
+            if (wm >> wfar) & 1:
+                whist[i, wfar, 0] = 0.0
+                whist[i, wfar, 1] = 0.0
+                whist[i, wfar, 2] = 0.0
+                wm &= ~(1 << wfar)
+        else:
+            w0 = 0
+            nw = 2
+        for w in range(w0, w0 + nw):
+            r = zf if w == 1 else zi_
+            sz = 1.0 if w == 1 else -1.0
             if r >= ri:
                 if (wm >> w) & 1:
                     whist[i, w, 0] = 0.0
