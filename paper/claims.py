@@ -120,7 +120,7 @@ def claims_table(t: dict) -> pd.DataFrame:
 def _mode_ms(dt, width=0.001, hi=0.05):
     """Centre of the fullest linear bin (the paper's inset) [s]."""
     dt = dt[(dt > 0) & (dt < hi)]
-    if dt.size < 20:
+    if dt.size < 100:       # fewer passing times cannot place a peak in 1 ms bins
         return math.nan
     h, e = np.histogram(dt, bins=np.arange(0.0, hi + 1e-12, width))
     k = int(h.argmax())
@@ -156,7 +156,7 @@ def _ratio(a, sa, b, sb):
 def dem_claims(t: dict, add) -> None:
     """The paper's DEM-side statements beside our DEM records (reduced scenes)."""
     from .data import FLOW_BAND
-    from .figures_dem import column_means, first_seed, flow_by_orifice, pick
+    from .figures_dem import column_means, first_seed, flow_by_orifice, in_band, pick
     hb = f"h {FLOW_BAND[0] * 100:g}-{FLOW_BAND[1] * 100:g} cm"
     src = "DEM (reduced scenes)"
     s = t.get("dem_summary", pd.DataFrame())
@@ -191,8 +191,12 @@ def dem_claims(t: dict, add) -> None:
             if k is not None else "-", src)
     # passing-time peak at 12 mm: each record's linear-bin mode, mean over the records
     # of one scene size (the flow, and so the peak, depends on the bed height)
+    # passing times of the reduced scene within the bed-height band of the flow rate
+    # (the highest beds we have; the flow, and so the passing times, depend on h)
     p = t.get("dem_passing", pd.DataFrame())
     runs = pick(t, D=0.012)
+    small = int(runs["grains"].min()) if len(runs) else None
+    p = in_band(p, runs)
     rng = np.random.default_rng(6)
     for n, g in (runs.groupby("grains") if len(runs) else [(None, runs)]):
         modes = []
@@ -207,12 +211,31 @@ def dem_claims(t: dict, add) -> None:
             if len(modes) > 1:
                 se = max(se, float(np.std([m for m, _ in modes], ddof=1)
                                    / math.sqrt(len(modes))))
-            where = (f"12 mm, {n} grains, {len(modes)} records, h {g['h1'].min() * 100:.0f}-"
-                     f"{g['h0'].max() * 100:.0f} cm, 1 ms bins")
+            cut = bool((g["h0"] < FLOW_BAND[1]).all())
+            where = (f"12 mm, {n} grains, {len(modes)} records, " + (hb if cut else
+                     f"h {g['h1'].min() * 100:.0f}-{g['h0'].max() * 100:.0f} cm")
+                     + ", 1 ms bins")
         else:
             v, se, where = math.nan, math.nan, "12 mm"
         add("passing-time peak (DEM)" + (f", {n} grains" if n else ""), "~ 6 ms (DEM)",
             (0.004, 0.008), v, se, where, src if modes else nod)
+    # fast events rarer and the tail fatter with hard grains (12 mm, the reduced scene)
+    pp = p[p["run"].isin(runs.loc[runs["grains"] == small, "run"])] if small else p.iloc[0:0]
+    for what, paper, test, band in (
+            ("fast passings (dt < 2 ms)", "less likely with hard grains (DEM)",
+             lambda d: d < 0.002, (0.0, 1.0)),
+            ("slow passings (dt > 30 ms)", "tail slightly fatter with hard grains (DEM)",
+             lambda d: d > 0.030, (1.0, math.inf))):
+        share = {}
+        for x in (0.0, 0.10):
+            d = pp.loc[np.isclose(pp["x_hf"], x), "dt"].to_numpy()
+            k = int(test(d).sum())
+            share[x] = (k / d.size if d.size else math.nan,
+                        math.sqrt(max(k, 1)) / d.size if d.size else math.nan)
+        r, e = _ratio(*share[0.10], *share[0.0])
+        add(f"{what}, 10 % / pure", paper, band, r, e,
+            f"12 mm, {small} grains, {hb}, all mu pooled", src if np.isfinite(r) else nod,
+            null=1.0)
     add("most probable exit speed v_d", "~ 0.55 m/s (DEM)", (0.45, 0.65), math.nan, math.nan,
         "-", "records keep no exit velocities")
     # flow rate against height: pure hydrogel falls as h falls; 5 % weaker

@@ -26,6 +26,9 @@ MIXTURES = (0.0, 0.05, 0.10)           # x_hf, Fig. 4b, 5
 FLOW_ORIFICES = (0.0105, 0.011, 0.0115, 0.012, 0.0125, 0.013)  # [m], Fig. 5b/c
 
 
+TABLES_VERSION = 2   # bump when the tables change shape: old caches are then remade
+
+
 @dataclass(frozen=True)
 class Settings:
     """How the data are made: seeds per condition, the sweep seed, an optional
@@ -72,7 +75,7 @@ def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> 
     from tqdm.auto import tqdm
     data_dir = Path(out_dir) / "data"
     manifest = data_dir / "manifest.json"
-    key = f"{settings.key()}-{dem_fingerprint(settings)}"
+    key = f"{settings.key()}-{dem_fingerprint(settings)}-v{TABLES_VERSION}"
     if manifest.exists() and json.loads(manifest.read_text()).get("key") == key:
         return {p.stem: pd.read_parquet(p) for p in data_dir.glob("*.parquet")}
     data_dir.mkdir(parents=True, exist_ok=True)
@@ -192,6 +195,20 @@ def _band_flow(tr: pd.DataFrame, h: np.ndarray, band=FLOW_BAND) -> tuple[float, 
     return float(W), float(W * dt.std(ddof=1) / dt.mean() / math.sqrt(dt.size)), int(sel.size)
 
 
+def _passing(r, ser) -> pd.DataFrame:
+    """Passing times (:func:`clogmodel.analysis.passing_times`) with the bed height h
+    [m] at the second exit of each pair."""
+    dt = A.passing_times(r)
+    t = r.exits["t"].to_numpy()
+    thr = float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold", 1.0))
+    keep = np.diff(t) < thr
+    h = (np.interp(t[1:], ser["t"], ser["fill_height"]) if len(ser)
+         else np.full(t.size - 1, np.nan))[keep] if t.size > 1 else np.zeros(0)
+    if h.size != dt.size or not np.allclose(np.diff(t)[keep], dt):
+        h = np.full(dt.size, np.nan)        # the analysis chose otherwise: no heights
+    return pd.DataFrame({"dt": dt, "h": h})
+
+
 def _dem_tables(settings) -> dict[str, pd.DataFrame]:
     """Tables of the DEM records (Fig. 12-18 and the DEM claims). Empty frames when
     there are none."""
@@ -231,7 +248,7 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
         t["dem_series"].append(ser.assign(**tag))
         t["dem_flow_h"].append(A.flow_rate_vs_height(r, bin_width=0.02, min_grains=15)
                                .assign(**tag))
-        t["dem_passing"].append(pd.DataFrame({"dt": A.passing_times(r)}).assign(**tag))
+        t["dem_passing"].append(_passing(r, ser).assign(**tag))
         c = r.clogs.drop(columns=["arch"]).assign(**tag)
         c["significant"] = (c["duration"] >= 1.0) | (c["ended"] != "released")
         t["dem_clogs"].append(c)

@@ -91,6 +91,17 @@ def column_means(col: pd.DataFrame) -> pd.DataFrame:
     return out.drop(columns="FW_sd")
 
 
+def in_band(p: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """Passing times of records whose bed starts below the top of FLOW_BAND (the
+    reduced scenes) cut to that band of heights; taller records (ref3000) whole."""
+    from .data import FLOW_BAND
+    if len(p) == 0 or "h" not in p:
+        return p
+    low = set(runs.loc[runs["h0"] < FLOW_BAND[1], "run"])
+    ok = (p["h"] >= FLOW_BAND[0]) & (p["h"] < FLOW_BAND[1])
+    return p[ok | ~p["run"].isin(low)]
+
+
 def _rows(t, name, runs):
     df = t.get(name, pd.DataFrame())
     if len(df) == 0 or len(runs) == 0:
@@ -290,24 +301,28 @@ def dem16(t, path):
 def dem17(t, path):
     """Passing-time density, log-log with a linear inset, D = 12 mm (Fig. 17)."""
     plt = _plt()
+    from .data import FLOW_BAND
     runs = pick(t, D=0.012)
     p = _rows(t, "dem_passing", runs)
+    p = in_band(p, runs)
     fig, (ax, ins) = plt.subplots(1, 2, figsize=(10, 4.0), constrained_layout=True)
     bins = np.logspace(-4, 0, 41)
     lin = np.arange(0, 0.0305, 0.001)
-    for r in runs.sort_values(["grains", "x_hf", "mu"]).itertuples():
-        dt = p.loc[p["run"] == r.run, "dt"].to_numpy()
+    # pooled per scene size and composition (the paper: the peak does not depend on mu)
+    for (g, x), rr in runs.groupby(["grains", "x_hf"]):
+        dt = p.loc[p["run"].isin(rr["run"]), "dt"].to_numpy()
         if dt.size < 20:
             continue
         h, e = np.histogram(dt, bins=bins, density=True)
         ok = h > 0
-        lab = (f"x_hf = {r.x_hf:g}" + (f", mu {r.mu:g}" if r.x_hf > 0 else "")
-               + f" ({r.grains} gr., n = {dt.size})")
-        ls = "--" if r.grains > 1000 else "-"
-        ax.loglog(np.sqrt(e[1:] * e[:-1])[ok], h[ok], ls, color=_color(r.x_hf), label=lab)
+        mus = sorted({float(m) for m in rr["mu"]}) if x > 0 else []
+        lab = (f"x_hf = {x:g}" + (f", mu {'/'.join(f'{m:g}' for m in mus)}" if mus else "")
+               + f" ({g} gr., {len(rr)} runs, n = {dt.size})")
+        ls = "--" if g > 1000 else "-"
+        ax.loglog(np.sqrt(e[1:] * e[:-1])[ok], h[ok], ls, color=_color(x), label=lab)
         hl, el = np.histogram(dt, bins=lin)
         ins.plot(0.5 * (el[1:] + el[:-1]) * 1e3, hl / max(dt.size, 1) / 1e-3, ls,
-                 color=_color(r.x_hf), lw=1)
+                 color=_color(x), lw=1.2)
     for a in (ax,):
         a.axvline(0.006, color="k", lw=0.7, ls=":")
     ins.axvline(6, color="k", lw=0.7, ls=":")
@@ -316,7 +331,9 @@ def dem17(t, path):
     if len(p) == 0:
         _nodata(ax)
     ax.set(xlabel="passing time dt [s]", ylabel="p(dt) [1/s]",
-           title=f"(a) D = 12 mm; dotted: the paper's peak 6 ms\n{scene_label(runs)}")
+           title=f"(a) D = 12 mm; dotted: the paper's peak 6 ms; beds below "
+                 f"{FLOW_BAND[1] * 100:g} cm cut to h {FLOW_BAND[0] * 100:g}-"
+                 f"{FLOW_BAND[1] * 100:g} cm\n{scene_label(runs)}")
     ax.title.set_fontsize(9)
     ax.legend(fontsize=7, loc="lower left")
     return _save(fig, path)

@@ -9,19 +9,19 @@ kill loses at most the run in progress; a rerun skips what exists):
   parquet + record.json, as :func:`dem_reference.discharge` writes it). Two keys are
   added to the record's meta by this script: ``max_overlap`` (largest grain-grain or
   grain-wall overlap in the settled fill before the orifice opens, / d) and
-  ``max_overlap_y`` (height of that contact [m]).
+  ``max_overlap_y`` (height of that contact [m]), and ``fill_wall_time`` [s].
 - ``columns.parquet``: bottom force of settled, closed columns of several heights
   (the approach of tests/test_dem_janssen.py: settle, lower the bottom by 0.1 d in 50
   steps, settle 0.1 s, average the bottom force over 0.05 s), with the column's
-  weight, height and the largest overlap in it.
+  weight, height, the largest overlap in it and the mean overlap of the lowest 2 cm.
 
 These are REDUCED scenes, not the paper's 10,000-grain, 40 cm runs: a 10 cm wide silo
 (gap 6.12 mm, the paper's materials and stiffness, dt at the stable limit) with 600
-grains (fill height about 19 cm), discharges of 3 s or 8 s of simulated time, fill
-seed 1 (and 2 for the *_s2 runs); columns 10 cm wide with 160..2400 grains (fill
-seed 1; seeds 2 and 3 again at 640 and 960 grains for the spread). Inter-species friction
-mu_hyd-hf is set on the hyd-hf pair and on the hydrogel's bottom friction (the paper:
-mu_hyd-bottom = mu_hyd-hf). The overlap guard is raised to 30 % of d (as for
+grains (fill height about 18 cm), discharges of 3 s or 8 s of simulated time (195 s in
+all), fill seed 1 (2-7 for the *_sK runs); columns 10 cm wide with 160..2400 grains
+(fill seed 1; seeds 2 and 3 again at 640 and 960 grains for the spread). The
+inter-species friction mu_hyd-hf is set on the hyd-hf pair and on the hydrogel's bottom
+friction (the paper: mu_hyd-bottom = mu_hyd-hf). The overlap guard is raised to 30 % of d (as for
 dem_reference/data/ref3000; it is a guard only and changes no force).
 
 Runs (name: x_hf, mu_hyd-hf, D, simulated seconds):
@@ -31,9 +31,11 @@ Runs (name: x_hf, mu_hyd-hf, D, simulated seconds):
     x05_mu0.2_D11            0.05  0.2   11 mm         8 s   (Fig. 12)
     x10_mu{0.05,0.2,0.3}_D{11,12,13}  0.10 ... 3 s each, except x10_mu0.2_D11: 8 s
     *_s2: the pure and x10 runs again from fill seed 2 (8 s at 12 mm, 3 s otherwise)
-    x05_mu0.2_D11_s2/_s3, x10_mu0.2_D11_s3: 8 s more at 11 mm (clogs for Fig. 18)
+    x05_mu0.2_D11_s2.._s5, x10_mu0.2_D11_s3.._s7: 8 s more at 11 mm (clogs for Fig. 18)
 
-Wall time (2-core box shared with another job, 1 numba thread): see README.md.
+Wall time (2-core box shared with another job, 1 numba thread): about 1540 s for the
+discharges (fills included), 200 s for the columns; per run in README.md and in each
+record's meta (wall_time, fill_wall_time).
 """
 from __future__ import annotations
 
@@ -88,6 +90,8 @@ def runs():
     out += [("x05_mu0.2_D11_s2", 0.05, 0.2, 0.011, 8.0, 2),
             ("x05_mu0.2_D11_s3", 0.05, 0.2, 0.011, 8.0, 3),
             ("x10_mu0.2_D11_s3", 0.10, 0.2, 0.011, 8.0, 3)]
+    out += [(f"x10_mu0.2_D11_s{k}", 0.10, 0.2, 0.011, 8.0, k) for k in (4, 5, 6, 7)]
+    out += [(f"x05_mu0.2_D11_s{k}", 0.05, 0.2, 0.011, 8.0, k) for k in (4, 5)]
     return out
 
 
@@ -229,7 +233,7 @@ def main(argv):
     discharges({1}, only)
     if not only or "columns" in only:
         columns()
-    discharges({2, 3}, only)
+    discharges({2, 3, 4, 5, 6, 7}, only)
     print(f"all done in {time.perf_counter() - t_all:.0f} s", flush=True)
     return 0
 
