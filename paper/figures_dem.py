@@ -399,7 +399,9 @@ DEM_FIGURES = {
     "fig15_dem_flow_vs_orifice": (dem15, "DEM flow rate vs orifice for three mu_hyd-hf "
                                   "(Fig. 15; reduced scenes)"),
     "fig16_dem_bottom_force": (dem16, "DEM bottom force vs bed height, settled columns "
-                               "(Fig. 16)"),
-    "fig17_dem_passing_times": (dem17, "DEM passing-time distribution, D = 12 mm (Fig. 17)"),
-    "fig18_dem_xhf_arches": (dem18, "DEM X_hf in the blocking arches (Fig. 18; few clogs)"),
+                               "and during discharge (Fig. 16; reduced scenes)"),
+    "fig17_dem_passing_times": (dem17, "DEM passing-time distribution, D = 12 mm (Fig. 17; "
+                                "reduced scenes and ref3000)"),
+    "fig18_dem_xhf_arches": (dem18, "DEM X_hf in the blocking arches (Fig. 18; reduced "
+                             "scenes, few clogs: counts on the bars)"),
 }
