@@ -183,6 +183,17 @@ def dem_claims(t: dict, add) -> None:
         mo = float(s["max_overlap"].max()) if len(s) else math.nan
         add("maximum overlap / d (DEM, full silo)", "~ 10 % (DEM)", (0.05, 0.15), mo,
             math.nan, "settled fills of the DEM records", src if len(s) else nod)
+    # the peer: LIGGGHTS 3.8 holding the same packing, measured by the same analysis
+    from .data import peer_reference
+    peer = peer_reference()
+    if peer and peer.get("liggghts"):
+        where = (f"LIGGGHTS 3.8 and ours hold one settled {peer['grains']}-grain, "
+                 f"{peer['width'] * 100:g} cm packing (bed ~40 cm) for {peer['hold_time']:g} s; "
+                 f"ours {peer['ours']['pair_max']:.4f}, ratio ours/LIGGGHTS "
+                 f"{peer['ratio']['pair_max']:.4f} (dem_reference/data/peer3000.json)")
+        add("maximum overlap / d, the paper's own DEM code on our packing",
+            "~ 10 % (DEM)", (0.05, 0.15), float(peer["liggghts"]["pair_max"]), math.nan,
+            where, "LIGGGHTS 3.8 (peer)")
     if len(s):
         k = s["max_overlap"].idxmax() if s["max_overlap"].notna().any() else None
         mo = float(s.loc[k, "max_overlap"]) if k is not None else math.nan

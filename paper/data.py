@@ -132,6 +132,14 @@ def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> 
 DEM_DATA = Path(__file__).resolve().parent / "dem_data"
 
 
+def peer_reference() -> dict | None:
+    """dem_reference/data/peer3000.json: our DEM and LIGGGHTS 3.8 holding one settled
+    3000-grain, 20 cm packing (bench/peer_physics.py; the command is in the file)."""
+    import json
+    p = _ref3000().parent / "peer3000.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
 def _ref3000() -> Path:
     """dem_reference/data/ref3000, where the installed dem_reference package has it."""
     import dem_reference  # lazy package: no numba at import
