@@ -15,6 +15,14 @@ Figures: particle-steps per second for each, and the ratios ours/LIGGGHTS at equ
 cores. Memory per grain of our state is reported too. Without LIGGGHTS the peer
 figures are null and say why.
 
+    python bench/bench_dem.py ... --cpu-time
+
+adds the one-core figures in CPU time, which a shared, loaded machine disturbs far
+less than wall time: ours from the process CPU time of the timed steps (1 thread),
+LIGGGHTS from the CPU time of two runs of the deck, ``steps`` and 2 ``steps`` long
+(their difference is ``steps`` steps without the set-up): ``ours_1t_cpu``,
+``liggghts_1r_cpu`` [particle-steps per CPU second], ``ratio_1core_cpu``.
+
     python bench/bench_dem.py --packing FILE.npz --profile [--threads 1]
 
 times each kernel of our step separately on the packing (best of 5, microseconds):
@@ -30,6 +38,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import shutil
 import subprocess
 import tempfile
@@ -68,6 +77,8 @@ def main(argv=None):
     ap.add_argument("--profile", action="store_true",
                     help="instead: time each kernel of our step on --packing (or a fill)")
     ap.add_argument("--threads", type=int, default=1, help="numba threads of --profile")
+    ap.add_argument("--cpu-time", action="store_true",
+                    help="also the one-core figures in CPU time (see above)")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
@@ -105,10 +116,14 @@ def main(argv=None):
         s.step(100)
         n0 = int(s.alive.sum())
         t0 = time.perf_counter()
+        c0 = time.process_time()
         s.step(a.steps)
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         n1 = int(s.alive.sum())
         out[f"ours_{th}t"] = 0.5 * (n0 + n1) * a.steps / wall
+        if th == 1 and a.cpu_time:
+            out["ours_1t_cpu"] = 0.5 * (n0 + n1) * a.steps / cpu
         out["dt"] = s.dt
         out["skin"] = s.config.skin
         if th == 1:
@@ -124,9 +139,23 @@ def main(argv=None):
             out[f"liggghts_{ranks}r"] = rate
             if why:
                 out[f"liggghts_{ranks}r_note"] = why
+        if a.cpu_time and out["liggghts_1r"]:
+            cpu = []
+            for k in (1, 2):
+                write_packing_deck(sc, pk.pos, pk.species, d, k * a.steps,
+                                   DeckSettings(dt=out["dt"], skin=out["skin"],
+                                                thermo_every=max(1, k * a.steps)), vel=pk.vel)
+                c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                _liggghts(d, 1)
+                c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu.append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
+            out["liggghts_1r_cpu"] = len(pk.pos) * a.steps / (cpu[1] - cpu[0])
     for n in (1, 2):
         ours, peer = out.get(f"ours_{n}t"), out.get(f"liggghts_{n}r")
         out[f"ratio_{n}core"] = ours / peer if ours and peer else None
+    if a.cpu_time:
+        ours, peer = out.get("ours_1t_cpu"), out.get("liggghts_1r_cpu")
+        out["ratio_1core_cpu"] = ours / peer if ours and peer else None
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
                       for k, v in out.items()}))
 

@@ -55,12 +55,12 @@ class DEMSettings:
     v_moving: a grain faster than this counts as moving (for the grain that
         completed an arch) [m/s].
     threads: numba threads (None: leave numba's setting); results do not depend on it.
-        Default 1: the step loop opens three parallel regions per step, whose launch
-        cost dominates for small silos and on a loaded machine. Measured on the
-        2-core dev box, 600 grains (bench/bench_dem.py): 1 thread 3.7-4.1e6
-        grain-steps/s; 2 threads 0.8e6 with numba's default TBB layer, 4.1e6
-        with NUMBA_THREADING_LAYER=omp; at 3000 grains (omp) 3.1e6 on 1 thread,
-        4.6e6 on 2.
+        Default 1: the step loop opens two parallel regions per step (pair pass,
+        gather), and on a loaded machine a second thread waits for a time slice at
+        each. Measured on the shared 2-core dev box (bench/bench_dem.py, omp layer,
+        half neighbour list): 600 grains 9.4-9.7e6 grain-steps/s on 1 thread,
+        10.7-14.5e6 on 2; 3000 grains 7.1-8.6e6 on 1, 11.7-16.6e6 on 2 (far less
+        when the other core is busy); numba's default TBB layer was 5x slower.
     """
     dt: float | None = None
     dt_safety: float = 1.0
