@@ -18,7 +18,7 @@ finiteness, displacement since the last rebuild, errors) are per-grain flags
 written in the parallel passes and scanned serially in index order; the
 bottom-force sums are serial too. The pair laws are the pure functions of
 :mod:`dem_reference.contact`, with the species-pair factors precomputed
-(``Materials.*_kn0`` .. ``*_gt0``).
+(``Materials.p_tab``, ``w_kn0`` .. ``w_gt0``).
 
 Geometry (SI units, [m]): front/back plates z = 0 and z = gap, side walls x = 0
 and x = width, a bottom plate y <= 0 with a slit xl < x < xr through it. The
@@ -108,9 +108,11 @@ F_NOT_FINITE, F_EXIT, F_MOVED = 1, 2, 4
 
 
 class Materials(NamedTuple):
-    """Pair and wall constants, indexed by species code. The *_kn0 .. *_gt0 are the
+    """Pair and wall constants, indexed by species code. kn0 .. gt0 are the
     delta-free factors of the Hertz law (contact.hertz_prefactors) of each species
-    pair and each species with a wall; p_ap: R_a / (R_a + R_b) [-]."""
+    pair (p_tab, one row of 8 per pair, with the friction mu and the lever-arm
+    fractions ap = R_a / (R_a + R_b), aq = R_b / (R_a + R_b)) and of each species
+    with a wall (w_kn0 .. w_gt0)."""
     p_ystar: np.ndarray   # (S, S) [Pa]
     p_gstar: np.ndarray   # (S, S) [Pa]
     p_beta: np.ndarray    # (S, S) [-]
@@ -120,11 +122,7 @@ class Materials(NamedTuple):
     w_beta: np.ndarray    # (S,) [-]
     w_mu: np.ndarray      # (S,) plates and side walls [-]
     w_mub: np.ndarray     # (S,) bottom blocks and orifice edges [-]
-    p_kn0: np.ndarray     # (S, S)
-    p_kt0: np.ndarray
-    p_gn0: np.ndarray
-    p_gt0: np.ndarray
-    p_ap: np.ndarray      # (S, S) [-]
+    p_tab: np.ndarray     # (S, S, 8) kn0, kt0, gn0, gt0, mu, ap, aq, 0 of a species pair
     w_kn0: np.ndarray     # (S,)
     w_kt0: np.ndarray
     w_gn0: np.ndarray
@@ -360,12 +358,7 @@ def _pair_forces(P, NB, M, C, hist_dt):
     hist = NB.hist
     pf = NB.pf
     wmask = P.wmask
-    p_mu = M.p_mu
-    p_kn0 = M.p_kn0
-    p_kt0 = M.p_kt0
-    p_gn0 = M.p_gn0
-    p_gt0 = M.p_gt0
-    p_ap = M.p_ap
+    p_tab = M.p_tab
     w_mu = M.w_mu
     w_mub = M.w_mub
     w_kn0 = M.w_kn0
@@ -591,8 +584,9 @@ def _pair_forces(P, NB, M, C, hist_dt):
             ny = dy * ir
             nz = dz * ir
             sj = spc[j]
-            ap = r * p_ap[si, sj]
-            aq = r * p_ap[sj, si]
+            tab = p_tab[si, sj]   # one row of pair constants
+            ap = r * tab[5]
+            aq = r * tab[6]
             # relative velocity at the contact: v_i - v_j + (ap w_i + aq w_j) x n
             ww0 = ap * wxi + aq * omg[j, 0]
             ww1 = ap * wyi + aq * omg[j, 1]
@@ -612,10 +606,9 @@ def _pair_forces(P, NB, M, C, hist_dt):
             x0 = x0 - xn * nx + vt0 * hist_dt
             x1 = x1 - xn * ny + vt1 * hist_dt
             x2 = x2 - xn * nz + vt2 * hist_dt
-            kn, kt, gn, gt = hertz_scaled(p_kn0[si, sj], p_kt0[si, sj], p_gn0[si, sj],
-                                          p_gt0[si, sj], delta)
+            kn, kt, gn, gt = hertz_scaled(tab[0], tab[1], tab[2], tab[3], delta)
             fn = normal_force(kn, gn, delta, vapp)
-            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, p_mu[si, sj], fn,
+            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, tab[4], fn,
                                                           x0, x1, x2, vt0, vt1, vt2)
             hist[k, 0] = x0
             hist[k, 1] = x1

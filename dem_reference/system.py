@@ -141,7 +141,12 @@ def materials_from_scene(scene: Scene) -> K.Materials:
             pk[:, a, b] = hertz_prefactors(py[a, b], pg[a, b], rs, ms, pb[a, b])
             pa[a, b] = A.radius / (A.radius + B.radius)
         wk[:, a] = hertz_prefactors(wy[a], wg[a], A.radius, A.mass, wb[a])
-    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb, *pk, pa, *wk)
+    tab = np.zeros((s, s, 8))          # kn0, kt0, gn0, gt0, mu, ap, aq, 0
+    tab[:, :, :4] = np.moveaxis(pk, 0, -1)
+    tab[:, :, 4] = pm
+    tab[:, :, 5] = pa
+    tab[:, :, 6] = pa.T
+    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb, tab, *wk)
 
 
 def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
