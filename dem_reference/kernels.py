@@ -18,7 +18,9 @@ finiteness, displacement since the last rebuild, errors) are per-grain flags
 written in the parallel passes and scanned serially in index order; the
 bottom-force sums are serial too. The pair laws are the pure functions of
 :mod:`dem_reference.contact`, with the species-pair factors precomputed
-(``Materials.p_tab``, ``w_kn0`` .. ``w_gt0``).
+(``Materials.p_tab``, ``w_kn0`` .. ``w_gt0``). The step kernels use numba's
+``error_model="numpy"``: no zero-division checks in the loops (the only
+divisor that can vanish, a zero centre distance, trips the overlap guard).
 
 Geometry (SI units, [m]): front/back plates z = 0 and z = gap, side walls x = 0
 and x = width, a bottom plate y <= 0 with a slit xl < x < xr through it. The
@@ -331,7 +333,7 @@ def _wall_point(w, x, y, z, width, gap, closed, xl, xr):
     return max(x, xr), min(y, 0.0), z, True, (x >= xr and y <= 0.0)
 
 
-@njit(cache=True, parallel=True, fastmath={"contract"})
+@njit(cache=True, parallel=True, fastmath={"contract"}, error_model="numpy")
 def _pair_forces(P, NB, M, C, hist_dt):
     """First half of a force evaluation: per grain its walls and body forces
     (into P.frc, P.trq, P.fbot, P.fbar), and the force of each of its forward
@@ -658,7 +660,7 @@ def _gather_one(i, NB):
     return fx, fy, fz, tx, ty, tz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _gather(P, NB, C, mode, t):
     """Second half of a force evaluation, per grain: sums its pair slots into
     P.frc, P.trq. mode 0: nothing else; mode 1: also the second half kick of the
@@ -750,7 +752,7 @@ def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, half_skin2):
     return 0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _kick_drift(P, NB, C):
     """First half kick and drift of a step, with NB.flag (as in :func:`_gather`)."""
     n = P.pos.shape[0]
