@@ -321,14 +321,16 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     chunk_steps = max(1, int(round(chunk / s.dt)))
     steps_done = 0
     next_ckpt = checkpoint_every if checkpoint is not None and checkpoint_every > 0 else math.inf
+    ovl = [*s.max_overlap(), 0.0]  # largest overlap / d so far, its height [m], time [s]
     loop_keys = ("removed", "clog_rows", "series", "last_exit", "n_seen", "probe",
                  "next_check", "window_start_exits", "flush_end", "p_last", "end_reason",
-                 "steps_done", "next_snap", "next_ckpt")
+                 "steps_done", "next_snap", "next_ckpt", "ovl")
     if checkpoint is not None and Path(checkpoint).exists():
         loop = _load_checkpoint(checkpoint, s)
+        loop.setdefault("ovl", [*s.max_overlap(), s.t])  # checkpoints from before it
         (removed, clog_rows, series, last_exit, n_seen, probe, next_check,
          window_start_exits, flush_end, p_last, end_reason, steps_done, next_snap,
-         next_ckpt) = (loop[k] for k in loop_keys)
+         next_ckpt, ovl) = (loop[k] for k in loop_keys)
         if bar is not None:
             bar.update(s.t)
     elif next_snap == 0.0:
@@ -356,6 +358,9 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
             s.set_config(flush_rate=0.0)
             flush_end = -1.0
         series.append((s.t, left(), fill_height(s), p_last))
+        mo, my = s.max_overlap()
+        if mo > ovl[0]:
+            ovl = [mo, my, s.t]
         if s.t >= next_snap - 0.5 * s.dt:
             snapshot()
             next_snap += snapshot_every
@@ -438,6 +443,10 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
         "completing": "species of the arch grain that last moved faster than "
                       "dem.v_moving; -1 (none) when no arch was found",
         "rebuilds": int(s.counters[K.C_REBUILDS]),
+        "max_overlap": float(ovl[0]), "max_overlap_y": float(ovl[1]),
+        "max_overlap_t": float(ovl[2]),
+        "max_overlap_note": "largest grain-grain or grain-wall overlap / contact diameter, "
+                            "sampled at the opening and every protocol.sample_interval",
     }
     return Record(exits, clogs, series_df, meta)
 

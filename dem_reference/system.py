@@ -434,6 +434,30 @@ class System:
         out[~self.alive] = 0.0
         return np.clip(out, 0.0, None)
 
+    def overlaps(self):
+        """(overlap / contact diameter [-], height of the contact [m]) of every
+        grain-grain contact (diameter R_i + R_j) and grain-wall contact (diameter 2 R)."""
+        P = self.P
+        pairs = self.contacts()
+        ov, y = np.zeros(0), np.zeros(0)
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            rs = P.rad[i] + P.rad[j]
+            ov = (rs - np.linalg.norm(P.pos[j] - P.pos[i], axis=1)) / rs
+            y = 0.5 * (P.pos[i, 1] + P.pos[j, 1])
+        w = self.wall_overlaps() / (2 * P.rad[:, None])
+        g, k = np.nonzero(w > 0)
+        return np.r_[ov, w[g, k]], np.r_[y, P.pos[g, 1]]
+
+    def max_overlap(self) -> tuple[float, float]:
+        """(largest overlap / contact diameter [-], its height [m]) over grain pairs and
+        walls; (0, nan) without contacts."""
+        ov, y = self.overlaps()
+        if ov.size == 0:
+            return 0.0, float("nan")
+        k = int(np.argmax(ov))
+        return float(ov[k]), float(y[k])
+
     def elastic_energy(self) -> float:
         """Hertz elastic energy 8/15 Y* sqrt(R*) delta^(5/2) of all contacts [J]."""
         P, M = self.P, self.M

@@ -43,7 +43,8 @@ def test_kill_and_resume_is_bit_identical(tmp_path):
     a, b = load_record(ref), load_record(out)
     for name in ("exits", "clogs", "series"):
         pd.testing.assert_frame_equal(getattr(a, name), getattr(b, name), check_exact=True)
-    for k in ("n_out", "n_clogs", "t_end", "end_reason", "removed", "seed"):
+    for k in ("n_out", "n_clogs", "t_end", "end_reason", "removed", "seed", "max_overlap",
+              "max_overlap_t", "max_overlap_y"):
         assert a.meta[k] == b.meta[k]
     assert not stage.exists()
 

@@ -97,26 +97,12 @@ def runs():
 
 def overlaps(system):
     """(overlap / d, height [m]) of every grain-grain and grain-wall contact."""
-    P = system.P
-    pairs = system.contacts()
-    ov, y = np.zeros(0), np.zeros(0)
-    if len(pairs):
-        i, j = pairs[:, 0], pairs[:, 1]
-        dist = np.linalg.norm(P.pos[j] - P.pos[i], axis=1)
-        ov = (P.rad[i] + P.rad[j] - dist) / (P.rad[i] + P.rad[j])
-        y = 0.5 * (P.pos[i, 1] + P.pos[j, 1])
-    w = system.wall_overlaps() / (2 * P.rad[:, None])
-    g, k = np.nonzero(w > 0)
-    return np.r_[ov, w[g, k]], np.r_[y, P.pos[g, 1]]
+    return system.overlaps()
 
 
 def max_overlap(system):
     """(largest overlap / d, its height [m]) over grain pairs and walls."""
-    ov, y = overlaps(system)
-    if ov.size == 0:
-        return 0.0, float("nan")
-    k = int(np.argmax(ov))
-    return float(ov[k]), float(y[k])
+    return system.max_overlap()
 
 
 def bottom_overlap(system, band=0.02):
