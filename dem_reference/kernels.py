@@ -109,6 +109,14 @@ NB_SCRATCH = ("pf", "flag", "off_old", "pj_old", "hist_old", "head", "nxt")
 F_NOT_FINITE, F_EXIT, F_MOVED = 1, 2, 4
 
 
+class Exits(NamedTuple):
+    """Grains that left, in the order they left (filled up to counters[C_EXITS])."""
+    t: np.ndarray         # (N,) time of leaving [s]
+    id: np.ndarray        # (N,) int64 grain
+    near: np.ndarray      # (N,) int64 hard grains within near_radius above the orifice then
+    vy: np.ndarray        # (N,) vertical velocity as the centre fell below y_exit [m/s]
+
+
 class Materials(NamedTuple):
     """Pair and wall constants, indexed by species code. kn0 .. gt0 are the
     delta-free factors of the Hertz law (contact.hertz_prefactors) of each species
@@ -797,13 +805,14 @@ def compute_forces(P, NB, M, C, hist_dt, t):
 
 
 @njit(cache=True)
-def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
+def advance(P, NB, M, C, nsteps, t0, E, counters, acc):
     """Advance nsteps velocity-Verlet steps of C.dt from time t0 [s].
 
     P.frc/P.trq must hold the forces of the current state (see
     :func:`compute_forces` with hist_dt = 0). Exits (centre below C.y_exit) are
-    appended to ex_t [s], ex_id, ex_near (hard grains within near_radius above
-    the orifice centre when it left) at counters[C_EXITS] and removed. Stops at
+    appended to E (:class:`Exits`: time [s], grain, hard grains within near_radius
+    above the orifice centre when it left, vertical velocity [m/s]) at
+    counters[C_EXITS] and removed. Stops at
     the first error: counters[C_STATUS] != 0, counters[C_BAD] the grain.
     acc[A_BAR], acc[A_BOTTOM] accumulate the impulses [N s] on the bar and the
     whole bottom, acc[A_MAXOVL] nothing (reserved). Returns the steps done.
@@ -841,8 +850,9 @@ def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
                 return s
             if f == F_EXIT:
                 k = counters[C_EXITS]
-                ex_t[k] = t
-                ex_id[k] = i
+                E.t[k] = t
+                E.id[k] = i
+                E.vy[k] = P.vel[i, 1]
                 near = 0
                 for j in range(n):
                     if alive[j] == 1 and j != i and spc[j] == C.hard_code:
@@ -850,7 +860,7 @@ def advance(P, NB, M, C, nsteps, t0, ex_t, ex_id, ex_near, counters, acc):
                         ey = pos[j, 1]
                         if ey > 0.0 and ex * ex + ey * ey < r2n:
                             near += 1
-                ex_near[k] = near
+                E.near[k] = near
                 counters[C_EXITS] = k + 1
                 alive[i] = 0
             else:

@@ -413,7 +413,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     exits = pd.DataFrame({
         "t": s.ex_t[:ne].copy(), "grain": s.ex_id[:ne].astype(np.int64),
         "species": pd.Categorical.from_codes(codes.astype(np.int8), names),
-        "hard_near": s.ex_near[:ne].astype(np.int16)})
+        "hard_near": s.ex_near[:ne].astype(np.int16), "v_exit": s.ex_vy[:ne].copy()})
     if clog_rows:
         start = np.array([r[0] for r in clog_rows])
         dur = np.array([r[1] for r in clog_rows])
@@ -443,6 +443,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
         "completing": "species of the arch grain that last moved faster than "
                       "dem.v_moving; -1 (none) when no arch was found",
         "rebuilds": int(s.counters[K.C_REBUILDS]),
+        "y_exit": float(s.config.y_exit),
         "max_overlap": float(ovl[0]), "max_overlap_y": float(ovl[1]),
         "max_overlap_t": float(ovl[2]),
         "max_overlap_note": "largest grain-grain or grain-wall overlap / contact diameter, "

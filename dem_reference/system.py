@@ -269,13 +269,33 @@ class System:
             head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64))
         self.M = materials_from_scene(scene)
         self.t = 0.0
-        self.ex_t = np.zeros(n)
-        self.ex_id = np.zeros(n, np.int64)
-        self.ex_near = np.zeros(n, np.int64)
+        self.E = K.Exits(np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                         np.zeros(n))
         self.counters = np.zeros(K.N_COUNTERS, np.int64)
         self.acc = np.zeros(K.N_ACC)
         self._check_inside()
         self.refresh()
+
+    # -- exits (views of self.E) ------------------------------------------------------
+    @property
+    def ex_t(self) -> np.ndarray:
+        """Times the grains left, in order [s] (the first n_exits are set)."""
+        return self.E.t
+
+    @property
+    def ex_id(self) -> np.ndarray:
+        """Grains that left, in order."""
+        return self.E.id
+
+    @property
+    def ex_near(self) -> np.ndarray:
+        """Hard grains near the orifice as each grain left."""
+        return self.E.near
+
+    @property
+    def ex_vy(self) -> np.ndarray:
+        """Vertical velocity of each grain as it fell below y_exit [m/s] (< 0 down)."""
+        return self.E.vy
 
     # -- state changes ------------------------------------------------------------
     @property
@@ -334,7 +354,7 @@ class System:
         out.update({f"NB_{k}": v.copy() for k, v in self.NB._asdict().items()
                     if k not in K.NB_SCRATCH})
         out.update(ex_t=self.ex_t.copy(), ex_id=self.ex_id.copy(), ex_near=self.ex_near.copy(),
-                   counters=self.counters.copy(), acc=self.acc.copy(), t=np.float64(self.t),
+                   ex_vy=self.ex_vy.copy(), counters=self.counters.copy(), acc=self.acc.copy(), t=np.float64(self.t),
                    config=np.array([float(v) for v in self.config], np.float64))
         return out
 
@@ -354,6 +374,8 @@ class System:
                 v[...] = a
         for k in ("ex_t", "ex_id", "ex_near", "counters", "acc"):
             getattr(self, k)[...] = st[k]
+        # exit velocities came later: a state without them gives nan for its exits
+        self.ex_vy[...] = st["ex_vy"] if "ex_vy" in st else np.nan
         self.t = float(st["t"])
         types = [type(v) for v in self.config]
         self.config = K.Config(*[tp(v) for tp, v in zip(types, st["config"])])
@@ -383,8 +405,8 @@ class System:
             return
         self._threads()
         self.counters[K.C_STATUS] = 0
-        done = K.advance(self.P, self.NB, self.M, self.config, nsteps, self.t, self.ex_t,
-                         self.ex_id, self.ex_near, self.counters, self.acc)
+        done = K.advance(self.P, self.NB, self.M, self.config, nsteps, self.t, self.E,
+                         self.counters, self.acc)
         self.t += done * self.dt
         st = int(self.counters[K.C_STATUS])
         if st != 0:

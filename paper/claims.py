@@ -118,21 +118,22 @@ def claims_table(t: dict) -> pd.DataFrame:
 
 
 def _mode_ms(dt, width=0.001, hi=0.05):
-    """Centre of the fullest linear bin (the paper's inset) [s]."""
+    """Centre of the fullest linear bin of width ``width`` in (0, hi) (the paper's inset:
+    passing times [s] in 1 ms bins)."""
     dt = dt[(dt > 0) & (dt < hi)]
-    if dt.size < 100:       # fewer passing times cannot place a peak in 1 ms bins
+    if dt.size < 100:       # fewer values cannot place a peak in such bins
         return math.nan
     h, e = np.histogram(dt, bins=np.arange(0.0, hi + 1e-12, width))
     k = int(h.argmax())
     return float(0.5 * (e[k] + e[k + 1]))
 
 
-def _boot_mode(dt, rng, n=200):
-    """(mode, bootstrap standard error) of the passing-time peak."""
-    m = _mode_ms(dt)
+def _boot_mode(dt, rng, n=200, width=0.001, hi=0.05):
+    """(mode, bootstrap standard error) of a peak (see :func:`_mode_ms`)."""
+    m = _mode_ms(dt, width, hi)
     if not np.isfinite(m):
         return m, math.nan
-    b = [_mode_ms(rng.choice(dt, dt.size)) for _ in range(n)]
+    b = [_mode_ms(rng.choice(dt, dt.size), width, hi) for _ in range(n)]
     return m, float(np.nanstd(b, ddof=1))
 
 
@@ -247,8 +248,20 @@ def dem_claims(t: dict, add) -> None:
         add(f"{what}, 10 % / pure", paper, band, r, e,
             f"12 mm, {small} grains, {hb}, all mu pooled", src if np.isfinite(r) else nod,
             null=1.0)
-    add("most probable exit speed v_d", "~ 0.55 m/s (DEM)", (0.45, 0.65), math.nan, math.nan,
-        "-", "records keep no exit velocities")
+    # most probable downward speed through the orifice: the fullest 0.02 m/s bin of the
+    # speeds at the plate (from the exit speed at y = -d, falling freely below the plate)
+    ev = t.get("dem_exit_v", pd.DataFrame())
+    ev = ev[np.isclose(ev["D"], 0.012)] if len(ev) else ev
+    if len(ev) >= 100:
+        v = ev["v_plate"].to_numpy(float)
+        m, se = _boot_mode(v, np.random.default_rng(7), width=0.02, hi=2.0)
+        runs = ev.groupby("run")["grains"].first()
+        add("most probable exit speed v_d", "~ 0.55 m/s (DEM)", (0.45, 0.65), m, se,
+            f"12 mm, {len(v)} exits of {', '.join(f'{r} ({g} grains)' for r, g in runs.items())}"
+            "; speed at the plate from the speed at y = -d", src)
+    else:
+        add("most probable exit speed v_d", "~ 0.55 m/s (DEM)", (0.45, 0.65), math.nan,
+            math.nan, "-", "needs DEM records with exit velocities (v_exit)")
     # flow rate against height: pure hydrogel falls as h falls; 5 % weaker
     fh = t.get("dem_flow_h", pd.DataFrame())
     pure_all = pick(t, D=0.012, x=0.0)

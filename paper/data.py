@@ -26,7 +26,7 @@ MIXTURES = (0.0, 0.05, 0.10)           # x_hf, Fig. 4b, 5
 FLOW_ORIFICES = (0.0105, 0.011, 0.0115, 0.012, 0.0125, 0.013)  # [m], Fig. 5b/c
 
 
-TABLES_VERSION = 2   # bump when the tables change shape: old caches are then remade
+TABLES_VERSION = 3   # bump when the tables change shape: old caches are then remade
 
 
 @dataclass(frozen=True)
@@ -222,7 +222,8 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
     there are none."""
     from clogmodel import load_record
     t: dict[str, list] = {k: [] for k in ("dem_summary", "dem_mass", "dem_series",
-                                          "dem_flow_h", "dem_passing", "dem_clogs")}
+                                          "dem_flow_h", "dem_passing", "dem_clogs",
+                                          "dem_exit_v")}
     for d in dem_sources(settings):
         r = load_record(d)
         sc = r.scene
@@ -257,6 +258,12 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
         t["dem_flow_h"].append(A.flow_rate_vs_height(r, bin_width=0.02, min_grains=15)
                                .assign(**tag))
         t["dem_passing"].append(_passing(r, ser).assign(**tag))
+        if "v_exit" in r.exits:  # DEM records since exit velocities were kept
+            v = -r.exits["v_exit"].to_numpy(float)
+            # back to the plate (y = 0) from y_exit = -d, falling freely in between
+            y_exit = float(r.meta.get("y_exit", -sc.diameter))
+            vp = np.sqrt(np.clip(v * v - 2 * sc.silo.gravity * abs(y_exit), 0.0, None))
+            t["dem_exit_v"].append(pd.DataFrame({"v_exit": v, "v_plate": vp}).assign(**tag))
         c = r.clogs.drop(columns=["arch"]).assign(**tag)
         c["significant"] = (c["duration"] >= 1.0) | (c["ended"] != "released")
         t["dem_clogs"].append(c)

@@ -68,7 +68,10 @@ def test_discharge_record(record, packing, tmp_path):
     assert m["grains_left"] + m["n_out"] + m["removed"] == sc.grains
     assert m["n_out"] == len(rec.exits) > 10
     ex = rec.exits
-    assert list(ex.columns) == ["t", "grain", "species", "hard_near"]
+    assert list(ex.columns) == ["t", "grain", "species", "hard_near", "v_exit"]
+    # leaving downwards, at least as fast as a grain released at rest at the plate
+    # falls the distance d to y_exit (sqrt(2 g d))
+    assert (ex["v_exit"] < -0.9 * np.sqrt(2 * 9.81 * sc.diameter)).all()
     assert ex["grain"].is_unique and np.all(np.diff(ex["t"]) >= 0)
     assert set(ex["species"].cat.categories) == {"hyd", "hf"}
     assert ex["hard_near"].dtype == np.int16
