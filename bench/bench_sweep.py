@@ -1,9 +1,9 @@
 """Benchmark of `clog sweep`; prints one JSON line of figures.
 
-    python bench/bench_sweep.py [--points N]
+    python bench/bench_sweep.py [--points N] [--repetitions R] [--no-dask]
 
-A sweep of N points (default 10,000: 100 grid points x 100 repetitions) of the reduced
-model on the default 10,000-grain scene, run
+A sweep of N runs (default 10,000: N/R grid points x R = 100 repetitions; R = 1 makes
+10,000 distinct points) of the reduced model on the default 10,000-grain scene, run
   - with local threads on all cores (the default of `clog sweep`),
   - on a dask.distributed LocalCluster (one process worker per core), which gives the
     dask overhead per task,
@@ -28,6 +28,8 @@ import numpy as np
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--points", type=int, default=10_000)
+    ap.add_argument("--repetitions", type=int, default=100,
+                    help="seeds per point (default 100; 1 makes every run a point of its own)")
     ap.add_argument("--no-dask", action="store_true")
     args = ap.parse_args()
     from clogmodel import kernel as K
@@ -35,7 +37,7 @@ def main():
     from clogmodel.rng import seed_state
     from clogmodel.sweep import Sweep, run_seed, run_sweep
 
-    reps = 100 if args.points >= 100 else 1
+    reps = max(1, min(args.repetitions, args.points))
     n_grid = max(1, args.points // reps)
     Ds = np.linspace(0.0105, 0.014, int(np.ceil(np.sqrt(n_grid))))
     xs = np.linspace(0.0, 0.2, int(np.ceil(n_grid / len(Ds))))

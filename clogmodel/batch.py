@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from . import kernel as K
+from .physics import eq2_ratio
 
 # columns of the statistics array written by summary_stats
 S_SIG, S_REL, S_FLUSHED, S_AVAL, S_AVAL_SUM, S_HARD, S_GRAINS, S_SPAN, S_MFLOW = range(9)
@@ -126,36 +127,47 @@ def discharge_batch(k, tables, rngs, state, buf, sp_mass, thr, out):
 
 
 _Z95 = NormalDist().inv_cdf(0.975)
+FINISH_COLUMNS = ("clogs", "released_share", "flushed", "avalanches", "mean_avalanche",
+                  "X_hf", "X_hf_lo", "X_hf_hi", "p_ratio_eq2", "p_ratio_lo", "p_ratio_hi",
+                  "flow_rate")
+_INT_COLUMNS = ("clogs", "flushed", "avalanches")
+
+
+@njit(cache=True, nogil=True)
+def _finish(s, x_hf, z, out):
+    """Rows of summary_stats -> rows of FINISH_COLUMNS (nan where undefined)."""
+    nan = math.nan
+    for r in range(s.shape[0]):
+        n_sig, nav, grains, span = s[r, S_SIG], s[r, S_AVAL], s[r, S_GRAINS], s[r, S_SPAN]
+        out[r, 0] = n_sig
+        out[r, 1] = s[r, S_REL] / n_sig if n_sig > 0 else nan
+        out[r, 2] = s[r, S_FLUSHED]
+        out[r, 3] = nav
+        out[r, 4] = s[r, S_AVAL_SUM] / nav if nav > 0 else nan
+        if grains > 0:  # X_hf with its Wilson score interval
+            X = s[r, S_HARD] / grains
+            z2 = z * z
+            den = 1 + z2 / grains
+            c = (X + z2 / (2 * grains)) / den
+            w = z * math.sqrt(X * (1 - X) / grains + z2 / (4 * grains * grains)) / den
+            lo, hi = max(0.0, c - w), min(1.0, c + w)
+        else:
+            X = lo = hi = nan
+        out[r, 5], out[r, 6], out[r, 7] = X, lo, hi
+        out[r, 8] = eq2_ratio(X, x_hf)
+        out[r, 9] = eq2_ratio(lo, x_hf)
+        out[r, 10] = eq2_ratio(hi, x_hf)
+        out[r, 11] = s[r, S_MFLOW] / span if span > 0 else nan
 
 
 def finish(stats: np.ndarray, x_hf: float) -> dict:
-    """The summary columns (arrays, one value per run) from summary_stats rows.
-
-    Returns clogs, released_share [-], flushed, avalanches, mean_avalanche [grains],
-    X_hf [-] with its 95 % Wilson interval X_hf_lo/X_hf_hi, p_ratio_eq2 [-] (Eq. 2)
-    with p_ratio_lo/p_ratio_hi, flow_rate [kg/s]; nan where undefined."""
-    from .physics import eq2_ratio
-    s = np.atleast_2d(np.asarray(stats, float))
-    n_sig, rel, fl = s[:, S_SIG], s[:, S_REL], s[:, S_FLUSHED]
-    nav, sav = s[:, S_AVAL], s[:, S_AVAL_SUM]
-    hard, grains = s[:, S_HARD], s[:, S_GRAINS]
-    span, mflow = s[:, S_SPAN], s[:, S_MFLOW]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        X = np.where(grains > 0, hard / grains, np.nan)
-        z2 = _Z95 * _Z95
-        den = 1 + z2 / grains
-        c = (X + z2 / (2 * grains)) / den
-        w = _Z95 * np.sqrt(X * (1 - X) / grains + z2 / (4 * grains * grains)) / den
-        lo = np.where(grains > 0, np.maximum(0.0, c - w), np.nan)
-        hi = np.where(grains > 0, np.minimum(1.0, c + w), np.nan)
-        return {
-            "clogs": n_sig.astype(np.int64),
-            "released_share": np.where(n_sig > 0, rel / n_sig, np.nan),
-            "flushed": fl.astype(np.int64),
-            "avalanches": nav.astype(np.int64),
-            "mean_avalanche": np.where(nav > 0, sav / nav, np.nan),
-            "X_hf": X, "X_hf_lo": lo, "X_hf_hi": hi,
-            "p_ratio_eq2": eq2_ratio(X, x_hf),
-            "p_ratio_lo": eq2_ratio(lo, x_hf), "p_ratio_hi": eq2_ratio(hi, x_hf),
-            "flow_rate": np.where(span > 0, mflow / span, np.nan),
-        }
+    """The summary columns (arrays, one value per run) from summary_stats rows:
+    clogs, released_share [-], flushed, avalanches, mean_avalanche [grains], X_hf [-]
+    with its 95 % Wilson interval X_hf_lo/X_hf_hi, p_ratio_eq2 [-] (Eq. 2) with
+    p_ratio_lo/p_ratio_hi, flow_rate [kg/s]; nan where undefined."""
+    s = np.ascontiguousarray(np.atleast_2d(np.asarray(stats, float)))
+    out = np.empty((s.shape[0], len(FINISH_COLUMNS)))
+    _finish(s, float(x_hf), _Z95, out)
+    # counts of rows without statistics (a batch run to be rerun) read -1
+    return {k: (np.nan_to_num(out[:, i], nan=-1).astype(np.int64) if k in _INT_COLUMNS
+                else out[:, i]) for i, k in enumerate(FINISH_COLUMNS)}

@@ -9,6 +9,7 @@ The built-in values live in ``clogmodel/data/default_params.toml``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -256,7 +257,16 @@ PARAM_SECTIONS = tuple(_CLASSES)
 def params_from_dict(d: Mapping, base: Params | None = None) -> Params:
     """{section: {key: value}} -> Params; missing keys come from ``base`` (default:
     the built-in parameters). Unknown sections or keys raise SceneError."""
-    return _from_dict(d, (base or default_params()).to_dict())
+    base = base or default_params()
+    if not d:  # nothing to change (a sweep over scene keys only): the frozen base itself
+        return base
+    return _from_dict(d, _dict_of(base))
+
+
+@functools.lru_cache(maxsize=64)
+def _dict_of(p: Params) -> dict:
+    """p.to_dict(), cached per (frozen, hashable) Params; callers only read it."""
+    return p.to_dict()
 
 
 def _from_dict(d: Mapping, base_d: Mapping) -> Params:

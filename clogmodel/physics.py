@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import vectorize
 
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
@@ -97,13 +98,13 @@ def eq1_hard_fraction(x_hf, p_hf, p_hyd):
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), x)
 
 
+@vectorize(["float64(float64, float64)"], cache=True)
 def eq2_ratio(X_hf, x_hf):
-    """Eq. 2: p_hf/p_hyd = X (1 - x) / (x (1 - X)); nan where undefined (x or X at 0 or 1)."""
-    X = np.asarray(X_hf, float)
-    x = np.asarray(x_hf, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = X * (1 - x) / (x * (1 - X))
-    return np.where((x > 0) & (x < 1) & (X < 1), r, np.nan)
+    """Eq. 2: p_hf/p_hyd = X (1 - x) / (x (1 - X)); nan where undefined (x outside
+    (0, 1), X = 1, or nan). A ufunc: scalars or arrays, also inside jitted code."""
+    if 0.0 < x_hf < 1.0 and X_hf < 1.0:
+        return X_hf * (1.0 - x_hf) / (x_hf * (1.0 - X_hf))
+    return math.nan
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:
