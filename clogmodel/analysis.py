@@ -178,12 +178,10 @@ def binomial_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     if n == 0:
         return (math.nan, math.nan)
     from statistics import NormalDist
-    z = NormalDist().inv_cdf(0.5 + level / 2)
-    p = k / n
-    den = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / den
-    w = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, c - w), min(1.0, c + w))
+
+    from .batch import wilson
+    lo, hi = wilson(float(k), float(n), NormalDist().inv_cdf(0.5 + level / 2))
+    return (float(lo), float(hi))
 
 
 def hard_fraction_in_arches(record: Record, size: int | None = None,

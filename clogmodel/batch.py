@@ -134,6 +134,20 @@ _INT_COLUMNS = ("clogs", "flushed", "avalanches")
 
 
 @njit(cache=True, nogil=True)
+def wilson(k, n, z):
+    """Wilson score interval (lo, hi) of a binomial share k/n at normal quantile z;
+    (nan, nan) when n = 0."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = k / n
+    z2 = z * z
+    den = 1 + z2 / n
+    c = (p + z2 / (2 * n)) / den
+    w = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / den
+    return max(0.0, c - w), min(1.0, c + w)
+
+
+@njit(cache=True, nogil=True)
 def _finish(s, x_hf, z, out):
     """Rows of summary_stats -> rows of FINISH_COLUMNS (nan where undefined)."""
     nan = math.nan
@@ -144,15 +158,8 @@ def _finish(s, x_hf, z, out):
         out[r, 2] = s[r, S_FLUSHED]
         out[r, 3] = nav
         out[r, 4] = s[r, S_AVAL_SUM] / nav if nav > 0 else nan
-        if grains > 0:  # X_hf with its Wilson score interval
-            X = s[r, S_HARD] / grains
-            z2 = z * z
-            den = 1 + z2 / grains
-            c = (X + z2 / (2 * grains)) / den
-            w = z * math.sqrt(X * (1 - X) / grains + z2 / (4 * grains * grains)) / den
-            lo, hi = max(0.0, c - w), min(1.0, c + w)
-        else:
-            X = lo = hi = nan
+        X = s[r, S_HARD] / grains if grains > 0 else nan
+        lo, hi = wilson(s[r, S_HARD], grains, z)  # its Wilson score interval
         out[r, 5], out[r, 6], out[r, 7] = X, lo, hi
         out[r, 8] = eq2_ratio(X, x_hf)
         out[r, 9] = eq2_ratio(lo, x_hf)

@@ -252,6 +252,9 @@ def summaries_prepared(prep: "_Prepared", seeds: Sequence[int]) -> list[dict]:
     from .analysis import row_from_columns
     t0 = time.perf_counter()
     seeds = [_check_seed(s) for s in seeds]
+    if not prep.record_exits:
+        raise ValueError("summaries_prepared needs a preparation with record_exits=True "
+                         "(the statistics are computed from the exits)")
     if prep.no_flow or not seeds:
         return [summary_prepared(prep, s) for s in seeds]
     k = prep.kparams
@@ -323,11 +326,13 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
     from tqdm.auto import tqdm
     show = progress if progress is not None else n >= 200
     if summary_only:
-        # runs of the same (scene, params) go to the kernel in batches of up to 64
+        # runs of the same (scene, params) go to the kernel in batches, small enough
+        # that every worker gets some (at most 64 runs each)
+        size = max(1, min(64, -(-n // workers)))
         batches, j = [], 0
         while j < n:
             e = j + 1
-            while (e < n and e - j < 64 and scenes[e] == scenes[j]
+            while (e < n and e - j < size and scenes[e] == scenes[j]
                    and params[e] == params[j]):
                 e += 1
             batches.append((j, e))

@@ -233,6 +233,10 @@ def _dem_point(base, point, i, rep, seed, duration, records_dir, checkpoint_ever
     if not records_dir:
         return summary(discharge(scene, seed=seed, duration=duration))
     name = f"{i:05d}-{rep:03d}"
+    done = Path(records_dir) / name
+    if (done / "record.json").exists():  # finished, but killed before its row was written
+        from .record import load_record
+        return summary(load_record(done))
     stage = Path(records_dir) / f".{name}.run"
     stage.mkdir(parents=True, exist_ok=True)
     pk_path = stage / "packing.npz"
@@ -298,7 +302,6 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
             "base": sweep.base, "points": list(sweep.points)}
     if sweep.engine != "clogmodel":
         spec["duration"] = sweep.duration
-        spec["checkpoint_every"] = sweep.checkpoint_every
         chunk = 1  # a DEM run is a task of its own
     spec_path = out_dir / "sweep.json"
     if spec_path.exists():

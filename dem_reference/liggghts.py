@@ -155,12 +155,13 @@ thermo_modify lost ignore norm no
 
 def write_packing_deck(scene: Scene, pos, species, out_dir, steps: int,
                        settings: DeckSettings = DeckSettings(), vel=None,
-                       closed: bool = False, dump_final: bool = False) -> Path:
+                       closed: bool = False, dump_final: bool = False, omega=None) -> Path:
     """A deck that starts from a given packing (our DEM's, so both codes run the same
     grains) and runs ``steps`` steps with the orifice open (``closed``: plugged by the
     plane y = 0): ``in.packing``, ``packing.data`` and ``bottom.stl``. pos [m] (n, 3),
-    species codes (n,), vel [m/s]. ``dump_final``: the last step's grains go to
-    ``final.dump`` (id type x y z vx vy vz radius)."""
+    species codes (n,), vel [m/s], omega [rad/s] (written exactly: 17 digits).
+    ``dump_final``: the last step's grains go to ``final.dump`` (id type x y z vx vy vz
+    radius, 17 digits)."""
     import numpy as np
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -176,16 +177,19 @@ def write_packing_deck(scene: Scene, pos, species, out_dir, steps: int,
     for i, (x, c) in enumerate(zip(pos, sp)):
         spc = scene.species[c]
         lines.append(f"{i + 1} {c + 1} {spc.diameter:.9g} {spc.density:.9g} "
-                     f"{x[0]:.9g} {x[1]:.9g} {x[2]:.9g}")
-    if vel is not None:
+                     f"{x[0]:.17g} {x[1]:.17g} {x[2]:.17g}")
+    if vel is not None or omega is not None:
+        v = np.zeros((len(pos), 3)) if vel is None else np.asarray(vel, float)
+        w = np.zeros((len(pos), 3)) if omega is None else np.asarray(omega, float)
         lines += ["", "Velocities", ""]
-        lines += [f"{i + 1} {v[0]:.9g} {v[1]:.9g} {v[2]:.9g} 0 0 0"
-                  for i, v in enumerate(np.asarray(vel, float))]
+        lines += [f"{i + 1} " + " ".join(f"{c:.17g}" for c in (*v[i], *w[i]))
+                  for i in range(len(pos))]
     (out / "packing.data").write_text("\n".join(lines) + "\n")
     deck = (f"# LIGGGHTS 3.8 timing deck from a dem_reference packing: {len(pos)} grains\n"
             + _PREAMBLE + "read_data packing.data\n" + _physics(scene, settings)
             + (_PLUG if closed else _SLIT) + _integrate(settings)
             + (f"dump fin all custom {int(steps)} final.dump id type x y z vx vy vz radius\n"
+               'dump_modify fin format "%d %d' + " %.17g" * 7 + '"\n'
                if dump_final else "")
             + f"run {int(steps)}\n")
     path = out / "in.packing"

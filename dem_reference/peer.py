@@ -86,7 +86,8 @@ def hold_liggghts(scene, packing, steps: int, dt: float, skin: float, ranks: int
     with tempfile.TemporaryDirectory() as d:
         write_packing_deck(scene, packing.pos, packing.species, d, steps,
                            DeckSettings(dt=dt, skin=skin, thermo_every=max(1, steps)),
-                           vel=packing.vel, closed=True, dump_final=True)
+                           vel=packing.vel, omega=packing.omega, closed=True,
+                           dump_final=True)
         r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=3600)
         if r.returncode != 0 or "ERROR" in r.stdout:
             raise RuntimeError("LIGGGHTS failed: " + (r.stdout + r.stderr)[-500:])

@@ -367,6 +367,9 @@ class System:
             for k, v in nt._asdict().items():
                 if name == "NB" and k in K.NB_SCRATCH:
                     continue
+                if f"{name}_{k}" not in st:
+                    raise DEMSettingsError(f"checkpoint: no {name}.{k}; it was written by "
+                                           "another version of the DEM and cannot be resumed")
                 a = st[f"{name}_{k}"]
                 if a.shape != v.shape:
                     raise DEMSettingsError(f"checkpoint: {name}.{k} has shape {a.shape}, the "

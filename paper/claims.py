@@ -17,6 +17,8 @@ import math
 import numpy as np
 import pandas as pd
 
+from clogmodel import Scene
+
 from .figures import _w_band, beverloo_fit
 
 __all__ = ["claims_table", "dem_claims"]
@@ -43,12 +45,17 @@ def claims_table(t: dict) -> pd.DataFrame:
         elif null is not None:
             # a direction ("reduces", "rises"): the band runs from the no-effect value
             # ``null``; ours must clear it by 2 se either way, else it cannot tell
+            # (only the no-effect side of the band is tested: its other edge is a
+            # physical limit, such as a ratio of 0)
             s = se if np.isfinite(se) else 0.0
             lo, hi = value - 2 * s, value + 2 * s
-            inside = band[0] < lo and hi < band[1] if band[0] == null or band[1] == null \
-                else band[0] <= lo and hi <= band[1]
-            outside = hi < band[0] or lo > band[1] or (
-                band[1] == null and lo > null) or (band[0] == null and hi < null)
+            if band[1] == null:      # the paper: below no effect
+                inside, outside = hi < null, lo > null
+            elif band[0] == null:    # the paper: above no effect
+                inside, outside = lo > null, hi < null
+            else:
+                inside = band[0] <= lo and hi <= band[1]
+                outside = hi < band[0] or lo > band[1]
             verdict = "agrees" if inside else "disagrees" if outside else "inconclusive"
         else:
             s = se if np.isfinite(se) else 0.0
@@ -177,11 +184,12 @@ def dem_claims(t: dict, add) -> None:
             c = pc.iloc[-1]
             add("contact overlap at the bottom, full silo [mm]",
                 "~ 1.3 mm (rough estimate, experiment)", (0.9, 1.7),
-                float(c.mean_overlap_bottom * 6.0), math.nan,
+                # the columns are of the default hydrogel (paper/dem_data/make_dem_data.py)
+                float(c.mean_overlap_bottom * Scene().soft.diameter * 1e3), math.nan,
                 f"pure hydrogel column, h {c.h * 100:.0f} cm, mean of contacts in the "
                 "lowest 2 cm", src)
     else:
-        mo = float(s["max_overlap"].max()) if len(s) else math.nan
+        mo = float(s["fill_max_overlap"].max()) if len(s) else math.nan
         add("maximum overlap / d (DEM, full silo)", "~ 10 % (DEM)", (0.05, 0.15), mo,
             math.nan, "settled fills of the DEM records", src if len(s) else nod)
     # the peer: LIGGGHTS 3.8 holding the same packing, measured by the same analysis
@@ -195,12 +203,17 @@ def dem_claims(t: dict, add) -> None:
         add("maximum overlap / d, the paper's own DEM code on our packing",
             "~ 10 % (DEM)", (0.05, 0.15), float(peer["liggghts"]["pair_max"]), math.nan,
             where, "LIGGGHTS 3.8 (peer)")
-    if len(s):
-        k = s["max_overlap"].idxmax() if s["max_overlap"].notna().any() else None
-        mo = float(s.loc[k, "max_overlap"]) if k is not None else math.nan
-        add("maximum overlap / d, discharge fills", "~ 10 % (DEM, when full)", (0.05, 0.15),
-            mo, math.nan, f"{int(s.loc[k, 'grains'])} grains, h {s.loc[k, 'h0'] * 100:.0f} cm"
-            if k is not None else "-", src)
+    for key, claim, how in (
+            ("fill_max_overlap", "maximum overlap / d, discharge fills",
+             "settled fill before opening"),
+            ("max_overlap", "maximum overlap / d, during discharges",
+             "largest sampled every 0.05 s over the run")):
+        if key not in s or not s[key].notna().any():
+            continue
+        k = s[key].idxmax()
+        add(claim, "~ 10 % (DEM, when full)", (0.05, 0.15), float(s.loc[k, key]), math.nan,
+            f"{how}; {int(s.loc[k, 'grains'])} grains, h {s.loc[k, 'h0'] * 100:.0f} cm "
+            f"({s.loc[k, 'run']})", src)
     # passing-time peak at 12 mm: each record's linear-bin mode, mean over the records
     # of one scene size (the flow, and so the peak, depends on the bed height)
     # passing times of the reduced scene within the bed-height band of the flow rate

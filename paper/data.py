@@ -170,7 +170,10 @@ def dem_fingerprint(settings: Settings) -> str:
 
 
 def _dem_run_name(d: Path) -> str:
-    return d.name
+    """A record's name in the tables: its directory, with the parent's name when the
+    directory is a sweep's (records/00000-000 of two sweeps must not merge)."""
+    d = Path(d)
+    return f"{d.parent.parent.name}/{d.name}" if d.parent.name == "records" else d.name
 
 
 def _flow_se(r) -> tuple[float, float]:
@@ -243,6 +246,7 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
             "flow_rate": W, "flow_rate_se": W_se,
             "h0": float(ser["fill_height"].iloc[0]) if len(ser) else math.nan,
             "h1": float(ser["fill_height"].iloc[-1]) if len(ser) else math.nan,
+            "fill_max_overlap": float(r.meta.get("fill_max_overlap", math.nan)),
             "max_overlap": float(r.meta.get("max_overlap", math.nan)),
             "max_overlap_y": float(r.meta.get("max_overlap_y", math.nan)),
             "wall_time": float(r.meta.get("wall_time", math.nan)), "source": str(d)})
@@ -265,7 +269,7 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
             vp = np.sqrt(np.clip(v * v - 2 * sc.silo.gravity * abs(y_exit), 0.0, None))
             t["dem_exit_v"].append(pd.DataFrame({"v_exit": v, "v_plate": vp}).assign(**tag))
         c = r.clogs.drop(columns=["arch"]).assign(**tag)
-        c["significant"] = (c["duration"] >= 1.0) | (c["ended"] != "released")
+        c["significant"] = c.index.isin(A.significant_clogs(r).index)
         t["dem_clogs"].append(c)
     out = {}
     for k, parts in t.items():

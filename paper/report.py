@@ -96,7 +96,8 @@ def _dem_section(tables, settings, figs) -> list[str]:
                   "durations.",
                   "", "DEM records read:", ""]
         cols = ["run", "grains", "width", "D", "x_hf", "mu", "seed", "t_end", "grains_out",
-                "clogs_all", "flow_rate", "h0", "h1", "max_overlap", "wall_time"]
+                "clogs_all", "flow_rate", "h0", "h1", "fill_max_overlap",
+                "max_overlap", "wall_time"]
         lines += _table(s[[c for c in cols if c in s.columns]]) + [""]
         col = tables.get("dem_columns")
         if col is not None and len(col):

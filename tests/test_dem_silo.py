@@ -48,7 +48,7 @@ def record(packing):
     return discharge(tiny_scene(), duration=3.0, packing=packing)
 
 
-def test_discharge_record(record, packing, tmp_path):
+def test_discharge_record(record, tmp_path):
     rec = record
     sc = tiny_scene()
     m = rec.meta
@@ -58,12 +58,10 @@ def test_discharge_record(record, packing, tmp_path):
         assert k in m
     assert m["params"]["analysis"]["stop_threshold"] == 1.0
     assert m["params"]["dem"]["dt"] > 0
-    # the largest overlap of the run: at least the packing's as the orifice opened, and
-    # within the guard; it happened inside the silo, during the run
-    from dem_reference.system import System
-    s0 = System(sc, packing.pos, packing.species, closed=False)
-    assert s0.max_overlap()[0] <= m["max_overlap"] < 0.2
-    assert 0.0 <= m["max_overlap_t"] <= m["t_end"] and -sc.diameter < m["max_overlap_y"] < 0.8
+    # the largest overlap of the run: a real contact within the guard (0.2 d), inside the
+    # silo and during the run
+    assert 0.0 < m["max_overlap"] < 0.2
+    assert 0.0 <= m["max_overlap_t"] <= m["t_end"] and -sc.diameter < m["max_overlap_y"] < 0.2
     # grain count: in silo + exited + removed by flushes = N
     assert m["grains_left"] + m["n_out"] + m["removed"] == sc.grains
     assert m["n_out"] == len(rec.exits) > 10

@@ -245,3 +245,45 @@ def test_simulate_many_summary_only_batches_do_not_depend_on_threads():
     pd.testing.assert_frame_equal(pd.DataFrame(a).drop(columns="wall_time"),
                                   pd.DataFrame(b).drop(columns="wall_time"), check_exact=True)
     assert [r["seed"] for r in a] == seeds
+
+
+def _naive_stats(t, m, t_end, blocked, duration, ended, size, hard, thr):
+    """The summary sums written the obvious way (numpy, as analysis did before batch)."""
+    released = ended == 0
+    sig = (duration >= thr) | ~released
+    dt = np.diff(t)
+    if t.size:
+        cuts = np.flatnonzero(dt >= thr) + 1
+        sizes = np.diff(np.concatenate([[0], cuts, [t.size]]))
+        if not ((t_end - t[-1]) >= thr or blocked):
+            sizes = sizes[:-1]
+    else:
+        sizes = np.zeros(0, int)
+    a = sig & (size > 0)
+    flowing = dt < thr
+    return [sig.sum(), (released & sig).sum(), ((ended == 1) & sig).sum(), sizes.size,
+            sizes.sum(), hard[a].sum(), size[a].sum(), dt[flowing].sum(),
+            m[1:][flowing].sum()]
+
+
+def test_summary_stats_against_naive_reduction():
+    """The jitted reduction behind every summary against the obvious numpy code, on
+    random exit sequences with stops and clogs of every outcome (and empty ones)."""
+    from clogmodel import batch as B
+    rng = np.random.default_rng(11)
+    for case in range(300):
+        n = int(rng.integers(0, 60))
+        gaps = np.where(rng.random(n) < 0.15, rng.uniform(1.0, 5.0, n), rng.uniform(0, 0.2, n))
+        t = np.cumsum(gaps)
+        m = rng.choice([1e-4, 2e-4], n)
+        t_end = (t[-1] if n else 0.0) + float(rng.choice([0.0, 0.5, 2.0]))
+        nc = int(rng.integers(0, 8))
+        dur = rng.uniform(0, 3, nc)
+        ended = rng.integers(0, 3, nc)
+        size = rng.integers(0, 7, nc)
+        hard = np.minimum(rng.integers(0, 3, nc), size)
+        blocked = bool(rng.random() < 0.3)
+        out = np.empty(B.N_STATS)
+        B.summary_stats(t, m, t_end, blocked, dur, ended, size, hard, 1.0, out)
+        ref = _naive_stats(t, m, t_end, blocked, dur, ended, size, hard, 1.0)
+        assert np.allclose(out, np.asarray(ref, float), rtol=1e-12, atol=0), case

@@ -33,8 +33,12 @@ def test_paper_quick(tmp_path, capsys):
     # the shipped DEM data feed the overlap claim: a value, not "no data"
     ov = claims.loc[claims.claim == "maximum overlap / d (DEM, full silo)"].iloc[0]
     assert ov.verdict != "no data" and 0.0 < ov.ours < 0.5
-    # the exit speed is not in any record: said, not invented
-    assert claims.loc[claims.claim.str.contains("exit speed"), "verdict"].item() == "no data"
+    # the exit speed comes from records with exit velocities (v_exit); without any it is
+    # said, not invented
+    ev = claims.loc[claims.claim.str.contains("exit speed")].iloc[0]
+    assert (ev.verdict == "no data") == (not math.isfinite(ev.ours))
+    if math.isfinite(ev.ours):
+        assert 0.1 < ev.ours < 2.0   # [m/s]
     # figures are data in, picture out: a second run loads the cached tables
     manifest = (out / "data" / "manifest.json").stat().st_mtime_ns
     assert main(["paper", "--out", str(out), "--quick", "--quiet"]) == 0

@@ -7,9 +7,11 @@ kill loses at most the run in progress; a rerun skips what exists):
 
 - ``<run>/``: the DEM :class:`clogmodel.Record` of one discharge (exits/clogs/series
   parquet + record.json, as :func:`dem_reference.discharge` writes it). Two keys are
-  added to the record's meta by this script: ``max_overlap`` (largest grain-grain or
+  added to the record's meta by this script: ``fill_max_overlap`` (largest grain-grain or
   grain-wall overlap in the settled fill before the orifice opens, / d) and
-  ``max_overlap_y`` (height of that contact [m]), and ``fill_wall_time`` [s].
+  ``fill_max_overlap_y`` (height of that contact [m]), and ``fill_wall_time`` [s].
+  (The DEM's own ``max_overlap`` keys, the largest overlap sampled during the whole run,
+  came later than these records.)
 - ``columns.parquet``: bottom force of settled, closed columns of several heights
   (the approach of tests/test_dem_janssen.py: settle, lower the bottom by 0.1 d in 50
   steps, settle 0.1 s, average the bottom force over 0.05 s), with the column's
@@ -95,19 +97,9 @@ def runs():
     return out
 
 
-def overlaps(system):
-    """(overlap / d, height [m]) of every grain-grain and grain-wall contact."""
-    return system.overlaps()
-
-
-def max_overlap(system):
-    """(largest overlap / d, its height [m]) over grain pairs and walls."""
-    return system.max_overlap()
-
-
 def bottom_overlap(system, band=0.02):
     """(mean, 95th percentile) overlap / d of the contacts in the lowest ``band`` [m]."""
-    ov, y = overlaps(system)
+    ov, y = system.overlaps()
     sel = ov[y < band]
     if sel.size == 0:
         return float("nan"), float("nan")
@@ -127,9 +119,9 @@ def do_discharge(name, x, mu, D, dur, seed):
     pk = fill(sc, seed, settings())
     t_fill = time.perf_counter() - t0
     s = System(sc, pk.pos, pk.species, vel=pk.vel, settings=settings(), closed=True, top=0.8)
-    ov, oy = max_overlap(s)
+    ov, oy = s.max_overlap()
     rec = discharge(sc, seed, dur, packing=pk, settings=settings())
-    rec.meta.update(max_overlap=ov, max_overlap_y=oy, fill_wall_time=t_fill,
+    rec.meta.update(fill_max_overlap=ov, fill_max_overlap_y=oy, fill_wall_time=t_fill,
                     made_by="paper/dem_data/make_dem_data.py")
     rec.save(HERE / name)
     return time.perf_counter() - t0, rec
@@ -146,7 +138,7 @@ def column(x, mu, n, seed=SEED):
     pk = fill(sc, seed, settings())
     s = System(sc, pk.pos, pk.species, vel=pk.vel, settings=settings(), closed=True,
                top=sc.silo.height)
-    ov, oy = max_overlap(s)
+    ov, oy = s.max_overlap()
     mb, pb = bottom_overlap(s)
     steps = 50
     for _ in range(steps):
@@ -183,7 +175,7 @@ def discharges(seeds, only):
         try:
             wall, rec = do_discharge(name, x, mu, D, dur, seed)
             print(f"{name}: {wall:.0f} s wall, out {rec.n_out}, clogs {rec.meta['n_clogs']}, "
-                  f"max overlap {rec.meta['max_overlap']:.3f}", flush=True)
+                  f"max overlap {rec.meta['fill_max_overlap']:.3f}", flush=True)
         except Exception as e:   # keep going: one failed run must not lose the others
             print(f"{name}: FAILED {type(e).__name__}: {e}", flush=True)
 
