@@ -18,6 +18,11 @@ The law (LIGGGHTS, Kloss et al. 2012)::
     F_t = -kt xi - gamma_t v_t,   |F_t| <= mu |F_n|  (spring xi rescaled when sliding)
 
 A wall is the limit R2 -> inf, m2 -> inf (pass ``inf``; see :func:`reduced`).
+
+Editing this file: numba's cache (``cache=True``) does not see changes in the functions a
+cached kernel calls from another module, so the kernels in :mod:`dem_reference.kernels`
+keep the old laws until their own file changes. Delete ``dem_reference/__pycache__/*.nb*``
+after a change here (CI always starts from a clean clone).
 The normal force is not clipped at zero (as in LIGGGHTS): the damping term makes
 it slightly attractive just before separation.
 """
