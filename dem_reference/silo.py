@@ -249,7 +249,10 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
               snapshot_formats=("npz",), checkpoint=None,
               checkpoint_every: float = 0.0) -> Record:
     """Fill (or take ``packing``), open the orifice and discharge for ``duration``
-    [s] of simulated time or until the silo is empty; returns the Record.
+    [s] of simulated time or until the silo is empty; returns the Record. Its
+    ``end_reason`` is "empty", "time_limit", or "stalled": a check window without exits
+    while no grain is left within the flush radius of the orifice (what is left lies in
+    the dead zones of the flat bottom, out of reach of flow and flush).
 
     snapshot_every: write a particle snapshot every this many simulated seconds [s]
     (0: none) into ``snapshot_dir`` in ``snapshot_formats`` ("npz", "vtk", "dump"; see
@@ -371,13 +374,18 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
             probe = (last_exit, find_arch(s), fill_height(s), p_last, n_seen)
         if s.t >= next_check - 0.5 * s.dt:
             if ne == window_start_exits and flush_end < 0:
+                P = s.P
+                r2 = (P.pos[:, 0] - xc) ** 2 + P.pos[:, 1] ** 2
+                if not np.any((P.alive == 1) & (r2 < flush_radius ** 2)):
+                    # what is left lies beside the orifice, out of reach of the flush
+                    # (the dead zones of a flat bottom): nothing can leave any more
+                    end_reason = "stalled"
+                    break
                 arch = find_arch(s)
                 clog_rows.append(clog_row(last_exit, s.t - last_exit, FLUSHED, arch,
                                           fill_height(s), p_last, n_seen))
                 probe = None
                 # clear: remove grains near the orifice centre, flush the rest upwards
-                P = s.P
-                r2 = (P.pos[:, 0] - xc) ** 2 + P.pos[:, 1] ** 2
                 gone = np.flatnonzero((P.alive == 1)
                                       & (r2 < protocol.flush_remove_radius ** 2))
                 removed += len(gone)
@@ -403,7 +411,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     if bar is not None:
         bar.close()
     # a stop in progress at the end
-    if end_reason != "empty" and s.t - last_exit >= protocol.stop_threshold:
+    if end_reason not in ("empty", "stalled") and s.t - last_exit >= protocol.stop_threshold:
         arch = probe[1] if probe is not None else find_arch(s)
         clog_rows.append(clog_row(last_exit, s.t - last_exit, BLOCKED, arch, fill_height(s),
                                   p_last, n_seen))

@@ -181,3 +181,18 @@ def test_paper_materials_600_grains_flow_and_clog():
     assert len(flushed) >= 1
     t_clear = flushed["end"].iloc[0]
     assert (rec.exits["t"] > t_clear).any()       # flow resumed after clearing
+
+
+def test_dead_zone_grains_end_the_run_stalled():
+    """A flat bottom keeps grains in its corners: once none is left within the flush
+    radius and a check window passes without exits, the run ends "stalled" instead of
+    flushing nothing every second until the time limit (no clog rows for it)."""
+    sc = Scene(silo=Silo(width=0.1, orifice=0.013, height=0.2), grains=60, x_hf=0.0)
+    rec = discharge(sc, seed=2, duration=30.0)
+    m = rec.meta
+    assert m["end_reason"] == "stalled", m["end_reason"]
+    assert m["grains_left"] > 0 and m["t_end"] < 30.0
+    assert m["grains_left"] + m["n_out"] + m["removed"] == sc.grains
+    last = rec.exits["t"].max()
+    assert m["t_end"] - last <= 2.0 + 1e-9           # ended within two check windows
+    assert (rec.clogs["start"] < last + 1e-9).all()  # no stop rows after the flow ended
