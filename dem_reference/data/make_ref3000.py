@@ -9,6 +9,13 @@ overlap guard is raised to 30 % of d: the settled 3000-grain packing has contact
 dem_reference/data/peer3000.json), which stops a run at the default 20 %. The run
 checkpoints every 5 s of simulated time into OUT.checkpoint.npz: run the same command
 again after a crash and it continues (the fill is deterministic from its seed).
+
+The committed record: ``NUMBA_NUM_THREADS=2 python dem_reference/data/make_ref3000.py 120``
+(2026-12-14, code of commit 2c680ea). The silo emptied: the last grain left at 78.1 s
+and the run ended "stalled" at 80.0 s with 2996 grains out and 4 in the dead zones of
+the flat bottom. There were 21 stops of at least 1 s, all cleared by the flush, and
+X_hf = 0.27 in their arches. Wall time on the 2-core dev box (2 threads, other jobs
+running): 26 s fill + 1051 s discharge, 8.4e6 grain-steps/s.
 """
 import sys
 import time
