@@ -1,13 +1,6 @@
 """A DEM run killed with SIGKILL (at any moment, checkpoint writes included) and
 resumed gives the same record, bit for bit, as an uninterrupted run."""
-import os
-import signal
-import subprocess
-import sys
-import time
-
 import pandas as pd
-import pytest
 
 from clogmodel import load_record
 from clogmodel.cli import main
@@ -16,26 +9,12 @@ ARGS = ["--set", "silo.width=0.05", "--set", "fill.grains=100", "--set", "silo.o
         "--seed", "3", "--duration", "0.8", "--checkpoint-every", "0.05", "--no-progress"]
 
 
-def test_kill_and_resume_is_bit_identical(tmp_path):
+def test_kill_and_resume_is_bit_identical(tmp_path, kill_after_checkpoint):
     ref = tmp_path / "ref"
     assert main(["dem", "run", *ARGS, "--out", str(ref)]) == 0
     out = tmp_path / "killed"
     stage = tmp_path / ".killed.run"
-    proc = subprocess.Popen([sys.executable, "-m", "clogmodel.cli", "dem", "run", *ARGS,
-                             "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    t0 = time.monotonic()
-    ckpt = stage / "checkpoint.npz"
-    while not ckpt.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
-        time.sleep(0.005)
-    first = ckpt.stat().st_mtime_ns if ckpt.exists() else None
-    # wait for at least one more checkpoint write to start, then kill mid-run
-    while ckpt.exists() and ckpt.stat().st_mtime_ns == first and proc.poll() is None:
-        time.sleep(0.002)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    if proc.returncode == 0:
-        pytest.skip("the run finished before it could be killed (machine too fast)")
+    kill_after_checkpoint(["dem", "run", *ARGS, "--out", str(out)], stage / "checkpoint.npz")
     assert not (out / "record.json").exists()          # no half record
     # the same command again refuses to start over silently
     assert main(["dem", "run", *ARGS, "--out", str(out)]) == 2

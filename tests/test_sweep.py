@@ -103,16 +103,11 @@ def test_dem_engine_sweep_keeps_records(tmp_path):
     assert rec.engine == "dem_reference" and rec.seed == res["seed"].iloc[0]
 
 
-def test_dem_sweep_worker_killed_mid_point_resumes_bit_identical(tmp_path):
+def test_dem_sweep_worker_killed_mid_point_resumes_bit_identical(tmp_path,
+                                                                kill_after_checkpoint):
     """A DEM sweep killed (SIGKILL) while a point is running, after it has written a
     checkpoint: running the same command again continues that point from its checkpoint,
     and its record and result row equal an uninterrupted sweep's, bit for bit."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
     import pandas as pd
 
     from clogmodel import load_record
@@ -123,20 +118,8 @@ def test_dem_sweep_worker_killed_mid_point_resumes_bit_identical(tmp_path):
     p.write_text(text)
     ref, out = tmp_path / "ref", tmp_path / "killed"
     assert main(["sweep", str(p), "--out", str(ref), "--quiet"]) == 0
-    cmd = [sys.executable, "-m", "clogmodel.cli", "sweep", str(p), "--out", str(out),
-           "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = out / "records" / ".00000-000.run" / "checkpoint.npz"
-    t0 = time.monotonic()
-    while not ckpt.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
-        time.sleep(0.005)
-    first = ckpt.stat().st_mtime_ns if ckpt.exists() else None
-    while ckpt.exists() and ckpt.stat().st_mtime_ns == first and proc.poll() is None:
-        time.sleep(0.002)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    if proc.returncode == 0:
-        pytest.skip("the sweep finished before it could be killed (machine too fast)")
+    kill_after_checkpoint(["sweep", str(p), "--out", str(out), "--quiet"], ckpt, "sweep")
     assert ckpt.exists() and not (out / "records" / "00000-000").exists()
     assert main(["sweep", str(p), "--out", str(out), "--quiet"]) == 0
     a, b = load_record(ref / "records" / "00000-000"), load_record(out / "records" / "00000-000")
