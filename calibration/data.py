@@ -282,7 +282,9 @@ def passage_events(record: Record) -> pd.DataFrame:
     passed trial; every clog is a blocking trial of its completing grain. Columns:
     ``hard`` (0/1), ``pressure`` [Pa] (orifice pressure at the trial), ``orifice``
     [m], ``x_hf`` [-], ``blocked`` (0/1). Raises DataError when the species of the
-    exits are unknown (a converted mass curve)."""
+    exits are unknown (a converted mass curve). A clog whose completing grain the engine
+    could not tell (no arch found) is no trial of either species: it is left out and
+    counted in ``attrs["unknown_completing"]``."""
     if record.meta.get("species_known", True) is False:
         raise DataError(f"{record.meta.get('source') or 'record'}: the species of single "
                         "passages are unknown (mass curve)")
@@ -301,15 +303,16 @@ def passage_events(record: Record) -> pd.DataFrame:
     P_pass = _series_pressure(record, (N - idx).astype(float))
     c = record.clogs
     comp = c["completing"].astype(str).to_numpy()
-    if len(c) and np.any((comp != hard_name) & (comp != scene.soft.name)):
-        raise DataError(f"{record.meta.get('source') or 'record'}: clogs without the "
-                        "completing species")
+    known = (comp == hard_name) | (comp == scene.soft.name)
+    c, comp = c[known], comp[known]
     P_clog = c["pressure"].to_numpy(float)
     hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)
     P = np.concatenate([P_pass, P_clog])
     blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
-    return pd.DataFrame({"hard": hard, "pressure": P, "orifice": scene.silo.orifice,
-                         "x_hf": scene.x_hf, "blocked": blocked})
+    out = pd.DataFrame({"hard": hard, "pressure": P, "orifice": scene.silo.orifice,
+                        "x_hf": scene.x_hf, "blocked": blocked})
+    out.attrs["unknown_completing"] = int((~known).sum())
+    return out
 
 
 @dataclass

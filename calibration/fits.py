@@ -164,6 +164,10 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
             skipped += 1
     if skipped:
         res.add_note(f"{skipped} record(s) without passage species skipped (mass curves).")
+    unknown = sum(e.attrs.get("unknown_completing", 0) for e in ev)
+    if unknown:
+        res.add_note(f"{unknown} clog(s) without a completing grain (no arch found) left out "
+                     "of the blocking trials.")
     if not ev:
         res.add_note("no record with per-passage species: p_hyd and p_hf not identified.")
         for k in ("p_hyd_ref", "p_hf_ref"):
