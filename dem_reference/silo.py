@@ -242,6 +242,28 @@ def fill_height(system, slices: int = 10) -> float:
     return float(top.mean())
 
 
+def lowered_bottom_force(system, lower: float = 0.1, steps: int = 50,
+                         step_time: float = 0.004, settle: float = 0.1,
+                         average: float = 0.05) -> float:
+    """Bottom force [N] of a settled, closed column once its wall friction is mobilised.
+
+    The bottom plate is lowered by ``lower`` grain diameters in ``steps`` steps of
+    ``step_time`` [s] each (done by lifting every grain: the walls do not depend on y);
+    the column settles for ``settle`` [s], then the force on the bottom is averaged
+    over ``average`` [s]. The Janssen protocol of tests/test_dem_janssen.py and of the
+    paper's Fig. 16 data (paper/dem_data/make_dem_data.py)."""
+    s = system
+    for _ in range(steps):
+        s.P.pos[s.alive, 1] += lower * s.scene.diameter / steps
+        s.refresh()
+        s.run_for(step_time)
+    s.run_for(settle)
+    s.acc[:] = 0.0
+    k = int(round(average / s.dt))
+    s.step(k)
+    return float(s.acc[K.A_BOTTOM] / (k * s.dt))
+
+
 def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
               packing: Packing | None = None, settings: DEMSettings = DEMSettings(),
               protocol: Protocol = Protocol(), progress: bool = False,

@@ -108,14 +108,7 @@ def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> 
                 tables["mass"].append(tr.iloc[::step].assign(**tag))
                 pt = A.passing_times(r)
                 tables["passing"].append(pd.DataFrame({**tag, "dt": pt}))
-    out = {}
-    for name, parts in tables.items():
-        frames = [p if isinstance(p, pd.DataFrame) else pd.DataFrame([p]) for p in parts]
-        df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-        for col in df.columns:
-            if isinstance(df[col].dtype, pd.CategoricalDtype):
-                df[col] = df[col].astype(str)
-        out[name] = df
+    out = _frames(tables)
     out["pressure"] = _pressure_table(settings)
     out.update(_dem_tables(settings))
     for name, df in out.items():
@@ -167,6 +160,20 @@ def dem_fingerprint(settings: Settings) -> str:
                 st = f.stat()
                 parts.append(f"{f}:{st.st_size}:{st.st_mtime_ns}")
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
+
+
+def _frames(parts_by_name: dict) -> dict:
+    """{name: list of DataFrames or row dicts} -> {name: one DataFrame}, categorical
+    columns as plain strings (Parquet-ready)."""
+    out = {}
+    for name, parts in parts_by_name.items():
+        frames = [p if isinstance(p, pd.DataFrame) else pd.DataFrame([p]) for p in parts]
+        df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+        for col in df.columns:
+            if isinstance(df[col].dtype, pd.CategoricalDtype):
+                df[col] = df[col].astype(str)
+        out[name] = df
+    return out
 
 
 def _dem_run_name(d: Path) -> str:
@@ -271,14 +278,7 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
         c = r.clogs.drop(columns=["arch"]).assign(**tag)
         c["significant"] = c.index.isin(A.significant_clogs(r).index)
         t["dem_clogs"].append(c)
-    out = {}
-    for k, parts in t.items():
-        frames = [p if isinstance(p, pd.DataFrame) else pd.DataFrame([p]) for p in parts]
-        df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-        for col in df.columns:
-            if isinstance(df[col].dtype, pd.CategoricalDtype):
-                df[col] = df[col].astype(str)
-        out[k] = df
+    out = _frames(t)
     if len(out["dem_flow_h"]):
         out["dem_flow_h"] = out["dem_flow_h"].astype({"h": float, "W": float, "grains": float})
     cols = DEM_DATA / "columns.parquet"

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from clogmodel import Scene, Silo
-from dem_reference import kernels as K
-from dem_reference.silo import fill
+from dem_reference.silo import fill, lowered_bottom_force
 from dem_reference.system import System
 
 
@@ -17,16 +16,7 @@ def bottom_force(x_hf, n, seed=1):
     sc = Scene(silo=Silo(width=0.05, orifice=0.012, height=0.8), grains=n, x_hf=x_hf)
     pk = fill(sc, seed)
     s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=True, top=0.8)
-    steps = 50
-    for _ in range(steps):              # lower the plate by 0.1 d in 50 steps of 12 um
-        s.P.pos[s.alive, 1] += 0.1 * sc.diameter / steps
-        s.refresh()
-        s.run_for(0.004)
-    s.run_for(0.1)
-    s.acc[:] = 0.0
-    k = int(round(0.05 / s.dt))
-    s.step(k)
-    F = s.acc[K.A_BOTTOM] / (k * s.dt)
+    F = lowered_bottom_force(s)         # the plate lowered by 0.1 d in 50 steps of 12 um
     W = float(np.sum(s.P.mass[s.alive]) * sc.silo.gravity)
     return F, W, float(np.max(s.P.pos[s.alive, 1]))
 

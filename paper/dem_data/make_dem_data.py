@@ -128,9 +128,9 @@ def do_discharge(name, x, mu, D, dur, seed):
 
 
 def column(x, mu, n, seed=SEED):
-    """Bottom force of a settled closed column (tests/test_dem_janssen.py approach)."""
-    from dem_reference import kernels as K
-    from dem_reference.silo import fill
+    """Bottom force of a settled closed column (dem_reference.silo.lowered_bottom_force,
+    the protocol of tests/test_dem_janssen.py)."""
+    from dem_reference.silo import fill, lowered_bottom_force
     from dem_reference.system import System
     height = max(0.8, 1.2 * n / (WIDTH / 0.006) * 0.0055)
     sc = scene(x, mu, 0.012, grains=n, height=round(height, 2))
@@ -140,16 +140,7 @@ def column(x, mu, n, seed=SEED):
                top=sc.silo.height)
     ov, oy = s.max_overlap()
     mb, pb = bottom_overlap(s)
-    steps = 50
-    for _ in range(steps):
-        s.P.pos[s.alive, 1] += 0.1 * sc.diameter / steps
-        s.refresh()
-        s.run_for(0.004)
-    s.run_for(0.1)
-    s.acc[:] = 0.0
-    k = int(round(0.05 / s.dt))
-    s.step(k)
-    F = float(s.acc[K.A_BOTTOM] / (k * s.dt))
+    F = lowered_bottom_force(s)
     W = float(np.sum(s.P.mass[s.alive]) * sc.silo.gravity)
     a = s.alive
     from dem_reference.silo import fill_height
