@@ -12,8 +12,12 @@ and neighbour skin:
     same packing (dem_reference.liggghts.write_packing_deck), timed by its own
     "Loop time" line.
 Figures: particle-steps per second for each, and the ratios ours/LIGGGHTS at equal
-cores. Memory per grain of our state is reported too. Without LIGGGHTS the peer
-figures are null and say why.
+cores. The machines this runs on are shared and noisy (rates swing by tens of per
+cent over minutes), so each code is measured ``--repeat`` times (default 3), ours
+and the peer one after the other, at each core count: the rates are medians, and
+each ratio is the median over the (ours, peer) pairs measured back to back, with
+their range (``ratio_1core_range`` ...). Memory per grain of our state is reported
+too. Without LIGGGHTS the peer figures are null and say why.
 
     python bench/bench_dem.py ... --cpu-time
 
@@ -79,10 +83,15 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1, help="numba threads of --profile")
     ap.add_argument("--cpu-time", action="store_true",
                     help="also the one-core figures in CPU time (see above)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="measurements of each code, ours and the peer in turn; rates and "
+                    "ratios are medians, with the range of the ratios (default 3)")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
     a = ap.parse_args(argv)
+    if a.repeat < 1:
+        ap.error(f"--repeat {a.repeat}: must be at least 1")
     if a.scaling:
         return scaling()
     import numba
@@ -91,7 +100,6 @@ def main(argv=None):
     from clogmodel import Scene, Silo
     from dem_reference.liggghts import DeckSettings, write_packing_deck
     from dem_reference.silo import Packing, fill
-    from dem_reference.system import DEMSettings, System
 
     t0 = time.perf_counter()
     if a.packing:  # the packing's own scene
@@ -105,59 +113,83 @@ def main(argv=None):
     if a.profile:
         return profile(sc, pk, a.threads, a.max_overlap)
     out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width, "steps": a.steps,
-           "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
+           "repeat": a.repeat, "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
            "fill_wall_s": time.perf_counter() - t0}
-    for th in (1, 2):
-        if th > numba.config.NUMBA_NUM_THREADS:
-            out[f"ours_{th}t"] = None
-            continue
-        s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
-                   settings=DEMSettings(threads=th, max_overlap=a.max_overlap), top=0.8)
-        s.step(100)
-        n0 = int(s.alive.sum())
-        t0 = time.perf_counter()
-        c0 = time.process_time()
-        s.step(a.steps)
-        wall = time.perf_counter() - t0
-        cpu = time.process_time() - c0
-        n1 = int(s.alive.sum())
-        out[f"ours_{th}t"] = 0.5 * (n0 + n1) * a.steps / wall
-        if th == 1 and a.cpu_time:
-            out["ours_1t_cpu"] = 0.5 * (n0 + n1) * a.steps / cpu
-        out["dt"] = s.dt
-        out["skin"] = s.config.skin
-        if th == 1:
-            state = sum(v.nbytes for v in s.P) + sum(v.nbytes for v in s.NB)
-            out["state_bytes_per_grain"] = state / s.n
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    runs = {k: [] for k in ("ours_1t", "ours_1t_cpu", "ours_2t", "liggghts_1r",
+                            "liggghts_1r_cpu", "liggghts_2r")}
     with tempfile.TemporaryDirectory() as d:
-        write_packing_deck(sc, pk.pos, pk.species, d, a.steps,
-                           DeckSettings(dt=out["dt"], skin=out["skin"],
-                                        thermo_every=max(1, a.steps)), vel=pk.vel)
-        for ranks in (1, 2):
-            rate, why = _liggghts(d, ranks)
-            out[f"liggghts_{ranks}r"] = rate
-            if why:
-                out[f"liggghts_{ranks}r_note"] = why
-        if a.cpu_time and out["liggghts_1r"]:
-            cpu = []
-            for k in (1, 2):
-                write_packing_deck(sc, pk.pos, pk.species, d, k * a.steps,
+        for _ in range(a.repeat):   # ours and the peer in turn: a slow spell hits both
+            for th in (1, 2):
+                if th > numba.config.NUMBA_NUM_THREADS:
+                    continue
+                rate, cpu_rate, s = _ours(sc, pk, th, a.steps, a.max_overlap)
+                runs[f"ours_{th}t"].append(rate)
+                if th == 1:
+                    runs["ours_1t_cpu"].append(cpu_rate)
+                    out["dt"] = s.dt
+                    out["skin"] = s.config.skin
+                    state = sum(v.nbytes for v in s.P) + sum(v.nbytes for v in s.NB)
+                    out["state_bytes_per_grain"] = state / s.n
+                numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+                write_packing_deck(sc, pk.pos, pk.species, d, a.steps,
                                    DeckSettings(dt=out["dt"], skin=out["skin"],
-                                                thermo_every=max(1, k * a.steps)), vel=pk.vel)
-                c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                _liggghts(d, 1)
-                c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                cpu.append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
-            out["liggghts_1r_cpu"] = len(pk.pos) * a.steps / (cpu[1] - cpu[0])
-    for n in (1, 2):
-        ours, peer = out.get(f"ours_{n}t"), out.get(f"liggghts_{n}r")
-        out[f"ratio_{n}core"] = ours / peer if ours and peer else None
-    if a.cpu_time:
-        ours, peer = out.get("ours_1t_cpu"), out.get("liggghts_1r_cpu")
-        out["ratio_1core_cpu"] = ours / peer if ours and peer else None
+                                                thermo_every=max(1, a.steps)), vel=pk.vel)
+                rate, why = _liggghts(d, th)
+                if why:
+                    out[f"liggghts_{th}r_note"] = why
+                elif rate:
+                    runs[f"liggghts_{th}r"].append(rate)
+                if th == 1 and a.cpu_time and rate:
+                    runs["liggghts_1r_cpu"].append(_liggghts_cpu_rate(sc, pk, d, a.steps, out))
+    for k, v in runs.items():
+        if k.endswith("_cpu") and not a.cpu_time:
+            continue
+        out[k] = float(np.median(v)) if v else None
+    # ratios of each (ours, peer) pair measured one after the other; median and range
+    for key, ours_k, peer_k in (("ratio_1core", "ours_1t", "liggghts_1r"),
+                                ("ratio_2core", "ours_2t", "liggghts_2r"),
+                                ("ratio_1core_cpu", "ours_1t_cpu", "liggghts_1r_cpu")):
+        if key.endswith("_cpu") and not a.cpu_time:
+            continue
+        r = [o / p for o, p in zip(runs[ours_k], runs[peer_k]) if o and p]
+        out[key] = float(np.median(r)) if r else None
+        if len(r) > 1:
+            out[key + "_range"] = [float(f"{min(r):.4g}"), float(f"{max(r):.4g}")]
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
                       for k, v in out.items()}))
+
+
+def _ours(sc, pk, threads, steps, max_overlap):
+    """(grain-steps per wall second, per CPU second, the System) of our DEM on the
+    packing's discharge phase, after 100 untimed steps."""
+    from dem_reference.system import DEMSettings, System
+    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
+               settings=DEMSettings(threads=threads, max_overlap=max_overlap), top=0.8)
+    s.step(100)
+    n0 = int(s.alive.sum())
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    s.step(steps)
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    gs = 0.5 * (n0 + int(s.alive.sum())) * steps
+    return gs / wall, gs / cpu, s
+
+
+def _liggghts_cpu_rate(sc, pk, d, steps, out):
+    """LIGGGHTS 1-rank grain-steps per CPU second: the CPU time of a deck of
+    2 steps less that of one of steps (the set-up cancels)."""
+    from dem_reference.liggghts import DeckSettings, write_packing_deck
+    cpu = []
+    for k in (1, 2):
+        write_packing_deck(sc, pk.pos, pk.species, d, k * steps,
+                           DeckSettings(dt=out["dt"], skin=out["skin"],
+                                        thermo_every=max(1, k * steps)), vel=pk.vel)
+        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        _liggghts(d, 1)
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
+    return len(pk.pos) * steps / (cpu[1] - cpu[0])
 
 
 def profile(sc, pk, threads, max_overlap, reps=5):
