@@ -20,7 +20,10 @@ bottom-force sums are serial too. The pair laws are the pure functions of
 :mod:`dem_reference.contact`, with the species-pair factors precomputed
 (``Materials.p_tab``, ``w_kn0`` .. ``w_gt0``). The step kernels use numba's
 ``error_model="numpy"``: no zero-division checks in the loops (the only
-divisor that can vanish, a zero centre distance, trips the overlap guard).
+divisor that can vanish, a zero centre distance, trips the overlap guard). In
+the pair loops the grain and slot indices read from the lists are cast to
+unsigned (``np.uint64``), which spares numba's negative-index wraparound on
+every array access (same bits, fewer instructions).
 
 Geometry (SI units, [m]): front/back plates z = 0 and z = gap, side walls x = 0
 and x = width, a bottom plate y <= 0 with a slit xl < x < xr through it. The
@@ -33,10 +36,22 @@ whole plane y = 0 and block 5 is off.
 from __future__ import annotations
 
 import math
+import os
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import njit, prange
+
+# numba takes TBB first when it is installed (Debian's libtbb comes with LIGGGHTS),
+# but a TBB parallel region costs far more to start than an OpenMP one: measured on
+# the 2-core machines of this project, an empty 10,000-grain region took 0.5-0.7 ms
+# with TBB on 2 threads against 3 us with OpenMP, and a 3000-grain DEM step was 10-25 %
+# slower. OpenMP comes first here unless the user chose a layer
+# (NUMBA_THREADING_LAYER or NUMBA_THREADING_LAYER_PRIORITY); this has no effect
+# once numba has started its threads.
+if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 
 from .contact import hertz_coefficients, hertz_scaled, normal_force, tangential_force
 
@@ -570,14 +585,15 @@ def _pair_forces(P, NB, M, C, hist_dt):
         wxi = omg[i, 0]
         wyi = omg[i, 1]
         wzi = omg[i, 2]
-        for k in range(off[i], off[i + 1]):
+        for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
             j = pj[k]
-            dx = pos[j, 0] - xi_
-            dy = pos[j, 1] - yi_
-            dz = pos[j, 2] - zi_
-            rsum = ri + rad[j]
+            ju = np.uint64(j)
+            dx = pos[ju, 0] - xi_
+            dy = pos[ju, 1] - yi_
+            dz = pos[ju, 2] - zi_
+            rsum = ri + rad[ju]
             r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= rsum * rsum or alive[j] == 0:
+            if r2 >= rsum * rsum or alive[ju] == 0:
                 hist[k, 0] = 0.0
                 hist[k, 1] = 0.0
                 hist[k, 2] = 0.0
@@ -593,17 +609,17 @@ def _pair_forces(P, NB, M, C, hist_dt):
             nx = dx * ir
             ny = dy * ir
             nz = dz * ir
-            sj = spc[j]
-            tab = p_tab[si, sj]   # one row of pair constants
+            sj = spc[ju]
+            tab = p_tab[np.uint64(si), np.uint64(sj)]   # one row of pair constants
             ap = r * tab[5]
             aq = r * tab[6]
             # relative velocity at the contact: v_i - v_j + (ap w_i + aq w_j) x n
-            ww0 = ap * wxi + aq * omg[j, 0]
-            ww1 = ap * wyi + aq * omg[j, 1]
-            ww2 = ap * wzi + aq * omg[j, 2]
-            vr0 = (vxi - vel[j, 0]) + (ww1 * nz - ww2 * ny)
-            vr1 = (vyi - vel[j, 1]) + (ww2 * nx - ww0 * nz)
-            vr2 = (vzi - vel[j, 2]) + (ww0 * ny - ww1 * nx)
+            ww0 = ap * wxi + aq * omg[ju, 0]
+            ww1 = ap * wyi + aq * omg[ju, 1]
+            ww2 = ap * wzi + aq * omg[ju, 2]
+            vr0 = (vxi - vel[ju, 0]) + (ww1 * nz - ww2 * ny)
+            vr1 = (vyi - vel[ju, 1]) + (ww2 * nx - ww0 * nz)
+            vr2 = (vzi - vel[ju, 2]) + (ww0 * ny - ww1 * nx)
             vapp = vr0 * nx + vr1 * ny + vr2 * nz
             vt0 = vr0 - vapp * nx
             vt1 = vr1 - vapp * ny
@@ -646,7 +662,7 @@ def _gather_one(i, NB):
     tx = 0.0
     ty = 0.0
     tz = 0.0
-    for p in range(NB.off[i], NB.off[i + 1]):
+    for p in range(np.uint64(NB.off[i]), np.uint64(NB.off[i + 1])):
         a = pf[p, 6]
         fx += pf[p, 0]
         fy += pf[p, 1]
@@ -654,10 +670,11 @@ def _gather_one(i, NB):
         tx += a * pf[p, 3]
         ty += a * pf[p, 4]
         tz += a * pf[p, 5]
-    for r in range(NB.roff[i], NB.roff[i + 1]):
+    for r in range(np.uint64(NB.roff[i]), np.uint64(NB.roff[i + 1])):
         p = rl[r]
         if p < 0:
             continue
+        p = np.uint64(p)
         a = pf[p, 7]
         fx -= pf[p, 0]
         fy -= pf[p, 1]
