@@ -16,7 +16,11 @@ cores. The machines this runs on are shared and noisy (rates swing by tens of pe
 cent over minutes), so each code is measured ``--repeat`` times (default 3), ours
 and the peer one after the other, at each core count: the rates are medians, and
 each ratio is the median over the (ours, peer) pairs measured back to back, with
-their range (``ratio_1core_range`` ...). Memory per grain of our state is reported
+their range (``ratio_1core_range`` ...). Each measurement is also cut into
+``--segments`` parts (default 5; LIGGGHTS: as many ``run`` commands, each with its own
+Loop time) timed apart, and ``*_best`` gives each code's best part and
+``ratio_1core_best``/``ratio_2core_best`` their ratio: the two codes as they run when
+nothing else disturbs them. Memory per grain of our state is reported
 too. Without LIGGGHTS the peer figures are null and say why.
 
     python bench/bench_dem.py ... --cpu-time
@@ -47,6 +51,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "omp")
 
@@ -66,8 +71,20 @@ def _liggghts(deck_dir, ranks: int):
                    r.stdout)
     if r.returncode != 0 or not m:
         return None, (r.stdout + r.stderr)[-300:]
-    t, _, steps, atoms = m[-1]
-    return int(steps) * int(atoms) / float(t), ""
+    rates = [int(steps) * int(atoms) / float(t) for t, _, steps, atoms in m]
+    return rates, ""
+
+
+def _segmented(deck_dir, segments: int):
+    """Split the deck's final ``run N`` into ``segments`` runs (each prints its own
+    Loop time; the later ones skip the set-up: ``pre no post no``)."""
+    path = Path(deck_dir) / "in.packing"
+    lines = path.read_text().rstrip("\n").split("\n")
+    n = int(lines[-1].split()[1])
+    k = n // segments
+    lines[-1] = f"run {k}"
+    lines += [f"run {k} pre no post no"] * (segments - 1)
+    path.write_text("\n".join(lines) + "\n")
 
 
 def main(argv=None):
@@ -86,12 +103,17 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3,
                     help="measurements of each code, ours and the peer in turn; rates and "
                     "ratios are medians, with the range of the ratios (default 3)")
+    ap.add_argument("--segments", type=int, default=5,
+                    help="each measurement in this many equal parts, timed apart: the "
+                    "best part of each code is reported too, *_best (default 5)")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
     a = ap.parse_args(argv)
     if a.repeat < 1:
         ap.error(f"--repeat {a.repeat}: must be at least 1")
+    if a.segments < 1 or a.steps // a.segments < 1:
+        ap.error(f"--segments {a.segments}: must be between 1 and --steps")
     if a.scaling:
         return scaling()
     import numba
@@ -117,15 +139,16 @@ def main(argv=None):
            "fill_wall_s": time.perf_counter() - t0}
     runs = {k: [] for k in ("ours_1t", "ours_1t_cpu", "ours_2t", "liggghts_1r",
                             "liggghts_1r_cpu", "liggghts_2r")}
+    best = {k: [] for k in runs}
     with tempfile.TemporaryDirectory() as d:
         for _ in range(a.repeat):   # ours and the peer in turn: a slow spell hits both
             for th in (1, 2):
                 if th > numba.config.NUMBA_NUM_THREADS:
                     continue
-                rate, cpu_rate, s = _ours(sc, pk, th, a.steps, a.max_overlap)
-                runs[f"ours_{th}t"].append(rate)
+                wall, cpu, s = _ours(sc, pk, th, a.steps, a.max_overlap, a.segments)
+                _record(runs, best, f"ours_{th}t", wall)
                 if th == 1:
-                    runs["ours_1t_cpu"].append(cpu_rate)
+                    _record(runs, best, "ours_1t_cpu", cpu)
                     out["dt"] = s.dt
                     out["skin"] = s.config.skin
                     state = sum(v.nbytes for v in s.P) + sum(v.nbytes for v in s.NB)
@@ -134,18 +157,22 @@ def main(argv=None):
                 write_packing_deck(sc, pk.pos, pk.species, d, a.steps,
                                    DeckSettings(dt=out["dt"], skin=out["skin"],
                                                 thermo_every=max(1, a.steps)), vel=pk.vel)
-                rate, why = _liggghts(d, th)
+                _segmented(d, a.segments)
+                rates, why = _liggghts(d, th)
                 if why:
                     out[f"liggghts_{th}r_note"] = why
-                elif rate:
-                    runs[f"liggghts_{th}r"].append(rate)
-                if th == 1 and a.cpu_time and rate:
-                    runs["liggghts_1r_cpu"].append(_liggghts_cpu_rate(sc, pk, d, a.steps, out))
+                elif rates:
+                    _record(runs, best, f"liggghts_{th}r", rates)
+                if th == 1 and a.cpu_time and rates:
+                    _record(runs, best, "liggghts_1r_cpu",
+                            [_liggghts_cpu_rate(sc, pk, d, a.steps, out)])
     for k, v in runs.items():
         if k.endswith("_cpu") and not a.cpu_time:
             continue
         out[k] = float(np.median(v)) if v else None
-    # ratios of each (ours, peer) pair measured one after the other; median and range
+        out[k + "_best"] = float(max(best[k])) if best[k] else None
+    # ratios of each (ours, peer) pair measured one after the other (medians of their
+    # segments): median and range; and the ratio of the best segments of each code
     for key, ours_k, peer_k in (("ratio_1core", "ours_1t", "liggghts_1r"),
                                 ("ratio_2core", "ours_2t", "liggghts_2r"),
                                 ("ratio_1core_cpu", "ours_1t_cpu", "liggghts_1r_cpu")):
@@ -155,30 +182,46 @@ def main(argv=None):
         out[key] = float(np.median(r)) if r else None
         if len(r) > 1:
             out[key + "_range"] = [float(f"{min(r):.4g}"), float(f"{max(r):.4g}")]
+        if not key.endswith("_cpu"):
+            ob, pb = out.get(ours_k + "_best"), out.get(peer_k + "_best")
+            out[key + "_best"] = ob / pb if ob and pb else None
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
                       for k, v in out.items()}))
 
 
-def _ours(sc, pk, threads, steps, max_overlap):
-    """(grain-steps per wall second, per CPU second, the System) of our DEM on the
-    packing's discharge phase, after 100 untimed steps."""
+def _record(runs, best, key, segment_rates):
+    """One measurement: the median of its segments, and each segment for the best."""
+    import numpy as np
+    runs[key].append(float(np.median(segment_rates)))
+    best[key].extend(segment_rates)
+
+
+def _ours(sc, pk, threads, steps, max_overlap, segments=1):
+    """Grain-steps per wall second and per CPU second of our DEM on the packing's
+    discharge phase after 100 untimed steps, for each of ``segments`` equal parts of
+    ``steps``; and the System."""
     from dem_reference.system import DEMSettings, System
     s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
                settings=DEMSettings(threads=threads, max_overlap=max_overlap), top=0.8)
     s.step(100)
-    n0 = int(s.alive.sum())
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    s.step(steps)
-    wall = time.perf_counter() - t0
-    cpu = time.process_time() - c0
-    gs = 0.5 * (n0 + int(s.alive.sum())) * steps
-    return gs / wall, gs / cpu, s
+    k = steps // segments
+    wall, cpu = [], []
+    for _ in range(segments):
+        n0 = int(s.alive.sum())
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        s.step(k)
+        w = time.perf_counter() - t0
+        c = time.process_time() - c0
+        gs = 0.5 * (n0 + int(s.alive.sum())) * k
+        wall.append(gs / w)
+        cpu.append(gs / c)
+    return wall, cpu, s
 
 
 def _liggghts_cpu_rate(sc, pk, d, steps, out):
     """LIGGGHTS 1-rank grain-steps per CPU second: the CPU time of a deck of
-    2 steps less that of one of steps (the set-up cancels)."""
+    2 x steps steps less that of one of steps (the set-up cancels)."""
     from dem_reference.liggghts import DeckSettings, write_packing_deck
     cpu = []
     for k in (1, 2):
