@@ -4,8 +4,8 @@
 
 Fills a silo (10 cm wide per 600 grains, D = 12 mm, 10 % hard, the paper's materials)
 with our DEM once (or loads ``--packing``), then runs the discharge phase (orifice
-open) from that packing for ``--steps`` steps in both codes, with the same time step
-and neighbour skin:
+open; ``--closed``: the packed silo with the orifice plugged) from that packing for
+``--steps`` steps in both codes, with the same time step and neighbour skin:
   - ours on 1 and 2 numba threads (threading layer omp unless NUMBA_THREADING_LAYER
     is set; TBB was measured 5x slower here);
   - LIGGGHTS (``apt-get install -y liggghts``) on 1 and 2 MPI ranks, from a deck of the
@@ -103,6 +103,9 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3,
                     help="measurements of each code, ours and the peer in turn; rates and "
                     "ratios are medians, with the range of the ratios (default 3)")
+    ap.add_argument("--closed", action="store_true",
+                    help="the packed silo with the orifice plugged (scene (a) of the "
+                    "issue) instead of the discharge phase")
     ap.add_argument("--segments", type=int, default=5,
                     help="each measurement in this many equal parts, timed apart: the "
                     "best part of each code is reported too, *_best (default 5)")
@@ -135,6 +138,7 @@ def main(argv=None):
     if a.profile:
         return profile(sc, pk, a.threads, a.max_overlap)
     out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width, "steps": a.steps,
+           "phase": "packed, orifice closed" if a.closed else "discharge",
            "repeat": a.repeat, "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
            "fill_wall_s": time.perf_counter() - t0}
     runs = {k: [] for k in ("ours_1t", "ours_1t_cpu", "ours_2t", "liggghts_1r",
@@ -145,7 +149,8 @@ def main(argv=None):
             for th in (1, 2):
                 if th > numba.config.NUMBA_NUM_THREADS:
                     continue
-                wall, cpu, s = _ours(sc, pk, th, a.steps, a.max_overlap, a.segments)
+                wall, cpu, s = _ours(sc, pk, th, a.steps, a.max_overlap, a.segments,
+                                     a.closed)
                 _record(runs, best, f"ours_{th}t", wall)
                 if th == 1:
                     _record(runs, best, "ours_1t_cpu", cpu)
@@ -156,7 +161,8 @@ def main(argv=None):
                 numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
                 write_packing_deck(sc, pk.pos, pk.species, d, a.steps,
                                    DeckSettings(dt=out["dt"], skin=out["skin"],
-                                                thermo_every=max(1, a.steps)), vel=pk.vel)
+                                                thermo_every=max(1, a.steps)), vel=pk.vel,
+                                   closed=a.closed)
                 _segmented(d, a.segments)
                 rates, why = _liggghts(d, th)
                 if why:
@@ -165,7 +171,7 @@ def main(argv=None):
                     _record(runs, best, f"liggghts_{th}r", rates)
                 if th == 1 and a.cpu_time and rates:
                     _record(runs, best, "liggghts_1r_cpu",
-                            [_liggghts_cpu_rate(sc, pk, d, a.steps, out)])
+                            [_liggghts_cpu_rate(sc, pk, d, a.steps, out, a.closed)])
     for k, v in runs.items():
         if k.endswith("_cpu") and not a.cpu_time:
             continue
@@ -196,12 +202,12 @@ def _record(runs, best, key, segment_rates):
     best[key].extend(segment_rates)
 
 
-def _ours(sc, pk, threads, steps, max_overlap, segments=1):
+def _ours(sc, pk, threads, steps, max_overlap, segments=1, closed=False):
     """Grain-steps per wall second and per CPU second of our DEM on the packing's
-    discharge phase after 100 untimed steps, for each of ``segments`` equal parts of
-    ``steps``; and the System."""
+    discharge phase (``closed``: orifice plugged, the packed silo) after 100 untimed
+    steps, for each of ``segments`` equal parts of ``steps``; and the System."""
     from dem_reference.system import DEMSettings, System
-    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
+    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=closed,
                settings=DEMSettings(threads=threads, max_overlap=max_overlap), top=0.8)
     s.step(100)
     k = steps // segments
@@ -219,7 +225,7 @@ def _ours(sc, pk, threads, steps, max_overlap, segments=1):
     return wall, cpu, s
 
 
-def _liggghts_cpu_rate(sc, pk, d, steps, out):
+def _liggghts_cpu_rate(sc, pk, d, steps, out, closed=False):
     """LIGGGHTS 1-rank grain-steps per CPU second: the CPU time of a deck of
     2 x steps steps less that of one of steps (the set-up cancels)."""
     from dem_reference.liggghts import DeckSettings, write_packing_deck
@@ -227,7 +233,8 @@ def _liggghts_cpu_rate(sc, pk, d, steps, out):
     for k in (1, 2):
         write_packing_deck(sc, pk.pos, pk.species, d, k * steps,
                            DeckSettings(dt=out["dt"], skin=out["skin"],
-                                        thermo_every=max(1, k * steps)), vel=pk.vel)
+                                        thermo_every=max(1, k * steps)), vel=pk.vel,
+                           closed=closed)
         c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         _liggghts(d, 1)
         c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
