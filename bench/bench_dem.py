@@ -104,8 +104,8 @@ def main(argv=None):
                     help="measurements of each code, ours and the peer in turn; rates and "
                     "ratios are medians, with the range of the ratios (default 3)")
     ap.add_argument("--closed", action="store_true",
-                    help="the packed silo with the orifice plugged (scene (a) of the "
-                    "issue) instead of the discharge phase")
+                    help="the packed silo with the orifice plugged instead of the "
+                    "discharge phase")
     ap.add_argument("--segments", type=int, default=5,
                     help="each measurement in this many equal parts, timed apart: the "
                     "best part of each code is reported too, *_best (default 5)")

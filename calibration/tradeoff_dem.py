@@ -20,6 +20,7 @@ as much as systematic: read them with their standard errors.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -73,12 +74,25 @@ def _one(args):
             "dt": rec.meta["params"]["dem"]["dt"]}
 
 
+def _pool_context():
+    """The platform's default start method, or spawn once numba runs its GNU OpenMP
+    threads in this process (a DEM run on more than one thread makes it the layer,
+    and numba terminates a process forked after it)."""
+    import numba
+    try:
+        layer = numba.threading_layer()
+    except ValueError:
+        layer = None
+    return multiprocessing.get_context("spawn" if layer == "omp" else None)
+
+
 def dem_tradeoff(scene: Scene | None = None, *, seeds=(1, 2), duration: float = 3.0,
                  levels=DEM_LEVELS, workers: int | None = None) -> pd.DataFrame:
     """Run every level for every seed (in parallel processes) and tabulate."""
     scene = scene or Scene(silo=Silo(width=0.1, orifice=0.012), grains=600)
     jobs = [(lv, scene.to_dict(), s, duration) for lv in levels for s in seeds]
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
+                             mp_context=_pool_context()) as pool:
         runs = pd.DataFrame(list(pool.map(_one, jobs)))
     ref = runs[runs.level == "reference"]
     rows = []

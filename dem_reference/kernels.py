@@ -43,17 +43,30 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-# numba takes TBB first when it is installed (Debian's libtbb comes with LIGGGHTS),
-# but a TBB parallel region costs far more to start than an OpenMP one: measured on
-# the 2-core machines of this project, an empty 10,000-grain region took 0.5-0.7 ms
-# with TBB on 2 threads against 3 us with OpenMP, and a 3000-grain DEM step was 10-25 %
-# slower. OpenMP comes first here unless the user chose a layer
-# (NUMBA_THREADING_LAYER or NUMBA_THREADING_LAYER_PRIORITY); this has no effect
-# once numba has started its threads.
-if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
-    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
-
 from .contact import hertz_coefficients, hertz_scaled, normal_force, tangential_force
+
+
+def prefer_openmp() -> bool:
+    """Make OpenMP numba's first threading layer, before numba starts its threads,
+    unless the user chose one (NUMBA_THREADING_LAYER or
+    NUMBA_THREADING_LAYER_PRIORITY). Called by :class:`~dem_reference.system.System`
+    for runs on more than one thread: numba takes TBB first when it is installed
+    (Debian's libtbb comes with LIGGGHTS), and on the 2-core machines of this project
+    a TBB parallel region costs far more to start (an empty 10,000-grain region:
+    0.5-0.7 ms with TBB on 2 threads, 3 us with OpenMP; a 3000-grain DEM step 10-50 %
+    slower). The price: GNU OpenMP is not fork-safe, a process forked after it ran
+    is terminated by numba ("fork() called from a process already using GNU
+    OpenMP"); use the spawn start method then. Returns True if the priority was
+    set, False if the user chose or numba's threads run already."""
+    if {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
+        return False
+    try:
+        numba.threading_layer()
+        return False         # started already: too late to choose
+    except ValueError:
+        numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+        return True
+
 
 # status codes of a run (counters[C_STATUS])
 OK, OVERLAP, ESCAPED, NOT_FINITE, NEIGHBOR_OVERFLOW = 0, 1, 2, 3, 4

@@ -60,7 +60,10 @@ class DEMSettings:
         each. Measured on the shared 2-core dev box (bench/bench_dem.py, omp layer,
         half neighbour list): 600 grains 9.4-9.7e6 grain-steps/s on 1 thread,
         10.7-14.5e6 on 2; 3000 grains 7.1-8.6e6 on 1, 11.7-16.6e6 on 2 (far less
-        when the other core is busy); numba's default TBB layer was 5x slower.
+        when the other core is busy); numba's default TBB layer was 5x slower, so
+        a System on more than one thread makes OpenMP numba's first choice unless
+        the user chose a layer (kernels.prefer_openmp; GNU OpenMP is not
+        fork-safe: fork no process after such a run, use spawn).
     """
     dt: float | None = None
     dt_safety: float = 1.0
@@ -304,6 +307,8 @@ class System:
 
     def _threads(self):
         if self.settings.threads is not None:
+            if self.settings.threads > 1:
+                K.prefer_openmp()
             numba.set_num_threads(min(self.settings.threads, numba.config.NUMBA_NUM_THREADS))
 
     def _check_inside(self):
