@@ -687,14 +687,14 @@ def _gather_one(i, NB):
         p = rl[r]
         if p < 0:
             continue
-        p = np.uint64(p)
-        a = pf[p, 7]
-        fx -= pf[p, 0]
-        fy -= pf[p, 1]
-        fz -= pf[p, 2]
-        tx += a * pf[p, 3]
-        ty += a * pf[p, 4]
-        tz += a * pf[p, 5]
+        q = np.uint64(p)
+        a = pf[q, 7]
+        fx -= pf[q, 0]
+        fy -= pf[q, 1]
+        fz -= pf[q, 2]
+        tx += a * pf[q, 3]
+        ty += a * pf[q, 4]
+        tz += a * pf[q, 5]
     return fx, fy, fz, tx, ty, tz
 
 
