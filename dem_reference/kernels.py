@@ -492,7 +492,10 @@ def _pair_forces(P, NB, M, C, hist_dt):
             fz += -fn * sz
             tx += r * (-sz * f1)
             ty += r * (sz * f0)
-        for w in range(2, 6):
+        # side walls and bottom blocks: most grains are far from all four and hold
+        # no spring with them
+        near_side = xi_ < ri or c_width - xi_ < ri or yi_ < ri
+        for w in range(2, 6 if near_side or (wm & 60) != 0 else 2):
             if w == 2:
                 reach = xi_ < ri
             elif w == 3:
@@ -908,10 +911,13 @@ def advance(P, NB, M, C, nsteps, t0, E, counters, acc):
         fb = 0.0
         fba = 0.0
         for i in range(n):
-            if err[i] != 0 and bad < 0:
-                bad = i
-            fb += fbot[i]
-            fba += fbar[i]
+            # adding a zero changes no sum (the sums never hold -0.0): only grains on
+            # the bottom, or with an error, do anything
+            if err[i] != 0 or fbot[i] != 0.0 or fbar[i] != 0.0:
+                if err[i] != 0 and bad < 0:
+                    bad = i
+                fb += fbot[i]
+                fba += fbar[i]
         last = bad >= 0 or s == nsteps - 1
         _gather(P, NB, C, 1 if last else 2, t)
         if bad >= 0:
