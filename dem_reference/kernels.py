@@ -81,6 +81,7 @@ N_COUNTERS = 6
 A_BAR, A_BOTTOM, A_MAXOVL = 0, 1, 2
 N_ACC = 3
 N_WALLS = 6   # front, back, left, right, bottom-left block, bottom-right block
+SIDE_BITS = 0b111100   # wmask bits of the walls 2 .. 5 (all but the plates)
 
 
 class Particles(NamedTuple):
@@ -495,7 +496,7 @@ def _pair_forces(P, NB, M, C, hist_dt):
         # side walls and bottom blocks: most grains are far from all four and hold
         # no spring with them
         near_side = xi_ < ri or c_width - xi_ < ri or yi_ < ri
-        for w in range(2, 6 if near_side or (wm & 60) != 0 else 2):
+        for w in range(2, 6 if near_side or (wm & SIDE_BITS) != 0 else 2):
             if w == 2:
                 reach = xi_ < ri
             elif w == 3:
