@@ -148,3 +148,26 @@ def test_grain_through_a_wall_stops_and_names_it():
         s.step(2)
     assert ei.value.grain == 1
     assert "escaped" in str(ei.value) and "right wall" in str(ei.value)
+
+
+def test_side_wall_spring_is_forgotten_when_the_grain_leaves():
+    """An oblique bounce off the left wall (no gravity, no plates within reach): the
+    tangential spring loads during the contact and is zero, its wall-mask bit clear,
+    once the grain has left, so a later contact starts unloaded (LIGGGHTS history)."""
+    silo = Silo(width=0.05, gap=0.02, height=0.1, orifice=0.01)
+    sc = Scene(silo=silo, grains=2)
+    sc = sc.replace(walls={"hyd": WallProps(0.5, 0.5, 0.5), "hf": WallProps(0.5, 0.5, 0.5)},
+                    species=(sc.soft, dataclasses.replace(sc.hard, youngs_modulus=1e5)))
+    R = sc.soft.radius
+    s = System(sc, [[R + 1e-4, 0.05, 0.01]], [0], vel=[[-0.2, 0.1, 0.0]], gravity=0.0,
+               settings=DEMSettings(dt_safety=0.5))
+    loaded = False
+    for _ in range(2000):
+        s.step(5)
+        if s.P.pos[0, 0] < R:
+            loaded |= bool(np.any(s.P.whist[0, 2] != 0.0))
+        elif loaded:
+            break
+    assert loaded and s.P.pos[0, 0] > R and s.P.vel[0, 0] > 0      # in, loaded, out
+    assert np.all(s.P.whist[0, 2] == 0.0)
+    assert s.P.wmask[0] & (1 << 2) == 0
