@@ -26,7 +26,7 @@ exit codes: 0 ok, 2 bad input (nothing written).
 
 
 def cmd_calibrate(args) -> int:
-    from clogmodel.config import load_scene_file
+    from clogmodel.scenefile import load_scene_file
     from clogmodel.params import default_params
 
     from .data import DataError, experiment_record, load_records, read_clogs_csv, \
@@ -111,7 +111,7 @@ def cmd_tradeoff(args) -> int:
     import shlex
     import sys
 
-    from clogmodel.config import load_scene_file
+    from clogmodel.scenefile import load_scene_file
     from clogmodel.scene import SceneError
 
     from .data import DataError, load_records

@@ -145,7 +145,7 @@ def cmd_validate(args) -> int:
     """Exit 0 when every comparable observable passes, 1 when one fails, 2 bad input."""
     import sys
 
-    from clogmodel.config import load_scene_file
+    from clogmodel.scenefile import load_scene_file
 
     from .data import DataError, load_records
     try:

@@ -11,7 +11,7 @@ from .scene import Scene, Silo, Species, PairProps, WallProps, SceneError, pair_
 from .params import Params, default_params, params_from_dict  # noqa: E402
 from .record import Record, load_record, RecordError  # noqa: E402
 from .model import simulate, simulate_many, simulate_summary, derive_seeds  # noqa: E402
-from .config import load_scene_file, apply_overrides  # noqa: E402
+from .scenefile import load_scene_file, apply_overrides  # noqa: E402
 from . import analysis  # noqa: E402
 
 __all__ = ["Scene", "Silo", "Species", "PairProps", "WallProps", "SceneError", "pair_key",

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from .physics import eq2_ratio
+from .clogs import BLOCKED, FLUSHED, RELEASED, STOP_THRESHOLD
 from .record import Record
 
 __all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs_height",
@@ -23,7 +24,7 @@ __all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs
 def _threshold(record: Record, threshold):
     if threshold is not None:
         return float(threshold)
-    return float(record.meta.get("params", {}).get("analysis", {}).get("stop_threshold", 1.0))
+    return float(record.meta.get("params", {}).get("analysis", {}).get("stop_threshold", STOP_THRESHOLD))
 
 
 def exit_masses(record: Record) -> np.ndarray:
@@ -269,8 +270,8 @@ def summary_arrays(t, masses, t_end, ended_blocked, duration, released, flushed,
     from . import batch as B
     from . import kernel as K
     released = np.asarray(released, bool)
-    ended = np.where(released, K.RELEASED,
-                     np.where(np.asarray(flushed, bool), K.FLUSHED, K.STILL_BLOCKED))
+    ended = np.where(released, RELEASED,
+                     np.where(np.asarray(flushed, bool), FLUSHED, BLOCKED))
     st = np.empty(B.N_STATS)
     B.summary_stats(np.ascontiguousarray(t, float), np.ascontiguousarray(masses, float),
                     float(t_end), bool(ended_blocked), np.ascontiguousarray(duration, float),

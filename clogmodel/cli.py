@@ -82,7 +82,7 @@ def add_scene_args(p: argparse.ArgumentParser, params: bool = True) -> None:
 
 def cmd_run(args) -> int:
     from .analysis import summary
-    from .config import load_scene_file
+    from .scenefile import load_scene_file
     from .model import simulate
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
     out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(

@@ -31,9 +31,8 @@ from .rng import uniform, uniform4
 RUNNING, EMPTY, TIME_LIMIT, BLOCKED = 0, 1, 2, 3
 STATUS_NAMES = {EMPTY: "empty", TIME_LIMIT: "time_limit", BLOCKED: "blocked"}
 
-# how clogs end
-RELEASED, FLUSHED, STILL_BLOCKED = 0, 1, 2
-ENDED_NAMES = ("released", "flushed", "blocked")
+# how clogs end (one home: clogmodel.clogs); BLOCKED above is the run's status
+from .clogs import BLOCKED as STILL_BLOCKED, FLUSHED, RELEASED  # noqa: E402
 
 # integer state slots
 I_OUT, I_CLOGS, I_BULK, I_BULK_HARD, I_RES_N, I_RES_HARD, I_PENDING, I_PEND_ID, \

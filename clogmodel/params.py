@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Mapping
 
-from .scene import SceneError, _check
+from .scene import SceneError, check_value
 
 __all__ = ["Params", "PressureParams", "FlowParams", "BlockingParams", "ReservoirParams",
            "ArchParams", "ReleaseParams", "RunParams", "AnalysisParams", "default_params",
@@ -28,7 +28,7 @@ INF = math.inf
 def _num(obj, section: str, spec: Mapping[str, tuple]) -> None:
     """Validate numeric fields: spec maps name -> (lo, hi, unit, lo_open)."""
     for name, (lo, hi, unit, lo_open) in spec.items():
-        v = _check(f"{section}.{name}", getattr(obj, name), lo, hi, lo_open=lo_open, unit=unit)
+        v = check_value(f"{section}.{name}", getattr(obj, name), lo, hi, lo_open=lo_open, unit=unit)
         object.__setattr__(obj, name, v)
 
 
@@ -157,7 +157,7 @@ class ArchParams:
 
     def __post_init__(self):
         _flag(self, "arch", "enabled")
-        nodes = tuple(float(_check(f"arch.size_nodes[{i}]", v, 0, 100))
+        nodes = tuple(float(check_value(f"arch.size_nodes[{i}]", v, 0, 100))
                       for i, v in enumerate(self.size_nodes))
         if len(nodes) < 1 or any(b <= a for a, b in zip(nodes, nodes[1:])):
             raise SceneError(f"arch.size_nodes = {list(self.size_nodes)}: must be increasing")
@@ -168,7 +168,7 @@ class ArchParams:
             if len(row) != 5:
                 raise SceneError(f"arch.size_weights[{i}] = {list(row)}: needs 5 weights "
                                  "(sizes 2..6)")
-            r = tuple(_check(f"arch.size_weights[{i}][{j}]", w, 0, INF) for j, w in enumerate(row))
+            r = tuple(check_value(f"arch.size_weights[{i}][{j}]", w, 0, INF) for j, w in enumerate(row))
             if sum(r) <= 0:
                 raise SceneError(f"arch.size_weights[{i}]: all zero")
             rows.append(r)

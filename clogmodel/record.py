@@ -46,13 +46,14 @@ import pandas as pd
 __all__ = ["Record", "load_record", "RecordError", "EXIT_COLUMNS", "CLOG_COLUMNS",
            "SERIES_COLUMNS"]
 
+from .clogs import ENDED  # noqa: E402  (re-exported: records name how clogs end)
+
 FORMAT = "clogmodel-record/1"
 EXIT_COLUMNS = ("t", "grain", "species", "hard_near")
 CLOG_COLUMNS = ("start", "end", "duration", "ended", "n_out", "completing", "arch_size",
                 "arch", "arch_hard", "arch_hard_lateral", "shell_size", "shell_hard",
                 "hard_near", "fill_height", "pressure")
 SERIES_COLUMNS = ("t", "grains_left", "fill_height", "pressure")
-ENDED = ("released", "flushed", "blocked")
 
 
 class RecordError(ValueError):

@@ -29,8 +29,8 @@ class SceneError(ValueError):
     """A scene or parameter value outside its allowed range (one line)."""
 
 
-def _check(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False,
-           unit: str = "") -> float:
+def check_value(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False,
+                unit: str = "") -> float:
     """Validate a real number in [lo, hi] (or open ends) and return it as float."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SceneError(f"{name} = {value!r}: must be a number{_unit(unit)}")
@@ -80,11 +80,11 @@ class Species:
         if not isinstance(self.name, str) or not self.name.isidentifier():
             raise SceneError(f"species.name = {self.name!r}: must be a short identifier")
         p = f"species.{self.name}"
-        _set(self, "diameter", _check(f"{p}.diameter", self.diameter, 0, 1, lo_open=True, unit="m"))
-        _set(self, "density", _check(f"{p}.density", self.density, 0, 1e5, lo_open=True, unit="kg/m^3"))
-        _set(self, "youngs_modulus", _check(f"{p}.youngs_modulus", self.youngs_modulus, 0, 1e13,
+        _set(self, "diameter", check_value(f"{p}.diameter", self.diameter, 0, 1, lo_open=True, unit="m"))
+        _set(self, "density", check_value(f"{p}.density", self.density, 0, 1e5, lo_open=True, unit="kg/m^3"))
+        _set(self, "youngs_modulus", check_value(f"{p}.youngs_modulus", self.youngs_modulus, 0, 1e13,
                                             lo_open=True, unit="Pa"))
-        _set(self, "poisson_ratio", _check(f"{p}.poisson_ratio", self.poisson_ratio, 0, 0.5,
+        _set(self, "poisson_ratio", check_value(f"{p}.poisson_ratio", self.poisson_ratio, 0, 0.5,
                                            hi_open=True))
         if not isinstance(self.soft, bool):
             raise SceneError(f"{p}.soft = {self.soft!r}: must be true or false")
@@ -111,8 +111,8 @@ class PairProps:
     friction: float
 
     def validate(self, where: str) -> "PairProps":
-        _check(f"{where}.restitution", self.restitution, 0, 1, lo_open=True)
-        _check(f"{where}.friction", self.friction, 0, 10)
+        check_value(f"{where}.restitution", self.restitution, 0, 1, lo_open=True)
+        check_value(f"{where}.friction", self.friction, 0, 10)
         return self
 
 
@@ -129,9 +129,9 @@ class WallProps:
     restitution: float
 
     def validate(self, where: str) -> "WallProps":
-        _check(f"{where}.friction", self.friction, 0, 10)
-        _check(f"{where}.bottom_friction", self.bottom_friction, 0, 10)
-        _check(f"{where}.restitution", self.restitution, 0, 1, lo_open=True)
+        check_value(f"{where}.friction", self.friction, 0, 10)
+        check_value(f"{where}.bottom_friction", self.bottom_friction, 0, 10)
+        check_value(f"{where}.restitution", self.restitution, 0, 1, lo_open=True)
         return self
 
 
@@ -152,12 +152,12 @@ class Silo:
     gravity: float = 9.81
 
     def __post_init__(self):
-        _set(self, "width", _check("silo.width", self.width, 0, 100, lo_open=True, unit="m"))
-        _set(self, "gap", _check("silo.gap", self.gap, 0, 1, lo_open=True, unit="m"))
-        _set(self, "height", _check("silo.height", self.height, 0, 1000, lo_open=True, unit="m"))
-        _set(self, "orifice", _check("silo.orifice", self.orifice, 0, self.width, lo_open=True,
+        _set(self, "width", check_value("silo.width", self.width, 0, 100, lo_open=True, unit="m"))
+        _set(self, "gap", check_value("silo.gap", self.gap, 0, 1, lo_open=True, unit="m"))
+        _set(self, "height", check_value("silo.height", self.height, 0, 1000, lo_open=True, unit="m"))
+        _set(self, "orifice", check_value("silo.orifice", self.orifice, 0, self.width, lo_open=True,
                                      unit="m"))
-        _set(self, "gravity", _check("silo.gravity", self.gravity, 0, 1000, lo_open=True,
+        _set(self, "gravity", check_value("silo.gravity", self.gravity, 0, 1000, lo_open=True,
                                      unit="m/s^2"))
 
 
@@ -211,13 +211,13 @@ class Scene:
         if sp[0].name == sp[1].name:
             raise SceneError(f"species: the two names must differ, both are {sp[0].name!r}")
         _set(self, "species", sp)
-        _set(self, "x_hf", _check("mixture.x_hf", self.x_hf, 0, 1))
-        _set(self, "packing_fraction", _check("mixture.packing_fraction", self.packing_fraction,
+        _set(self, "x_hf", check_value("mixture.x_hf", self.x_hf, 0, 1))
+        _set(self, "packing_fraction", check_value("mixture.packing_fraction", self.packing_fraction,
                                               0, 1, lo_open=True))
         if self.grains is None:
             if self.fill_height is None:
                 raise SceneError("fill: give fill.grains or fill.height")
-            h = _check("fill.height", self.fill_height, 0, self.silo.height, lo_open=True, unit="m")
+            h = check_value("fill.height", self.fill_height, 0, self.silo.height, lo_open=True, unit="m")
             _set(self, "fill_height", h)
             n = int(round(h / self.height_per_grain))
             if n < 1:

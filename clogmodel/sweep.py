@@ -184,7 +184,7 @@ def load_sweep(path) -> Sweep:
 
 
 def _build(base: dict, point: dict):
-    from .config import build
+    from .scenefile import build
     return build(_merge(base, _dotted_to_nested(point)))
 
 

@@ -97,7 +97,7 @@ def cmd_dem_run(args) -> int:
 
     from clogmodel.analysis import summary
     from clogmodel.cli import print_summary
-    from clogmodel.config import load_scene_file
+    from clogmodel.scenefile import load_scene_file
     from clogmodel.scene import scene_from_dict
 
     from .silo import Packing, Protocol, discharge, fill
@@ -209,7 +209,7 @@ def cmd_dem_show(args) -> int:
 
 
 def cmd_dem_export(args) -> int:
-    from clogmodel.config import load_scene_file
+    from clogmodel.scenefile import load_scene_file
 
     from .liggghts import DeckSettings, write_deck
     from .system import DEMSettings, resolve_dt

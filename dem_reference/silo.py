@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from clogmodel.clogs import BLOCKED, FLUSHED, RELEASED, STOP_THRESHOLD
 from clogmodel.record import Record, make_clogs_frame
-from clogmodel.scene import Scene, SceneError, _check, scene_from_dict
+from clogmodel.scene import Scene, SceneError, check_value, scene_from_dict
 
 from . import kernels as K
 from .arch import find_arch, hard_near
@@ -38,7 +39,6 @@ __all__ = ["Protocol", "Packing", "fill", "discharge", "simulate", "fill_height"
 
 ENGINE = "dem_reference"
 PACKING_FORMAT = "dem_reference-packing/1"
-RELEASED, FLUSHED, BLOCKED = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ class Protocol:
     flush_duration: float = 0.1
     arch_probe: float = 0.5
     sample_interval: float = 0.05
-    stop_threshold: float = 1.0
+    stop_threshold: float = STOP_THRESHOLD
     bar_length: float = 0.04
     settle_speed: float = 5e-3
     settle_time_max: float = 5.0
@@ -84,20 +84,20 @@ class Protocol:
 
     def __post_init__(self):
         p = "protocol"
-        _check(f"{p}.check_interval", self.check_interval, 0, 1e4, lo_open=True, unit="s")
-        _check(f"{p}.flush_remove_radius", self.flush_remove_radius, 0, 1, unit="m")
+        check_value(f"{p}.check_interval", self.check_interval, 0, 1e4, lo_open=True, unit="s")
+        check_value(f"{p}.flush_remove_radius", self.flush_remove_radius, 0, 1, unit="m")
         if self.flush_radius is not None:
-            _check(f"{p}.flush_radius", self.flush_radius, 0, 1, unit="m")
-        _check(f"{p}.flush_speed", self.flush_speed, 0, 100, unit="m/s")
-        _check(f"{p}.flush_rate", self.flush_rate, 0, 1e5, unit="1/s")
-        _check(f"{p}.flush_duration", self.flush_duration, 0, 1e3, unit="s")
-        _check(f"{p}.arch_probe", self.arch_probe, 0, 1e4, lo_open=True, unit="s")
-        _check(f"{p}.sample_interval", self.sample_interval, 0, 10, lo_open=True, unit="s")
-        _check(f"{p}.stop_threshold", self.stop_threshold, 0, 1e4, lo_open=True, unit="s")
-        _check(f"{p}.bar_length", self.bar_length, 0, 100, lo_open=True, unit="m")
-        _check(f"{p}.settle_speed", self.settle_speed, 0, 10, lo_open=True, unit="m/s")
-        _check(f"{p}.settle_time_max", self.settle_time_max, 0, 1e4, lo_open=True, unit="s")
-        _check(f"{p}.fill_drag", self.fill_drag, 0, 1e4, unit="1/s")
+            check_value(f"{p}.flush_radius", self.flush_radius, 0, 1, unit="m")
+        check_value(f"{p}.flush_speed", self.flush_speed, 0, 100, unit="m/s")
+        check_value(f"{p}.flush_rate", self.flush_rate, 0, 1e5, unit="1/s")
+        check_value(f"{p}.flush_duration", self.flush_duration, 0, 1e3, unit="s")
+        check_value(f"{p}.arch_probe", self.arch_probe, 0, 1e4, lo_open=True, unit="s")
+        check_value(f"{p}.sample_interval", self.sample_interval, 0, 10, lo_open=True, unit="s")
+        check_value(f"{p}.stop_threshold", self.stop_threshold, 0, 1e4, lo_open=True, unit="s")
+        check_value(f"{p}.bar_length", self.bar_length, 0, 100, lo_open=True, unit="m")
+        check_value(f"{p}.settle_speed", self.settle_speed, 0, 10, lo_open=True, unit="m/s")
+        check_value(f"{p}.settle_time_max", self.settle_time_max, 0, 1e4, lo_open=True, unit="s")
+        check_value(f"{p}.fill_drag", self.fill_drag, 0, 1e4, unit="1/s")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -288,7 +288,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     Raises :class:`~dem_reference.system.DEMError` if the run goes unphysical."""
     t_wall = time.perf_counter()
     seed = _check_seed(seed)
-    duration = _check("duration", duration, 0, 1e6, lo_open=True, unit="s")
+    duration = check_value("duration", duration, 0, 1e6, lo_open=True, unit="s")
     if packing is None:
         packing = fill(scene, seed, settings, protocol, progress)
     else:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from clogmodel.scene import Scene, SceneError, _check
+from clogmodel.scene import Scene, SceneError, check_value
 
 from . import kernels as K
 from .contact import (damping_beta, effective_shear, effective_youngs, hertz_contact_time,
@@ -79,18 +79,18 @@ class DEMSettings:
     def __post_init__(self):
         f = "dem"
         if self.dt is not None:
-            _check(f"{f}.dt", self.dt, 0, 1, lo_open=True, unit="s")
-        _check(f"{f}.dt_safety", self.dt_safety, 0, 1, lo_open=True)
-        _check(f"{f}.impact_speed", self.impact_speed, 0, 1e3, lo_open=True, unit="m/s")
-        _check(f"{f}.rayleigh_fraction", self.rayleigh_fraction, 0, 1, lo_open=True)
-        _check(f"{f}.collision_steps", self.collision_steps, 5, 1e6)
+            check_value(f"{f}.dt", self.dt, 0, 1, lo_open=True, unit="s")
+        check_value(f"{f}.dt_safety", self.dt_safety, 0, 1, lo_open=True)
+        check_value(f"{f}.impact_speed", self.impact_speed, 0, 1e3, lo_open=True, unit="m/s")
+        check_value(f"{f}.rayleigh_fraction", self.rayleigh_fraction, 0, 1, lo_open=True)
+        check_value(f"{f}.collision_steps", self.collision_steps, 5, 1e6)
         if self.skin is not None:
-            _check(f"{f}.skin", self.skin, 0, 1, lo_open=True, unit="m")
+            check_value(f"{f}.skin", self.skin, 0, 1, lo_open=True, unit="m")
         if not isinstance(self.max_neighbors, int) or not 4 <= self.max_neighbors <= 1000:
             raise DEMSettingsError(f"dem.max_neighbors = {self.max_neighbors!r}: must be an "
                                    "integer in [4, 1000]")
-        _check(f"{f}.max_overlap", self.max_overlap, 0, 1, lo_open=True)
-        _check(f"{f}.v_moving", self.v_moving, 0, 1e3, lo_open=True, unit="m/s")
+        check_value(f"{f}.max_overlap", self.max_overlap, 0, 1, lo_open=True)
+        check_value(f"{f}.v_moving", self.v_moving, 0, 1e3, lo_open=True, unit="m/s")
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
             raise DEMSettingsError(f"dem.threads = {self.threads!r}: must be a positive integer")
 
@@ -236,7 +236,7 @@ class System:
         self.d = d
         skin = settings.skin if settings.skin is not None else 0.2 * d
         silo = scene.silo
-        g = silo.gravity if gravity is None else _check("gravity", gravity, 0, 1000,
+        g = silo.gravity if gravity is None else check_value("gravity", gravity, 0, 1000,
                                                          unit="m/s^2")
         cell = 2.0 * rad.max() + skin
         y0 = -2.0 * d

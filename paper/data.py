@@ -17,7 +17,8 @@ import numpy as np
 import pandas as pd
 
 from clogmodel import Scene, Silo, analysis as A, default_params, derive_seeds, simulate_many
-from clogmodel.config import load_scene_file
+from clogmodel.clogs import STOP_THRESHOLD
+from clogmodel.scenefile import load_scene_file
 
 __all__ = ["Settings", "produce", "dem_sources", "ORIFICES", "MIXTURES"]
 
@@ -218,7 +219,7 @@ def _passing(r, ser) -> pd.DataFrame:
     [m] at the second exit of each pair."""
     dt = A.passing_times(r)
     t = r.exits["t"].to_numpy()
-    thr = float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold", 1.0))
+    thr = float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold", STOP_THRESHOLD))
     keep = np.diff(t) < thr
     h = (np.interp(t[1:], ser["t"], ser["fill_height"]) if len(ser)
          else np.full(t.size - 1, np.nan))[keep] if t.size > 1 else np.zeros(0)

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from clogmodel import Scene, SceneError, Silo, Species, pair_key
-from clogmodel.config import apply_overrides, build, load_scene_file
+from clogmodel.scenefile import apply_overrides, build, load_scene_file
 from clogmodel.scene import scene_from_dict
 
 
