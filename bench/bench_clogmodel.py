@@ -60,7 +60,7 @@ def kernel_rate(scene, params, threads: int) -> float:
     from clogmodel import kernel as K
     from clogmodel.rng import seed_state
 
-    preps = [M._Prepared(scene, params, True) for _ in range(threads)]
+    preps = [M.Prepared(scene, params, True) for _ in range(threads)]
 
     def run(i, box):
         prep = preps[i]

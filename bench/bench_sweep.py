@@ -53,7 +53,7 @@ def main():
     kernel_total = 0.0
     for i, p in enumerate(points):
         scene, params = _build({}, p)
-        prep = M._Prepared(scene, params, True)
+        prep = M.Prepared(scene, params, True)
         if prep.no_flow:
             continue
         buf = M._new_buffers(prep.kparams, prep.kparams.n_grains, 1 << 16)

@@ -419,7 +419,7 @@ def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
         return res
     X = hard / grains
     lo, hi = analysis.binomial_ci(hard, grains)
-    from clogmodel.physics import eq2_ratio
+    from clogmodel.laws import eq2_ratio
     r = float(eq2_ratio(X, x))
     ci = (float(eq2_ratio(lo, x)), float(eq2_ratio(hi, x)))
     se = (ci[1] - ci[0]) / (2 * Z) if all(map(math.isfinite, ci)) else math.nan

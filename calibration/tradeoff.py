@@ -34,9 +34,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from clogmodel import Params, Record, Scene, analysis as A, default_params, derive_seeds
-from clogmodel import simulate
+from clogmodel import Params, Record, Scene, analysis as A, default_params
+from clogmodel.engines import engine
 from clogmodel.physics import flow_rate
+from clogmodel.seeds import derive_seeds
 
 __all__ = ["LEVELS", "level_params", "tradeoff", "pick_level", "OBSERVABLES"]
 
@@ -163,6 +164,7 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     """One row per level: wall time per discharge [s] and each observable's error
     (``err_*``) with its standard error (``se_*``) against the reference."""
     from tqdm.auto import tqdm
+    simulate = engine("clogmodel").simulate
     full = full or default_params()
     ref_seeds = derive_seeds(seed, runs)
     ref_note = "records given"

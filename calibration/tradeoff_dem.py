@@ -57,13 +57,13 @@ def dem_level_scene(level: str, scene: Scene) -> tuple[Scene, float]:
 def _one(args):
     import time
 
-    from dem_reference.silo import discharge
-    from dem_reference.system import DEMSettings
-    level, scene_d, seed, duration = args
+    from clogmodel.engines import engine
     from clogmodel.scene import scene_from_dict
+    level, scene_d, seed, duration = args
     scene, safety = dem_level_scene(level, scene_from_dict(scene_d))
     t = time.perf_counter()
-    rec = discharge(scene, seed=seed, duration=duration, settings=DEMSettings(dt_safety=safety))
+    rec = engine("dem_reference").simulate(scene, seed=seed, duration=duration,
+                                           dt_safety=safety)
     wall = time.perf_counter() - t
     s = A.summary(rec)
     out = max(s["grains_out"], 1)

@@ -21,9 +21,10 @@ import numpy as np
 from scipy import stats
 
 from clogmodel import analysis
-from clogmodel.model import derive_seeds, simulate
+from clogmodel.engines import engine
 from clogmodel.params import Params
 from clogmodel.record import Record
+from clogmodel.seeds import derive_seeds
 
 __all__ = ["validate", "model_runs", "compare", "plot_overlays"]
 
@@ -42,7 +43,9 @@ def _durations(recs):
 
 def model_runs(records: list[Record], params: Params, n_seeds: int = 5,
                seed: int = 0) -> list[Record]:
-    """The model on each record's scene, n_seeds seeds each (derived from seed)."""
+    """The reduced model (the ``clogmodel`` engine of :mod:`clogmodel.engines`) on each
+    record's scene, n_seeds seeds each (derived from seed)."""
+    simulate = engine("clogmodel").simulate
     sims = []
     for i, r in enumerate(records):
         for s in derive_seeds(seed + i, n_seeds):

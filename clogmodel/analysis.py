@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pandas as pd
 
-from .physics import eq2_ratio
 from .clogs import BLOCKED, FLUSHED, RELEASED, STOP_THRESHOLD
+from .laws import eq2_ratio
 from .record import Record
 
 __all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs_height",
@@ -180,7 +180,7 @@ def binomial_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
         return (math.nan, math.nan)
     from statistics import NormalDist
 
-    from .batch import wilson
+    from .stats import wilson
     lo, hi = wilson(float(k), float(n), NormalDist().inv_cdf(0.5 + level / 2))
     return (float(lo), float(hi))
 
@@ -265,24 +265,23 @@ def summary_arrays(t, masses, t_end, ended_blocked, duration, released, flushed,
                    arch_hard, x_hf, thr) -> dict:
     """The statistics of :func:`summary` from plain arrays (exit times [s] and masses
     [kg]; per clog: duration [s], released/flushed flags, arch size, hard grains in
-    it). The sums come from :func:`clogmodel.batch.summary_stats`, the jitted reduction
+    it). The sums come from :func:`clogmodel.stats.summary_stats`, the jitted reduction
     the model's batch path runs too, so both paths give the same numbers."""
-    from . import batch as B
-    from . import kernel as K
+    from . import stats as S
     released = np.asarray(released, bool)
     ended = np.where(released, RELEASED,
                      np.where(np.asarray(flushed, bool), FLUSHED, BLOCKED))
-    st = np.empty(B.N_STATS)
-    B.summary_stats(np.ascontiguousarray(t, float), np.ascontiguousarray(masses, float),
+    st = np.empty(S.N_STATS)
+    S.summary_stats(np.ascontiguousarray(t, float), np.ascontiguousarray(masses, float),
                     float(t_end), bool(ended_blocked), np.ascontiguousarray(duration, float),
                     ended.astype(np.int64), np.asarray(arch_size, np.int64),
                     np.asarray(arch_hard, np.int64), float(thr), st)
-    return row_from_columns(B.finish(st, x_hf), 0)
+    return row_from_columns(S.finish(st, x_hf), 0)
 
 
 def row_from_columns(cols: dict, i: int) -> dict:
     """One run's summary dict (the layout of :func:`summary`) from the column arrays
-    of :func:`clogmodel.batch.finish`."""
+    of :func:`clogmodel.stats.finish`."""
     return {
         "clogs": int(cols["clogs"][i]),
         "released_share": float(cols["released_share"][i]),

@@ -1,8 +1,8 @@
 """The Python face of the reduced model: validate, tabulate, run the kernel, pack the record.
 
->>> from clogmodel import Scene, simulate
+>>> from clogmodel import Scene, analysis, simulate
 >>> rec = simulate(Scene(), seed=1)          # the paper's 10 % mixture, D = 11 mm
->>> rec.summary()["mean_avalanche"]          # grains per avalanche (stops >= 1 s)
+>>> analysis.summary(rec)["mean_avalanche"]   # grains per avalanche (stops >= 1 s)
 """
 from __future__ import annotations
 
@@ -23,6 +23,8 @@ from .params import Params, default_params
 from .record import Record, empty_tables, make_clogs_frame
 from .rng import seed_state
 from .scene import Scene, SceneError
+from .seeds import check_seed, derive_seeds
+from .stats import N_STATS, finish
 
 __all__ = ["simulate", "simulate_many", "simulate_summary", "derive_seeds", "MAX_TABLE_BINS"]
 
@@ -54,20 +56,7 @@ def passing_quantiles(sigma: float) -> np.ndarray:
     return q
 
 
-def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SceneError(f"seed = {seed!r}: must be a non-negative integer")
-    return int(seed)
-
-
-def derive_seeds(seed: int, n: int) -> list[int]:
-    """n independent child seeds of ``seed`` (reproducible, order-independent)."""
-    seed = _check_seed(seed)
-    return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1))
-            for c in np.random.SeedSequence(seed).spawn(n)]
-
-
-class _Prepared:
+class Prepared:
     """Everything the kernel needs for one (scene, params), computed once."""
 
     def __init__(self, scene: Scene, params: Params, record_exits: bool):
@@ -122,7 +111,7 @@ class _Prepared:
         self.masses = np.array([s.mass for s in scene.species])
 
 
-def _run_kernel(prep: _Prepared, seed: int):
+def _run_kernel(prep: Prepared, seed: int):
     k = prep.kparams
     N = k.n_grains
     state = K.new_state(seed_state(seed), prep.reservoir_size)
@@ -167,9 +156,9 @@ def simulate(scene: Scene | None = None, params: Params | None = None, seed: int
     """
     scene = Scene() if scene is None else scene
     params = default_params() if params is None else params
-    seed = _check_seed(seed)
+    seed = check_seed(seed)
     t0 = time.perf_counter()
-    prep = _Prepared(scene, params, record_exits)
+    prep = Prepared(scene, params, record_exits)
     names = [s.name for s in scene.species]
     if prep.no_flow:
         exits, clogs, series = empty_tables(names)
@@ -208,15 +197,15 @@ def simulate_summary(scene: Scene | None = None, params: Params | None = None,
     scene = Scene() if scene is None else scene
     params = default_params() if params is None else params
     t0 = time.perf_counter()
-    return summary_prepared(_Prepared(scene, params, True), seed, t0)
+    return summary_prepared(Prepared(scene, params, True), seed, t0)
 
 
-def summary_prepared(prep: "_Prepared", seed: int, t0: float | None = None) -> dict:
+def summary_prepared(prep: "Prepared", seed: int, t0: float | None = None) -> dict:
     """:func:`simulate_summary` for an already prepared (scene, params): sweeps reuse
     one preparation for every repetition of a point."""
     from .analysis import summary_arrays
     t0 = time.perf_counter() if t0 is None else t0
-    seed = _check_seed(seed)
+    seed = check_seed(seed)
     scene, params = prep.scene, prep.params
     base = {"engine": ENGINE, "seed": seed, "grains": scene.grains}
     thr = params.analysis.stop_threshold
@@ -243,7 +232,7 @@ def summary_prepared(prep: "_Prepared", seed: int, t0: float | None = None) -> d
     return out
 
 
-def summaries_prepared(prep: "_Prepared", seeds: Sequence[int]) -> list[dict]:
+def summaries_prepared(prep: "Prepared", seeds: Sequence[int]) -> list[dict]:
     """:func:`summary_prepared` for many seeds of one (scene, params) in one jitted,
     nogil call (:func:`clogmodel.batch.discharge_batch`): the sweep's inner loop.
     Same values as one :func:`summary_prepared` per seed; ``wall_time`` is the batch's
@@ -251,7 +240,7 @@ def summaries_prepared(prep: "_Prepared", seeds: Sequence[int]) -> list[dict]:
     from . import batch as B
     from .analysis import row_from_columns
     t0 = time.perf_counter()
-    seeds = [_check_seed(s) for s in seeds]
+    seeds = [check_seed(s) for s in seeds]
     if not prep.record_exits:
         raise ValueError("summaries_prepared needs a preparation with record_exits=True "
                          "(the statistics are computed from the exits)")
@@ -266,7 +255,7 @@ def summaries_prepared(prep: "_Prepared", seeds: Sequence[int]) -> list[dict]:
     res = np.empty((len(seeds), B.N_BATCH))
     B.discharge_batch(k, prep.tables, rngs, state, buf, prep.masses,
                       float(prep.params.analysis.stop_threshold), res)
-    cols = B.finish(res[:, :B.N_STATS], prep.scene.x_hf)
+    cols = finish(res[:, :N_STATS], prep.scene.x_hf)
     wall = (time.perf_counter() - t0) / len(seeds)
     base = {"engine": ENGINE, "grains": prep.scene.grains}
     rows = []
@@ -284,7 +273,7 @@ def summaries_prepared(prep: "_Prepared", seeds: Sequence[int]) -> list[dict]:
     return rows
 
 
-def _meta(prep: _Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict:
+def _meta(prep: Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict:
     return {
         "engine": ENGINE, "version": _version(), "seed": seed,
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -310,7 +299,7 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
         ``clogmodel.analysis.summary``) so that only the reduced values are kept.
     summary_only: return :func:`simulate_summary` dicts (no records built; fastest).
     """
-    seeds = [_check_seed(s) for s in seeds]
+    seeds = [check_seed(s) for s in seeds]
     n = len(seeds)
     if scenes is None or isinstance(scenes, Scene):
         scenes = [scenes or Scene()] * n
@@ -340,7 +329,7 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
 
         def batch(be):
             j, e = be
-            return summaries_prepared(_Prepared(scenes[j], params[j], True), seeds[j:e])
+            return summaries_prepared(Prepared(scenes[j], params[j], True), seeds[j:e])
 
         out: list = []
         with ThreadPoolExecutor(max_workers=workers) as pool, \

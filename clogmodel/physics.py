@@ -1,15 +1,15 @@
-"""The constitutive laws of the reduced model, as plain vectorised functions.
-
-Each takes the Scene and the relevant parameter section and returns SI values; the
-model tabulates them over the fill so that the kernel never evaluates them.
+"""The reduced model's laws on a Scene: each takes the Scene and the relevant parameter
+section and returns SI values; the model tabulates them over the fill so that the
+kernel never evaluates them. The laws themselves (Beverloo, Janssen, Eq. 1, Eq. 2)
+have their one home in :mod:`clogmodel.laws`; this module applies them.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import vectorize
-
+from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, janssen_pressure, \
+    mixture_screening_length
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
@@ -25,8 +25,8 @@ def fill_height(scene: Scene, grains_left) -> np.ndarray:
 
 def screening_length(scene: Scene, pp: PressureParams) -> float:
     """Janssen screening length L [m] of the mixture."""
-    x = scene.x_hf
-    return 1.0 / ((1.0 - x) / pp.screening_length_soft + x / pp.screening_length_hard)
+    return mixture_screening_length(scene.x_hf, pp.screening_length_soft,
+                                    pp.screening_length_hard)
 
 
 def orifice_pressure(scene: Scene, pp: PressureParams, h) -> np.ndarray:
@@ -38,8 +38,7 @@ def orifice_pressure(scene: Scene, pp: PressureParams, h) -> np.ndarray:
         return np.zeros_like(h)
     if pp.model == "hydrostatic":
         return rho_g * h
-    L = screening_length(scene, pp)
-    return rho_g * L * -np.expm1(-h / L)
+    return janssen_pressure(rho_g, screening_length(scene, pp), h)
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
@@ -54,9 +53,8 @@ def flow_rate(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
     """2D Beverloo mass flow rate W = C rho0 phi gap sqrt(g) (D - k d)^1.5 [kg/s];
     zero when D <= k d."""
     s = scene.silo
-    open_w = max(s.orifice - fp.beverloo_k * scene.diameter, 0.0)
-    return (beverloo_c(scene, fp, pressure) * scene.areal_density * math.sqrt(s.gravity)
-            * open_w ** 1.5)
+    return beverloo_rate(beverloo_c(scene, fp, pressure), scene.areal_density, s.gravity,
+                         s.orifice, fp.beverloo_k * scene.diameter)
 
 
 def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
@@ -86,25 +84,6 @@ def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
 def p_hard(scene: Scene, bp: BlockingParams) -> float:
     """Probability that a hard grain completes a blocking arch [-] (no pressure law)."""
     return min(bp.p_hf_ref * _orifice_factor(scene, bp), 1.0)
-
-
-def eq1_hard_fraction(x_hf, p_hf, p_hyd):
-    """Eq. 1: share of hard grains among arch-completing grains,
-    X = x p_hf / (x p_hf + (1 - x) p_hyd)."""
-    x = np.asarray(x_hf, float)
-    num = x * p_hf
-    den = num + (1 - x) * np.asarray(p_hyd, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, num / np.where(den > 0, den, 1.0), x)
-
-
-@vectorize(["float64(float64, float64)"], cache=True)
-def eq2_ratio(X_hf, x_hf):
-    """Eq. 2: p_hf/p_hyd = X (1 - x) / (x (1 - X)); nan where undefined (x outside
-    (0, 1), X = 1, or nan). A ufunc: scalars or arrays, also inside jitted code."""
-    if 0.0 < x_hf < 1.0 and X_hf < 1.0:
-        return X_hf * (1.0 - x_hf) / (x_hf * (1.0 - X_hf))
-    return math.nan
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:

@@ -132,8 +132,9 @@ def load_sweep(path) -> Sweep:
     if not isinstance(reps, int) or reps < 1:
         raise SceneError(f"sweep.repetitions = {reps!r}: must be a positive integer")
     engine = s.get("engine", "clogmodel")
-    if engine not in ENGINES:
-        raise SceneError(f"sweep.engine = {engine!r}: one of {', '.join(ENGINES)}")
+    from .engines import engine_names
+    if engine not in engine_names():
+        raise SceneError(f"sweep.engine = {engine!r}: one of {', '.join(engine_names())}")
     duration = s.get("duration", 10.0)
     if isinstance(duration, bool) or not isinstance(duration, (int, float)) or duration <= 0:
         raise SceneError(f"sweep.duration = {duration!r}: must be > 0 [s]")
@@ -188,29 +189,27 @@ def _build(base: dict, point: dict):
     return build(_merge(base, _dotted_to_nested(point)))
 
 
-ENGINES = ("clogmodel", "dem_reference")
-
-
 def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: float = 10.0,
                records_dir: str | None = None, checkpoint_every: float = 1.0) -> list[dict]:
     """Run a chunk of (point index, point, repetition, seed) tasks; one row each. The
     reduced model runs each point's repetitions in one batch call
-    (:func:`clogmodel.model.summaries_prepared`: one preparation, one nogil kernel call)."""
-    from .model import _Prepared, summaries_prepared
+    (:func:`clogmodel.model.summaries_prepared`: one preparation, one nogil kernel call);
+    another engine (from the :mod:`clogmodel.engines` registry) one run per task."""
+    from .model import Prepared, summaries_prepared
     rows = []
     j = 0
     while j < len(tasks):
         i, point = tasks[j][0], tasks[j][1]
-        if engine == "dem_reference":
+        if engine != "clogmodel":
             group = tasks[j:j + 1]
-            sums = [_dem_point(base, point, i, group[0][2], group[0][3], duration,
-                               records_dir, checkpoint_every)]
+            sums = [_engine_point(engine, base, point, i, group[0][2], group[0][3], duration,
+                                  records_dir, checkpoint_every)]
         else:
             e = j
             while e < len(tasks) and tasks[e][0] == i:
                 e += 1
             group = tasks[j:e]
-            sums = summaries_prepared(_Prepared(*_build(base, point), True),
+            sums = summaries_prepared(Prepared(*_build(base, point), True),
                                       [t[3] for t in group])
         key = json.dumps(point, sort_keys=True)
         for (_, _, rep, seed), s in zip(group, sums):
@@ -222,35 +221,28 @@ def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: flo
     return rows
 
 
-def _dem_point(base, point, i, rep, seed, duration, records_dir, checkpoint_every=1.0):
-    """One DEM run of a sweep. With a records directory it checkpoints every
-    ``checkpoint_every`` simulated seconds beside its record, so a run whose worker was
-    lost continues from its last checkpoint when the sweep is run again."""
-    from dem_reference.silo import Packing, discharge, fill
-
+def _engine_point(engine, base, point, i, rep, seed, duration, records_dir,
+                  checkpoint_every=1.0):
+    """One run of a slow engine (the DEM) in a sweep. With a records directory it runs
+    resumably (its state beside its record, a checkpoint every ``checkpoint_every``
+    simulated seconds), so a run whose worker was lost continues from its last
+    checkpoint when the sweep is run again; its record is kept in
+    ``records_dir/<point>-<repetition>``."""
     from .analysis import summary
+    from .engines import engine as get_engine
+    from .record import load_record
+    eng = get_engine(engine)
     scene = _build(base, point)[0]
     if not records_dir:
-        return summary(discharge(scene, seed=seed, duration=duration))
+        return summary(eng.simulate(scene, seed=seed, duration=duration))
     name = f"{i:05d}-{rep:03d}"
     done = Path(records_dir) / name
     if (done / "record.json").exists():  # finished, but killed before its row was written
-        from .record import load_record
         return summary(load_record(done))
     stage = Path(records_dir) / f".{name}.run"
-    stage.mkdir(parents=True, exist_ok=True)
-    pk_path = stage / "packing.npz"
-    if pk_path.exists():
-        packing = Packing.load(pk_path)
-    else:
-        packing = fill(scene, seed)
-        packing.save(stage / ".packing.tmp.npz")
-        os.replace(stage / ".packing.tmp.npz", pk_path)
-    rec = discharge(scene, seed=seed, duration=duration, packing=packing,
-                    checkpoint=stage / "checkpoint.npz", checkpoint_every=checkpoint_every)
-    rec.save(Path(records_dir) / name)
-    import shutil
-    shutil.rmtree(stage, ignore_errors=True)
+    rec = eng.simulate_resumable(scene, seed, duration, stage, checkpoint_every)
+    rec.save(done)
+    eng.discard(stage)
     return summary(rec)
 
 

@@ -8,7 +8,8 @@ from scipy import stats
 
 from clogmodel import Scene, Silo, analysis as A, simulate, simulate_many
 from clogmodel import model as M
-from clogmodel.physics import eq1_hard_fraction, mean_passing_time
+from clogmodel.laws import eq1_hard_fraction
+from clogmodel.physics import mean_passing_time
 
 
 def one_species(p, grains, bare_params, **scene_kw):
@@ -123,12 +124,12 @@ def test_buffer_growth_resumes_exactly(monkeypatch):
     """A clog buffer that fills up is grown and the kernel resumes from its state:
     the record is the same as with a large buffer."""
     ref = simulate(Scene(grains=4000), seed=9)
-    real_init = M._Prepared.__init__
+    real_init = M.Prepared.__init__
 
     def tiny(self, *a, **k):
         real_init(self, *a, **k)
         self.clog_capacity = 1
-    monkeypatch.setattr(M._Prepared, "__init__", tiny)
+    monkeypatch.setattr(M.Prepared, "__init__", tiny)
     grown = simulate(Scene(grains=4000), seed=9)
     pd.testing.assert_frame_equal(ref.exits, grown.exits)
     pd.testing.assert_frame_equal(ref.clogs, grown.clogs)
@@ -220,7 +221,7 @@ def test_batch_summaries_equal_one_by_one(kw):
     clog buffer overflows and is rerun with growing buffers."""
     from clogmodel import default_params
     from clogmodel import model as M
-    prep = M._Prepared(Scene(grains=3000, **kw), default_params(), True)
+    prep = M.Prepared(Scene(grains=3000, **kw), default_params(), True)
     seeds = [3, 1, 4, 1, 5]
     one = [M.summary_prepared(prep, s) for s in seeds]
     prep.clog_capacity = 3  # forces the overflow path for every run that clogs > 3 times
@@ -269,7 +270,7 @@ def _naive_stats(t, m, t_end, blocked, duration, ended, size, hard, thr):
 def test_summary_stats_against_naive_reduction():
     """The jitted reduction behind every summary against the obvious numpy code, on
     random exit sequences with stops and clogs of every outcome (and empty ones)."""
-    from clogmodel import batch as B
+    from clogmodel import stats as B
     rng = np.random.default_rng(11)
     for case in range(300):
         n = int(rng.integers(0, 60))

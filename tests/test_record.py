@@ -85,7 +85,7 @@ def test_avalanches_and_trimming_by_hand():
 
 
 def test_eq2_inverts_eq1():
-    from clogmodel.physics import eq1_hard_fraction, eq2_ratio
+    from clogmodel.laws import eq1_hard_fraction, eq2_ratio
     for x in (0.05, 0.1, 0.5):
         for r in (0.5, 2.2, 10):
             X = eq1_hard_fraction(x, r * 0.01, 0.01)

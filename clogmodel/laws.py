@@ -1,0 +1,56 @@
+"""The paper's laws as pure functions of numbers: each has its one home here, and the
+reduced model, calibration and the paper import them. Imports nothing of ours.
+
+SI units: lengths [m], pressures [Pa], areal densities [kg/m^2], gravity [m/s^2],
+mass flow rates [kg/s]. Every function takes scalars or numpy arrays.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import vectorize
+
+__all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length",
+           "eq1_hard_fraction", "eq2_ratio"]
+
+
+def beverloo_rate(C, areal_density, gravity, orifice, k_d):
+    """2D Beverloo mass flow rate W = C rho0 phi gap sqrt(g) (D - k d)^{3/2} [kg/s].
+
+    C: Beverloo constant [-]; areal_density: rho0 phi gap [kg/m^2]; gravity [m/s^2];
+    orifice: D [m]; k_d: the empty annulus k d [m]. Zero where D <= k d."""
+    open_w = np.maximum(np.asarray(orifice, float) - k_d, 0.0)
+    return C * areal_density * np.sqrt(gravity) * open_w ** 1.5
+
+
+def janssen_pressure(rho_g, L, h):
+    """Janssen pressure at the bottom of a column of height h [m]:
+    P = rho0 phi g L (1 - exp(-h/L)) [Pa], with rho_g = rho0 phi g [Pa/m] and
+    the screening length L [m] (P -> rho_g h for L -> inf)."""
+    return rho_g * L * -np.expm1(-np.asarray(h, float) / L)
+
+
+def mixture_screening_length(x_hf, L_soft, L_hard):
+    """Screening length of a mixture with hard fraction x_hf [-]:
+    1/L = (1 - x)/L_soft + x/L_hard [m]."""
+    return 1.0 / ((1.0 - x_hf) / L_soft + x_hf / L_hard)
+
+
+def eq1_hard_fraction(x_hf, p_hf, p_hyd):
+    """Eq. 1: share of hard grains among arch-completing grains,
+    X = x p_hf / (x p_hf + (1 - x) p_hyd) [-] (x where the denominator vanishes)."""
+    x = np.asarray(x_hf, float)
+    num = x * p_hf
+    den = num + (1 - x) * np.asarray(p_hyd, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), x)
+
+
+@vectorize(["float64(float64, float64)"], cache=True)
+def eq2_ratio(X_hf, x_hf):
+    """Eq. 2: p_hf/p_hyd = X (1 - x) / (x (1 - X)) [-]; nan where undefined (x outside
+    (0, 1), X = 1, or nan). A ufunc: scalars or arrays, also inside jitted code."""
+    if 0.0 < x_hf < 1.0 and X_hf < 1.0:
+        return X_hf * (1.0 - x_hf) / (x_hf * (1.0 - X_hf))
+    return math.nan

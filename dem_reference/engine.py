@@ -1,0 +1,55 @@
+"""The DEM as an engine of the ``clogsim.engines`` registry (:mod:`clogmodel.engines`):
+what sweeps and the speed/accuracy trade call, without naming this package.
+
+SI units: durations and intervals [s] simulated.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from clogmodel.record import Record
+from clogmodel.scene import Scene
+
+__all__ = ["simulate", "simulate_resumable", "discard"]
+
+
+def simulate(scene: Scene, params=None, seed: int = 0, *, duration: float = 10.0,
+             dt_safety: float = 1.0) -> Record:
+    """Fill ``scene`` with fill seed ``seed`` and discharge it for ``duration`` [s]
+    with the paper's protocol. ``params``: the reduced model's parameters, of which
+    the DEM reads only ``analysis.stop_threshold`` [s] (None: the paper's 1 s).
+    ``dt_safety``: the time step as a fraction of the stable limit (<= 1)."""
+    from .silo import Protocol, discharge
+    from .system import DEMSettings
+    protocol = Protocol() if params is None else Protocol(
+        stop_threshold=params.analysis.stop_threshold)
+    return discharge(scene, seed=seed, duration=duration, protocol=protocol,
+                     settings=DEMSettings(dt_safety=dt_safety))
+
+
+def simulate_resumable(scene: Scene, seed: int, duration: float, work_dir,
+                       checkpoint_every: float = 1.0) -> Record:
+    """:func:`simulate` keeping its state in ``work_dir``: the settled packing and a
+    checkpoint every ``checkpoint_every`` simulated seconds [s]. Called again after
+    the process was killed at any point, it continues from there and returns the same
+    record bit for bit. The caller removes ``work_dir`` (:func:`discard`) once it has
+    written the record safely."""
+    from .silo import Packing, discharge, fill
+    stage = Path(work_dir)
+    stage.mkdir(parents=True, exist_ok=True)
+    pk_path = stage / "packing.npz"
+    if pk_path.exists():
+        packing = Packing.load(pk_path)
+    else:
+        packing = fill(scene, seed)
+        packing.save(stage / ".packing.tmp.npz")
+        os.replace(stage / ".packing.tmp.npz", pk_path)
+    return discharge(scene, seed=seed, duration=duration, packing=packing,
+                     checkpoint=stage / "checkpoint.npz", checkpoint_every=checkpoint_every)
+
+
+def discard(work_dir) -> None:
+    """Remove the state of a finished :func:`simulate_resumable` run."""
+    shutil.rmtree(work_dir, ignore_errors=True)
