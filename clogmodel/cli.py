@@ -1,22 +1,18 @@
 """The ``clog`` command line.
 
-``clog run`` simulates one discharge with the reduced model. Other packages of the
-project add their commands through a ``register(subparsers)`` function in their
-``cli`` module (``dem_reference.cli``, ``calibration.cli``).
+``clog run`` simulates one discharge with the reduced model and ``clog sweep`` runs
+many. Other packages add their commands through the ``clogsim.commands`` entry points
+(pyproject.toml; :mod:`clogmodel.engines`): each names a ``register(subparsers)``.
 """
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
-import importlib
 import math
 import sys
 import time
 from pathlib import Path
 
 from .scene import SceneError
-
-PLUGINS = ("dem_reference.cli", "calibration.cli", "paper.report")
 
 RUN_EPILOG = """\
 examples:
@@ -32,9 +28,19 @@ reservoir, arch, release, run, analysis). Values are TOML: 0.012, true, inf, "te
 Units are SI: [m], [s], [kg], [Pa]. See examples/scene.toml for every field.
 
 output: DIR/exits.parquet, clogs.parquet, series.parquet, record.json and
-discharge.png (m(t) raw and with stops >= 1 s trimmed, clogs marked).
-exit codes: 0 ok, 2 bad input (nothing written).
+discharge.png (m(t) raw and with stops >= 1 s trimmed, clogs marked), written
+atomically. An existing non-empty DIR is refused; --force replaces a record there,
+never a directory holding anything else. Default DIR: a new runs/<timestamp>.
+exit codes: 0 ok, 2 bad input or an unusable --out (one line; nothing written).
 """
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line: ``clog run: error: ... (clog run --help)``."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message.splitlines()[0] if message else ''} "
+                     f"(see {self.prog} --help)\n")
 
 
 def _fmt(v, spec=".3g"):
@@ -84,9 +90,10 @@ def cmd_run(args) -> int:
     from .analysis import summary
     from .scenefile import load_scene_file
     from .model import simulate
+    from .outdir import check_out_dir, unique_dir
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
-    out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
-        "%Y%m%d-%H%M%S")
+    if args.out:
+        out = check_out_dir(args.out, force=args.force)   # refuse now, not after the run
     t0 = time.perf_counter()
     rec = simulate(scene, params, seed=args.seed)
     wall = time.perf_counter() - t0
@@ -94,10 +101,22 @@ def cmd_run(args) -> int:
     if rec.meta["end_reason"] == "no_flow":
         print(f"no flow: the orifice D = {scene.silo.orifice:g} m is not wider than "
               f"k*d = {params.flow.beverloo_k * scene.diameter:g} m (Beverloo)", file=sys.stderr)
-    rec.save(out)
+    extra = None
     if not args.no_plot:
         from .plot import plot_discharge
-        plot_discharge(rec, out / "discharge.png")
+
+        def extra(tmp):
+            plot_discharge(rec, tmp / "discharge.png")
+    if not args.out:
+        out = unique_dir("runs")   # fresh and empty: two runs in one second get two
+        try:
+            rec.save(out, extra=extra)
+        except BaseException:
+            if out.is_dir() and not any(out.iterdir()):
+                out.rmdir()
+            raise
+    else:
+        rec.save(out, overwrite=args.force, extra=extra)
     print(f"clog run: {scene.grains} grains, x_hf = {scene.x_hf:g}, D = {scene.silo.orifice * 1e3:g}"
           f" mm, seed {args.seed}")
     print_summary(s, wall, out)
@@ -133,7 +152,10 @@ def cmd_sweep(args) -> int:
         raise SceneError("--out DIR is required (the results directory)")
     t0 = time.perf_counter()
     res = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,
-                    progress=not args.quiet)
+                    progress=not args.quiet, force=args.force)
+    if res.attrs.get("nothing_to_do"):
+        print(f"clog sweep: nothing to do: all {sweep.n_runs} runs are in {args.out}/results")
+        return 0
     print(f"clog sweep: {len(res)} runs of {sweep.n_runs} in {args.out}/results "
           f"({time.perf_counter() - t0:.1f} s)")
     return 0
@@ -141,7 +163,7 @@ def cmd_sweep(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="clog", description="Silo discharge and clogging of soft/hard grain mixtures: "
         "a fast reduced-order model, a DEM reference, calibration.")
     parser.add_argument("--version", action="version", version=f"clog {__version__}")
@@ -152,7 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
                          epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_scene_args(run)
     run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    run.add_argument("--out", metavar="DIR", help="record directory (default runs/<timestamp>)")
+    run.add_argument("--out", metavar="DIR", help="record directory (default: a new "
+                     "runs/<timestamp>); an existing non-empty one is refused")
+    run.add_argument("--force", action="store_true",
+                     help="replace a record in --out (never a directory holding other files)")
     run.add_argument("--no-plot", action="store_true", help="skip discharge.png")
     run.set_defaults(func=cmd_run)
     sw = sub.add_parser("sweep", help="many discharges over a grid of parameters",
@@ -161,20 +186,44 @@ def build_parser() -> argparse.ArgumentParser:
                         epilog=SWEEP_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     sw.add_argument("sweep", metavar="SWEEP.toml|plot", help="sweep file, or 'plot'")
     sw.add_argument("dir", nargs="?", metavar="DIR", help="with 'plot': the sweep directory")
-    sw.add_argument("--out", metavar="DIR", help="results directory")
+    sw.add_argument("--out", metavar="DIR", help="results directory (the same sweep there is "
+                    "continued; anything else is refused)")
+    sw.add_argument("--force", action="store_true",
+                    help="replace a different sweep in --out (never other files)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler")
     sw.add_argument("--workers", type=int, metavar="N", help="local threads (default: cores)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=cmd_sweep)
-    for mod in PLUGINS:
-        try:
-            m = importlib.import_module(mod)
-        except ModuleNotFoundError as e:
-            if e.name and mod.startswith(e.name):
-                continue
-            raise
-        m.register(sub)
+    from .engines import command_registrars
+    for register in command_registrars():
+        register(sub)
     return parser
+
+
+def command_name(args) -> str:
+    """'clog run', 'clog dem run', 'clog sweep plot': the prefix of every error line."""
+    words = ["clog"]
+    if getattr(args, "command", None):
+        words.append(args.command)
+    sub = getattr(args, "dem_command", None)
+    if sub:
+        words.append(sub)
+    if getattr(args, "command", None) == "sweep" and getattr(args, "sweep", None) == "plot":
+        words.append("plot")
+    return " ".join(words)
+
+
+def expected_errors() -> tuple:
+    """The errors that are the user's input or environment, not bugs: printed as one
+    line with exit 2. Anything else keeps its traceback (a bug to report)."""
+    from .record import RecordError
+    return (SceneError, RecordError, OSError, UnicodeDecodeError)
+
+
+def error_line(e: BaseException) -> str:
+    from .outdir import os_error_line
+    text = os_error_line(e) if isinstance(e, OSError) else str(e)
+    return " ".join(text.split()) or type(e).__name__
 
 
 def main(argv=None) -> int:
@@ -183,15 +232,17 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    name = command_name(args)
     if getattr(args, "seed", 0) is not None and getattr(args, "seed", 0) < 0:
-        print(f"clog: error: --seed {args.seed}: must be a non-negative integer", file=sys.stderr)
+        print(f"{name}: error: --seed {args.seed}: must be a non-negative integer",
+              file=sys.stderr)
         return 2
     if getattr(args, "command", None) == "sweep" and args.dir and args.out is None:
         args.out = args.dir
     try:
         return int(args.func(args) or 0)
-    except SceneError as e:
-        print(f"clog: error: {e}", file=sys.stderr)
+    except expected_errors() as e:
+        print(f"{name}: error: {error_line(e)}", file=sys.stderr)
         return 2
 
 

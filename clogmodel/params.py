@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Mapping
 
-from .scene import SceneError, check_value
+from .scene import SceneError, check_value, did_you_mean
 
 __all__ = ["Params", "PressureParams", "FlowParams", "BlockingParams", "ReservoirParams",
            "ArchParams", "ReleaseParams", "RunParams", "AnalysisParams", "default_params",
@@ -273,7 +273,8 @@ def _from_dict(d: Mapping, base_d: Mapping) -> Params:
     out = {}
     for sec in d:
         if sec not in _CLASSES:
-            raise SceneError(f"{sec}: unknown section (allowed: {', '.join(PARAM_SECTIONS)})")
+            raise SceneError(f"{sec}: unknown section{did_you_mean(sec, PARAM_SECTIONS)} "
+                             f"(allowed: {', '.join(PARAM_SECTIONS)})")
     for sec, cls in _CLASSES.items():
         given = d.get(sec, {})
         if not isinstance(given, Mapping):
@@ -281,7 +282,8 @@ def _from_dict(d: Mapping, base_d: Mapping) -> Params:
         names = [f.name for f in dataclasses.fields(cls)]
         for k in given:
             if k not in names:
-                raise SceneError(f"{sec}.{k}: unknown key (allowed: {', '.join(names)})")
+                raise SceneError(f"{sec}.{k}: unknown key{did_you_mean(k, names)} "
+                                 f"(allowed: {', '.join(names)})")
         kw = dict(base_d.get(sec, {}))
         kw.update(given)
         missing = [n for n in names if n not in kw]

@@ -36,7 +36,6 @@ import json
 import math
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -124,23 +123,24 @@ class Record:
         """Simulated time at the end of the record [s]."""
         return float(self.meta["t_end"])
 
-    def summary(self) -> dict:
-        """The headline statistics (see :func:`clogmodel.analysis.summary`)."""
-        from .analysis import summary
-        return summary(self)
-
     # -- persistence -------------------------------------------------------------
-    def save(self, directory, *, overwrite: bool = True) -> Path:
+    def save(self, directory, *, overwrite: bool = True, extra=None) -> Path:
         """Write the record to ``directory`` atomically and return its path.
 
         The files are written to a sibling temporary directory, flushed to disk and
-        then renamed into place; an existing record there is replaced only after the
-        new one is complete. ``overwrite=False`` refuses an existing directory."""
+        then renamed into place (see :mod:`clogmodel.outdir`): a failed write leaves
+        nothing behind and an existing record is replaced only by a complete new one.
+        Only a record is ever replaced (``overwrite=False``: not even that): a file, or
+        a directory holding anything but record files, is refused with
+        :class:`~clogmodel.outdir.OutError` and left as it is. ``extra(tmp)`` may add
+        files (e.g. discharge.png) to the staged directory before the rename."""
+        from .outdir import OutExists, check_out_dir, commit_dir, stage_dir
         directory = Path(directory)
-        if directory.exists() and not overwrite:
-            raise FileExistsError(f"{directory} exists (pass overwrite=True to replace it)")
-        directory.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.tmp-", dir=directory.parent))
+        if not overwrite and directory.exists() and (
+                not directory.is_dir() or os.listdir(directory)):
+            raise OutExists(f"{directory} exists (pass overwrite=True to replace a record)")
+        check_out_dir(directory, force=True, flag="record directory")
+        tmp = stage_dir(directory)
         try:
             self.exits.to_parquet(tmp / "exits.parquet", index=False)
             self.clogs.to_parquet(tmp / "clogs.parquet", index=False)
@@ -149,19 +149,17 @@ class Record:
             meta["format"] = FORMAT
             with open(tmp / "record.json", "w") as f:
                 json.dump(_json_safe(meta), f, indent=1, sort_keys=True)
+            if extra is not None:
+                extra(tmp)
             for name in os.listdir(tmp):
+                if not (tmp / name).is_file():
+                    continue
                 fd = os.open(tmp / name, os.O_RDONLY)
                 try:
                     os.fsync(fd)
                 finally:
                     os.close(fd)
-            old = None
-            if directory.exists():
-                old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
-                os.replace(directory, old)
-            os.replace(tmp, directory)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
+            commit_dir(tmp, directory, force=overwrite)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
@@ -183,8 +181,10 @@ def load_record(directory) -> Record:
             meta = _json_restore(json.load(f))
     except FileNotFoundError:
         raise RecordError(f"{d}: no record.json (not a record, or an incomplete one)") from None
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise RecordError(f"{d}/record.json: not valid JSON ({e})") from None
+    if not isinstance(meta, dict):
+        raise RecordError(f"{d}/record.json: not a record's metadata (a JSON object)")
     if meta.get("format") != FORMAT:
         raise RecordError(f"{d}: format {meta.get('format')!r}, expected {FORMAT!r}")
     tables = {}
@@ -194,6 +194,10 @@ def load_record(directory) -> Record:
             df = pd.read_parquet(d / f"{name}.parquet")
         except FileNotFoundError:
             raise RecordError(f"{d}: {name}.parquet missing") from None
+        except (OSError, ValueError) as e:   # truncated or not Parquet (pyarrow errors)
+            why = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise RecordError(f"{d}/{name}.parquet: unreadable, truncated or not Parquet "
+                              f"({why})") from None
         missing = [c for c in cols if c not in df.columns]
         if missing:
             raise RecordError(f"{d}/{name}.parquet: missing columns {missing}")

@@ -21,7 +21,7 @@ from typing import Mapping
 
 __all__ = [
     "SceneError", "Species", "PairProps", "WallProps", "Silo", "Scene",
-    "pair_key",
+    "pair_key", "did_you_mean", "check_feasible",
 ]
 
 
@@ -47,6 +47,13 @@ def check_value(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=Fa
         raise SceneError(f"{name} = {value!r}: must be in {left}{lo_s}, {hi_s}{right}"
                          f"{_unit(unit)}")
     return v
+
+
+def did_you_mean(word: str, choices) -> str:
+    """' (did you mean 'x'?)' for a close match of a misspelled key, else ''."""
+    import difflib
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _unit(unit: str) -> str:
@@ -312,6 +319,35 @@ def _set(obj, name, value):
     object.__setattr__(obj, name, value)
 
 
+def check_feasible(scene: Scene) -> Scene:
+    """Refuse a scene that cannot exist as a silo experiment (one-line SceneError):
+    a grain wider than the cell's gap or its width, an orifice not wider than the
+    smallest grain (no grain could ever leave), a fill taller than the silo (the fill
+    height from the areal packing rho0 phi gap). Every value may be valid on its own;
+    these are relations between them. Applied to scene files and --set (the Python
+    API leaves such scenes to the caller: tests build plugged silos on purpose)."""
+    silo = scene.silo
+    for sp in scene.species:
+        if sp.diameter > silo.gap:
+            raise SceneError(f"species.{sp.name}.diameter = {sp.diameter:g} m does not fit in "
+                             f"the cell: silo.gap = {silo.gap:g} m is narrower than the grain "
+                             "(a quasi-2D silo holds one layer: diameter <= gap)")
+        if sp.diameter >= silo.width:
+            raise SceneError(f"species.{sp.name}.diameter = {sp.diameter:g} m does not fit in "
+                             f"the silo: silo.width = {silo.width:g} m")
+    d_min = min(sp.diameter for sp in scene.species)
+    if silo.orifice <= d_min:
+        raise SceneError(f"silo.orifice = {silo.orifice:g} m is not wider than the smallest "
+                         f"grain (d = {d_min:g} m): no grain can leave the silo")
+    h = scene.initial_fill_height
+    if h > silo.height:
+        raise SceneError(f"fill.grains = {scene.grains}: the fill is {h:.3g} m high (areal "
+                         f"packing rho0*phi*gap = {scene.areal_density:.3g} kg/m^2 over "
+                         f"silo.width = {silo.width:g} m) and does not fit in silo.height = "
+                         f"{silo.height:g} m")
+    return scene
+
+
 # -- dict / TOML layout -------------------------------------------------------------
 
 SCENE_SECTIONS = ("silo", "fill", "mixture", "species", "pairs", "walls")
@@ -341,9 +377,11 @@ def scene_to_dict(scene: Scene) -> dict:
 def _known(where: str, given: Mapping, allowed) -> None:
     for k in given:
         if k not in allowed:
-            raise SceneError(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(allowed))})"
-                             if where else
-                             f"{k}: unknown section (allowed: {', '.join(sorted(allowed))})")
+            hint = did_you_mean(k, allowed)
+            raise SceneError(f"{where}.{k}: unknown key{hint} (allowed: "
+                             f"{', '.join(sorted(allowed))})" if where else
+                             f"{k}: unknown section{hint} (allowed: "
+                             f"{', '.join(sorted(allowed))})")
 
 
 def _fields(cls) -> list[str]:

@@ -12,10 +12,11 @@ from pathlib import Path
 from typing import Iterable, Mapping
 
 from .params import PARAM_SECTIONS, Params, default_params, params_from_dict
-from .scene import SCENE_SECTIONS, Scene, SceneError, scene_from_dict
+from .scene import (SCENE_SECTIONS, Scene, SceneError, check_feasible, did_you_mean,
+                    scene_from_dict)
 
 __all__ = ["load_scene_file", "split_sections", "apply_overrides", "parse_override",
-           "build"]
+           "build", "read_toml", "read_params_file"]
 
 
 def split_sections(d: Mapping) -> tuple[dict, dict]:
@@ -27,20 +28,33 @@ def split_sections(d: Mapping) -> tuple[dict, dict]:
         elif k in PARAM_SECTIONS:
             params_d[k] = v
         else:
-            raise SceneError(f"{k}: unknown section (scene: {', '.join(SCENE_SECTIONS)}; "
+            hint = did_you_mean(k, SCENE_SECTIONS + PARAM_SECTIONS)
+            raise SceneError(f"{k}: unknown section{hint} (scene: {', '.join(SCENE_SECTIONS)}; "
                              f"model: {', '.join(PARAM_SECTIONS)})")
     return scene_d, params_d
 
 
-def _read_toml(path) -> dict:
+def read_toml(path, what: str = "scene file") -> dict:
+    """Read a TOML file; every way it can be unreadable is one SceneError line."""
     p = Path(path)
     try:
-        with open(p, "rb") as f:
-            return tomllib.load(f)
+        data = p.read_bytes()
     except FileNotFoundError:
         raise SceneError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise SceneError(f"{p}: is a directory, not a {what}") from None
+    except OSError as e:
+        raise SceneError(f"{p}: cannot read the {what} ({e.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{p}: not a UTF-8 text file (byte {e.start}: "
+                         f"0x{data[e.start]:02x}); a {what} is TOML text") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{p}: not valid TOML ({e})") from None
+
 
 
 def parse_override(text: str) -> tuple[list[str], object]:
@@ -77,9 +91,29 @@ def apply_overrides(d: dict, overrides: Iterable[str]) -> dict:
 
 
 def build(d: Mapping, base_params: Params | None = None) -> tuple[Scene, Params]:
-    """Nested dict (scene + model sections) -> (Scene, Params)."""
+    """Nested dict (scene + model sections) -> (Scene, Params). A scene that cannot
+    exist (grains wider than the gap, a fill taller than the silo, an orifice not wider
+    than a grain: :func:`clogmodel.scene.check_feasible`) is refused."""
     scene_d, params_d = split_sections(d)
-    return scene_from_dict(scene_d), params_from_dict(params_d, base=base_params)
+    scene = check_feasible(scene_from_dict(scene_d))
+    return scene, params_from_dict(params_d, base=base_params)
+
+
+def read_params_file(path) -> dict:
+    """The model sections of a parameter file (e.g. from ``clog calibrate``; [meta]
+    ignored). A scene file given as one (it holds scene sections) or an empty file is
+    refused."""
+    d = read_toml(path, "parameter file")
+    d = {k: v for k, v in d.items() if k != "meta"}
+    scene_secs = [k for k in d if k in SCENE_SECTIONS]
+    if scene_secs:
+        raise SceneError(f"{path}: holds scene sections ({', '.join(scene_secs)}), so it is a "
+                         "scene file, not a parameter file (model sections only: "
+                         f"{', '.join(PARAM_SECTIONS)}); give it as SCENE.toml")
+    if not d:
+        raise SceneError(f"{path}: an empty parameter file (no model section: "
+                         f"{', '.join(PARAM_SECTIONS)})")
+    return split_sections(d)[1]
 
 
 def load_scene_file(path=None, overrides: Iterable[str] = (), params_file=None
@@ -89,9 +123,10 @@ def load_scene_file(path=None, overrides: Iterable[str] = (), params_file=None
     Precedence: built-in defaults < params_file < scene file < overrides."""
     base = default_params()
     if params_file is not None:
-        pd_ = _read_toml(params_file)
-        _, only_params = split_sections({k: v for k, v in pd_.items() if k != "meta"})
-        base = params_from_dict(only_params, base=base)
-    d = _read_toml(path) if path is not None else {}
+        base = params_from_dict(read_params_file(params_file), base=base)
+    d = read_toml(path) if path is not None else {}
+    if path is not None and not d:
+        raise SceneError(f"{path}: an empty scene file (no section); leave the file out "
+                         "for the built-in scene of the paper")
     d = apply_overrides(d, overrides)
     return build(d, base)

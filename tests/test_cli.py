@@ -46,6 +46,6 @@ def test_help_documents_run():
 
 
 def test_no_flow_is_said(tmp_path, capsys):
-    assert main(["run", "--out", str(tmp_path / "r"), "--set", "silo.orifice=0.005",
+    assert main(["run", "--out", str(tmp_path / "r"), "--set", "silo.orifice=0.008",
                  "--no-plot"]) == 0
     assert "no flow" in capsys.readouterr().err
