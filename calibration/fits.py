@@ -24,6 +24,7 @@ import pandas as pd
 from scipy import optimize, stats
 
 from clogmodel import analysis
+from clogmodel.laws import beverloo_rate, janssen_pressure
 from clogmodel.params import Params, default_params
 from clogmodel.record import Record
 
@@ -480,7 +481,6 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
         res.estimates["beverloo_c"] = _unidentified(len(pts), "", "no flow data")
         return res
     D, d, x, A, g, P = (pts[c].to_numpy(float) for c in ("D", "d", "x_hf", "areal", "g", "P"))
-    A = A * np.sqrt(g)
     supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
     rhos = np.unique(np.round(D / d, 6))
     fit_k = rhos.size >= 2
@@ -496,8 +496,7 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
         C = kw["beverloo_c"]
         k = kw.get("beverloo_k", fp.beverloo_k)
         G = kw.get("softness_gain", fp.softness_gain)
-        open_w = np.maximum(D - k * d, 1e-9)
-        return C * (1 + G * supp * P) * A * open_w ** 1.5
+        return beverloo_rate(C * (1 + G * supp * P), A, g, D, k * d)
 
     p0 = [fp.beverloo_c] + ([fp.beverloo_k] if fit_k else []) + \
         ([max(fp.softness_gain, 0.1)] if fit_G else [])
@@ -542,10 +541,6 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
 
 
 # ----------------------------------------------------------------------- pressure
-def _janssen(h, L, rho_g):
-    return rho_g * L * -np.expm1(-h / L)
-
-
 def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult:
     """Janssen screening lengths from the pressure series P(h) [Pa] vs [m].
 
@@ -570,7 +565,7 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
             rows.append((sc.x_hf, math.inf, 0.0, "hydrostatic"))
             continue
         try:
-            (L,), cov = optimize.curve_fit(lambda hh, L: _janssen(hh, L, rho_g), h, P,
+            (L,), cov = optimize.curve_fit(lambda hh, L: janssen_pressure(rho_g, L, hh), h, P,
                                            p0=[max(h.max(), 0.05)], bounds=(1e-5, 1e5))
             sL = float(math.sqrt(cov[0, 0])) if np.isfinite(cov[0, 0]) else 0.0
         except (RuntimeError, ValueError):

@@ -19,7 +19,7 @@ import pandas as pd
 
 from clogmodel import Scene
 
-from .figures import _w_band, beverloo_fit
+from .figures import w_band, beverloo_fit
 
 __all__ = ["claims_table", "dem_claims"]
 
@@ -96,7 +96,7 @@ def claims_table(t: dict) -> pd.DataFrame:
     mix = w40.query("D == 0.012 and x_hf == 0.1").set_index("run")["W"]
     v, se = _mean_se((pure / mix.mean()).to_numpy())
     add("flow rate pure / 10 % at 40 cm", "~ 2.5", (2.2, 2.8), v, se, "12 mm, 40-45 cm")
-    band = _w_band(t, 0.40, 0.45)
+    band = w_band(t, 0.40, 0.45)
     for x, paper, bnd in ((0.10, "C ~ 3.5", (3.0, 4.0)), (0.0, "C ~ 6", (5.0, 7.0))):
         sub = band.query("x_hf == @x")
         C, k, cov = beverloo_fit(sub["D"], sub["mean"])

@@ -10,17 +10,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["FIGURES", "beverloo_fit"]
+from clogmodel import Scene
+from clogmodel.laws import beverloo_rate
 
-AREAL = 3.70  # rho0*phi*gap of the default scene [kg/m^2] (only for the fit's C)
+__all__ = ["FIGURES", "beverloo_fit", "beverloo_curve"]
+
+PAPER_SCENE = Scene()  # the figures' data are drawn in the paper's scene (paper.data)
 
 
-from .plotting import _plt, _save  # noqa: F401  (re-exported)
+from .plotting import pyplot, save_figure  # noqa: F401  (re-exported)
 
 
 def fig02(t, path):
     """m(t) of the 10 % mixture through 11 mm with clogs marked (cf. Fig. 2)."""
-    plt = _plt()
+    plt = pyplot()
     m = t["mass"].query("D == 0.011 and x_hf == 0.1")
     c = t["clogs"].query("D == 0.011 and x_hf == 0.1 and run == 0 and significant")
     fig, ax = plt.subplots(figsize=(7, 3.6), constrained_layout=True)
@@ -33,24 +36,24 @@ def fig02(t, path):
     ax.set(xlabel="t [s]", ylabel="discharged mass [g]",
            title="10 % hard, D = 11 mm (reduced model)")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig03(t, path):
     """Orifice pressure against fill height, pure and 10 % (cf. Fig. 3)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(4.5, 3.6), constrained_layout=True)
     for x, sub in t["pressure"].groupby("x_hf"):
         ax.plot(sub["h"] * 100, sub["P"] / 1e3, label=f"x_hf = {x:g}")
     ax.set(xlabel="fill height h [cm]", ylabel="orifice pressure P [kPa]")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig04(t, path):
     """m(t) for three orifices (5 %) and three mixtures (11.5 mm), raw and trimmed
     (cf. Fig. 4)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
     for D in (0.011, 0.012, 0.013):
         m = t["mass"].query("x_hf == 0.05 and D == @D")
@@ -62,20 +65,25 @@ def fig04(t, path):
     for ax, title in zip(axs, ("(a) 5 % hard", "(b) D = 11.5 mm", "(c) trimmed (stops >= 1 s)")):
         ax.set(xlabel="t [s]", ylabel="discharged mass [g]", title=title)
         ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def beverloo_fit(D, W):
-    """Fit W = C * AREAL * sqrt(g) * (D - k d)^1.5 with d = 6 mm; returns (C, k, cov)."""
+def beverloo_curve(D, C, k, scene: Scene = PAPER_SCENE):
+    """Beverloo W [kg/s] at orifices D [m] with constant C and k, in ``scene``'s
+    areal density, grain diameter and gravity (:func:`clogmodel.laws.beverloo_rate`)."""
+    return beverloo_rate(C, scene.areal_density, scene.silo.gravity, D, k * scene.diameter)
+
+
+def beverloo_fit(D, W, scene: Scene = PAPER_SCENE):
+    """Least-squares fit of the Beverloo law to flow rates W [kg/s] at orifices D [m]
+    in ``scene``; returns (C, k, cov)."""
     from scipy.optimize import curve_fit
-
-    def law(D, C, k):
-        return C * AREAL * np.sqrt(9.81) * np.clip(D - k * 0.006, 0, None) ** 1.5
-    (C, k), cov = curve_fit(law, np.asarray(D), np.asarray(W), p0=(4.0, 1.5))
+    (C, k), cov = curve_fit(lambda D, C, k: beverloo_curve(D, C, k, scene), np.asarray(D),
+                            np.asarray(W), p0=(4.0, 1.5))
     return C, k, cov
 
 
-def _w_band(t, lo, hi):
+def w_band(t, lo, hi):
     f = t["flow_h"]
     f = f[(f["h"] > lo) & (f["h"] < hi)]
     g = f.groupby(["D", "x_hf", "run"])["W"].mean().reset_index()
@@ -85,35 +93,34 @@ def _w_band(t, lo, hi):
 def fig05(t, path):
     """Flow rate against fill height (11.5 mm) and against D at 40-45 cm with Beverloo
     fits; pure hydrogel at several heights (cf. Fig. 5)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
     f = t["flow_h"].query("D == 0.0115")
     for x, sub in f.groupby("x_hf"):
         g = sub.groupby("h")["W"].mean()
         axs[0].plot(g.index * 100, g.values * 1e3, "o-", ms=3, label=f"x_hf = {x:g}")
     axs[0].set(xlabel="fill height h [cm]", ylabel="flow rate W [g/s]", title="(a) D = 11.5 mm")
-    w = _w_band(t, 0.40, 0.45)
+    w = w_band(t, 0.40, 0.45)
     Ds = np.linspace(0.0102, 0.0132, 50)
     for x, sub in w.groupby("x_hf"):
         axs[1].errorbar(sub["D"] * 1e3, sub["mean"] * 1e3, yerr=sub["std"] * 1e3, fmt="o",
                         capsize=2, label=f"x_hf = {x:g}")
         C, k, _ = beverloo_fit(sub["D"], sub["mean"])
-        axs[1].plot(Ds * 1e3, C * AREAL * np.sqrt(9.81) * np.clip(Ds - k * 0.006, 0, None)
-                    ** 1.5 * 1e3, "k-", lw=0.7)
+        axs[1].plot(Ds * 1e3, beverloo_curve(Ds, C, k) * 1e3, "k-", lw=0.7)
     axs[1].set(xlabel="D [mm]", ylabel="W [g/s]", title="(b) 40 cm < h < 45 cm, Beverloo fits")
     for lo, hi in ((0.1, 0.15), (0.25, 0.3), (0.4, 0.45), (0.6, 0.65)):
-        sub = _w_band(t, lo, hi).query("x_hf == 0.0")
+        sub = w_band(t, lo, hi).query("x_hf == 0.0")
         axs[2].plot(sub["D"] * 1e3, sub["mean"] * 1e3, "o-", ms=3,
                     label=f"{lo * 100:g}-{hi * 100:g} cm")
     axs[2].set(xlabel="D [mm]", ylabel="W [g/s]", title="(c) pure hydrogel")
     for ax in axs:
         ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig06(t, path):
     """Flow rate against hard grains within 5 d of the orifice (cf. Fig. 6)."""
-    plt = _plt()
+    plt = pyplot()
     f = t["flow_near"].query("D == 0.0115 and x_hf == 0.1")
     fig, ax = plt.subplots(figsize=(4.5, 3.6), constrained_layout=True)
     for band, sub in f.groupby("band"):
@@ -125,12 +132,12 @@ def fig06(t, path):
     ax.set(xlabel="hard grains within 5 d of the orifice", ylabel="W [g/s]",
            title="10 % hard, D = 11.5 mm")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig08(t, path):
     """Clog duration against hard grains near the orifice, and P(T > tau) (cf. Fig. 8)."""
-    plt = _plt()
+    plt = pyplot()
     c = t["clogs"].query("ended == 'released'")
     fig, axs = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)
     sub = c.query("x_hf == 0.05 and D == 0.012")
@@ -152,12 +159,12 @@ def fig08(t, path):
             axs[1].loglog(d, 1 - np.arange(1, d.size + 1) / d.size + 1e-12, label=label)
     axs[1].set(xlabel="tau [s]", ylabel="P(T > tau)", ylim=(1e-3, 1.1))
     axs[1].legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig10(t, path):
     """Arch sizes per orifice and mixture (cf. Fig. 10)."""
-    plt = _plt()
+    plt = pyplot()
     c = t["clogs"].query("significant and arch_size > 0")
     fig, axs = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True, sharey=True)
     for ax, x in zip(axs, (0.05, 0.10)):
@@ -169,12 +176,12 @@ def fig10(t, path):
         ax.set(xlabel="grains in the arch", title=f"x_hf = {x:g}")
         ax.legend(fontsize=8)
     axs[0].set_ylabel("share of clogs")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig11(t, path):
     """X_hf in the arches (all, four-grain, two-grain) and in the next shell (cf. Fig. 11)."""
-    plt = _plt()
+    plt = pyplot()
     c = t["clogs"].query("significant and arch_size > 0 and x_hf > 0 and "
                          "D in [0.011, 0.012, 0.013]")
     rows = []
@@ -197,12 +204,12 @@ def fig11(t, path):
     ax.set_xticks(range(len(groups)), [f"{x * 100:g} %\n{D * 1e3:g} mm" for x, D in groups])
     ax.set_ylabel("X_hf")
     ax.legend(fontsize=8, ncol=4)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig17(t, path):
     """Passing-time distribution, log-log (cf. the DEM's Fig. 17; here the reduced model)."""
-    plt = _plt()
+    plt = pyplot()
     p = t["passing"].query("D == 0.012")
     fig, ax = plt.subplots(figsize=(4.5, 3.6), constrained_layout=True)
     bins = np.logspace(-3.5, 0, 50)
@@ -211,7 +218,7 @@ def fig17(t, path):
         ax.loglog(np.sqrt(e[1:] * e[:-1]), h, label=f"x_hf = {x:g}")
     ax.set(xlabel="passing time dt [s]", ylabel="p(dt) [1/s]", title="D = 12 mm")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 FIGURES = {

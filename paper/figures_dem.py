@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .plotting import _plt, _save
+from .plotting import pyplot, save_figure
 
 __all__ = ["DEM_FIGURES", "scene_label", "pick", "first_seed", "flow_by_orifice",
            "column_means"]
@@ -123,7 +123,7 @@ def _main_runs(t):
 
 def dem12(t, path):
     """m(t) raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2, x_hf = 0, 5, 10 % (Fig. 12)."""
-    plt = _plt()
+    plt = pyplot()
     n = _main_runs(t)
     runs = first_seed(pick(t, D=0.011, mu=0.2, grains=n))
     fig, axs = plt.subplots(2, 1, figsize=(6, 6), sharex=False, constrained_layout=True)
@@ -151,13 +151,13 @@ def dem12(t, path):
     axs[0].plot([], [], "kv", mfc="none", label="stop ended by a flush")
     axs[0].plot([], [], "ko", mfc="none", label="stop ended by itself")
     axs[0].legend(fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def dem13(t, path):
     """h(t) on the trimmed clock, 5 %, mu = 0.05, D = 12 mm, with h vs remaining mass
     (Fig. 13a)."""
-    plt = _plt()
+    plt = pyplot()
     n = _main_runs(t)
     runs = first_seed(pick(t, D=0.012, x=0.05, mu=0.05, grains=n))
     if len(runs) == 0:
@@ -177,12 +177,12 @@ def dem13(t, path):
                title="(b) h against the mass left (cf. inset)")
     if len(runs):
         axs[0].legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def dem14(t, path):
     """Flow rate against bed height at D = 12 mm for each mu_hyd-hf (Fig. 13b, 14)."""
-    plt = _plt()
+    plt = pyplot()
     n = _main_runs(t)
     fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True, constrained_layout=True)
     fh = t.get("dem_flow_h", pd.DataFrame())
@@ -205,12 +205,12 @@ def dem14(t, path):
     axs[0].set_ylabel("flow rate W [g/s]")
     fig.suptitle(f"Flow rate vs height, D = 12 mm, 2 cm bins ({scene_label(pick(t, grains=n))})",
                  fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def dem15(t, path):
     """Flow rate during avalanches against D for three mu_hyd-hf (Fig. 15)."""
-    plt = _plt()
+    plt = pyplot()
     n = _main_runs(t)
     fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True, constrained_layout=True)
     for ax, mu in zip(axs, MU_LEVELS):
@@ -241,12 +241,12 @@ def dem15(t, path):
     fig.suptitle(f"Flow rate during avalanches vs orifice, bed height {FLOW_BAND[0] * 100:g}-"
                  f"{FLOW_BAND[1] * 100:g} cm (the paper: 40-50 cm); stars: whole run; "
                  f"{scene_label(pick(t, grains=n))}", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def dem16(t, path):
     """Bottom force against column height for settled columns (Fig. 16)."""
-    plt = _plt()
+    plt = pyplot()
     col = t.get("dem_columns", pd.DataFrame())
     fig, axs = plt.subplots(1, 3, figsize=(14, 3.8), constrained_layout=True)
     if len(col) == 0:
@@ -295,12 +295,12 @@ def dem16(t, path):
     axs[1].axhline(1, color="k", lw=0.6, ls=":")
     if len(col):
         axs[0].legend(fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def dem17(t, path):
     """Passing-time density, log-log with a linear inset, D = 12 mm (Fig. 17)."""
-    plt = _plt()
+    plt = pyplot()
     from .data import FLOW_BAND
     runs = pick(t, D=0.012)
     p = _rows(t, "dem_passing", runs)
@@ -336,19 +336,19 @@ def dem17(t, path):
                  f"{FLOW_BAND[1] * 100:g} cm\n{scene_label(runs)}")
     ax.title.set_fontsize(9)
     ax.legend(fontsize=7, loc="lower left")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def dem18(t, path):
     """X_hf of the arches of DEM clogs, all and two-grain, against the bulk (Fig. 18)."""
-    plt = _plt()
+    plt = pyplot()
     c = t.get("dem_clogs", pd.DataFrame())
     c = c[c["significant"] & (c["arch_size"] > 0) & (c["x_hf"] > 0)] if len(c) else c
     fig, ax = plt.subplots(figsize=(13, 4.0), constrained_layout=True)
     if len(c) == 0:
         _nodata(ax, "no DEM clogs of mixtures")
         ax.set_title("X_hf in DEM arches: no data")
-        return _save(fig, path)
+        return save_figure(fig, path)
     groups = c.groupby(["mu", "x_hf", "D", "grains"])
     labels = []
     for i, ((mu, x, D, n), g) in enumerate(groups):
@@ -386,7 +386,7 @@ def dem18(t, path):
     s = t["dem_summary"]
     ax.set_title(f"Hard share in arches of DEM clogs (numbers: clogs; dashed: bulk x_hf); "
                  f"{len(c)} clogs in all, from {scene_label(s[s['x_hf'] > 0])}", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 DEM_FIGURES = {

@@ -1,19 +1,20 @@
-"""Matplotlib helpers shared by :mod:`paper.figures` and :mod:`paper.figures_dem`."""
+"""Matplotlib helpers shared by :mod:`paper.figures` and :mod:`paper.figures_dem`: the
+headless pyplot and the one way figures are saved."""
 from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["_plt", "_save"]
+__all__ = ["pyplot", "save_figure"]
 
 
-def _plt():
+def pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
 
 
-def _save(fig, path):
+def save_figure(fig, path):
     fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    pyplot().close(fig)
     return Path(path)
