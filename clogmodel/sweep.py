@@ -39,8 +39,8 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import sys
 import time
-import tomllib
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -110,22 +110,23 @@ def _merge(a: dict, b: dict) -> dict:
 
 def load_sweep(path) -> Sweep:
     """Read and validate a sweep file (every point is checked to build a valid scene)."""
+    from .scene import did_you_mean
+    from .scenefile import read_toml
     path = Path(path)
-    try:
-        d = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SceneError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{path}: not valid TOML ({e})") from None
+    d = read_toml(path, "sweep file")
+    if not d:
+        raise SceneError(f"{path}: an empty sweep file (see examples/sweep.toml)")
     for k in d:
         if k not in ("sweep", "base", "grid", "random"):
-            raise SceneError(f"{k}: unknown section of a sweep file (sweep, base, grid, random)")
+            raise SceneError(f"{k}: unknown section of a sweep file"
+                             f"{did_you_mean(k, ('sweep', 'base', 'grid', 'random'))} "
+                             "(sweep, base, grid, random)")
     s = d.get("sweep", {})
+    keys_ = ("seed", "repetitions", "scene", "engine", "duration", "checkpoint_every")
     for k in s:
-        if k not in ("seed", "repetitions", "scene", "engine", "duration",
-                     "checkpoint_every"):
-            raise SceneError(f"sweep.{k}: unknown key (seed, repetitions, scene, engine, "
-                             "duration, checkpoint_every)")
+        if k not in keys_:
+            raise SceneError(f"sweep.{k}: unknown key{did_you_mean(k, keys_)} (seed, "
+                             "repetitions, scene, engine, duration, checkpoint_every)")
     seed, reps = s.get("seed", 0), s.get("repetitions", 1)
     if not isinstance(seed, int) or seed < 0:
         raise SceneError(f"sweep.seed = {seed!r}: must be a non-negative integer")
@@ -144,10 +145,9 @@ def load_sweep(path) -> Sweep:
     base = {}
     if "scene" in s:
         scene_path = (path.parent / s["scene"])
-        try:
-            base = tomllib.loads(scene_path.read_text())
-        except FileNotFoundError:
-            raise SceneError(f"sweep.scene = {s['scene']!r}: no such file") from None
+        if not scene_path.exists():
+            raise SceneError(f"sweep.scene = {s['scene']!r}: no such file")
+        base = read_toml(scene_path)
     base = _merge(base, d.get("base", {}))
     if "grid" in d and "random" in d:
         raise SceneError("give [grid] or [random], not both")
@@ -246,16 +246,84 @@ def _engine_point(engine, base, point, i, rep, seed, duration, records_dir,
     return summary(rec)
 
 
-def read_results(out_dir) -> pd.DataFrame:
-    """All rows written so far by a sweep into ``out_dir``."""
+SWEEP_ENTRIES = ("sweep.json", "results", "records", "plots", ".lock")
+
+
+def _warn(msg: str) -> None:
+    print(f"clog sweep: warning: {msg}", file=sys.stderr)
+
+
+def _read_part(p: Path) -> pd.DataFrame:
+    df = pd.read_parquet(p)
+    missing = [c for c in ("point_key", "repetition") if c not in df.columns]
+    if missing:
+        raise ValueError(f"no column(s) {missing}")
+    return df
+
+
+def read_results(out_dir, *, set_aside: bool = False) -> pd.DataFrame:
+    """All rows written so far by a sweep into ``out_dir``, one per (point,
+    repetition) (a run written twice, e.g. by two sweeps that raced, counts once).
+    A corrupt or truncated part is named in a warning and skipped; with
+    ``set_aside`` (the running sweep, under its lock) it is renamed to
+    ``*.corrupt`` (never deleted) so that its runs are computed again."""
     parts = sorted((Path(out_dir) / "results").glob("part-*.parquet"))
-    if not parts:
+    frames = []
+    for p in parts:
+        try:
+            frames.append(_read_part(p))
+        except (OSError, ValueError) as e:
+            why = (str(e).splitlines() or [type(e).__name__])[0]
+            if set_aside:
+                bad = p.with_name(p.name + ".corrupt")
+                os.replace(p, bad)
+                _warn(f"{p} is corrupt or truncated ({why}): set aside as {bad.name}; its "
+                      "runs are computed again")
+            else:
+                _warn(f"{p} is corrupt or truncated ({why}): skipped")
+    if not frames:
         return pd.DataFrame()
-    return pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+    df = pd.concat(frames, ignore_index=True)
+    return df.drop_duplicates(["point_key", "repetition"], keep="first", ignore_index=True)
+
+
+class SweepLock:
+    """An exclusive, non-blocking lock on a sweep directory (``fcntl.flock`` on
+    ``OUT/.lock``, holding the owner's pid): a second sweep on the same directory is
+    refused instead of running every run twice. Released when the process ends,
+    however it ends."""
+
+    def __init__(self, out_dir: Path):
+        self.path = Path(out_dir) / ".lock"
+        self.fd = None
+
+    def __enter__(self):
+        import fcntl
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                pid = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            finally:
+                os.close(fd)
+            raise SceneError(f"another sweep is running in {self.path.parent} (pid {pid}); "
+                             "wait for it to finish (then run this again to continue)") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            os.close(self.fd)   # closing releases the flock
+            self.fd = None
+        return False
 
 
 class _Writer:
-    """Buffers rows and writes them as atomic Parquet parts."""
+    """Buffers rows and writes them as atomic Parquet parts (a failed write leaves no
+    partial file)."""
 
     def __init__(self, out_dir: Path, every_s: float = 2.0, every_rows: int = 5000):
         self.dir = out_dir / "results"
@@ -263,7 +331,7 @@ class _Writer:
         self.rows: list = []
         self.last = time.monotonic()
         self.every_s, self.every_rows = every_s, every_rows
-        self.n = len(list(self.dir.glob("part-*.parquet")))
+        self.n = len(list(self.dir.glob("part-*.parquet*")))
 
     def add(self, rows):
         self.rows.extend(rows)
@@ -273,36 +341,100 @@ class _Writer:
     def flush(self):
         if not self.rows:
             return
-        name = f"part-{self.n:06d}-{os.getpid()}.parquet"
+        while True:
+            name = f"part-{self.n:06d}-{os.getpid()}.parquet"
+            if not (self.dir / name).exists():
+                break
+            self.n += 1
         tmp = self.dir / f".{name}.tmp"
-        pd.DataFrame(self.rows).to_parquet(tmp, index=False)
-        os.replace(tmp, self.dir / name)
+        try:
+            pd.DataFrame(self.rows).to_parquet(tmp, index=False)
+            os.replace(tmp, self.dir / name)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         self.n += 1
         self.rows = []
         self.last = time.monotonic()
 
 
+def _prepare_dir(out_dir: Path, spec: dict, force: bool) -> None:
+    """Under the lock: continue the same sweep, start a new one in an empty (or, with
+    force, a sweep's) directory; refuse anything else. Partial writes are cleaned."""
+    from .outdir import check_out_dir, foreign_entries
+    spec_path = out_dir / "sweep.json"
+    want = json.loads(json.dumps(spec))
+    if spec_path.exists():
+        try:
+            old = json.loads(spec_path.read_text())
+        except (ValueError, UnicodeDecodeError) as e:
+            if not force:
+                raise SceneError(f"{spec_path}: truncated or not valid JSON ({e}); the sweep "
+                                 "there cannot be continued: choose another --out, or pass "
+                                 "--force to start it over") from None
+            old = None
+        if old == want:
+            for tmp in (out_dir / "results").glob(".part-*.tmp"):
+                tmp.unlink()
+                _warn(f"removed a partial write {tmp}")
+            return
+        if not force:
+            raise SceneError(f"{out_dir}: holds a different sweep; use another --out, or pass "
+                             "--force to replace it")
+    if foreign_entries(out_dir, SWEEP_ENTRIES):   # refused even with --force
+        check_out_dir(out_dir, force=True, allowed=SWEEP_ENTRIES, what="a sweep")
+    if not force and not spec_path.exists() and any(
+            n != ".lock" for n in os.listdir(out_dir)):
+        raise SceneError(f"{out_dir}: holds sweep results without their sweep.json; choose "
+                         "another --out, or pass --force to replace them")
+    if force:   # replace the old sweep (only sweep entries are here)
+        import shutil
+        import tempfile
+        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
+        for name in os.listdir(out_dir):
+            if name != ".lock":
+                os.replace(out_dir / name, old / name)
+        shutil.rmtree(old, ignore_errors=True)
+    tmp = out_dir / ".sweep.json.tmp"
+    try:
+        tmp.write_text(json.dumps(spec, indent=1))
+        os.replace(tmp, spec_path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
 def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: int | None = None,
-              chunk: int = 64, progress: bool = True) -> pd.DataFrame:
+              chunk: int = 64, progress: bool = True, force: bool = False) -> pd.DataFrame:
     """Run every (point, repetition) of ``sweep`` not yet in ``out_dir``; returns all
-    results. ``scheduler``: address of a dask.distributed scheduler (else local threads,
-    ``workers`` of them, default all cores)."""
-    from tqdm.auto import tqdm
+    results (``attrs["nothing_to_do"]`` is True when every run was there already).
+    ``scheduler``: address of a dask.distributed scheduler (else local threads,
+    ``workers`` of them, default all cores). ``out_dir`` holding the same sweep is
+    continued; another sweep there is refused unless ``force`` (which replaces it);
+    a directory holding anything else is refused. One sweep at a time per directory
+    (:class:`SweepLock`)."""
+    from .outdir import OutError, check_out_dir, foreign_entries
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutError(f"--out {out_dir}: is a file, not a directory")
+    if not out_dir.exists():
+        check_out_dir(out_dir)   # the working directory, a parent that is a file ...
+    elif foreign_entries(out_dir, SWEEP_ENTRIES):   # before the lock file is made there
+        check_out_dir(out_dir, force=True, allowed=SWEEP_ENTRIES, what="a sweep")
     out_dir.mkdir(parents=True, exist_ok=True)
     spec = {"seed": sweep.seed, "repetitions": sweep.repetitions, "engine": sweep.engine,
             "base": sweep.base, "points": list(sweep.points)}
     if sweep.engine != "clogmodel":
         spec["duration"] = sweep.duration
         chunk = 1  # a DEM run is a task of its own
-    spec_path = out_dir / "sweep.json"
-    if spec_path.exists():
-        old = json.loads(spec_path.read_text())
-        if old != json.loads(json.dumps(spec)):
-            raise SceneError(f"{out_dir}: holds a different sweep; use another --out")
-    else:
-        spec_path.write_text(json.dumps(spec, indent=1))
-    done = read_results(out_dir)
+    with SweepLock(out_dir):
+        _prepare_dir(out_dir, spec, force)
+        return _run_locked(sweep, out_dir, scheduler, workers, chunk, progress)
+
+
+def _run_locked(sweep, out_dir, scheduler, workers, chunk, progress) -> pd.DataFrame:
+    from tqdm.auto import tqdm
+    done = read_results(out_dir, set_aside=True)
     done_keys = set(zip(done["point_key"], done["repetition"])) if len(done) else set()
     tasks = []
     for i in range(len(sweep.points)):
@@ -310,6 +442,9 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         for rep in range(sweep.repetitions):
             if (key, rep) not in done_keys:
                 tasks.append((i, sweep.points[i], rep, run_seed(sweep.seed, key, rep)))
+    if not tasks:
+        done.attrs["nothing_to_do"] = True
+        return done
     chunks = [tasks[j:j + chunk] for j in range(0, len(tasks), chunk)]
     extra = (sweep.engine, sweep.duration, str(out_dir / "records"), sweep.checkpoint_every)
     writer = _Writer(out_dir)
@@ -327,13 +462,18 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
                     bar.update(len(rows))
         else:
             from concurrent.futures import ThreadPoolExecutor, as_completed as done_iter
-            with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+            pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+            try:
                 futures = [pool.submit(_run_chunk, sweep.base, c, *extra) for c in chunks]
                 for fut in done_iter(futures):
                     rows = fut.result()
                     writer.add(rows)
                     bar.update(len(rows))
+            finally:   # on an error, do not run the chunks not yet started
+                pool.shutdown(wait=True, cancel_futures=True)
     finally:
-        writer.flush()  # what finished is kept, whatever stopped us
-        bar.close()
+        try:
+            writer.flush()  # what finished is kept, whatever stopped us
+        finally:
+            bar.close()
     return read_results(out_dir)
