@@ -30,7 +30,7 @@ import pandas as pd
 
 from clogmodel import Scene, Silo, analysis as A
 
-__all__ = ["DEM_LEVELS", "dem_level_scene", "dem_tradeoff", "write_dem_table"]
+__all__ = ["DEM_LEVELS", "dem_level_scene", "dem_tradeoff", "tabulate", "write_dem_table"]
 
 DEM_LEVELS = ("reference", "paper", "hard_Y/10", "hard_Y/100", "width x2", "width x4")
 DEM_OBSERVABLES = {"flow_rate": "relative error of the flow rate during avalanches",
@@ -88,12 +88,25 @@ def _pool_context():
 
 def dem_tradeoff(scene: Scene | None = None, *, seeds=(1, 2), duration: float = 3.0,
                  levels=DEM_LEVELS, workers: int | None = None) -> pd.DataFrame:
-    """Run every level for every seed (in parallel processes) and tabulate."""
+    """Run every level for every seed (in parallel processes) and tabulate
+    (:func:`tabulate`)."""
     scene = scene or Scene(silo=Silo(width=0.1, orifice=0.012), grains=600)
     jobs = [(lv, scene.to_dict(), s, duration) for lv in levels for s in seeds]
     with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1,
                              mp_context=_pool_context()) as pool:
         runs = pd.DataFrame(list(pool.map(_one, jobs)))
+    df = tabulate(runs, levels)
+    df.attrs.update(seeds=list(seeds), duration=duration, grains=scene.grains,
+                    width=scene.silo.width)
+    return df
+
+
+def tabulate(runs: pd.DataFrame, levels=DEM_LEVELS) -> pd.DataFrame:
+    """One row per level from one row per run (columns level, seed, dt [s],
+    wall_per_sim_s [s/s] and the DEM_OBSERVABLES): the median wall time per simulated
+    second, and per observable the relative error of the level's mean against the
+    reference level's mean, err = |m/m_ref - 1|, with its standard error from the
+    spread over the seeds, se = hypot(se_m, se_ref m/m_ref)/|m_ref|."""
     ref = runs[runs.level == "reference"]
     rows = []
     for lv in levels:
@@ -106,10 +119,7 @@ def dem_tradeoff(scene: Scene | None = None, *, seeds=(1, 2), duration: float = 
             row[f"err_{k}"] = abs(m / mr - 1) if mr else math.nan
             row[f"se_{k}"] = se
         rows.append(row)
-    df = pd.DataFrame(rows)
-    df.attrs.update(seeds=list(seeds), duration=duration, grains=scene.grains,
-                    width=scene.silo.width)
-    return df
+    return pd.DataFrame(rows)
 
 
 def _se(x):

@@ -197,14 +197,32 @@ def test_experiment_with_clogs_file(tmp_path):
 
 
 def test_calibrate_a_dem_record():
-    """The stored DEM record calibrates; probabilities keep their intervals in [0, 1]."""
+    """The stored DEM record calibrates to its analytic maximum-likelihood answer: with
+    one orifice and no pressure law kept, each species' p_ref is its share of blocked
+    trials k/n over the orifice factor f_D, and the 95 % Wald interval on the log
+    scale is p exp(+-1.96 sqrt((1 - k/n)/k)) (the variance of log k/n). A fit off by
+    a factor, or an interval on the wrong scale, fails. (Broken on purpose: scaling
+    the likelihood's p by 1.2 fails the share; a linear-scale interval fails the
+    bounds.)"""
     from pathlib import Path
 
+    from calibration.data import passage_events
     from calibration.fits import calibrate
-    from clogmodel import load_record
+    from clogmodel import default_params, load_record
     rec = load_record(Path(__file__).parents[1] / "dem_reference" / "data" / "ref3000")
-    fits = calibrate([rec])
-    b = fits["blocking"]
-    for key in ("p_hyd_ref", "p_hf_ref"):
-        lo, hi = b[key].ci
-        assert 0.0 <= lo <= b[key].value <= hi <= 1.0
+    b = calibrate([rec])["blocking"]
+    assert b.params[("blocking", "pressure_dependence")] is False
+    bp = default_params().blocking
+    f_D = math.exp(-(rec.scene.silo.orifice - bp.reference_orifice) / bp.orifice_length)
+    ev = passage_events(rec)
+    for key, hard in (("p_hyd_ref", 0), ("p_hf_ref", 1)):
+        trials = ev[ev.hard == hard]
+        k, n = int(trials.blocked.sum()), len(trials)
+        assert k >= 5, (key, k)
+        est = b.estimates[key]
+        assert est.value == pytest.approx(k / n / f_D, rel=1e-6), key
+        half = 1.959964 * math.sqrt((1 - k / n) / k)
+        assert est.ci[0] == pytest.approx(est.value * math.exp(-half), rel=2e-3), key
+        assert est.ci[1] == pytest.approx(est.value * math.exp(half), rel=2e-3), key
+    assert b.estimates["ratio"].value == pytest.approx(
+        b.estimates["p_hf_ref"].value / b.estimates["p_hyd_ref"].value, rel=1e-6)

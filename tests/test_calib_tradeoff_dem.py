@@ -1,7 +1,10 @@
 """The DEM trade table runs its levels and refers them to the reference level."""
 import math
 
-from calibration.tradeoff_dem import DEM_LEVELS, dem_level_scene, dem_tradeoff
+import pandas as pd
+import pytest
+
+from calibration.tradeoff_dem import DEM_LEVELS, dem_level_scene, dem_tradeoff, tabulate
 from clogmodel import Scene, Silo
 
 TINY = Scene(silo=Silo(width=0.05, orifice=0.012), grains=40)
@@ -17,11 +20,29 @@ def test_levels_change_only_what_they_say():
     assert s.silo.width == 0.1 and s.grains == 80
 
 
+def test_tabulate_against_hand_computed_errors():
+    """Errors and standard errors of the table from runs whose answer is known by hand:
+    reference flow rates 1.0 and 1.2 (mean 1.1, se 0.1), the level's 1.3 and 1.5
+    (mean 1.4, se 0.1): err = 1.4/1.1 - 1, se = hypot(0.1, 0.1 * 1.4/1.1)/1.1."""
+    runs = pd.DataFrame({
+        "level": ["reference", "reference", "paper", "paper"], "seed": [1, 2, 1, 2],
+        "dt": [1e-6, 1e-6, 2e-6, 2e-6], "wall_per_sim_s": [10.0, 12.0, 5.0, 7.0],
+        "flow_rate": [1.0, 1.2, 1.3, 1.5], "clog_rate": [2.0, 2.0, 1.0, 1.0],
+        "pressure": [100.0, 100.0, 100.0, 100.0]})
+    t = tabulate(runs, ("reference", "paper")).set_index("level")
+    assert t.loc["paper", "err_flow_rate"] == pytest.approx(1.4 / 1.1 - 1)
+    assert t.loc["paper", "se_flow_rate"] == pytest.approx(math.hypot(0.1, 0.1 * 1.4 / 1.1)
+                                                           / 1.1)
+    assert t.loc["paper", "err_clog_rate"] == pytest.approx(0.5)
+    assert t.loc["paper", "err_pressure"] == 0.0
+    assert t.loc["reference", "err_flow_rate"] == 0.0
+    assert t.loc["paper", "wall_per_sim_s"] == 6.0 and t.loc["paper", "dt"] == 2e-6
+    assert list(t["runs"]) == [2, 2]
+
+
 def test_tiny_table(tmp_path):
     df = dem_tradeoff(TINY, seeds=(1,), duration=0.05, levels=DEM_LEVELS[:3], workers=2)
     t = df.set_index("level")
-    assert t.loc["reference", "err_flow_rate"] == 0 or math.isnan(t.loc["reference",
-                                                                       "err_flow_rate"])
     # a softer hard species allows a larger stable time step: cheaper per simulated second
     assert t.loc["hard_Y/10", "dt"] > t.loc["paper", "dt"] > t.loc["reference", "dt"]
 

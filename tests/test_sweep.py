@@ -97,10 +97,21 @@ def test_dem_engine_sweep_keeps_records(tmp_path):
     p.write_text('[sweep]\nengine = "dem_reference"\nduration = 0.1\nseed = 1\n'
                  '[base]\nsilo = {width = 0.05, orifice = 0.012}\nfill = {grains = 60}\n')
     res = run_sweep(load_sweep(p), tmp_path / "out", progress=False)
-    assert len(res) == 1 and res["grains_out"].iloc[0] >= 0
-    from clogmodel import load_record
+    from clogmodel import analysis, load_record
+    from clogmodel.engines import engine
     rec = load_record(tmp_path / "out" / "records" / "00000-000")
-    assert rec.engine == "dem_reference" and rec.seed == res["seed"].iloc[0]
+    assert len(res) == 1
+    row = res.iloc[0]
+    assert rec.engine == "dem_reference" and rec.seed == row["seed"]
+    # the row is the kept record's summary, and the record is the DEM's own run of the
+    # point with the row's seed, bit for bit (a sweep that mixed up seeds, points or
+    # records, or wrote placeholder rows, fails here)
+    s = analysis.summary(rec)
+    assert row["grains_out"] == s["grains_out"] == len(rec.exits)
+    assert row["t_end"] == s["t_end"] and row["clogs_all"] == s["clogs_all"]
+    direct = engine("dem_reference").simulate(rec.scene, seed=int(row["seed"]), duration=0.1)
+    assert direct.exits.equals(rec.exits) and direct.t_end == rec.t_end
+    assert direct.series.equals(rec.series)
 
 
 def test_dem_sweep_worker_killed_mid_point_resumes_bit_identical(tmp_path,
