@@ -11,7 +11,8 @@ from pathlib import Path
 EPILOG = """\
 examples:
   clog calibrate runs/a runs/b --out fitted/params.toml
-  clog calibrate --experiment mass.csv --clogs clogs.csv --scene exp.toml --out fit.toml
+  clog calibrate --experiment examples/mass.csv --clogs examples/clogs.csv \
+      --out fitted-exp/params.toml
   clog run --params fitted/params.toml
 
 inputs: RUNDIR is a record directory (clog run, or the DEM). mass.csv has columns
@@ -20,9 +21,59 @@ arch_hard, shell_hard (-1 unknown), flushed (0/1). --scene gives the experiment'
 silo and mixture (default: the paper's).
 
 output: the parameter TOML (the layout of clogmodel/data/default_params.toml, with
-the 95 % intervals and provenance under [meta]), report.md and fit_*.png next to it.
-exit codes: 0 ok, 2 bad input (nothing written).
+the 95 % intervals and provenance under [meta]), report.md and fit_*.png next to it,
+all written at once when complete. An existing FITTED.toml (or a report.md or
+fit_*.png beside it) is refused; --force replaces the files of an earlier
+`clog calibrate`, never other files. Probabilities and their bounds are in [0, 1].
+exit codes: 0 ok, 2 bad input or an unusable --out (one line; nothing written).
 """
+
+CALIB_SIBLINGS = ("report.md", "fit_*.png")
+
+
+def _is_calibrate_toml(p: Path) -> bool:
+    head = p.read_text(encoding="utf-8", errors="replace")[:200]
+    return head.startswith("# Written by `clog calibrate`")
+
+
+def _is_calibrate_report(p: Path) -> bool:
+    return p.read_text(encoding="utf-8", errors="replace").startswith("# Calibration report")
+
+
+def check_calibrate_out(out: Path, force: bool) -> None:
+    """FITTED.toml and the report.md / fit_*.png it brings beside it: refuse to
+    overwrite what is there unless --force, and never what `clog calibrate` did not
+    write."""
+    from clogmodel.outdir import OutError, OutExists, check_out_file
+    check_out_file(out, force=force, ours=_is_calibrate_toml,
+                   what="a parameter file from clog calibrate")
+    rep = out.with_name("report.md")
+    if rep.exists():
+        if not rep.is_file() or not _is_calibrate_report(rep):
+            raise OutError(f"--out {out}: {rep} is in the way (it is not a calibration "
+                           "report and would be overwritten); choose another directory")
+        if not force:
+            raise OutExists(f"--out {out}: {rep} of an earlier calibration is there; pass "
+                            "--force to replace it, or choose another directory")
+    pngs = sorted(out.parent.glob("fit_*.png")) if out.parent.is_dir() else []
+    if pngs and not force:
+        raise OutExists(f"--out {out}: {pngs[0].name} of an earlier calibration is there; "
+                        "pass --force to replace it, or choose another directory")
+
+
+def _commit_files(stage: Path, dest: Path) -> None:
+    """Move every file of the staged directory into dest (each a rename)."""
+    import os
+    for f in sorted(stage.iterdir()):
+        os.replace(f, dest / f.name)
+
+
+def _estimate_line(key: str, e) -> str:
+    from .report import present_estimate
+    value, ci, remark = present_estimate(key, e)
+    return f"  {key:<16} {value}" + (f"  (95 % CI {ci})" if ci else "") + (
+        f"  {remark}" if remark else "")
+
 
 
 def cmd_calibrate(args) -> int:
@@ -54,18 +105,27 @@ def cmd_calibrate(args) -> int:
     except DataError as e:
         print(f"clog calibrate: error: {e}", file=sys.stderr)
         return 2
+    import shutil
+
+    from clogmodel.outdir import stage_dir
     out = Path(args.out)
+    check_calibrate_out(out, args.force)          # before the fits, not after them
     fits = calibrate(records, base)
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_toml(out, fits, base, sources)
-    rep = write_report(out.with_name("report.md"), fits, out, sources, plots=not args.no_plot)
+    stage = stage_dir(out)
+    try:
+        write_toml(stage / out.name, fits, base, sources)
+        write_report(stage / "report.md", fits, out, sources, plots=not args.no_plot)
+        check_calibrate_out(out, args.force)      # nothing appeared meanwhile
+        _commit_files(stage, out.parent)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    rep = out.with_name("report.md")
     b = fits["blocking"]
     print(f"clog calibrate: {len(records)} record(s) -> {out}")
     for key in ("p_hyd_ref", "p_hf_ref", "pressure_scale"):
         if key in b.estimates:
-            e = b[key]
-            print(f"  {key:<16} {e.value:.4g}  (95 % CI {e.ci[0]:.4g} .. {e.ci[1]:.4g})"
-                  + (f"  {e.note}" if e.upper_bound is not None or not e.identified else ""))
+            print(_estimate_line(key, b[key]))
     print(f"  report           {rep}")
     return 0
 
@@ -89,7 +149,10 @@ def register(sub) -> None:
     p.add_argument("--scene", metavar="SCENE.toml", help="scene of the experiment")
     p.add_argument("--base", metavar="PARAMS.toml",
                    help="base parameters (reference values, and what the data leave open)")
-    p.add_argument("--out", required=True, metavar="FITTED.toml", help="parameter file to write")
+    p.add_argument("--out", required=True, metavar="FITTED.toml",
+                   help="parameter file to write (report.md and fit_*.png go beside it)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the files of an earlier `clog calibrate` there")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     p.set_defaults(func=cmd_calibrate)
     v = sub.add_parser("validate", help="compare records with the model at fitted parameters",
@@ -133,13 +196,12 @@ def cmd_tradeoff(args) -> int:
         else:
             from clogmodel import Scene, Silo
             scene = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600)
+        check_tradeoff_out(args)
         df = dem_tradeoff(scene, seeds=tuple(args.dem_seeds), duration=args.duration)
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_dem_table(df, out, "clog tradeoff " + " ".join(shlex.quote(a)
-                                                             for a in sys.argv[2:]))
-        df.to_csv(out.with_suffix(".csv"), index=False)
+        out = _write_tradeoff(args, lambda p: write_dem_table(
+            df, p, "clog tradeoff " + " ".join(shlex.quote(a) for a in sys.argv[2:])), df)
         print(out.read_text())
+        print(f"written: {out} and {out.with_suffix('.csv')}")
         return 0
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
     try:
@@ -149,19 +211,59 @@ def cmd_tradeoff(args) -> int:
         return 2
     if reference:
         scene = reference[0].scene
+    check_tradeoff_out(args)
     df = tradeoff(scene, reference, runs=args.runs, seed=args.seed, full=params,
                   progress=not args.quiet)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     command = "clog tradeoff " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    write_table(df, out, command)
-    df.to_csv(out.with_suffix(".csv"), index=False)
+    out = _write_tradeoff(args, lambda p: write_table(df, p, command), df)
     print(out.read_text())
+    print(f"written: {out} and {out.with_suffix('.csv')}")
     if tol:
         level, why = pick_level(df, tol)
         print(f"picked: {level or 'none'} — {why}")
         return 0 if level else 1
     return 0
+
+
+def _is_tradeoff_table(p: Path) -> bool:
+    return p.read_text(encoding="utf-8", errors="replace").startswith(
+        "# Speed/accuracy trade of ")
+
+
+def check_tradeoff_out(args) -> None:
+    """--out FILE.md (and FILE.csv beside it): new, or with --force a table of an
+    earlier `clog tradeoff`; without --out a fresh runs/tradeoff-<timestamp>/ is used."""
+    if args.out is None:
+        return
+    from clogmodel.outdir import OutError, check_out_file
+    out = Path(args.out)
+    if out.suffix != ".md":
+        raise OutError(f"--out {out}: must end in .md (the table; the .csv goes beside it)")
+    check_out_file(out, force=args.force, ours=_is_tradeoff_table,
+                   what="a table of clog tradeoff")
+    csv = out.with_suffix(".csv")
+    if csv.exists() and not (out.exists() and args.force):
+        raise OutError(f"--out {out}: {csv} is in the way (it would be overwritten); choose "
+                       "another name")
+
+
+def _write_tradeoff(args, write_md, df) -> Path:
+    """Write FILE.md and FILE.csv (staged, then renamed into place); returns FILE.md."""
+    import shutil
+
+    from clogmodel.outdir import stage_dir, unique_dir
+    out = Path(args.out) if args.out else unique_dir("runs", "tradeoff-") / "tradeoff.md"
+    stage = stage_dir(out)
+    try:
+        write_md(stage / out.name)
+        df.to_csv(stage / out.with_suffix(".csv").name, index=False)
+        check_tradeoff_out(args)
+        import os
+        os.replace(stage / out.with_suffix(".csv").name, out.with_suffix(".csv"))
+        os.replace(stage / out.name, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return out
 
 
 def register_tradeoff(sub) -> None:
@@ -181,7 +283,10 @@ def register_tradeoff(sub) -> None:
     t.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     t.add_argument("--tolerance", action="append", metavar="OBS=MAX",
                    help="pick the cheapest level within this error (repeatable)")
-    t.add_argument("--out", default="tradeoff.md", metavar="FILE.md", help="table (and .csv)")
+    t.add_argument("--out", metavar="FILE.md", help="table (and FILE.csv beside it); default "
+                   "a new runs/tradeoff-<timestamp>/tradeoff.md. An existing one is refused")
+    t.add_argument("--force", action="store_true",
+                   help="replace a table of an earlier `clog tradeoff` in --out")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.add_argument("--dem", action="store_true",
                    help="instead: the DEM levels (the paper stiffness at dt 50 %% and 100 %% of "

@@ -53,8 +53,10 @@ MASS_COLUMNS = ("t", "m")
 CLOG_CSV_COLUMNS = ("start", "end", "arch_size", "arch_hard", "shell_hard", "flushed")
 
 
-class DataError(ValueError):
-    """Calibration input that cannot be used (one line, naming file, line and column)."""
+class DataError(RecordError):
+    """Calibration input that cannot be used (one line, naming file, line and column).
+    A kind of RecordError, so that the ``clog`` command line reports it as one line
+    with exit 2 wherever it is raised."""
 
 
 # ----------------------------------------------------------------------------- records
@@ -79,11 +81,21 @@ def _read_csv(path, columns: Sequence[str], *, optional_empty: Sequence[str] = (
     ``optional_empty`` may be empty -> nan). Errors name the line and column."""
     p = Path(path)
     try:
-        f = open(p, newline="")
+        f = open(p, newline="", encoding="utf-8")
     except FileNotFoundError:
         raise DataError(f"{p}: no such file") from None
-    with f:
-        rows = [(i + 1, r) for i, r in enumerate(csv.reader(f))]
+    except IsADirectoryError:
+        raise DataError(f"{p}: is a directory, not a CSV file") from None
+    except OSError as e:
+        raise DataError(f"{p}: cannot read ({e.strerror})") from None
+    try:
+        with f:
+            rows = [(i + 1, r) for i, r in enumerate(csv.reader(f))]
+    except UnicodeDecodeError as e:
+        raise DataError(f"{p}: not a UTF-8 text file (byte {e.start}); expected CSV "
+                        f"with the columns {', '.join(columns)}") from None
+    except csv.Error as e:
+        raise DataError(f"{p}: not a CSV file ({e})") from None
     rows = [(n, r) for n, r in rows if r and not r[0].lstrip().startswith("#")
             and any(c.strip() for c in r)]
     if not rows:

@@ -1,10 +1,14 @@
 """Write the fitted parameters (TOML in the layout of clogmodel/data/default_params.toml,
 with intervals and provenance under [meta]), report.md and one PNG per fit.
-Units: [m], [s], [Pa]."""
+Units: [m], [s], [Pa]; flow rates are shown in [g/s] in plots and tables.
+Probabilities (and their bounds) are shown within [0, 1]: a bound above 1 is clipped
+and says so; a value the data do not determine is shown as "-" with the reason on
+the same line."""
 from __future__ import annotations
 
 import datetime as _dt
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +17,46 @@ from clogmodel.params import Params, params_from_dict
 
 from .fits import FitResult
 
-__all__ = ["fitted_params", "write_toml", "write_report", "toml_dumps"]
+__all__ = ["fitted_params", "write_toml", "write_report", "toml_dumps", "present_estimate",
+           "clip_note"]
+
+
+def is_probability(name: str, e) -> bool:
+    """Estimates that are probabilities per passage (p_hyd_ref, p_hf_ref, p ...)."""
+    return (name == "p" or name.startswith("p_")) and getattr(e, "unit", "") in ("", "-")
+
+
+_BOUND = re.compile(r"p < ([0-9][0-9.]*(?:e[+-]?[0-9]+)?)")
+
+
+def clip_note(note: str) -> str:
+    """'p < 4.79 (95 % upper bound)' -> 'p < 1 (95 % upper bound 4.79 clipped to 1)'."""
+    def sub(m):
+        v = float(m.group(1))
+        return m.group(0) if v <= 1 else f"p < 1 (the 95 % upper bound {m.group(1)} " \
+                                         "exceeds 1: clipped to 1)"
+    return _BOUND.sub(sub, note or "")
+
+
+def present_estimate(name: str, e) -> tuple[str, str, str]:
+    """(value, '95 % CI lo .. hi' or '', remark) for printing one estimate: nan is
+    shown as '-' with the reason in the remark, probabilities are kept in [0, 1]."""
+    value, (lo, hi) = e.value, e.ci
+    remark = clip_note(e.note) if (e.upper_bound is not None or not e.identified
+                                   or not math.isfinite(value)) else ""
+    if is_probability(name, e):
+        clipped = [x for x in (value, lo, hi) if math.isfinite(x) and x > 1]
+        value, lo, hi = (min(x, 1.0) if math.isfinite(x) else x for x in (value, lo, hi))
+        if clipped and "clipped" not in remark:
+            remark = (remark + " " if remark else "") + "(an upper bound above 1 clipped to 1)"
+    if not math.isfinite(value):
+        why = remark or "not determined by these data"
+        return "-", "", f"not identified: {why}" if not why.startswith("not ") else why
+    ci = "" if not (math.isfinite(lo) and math.isfinite(hi)) else f"{lo:.4g} .. {hi:.4g}"
+    if not ci and math.isfinite(value):
+        remark = (remark + " " if remark else "") + "(no interval: the standard error is " \
+                                                    "not available)"
+    return f"{value:.4g}", ci, remark.strip()
 
 
 def _val(v) -> str:
@@ -83,9 +126,12 @@ def _meta(fits: dict, sources: list[str], changes: dict) -> dict:
     for name, fr in fits.items():
         t = {"n": fr.n}
         if fr.note:
-            t["note"] = fr.note
+            t["note"] = clip_note(fr.note)
         for en, e in fr.estimates.items():
-            t[en.replace("=", "_").replace(",", "_").replace(".", "p")] = e.as_dict()
+            d = e.as_dict()
+            if "note" in d:
+                d["note"] = clip_note(d["note"])
+            t[en.replace("=", "_").replace(",", "_").replace(".", "p")] = d
         m[name] = t
     return m
 
@@ -147,10 +193,12 @@ def _plots(fits: dict, out: Path) -> list[tuple[str, str]]:
     if bv is not None and "model" in bv.data:
         pts = bv.data["points"]
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.errorbar(pts["P"], pts["W"], 1.96 * pts["se"], fmt=".", alpha=.6, label="data")
-        ax.plot(pts["P"], bv.data["model"](None, *bv.data["theta"]), "k.", ms=3, label="fit")
+        ax.errorbar(pts["P"], 1e3 * pts["W"], 1.96e3 * pts["se"], fmt=".", alpha=.6,
+                    label="data")
+        ax.plot(pts["P"], 1e3 * bv.data["model"](None, *bv.data["theta"]), "k.", ms=3,
+                label="fit")
         ax.set_xlabel("orifice pressure P [Pa]")
-        ax.set_ylabel("flow rate W [kg/s]")
+        ax.set_ylabel("flow rate W [g/s]")
         ax.legend(fontsize=8)
         save(fig, "fit_beverloo.png", "Flow rate (Beverloo)")
     pr = fits.get("pressure")
@@ -211,7 +259,7 @@ def _fmt(x):
     if x is None:
         return "-"
     if isinstance(x, float) and math.isnan(x):
-        return "nan"
+        return "-"
     return f"{x:.4g}"
 
 
@@ -222,15 +270,24 @@ def write_report(path, fits: dict, params_path: Path, sources: list[str], *,
     lines = ["# Calibration report", "",
              f"Parameter file: `{params_path.name}`. Sources: "
              + ", ".join(f"`{s}`" for s in sources) + ".", "",
-             "Intervals are 95 %. Units: [m], [s], [Pa], [kg/s].", ""]
+             "Intervals are 95 %. Units: [m], [s], [Pa]; flow rates [g/s]. Probabilities "
+             "are per passage, within [0, 1] (a bound above 1 is clipped and says so); "
+             "\"-\" marks what the data do not determine, with the reason in the note.", ""]
     for name, fr in fits.items():
-        lines += [f"## {name}", "", f"n = {fr.n}" + (f". {fr.note}" if fr.note else ""), ""]
+        lines += [f"## {name}", "", f"n = {fr.n}" + (f". {clip_note(fr.note)}" if fr.note
+                                                      else ""), ""]
         if fr.estimates:
             lines += ["| quantity | value | se | 95 % CI | n | note |", "|---|---|---|---|---|---|"]
             for en, e in fr.estimates.items():
-                ci = f"{_fmt(e.ci[0])} .. {_fmt(e.ci[1])}"
-                lines.append(f"| {en} | {_fmt(e.value)} {e.unit} | {_fmt(e.se)} | {ci} | {e.n} "
-                             f"| {e.note} |")
+                value, ci, remark = present_estimate(en, e)
+                if e.unit == "kg/s" and value != "-":
+                    value = f"{1e3 * e.value:.4g}"
+                    ci = f"{1e3 * e.ci[0]:.4g} .. {1e3 * e.ci[1]:.4g}" if ci else ci
+                unit = "g/s" if e.unit == "kg/s" else e.unit
+                se = _fmt(e.se * (1e3 if e.unit == "kg/s" else 1.0)) if value != "-" else "-"
+                note = remark or clip_note(e.note)
+                lines.append(f"| {en} | {value} {unit} | {se} | {ci or '-'} | {e.n} "
+                             f"| {note} |")
             lines.append("")
         if fr.params:
             lines.append("Sets: " + ", ".join(f"`{s}.{k}`" for s, k in fr.params) + ".")

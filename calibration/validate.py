@@ -150,13 +150,15 @@ def cmd_validate(args) -> int:
 
     from clogmodel.scenefile import load_scene_file
 
+    from clogmodel.scene import SceneError
+
     from .data import DataError, load_records
-    try:
+    try:   # the parameter file first: a scene file given as one is refused at once
+        _, params = load_scene_file(None, (), args.params)
         records = load_records(args.rundirs)
-    except DataError as e:
+    except (DataError, SceneError) as e:
         print(f"clog validate: error: {e}", file=sys.stderr)
         return 2
-    _, params = load_scene_file(None, (), args.params)
     sims = model_runs(records, params, n_seeds=args.seeds, seed=args.seed)
     rows = compare(records, sims)
     if args.plots:

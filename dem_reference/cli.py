@@ -77,7 +77,9 @@ def register(sub) -> None:
                          "by type, walls, a slit bottom mesh, insertion, settling with the "
                          "orifice plugged, discharge.")
     add_scene_args(ex, params=False)
-    ex.add_argument("--out", required=True, metavar="DIR", help="deck directory")
+    ex.add_argument("--out", required=True, metavar="DIR",
+                    help="deck directory (an existing non-empty one is refused)")
+    ex.add_argument("--force", action="store_true", help="replace a deck in --out")
     ex.add_argument("--seed", type=int, default=0, help="insertion seed (default 0)")
     ex.add_argument("--dt", type=float, default=None,
                     help="time step [s] (default: our DEM's stable limit for the scene)")
@@ -124,11 +126,12 @@ def cmd_dem_run(args) -> int:
             raise SceneError(f"--duration {duration!r}: must be > 0 [s]")
         settings = DEMSettings(dt=args.dt, threads=args.threads)
         protocol = Protocol(stop_threshold=params.analysis.stop_threshold)
-        out = Path(args.out) if args.out else Path("runs") / _dt.datetime.now().strftime(
-            "dem-%Y%m%d-%H%M%S")
+        from clogmodel.outdir import check_out_dir, unique_dir
+        # the shared --out policy: a record is replaced only with --force, a directory
+        # holding anything else never; the default directory is new (unique)
+        out = check_out_dir(args.out, force=args.force) if args.out else unique_dir(
+            "runs", "dem-")
         stage = out.with_name(f".{out.name}.run")
-        if (out / "record.json").exists() and not args.force:
-            raise SceneError(f"--out {out}: holds a finished run; pass --force to replace it")
         if (stage / "args.json").exists() and not args.force:
             raise SceneError(f"--out {out}: an interrupted run is there; continue it with "
                              f"--resume {out}, or pass --force to start over")
@@ -213,9 +216,21 @@ def cmd_dem_export(args) -> int:
 
     from .liggghts import DeckSettings, write_deck
     from .system import DEMSettings, resolve_dt
+    import shutil
+
+    from clogmodel.outdir import check_out_dir, commit_dir, stage_dir
     scene, _ = load_scene_file(args.scene, args.overrides)
     dt = args.dt if args.dt is not None else resolve_dt(scene, DEMSettings())
-    path = write_deck(scene, args.out, seed=args.seed, settings=DeckSettings(
-        dt=dt, settle_time=args.settle_time, discharge_time=args.discharge_time))
+    deck = ("in.silo", "bottom.stl", "log.liggghts", "*.dump", "dump.*")   # --out policy
+    out = check_out_dir(args.out, force=args.force, allowed=deck, what="a LIGGGHTS deck")
+    tmp = stage_dir(out)
+    try:
+        write_deck(scene, tmp, seed=args.seed, settings=DeckSettings(
+            dt=dt, settle_time=args.settle_time, discharge_time=args.discharge_time))
+        commit_dir(tmp, out, allowed=deck, what="a LIGGGHTS deck", force=args.force)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    path = out / "in.silo"
     print(f"{path}  (run: cd {args.out} && liggghts -in in.silo; dt = {dt:.3g} s)")
     return 0

@@ -71,12 +71,26 @@ def _pressure_table(settings):
     return pd.DataFrame(rows)
 
 
+def cache_key(settings: Settings) -> str:
+    """The key of the cached tables in DIR/data/manifest.json: the settings, the DEM
+    records' fingerprint and the table version."""
+    return f"{settings.key()}-{dem_fingerprint(settings)}-v{TABLES_VERSION}"
+
+
+def cached_key(out_dir) -> str | None:
+    """The key of the tables cached in ``out_dir`` (None: none, or unreadable)."""
+    try:
+        return json.loads((Path(out_dir) / "data" / "manifest.json").read_text()).get("key")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> dict:
     """Make (or load) every table the figures read; returns {name: DataFrame}."""
     from tqdm.auto import tqdm
     data_dir = Path(out_dir) / "data"
     manifest = data_dir / "manifest.json"
-    key = f"{settings.key()}-{dem_fingerprint(settings)}-v{TABLES_VERSION}"
+    key = cache_key(settings)
     if manifest.exists() and json.loads(manifest.read_text()).get("key") == key:
         return {p.stem: pd.read_parquet(p) for p in data_dir.glob("*.parquet")}
     data_dir.mkdir(parents=True, exist_ok=True)

@@ -113,10 +113,44 @@ def _dem_section(tables, settings, figs) -> list[str]:
     return lines
 
 
+PAPER_ENTRIES = ("report.md", "claims.csv", "*.png", "data")
+
+
+def check_paper_out(out: Path, settings: Settings, force: bool) -> bool:
+    """--out DIR of `clog paper`: new or empty; or a paper's own directory (only
+    report.md, claims.csv, *.png, data/), which is brought up to date from its cached
+    data when made with the same settings, and replaced only with --force when made
+    with others. Anything else is refused, even with --force. Returns True when the
+    directory is new (made by this command)."""
+    from clogmodel.outdir import OutExists, check_out_dir
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
+        check_out_dir(out)
+        return not out.exists()
+    check_out_dir(out, force=True, allowed=PAPER_ENTRIES, what="the output of clog paper")
+    from .data import cache_key, cached_key
+    have = cached_key(out)
+    if have is not None and have != cache_key(settings) and not force:
+        raise OutExists(f"--out {out}: holds the paper made with other settings (seeds, "
+                        "seed, --params or DEM records); pass --force to replace it, or "
+                        "choose another directory")
+    return False
+
+
 def cmd_paper(args) -> int:
+    import shutil
     settings = Settings(seeds=4 if args.quick else args.seeds, seed=args.seed,
                         params_file=args.params, dem_runs=tuple(args.dem or ()))
-    path = make_report(args.out, settings, progress=not args.quiet)
+    if args.params:   # a bad parameter file fails now, not after the data
+        from .data import _params
+        _params(settings)
+    out = Path(args.out)
+    fresh = check_paper_out(out, settings, args.force)
+    try:
+        path = make_report(out, settings, progress=not args.quiet)
+    except BaseException:
+        if fresh:   # nothing half-made is left where nothing was
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     print(path)
     return 0
 
@@ -125,7 +159,11 @@ def register(sub) -> None:
     p = sub.add_parser("paper", help="reproduce the paper's figures and claims",
                        description="Regenerate the counterpart of each figure of the seed paper "
                        "from our engines, a claims table with verdicts, and report.md.")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory: new, or one of an earlier `clog paper` (brought "
+                   "up to date from its cached data)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a paper made with other settings in --out")
     p.add_argument("--quick", action="store_true", help="4 seeds per condition (CI)")
     p.add_argument("--seeds", type=int, default=16, help="seeds per condition (default 16)")
     p.add_argument("--seed", type=int, default=2021, help="sweep seed")
