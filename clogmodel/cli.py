@@ -99,7 +99,8 @@ def cmd_run(args) -> int:
     wall = time.perf_counter() - t0
     s = summary(rec)
     if rec.meta["end_reason"] == "no_flow":
-        print(f"no flow: the orifice D = {scene.silo.orifice:g} m is not wider than "
+        print(f"clog run: warning: no flow: the orifice D = {scene.silo.orifice:g} m is not "
+              "wider than "
               f"k*d = {params.flow.beverloo_k * scene.diameter:g} m (Beverloo)", file=sys.stderr)
     extra = None
     if not args.no_plot:

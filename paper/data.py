@@ -43,6 +43,11 @@ class Settings:
         return hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
 
 
+def model_params(settings: Settings):
+    """The model parameters of the paper's runs: --params, else the built-in ones."""
+    return _params(settings)
+
+
 def _params(settings: Settings):
     if settings.params_file:
         return load_scene_file(None, (), settings.params_file)[1]

@@ -141,8 +141,8 @@ def cmd_paper(args) -> int:
     settings = Settings(seeds=4 if args.quick else args.seeds, seed=args.seed,
                         params_file=args.params, dem_runs=tuple(args.dem or ()))
     if args.params:   # a bad parameter file fails now, not after the data
-        from .data import _params
-        _params(settings)
+        from .data import model_params
+        model_params(settings)
     out = Path(args.out)
     fresh = check_paper_out(out, settings, args.force)
     try:

@@ -158,3 +158,22 @@ def test_calibrate_prints_no_bare_nan_and_no_p_above_1(tmp_path, capsys):
     report = (out.parent / "report.md").read_text()
     assert not re.search(r"\bnan\b", report)
     assert "kg/s" not in report
+
+
+def test_paper_directory_of_other_settings_needs_force(tmp_path, capsys):
+    """A paper's own directory is brought up to date (its cache reused); one made with
+    other settings is replaced only with --force; refused before any data is made."""
+    out = tmp_path / "paper"
+    (out / "data").mkdir(parents=True)
+    (out / "data" / "manifest.json").write_text('{"key": "made-with-other-settings"}')
+    (out / "report.md").write_text("# old\n")
+    rc = main(["paper", "--out", str(out), "--quick", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "other settings" in err and "--force" in err
+    assert (out / "report.md").read_text() == "# old\n"
+    scene = tmp_path / "scene_as_params.toml"
+    scene.write_text("[silo]\norifice = 0.012\n")
+    rc = main(["paper", "--out", str(tmp_path / "p2"), "--quick", "--quiet", "--params",
+               str(scene)])
+    assert rc == 2 and "holds scene sections" in capsys.readouterr().err
+    assert not (tmp_path / "p2").exists()
