@@ -376,3 +376,16 @@ def test_argparse_errors_on_one_line(capsys):
         with pytest.raises(SystemExit) as e:
             main(argv)
         one_line(capsys, e.value.code, command)
+
+
+def test_a_bug_keeps_its_traceback(tmp_path, monkeypatch):
+    """Only the user's faults are one line: an unexpected error is a bug and propagates
+    (with its traceback) instead of being dressed up as bad input."""
+    import clogmodel.model as M
+
+    def bug(*a, **k):
+        raise ZeroDivisionError("a bug")
+    monkeypatch.setattr(M, "simulate", bug)
+    with pytest.raises(ZeroDivisionError):
+        main(["run", "--out", str(tmp_path / "r"), *TINY])
+    assert not (tmp_path / "r").exists()
