@@ -2,7 +2,12 @@
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
+import json
+import math
+import os
+import shlex
+import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -40,27 +45,33 @@ def register(sub) -> None:
     from clogmodel.cli import add_scene_args
     add_scene_args(run, params=False)
     run.add_argument("--out", metavar="DIR", help="record directory (default runs/dem-<timestamp>)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the fill (default 0)")
-    run.add_argument("--duration", type=float, default=10.0,
-                     help="simulated discharge time [s] (default 10)")
+    run.add_argument("--seed", type=int, default=None, help="seed of the fill (default 0)")
+    run.add_argument("--duration", type=float, default=None,
+                     help="simulated discharge time [s] (default 10; with --resume: a longer "
+                     "one continues the run further)")
     run.add_argument("--dt", type=float, default=None,
                      help="time step [s] (default: the stable limit)")
-    run.add_argument("--threads", type=int, default=1, help="numba threads (default 1)")
+    run.add_argument("--threads", type=int, default=None,
+                     help="numba threads (default 1; may change on --resume: results do not "
+                     "depend on it)")
     run.add_argument("--packing", metavar="FILE.npz", help="start from a saved packing")
     run.add_argument("--save-packing", metavar="FILE.npz", help="save the settled fill")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument("--snapshot-every", type=float, default=0.0, metavar="S",
-                     help="particle snapshot every S simulated seconds [s] (default: none)")
-    run.add_argument("--snapshot-formats", default="npz,vtk,dump", metavar="LIST",
+    run.add_argument("--snapshot-every", type=float, default=None, metavar="S",
+                     help="particle snapshot every S simulated seconds [s], S > 0 (default: "
+                     "none)")
+    run.add_argument("--snapshot-formats", default=None, metavar="LIST",
                      help="of npz (for `clog dem show`), vtk (ParaView), dump (OVITO); "
                      "default all three")
     run.add_argument("--force", action="store_true",
                      help="replace a finished or interrupted run in --out (refused otherwise)")
-    run.add_argument("--checkpoint-every", type=float, default=0.0, metavar="S",
-                     help="write a checkpoint every S simulated seconds [s] (default: none)")
+    run.add_argument("--checkpoint-every", type=float, default=None, metavar="S",
+                     help="write a checkpoint every S simulated seconds [s], S > 0 (default: "
+                     "none; Ctrl-C writes one anyway)")
     run.add_argument("--resume", metavar="DIR",
                      help="continue the interrupted run of --out DIR from its checkpoint "
-                     "(the record is bit-identical to an uninterrupted run)")
+                     "(the record is bit-identical to an uninterrupted run); only "
+                     "--threads, a longer --duration and --no-progress may be added")
     run.set_defaults(func=cmd_dem_run)
     show = dsub.add_parser("show", help="PNG of a DEM run's silo at a chosen time",
                            description="Render the silo of a DEM run (from its snapshots, "
@@ -89,101 +100,258 @@ def register(sub) -> None:
     dem.set_defaults(func=lambda args: (dem.print_help(), 2)[1])
 
 
-def cmd_dem_run(args) -> int:
-    """Fill + discharge, staged in a hidden directory beside --out (packing, checkpoint,
-    snapshots) so that a killed run continues with --resume; the record lands in --out
-    only when complete."""
-    import json
-    import os
-    import shutil
+FORMATS = ("npz", "vtk", "dump")
+# flags fixed by the first run: with --resume they must be left out (or repeat its value)
+FIXED_ON_RESUME = (("seed", "--seed"), ("dt", "--dt"), ("packing", "--packing"),
+                   ("save_packing", "--save-packing"), ("snapshot_every", "--snapshot-every"),
+                   ("snapshot_formats", "--snapshot-formats"),
+                   ("checkpoint_every", "--checkpoint-every"))
 
-    from clogmodel.analysis import summary
-    from clogmodel.cli import print_summary
+
+def _interval(flag: str, v) -> float:
+    """A snapshot or checkpoint interval [s]: None (not given) is 0, none; else finite > 0."""
+    if v is None:
+        return 0.0
+    if not (math.isfinite(v) and v > 0):
+        raise SceneError(f"{flag} {v!r}: must be a finite number of seconds > 0 (leave it "
+                         "out for none)")
+    return float(v)
+
+
+def _duration(v) -> float:
+    if not (math.isfinite(v) and 0 < v <= 1e6):
+        raise SceneError(f"--duration {v!r}: must be a finite number of seconds in (0, 1e6]")
+    return float(v)
+
+
+def _formats(text) -> tuple:
+    formats = tuple(f.strip() for f in (text or ",".join(FORMATS)).split(",") if f.strip())
+    for f in formats:
+        if f not in FORMATS:
+            raise SceneError(f"--snapshot-formats {text!r}: {f!r} is not one of npz, vtk, dump")
+    return formats
+
+
+def _fresh_plan(args) -> dict:
+    """Everything a new run needs, checked before anything is written or filled."""
+    from clogmodel.outdir import check_out_dir, unique_dir
+    from clogmodel.scenefile import load_scene_file
+
+    from .silo import Packing, Protocol
+    from .system import DEMSettings, resolve_dt
+    scene, params = load_scene_file(args.scene, args.overrides)
+    seed = 0 if args.seed is None else args.seed
+    if seed < 0:
+        raise SceneError(f"--seed {seed}: must be a non-negative integer")
+    duration = _duration(10.0 if args.duration is None else args.duration)
+    settings = DEMSettings(dt=args.dt, threads=1 if args.threads is None else args.threads)
+    dt = resolve_dt(scene, settings)            # a dt above the stable limit: refused now
+    plan = dict(scene=scene, seed=seed, duration=duration, settings=settings,
+                protocol=Protocol(stop_threshold=params.analysis.stop_threshold),
+                formats=_formats(args.snapshot_formats),
+                snapshot_every=_interval("--snapshot-every", args.snapshot_every),
+                checkpoint_every=_interval("--checkpoint-every", args.checkpoint_every),
+                packing=None, fill_wall_time=0.0)
+    for flag in ("--snapshot-every", "--checkpoint-every"):
+        v = plan[flag[2:].replace("-", "_")]
+        if 0 < v < dt:
+            raise SceneError(f"{flag} {v!r}: shorter than the time step {dt:.4g} s")
+    if args.packing:
+        plan["packing"] = Packing.load(args.packing)
+        plan["packing"].check(scene)
+    # the shared --out policy: a record is replaced only with --force, a directory
+    # holding anything else never; the default directory is new (unique)
+    out = check_out_dir(args.out, force=args.force) if args.out else unique_dir("runs", "dem-")
+    stage = out.with_name(f".{out.name}.run")
+    if (stage / "args.json").exists() and not args.force:
+        raise SceneError(f"--out {out}: an interrupted run is there; continue it with "
+                         f"--resume {out}, or pass --force to start over")
+    plan.update(out=out, stage=stage)
+    return plan
+
+
+def _read_args_json(path: Path) -> dict:
+    try:
+        a = json.loads(path.read_text())
+        a["scene"], a["seed"], a["duration"], a["settings"], a["protocol"]
+        a["snapshot_every"], a["snapshot_formats"], a["checkpoint_every"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as e:
+        why = f"missing key {e}" if isinstance(e, KeyError) else " ".join(str(e).split())
+        raise SceneError(f"{path}: unreadable, truncated or not a run's arguments "
+                         f"({type(e).__name__}: {why})") from None
+    return a
+
+
+def _resume_plan(args) -> dict:
+    """The interrupted run of --resume DIR, with what may change (threads, a longer
+    duration) taken from the command line and what may not refused."""
     from clogmodel.scenefile import load_scene_file
     from clogmodel.scene import scene_from_dict
 
-    from .silo import Packing, Protocol, discharge, fill
-    from .system import DEMError, DEMSettings
-    if args.resume:
-        out = Path(args.resume)
-        stage = out.with_name(f".{out.name}.run")
-        if not (stage / "args.json").exists():
-            raise SceneError(f"--resume {out}: no interrupted run there (nothing in {stage})")
-        a = json.loads((stage / "args.json").read_text())
+    from .silo import Packing, Protocol
+    from .system import DEMSettings
+    out = Path(args.resume)
+    stage = out.with_name(f".{out.name}.run")
+    if not (stage / "args.json").exists():
+        raise SceneError(f"--resume {out}: no interrupted run there (nothing in {stage})")
+    if args.out is not None and Path(args.out) != out:
+        raise SceneError(f"--out {args.out}: cannot change on resume (the record goes to {out})")
+    a = _read_args_json(stage / "args.json")
+    try:
         scene = scene_from_dict(a["scene"])
-        seed, duration = a["seed"], a["duration"]
         settings = DEMSettings(**a["settings"])
         protocol = Protocol(**a["protocol"])
-        snapshot_every, formats = a["snapshot_every"], tuple(a["snapshot_formats"])
-        checkpoint_every = a["checkpoint_every"]
-        packing = Packing.load(stage / "packing.npz")
+    except (SceneError, TypeError) as e:
+        raise SceneError(f"{stage / 'args.json'}: not a run's arguments ({e})") from None
+    if args.scene or args.overrides:
+        given, params = load_scene_file(args.scene, args.overrides)
+        if (given.to_dict() != scene.to_dict()
+                or params.analysis.stop_threshold != protocol.stop_threshold):
+            raise SceneError("the scene (SCENE.toml, --set) cannot change on resume; leave "
+                             f"them out to continue the run of {out}")
+    saved = {"seed": a["seed"], "dt": a["settings"].get("dt"), "packing": None,
+             "save_packing": None, "snapshot_every": a["snapshot_every"] or None,
+             "snapshot_formats": ",".join(a["snapshot_formats"]),
+             "checkpoint_every": a["checkpoint_every"] or None}
+    for key, flag in FIXED_ON_RESUME:
+        v = getattr(args, key)
+        if v is not None and v != saved[key]:
+            raise SceneError(f"{flag} {v}: cannot change on resume (the run has "
+                             f"{saved[key] if saved[key] is not None else 'none'}); only "
+                             "--threads and a longer --duration can")
+    duration = a["duration"]
+    if args.duration is not None:
+        if _duration(args.duration) < duration:
+            raise SceneError(f"--duration {args.duration!r}: shorter than the run's "
+                             f"{duration!r} s; a resumed run can only go longer")
+        duration = float(args.duration)
+    if args.threads is not None:
+        settings = DEMSettings(**dict(a["settings"], threads=args.threads))
+    return dict(scene=scene, seed=a["seed"], duration=duration, settings=settings,
+                protocol=protocol, formats=tuple(a["snapshot_formats"]),
+                snapshot_every=a["snapshot_every"], checkpoint_every=a["checkpoint_every"],
+                packing=Packing.load(stage / "packing.npz"), out=out, stage=stage,
+                fill_wall_time=float(a.get("fill_wall_time", 0.0)), args_json=a)
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def _prepare_stage(plan, args, progress) -> None:
+    """A new run: the stage directory with the settled packing and args.json. Anything
+    going wrong (Ctrl-C in the fill included) removes the stage again."""
+    from .silo import fill
+    stage = plan["stage"]
+    if stage.exists():
+        shutil.rmtree(stage)
+    stage.mkdir(parents=True)
+    try:
+        t0 = time.perf_counter()
+        packing = plan["packing"]
+        if packing is None:
+            packing = fill(plan["scene"], plan["seed"], plan["settings"], plan["protocol"],
+                           progress)
+        plan["fill_wall_time"] = time.perf_counter() - t0
+        if args.save_packing:
+            packing.save(args.save_packing)
+        packing.save(stage / "packing.npz")
+        plan["packing"] = packing
+        _write_json(stage / "args.json", {
+            "scene": plan["scene"].to_dict(), "seed": plan["seed"],
+            "duration": plan["duration"], "settings": plan["settings"].to_dict(),
+            "protocol": plan["protocol"].to_dict(), "snapshot_every": plan["snapshot_every"],
+            "snapshot_formats": list(plan["formats"]),
+            "checkpoint_every": plan["checkpoint_every"],
+            "fill_wall_time": plan["fill_wall_time"]})
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+
+
+def _discharge(plan, progress):
+    """Run the discharge of a plan; the first Ctrl-C stops it at the next chunk end
+    with a checkpoint, a second one at once. Returns the Record."""
+    from .silo import Discharge
+    stage = plan["stage"]
+    d = Discharge(plan["scene"], plan["packing"], plan["duration"], settings=plan["settings"],
+                  protocol=plan["protocol"], progress=progress,
+                  snapshot_every=plan["snapshot_every"], snapshot_dir=stage / "snapshots",
+                  snapshot_formats=plan["formats"], checkpoint=stage / "checkpoint.npz",
+                  checkpoint_every=plan["checkpoint_every"],
+                  warn=lambda msg: print(f"clog dem run: warning: {msg}", file=sys.stderr),
+                  wall_offset=plan["fill_wall_time"])
+    plan["discharge"] = d
+
+    def first(signum, frame):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        d.request_stop()
+    try:
+        old = signal.signal(signal.SIGINT, first)
+    except ValueError:      # not the main thread: Ctrl-C raises as usual
+        old = None
+    try:
+        return d.run()
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+
+
+def _interrupted(plan) -> int:
+    """The one line of a run stopped by Ctrl-C: what was saved, how to go on."""
+    from .silo import time_text
+    d = plan.get("discharge")
+    out = shlex.quote(str(plan["out"]))
+    if d is None:
+        if "args_json" in plan or (plan["stage"] / "args.json").exists():
+            saved = "the settled packing (the discharge starts again at t = 0 s)"
+        else:
+            print("clog dem run: interrupted during the fill; nothing saved (run the command "
+                  "again)", file=sys.stderr)
+            return 130
+    elif math.isfinite(d.checkpoint_t):
+        saved = f"the checkpoint of t = {time_text(d.checkpoint_t)} s"
     else:
-        scene, params = load_scene_file(args.scene, args.overrides)
-        seed, duration = args.seed, args.duration
-        if seed is None or seed < 0:
-            raise SceneError(f"--seed {seed}: must be a non-negative integer")
-        if not duration > 0:
-            raise SceneError(f"--duration {duration!r}: must be > 0 [s]")
-        settings = DEMSettings(dt=args.dt, threads=args.threads)
-        protocol = Protocol(stop_threshold=params.analysis.stop_threshold)
-        from clogmodel.outdir import check_out_dir, unique_dir
-        # the shared --out policy: a record is replaced only with --force, a directory
-        # holding anything else never; the default directory is new (unique)
-        out = check_out_dir(args.out, force=args.force) if args.out else unique_dir(
-            "runs", "dem-")
-        stage = out.with_name(f".{out.name}.run")
-        if (stage / "args.json").exists() and not args.force:
-            raise SceneError(f"--out {out}: an interrupted run is there; continue it with "
-                             f"--resume {out}, or pass --force to start over")
-        formats = tuple(f.strip() for f in args.snapshot_formats.split(",") if f.strip())
-        for f in formats:
-            if f not in ("npz", "vtk", "dump"):
-                raise SceneError(f"--snapshot-formats {args.snapshot_formats!r}: {f!r} is not "
-                                 "one of npz, vtk, dump")
-        snapshot_every, checkpoint_every = args.snapshot_every, args.checkpoint_every
-        for name, v in (("--snapshot-every", snapshot_every),
-                        ("--checkpoint-every", checkpoint_every)):
-            if v < 0:
-                raise SceneError(f"{name} {v!r}: must be >= 0 [s]")
-        packing = None
-        if args.packing:
-            packing = Packing.load(args.packing)
-            packing.check(scene)
+        saved = "the settled packing only (the discharge starts again at t = 0 s)"
+    t = f" at t = {time_text(d.system.t)} s" if d is not None else ""
+    print(f"clog dem run: interrupted{t}; saved {saved} in {plan['stage']}; continue with: "
+          f"clog dem run --resume {out}", file=sys.stderr)
+    return 130
+
+
+def cmd_dem_run(args) -> int:
+    """Fill + discharge, staged in a hidden directory beside --out (packing, checkpoint,
+    snapshots) so that a stopped or killed run continues with --resume; the record
+    lands in --out only when complete. Every flag is checked before the fill."""
+    from clogmodel.analysis import summary
+    from clogmodel.cli import print_summary
+
+    from .silo import DischargeInterrupted
+    from .system import DEMError
+    plan = _resume_plan(args) if args.resume else _fresh_plan(args)
     progress = not args.no_progress
     t0 = time.perf_counter()
     try:
         if not args.resume:
-            if stage.exists():
-                shutil.rmtree(stage)
-            stage.mkdir(parents=True)
-            if packing is None:
-                packing = fill(scene, seed, settings, protocol, progress)
-            if args.save_packing:
-                packing.save(args.save_packing)
-            packing.save(stage / "packing.npz")
-            (stage / "args.json").write_text(json.dumps({
-                "scene": scene.to_dict(), "seed": seed, "duration": duration,
-                "settings": settings.to_dict(), "protocol": protocol.to_dict(),
-                "snapshot_every": snapshot_every, "snapshot_formats": list(formats),
-                "checkpoint_every": checkpoint_every}, indent=1))
-        rec = discharge(scene, seed, duration, packing=packing, settings=settings,
-                        protocol=protocol, progress=progress,
-                        snapshot_every=snapshot_every, snapshot_dir=stage / "snapshots",
-                        snapshot_formats=formats,
-                        checkpoint=stage / "checkpoint.npz" if checkpoint_every > 0 else None,
-                        checkpoint_every=checkpoint_every)
+            _prepare_stage(plan, args, progress)
+        rec = _discharge(plan, progress)
+    except (DischargeInterrupted, KeyboardInterrupt):
+        return _interrupted(plan)
     except DEMError as e:
-        print(f"clog dem: the run went unphysical: {e}", file=sys.stderr)
+        print(f"clog dem run: the run went unphysical: {e}", file=sys.stderr)
         return 1
-    wall = time.perf_counter() - t0
+    out, stage = plan["out"], plan["stage"]
     rec.save(out, overwrite=True)
     if (stage / "snapshots").exists():
         os.replace(stage / "snapshots", out / "snapshots")
     shutil.rmtree(stage, ignore_errors=True)
+    scene = plan["scene"]
     print(f"clog dem run: {scene.grains} grains, x_hf = {scene.x_hf:g}, "
           f"D = {scene.silo.orifice * 1e3:g} mm, seed {rec.seed}, dt = "
           f"{rec.meta['params']['dem']['dt']:.3g} s")
-    print_summary(summary(rec), wall, out)
+    print_summary(summary(rec), time.perf_counter() - t0, out)
     return 0
 
 
@@ -193,6 +361,8 @@ def cmd_dem_show(args) -> int:
     from clogmodel import load_record
 
     from .snapshots import list_snapshots, read_snapshot, render_png
+    if args.time is not None and not math.isfinite(args.time):
+        raise SceneError(f"--time {args.time!r}: must be a finite time [s]")
     rec = load_record(args.rundir)
     snaps = list_snapshots(args.rundir)
     if not snaps:

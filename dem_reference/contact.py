@@ -34,7 +34,7 @@ from numba import njit
 
 __all__ = ["effective_youngs", "effective_shear", "reduced", "damping_beta",
            "hertz_coefficients", "hertz_prefactors", "hertz_scaled", "normal_force",
-           "tangential_force",
+           "tangential_force", "contact_kinematics",
            "rayleigh_time", "hertz_contact_time"]
 
 SQRT56 = math.sqrt(5.0 / 6.0)
@@ -146,6 +146,37 @@ def tangential_force(kt, gt, mu, fn, xi0, xi1, xi2, vt0, vt1, vt2):
             xi0 = xi1 = xi2 = 0.0
         return f0, f1, f2, xi0, xi1, xi2, 1
     return f0, f1, f2, xi0, xi1, xi2, 0
+
+
+@njit(cache=True, fastmath={"contract"})
+def contact_kinematics(dv0, dv1, dv2, w0, w1, w2, a, nx, ny, nz, xi0, xi1, xi2, hist_dt):
+    """Kinematics of one contact: the relative velocity at the contact point and the
+    tangential spring carried into the current tangent plane.
+
+    dv: translational velocity of the first body minus the second's [m/s]; w, a: the
+    rotation term, the relative velocity at the contact being v_r = dv + a (w x n)
+    (a pair passes w = ap w_1 + aq w_2 [m/s] with a = 1; a wall passes the
+    grain's angular velocity [rad/s] and its lever arm a [m]); n: unit normal from the
+    first body towards the second; xi: the stored spring [m]; hist_dt: the time the
+    spring is advanced by [s] (0: only carried into the plane).
+
+    Returns (v_app, vt0, vt1, vt2, xi0, xi1, xi2): the approach speed v_r . n [m/s]
+    (> 0 closing), the tangential relative velocity v_r - v_app n [m/s] and the
+    spring xi - (xi . n) n + v_t hist_dt [m]. The one home of these formulas for the
+    plates, the side walls and bottom blocks, the grain pairs and the diagnostics
+    (kernels.contact_forces); compiled with FMA contraction like the force loop."""
+    vr0 = dv0 + a * (w1 * nz - w2 * ny)
+    vr1 = dv1 + a * (w2 * nx - w0 * nz)
+    vr2 = dv2 + a * (w0 * ny - w1 * nx)
+    vapp = vr0 * nx + vr1 * ny + vr2 * nz
+    vt0 = vr0 - vapp * nx
+    vt1 = vr1 - vapp * ny
+    vt2 = vr2 - vapp * nz
+    xn = xi0 * nx + xi1 * ny + xi2 * nz
+    xi0 = xi0 - xn * nx + vt0 * hist_dt
+    xi1 = xi1 - xn * ny + vt1 * hist_dt
+    xi2 = xi2 - xn * nz + vt2 * hist_dt
+    return vapp, vt0, vt1, vt2, xi0, xi1, xi2
 
 
 # -- time scales (plain Python: used by the setup, not in loops) --------------------

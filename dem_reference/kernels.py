@@ -43,7 +43,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .contact import hertz_coefficients, hertz_scaled, normal_force, tangential_force
+from .contact import (contact_kinematics, hertz_coefficients, hertz_scaled, normal_force,
+                      tangential_force)
 
 
 def prefer_openmp() -> bool:
@@ -370,6 +371,231 @@ def _wall_point(w, x, y, z, width, gap, closed, xl, xr):
     return max(x, xr), min(y, 0.0), z, True, (x >= xr and y <= 0.0)
 
 
+@njit(cache=True)
+def _zero_spring(whist, i, w):
+    whist[i, w, 0] = 0.0
+    whist[i, w, 1] = 0.0
+    whist[i, w, 2] = 0.0
+
+
+@njit(cache=True)
+def _flag(P, i, code, other):
+    """Record the first error of grain i (code, partner: a grain or -1 - wall)."""
+    if P.err[i] == 0:
+        P.err[i] = code
+        P.partner[i] = other
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _wall_force(P, M, C, i, w, r, nx, ny, nz, mu, hist_dt, fx, fy, fz, tx, ty, tz):
+    """Add the force [N] and torque [N m] of wall w on the living grain i to the sums
+    (fx .. tz): centre at distance r [m] (0 < r < R) from its nearest point of the wall,
+    unit normal n from the grain to the wall, friction mu [-], lever arm r. Advances the
+    spring P.whist[i, w] by hist_dt [s] (the caller sets bit w of the wall mask) and
+    flags an overlap above C.max_overlap. Returns the new sums and the y force of this
+    wall [N] (for the bottom sums)."""
+    ri = P.rad[i]
+    si = P.spc[i]
+    delta = ri - r
+    if delta > C.max_overlap * 2.0 * ri:
+        _flag(P, i, OVERLAP, -1 - w)
+    vel = P.vel
+    omg = P.omg
+    whist = P.whist
+    vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
+        vel[i, 0], vel[i, 1], vel[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], r, nx, ny, nz,
+        whist[i, w, 0], whist[i, w, 1], whist[i, w, 2], hist_dt)
+    kn, kt, gn, gt = hertz_scaled(M.w_kn0[si], M.w_kt0[si], M.w_gn0[si], M.w_gt0[si], delta)
+    fn = normal_force(kn, gn, delta, vapp)
+    f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, mu, fn, x0, x1, x2, vt0, vt1, vt2)
+    whist[i, w, 0] = x0
+    whist[i, w, 1] = x1
+    whist[i, w, 2] = x2
+    gy = -fn * ny + f1
+    fx += -fn * nx + f0
+    fy += gy
+    fz += -fn * nz + f2
+    tx += r * (ny * f2 - nz * f1)
+    ty += r * (nz * f0 - nx * f2)
+    tz += r * (nx * f1 - ny * f0)
+    return fx, fy, fz, tx, ty, tz, gy
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _plates(P, M, C, i, wm, hist_dt):
+    """Forces of the front and back plates (z = 0, z = gap) on the living grain i:
+    (fx, fy, fz, tx, ty, tz, wall mask). With gap >= 2 R only the nearer plate can
+    touch (chosen without a branch), and the spring of the other is forgotten."""
+    zi = P.pos[i, 2]
+    ri = P.rad[i]
+    gap = C.gap
+    zf = gap - zi
+    if gap >= 2.0 * ri:
+        w0 = np.int64(zf < zi)
+        nw = 1
+        wfar = 1 - w0
+        if (wm >> wfar) & 1:
+            _zero_spring(P.whist, i, wfar)
+            wm &= ~(1 << wfar)
+    else:
+        w0 = 0
+        nw = 2
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for w in range(w0, w0 + nw):
+        r = zf if w == 1 else zi
+        if r >= ri:
+            if (wm >> w) & 1:
+                _zero_spring(P.whist, i, w)
+                wm &= ~(1 << w)
+            continue
+        if r <= 0.0:
+            _flag(P, i, ESCAPED, -1 - w)
+            continue
+        sz = 1.0 if w == 1 else -1.0    # normal (0, 0, sz) towards the plate
+        fx, fy, fz, tx, ty, tz, _gy = _wall_force(P, M, C, i, w, r, 0.0, 0.0, sz,
+                                                  M.w_mu[P.spc[i]], hist_dt,
+                                                  fx, fy, fz, tx, ty, tz)
+        wm |= 1 << w
+    return fx, fy, fz, tx, ty, tz, wm
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _sides(P, M, C, i, wm, hist_dt, fx, fy, fz, tx, ty, tz):
+    """Add the forces of the side walls (x = 0, x = width) and the bottom blocks on
+    the living grain i to the sums, and its bottom forces to P.fbot, P.fbar [N].
+    Most grains are far from all four and hold no spring with them: skipped.
+    Returns the sums and the wall mask."""
+    xi = P.pos[i, 0]
+    yi = P.pos[i, 1]
+    zi = P.pos[i, 2]
+    ri = P.rad[i]
+    near_side = xi < ri or C.width - xi < ri or yi < ri
+    for w in range(2, 6 if near_side or (wm & SIDE_BITS) != 0 else 2):
+        if w == 2:
+            reach = xi < ri
+        elif w == 3:
+            reach = C.width - xi < ri
+        else:
+            reach = yi < ri
+        if not reach:
+            if (wm >> w) & 1:
+                _zero_spring(P.whist, i, w)
+                wm &= ~(1 << w)
+            continue
+        cxp, cyp, czp, on, inside = _wall_point(w, xi, yi, zi, C.width, C.gap, C.closed,
+                                                C.xl, C.xr)
+        if not on:
+            _zero_spring(P.whist, i, w)
+            continue
+        dx = cxp - xi
+        dy = cyp - yi
+        dz = czp - zi
+        r2 = dx * dx + dy * dy + dz * dz
+        if inside or r2 == 0.0:
+            _flag(P, i, ESCAPED, -1 - w)
+            continue
+        if r2 >= ri * ri:
+            _zero_spring(P.whist, i, w)
+            continue
+        r = math.sqrt(r2)
+        ir = 1.0 / r
+        si = P.spc[i]
+        mu = M.w_mu[si] if w < 4 else M.w_mub[si]
+        fx, fy, fz, tx, ty, tz, gy = _wall_force(P, M, C, i, w, r, dx * ir, dy * ir, dz * ir,
+                                                 mu, hist_dt, fx, fy, fz, tx, ty, tz)
+        wm |= 1 << w
+        if w >= 4:
+            P.fbot[i] += gy
+            if abs(cxp - 0.5 * (C.xl + C.xr)) <= C.bar_half:
+                P.fbar[i] += gy
+    return fx, fy, fz, tx, ty, tz, wm
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _body_force(P, C, i, fx, fy, fz):
+    """Add gravity, the fill drag and the air flush on grain i to its force [N]."""
+    m = P.mass[i]
+    fy -= m * C.gravity
+    if C.drag > 0.0:
+        fx -= m * C.drag * P.vel[i, 0]
+        fy -= m * C.drag * P.vel[i, 1]
+        fz -= m * C.drag * P.vel[i, 2]
+    if C.flush_rate > 0.0:
+        ex = P.pos[i, 0] - 0.5 * (C.xl + C.xr)
+        yi = P.pos[i, 1]
+        if ex * ex + yi * yi < C.flush_radius * C.flush_radius:
+            # drag of an upward air stream: pushes at most m rate speed, and never
+            # faster than the air
+            fy += m * C.flush_rate * (C.flush_speed - P.vel[i, 1])
+    return fx, fy, fz
+
+
+@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _pair_slot(P, NB, M, C, i, k, xi, vi, wi, hist_dt):
+    """Force of the pair in slot k (grain i, alive, with xi, vi, wi its centre [m],
+    velocity [m/s] and angular velocity [rad/s], and j = NB.pj[k] > i) into NB.pf[k]:
+    force on i [N], n x F_t [N], lever arms of i and j [m]; zeros, and the spring
+    forgotten, if they do not touch or j is gone. Advances NB.hist[k] by hist_dt [s]
+    and flags an overlap above C.max_overlap on grain i."""
+    pos = P.pos
+    pf = NB.pf
+    hist = NB.hist
+    j = NB.pj[k]
+    ju = np.uint64(j)
+    dx = pos[ju, 0] - xi[0]
+    dy = pos[ju, 1] - xi[1]
+    dz = pos[ju, 2] - xi[2]
+    rsum = P.rad[i] + P.rad[ju]
+    r2 = dx * dx + dy * dy + dz * dz
+    if r2 >= rsum * rsum or P.alive[ju] == 0:
+        hist[k, 0] = 0.0
+        hist[k, 1] = 0.0
+        hist[k, 2] = 0.0
+        for a in range(8):
+            pf[k, a] = 0.0
+        return
+    r = math.sqrt(r2)
+    delta = rsum - r
+    if delta > C.max_overlap * rsum:
+        _flag(P, i, OVERLAP, j)
+    ir = 1.0 / r
+    nx = dx * ir
+    ny = dy * ir
+    nz = dz * ir
+    tab = M.p_tab[np.uint64(P.spc[i]), np.uint64(P.spc[ju])]   # one row of pair constants
+    ap = r * tab[5]
+    aq = r * tab[6]
+    omg = P.omg
+    vel = P.vel
+    # relative velocity at the contact: v_i - v_j + (ap w_i + aq w_j) x n
+    vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
+        vi[0] - vel[ju, 0], vi[1] - vel[ju, 1], vi[2] - vel[ju, 2],
+        ap * wi[0] + aq * omg[ju, 0], ap * wi[1] + aq * omg[ju, 1],
+        ap * wi[2] + aq * omg[ju, 2], 1.0, nx, ny, nz, hist[k, 0], hist[k, 1], hist[k, 2],
+        hist_dt)
+    kn, kt, gn, gt = hertz_scaled(tab[0], tab[1], tab[2], tab[3], delta)
+    fn = normal_force(kn, gn, delta, vapp)
+    f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, tab[4], fn,
+                                                  x0, x1, x2, vt0, vt1, vt2)
+    hist[k, 0] = x0
+    hist[k, 1] = x1
+    hist[k, 2] = x2
+    # force on i: -fn n + ft; torque on i: ap n x ft, on j: aq n x ft
+    pf[k, 0] = -fn * nx + f0
+    pf[k, 1] = -fn * ny + f1
+    pf[k, 2] = -fn * nz + f2
+    pf[k, 3] = ny * f2 - nz * f1
+    pf[k, 4] = nz * f0 - nx * f2
+    pf[k, 5] = nx * f1 - ny * f0
+    pf[k, 6] = ap
+    pf[k, 7] = aq
+
+
 @njit(cache=True, parallel=True, fastmath={"contract"}, error_model="numpy")
 def _pair_forces(P, NB, M, C, hist_dt):
     """First half of a force evaluation: per grain its walls and body forces
@@ -383,39 +609,14 @@ def _pair_forces(P, NB, M, C, hist_dt):
     omg = P.omg
     frc = P.frc
     trq = P.trq
-    rad = P.rad
-    mass = P.mass
-    spc = P.spc
     alive = P.alive
     fbot = P.fbot
     fbar = P.fbar
-    err = P.err
-    partner = P.partner
-    whist = P.whist
-    off = NB.off
-    pj = NB.pj
-    hist = NB.hist
-    pf = NB.pf
     wmask = P.wmask
-    p_tab = M.p_tab
-    w_mu = M.w_mu
-    w_mub = M.w_mub
-    w_kn0 = M.w_kn0
-    w_kt0 = M.w_kt0
-    w_gn0 = M.w_gn0
-    w_gt0 = M.w_gt0
-    c_max_overlap = C.max_overlap
-    c_gravity = C.gravity
-    c_flush_rate = C.flush_rate
-    c_flush_speed = C.flush_speed
-    c_flush_radius = C.flush_radius
-    c_xl = C.xl
-    c_xr = C.xr
-    c_bar_half = C.bar_half
-    c_gap = C.gap
-    c_width = C.width
-    c_closed = C.closed
-    c_drag = C.drag
+    off = NB.off
+    pf = NB.pf
+    # (arrays by local names: numba 0.6x drops a store P.x[i] = v made directly in
+    # a prange body, see tests/test_dem_kernels_split.py)
     for i in prange(n):
         fbot[i] = 0.0
         fbar[i] = 0.0
@@ -427,167 +628,9 @@ def _pair_forces(P, NB, M, C, hist_dt):
                 for a in range(8):
                     pf[p, a] = 0.0
             continue
-        si = spc[i]
-        xi_ = pos[i, 0]
-        yi_ = pos[i, 1]
-        zi_ = pos[i, 2]
-        ri = rad[i]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        # -- walls: a wall farther than R (a lower bound of the distance) is skipped
-        wm = wmask[i]
-        # the plates z = 0 and z = gap: normal (0, 0, -+1), distance r = |dz|; the
-        # general contact below with the zero components of n dropped. With
-        # gap >= 2 R only the nearer plate can touch (chosen without a branch)
-        zf = c_gap - zi_
-        if c_gap >= 2.0 * ri:
-            w0 = np.int64(zf < zi_)
-            nw = 1
-            wfar = 1 - w0
-            if (wm >> wfar) & 1:
-                whist[i, wfar, 0] = 0.0
-                whist[i, wfar, 1] = 0.0
-                whist[i, wfar, 2] = 0.0
-                wm &= ~(1 << wfar)
-        else:
-            w0 = 0
-            nw = 2
-        for w in range(w0, w0 + nw):
-            r = zf if w == 1 else zi_
-            sz = 1.0 if w == 1 else -1.0
-            if r >= ri:
-                if (wm >> w) & 1:
-                    whist[i, w, 0] = 0.0
-                    whist[i, w, 1] = 0.0
-                    whist[i, w, 2] = 0.0
-                    wm &= ~(1 << w)
-                continue
-            if r <= 0.0:
-                if err[i] == 0:
-                    err[i] = ESCAPED
-                    partner[i] = -1 - w
-                continue
-            delta = ri - r
-            if delta > c_max_overlap * 2.0 * ri and err[i] == 0:
-                err[i] = OVERLAP
-                partner[i] = -1 - w
-            vt0 = vel[i, 0] + r * (omg[i, 1] * sz)
-            vt1 = vel[i, 1] - r * (omg[i, 0] * sz)
-            vapp = vel[i, 2] * sz
-            x0 = whist[i, w, 0] + vt0 * hist_dt
-            x1 = whist[i, w, 1] + vt1 * hist_dt
-            kn, kt, gn, gt = hertz_scaled(w_kn0[si], w_kt0[si], w_gn0[si], w_gt0[si], delta)
-            fn = normal_force(kn, gn, delta, vapp)
-            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, w_mu[si], fn,
-                                                          x0, x1, 0.0, vt0, vt1, 0.0)
-            whist[i, w, 0] = x0
-            whist[i, w, 1] = x1
-            whist[i, w, 2] = 0.0
-            wm |= 1 << w
-            fx += f0
-            fy += f1
-            fz += -fn * sz
-            tx += r * (-sz * f1)
-            ty += r * (sz * f0)
-        # side walls and bottom blocks: most grains are far from all four and hold
-        # no spring with them
-        near_side = xi_ < ri or c_width - xi_ < ri or yi_ < ri
-        for w in range(2, 6 if near_side or (wm & SIDE_BITS) != 0 else 2):
-            if w == 2:
-                reach = xi_ < ri
-            elif w == 3:
-                reach = c_width - xi_ < ri
-            else:
-                reach = yi_ < ri
-            if not reach:
-                if (wm >> w) & 1:
-                    whist[i, w, 0] = 0.0
-                    whist[i, w, 1] = 0.0
-                    whist[i, w, 2] = 0.0
-                    wm &= ~(1 << w)
-                continue
-            cxp, cyp, czp, on, inside = _wall_point(w, xi_, yi_, zi_, c_width, c_gap, c_closed, c_xl, c_xr)
-            if not on:
-                whist[i, w, 0] = 0.0
-                whist[i, w, 1] = 0.0
-                whist[i, w, 2] = 0.0
-                continue
-            dx = cxp - xi_
-            dy = cyp - yi_
-            dz = czp - zi_
-            r2 = dx * dx + dy * dy + dz * dz
-            if inside or r2 == 0.0:
-                if err[i] == 0:
-                    err[i] = ESCAPED
-                    partner[i] = -1 - w
-                continue
-            if r2 >= ri * ri:
-                whist[i, w, 0] = 0.0
-                whist[i, w, 1] = 0.0
-                whist[i, w, 2] = 0.0
-                continue
-            r = math.sqrt(r2)
-            delta = ri - r
-            if delta > c_max_overlap * 2.0 * ri and err[i] == 0:
-                err[i] = OVERLAP
-                partner[i] = -1 - w
-            ir = 1.0 / r
-            nx = dx * ir
-            ny = dy * ir
-            nz = dz * ir
-            a = r
-            vr0 = vel[i, 0] + a * (omg[i, 1] * nz - omg[i, 2] * ny)
-            vr1 = vel[i, 1] + a * (omg[i, 2] * nx - omg[i, 0] * nz)
-            vr2 = vel[i, 2] + a * (omg[i, 0] * ny - omg[i, 1] * nx)
-            vapp = vr0 * nx + vr1 * ny + vr2 * nz
-            vt0 = vr0 - vapp * nx
-            vt1 = vr1 - vapp * ny
-            vt2 = vr2 - vapp * nz
-            x0 = whist[i, w, 0]
-            x1 = whist[i, w, 1]
-            x2 = whist[i, w, 2]
-            xn = x0 * nx + x1 * ny + x2 * nz
-            x0 = x0 - xn * nx + vt0 * hist_dt
-            x1 = x1 - xn * ny + vt1 * hist_dt
-            x2 = x2 - xn * nz + vt2 * hist_dt
-            mu = w_mu[si] if w < 4 else w_mub[si]
-            kn, kt, gn, gt = hertz_scaled(w_kn0[si], w_kt0[si], w_gn0[si], w_gt0[si], delta)
-            fn = normal_force(kn, gn, delta, vapp)
-            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, mu, fn,
-                                                          x0, x1, x2, vt0, vt1, vt2)
-            whist[i, w, 0] = x0
-            whist[i, w, 1] = x1
-            whist[i, w, 2] = x2
-            wm |= 1 << w
-            gx = -fn * nx + f0
-            gy = -fn * ny + f1
-            gz = -fn * nz + f2
-            fx += gx
-            fy += gy
-            fz += gz
-            tx += a * (ny * f2 - nz * f1)
-            ty += a * (nz * f0 - nx * f2)
-            tz += a * (nx * f1 - ny * f0)
-            if w >= 4:
-                fbot[i] += gy
-                if abs(cxp - 0.5 * (c_xl + c_xr)) <= c_bar_half:
-                    fbar[i] += gy
-        # -- body forces -------------------------------------------------------------------
-        fy -= mass[i] * c_gravity
-        if c_drag > 0.0:
-            fx -= mass[i] * c_drag * vel[i, 0]
-            fy -= mass[i] * c_drag * vel[i, 1]
-            fz -= mass[i] * c_drag * vel[i, 2]
-        if c_flush_rate > 0.0:
-            ex = xi_ - 0.5 * (c_xl + c_xr)
-            if ex * ex + yi_ * yi_ < c_flush_radius * c_flush_radius:
-                # drag of an upward air stream: pushes at most m rate speed, and never
-                # faster than the air
-                fy += mass[i] * c_flush_rate * (c_flush_speed - vel[i, 1])
+        fx, fy, fz, tx, ty, tz, wm = _plates(P, M, C, i, wmask[i], hist_dt)
+        fx, fy, fz, tx, ty, tz, wm = _sides(P, M, C, i, wm, hist_dt, fx, fy, fz, tx, ty, tz)
+        fx, fy, fz = _body_force(P, C, i, fx, fy, fz)
         wmask[i] = wm
         frc[i, 0] = fx
         frc[i, 1] = fy
@@ -595,76 +638,12 @@ def _pair_forces(P, NB, M, C, hist_dt):
         trq[i, 0] = tx
         trq[i, 1] = ty
         trq[i, 2] = tz
-        # -- forward pairs (i < j): force on i, torques on both, once per pair -----------
-        vxi = vel[i, 0]
-        vyi = vel[i, 1]
-        vzi = vel[i, 2]
-        wxi = omg[i, 0]
-        wyi = omg[i, 1]
-        wzi = omg[i, 2]
+        # forward pairs (i < j): force on i, torques on both, once per pair
+        xi = (pos[i, 0], pos[i, 1], pos[i, 2])
+        vi = (vel[i, 0], vel[i, 1], vel[i, 2])
+        wi = (omg[i, 0], omg[i, 1], omg[i, 2])
         for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
-            j = pj[k]
-            ju = np.uint64(j)
-            dx = pos[ju, 0] - xi_
-            dy = pos[ju, 1] - yi_
-            dz = pos[ju, 2] - zi_
-            rsum = ri + rad[ju]
-            r2 = dx * dx + dy * dy + dz * dz
-            if r2 >= rsum * rsum or alive[ju] == 0:
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
-                for a in range(8):
-                    pf[k, a] = 0.0
-                continue
-            r = math.sqrt(r2)
-            delta = rsum - r
-            if delta > c_max_overlap * rsum and err[i] == 0:
-                err[i] = OVERLAP
-                partner[i] = j
-            ir = 1.0 / r
-            nx = dx * ir
-            ny = dy * ir
-            nz = dz * ir
-            sj = spc[ju]
-            tab = p_tab[np.uint64(si), np.uint64(sj)]   # one row of pair constants
-            ap = r * tab[5]
-            aq = r * tab[6]
-            # relative velocity at the contact: v_i - v_j + (ap w_i + aq w_j) x n
-            ww0 = ap * wxi + aq * omg[ju, 0]
-            ww1 = ap * wyi + aq * omg[ju, 1]
-            ww2 = ap * wzi + aq * omg[ju, 2]
-            vr0 = (vxi - vel[ju, 0]) + (ww1 * nz - ww2 * ny)
-            vr1 = (vyi - vel[ju, 1]) + (ww2 * nx - ww0 * nz)
-            vr2 = (vzi - vel[ju, 2]) + (ww0 * ny - ww1 * nx)
-            vapp = vr0 * nx + vr1 * ny + vr2 * nz
-            vt0 = vr0 - vapp * nx
-            vt1 = vr1 - vapp * ny
-            vt2 = vr2 - vapp * nz
-            # spring of i against j, rotated into the tangent plane, advanced
-            x0 = hist[k, 0]
-            x1 = hist[k, 1]
-            x2 = hist[k, 2]
-            xn = x0 * nx + x1 * ny + x2 * nz
-            x0 = x0 - xn * nx + vt0 * hist_dt
-            x1 = x1 - xn * ny + vt1 * hist_dt
-            x2 = x2 - xn * nz + vt2 * hist_dt
-            kn, kt, gn, gt = hertz_scaled(tab[0], tab[1], tab[2], tab[3], delta)
-            fn = normal_force(kn, gn, delta, vapp)
-            f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, tab[4], fn,
-                                                          x0, x1, x2, vt0, vt1, vt2)
-            hist[k, 0] = x0
-            hist[k, 1] = x1
-            hist[k, 2] = x2
-            # force on i: -fn n + ft; torque on i: ap n x ft, on j: aq n x ft
-            pf[k, 0] = -fn * nx + f0
-            pf[k, 1] = -fn * ny + f1
-            pf[k, 2] = -fn * nz + f2
-            pf[k, 3] = ny * f2 - nz * f1
-            pf[k, 4] = nz * f0 - nx * f2
-            pf[k, 5] = nx * f1 - ny * f0
-            pf[k, 6] = ap
-            pf[k, 7] = aq
+            _pair_slot(P, NB, M, C, i, k, xi, vi, wi, hist_dt)
 
 
 @njit(cache=True)
@@ -709,7 +688,6 @@ def _gather(P, NB, C, mode, t):
     step that ends at t [s] (and P.moved); mode 2: also the first half kick and the
     drift of the next step, with NB.flag set (F_* bits) for the serial scan."""
     n = P.pos.shape[0]
-    pos = P.pos
     vel = P.vel
     omg = P.omg
     frc = P.frc
@@ -719,12 +697,8 @@ def _gather(P, NB, C, mode, t):
     alive = P.alive
     moved = P.moved
     flag = NB.flag
-    xref = NB.xref
-    dt = C.dt
-    hdt = 0.5 * dt
+    hdt = 0.5 * C.dt
     v_moving2 = C.v_moving * C.v_moving
-    half_skin2 = 0.25 * C.skin * C.skin
-    y_exit = C.y_exit
     for i in prange(n):
         flag[i] = 0
         if alive[i] == 0:
@@ -755,28 +729,14 @@ def _gather(P, NB, C, mode, t):
         w2 = omg[i, 2] + hdt * tz * ii
         if v0 * v0 + v1 * v1 + v2 * v2 > v_moving2:
             moved[i] = t
-        if mode == 2:
-            # first half kick and drift of the next step
-            v0 += hdt * fx * im
-            v1 += hdt * fy * im
-            v2 += hdt * fz * im
-            w0 += hdt * tx * ii
-            w1 += hdt * ty * ii
-            w2 += hdt * tz * ii
-            x = pos[i, 0] + dt * v0
-            y = pos[i, 1] + dt * v1
-            z = pos[i, 2] + dt * v2
-            pos[i, 0] = x
-            pos[i, 1] = y
-            pos[i, 2] = z
-            flag[i] = _drift_flag(x, y, z, v0, v1, v2, xref[i, 0], xref[i, 1], xref[i, 2],
-                                  y_exit, half_skin2)
         vel[i, 0] = v0
         vel[i, 1] = v1
         vel[i, 2] = v2
         omg[i, 0] = w0
         omg[i, 1] = w1
         omg[i, 2] = w2
+        if mode == 2:
+            _kick_drift_one(P, NB, C, i)   # first half kick and drift of the next step
 
 
 @njit(cache=True)
@@ -794,37 +754,38 @@ def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, half_skin2):
     return 0
 
 
+@njit(cache=True, error_model="numpy")
+def _kick_drift_one(P, NB, C, i):
+    """First half kick (dt / 2 [s]) and drift (dt) of the living grain i from P.frc and
+    P.trq, with its NB.flag (F_* bits) for the serial scan."""
+    dt = C.dt
+    hdt = 0.5 * dt
+    pos = P.pos
+    vel = P.vel
+    omg = P.omg
+    im = 1.0 / P.mass[i]
+    ii = 1.0 / P.inertia[i]
+    for a in range(3):
+        vel[i, a] += hdt * P.frc[i, a] * im
+        omg[i, a] += hdt * P.trq[i, a] * ii
+        pos[i, a] += dt * vel[i, a]
+    xref = NB.xref
+    NB.flag[i] = _drift_flag(pos[i, 0], pos[i, 1], pos[i, 2], vel[i, 0], vel[i, 1],
+                             vel[i, 2], xref[i, 0], xref[i, 1], xref[i, 2], C.y_exit,
+                             0.25 * C.skin * C.skin)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _kick_drift(P, NB, C):
     """First half kick and drift of a step, with NB.flag (as in :func:`_gather`)."""
     n = P.pos.shape[0]
-    pos = P.pos
-    vel = P.vel
-    omg = P.omg
-    frc = P.frc
-    trq = P.trq
-    mass = P.mass
-    inertia = P.inertia
     alive = P.alive
     flag = NB.flag
-    xref = NB.xref
-    dt = C.dt
-    hdt = 0.5 * dt
-    half_skin2 = 0.25 * C.skin * C.skin
-    y_exit = C.y_exit
     for i in prange(n):
         flag[i] = 0
         if alive[i] == 0:
             continue
-        im = 1.0 / mass[i]
-        ii = 1.0 / inertia[i]
-        for a in range(3):
-            vel[i, a] += hdt * frc[i, a] * im
-            omg[i, a] += hdt * trq[i, a] * ii
-            pos[i, a] += dt * vel[i, a]
-        flag[i] = _drift_flag(pos[i, 0], pos[i, 1], pos[i, 2], vel[i, 0], vel[i, 1],
-                              vel[i, 2], xref[i, 0], xref[i, 1], xref[i, 2], y_exit,
-                              half_skin2)
+        _kick_drift_one(P, NB, C, i)
 
 
 @njit(cache=True)
@@ -839,8 +800,9 @@ def compute_forces(P, NB, M, C, hist_dt, t):
 
 
 @njit(cache=True)
-def advance(P, NB, M, C, nsteps, t0, E, counters, acc):
-    """Advance nsteps velocity-Verlet steps of C.dt from time t0 [s].
+def advance(P, NB, M, C, nsteps, t0, k0, E, counters, acc):
+    """Advance nsteps velocity-Verlet steps of C.dt: step s (from 0) ends at
+    t0 + (k0 + s + 1) dt [s] (k0: steps already done since t0).
 
     P.frc/P.trq must hold the forces of the current state (see
     :func:`compute_forces` with hist_dt = 0). Exits (centre below C.y_exit) are
@@ -870,7 +832,7 @@ def advance(P, NB, M, C, nsteps, t0, E, counters, acc):
         return 0
     _kick_drift(P, NB, C)
     for s in range(nsteps):
-        t = t0 + (s + 1) * dt
+        t = t0 + (k0 + s + 1) * dt
         # exits, finiteness, displacement since the last build (flags of the drift)
         rebuild = False
         for i in range(n):
@@ -937,11 +899,17 @@ def contact_forces(P, NB, M):
     """Diagnostic: every grain-grain contact with its stored spring, evaluated at
     the current state without changing anything. Returns (pairs (n, 2) int64,
     vals (n, 4): normal force [N], |tangential force| before the cap [N],
-    friction mu [-], overlap [m]). Tangential force = -kt xi - gamma_t v_t."""
+    friction mu [-], overlap [m]). Tangential force = -kt xi - gamma_t v_t, with the
+    spring xi carried into the current tangent plane (contact.contact_kinematics with
+    no advance, as the force loop does)."""
     n = P.pos.shape[0]
     total = NB.off[n]
     pairs = np.empty((total, 2), np.int64)
     vals = np.empty((total, 4))
+    pos = P.pos
+    vel = P.vel
+    omg = P.omg
+    rad = P.rad
     c = 0
     for i in range(n):
         if P.alive[i] == 0:
@@ -950,10 +918,10 @@ def contact_forces(P, NB, M):
             j = NB.pj[k]
             if P.alive[j] == 0:
                 continue
-            dx = P.pos[j, 0] - P.pos[i, 0]
-            dy = P.pos[j, 1] - P.pos[i, 1]
-            dz = P.pos[j, 2] - P.pos[i, 2]
-            rsum = P.rad[i] + P.rad[j]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            rsum = rad[i] + rad[j]
             r2 = dx * dx + dy * dy + dz * dz
             if r2 >= rsum * rsum:
                 continue
@@ -962,29 +930,23 @@ def contact_forces(P, NB, M):
             nx = dx / r
             ny = dy / r
             nz = dz / r
-            ap = r * P.rad[i] / rsum
-            aq = r * P.rad[j] / rsum
-            vr = np.empty(3)
-            wn_i0 = P.omg[i, 1] * nz - P.omg[i, 2] * ny
-            wn_i1 = P.omg[i, 2] * nx - P.omg[i, 0] * nz
-            wn_i2 = P.omg[i, 0] * ny - P.omg[i, 1] * nx
-            wn_j0 = P.omg[j, 1] * nz - P.omg[j, 2] * ny
-            wn_j1 = P.omg[j, 2] * nx - P.omg[j, 0] * nz
-            wn_j2 = P.omg[j, 0] * ny - P.omg[j, 1] * nx
-            vr[0] = P.vel[i, 0] - P.vel[j, 0] + ap * wn_i0 + aq * wn_j0
-            vr[1] = P.vel[i, 1] - P.vel[j, 1] + ap * wn_i1 + aq * wn_j1
-            vr[2] = P.vel[i, 2] - P.vel[j, 2] + ap * wn_i2 + aq * wn_j2
-            vapp = vr[0] * nx + vr[1] * ny + vr[2] * nz
+            ap = r * rad[i] / rsum
+            aq = r * rad[j] / rsum
+            vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
+                vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2],
+                ap * omg[i, 0] + aq * omg[j, 0], ap * omg[i, 1] + aq * omg[j, 1],
+                ap * omg[i, 2] + aq * omg[j, 2], 1.0, nx, ny, nz,
+                NB.hist[k, 0], NB.hist[k, 1], NB.hist[k, 2], 0.0)
             si = P.spc[i]
             sj = P.spc[j]
-            rstar = P.rad[i] * P.rad[j] / rsum
+            rstar = rad[i] * rad[j] / rsum
             mstar = P.mass[i] * P.mass[j] / (P.mass[i] + P.mass[j])
             kn, kt, gn, gt = hertz_coefficients(M.p_ystar[si, sj], M.p_gstar[si, sj], rstar,
                                                 mstar, M.p_beta[si, sj], delta)
             fn = normal_force(kn, gn, delta, vapp)
-            f0 = -kt * NB.hist[k, 0] - gt * (vr[0] - vapp * nx)
-            f1 = -kt * NB.hist[k, 1] - gt * (vr[1] - vapp * ny)
-            f2 = -kt * NB.hist[k, 2] - gt * (vr[2] - vapp * nz)
+            f0 = -kt * x0 - gt * vt0
+            f1 = -kt * x1 - gt * vt1
+            f2 = -kt * x2 - gt * vt2
             pairs[c, 0] = i
             pairs[c, 1] = j
             vals[c, 0] = fn

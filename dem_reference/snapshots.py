@@ -89,10 +89,18 @@ def write_snapshot(directory, step: int, snap: dict, box, formats=("npz",)) -> l
 
 
 def read_snapshot(path) -> dict:
-    """A snapshot written as npz (arrays, plus ``step`` and ``box``)."""
-    with np.load(path) as z:
-        out = {k: z[k] for k in z.files}
-    out["step"] = int(out["step"])
+    """A snapshot written as npz (arrays, plus ``step`` and ``box``); a file that is
+    not one (truncated, damaged) raises a one-line SceneError naming it."""
+    from clogmodel.scene import SceneError
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            out = {k: z[k] for k in z.files}
+        out["step"] = int(out["step"])
+        for k in ("t", "x", "radius", "species"):
+            out[k]
+    except Exception as e:   # zipfile, OSError, ValueError, KeyError: not a snapshot
+        raise SceneError(f"snapshot {str(path)!r}: unreadable, truncated or not a snapshot "
+                         f"({type(e).__name__}: {' '.join(str(e).split())})") from None
     return out
 
 

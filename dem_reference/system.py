@@ -271,7 +271,8 @@ class System:
             hist_old=np.zeros((cap, 3)), xref=np.zeros((n, 3)),
             head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64))
         self.M = materials_from_scene(scene)
-        self.t = 0.0
+        self._t_mark = 0.0     # the clock: time at the last mark [s] ...
+        self._k_mark = 0       # ... and steps since it (t = t_mark + k dt)
         self.E = K.Exits(np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64),
                          np.zeros(n))
         self.counters = np.zeros(K.N_COUNTERS, np.int64)
@@ -299,6 +300,23 @@ class System:
     def ex_vy(self) -> np.ndarray:
         """Vertical velocity of each grain as it fell below y_exit [m/s] (< 0 down)."""
         return self.E.vy
+
+    # -- the clock --------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Simulated time [s]: the time of the last mark plus the steps since it times
+        dt (a mark is set after every :meth:`step` unless ``mark=False``)."""
+        return self._t_mark + self._k_mark * self.dt if self._k_mark else self._t_mark
+
+    @t.setter
+    def t(self, value: float) -> None:
+        self._t_mark = float(value)
+        self._k_mark = 0
+
+    @property
+    def t_mark(self) -> float:
+        """Time of the last mark of the clock [s] (see :meth:`step`)."""
+        return self._t_mark
 
     # -- state changes ------------------------------------------------------------
     @property
@@ -359,7 +377,9 @@ class System:
         out.update({f"NB_{k}": v.copy() for k, v in self.NB._asdict().items()
                     if k not in K.NB_SCRATCH})
         out.update(ex_t=self.ex_t.copy(), ex_id=self.ex_id.copy(), ex_near=self.ex_near.copy(),
-                   ex_vy=self.ex_vy.copy(), counters=self.counters.copy(), acc=self.acc.copy(), t=np.float64(self.t),
+                   ex_vy=self.ex_vy.copy(), counters=self.counters.copy(), acc=self.acc.copy(),
+                   t=np.float64(self.t), t_mark=np.float64(self._t_mark),
+                   k_mark=np.int64(self._k_mark),
                    config=np.array([float(v) for v in self.config], np.float64))
         return out
 
@@ -384,7 +404,11 @@ class System:
             getattr(self, k)[...] = st[k]
         # exit velocities came later: a state without them gives nan for its exits
         self.ex_vy[...] = st["ex_vy"] if "ex_vy" in st else np.nan
-        self.t = float(st["t"])
+        if "t_mark" in st:
+            self._t_mark = float(st["t_mark"])
+            self._k_mark = int(st["k_mark"])
+        else:
+            self.t = float(st["t"])
         types = [type(v) for v in self.config]
         self.config = K.Config(*[tp(v) for tp, v in zip(types, st["config"])])
 
@@ -406,16 +430,22 @@ class System:
                f"{np.round(P.vel[i], 4).tolist()} m/s, dt = {self.dt:.4g} s")
         raise DEMError(msg, grain=i, partner=partner, t=self.t, status=status)
 
-    def step(self, nsteps: int):
-        """Advance nsteps time steps; raises DEMError on an unphysical state."""
+    def step(self, nsteps: int, mark: bool = True):
+        """Advance nsteps time steps; raises DEMError on an unphysical state.
+
+        The time of step k after the clock's last mark is t_mark + k dt [s]; ``mark``
+        sets a new mark at the end. Advancing n1 steps with mark=False, then n2, gives
+        the bits of one call of n1 + n2 steps, exit times and clock included."""
         nsteps = int(nsteps)
         if nsteps <= 0:
             return
         self._threads()
         self.counters[K.C_STATUS] = 0
-        done = K.advance(self.P, self.NB, self.M, self.config, nsteps, self.t, self.E,
-                         self.counters, self.acc)
-        self.t += done * self.dt
+        done = K.advance(self.P, self.NB, self.M, self.config, nsteps, self._t_mark,
+                         self._k_mark, self.E, self.counters, self.acc)
+        self._k_mark += done
+        if mark:
+            self.t = self.t
         st = int(self.counters[K.C_STATUS])
         if st != 0:
             self._raise(st, int(self.counters[K.C_BAD]), int(self.counters[K.C_PARTNER]))
