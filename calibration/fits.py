@@ -318,8 +318,11 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
             continue
         ub1, ub2 = _zero_event_ub(n)
         f = float(np.average(fD[mask], weights=m[mask]))
-        note = (f"no {what} blocking in {n} passages: p < {ub1 / f:.3g} (95 % upper bound"
-                + (", averaged over the fill pressure)" if what == "soft" else ")"))
+        if ub1 / f < 1:
+            note = (f"no {what} blocking in {n} passages: p < {ub1 / f:.3g} (95 % upper "
+                    "bound" + (", averaged over the fill pressure)" if what == "soft" else ")"))
+        else:  # a bound above 1 says nothing about a probability
+            note = f"no {what} blocking in {n} passages: too few to bound p below 1 at 95 %"
         est[key] = Estimate(0.0, math.nan, (0.0, min(ub2 / f, 1.0)), n, "", note,
                             upper_bound=min(ub1 / f, 1.0))
     res.estimates = est

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from clogmodel import Scene, default_params, load_scene_file, simulate
+from clogmodel import Scene, Silo, default_params, load_scene_file, simulate
 from clogmodel.cli import main
 from calibration.data import (DataError, experiment_record, passage_events, read_clogs_csv,
                               read_mass_csv)
@@ -30,6 +30,17 @@ def test_no_clogs_gives_upper_bounds():
     n_soft = b.data["n_soft"]
     assert b["p_hyd_ref"].upper_bound == pytest.approx(1 - 0.05 ** (1 / n_soft))
     assert "no clogs" in fits["release"].note
+
+
+def test_a_bound_above_one_is_not_printed_as_one():
+    """Few hard passages through a wide orifice (f_D small): the zero-event bound of
+    p_hf_ref exceeds 1, so the note says p is not bounded, never "p < 4.79"."""
+    p = BASE.with_changes({"blocking": {"p_hyd_ref": 0.0, "p_hf_ref": 0.0}})
+    rec = simulate(Scene(grains=400, x_hf=0.02, silo=Silo(orifice=0.016)), p, seed=3)
+    b = calibrate([rec], BASE)["blocking"]
+    e = b["p_hf_ref"]
+    assert b.data["n_hard"] > 0 and e.upper_bound == 1.0
+    assert "too few to bound p below 1" in e.note and "p <" not in e.note
 
 
 def test_only_permanent_clogs():
