@@ -1,0 +1,102 @@
+"""The reduced model's bits, pinned: records and batch summaries hashed and compared
+with the hashes the code gave before its speed work (commit 7ad6c18), so that every
+optimisation of clogmodel.kernel/batch/model/rng keeps every bit, at any thread count.
+
+Regenerate (only for a deliberate change of the model's output) with
+``python tests/test_mc_speed_bits.py``, which prints the table below.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from clogmodel import Scene, Silo, default_params, simulate, simulate_many
+
+
+def _variants():
+    P = default_params()
+    return {
+        "full": P,
+        "flush2": P.with_changes({"release": {"flush_wait": 2.0}}),
+        "nores": P.with_changes({"reservoir": {"enabled": False}, "flow": {"crowding": False}}),
+        "noarch": P.with_changes({"arch": {"enabled": False}}),
+        "norel": P.with_changes({"release": {"enabled": False, "flush_wait": 2.0}}),
+        "bare": P.with_changes({
+            "pressure": {"model": "none"}, "flow": {"passing_sigma": 0.0, "crowding": False},
+            "blocking": {"pressure_dependence": False}, "reservoir": {"enabled": False},
+            "arch": {"enabled": False}, "release": {"enabled": False, "flush_wait": 2.0}}),
+        "maxtime": P.with_changes({"run": {"max_time": 20.0}}),
+    }
+
+
+# (variant, x_hf, orifice [m], seed)
+CASES = [("full", 0.1, 0.011, 0), ("full", 0.0, 0.012, 1), ("full", 1.0, 0.013, 2),
+         ("full", 0.05, 0.014, 3), ("flush2", 0.1, 0.011, 4), ("nores", 0.1, 0.011, 5),
+         ("noarch", 0.1, 0.011, 6), ("norel", 0.1, 0.012, 7), ("bare", 0.1, 0.011, 8),
+         ("maxtime", 0.1, 0.011, 9)]
+
+
+def _h(*arrays) -> str:
+    m = hashlib.sha256()
+    for a in arrays:
+        a = np.ascontiguousarray(np.asarray(a))
+        m.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    return m.hexdigest()[:16]
+
+
+def record_hash(variant, x, D, seed) -> str:
+    r = simulate(Scene(silo=Silo(orifice=D), x_hf=x, grains=2000), _variants()[variant], seed)
+    e, c, s = r.exits, r.clogs, r.series
+    return _h(e["t"], e["grain"], e["species"].cat.codes, e["hard_near"],
+              c["start"], c["duration"], c["ended"].cat.codes, c["n_out"],
+              c["completing"].cat.codes, c["arch_size"], c["arch_hard"],
+              c["arch_hard_lateral"], c["shell_size"], c["shell_hard"], c["hard_near"],
+              np.array("\n".join(c["arch"]).encode()), s["t"], s["grains_left"],
+              np.array([r.meta["t_end"], r.meta["n_out"], r.meta["n_clogs"]], float),
+              np.array(r.meta["end_reason"].encode()))
+
+
+def summaries_hash(workers: int) -> str:
+    scenes = [Scene(silo=Silo(orifice=D), x_hf=x, grains=3000)
+              for x in (0.0, 0.1) for D in (0.0105, 0.012)]
+    allsc = [s for s in scenes for _ in range(10)]
+    rows = simulate_many(allsc, range(len(allsc)), summary_only=True, workers=workers,
+                         progress=False)
+    rows = [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+    return hashlib.sha256(json.dumps(rows, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+
+
+RECORD_HASHES = {
+    ('full', 0.1, 0.011, 0): '3906ecca4ff3d292',
+    ('full', 0.0, 0.012, 1): '32fd3e0714150988',
+    ('full', 1.0, 0.013, 2): '54d2aa476d6df07c',
+    ('full', 0.05, 0.014, 3): '4d5838b0405b3372',
+    ('flush2', 0.1, 0.011, 4): '19508ac0f39226de',
+    ('nores', 0.1, 0.011, 5): 'ffa6489a039e37e8',
+    ('noarch', 0.1, 0.011, 6): '774defb4ba48ecb4',
+    ('norel', 0.1, 0.012, 7): 'a398a1a4eaad59d3',
+    ('bare', 0.1, 0.011, 8): 'e7edd60189c4f202',
+    ('maxtime', 0.1, 0.011, 9): '99f9d3b5c523bfb1',
+}
+SUMMARIES_HASH = '7aaa9d7d5c25b346'  # made by 7ad6c18, 1 and 2 workers alike
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: f"{c[0]}-x{c[1]}-D{c[2]}-s{c[3]}")
+def test_record_bits(case):
+    assert record_hash(*case) == RECORD_HASHES[case]
+
+
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_batch_summary_bits(workers):
+    assert summaries_hash(workers) == SUMMARIES_HASH
+
+
+if __name__ == "__main__":
+    print("RECORD_HASHES = {")
+    for case in CASES:
+        print(f"    {case!r}: {record_hash(*case)!r},")
+    print("}")
+    print(f"SUMMARIES_HASH = {summaries_hash(1)!r}  # 2 workers: {summaries_hash(2)!r}")
