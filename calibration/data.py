@@ -46,7 +46,7 @@ from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
 
 __all__ = ["DataError", "load_records", "read_mass_csv", "read_clogs_csv",
-           "experiment_record", "passage_events", "passing_intervals", "MASS_COLUMNS",
+           "experiment_record", "as_experiment", "passage_events", "passing_intervals", "MASS_COLUMNS",
            "CLOG_CSV_COLUMNS"]
 
 MASS_COLUMNS = ("t", "m")
@@ -268,6 +268,29 @@ def experiment_record(mass: pd.DataFrame, clogs: pd.DataFrame | None = None,
             "note": "converted from a mass curve: exit species unknown (labelled soft), "
                     "pressure from the parameters' law"}
     return Record(exits, cl, series, meta)
+
+
+def as_experiment(record: Record, sample_dt: float = 0.1,
+                  stop_threshold: float = 1.0) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """What an experiment would log of a record: (mass curve, clogs table) in the
+    formats of :func:`read_mass_csv` and :func:`read_clogs_csv`. The mass curve is the
+    discharged mass [kg] sampled every ``sample_dt`` [s] from t = 0 to the record's
+    end (a scale); the clogs table lists only the clogs of at least
+    ``stop_threshold`` [s] (what a stop criterion sees), a clog still blocked at the
+    end without an end. Used to test the experiment path on model-made records."""
+    from clogmodel.analysis import exit_masses
+    t = record.exits["t"].to_numpy(float)
+    m = np.cumsum(exit_masses(record)) if t.size else np.zeros(0)
+    ts = np.arange(0.0, max(record.t_end, t[-1] if t.size else 0.0) + sample_dt, sample_dt)
+    ms = np.concatenate([[0.0], m])[np.searchsorted(t, ts, side="right")]
+    c = record.clogs[record.clogs["duration"] >= stop_threshold]
+    clogs = pd.DataFrame({
+        "start": c["start"].to_numpy(float),
+        "end": np.where((c["ended"] == "blocked").to_numpy(), np.nan, c["end"].to_numpy(float)),
+        "arch_size": c["arch_size"].to_numpy(int), "arch_hard": c["arch_hard"].to_numpy(int),
+        "shell_hard": c["shell_hard"].to_numpy(int),
+        "flushed": (c["ended"] == "flushed").to_numpy().astype(int)})
+    return pd.DataFrame({"t": ts, "m": ms}), clogs
 
 
 # ----------------------------------------------------------------------- per-passage events

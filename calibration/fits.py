@@ -5,7 +5,9 @@ experiment converted by :mod:`calibration.data`) and the base :class:`Params` (f
 the reference values and for whatever the data cannot determine), and returns a
 :class:`FitResult`: named :class:`Estimate` s (value, standard error, 95 % interval,
 n, unit, note), the model parameters it determines (``params``, {(section, key):
-value}), a note on what the data could not determine, and the data to plot.
+value}), those it set out to determine but could not (``kept``, {(section, key):
+why}: the parameter file does not present them as estimates), a note on what the
+data could not determine, and the data to plot.
 
 A fit never crashes on thin data: no blocking events give an upper bound, a
 parameter the data cannot identify is left at its base value and the note says so.
@@ -88,6 +90,7 @@ class FitResult:
     note: str = ""
     params: dict = field(default_factory=dict)
     data: dict = field(default_factory=dict)
+    kept: dict = field(default_factory=dict)   # {(section, key): why it was not estimated}
 
     def __getitem__(self, key) -> Estimate:
         return self.estimates[key]
@@ -105,6 +108,14 @@ def _log_ci(logv: float, se: float, upper: float = math.inf) -> tuple[float, flo
     with np.errstate(over="ignore"):
         return (min(float(np.exp(logv - Z * se)), upper),
                 min(float(np.exp(logv + Z * se)), upper))
+
+
+def _log_ci_t(logv: float, se: float, q: float) -> tuple[float, float]:
+    """Interval exp(logv -+ q se) of a positive quantity (q: a normal or t quantile)."""
+    if not (math.isfinite(se) and math.isfinite(q)):
+        return (math.nan, math.nan)
+    with np.errstate(over="ignore"):
+        return float(np.exp(logv - q * se)), float(np.exp(logv + q * se))
 
 
 def _zero_event_ub(n: int, level: float = LEVEL) -> tuple[float, float]:
@@ -398,48 +409,154 @@ def fit_thomas_durian(records: list[Record], threshold: float | None = None) -> 
 
 
 def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
-    """p_hf/p_hyd from the arch composition by Eq. 2, pooled over records of one
-    mixture x_hf [-] (the records' X_hf are summed). Needs 0 < x_hf < 1 and arch
-    compositions."""
+    """p_hf/p_hyd from the arch composition by Eq. 2, per mixture x_hf [-]: the
+    records of one composition are pooled (their hard and arch grains summed), each
+    composition with 0 < x_hf < 1 gives ``X_hf_x=<x>`` and ``ratio_x=<x>`` (Wilson
+    interval of X transformed by Eq. 2), and ``ratio`` combines them on the log scale
+    (inverse-variance weights). Records at x_hf = 0 or 1 are skipped (Eq. 2 is
+    undefined there), and the note says how many."""
+    from clogmodel.laws import eq2_ratio
     res = FitResult("eq2")
-    xs = sorted({round(r.scene.x_hf, 9) for r in records})
-    if len(xs) != 1:
-        res.add_note(f"records of {len(xs)} mixtures: Eq. 2 is per mixture; using x = "
-                     f"{xs[0] if xs else math.nan}")
-    if not xs:
-        return res
-    x = xs[0]
-    hard = grains = 0
+    groups: dict = {}
     for r in records:
-        if round(r.scene.x_hf, 9) != x:
-            continue
+        x = round(float(r.scene.x_hf), 9)
         h = analysis.hard_fraction_in_arches(r, threshold=threshold)
-        hard += h["hard"]
-        grains += h["grains"]
-    res.n = grains
-    if not 0 < x < 1 or grains == 0:
-        res.estimates["ratio"] = _unidentified(grains, "", "needs 0 < x_hf < 1 and arches")
+        g = groups.setdefault(x, [0, 0, 0])
+        g[0] += h["hard"]
+        g[1] += h["grains"]
+        g[2] += 1
+    skipped = sum(g[2] for x, g in groups.items() if not 0 < x < 1)
+    if skipped:
+        res.add_note(f"{skipped} record(s) at x_hf = 0 or 1 skipped (Eq. 2 undefined there).")
+    logs, ws = [], []
+    for x in sorted(groups):
+        hard, grains, nrec = groups[x]
+        if not 0 < x < 1:
+            continue
+        res.n += grains
+        if grains == 0:
+            res.add_note(f"x_hf = {x:g}: no arch compositions.")
+            continue
+        X = hard / grains
+        lo, hi = analysis.binomial_ci(hard, grains)
+        r = float(eq2_ratio(X, x))
+        ci = (float(eq2_ratio(lo, x)), float(eq2_ratio(hi, x)))
+        res.estimates[f"X_hf_x={x:g}"] = Estimate(X, math.sqrt(X * (1 - X) / grains), (lo, hi),
+                                                 grains, "", f"{nrec} record(s)")
+        ok = 0 < ci[0] and math.isfinite(ci[1]) and r > 0
+        se_log = (math.log(ci[1]) - math.log(ci[0])) / (2 * Z) if ok else math.nan
+        res.estimates[f"ratio_x={x:g}"] = Estimate(r, r * se_log if ok else math.nan, ci, grains,
+                                                   "", "X(1-x)/(x(1-X))")
+        if ok and se_log > 0:
+            logs.append(math.log(r))
+            ws.append(1 / se_log ** 2)
+    res.data["groups"] = groups
+    if not logs:
+        res.estimates["ratio"] = _unidentified(res.n, "", "needs 0 < x_hf < 1 and arches")
         res.add_note("Eq. 2 undefined here (x_hf at 0 or 1, or no arch compositions).")
         return res
-    X = hard / grains
-    lo, hi = analysis.binomial_ci(hard, grains)
-    from clogmodel.laws import eq2_ratio
-    r = float(eq2_ratio(X, x))
-    ci = (float(eq2_ratio(lo, x)), float(eq2_ratio(hi, x)))
-    se = (ci[1] - ci[0]) / (2 * Z) if all(map(math.isfinite, ci)) else math.nan
-    res.estimates["X_hf"] = Estimate(X, math.sqrt(X * (1 - X) / grains), (lo, hi), grains)
-    res.estimates["ratio"] = Estimate(r, se, ci, grains, "",
-                                      "X(1-x)/(x(1-X)); arch grains besides the completing "
-                                      "one follow Eq. 1 only approximately")
+    w = np.asarray(ws)
+    lm = float(np.dot(w, logs) / w.sum())
+    sl = float(1 / math.sqrt(w.sum()))
+    note = ("X(1-x)/(x(1-X)); arch grains besides the completing one follow Eq. 1 only "
+            "approximately")
+    if len(logs) > 1:
+        q = float(np.dot(w, (np.asarray(logs) - lm) ** 2))
+        pq = float(stats.chi2.sf(q, len(logs) - 1))
+        res.data["heterogeneity"] = (q, pq)
+        note += (f"; {len(logs)} compositions combined on the log scale (heterogeneity "
+                 f"chi2 = {q:.2g}, p = {pq:.2g})")
+    if len(logs) == 1:   # keep the single-mixture names of earlier versions
+        x1 = [k for k in res.estimates if k.startswith("X_hf_x=")][0]
+        res.estimates["X_hf"] = res.estimates[x1]
+    res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
+                                      res.n, "", note)
     return res
 
 
 # ------------------------------------------------------------------------ flow rate
-def _flow_points(records, chunk: int, fp=None):
-    """Flow-rate points from chunks of clean passing intervals. With ``fp.crowding``,
-    the crowded intervals (more than crowding_threshold hard grains near the orifice
-    above crowding_min_height) are left out: the model applies crowding on top of the
-    fitted law, so the law is fitted to the uncrowded flow."""
+MIN_CHUNK = 50        # clean passing intervals per flow-rate point, at least
+POINTS_PER_RECORD = 8  # adaptive chunking aims at this many points per record
+HIDDEN_STOP_RUNS = 24  # model runs behind the hidden-stop correction of a mass curve
+
+
+def hides_short_stops(record: Record) -> bool:
+    """True for a record whose clogs shorter than its stop threshold are unknown (a
+    converted mass curve, :func:`calibration.data.experiment_record`): its passing
+    intervals still hold those short stops."""
+    return record.meta.get("engine") == "experiment" or record.meta.get("clogs_from") == "stops"
+
+
+def hidden_stop_time(record: Record, base: Params | None = None, *, runs: int = HIDDEN_STOP_RUNS,
+                     seed: int = 0, bins: int = 8) -> dict:
+    """Mean time [s] per passing interval spent in stops shorter than the record's
+    stop threshold (``min_clog_duration``) [s], against the fill height [m], from
+    ``runs`` runs of the reduced model (the ``clogmodel`` engine of the registry) on
+    the record's scene with ``base``'s blocking and release laws (seeds
+    ``derive_seeds(seed, runs)``). A mass curve cannot tell such a stop from a slow
+    passage, so its mean interval is m/W plus this time. Returns {"edges" [m],
+    "extra" [s], "se" [s] per height bin (nan where no run reached it), "runs"}."""
+    from clogmodel.engines import engine
+    from clogmodel.physics import fill_height
+    from clogmodel.seeds import derive_seeds
+    base = _base(base)
+    simulate = engine("clogmodel").simulate
+    thr = float(record.meta.get("min_clog_duration", base.analysis.stop_threshold))
+    scene = record.scene
+    h_top = float(fill_height(scene, np.array([scene.grains]))[0])
+    edges = np.linspace(0.0, h_top * (1 + 1e-9) + 1e-12, bins + 1)
+    per = np.full((runs, bins), np.nan)
+    for i, s in enumerate(derive_seeds(seed, runs)):
+        r = simulate(scene, base, seed=int(s))
+        n = len(r.exits)
+        if n < 2:
+            continue
+        dt = np.diff(r.exits["t"].to_numpy(float))
+        extra = np.zeros(n - 1)
+        c = r.clogs
+        short = (c["duration"] < thr).to_numpy()
+        j = c["n_out"].to_numpy(np.int64)[short] - 1   # interval j ends at exit j + 1
+        d = c["duration"].to_numpy(float)[short]
+        ok = (j >= 0) & (j < n - 1)
+        np.add.at(extra, j[ok], d[ok])
+        keep = dt < thr                                  # the mass curve's own rule
+        h = fill_height(scene, (scene.grains - np.arange(1, n)).astype(float))
+        b = np.clip(np.searchsorted(edges, h, side="right") - 1, 0, bins - 1)
+        cnt = np.bincount(b[keep], minlength=bins)
+        tot = np.bincount(b[keep], weights=extra[keep], minlength=bins)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            per[i] = np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
+    good = np.isfinite(per)
+    ng = good.sum(0)
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.where(ng > 0, np.nanmean(np.where(good, per, np.nan), 0), np.nan)
+        sd = np.where(ng > 1, np.nanstd(np.where(good, per, np.nan), 0, ddof=1), np.nan)
+    return {"edges": edges, "extra": mean, "se": sd / np.sqrt(np.maximum(ng, 1)),
+            "runs": runs, "threshold": thr}
+
+
+def _chunks(n: int, chunk: int, min_chunk: int = MIN_CHUNK) -> list[tuple[int, int]]:
+    """Adaptive chunking of n consecutive intervals: about POINTS_PER_RECORD chunks of
+    equal length, each between min_chunk and chunk intervals; none when n < min_chunk."""
+    if n < min_chunk:
+        return []
+    size = int(min(max(n // POINTS_PER_RECORD, min_chunk), max(chunk, min_chunk)))
+    k = max(n // size, 1)
+    cuts = np.linspace(0, n, k + 1).round().astype(int)
+    return list(zip(cuts[:-1], cuts[1:]))
+
+
+def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
+    """Flow-rate points from chunks of clean passing intervals (:func:`_chunks`). W is
+    the chunk's mass over its time (a ratio estimator); its se comes from the spread
+    of the record's intervals about the record's rate (the same for every chunk of a
+    record of its length, so that the weights do not follow the noise). With ``fp.crowding``, the crowded
+    intervals (more than crowding_threshold hard grains near the orifice above
+    crowding_min_height) are left out: the model applies crowding on top of the fitted
+    law, so the law is fitted to the uncrowded flow. ``hidden`` ({record index:
+    :func:`hidden_stop_time`}) removes the stops a mass curve cannot see from its
+    intervals' time (their se added in quadrature)."""
     rows = []
     for i, r in enumerate(records):
         iv = passing_intervals(r)
@@ -447,36 +564,81 @@ def _flow_points(records, chunk: int, fp=None):
             ok = ~((iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height))
             iv = type(iv)(iv.dt[ok], iv.mass[ok], iv.pressure[ok], iv.height[ok], iv.near[ok])
         sc = r.scene
-        n = iv.dt.size
-        for a in range(0, n - chunk // 2, chunk):
-            b = min(a + chunk, n)
-            if b - a < max(10, chunk // 2):
+        hs = (hidden or {}).get(i)
+        N = iv.dt.size
+        if N < MIN_CHUNK:
+            continue
+        ex = np.zeros(N)
+        se_ex = np.zeros(N)
+        if hs is not None:
+            e = hs["edges"]
+            j = np.clip(np.searchsorted(e, iv.height, side="right") - 1, 0, e.size - 2)
+            ex, se_ex = np.nan_to_num(hs["extra"][j]), np.nan_to_num(hs["se"][j])
+        # the spread of the record's intervals about its own rate gives every chunk's
+        # se: a se from the chunk's own intervals would weight the chunks that happen
+        # to be fast (fewer slow passages or hidden stops) more, biasing W high
+        T_all = float(iv.dt.sum() - ex.sum())
+        if T_all <= 0:
+            continue
+        W_rec = float(iv.mass.sum()) / T_all
+        resid = iv.mass - W_rec * (iv.dt - ex)
+        s_rec = math.sqrt(float(resid @ resid) / (N - 1))
+        mean_dt = T_all / N
+        for a, b in _chunks(N, chunk):
+            n = b - a
+            T = float(iv.dt[a:b].sum() - ex[a:b].sum())
+            if T <= 0:
                 continue
-            dt, m = iv.dt[a:b], iv.mass[a:b]
-            mean_dt = dt.mean()
-            W = m.mean() / mean_dt
-            se = W * dt.std(ddof=1) / math.sqrt(b - a) / mean_dt
+            W = float(iv.mass[a:b].sum()) / T
+            se = s_rec / (math.sqrt(n) * mean_dt)
+            se_T = float(se_ex[a:b].mean()) * n    # the bins' MC errors are not independent
+            se = math.hypot(se, W * se_T / (n * mean_dt))
             rows.append((i, sc.silo.orifice, sc.diameter, sc.x_hf, sc.areal_density,
                          sc.silo.gravity, float(iv.pressure[a:b].mean()),
-                         float(iv.height[a:b].mean()), W, se, b - a))
+                         float(iv.height[a:b].mean()), W, se, n))
     return pd.DataFrame(rows, columns=["record", "D", "d", "x_hf", "areal", "g", "P", "h",
                                        "W", "se", "grains"])
 
 
 def fit_beverloo(records: list[Record], base: Params | None = None,
-                 chunk: int = 500) -> FitResult:
+                 chunk: int = 500, seed: int = 0) -> FitResult:
     """Beverloo C, k and the soft-grain pressure gain from the flow rates.
 
-    The flow rate W [kg/s] is measured in chunks of ``chunk`` consecutive clean
-    passing intervals (no clog inside) and fitted by weighted nonlinear least
-    squares (scipy curve_fit, covariance scaled by the residuals) to
-    W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0 phi gap
-    sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa] from the
-    base. k needs two orifices at least, G a pressure span. With crowding on in the
-    base, crowded intervals are left out (see :func:`_flow_points`)."""
+    The flow rate W [kg/s] is measured in chunks of consecutive clean passing
+    intervals (no clog inside): about POINTS_PER_RECORD chunks per record, each of
+    MIN_CHUNK (50) to ``chunk`` intervals, so that short records (the DEM's) still give
+    points; a record with fewer than MIN_CHUNK clean intervals gives none (said). The
+    points are fitted by weighted nonlinear least squares (scipy curve_fit, each
+    point's se from the spread of its intervals, the covariance scaled by the
+    residuals) to W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0
+    phi gap sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa]
+    from the base. C, k and G are positive constants: they are fitted as logarithms
+    and their intervals (Student t on the log scale) transformed back, so they never
+    cross zero. k needs two orifices at least, G a pressure span. With crowding on in
+    the base, crowded intervals are left out (see :func:`_flow_points`).
+
+    A converted mass curve (:func:`hides_short_stops`) hides the stops shorter than
+    its threshold inside its intervals, which would bias C low; their mean time per
+    interval is taken out, from model runs at the base's blocking and release laws
+    (:func:`hidden_stop_time`, seeds from ``seed``), and the note says so."""
     fp = _base(base).flow
     res = FitResult("beverloo")
-    pts = _flow_points(records, chunk, fp)
+    hidden = {}
+    for i, r in enumerate(records):
+        if hides_short_stops(r):
+            hidden[i] = hidden_stop_time(r, base, seed=seed + i)
+    if hidden:
+        ex = np.concatenate([np.atleast_1d(h["extra"]) for h in hidden.values()])
+        res.data["hidden_stops"] = hidden
+        res.add_note(f"{len(hidden)} mass curve(s): stops shorter than the threshold are "
+                     "hidden in their passing intervals; their mean time per interval "
+                     f"({1e3 * float(np.nanmean(ex)):.3g} ms, {HIDDEN_STOP_RUNS} model runs at "
+                     "the base blocking and release laws) is taken out before the fit.")
+    pts = _flow_points(records, chunk, fp, hidden)
+    starved = [i for i, r in enumerate(records) if i not in set(pts["record"])]
+    if starved:
+        res.add_note(f"{len(starved)} record(s) with fewer than {MIN_CHUNK} clean passing "
+                     "intervals give no flow-rate point.")
     res.n = len(pts)
     res.data["points"] = pts
     if len(pts) < 2:
@@ -494,25 +656,32 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
         (["softness_gain"] if fit_G else [])
 
-    def model(_, *th):
+    def model_nat(_, *th):
         kw = dict(zip(names, th))
         C = kw["beverloo_c"]
         k = kw.get("beverloo_k", fp.beverloo_k)
         G = kw.get("softness_gain", fp.softness_gain)
         return beverloo_rate(C * (1 + G * supp * P), A, g, D, k * d)
 
+    def model(_, *lth):
+        with np.errstate(over="ignore"):
+            return model_nat(_, *np.exp(lth))
+
     p0 = [fp.beverloo_c] + ([fp.beverloo_k] if fit_k else []) + \
         ([max(fp.softness_gain, 0.1)] if fit_G else [])
     kmax = float((D / d).min()) - 1e-6
-    lo = [0.0] + ([0.0] if fit_k else []) + ([0.0] if fit_G else [])
-    hi = [np.inf] + ([kmax] if fit_k else []) + ([np.inf] if fit_G else [])
-    p0 = [min(max(v, l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
+    lo = [-np.inf] + ([-np.inf] if fit_k else []) + ([-np.inf] if fit_G else [])
+    hi = [np.inf] + ([math.log(kmax)] if fit_k else []) + ([np.inf] if fit_G else [])
+    lp0 = [min(max(math.log(max(v, 1e-6)), l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
     W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
+    se = np.where(se > 0, se, max(float(np.median(se[se > 0])) if np.any(se > 0) else 1e-9,
+                                  1e-12))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            th, cov = optimize.curve_fit(model, np.zeros(len(W)), W, p0=p0, sigma=se,
-                                         absolute_sigma=False, bounds=(lo, hi), max_nfev=20000)
+            th, cov = optimize.curve_fit(model, np.zeros(len(W)), W, p0=lp0, sigma=se,
+                                         absolute_sigma=False, bounds=(lo, hi), method="trf",
+                                         max_nfev=20000)
     except (RuntimeError, ValueError) as ex:
         res.add_note(f"Beverloo fit failed: {ex}")
         res.estimates["beverloo_c"] = _unidentified(len(pts), "", "fit failed")
@@ -521,10 +690,15 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
     for i, nm in enumerate(names):
         s = float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) else math.nan
-        at_bound = th[i] <= lo[i] + 1e-9 or th[i] >= hi[i] - 1e-9
-        res.estimates[nm] = Estimate(float(th[i]), s, (th[i] - tq * s, th[i] + tq * s),
-                                     len(W), "", "at its bound" if at_bound else "")
-        res.params[("flow", nm)] = float(th[i])
+        v = math.exp(th[i])
+        at_bound = th[i] >= hi[i] - 1e-6 or th[i] < -20
+        with np.errstate(over="ignore"):
+            ci = (math.exp(th[i] - tq * s), math.exp(th[i] + tq * s)) if math.isfinite(tq * s) \
+                else (math.nan, math.nan)
+        res.estimates[nm] = Estimate(v, v * s, ci, len(W), "",
+                                     "at its bound" if at_bound else
+                                     "log-scale t interval")
+        res.params[("flow", nm)] = v
     res.data["model"] = model
     res.data["theta"] = th
     chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
@@ -579,7 +753,10 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
     res.data["records"] = [r for r in records if r.meta.get("pressure_measured", True)
                            is not False and len(r.series) >= 3]
     if not rows:
-        res.add_note("no measured pressure series: pressure law kept.")
+        res.add_note("no measured pressure series: pressure law kept (screening lengths not "
+                     "estimated, not written).")
+        for key in ("screening_length_soft", "screening_length_hard"):
+            res.kept[("pressure", key)] = "no measured pressure series"
         return res
     kinds = {k for *_, k in rows}
     if kinds == {"none"}:
@@ -610,10 +787,12 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
         cov = s2 * np.linalg.inv(M.T @ M)
         for i, key in enumerate(("screening_length_soft", "screening_length_hard")):
             inv, sinv = float(coef[i]), float(math.sqrt(max(cov[i, i], 0.0)))
-            if inv <= 0:
+            if inv <= 0:   # the estimate at the bound 1/L = 0: no screening (written)
                 res.estimates[key] = Estimate(math.inf, math.nan, (1 / (inv + Z * sinv)
                                               if inv + Z * sinv > 0 else math.inf, math.inf),
-                                              len(y), "m", "1/L <= 0: no screening")
+                                              len(y), "m", "1/L <= 0: no screening (L = inf "
+                                              "written, the bound of 1/L >= 0)")
+                res.params[("pressure", key)] = math.inf
                 continue
             lo_inv, hi_inv = inv - Z * sinv, inv + Z * sinv
             res.estimates[key] = Estimate(1 / inv, sinv / inv ** 2,
@@ -625,25 +804,38 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
     else:
         x0 = float(xs[0])
         Lm = float(np.mean(L))
-        sm_ = float(np.std(L) / math.sqrt(len(L))) if len(L) > 1 else float(sL[0])
+        sm_ = float(np.std(L, ddof=1) / math.sqrt(len(L))) if len(L) > 1 else float(sL[0])
         inv_soft = (1 / Lm - x0 / pp.screening_length_hard) / (1 - x0) if x0 < 1 else math.nan
+        # positive lengths: intervals on the log scale (a t quantile with few records)
+        tq = float(stats.t.ppf(0.5 + LEVEL / 2, len(L) - 1)) if len(L) > 1 else Z
+        sl = sm_ / Lm                        # se of log L
+        why = (f"one mixture (x_hf = {x0:g}): the hard grains' screening length cannot be "
+               "told from the soft one")
+        if x0 > 0:
+            res.estimates["screening_length_hard"] = _unidentified(len(L), "m", why)
+            res.kept[("pressure", "screening_length_hard")] = why
         if x0 == 0:
-            res.estimates["screening_length_soft"] = Estimate(Lm, sm_, (Lm - Z * sm_,
-                                                              Lm + Z * sm_), len(L), "m")
+            res.estimates["screening_length_soft"] = Estimate(
+                Lm, sm_, _log_ci_t(math.log(Lm), sl, tq), len(L), "m", "log-scale interval")
             res.params[("pressure", "screening_length_soft")] = Lm
+            res.add_note("pure soft records: screening_length_hard not estimated (not written).")
+            res.kept[("pressure", "screening_length_hard")] = "no hard grains in the records"
         elif x0 < 1 and inv_soft > 0:
             v = 1 / inv_soft
             sv = sm_ / Lm ** 2 / (1 - x0) / inv_soft ** 2
             res.estimates["screening_length_soft"] = Estimate(
-                v, sv, (v - Z * sv, v + Z * sv), len(L), "m",
+                v, sv, _log_ci_t(math.log(v), sv / v, tq), len(L), "m",
                 f"one mixture (x = {x0:g}): uses the base screening_length_hard "
-                f"{pp.screening_length_hard:g} m")
+                f"{pp.screening_length_hard:g} m; log-scale interval")
             res.params[("pressure", "screening_length_soft")] = v
-            res.add_note("one mixture: screening_length_hard kept, soft from the mixture L.")
+            res.add_note("one mixture: screening_length_hard not estimated (not written; the "
+                         "soft length assumes the base hard one).")
         else:
             res.estimates["screening_length_soft"] = _unidentified(
                 len(L), "m", "not separable from the hard length with one mixture")
-            res.add_note(f"one mixture x = {x0:g}: the mixture L = {Lm:.4g} m cannot be split.")
+            res.kept[("pressure", "screening_length_soft")] = "one mixture: not separable"
+            res.add_note(f"one mixture x = {x0:g}: the mixture L = {Lm:.4g} m cannot be split; "
+                         "neither screening length estimated (not written).")
     return res
 
 
@@ -768,6 +960,10 @@ def _lomax_parts(t, scale, alpha):
     return logf, logS
 
 
+NO_RELEASE_ENGINES = ("dem_reference",)   # engines whose clogs cannot release by themselves
+RELEASE_KEYS = ("permanent_soft", "permanent_per_hard", "scale", "hard_factor", "tail_exponent")
+
+
 def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
     """Release law of clogs by maximum likelihood of the durations [s].
 
@@ -778,11 +974,32 @@ def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
     duration; a record with ``min_clog_duration`` only lists clogs at least that
     long (left truncation). Also: Kaplan-Meier survival of all durations, a Cox
     model (statsmodels PHReg) of the hazard ratio with hard grains near, and the
-    share of clogs that did not release."""
+    share of clogs that did not release.
+
+    Records of the DEM (``meta["engine"]`` in NO_RELEASE_ENGINES) are left out, and
+    the note says why: its grains have no viscoelastic relaxation, so its clogs never
+    dissolve and their durations are the protocol's flush times, not a release law.
+    Given only DEM records the law is not fitted (every key in ``kept``)."""
     import statsmodels.api as sm
     from statsmodels.base.model import GenericLikelihoodModel
     lp = _base(base).release
     res = FitResult("release")
+    dem = [r for r in records if r.meta.get("engine") in NO_RELEASE_ENGINES]
+    if dem:
+        records = [r for r in records if r.meta.get("engine") not in NO_RELEASE_ENGINES]
+        why = (f"{len(dem)} DEM record(s) ({', '.join(sorted({r.engine for r in dem}))}) left "
+               "out: Hertz-Mindlin grains have no viscoelastic relaxation and the protocol "
+               "flushes every stop, so a DEM clog never dissolves by itself; the release law "
+               "must come from experiments (the paper's Fig. 8)")
+        res.add_note(why + ".")
+        res.data["dem_records"] = len(dem)
+        if not records:
+            for k in RELEASE_KEYS:
+                res.estimates[k] = _unidentified(0, "s" if k == "scale" else "", "DEM records only")
+                res.kept[("release", k)] = ("not from the DEM: its clogs never dissolve by "
+                                            "themselves (no viscoelastic relaxation)")
+            res.add_note("release law not fitted (the base values are kept).")
+            return res
     parts = []
     for r in records:
         c = r.clogs

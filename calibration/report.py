@@ -118,11 +118,44 @@ def fitted_params(fits: dict, base: Params) -> tuple[Params, dict]:
     return params, changes
 
 
-def _meta(fits: dict, sources: list[str], changes: dict) -> dict:
+def source_commit() -> str:
+    """The git commit of the code that made a file ("<hash>" or "<hash>-dirty"), or
+    "unknown" outside a git checkout."""
+    import subprocess
+    here = Path(__file__).resolve().parent
+    try:
+        h = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                           text=True, timeout=10)
+        if h.returncode != 0:
+            return "unknown"
+        d = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                           cwd=here, capture_output=True, text=True, timeout=10)
+        return h.stdout.strip() + ("-dirty" if d.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def not_estimated(fits: dict, changes: dict) -> dict:
+    """{"section.key": why} of the keys a fit set out to determine but could not."""
+    out = {}
+    for fr in fits.values():
+        for (sec, key), why in getattr(fr, "kept", {}).items():
+            if key not in changes.get(sec, {}):
+                out.setdefault(f"{sec}.{key}", why)
+    return out
+
+
+def _meta(fits: dict, sources: list[str], changes: dict, skipped: dict | None = None) -> dict:
+    from clogmodel import __version__ as version
     m = {"created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-         "generator": "clog calibrate", "sources": sources,
+         "generator": "clog calibrate", "commit": source_commit(), "version": version,
+         "records": sources, "sources": sources,
+         "description": "fitted by clog calibrate to the records listed; 95 % intervals "
+                        "under [meta.<fit>]",
          "fitted": sorted(f"{s}.{k}" for s, ks in changes.items() for k in ks),
          "note": "values not listed in 'fitted' are the base parameters'"}
+    if skipped:
+        m["not_estimated"] = skipped
     for name, fr in fits.items():
         t = {"n": fr.n}
         if fr.note:
@@ -137,14 +170,38 @@ def _meta(fits: dict, sources: list[str], changes: dict) -> dict:
 
 
 def write_toml(path, fits: dict, base: Params, sources: list[str]) -> Params:
-    """Write the fitted parameter file; returns the Params it holds."""
+    """Write the fitted parameter file; returns the Params it holds. A key that a fit
+    set out to determine but could not (``FitResult.kept``) is not written as if it
+    were an estimate: when the base holds the built-in value it is left out (the
+    loader takes the built-in value) with a comment saying why; a base value that
+    differs from the built-in one is written, with the same comment."""
+    from clogmodel.params import default_params
     params, changes = fitted_params(fits, base)
+    skipped = not_estimated(fits, changes)
     d = params.to_dict()
-    d["meta"] = _meta(fits, sources, changes)
+    builtin = default_params().to_dict()
+    comments: dict = {}
+    for sk, why in skipped.items():
+        sec, key = sk.split(".", 1)
+        v = d[sec][key]
+        if v == builtin[sec][key]:
+            del d[sec][key]
+            comments.setdefault(sec, []).append(
+                f"# {key}: not estimated ({why}); not written, the built-in {_val(v)} applies")
+        else:
+            comments.setdefault(sec, []).append(
+                f"# {key}: not estimated ({why}); the base value {_val(v)} is written")
+    d["meta"] = _meta(fits, sources, changes, skipped)
+    body = toml_dumps(d)
+    for sec, lines in comments.items():
+        body = body.replace(f"[{sec}]\n", f"[{sec}]\n" + "\n".join(lines) + "\n", 1)
     text = ("# Written by `clog calibrate`: model parameters in the layout of\n"
-            "# clogmodel/data/default_params.toml. SI units: [m], [s], [Pa].\n"
-            "# [meta] holds the fits' values, standard errors, 95 % intervals, notes and\n"
-            "# provenance; the model ignores it.\n\n" + toml_dumps(d) + "\n")
+            "# clogmodel/data/paper-magnitudes.toml. SI units: [m], [s], [Pa].\n"
+            "# [meta] holds the provenance (records, commit, date), the fits' values,\n"
+            "# standard errors, 95 % intervals and notes; the model ignores it.\n"
+            + ("# Not estimated from these records (see the comments in their sections): "
+               + ", ".join(skipped) + ".\n" if skipped else "")
+            + "\n" + body + "\n")
     Path(path).write_text(text)
     return params
 

@@ -1,0 +1,97 @@
+"""Fits that hold on thin or DEM-like data: intervals of positive constants never
+cross zero, Eq. 2 pools per composition, the Beverloo fit is not starved by short
+records, what was not estimated is not written as an estimate, and the release law
+is not fitted to DEM clogs (which never dissolve by themselves)."""
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clogmodel import Scene, Silo, default_params, load_record, simulate
+from clogmodel.cli import main
+from calibration.fits import MIN_CHUNK, calibrate, fit_beverloo, fit_eq2, fit_pressure, \
+    fit_release
+
+BASE = default_params()
+ROOT = Path(__file__).parents[1]
+
+
+def test_short_records_give_beverloo_points_and_positive_intervals():
+    """600-grain records (the size of the shipped DEM data) with about 500 clean
+    intervals each: the old fixed 500-interval chunks (at least 250) gave one point a
+    record; adaptive chunks give several, and C's interval stays above zero."""
+    recs = [simulate(Scene(grains=600, silo=Silo(orifice=D)), BASE, seed=s)
+            for s, D in enumerate((0.011, 0.012, 0.013))]
+    f = fit_beverloo(recs, BASE)
+    pts = f.data["points"]
+    assert len(pts) >= 3 * 5 and (pts["grains"] >= MIN_CHUNK).all()
+    for key in ("beverloo_c", "beverloo_k"):
+        e = f[key]
+        assert 0 < e.ci[0] < e.value < e.ci[1], (key, e)
+    assert f["beverloo_c"].covers(BASE.flow.beverloo_c)
+
+
+def test_starved_fit_interval_never_crosses_zero():
+    """Two tiny records at two orifices: few points, a poor fit; the log-scale
+    interval of C and k is wide but positive (a linear one crossed zero)."""
+    recs = [simulate(Scene(grains=150, silo=Silo(orifice=D)), BASE, seed=7)
+            for D in (0.011, 0.013)]
+    f = fit_beverloo(recs, BASE)
+    for key, e in f.estimates.items():
+        if math.isfinite(e.ci[0]):
+            assert e.ci[0] > 0, (key, e)
+
+
+def test_eq2_pools_per_composition_and_skips_pure():
+    """Records at x_hf = 0, 0.05 and 0.1: the pure one is skipped (said), each mixture
+    gives its ratio and the combined ratio is finite and between them."""
+    recs = [simulate(Scene(x_hf=x), BASE, seed=s) for s, x in
+            enumerate((0.0, 0.05, 0.05, 0.1, 0.1))]
+    f = fit_eq2(recs)
+    assert "1 record(s) at x_hf = 0 or 1 skipped" in f.note
+    r05, r10, r = f["ratio_x=0.05"], f["ratio_x=0.1"], f["ratio"]
+    assert all(math.isfinite(e.value) and e.ci[0] > 0 for e in (r05, r10, r))
+    assert min(r05.value, r10.value) <= r.value <= max(r05.value, r10.value)
+    assert r.ci[1] - r.ci[0] < min(r05.ci[1] - r05.ci[0], r10.ci[1] - r10.ci[0])
+    assert "heterogeneity" in f.data
+
+
+def test_screening_length_hard_written_only_when_estimated(tmp_path):
+    """One mixture: screening_length_hard cannot be told from the soft length; the
+    written file leaves it out with the reason (the built-in value applies), and
+    [meta].not_estimated names it. Two mixtures: it is estimated and written."""
+    d = tmp_path / "r"
+    simulate(Scene(grains=3000), BASE, seed=1).save(d)
+    out = tmp_path / "one" / "p.toml"
+    assert main(["calibrate", str(d), "--out", str(out), "--no-plot"]) == 0
+    text = out.read_text()
+    t = tomllib.loads(text)
+    assert "screening_length_hard" not in t["pressure"]
+    assert "pressure.screening_length_hard" in t["meta"]["not_estimated"]
+    assert "# screening_length_hard: not estimated" in text
+    for key in ("commit", "created", "records"):
+        assert t["meta"][key], key
+    recs = [simulate(Scene(x_hf=x, grains=3000), BASE, seed=1) for x in (0.0, 0.1, 0.3)]
+    f = fit_pressure(recs, BASE)
+    assert ("pressure", "screening_length_hard") in f.params and not f.kept
+
+
+def test_single_mixture_lengths_on_log_scale():
+    recs = [simulate(Scene(x_hf=0.0, grains=2000), BASE, seed=s) for s in (1, 2)]
+    e = fit_pressure(recs, BASE)["screening_length_soft"]
+    assert e.ci[0] > 0 and e.ci[0] <= e.value <= e.ci[1]
+
+
+def test_release_refuses_dem_records():
+    """The shipped DEM record: its clogs never dissolve (Hertz-Mindlin has no
+    viscoelastic relaxation); fit_release says so and fits nothing."""
+    rec = load_record(ROOT / "dem_reference" / "data" / "ref3000")
+    f = fit_release([rec], BASE)
+    assert "viscoelastic relaxation" in f.note and "DEM" in f.note
+    assert not f.params and not f["scale"].identified
+    assert set(f.kept) == {("release", k) for k in ("permanent_soft", "permanent_per_hard",
+                                                    "scale", "hard_factor", "tail_exponent")}
+    mixed = fit_release([rec] + [simulate(Scene(), BASE, seed=s) for s in (1, 2)], BASE)
+    assert "1 DEM record(s)" in mixed.note and mixed.params
