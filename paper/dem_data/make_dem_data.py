@@ -111,7 +111,8 @@ def settings():
     return DEMSettings(max_overlap=0.3)
 
 
-def do_discharge(name, x, mu, D, dur, seed):
+def do_discharge(name, x, mu, D, dur, seed, out_dir=HERE):
+    """Fill and discharge one run and save its record as ``out_dir/name``."""
     from dem_reference.silo import discharge, fill
     from dem_reference.system import System
     sc = scene(x, mu, D)
@@ -123,7 +124,7 @@ def do_discharge(name, x, mu, D, dur, seed):
     rec = discharge(sc, seed, dur, packing=pk, settings=settings())
     rec.meta.update(fill_max_overlap=ov, fill_max_overlap_y=oy, fill_wall_time=t_fill,
                     made_by="paper/dem_data/make_dem_data.py")
-    rec.save(HERE / name)
+    rec.save(Path(out_dir) / name)
     return time.perf_counter() - t0, rec
 
 
@@ -194,9 +195,30 @@ def columns():
                   flush=True)
 
 
+def readme_table() -> str:
+    """The discharge table of README.md, from the records as they are on disk."""
+    from clogmodel import load_record
+    lines = ["| run | x_hf | mu_hyd-hf | D [mm] | seed | simulated [s] | grains out | stops | "
+             "max overlap / d (fill) | wall [s]: fill + discharge |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, x, mu, D, dur, seed in sorted(runs()):
+        if not (HERE / name / "record.json").exists():
+            continue
+        m = load_record(HERE / name).meta
+        mu_s = "-" if x == 0 else f"{mu:g}"
+        lines.append(f"| {name} | {x:g} | {mu_s} | {D * 1e3:.0f} | {seed} | {dur:g} | "
+                     f"{m['n_out']} | {m['n_clogs']} | {m['fill_max_overlap']:.3f} | "
+                     f"{m['fill_wall_time']:.0f} + {m['wall_time']:.0f} |")
+    return "\n".join(lines)
+
+
 def main(argv):
     """No arguments: everything missing (seed-1 discharges, columns, seed-2
-    discharges). Arguments: only the named runs ("columns" for the columns)."""
+    discharges). Arguments: only the named runs ("columns" for the columns);
+    "table" prints README.md's discharge table from the records on disk."""
+    if argv == ["table"]:
+        print(readme_table())
+        return 0
     t_all = time.perf_counter()
     only = set(argv)
     discharges({1}, only)
