@@ -45,3 +45,19 @@ def test_mixture_record_is_what_the_code_makes(tmp_path):
     """x10_mu0.2_D13 (10 % hard grains: the hard contacts' small time step; about a
     minute)."""
     _same(*_remake("x10_mu0.2_D13", tmp_path))
+
+
+@pytest.mark.slow
+def test_ref3000_opens_as_the_code_makes_it():
+    """The first 1.5 s of dem_reference/data/ref3000 (3000 grains, 20 cm; its script's
+    scene, seed and settings), remade, exit for exit (about 2 minutes)."""
+    from clogmodel import Scene, Silo
+    from dem_reference.silo import discharge, fill
+    from dem_reference.system import DEMSettings
+    scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10)
+    settings = DEMSettings(max_overlap=0.3)
+    rec = discharge(scene, 1, 1.5, packing=fill(scene, 1, settings), settings=settings)
+    ref = load_record(Path(__file__).parents[1] / "dem_reference" / "data" / "ref3000")
+    head = ref.exits[ref.exits.t <= rec.t_end].reset_index(drop=True)
+    assert len(head) > 100
+    assert rec.exits.reset_index(drop=True).equals(head)
