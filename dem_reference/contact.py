@@ -164,7 +164,20 @@ def contact_kinematics(dv0, dv1, dv2, w0, w1, w2, a, nx, ny, nz, xi0, xi1, xi2, 
     (> 0 closing), the tangential relative velocity v_r - v_app n [m/s] and the
     spring xi - (xi . n) n + v_t hist_dt [m]. The one home of these formulas for the
     plates, the side walls and bottom blocks, the grain pairs and the diagnostics
-    (kernels.contact_forces); compiled with FMA contraction like the force loop."""
+    (kernels.contact_forces); compiled with FMA contraction like the force loop.
+    n = (None, None, nz) asks for the plates' version: n along z, the same values
+    with fewer operations."""
+    if nx is None:
+        # nx = ny = None: a normal along z (the front and back plates), compiled apart
+        # (numba prunes the branch on the argument types): the values of the general
+        # formulas (up to the sign of a zero) without the vanishing terms
+        vr0 = dv0 + a * (w1 * nz)
+        vr1 = dv1 - a * (w0 * nz)
+        vapp = dv2 * nz
+        vt2 = dv2 - vapp * nz
+        xn = xi2 * nz
+        return (vapp, vr0, vr1, vt2, xi0 + vr0 * hist_dt, xi1 + vr1 * hist_dt,
+                xi2 - xn * nz + vt2 * hist_dt)
     vr0 = dv0 + a * (w1 * nz - w2 * ny)
     vr1 = dv1 + a * (w2 * nx - w0 * nz)
     vr2 = dv2 + a * (w0 * ny - w1 * nx)

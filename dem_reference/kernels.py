@@ -371,23 +371,24 @@ def _wall_point(w, x, y, z, width, gap, closed, xl, xr):
     return max(x, xr), min(y, 0.0), z, True, (x >= xr and y <= 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _zero_spring(whist, i, w):
     whist[i, w, 0] = 0.0
     whist[i, w, 1] = 0.0
     whist[i, w, 2] = 0.0
 
 
-@njit(cache=True)
-def _flag(P, i, code, other):
+@njit(cache=True, inline="always")
+def _flag(err, partner, i, code, other):
     """Record the first error of grain i (code, partner: a grain or -1 - wall)."""
-    if P.err[i] == 0:
-        P.err[i] = code
-        P.partner[i] = other
+    if err[i] == 0:
+        err[i] = code
+        partner[i] = other
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _wall_force(P, M, C, i, w, r, nx, ny, nz, mu, hist_dt, fx, fy, fz, tx, ty, tz):
+@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+def _wall_force(P, M, C, whist, err, partner, i, w, r, nx, ny, nz, mu, hist_dt,
+                fx, fy, fz, tx, ty, tz):
     """Add the force [N] and torque [N m] of wall w on the living grain i to the sums
     (fx .. tz): centre at distance r [m] (0 < r < R) from its nearest point of the wall,
     unit normal n from the grain to the wall, friction mu [-], lever arm r. Advances the
@@ -398,13 +399,17 @@ def _wall_force(P, M, C, i, w, r, nx, ny, nz, mu, hist_dt, fx, fy, fz, tx, ty, t
     si = P.spc[i]
     delta = ri - r
     if delta > C.max_overlap * 2.0 * ri:
-        _flag(P, i, OVERLAP, -1 - w)
+        _flag(err, partner, i, OVERLAP, -1 - w)
     vel = P.vel
     omg = P.omg
-    whist = P.whist
-    vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
-        vel[i, 0], vel[i, 1], vel[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], r, nx, ny, nz,
-        whist[i, w, 0], whist[i, w, 1], whist[i, w, 2], hist_dt)
+    if w < 2:    # the plates: n = (0, 0, nz), the specialised kinematics
+        vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
+            vel[i, 0], vel[i, 1], vel[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], r, None, None,
+            nz, whist[i, w, 0], whist[i, w, 1], whist[i, w, 2], hist_dt)
+    else:
+        vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
+            vel[i, 0], vel[i, 1], vel[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], r, nx, ny, nz,
+            whist[i, w, 0], whist[i, w, 1], whist[i, w, 2], hist_dt)
     kn, kt, gn, gt = hertz_scaled(M.w_kn0[si], M.w_kt0[si], M.w_gn0[si], M.w_gt0[si], delta)
     fn = normal_force(kn, gn, delta, vapp)
     f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, mu, fn, x0, x1, x2, vt0, vt1, vt2)
@@ -421,8 +426,8 @@ def _wall_force(P, M, C, i, w, r, nx, ny, nz, mu, hist_dt, fx, fy, fz, tx, ty, t
     return fx, fy, fz, tx, ty, tz, gy
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _plates(P, M, C, i, wm, hist_dt):
+@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+def _plates(P, M, C, whist, err, partner, i, wm, hist_dt):
     """Forces of the front and back plates (z = 0, z = gap) on the living grain i:
     (fx, fy, fz, tx, ty, tz, wall mask). With gap >= 2 R only the nearer plate can
     touch (chosen without a branch), and the spring of the other is forgotten."""
@@ -435,7 +440,7 @@ def _plates(P, M, C, i, wm, hist_dt):
         nw = 1
         wfar = 1 - w0
         if (wm >> wfar) & 1:
-            _zero_spring(P.whist, i, wfar)
+            _zero_spring(whist, i, wfar)
             wm &= ~(1 << wfar)
     else:
         w0 = 0
@@ -450,22 +455,22 @@ def _plates(P, M, C, i, wm, hist_dt):
         r = zf if w == 1 else zi
         if r >= ri:
             if (wm >> w) & 1:
-                _zero_spring(P.whist, i, w)
+                _zero_spring(whist, i, w)
                 wm &= ~(1 << w)
             continue
         if r <= 0.0:
-            _flag(P, i, ESCAPED, -1 - w)
+            _flag(err, partner, i, ESCAPED, -1 - w)
             continue
         sz = 1.0 if w == 1 else -1.0    # normal (0, 0, sz) towards the plate
-        fx, fy, fz, tx, ty, tz, _gy = _wall_force(P, M, C, i, w, r, 0.0, 0.0, sz,
-                                                  M.w_mu[P.spc[i]], hist_dt,
+        fx, fy, fz, tx, ty, tz, _gy = _wall_force(P, M, C, whist, err, partner, i, w, r,
+                                                  0.0, 0.0, sz, M.w_mu[P.spc[i]], hist_dt,
                                                   fx, fy, fz, tx, ty, tz)
         wm |= 1 << w
     return fx, fy, fz, tx, ty, tz, wm
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _sides(P, M, C, i, wm, hist_dt, fx, fy, fz, tx, ty, tz):
+@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+def _sides(P, M, C, whist, err, partner, fbot, fbar, i, wm, hist_dt, fx, fy, fz, tx, ty, tz):
     """Add the forces of the side walls (x = 0, x = width) and the bottom blocks on
     the living grain i to the sums, and its bottom forces to P.fbot, P.fbar [N].
     Most grains are far from all four and hold no spring with them: skipped.
@@ -484,39 +489,40 @@ def _sides(P, M, C, i, wm, hist_dt, fx, fy, fz, tx, ty, tz):
             reach = yi < ri
         if not reach:
             if (wm >> w) & 1:
-                _zero_spring(P.whist, i, w)
+                _zero_spring(whist, i, w)
                 wm &= ~(1 << w)
             continue
         cxp, cyp, czp, on, inside = _wall_point(w, xi, yi, zi, C.width, C.gap, C.closed,
                                                 C.xl, C.xr)
         if not on:
-            _zero_spring(P.whist, i, w)
+            _zero_spring(whist, i, w)
             continue
         dx = cxp - xi
         dy = cyp - yi
         dz = czp - zi
         r2 = dx * dx + dy * dy + dz * dz
         if inside or r2 == 0.0:
-            _flag(P, i, ESCAPED, -1 - w)
+            _flag(err, partner, i, ESCAPED, -1 - w)
             continue
         if r2 >= ri * ri:
-            _zero_spring(P.whist, i, w)
+            _zero_spring(whist, i, w)
             continue
         r = math.sqrt(r2)
         ir = 1.0 / r
         si = P.spc[i]
         mu = M.w_mu[si] if w < 4 else M.w_mub[si]
-        fx, fy, fz, tx, ty, tz, gy = _wall_force(P, M, C, i, w, r, dx * ir, dy * ir, dz * ir,
-                                                 mu, hist_dt, fx, fy, fz, tx, ty, tz)
+        fx, fy, fz, tx, ty, tz, gy = _wall_force(P, M, C, whist, err, partner, i, w, r,
+                                                 dx * ir, dy * ir, dz * ir, mu, hist_dt,
+                                                 fx, fy, fz, tx, ty, tz)
         wm |= 1 << w
         if w >= 4:
-            P.fbot[i] += gy
+            fbot[i] += gy
             if abs(cxp - 0.5 * (C.xl + C.xr)) <= C.bar_half:
-                P.fbar[i] += gy
+                fbar[i] += gy
     return fx, fy, fz, tx, ty, tz, wm
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
+@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
 def _body_force(P, C, i, fx, fy, fz):
     """Add gravity, the fill drag and the air flush on grain i to its force [N]."""
     m = P.mass[i]
@@ -535,22 +541,21 @@ def _body_force(P, C, i, fx, fy, fz):
     return fx, fy, fz
 
 
-@njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def _pair_slot(P, NB, M, C, i, k, xi, vi, wi, hist_dt):
-    """Force of the pair in slot k (grain i, alive, with xi, vi, wi its centre [m],
-    velocity [m/s] and angular velocity [rad/s], and j = NB.pj[k] > i) into NB.pf[k]:
+@njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
+def _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, k, xi, vi, wi, hist_dt):
+    """Force of the pair in slot k (grain i, alive, with ri, si its radius [m] and
+    species, xi, vi, wi its centre [m], velocity [m/s] and angular velocity [rad/s],
+    and j = NB.pj[k] > i) into NB.pf[k]:
     force on i [N], n x F_t [N], lever arms of i and j [m]; zeros, and the spring
     forgotten, if they do not touch or j is gone. Advances NB.hist[k] by hist_dt [s]
     and flags an overlap above C.max_overlap on grain i."""
     pos = P.pos
-    pf = NB.pf
-    hist = NB.hist
     j = NB.pj[k]
     ju = np.uint64(j)
     dx = pos[ju, 0] - xi[0]
     dy = pos[ju, 1] - xi[1]
     dz = pos[ju, 2] - xi[2]
-    rsum = P.rad[i] + P.rad[ju]
+    rsum = ri + P.rad[ju]
     r2 = dx * dx + dy * dy + dz * dz
     if r2 >= rsum * rsum or P.alive[ju] == 0:
         hist[k, 0] = 0.0
@@ -562,12 +567,12 @@ def _pair_slot(P, NB, M, C, i, k, xi, vi, wi, hist_dt):
     r = math.sqrt(r2)
     delta = rsum - r
     if delta > C.max_overlap * rsum:
-        _flag(P, i, OVERLAP, j)
+        _flag(err, partner, i, OVERLAP, j)
     ir = 1.0 / r
     nx = dx * ir
     ny = dy * ir
     nz = dz * ir
-    tab = M.p_tab[np.uint64(P.spc[i]), np.uint64(P.spc[ju])]   # one row of pair constants
+    tab = M.p_tab[np.uint64(si), np.uint64(P.spc[ju])]   # one row of pair constants
     ap = r * tab[5]
     aq = r * tab[6]
     omg = P.omg
@@ -613,10 +618,15 @@ def _pair_forces(P, NB, M, C, hist_dt):
     fbot = P.fbot
     fbar = P.fbar
     wmask = P.wmask
+    whist = P.whist
+    err = P.err
+    partner = P.partner
     off = NB.off
     pf = NB.pf
-    # (arrays by local names: numba 0.6x drops a store P.x[i] = v made directly in
-    # a prange body, see tests/test_dem_kernels_split.py)
+    hist = NB.hist
+    # Every array written in the loop, by the helpers too (inlined into it), is passed
+    # by a local name: numba 0.68 drops a store P.x[i] = v (through the tuple) made in
+    # a prange body (tests/test_dem_kernels_split.py)
     for i in prange(n):
         fbot[i] = 0.0
         fbar[i] = 0.0
@@ -628,8 +638,10 @@ def _pair_forces(P, NB, M, C, hist_dt):
                 for a in range(8):
                     pf[p, a] = 0.0
             continue
-        fx, fy, fz, tx, ty, tz, wm = _plates(P, M, C, i, wmask[i], hist_dt)
-        fx, fy, fz, tx, ty, tz, wm = _sides(P, M, C, i, wm, hist_dt, fx, fy, fz, tx, ty, tz)
+        fx, fy, fz, tx, ty, tz, wm = _plates(P, M, C, whist, err, partner, i, wmask[i],
+                                             hist_dt)
+        fx, fy, fz, tx, ty, tz, wm = _sides(P, M, C, whist, err, partner, fbot, fbar, i, wm,
+                                            hist_dt, fx, fy, fz, tx, ty, tz)
         fx, fy, fz = _body_force(P, C, i, fx, fy, fz)
         wmask[i] = wm
         frc[i, 0] = fx
@@ -642,8 +654,11 @@ def _pair_forces(P, NB, M, C, hist_dt):
         xi = (pos[i, 0], pos[i, 1], pos[i, 2])
         vi = (vel[i, 0], vel[i, 1], vel[i, 2])
         wi = (omg[i, 0], omg[i, 1], omg[i, 2])
+        ri = P.rad[i]
+        si = P.spc[i]
         for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
-            _pair_slot(P, NB, M, C, i, k, xi, vi, wi, hist_dt)
+            _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, k, xi, vi, wi,
+                       hist_dt)
 
 
 @njit(cache=True)
@@ -688,6 +703,7 @@ def _gather(P, NB, C, mode, t):
     step that ends at t [s] (and P.moved); mode 2: also the first half kick and the
     drift of the next step, with NB.flag set (F_* bits) for the serial scan."""
     n = P.pos.shape[0]
+    pos = P.pos
     vel = P.vel
     omg = P.omg
     frc = P.frc
@@ -697,6 +713,7 @@ def _gather(P, NB, C, mode, t):
     alive = P.alive
     moved = P.moved
     flag = NB.flag
+    xref = NB.xref
     hdt = 0.5 * C.dt
     v_moving2 = C.v_moving * C.v_moving
     for i in prange(n):
@@ -729,14 +746,20 @@ def _gather(P, NB, C, mode, t):
         w2 = omg[i, 2] + hdt * tz * ii
         if v0 * v0 + v1 * v1 + v2 * v2 > v_moving2:
             moved[i] = t
-        vel[i, 0] = v0
-        vel[i, 1] = v1
-        vel[i, 2] = v2
-        omg[i, 0] = w0
-        omg[i, 1] = w1
-        omg[i, 2] = w2
         if mode == 2:
-            _kick_drift_one(P, NB, C, i)   # first half kick and drift of the next step
+            # first half kick and drift of the next step
+            x0, x1, x2, v0, v1, v2, w0, w1, w2 = _kick_drift_one(
+                pos[i, 0], pos[i, 1], pos[i, 2], v0, v1, v2, w0, w1, w2,
+                fx, fy, fz, tx, ty, tz, im, ii, C.dt)
+            _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2,
+                              w0, w1, w2)
+        else:
+            vel[i, 0] = v0
+            vel[i, 1] = v1
+            vel[i, 2] = v2
+            omg[i, 0] = w0
+            omg[i, 1] = w1
+            omg[i, 2] = w2
 
 
 @njit(cache=True)
@@ -754,38 +777,65 @@ def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, half_skin2):
     return 0
 
 
-@njit(cache=True, error_model="numpy")
-def _kick_drift_one(P, NB, C, i):
-    """First half kick (dt / 2 [s]) and drift (dt) of the living grain i from P.frc and
-    P.trq, with its NB.flag (F_* bits) for the serial scan."""
-    dt = C.dt
+@njit(cache=True, error_model="numpy", inline="always")
+def _kick_drift_one(x0, x1, x2, v0, v1, v2, w0, w1, w2, f0, f1, f2, t0, t1, t2, im, ii, dt):
+    """First half kick and drift of one grain: velocity [m/s] and angular velocity
+    [rad/s] kicked by dt / 2 [s] with force f [N] and torque t [N m] (im, ii: inverse
+    mass [1/kg] and moment of inertia), then the centre x [m] drifted by dt. Returns
+    (x, v, w) as nine scalars."""
     hdt = 0.5 * dt
-    pos = P.pos
-    vel = P.vel
-    omg = P.omg
-    im = 1.0 / P.mass[i]
-    ii = 1.0 / P.inertia[i]
-    for a in range(3):
-        vel[i, a] += hdt * P.frc[i, a] * im
-        omg[i, a] += hdt * P.trq[i, a] * ii
-        pos[i, a] += dt * vel[i, a]
-    xref = NB.xref
-    NB.flag[i] = _drift_flag(pos[i, 0], pos[i, 1], pos[i, 2], vel[i, 0], vel[i, 1],
-                             vel[i, 2], xref[i, 0], xref[i, 1], xref[i, 2], C.y_exit,
-                             0.25 * C.skin * C.skin)
+    v0 += hdt * f0 * im
+    v1 += hdt * f1 * im
+    v2 += hdt * f2 * im
+    w0 += hdt * t0 * ii
+    w1 += hdt * t1 * ii
+    w2 += hdt * t2 * ii
+    return (x0 + dt * v0, x1 + dt * v1, x2 + dt * v2, v0, v1, v2, w0, w1, w2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2, w0, w1, w2):
+    """Write the kicked and drifted grain i back, with its flag (F_* bits) for the
+    serial scan (the arrays P.pos, P.vel, P.omg, NB.flag, NB.xref, passed by name:
+    see _pair_forces)."""
+    pos[i, 0] = x0
+    pos[i, 1] = x1
+    pos[i, 2] = x2
+    vel[i, 0] = v0
+    vel[i, 1] = v1
+    vel[i, 2] = v2
+    omg[i, 0] = w0
+    omg[i, 1] = w1
+    omg[i, 2] = w2
+    flag[i] = _drift_flag(x0, x1, x2, v0, v1, v2, xref[i, 0], xref[i, 1], xref[i, 2],
+                          C.y_exit, 0.25 * C.skin * C.skin)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _kick_drift(P, NB, C):
     """First half kick and drift of a step, with NB.flag (as in :func:`_gather`)."""
     n = P.pos.shape[0]
+    pos = P.pos
+    vel = P.vel
+    omg = P.omg
+    frc = P.frc
+    trq = P.trq
+    mass = P.mass
+    inertia = P.inertia
     alive = P.alive
     flag = NB.flag
+    xref = NB.xref
+    dt = C.dt
     for i in prange(n):
         flag[i] = 0
         if alive[i] == 0:
             continue
-        _kick_drift_one(P, NB, C, i)
+        x0, x1, x2, v0, v1, v2, w0, w1, w2 = _kick_drift_one(
+            pos[i, 0], pos[i, 1], pos[i, 2], vel[i, 0], vel[i, 1], vel[i, 2],
+            omg[i, 0], omg[i, 1], omg[i, 2], frc[i, 0], frc[i, 1], frc[i, 2],
+            trq[i, 0], trq[i, 1], trq[i, 2], 1.0 / mass[i], 1.0 / inertia[i], dt)
+        _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2,
+                          w0, w1, w2)
 
 
 @njit(cache=True)
