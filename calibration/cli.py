@@ -156,13 +156,19 @@ def register(sub) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
     p.set_defaults(func=cmd_calibrate)
     v = sub.add_parser("validate", help="compare records with the model at fitted parameters",
-                       description="Run the model on each record's scene with PARAMS.toml and "
-                       "compare avalanche sizes (KS), X_hf in arches (binomial interval) and "
-                       "clog durations (log-rank) at the 5 %% level. Exit 0: all pass, 1: a "
-                       "failure, 2: bad input.")
-    v.add_argument("params", metavar="PARAMS.toml", help="fitted parameter file")
+                       description="Run the model on each record's scene and span (its "
+                       "duration and grains out) with PARAMS and compare, per scene (records of "
+                       "different scenes are never pooled): flow rate, clogs per 1000 grains "
+                       "by completing species and X_hf (prediction t tests against the model's "
+                       "replicate spread), W(h) per 5 cm bin, clog durations (log-rank) and "
+                       "avalanche sizes (KS), all Holm-corrected at 5 %%; P(h) within 10 %% "
+                       "where the records have it. Measured on model-made records (16 per "
+                       "trial, 20 runs each): see calibration/validate_power.py. Exit 0: all "
+                       "pass, 1: a failure, 2: bad input.")
+    v.add_argument("params", metavar="PARAMS", help="parameter file or set name")
     v.add_argument("rundirs", nargs="+", metavar="RUNDIR", help="record directories")
-    v.add_argument("--seeds", type=int, default=5, help="model runs per record (default 5)")
+    v.add_argument("--seeds", type=int, default=20,
+                   help="model runs per record, over its own span (default 20; at least 3)")
     v.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     v.add_argument("--plots", metavar="DIR", help="draw the overlays of records and model here")
     v.set_defaults(func=cmd_validate)

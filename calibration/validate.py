@@ -1,20 +1,46 @@
-"""``clog validate``: compare records with the model run at fitted parameters.
+"""``clog validate``: compare records with the model run at given parameters.
 
-For every record the model is run on the record's scene with the fitted parameters
-(``n_seeds`` seeds from ``seed``); the pooled distributions are compared per
-observable, each with a test at the 5 % level:
+What is compared, and how the size of the test is kept:
 
-avalanche sizes   two-sample Kolmogorov-Smirnov (stops >= analysis.stop_threshold [s])
-X_hf in arches    the simulated share lies inside the data's 95 % Wilson interval
-clog durations    log-rank test (statsmodels survdiff); flushed/blocked = censored [s]
-W(h)              flow rate during avalanches per 10 cm fill-height bin: a t test per
-                  bin (the model's run-to-run spread stands for the records'),
-                  Bonferroni-corrected over the bins [kg/s]
-P(h)              orifice pressure against fill height (records' series): relative
-                  error below REL_TOL at every height both cover [Pa]
+* The records are grouped by scene (the scene of each record's ``record.json``,
+  exactly); each group is compared on its own, never pooled across scenes.
+* Each record gets ``n_seeds`` model runs on its scene, over its own span: the model
+  runs for the record's duration (``run.max_time`` = its ``t_end``) and is cut at the
+  record's grains out (the heights it covered). A replicate of a group is one such
+  run per record of the group.
+* Scalar observables of a group (below) are compared with the model's replicates by
+  a prediction t test: t = (data - mean of the replicates) / (their standard deviation
+  sqrt(1 + 1/n)), Student t with n - 1 degrees of freedom. Under the right model the
+  data are one more replicate, so the test includes both the records' noise and the
+  model's own sampling noise, and its size is the nominal one for normal statistics.
+* All the tests of all groups are combined by Holm's step-down correction at
+  ``ALPHA`` (5 %): the whole validation passes with probability >= 95 % under the
+  right parameters (family-wise). Each row reports its raw p and Holm's adjusted p.
+
+Observables (per group; [units]):
+
+flow rate          mass out / time flowing (stops below the threshold only) [kg/s],
+                   mean over the records
+soft clogs         clogs of >= analysis.stop_threshold completed by a soft grain per
+                   1000 soft grains out [-] (all clogs per 1000 grains when the
+                   record does not tell the completing grain)
+hard clogs         the same for hard grains (mixtures only)
+X_hf in arches     hard grains among the arch grains of those clogs [-]
+W(h)               flow rate during avalanches per 5 cm fill-height bin [kg/s], only
+                   bins that every record of the group covers; a t test per bin,
+                   Bonferroni over the bins
+clog durations     log-rank test of the durations [s] (flushed/blocked censored),
+                   records against all model runs
+avalanche sizes    two-sample Kolmogorov-Smirnov, records against all model runs
+P(h)               orifice pressure against fill height [Pa], only at heights the
+                   record's series covers: relative error below REL_TOL (a tolerance,
+                   not a test: the reduced model's pressure law is deterministic)
+
+``bench``-style measurement of size and power: ``calibration/validate_power.py``.
 """
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -26,10 +52,124 @@ from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.seeds import derive_seeds
 
-__all__ = ["validate", "model_runs", "compare", "plot_overlays"]
+__all__ = ["validate", "model_runs", "compare", "plot_overlays", "group_by_scene", "span",
+           "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
 
 ALPHA = 0.05
 REL_TOL = 0.10
+W_BIN = 0.05          # [m]
+DEFAULT_SEEDS = 20    # model runs per record
+
+
+# ------------------------------------------------------------------ groups and span
+def scene_key(r: Record) -> str:
+    return json.dumps(r.meta.get("scene", {}), sort_keys=True, default=str)
+
+
+def group_by_scene(records: list[Record]) -> list[list[int]]:
+    """Indices of the records, grouped by identical scene (first-seen order)."""
+    groups: dict = {}
+    for i, r in enumerate(records):
+        groups.setdefault(scene_key(r), []).append(i)
+    return list(groups.values())
+
+
+def span(sim: Record, ref: Record) -> Record:
+    """``sim`` cut to the grains out of ``ref`` (the heights ``ref`` covers): its first
+    ref.n_out exits, the clogs before the last of them and the series up to it."""
+    n = ref.n_out
+    if sim.n_out <= n or len(sim.exits) <= n or n < 1:
+        return sim
+    ex = sim.exits.iloc[:n]
+    t_last = float(ex["t"].iloc[-1])
+    c = sim.clogs[sim.clogs["n_out"] < n]
+    s = sim.series[sim.series["t"] <= t_last]
+    meta = dict(sim.meta, n_out=n, n_clogs=len(c), t_end=t_last, end_reason="span")
+    return Record(ex, c, s, meta)
+
+
+def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEEDS,
+               seed: int = 0) -> list[list[Record]]:
+    """The reduced model (the ``clogmodel`` engine of :mod:`clogmodel.engines`) on each
+    record's scene over the record's span: ``run.max_time`` = the record's t_end [s],
+    cut at its grains out (:func:`span`); n_seeds runs per record, seeds
+    ``derive_seeds(seed + i, n_seeds)`` for record i. Returns one list per record."""
+    simulate = engine("clogmodel").simulate
+    out = []
+    for i, r in enumerate(records):
+        p = params
+        if math.isfinite(r.t_end) and r.t_end > 0:
+            p = params.with_changes({"run": {"max_time": float(r.t_end)}})
+        out.append([span(simulate(r.scene, p, seed=int(s)), r)
+                    for s in derive_seeds(seed + i, n_seeds)])
+    return out
+
+
+# -------------------------------------------------------------------- observables
+def _threshold(r: Record) -> float:
+    return analysis._threshold(r, None)
+
+
+def observables(r: Record) -> dict:
+    """The per-record quantities the comparison aggregates (see the module docstring)."""
+    s = analysis.summary(r)
+    thr = _threshold(r)
+    c = analysis.significant_clogs(r, thr)
+    sc = r.scene
+    sp = r.exits["species"].astype(str).to_numpy()
+    known = r.meta.get("species_known", True) is not False
+    comp = c["completing"].astype(str).to_numpy()
+    n_hard = int((sp == sc.hard.name).sum()) if known else 0
+    n_soft = int(len(sp) - n_hard)
+    k_hard = int((comp == sc.hard.name).sum())
+    k_soft = int((comp == sc.soft.name).sum())
+    tells = known and (k_hard + k_soft == len(c))
+    h = analysis.hard_fraction_in_arches(r, threshold=thr)
+    w = analysis.flow_rate_vs_height(r, bin_width=W_BIN, threshold=thr)
+    return {"flow_rate": s["flow_rate"], "tells": tells, "n_soft": n_soft, "n_hard": n_hard,
+            "k_soft": k_soft, "k_hard": k_hard, "clogs": len(c), "grains_out": len(sp),
+            "arch_hard": h["hard"], "arch_grains": h["grains"],
+            "W_h": dict(zip(np.round(w["h"].to_numpy() / W_BIN - 0.5).astype(int),
+                            w["W"].to_numpy()))}
+
+
+def _group_stats(obs: list[dict], x_hf: float) -> dict:
+    """Scalar statistics of a group of records (one replicate, or the data)."""
+    out = {}
+    fr = [o["flow_rate"] for o in obs if np.isfinite(o["flow_rate"])]
+    out["flow rate"] = float(np.mean(fr)) if fr else math.nan
+    if all(o["tells"] for o in obs):
+        ns, ks = sum(o["n_soft"] for o in obs), sum(o["k_soft"] for o in obs)
+        out["soft clogs"] = 1e3 * ks / ns if ns else math.nan
+        if x_hf > 0:
+            nh, kh = sum(o["n_hard"] for o in obs), sum(o["k_hard"] for o in obs)
+            out["hard clogs"] = 1e3 * kh / nh if nh else math.nan
+    else:
+        n, k = sum(o["grains_out"] for o in obs), sum(o["clogs"] for o in obs)
+        out["clogs"] = 1e3 * k / n if n else math.nan
+    if x_hf > 0:
+        g, h = sum(o["arch_grains"] for o in obs), sum(o["arch_hard"] for o in obs)
+        out["X_hf in arches"] = h / g if g else math.nan
+    return out
+
+
+UNITS = {"flow rate": "g/s", "soft clogs": "per 1000 soft grains",
+         "hard clogs": "per 1000 hard grains", "clogs": "per 1000 grains",
+         "X_hf in arches": ""}
+SCALE = {"flow rate": 1e3}
+
+
+def _pred_t(data: float, reps: np.ndarray):
+    """(t, p, dof) of the prediction t test of one value against the replicates."""
+    reps = reps[np.isfinite(reps)]
+    if not math.isfinite(data) or reps.size < 3:
+        return None
+    sd = float(reps.std(ddof=1))
+    if sd == 0:
+        return (0.0, 1.0, reps.size - 1) if data == reps.mean() else (math.inf, 0.0,
+                                                                       reps.size - 1)
+    t = (data - float(reps.mean())) / (sd * math.sqrt(1 + 1 / reps.size))
+    return t, float(2 * stats.t.sf(abs(t), reps.size - 1)), reps.size - 1
 
 
 def _durations(recs):
@@ -41,107 +181,143 @@ def _durations(recs):
     return (np.concatenate(t), np.concatenate(e)) if t else (np.zeros(0), np.zeros(0, int))
 
 
-def model_runs(records: list[Record], params: Params, n_seeds: int = 5,
-               seed: int = 0) -> list[Record]:
-    """The reduced model (the ``clogmodel`` engine of :mod:`clogmodel.engines`) on each
-    record's scene, n_seeds seeds each (derived from seed)."""
-    simulate = engine("clogmodel").simulate
-    sims = []
-    for i, r in enumerate(records):
-        for s in derive_seeds(seed + i, n_seeds):
-            sims.append(simulate(r.scene, params, seed=s))
-    return sims
-
-
-def validate(records: list[Record], params: Params, n_seeds: int = 5, seed: int = 0) -> list:
-    """Rows (observable, statistic, p_value or None, passed, note); passed is None
-    when the observable cannot be compared (too little data)."""
-    return compare(records, model_runs(records, params, n_seeds, seed))
-
-
-def compare(records: list[Record], sims: list[Record]) -> list:
-    """The comparison of :func:`validate` between records and model runs."""
-    rows = []
-    a = np.concatenate([analysis.avalanche_sizes(r) for r in records])
-    b = np.concatenate([analysis.avalanche_sizes(r) for r in sims])
-    if a.size >= 5 and b.size >= 5:
-        ks = stats.ks_2samp(a, b)
-        rows.append(("avalanche sizes", f"KS D = {ks.statistic:.3f} (n = {a.size}, {b.size})",
-                     float(ks.pvalue), bool(ks.pvalue >= ALPHA), ""))
-    else:
-        rows.append(("avalanche sizes", "-", None, None, "fewer than 5 avalanches"))
-    hd = [analysis.hard_fraction_in_arches(r) for r in records]
-    hs = [analysis.hard_fraction_in_arches(r) for r in sims]
-    kd, nd = sum(h["hard"] for h in hd), sum(h["grains"] for h in hd)
-    ks_, ns = sum(h["hard"] for h in hs), sum(h["grains"] for h in hs)
-    if nd and ns:
-        lo, hi = analysis.binomial_ci(kd, nd)
-        xs = ks_ / ns
-        rows.append(("X_hf in arches", f"data {kd / nd:.3f} [{lo:.3f}, {hi:.3f}], model {xs:.3f}",
-                     None, bool(lo <= xs <= hi), ""))
-    else:
-        rows.append(("X_hf in arches", "-", None, None, "no arch compositions"))
-    td, ed = _durations(records)
-    ts, es = _durations(sims)
-    if ed.sum() >= 5 and es.sum() >= 5:
-        from statsmodels.duration.survfunc import survdiff
-        chi2, p = survdiff(np.concatenate([td, ts]), np.concatenate([ed, es]),
-                           np.concatenate([np.zeros(td.size), np.ones(ts.size)]))
-        rows.append(("clog durations", f"log-rank chi2 = {chi2:.2f} (n = {td.size}, {ts.size})",
-                     float(p), bool(p >= ALPHA), ""))
-    else:
-        rows.append(("clog durations", "-", None, None, "fewer than 5 released clogs"))
-    rows.append(_ztest_row("W(h)", [_w_of_h(r) for r in records], [_w_of_h(r) for r in sims]))
-    rows.append(_profile_row("P(h)", [_p_of_h(r) for r in records], [_p_of_h(r) for r in sims]))
-    return rows
-
-
-def _w_of_h(r: Record) -> dict:
-    f = analysis.flow_rate_vs_height(r, bin_width=0.1)
-    return dict(zip(np.round(f["h"], 3), f["W"]))
-
-
-def _p_of_h(r: Record) -> dict:
+def _p_of_h(r: Record, grid=None) -> dict:
+    """Orifice pressure [Pa] at 5 cm steps of fill height, only inside the heights
+    the record's series covers (no extrapolation)."""
     s = r.series
     if len(s) < 2 or not np.isfinite(s["pressure"]).all() or (s["pressure"] == 0).all():
         return {}
-    h = s["fill_height"].to_numpy()
+    h = s["fill_height"].to_numpy(float)
     o = np.argsort(h)
-    grid = np.round(np.arange(0.05, h.max(), 0.1), 3)
-    return dict(zip(grid, np.interp(grid, h[o], s["pressure"].to_numpy()[o])))
+    if grid is None:
+        grid = np.round(np.arange(math.ceil(h.min() / W_BIN) * W_BIN, h.max() + 1e-12,
+                                  W_BIN), 3)
+    grid = np.asarray([g for g in grid if h.min() - 1e-9 <= g <= h.max() + 1e-9])
+    return dict(zip(np.round(grid, 3), np.interp(grid, h[o], s["pressure"].to_numpy()[o])))
 
 
-def _ztest_row(name, data, model):
-    keys = sorted({k for d in data for k in d} & {k for d in model for k in d})
-    zs = []
-    for k in keys:
-        dv = np.array([d[k] for d in data if k in d and np.isfinite(d[k])])
-        mv = np.array([d[k] for d in model if k in d and np.isfinite(d[k])])
-        if dv.size < 1 or mv.size < 2 or mv.std(ddof=1) == 0:
+def holm(pvals: list[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (reject where adjusted p < alpha)."""
+    m = len(pvals)
+    order = np.argsort(pvals)
+    adj = np.empty(m)
+    run = 0.0
+    for rank, i in enumerate(order):
+        run = max(run, min(1.0, (m - rank) * pvals[i]))
+        adj[i] = run
+    return adj.tolist()
+
+
+# ---------------------------------------------------------------------- comparison
+def validate(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEEDS,
+             seed: int = 0) -> list:
+    """Rows (observable, statistic, p_value or None, passed, note); passed is None
+    when the observable cannot be compared (too little data). p_value is Holm's
+    adjusted p (the raw one is in the statistic)."""
+    return compare(records, model_runs(records, params, n_seeds, seed))
+
+
+def compare(records: list[Record], sims: list[list[Record]]) -> list:
+    """The comparison of :func:`validate` between records and their model runs
+    (``sims[i]``: the runs for record i, all of the same length)."""
+    if len(sims) != len(records):
+        raise ValueError("compare: one list of model runs per record")
+    groups = group_by_scene(records)
+    rows, tests = [], []          # tests: (row index, raw p)
+    for gi, idx in enumerate(groups):
+        label = "" if len(groups) == 1 else f"[scene {gi + 1}: {len(idx)} record(s)] "
+        recs = [records[i] for i in idx]
+        x_hf = recs[0].scene.x_hf
+        n_rep = min(len(sims[i]) for i in idx)
+        d_obs = [observables(r) for r in recs]
+        r_obs = [[observables(sims[i][j]) for i in idx] for j in range(n_rep)]
+        d_st = _group_stats(d_obs, x_hf)
+        r_st = [_group_stats(o, x_hf) for o in r_obs]
+        for key, dv in d_st.items():
+            reps = np.array([s.get(key, math.nan) for s in r_st], float)
+            res = _pred_t(dv, reps)
+            sc = SCALE.get(key, 1.0)
+            if res is None:
+                rows.append((label + key, "-", None, None, "too few model runs or no data"))
+                continue
+            t, p, dof = res
+            rows.append((label + key, f"data {sc * dv:.4g}, model {sc * np.nanmean(reps):.4g} "
+                         f"+- {sc * np.nanstd(reps, ddof=1):.2g} {UNITS[key]} (t = {t:.2f}, "
+                         f"{dof} dof, raw p = {p:.3g})", p, None, ""))
+            tests.append((len(rows) - 1, p))
+        # W(h): bins every record of the group covers
+        bins = set.intersection(*[set(o["W_h"]) for o in d_obs]) if d_obs else set()
+        pb = []
+        for b in sorted(bins):
+            dv = float(np.mean([o["W_h"][b] for o in d_obs]))
+            reps = np.array([np.mean([o["W_h"].get(b, np.nan) for o in ro]) for ro in r_obs])
+            res = _pred_t(dv, reps)
+            if res is not None:
+                pb.append((res[1], b, res[0]))
+        if len(pb) >= 1:
+            pmin, b, t = min(pb)
+            p = min(1.0, len(pb) * pmin)
+            rows.append((label + "W(h)", f"worst bin h = {(b + 0.5) * W_BIN:.3g} m: t = {t:.2f} "
+                         f"over {len(pb)} bins of {W_BIN * 100:g} cm (Bonferroni p = {p:.3g})",
+                         p, None, ""))
+            tests.append((len(rows) - 1, p))
+        else:
+            rows.append((label + "W(h)", "-", None, None, "no height bin with flow in every "
+                         "record"))
+        # durations: log-rank, records against all the model runs
+        flat = [s for i in idx for s in sims[i][:n_rep]]
+        td, ed = _durations(recs)
+        ts, es = _durations(flat)
+        if ed.sum() >= 5 and es.sum() >= 5:
+            from statsmodels.duration.survfunc import survdiff
+            chi2, p = survdiff(np.concatenate([td, ts]), np.concatenate([ed, es]),
+                               np.concatenate([np.zeros(td.size), np.ones(ts.size)]))
+            rows.append((label + "clog durations", f"log-rank chi2 = {chi2:.2f} (n = {td.size}, "
+                         f"{ts.size}; raw p = {p:.3g})", float(p), None, ""))
+            tests.append((len(rows) - 1, float(p)))
+        else:
+            rows.append((label + "clog durations", "-", None, None,
+                         "fewer than 5 released clogs"))
+        a = np.concatenate([analysis.avalanche_sizes(r) for r in recs])
+        b_ = np.concatenate([analysis.avalanche_sizes(r) for r in flat]) if flat else a[:0]
+        if a.size >= 5 and b_.size >= 5:
+            ks = stats.ks_2samp(a, b_)
+            rows.append((label + "avalanche sizes", f"KS D = {ks.statistic:.3f} (n = {a.size}, "
+                         f"{b_.size}; raw p = {ks.pvalue:.3g})", float(ks.pvalue), None, ""))
+            tests.append((len(rows) - 1, float(ks.pvalue)))
+        else:
+            rows.append((label + "avalanche sizes", "-", None, None, "fewer than 5 avalanches"))
+        rows.append(_p_row(label, recs, [sims[i][:n_rep] for i in idx]))
+    if tests:
+        adj = holm([p for _, p in tests])
+        for (k, _), pa in zip(tests, adj):
+            name, st, _p, _ok, note = rows[k]
+            rows[k] = (name, st, float(pa), bool(pa >= ALPHA), note)
+    return rows
+
+
+def _p_row(label, recs, sims_per_rec):
+    errs = []
+    for r, ss in zip(recs, sims_per_rec):
+        d = _p_of_h(r)
+        if not d:
             continue
-        z = (dv.mean() - mv.mean()) / (mv.std(ddof=1) * math.sqrt(1 / dv.size + 1 / mv.size))
-        zs.append((abs(z), k, mv.size - 1))
-    if len(zs) < 2:
-        return (name, "-", None, None, "fewer than 2 comparable height bins")
-    zmax, where, dof = max(zs)
-    # the spread is estimated from the model runs: Student t; Bonferroni over the bins
-    p = min(1.0, len(zs) * 2 * stats.t.sf(zmax, dof))
-    return (name, f"max |t| = {zmax:.2f} at h = {where:g} m over {len(zs)} bins", float(p),
-            bool(p >= ALPHA), "")
+        grid = np.array(sorted(d))
+        m = [_p_of_h(s, grid) for s in ss]
+        for g in grid:
+            vals = [q[g] for q in m if g in q]
+            if vals and d[g] > 0:
+                errs.append((abs(float(np.mean(vals)) / d[g] - 1), g))
+    if len(errs) < 2:
+        return (label + "P(h)", "-", None, None, "fewer than 2 comparable heights")
+    e, g = max(errs)
+    return (label + "P(h)", f"max relative error {e:.3f} at h = {g:g} m over {len(errs)} "
+            f"heights (tolerance {REL_TOL:g})", None, bool(e <= REL_TOL), "")
 
 
-def _profile_row(name, data, model):
-    def mean(dicts):
-        keys = sorted({k for d in dicts for k in d})
-        return {k: np.nanmean([d.get(k, np.nan) for d in dicts]) for k in keys}
-    d, m = mean(data), mean(model)
-    common = [k for k in d if k in m and np.isfinite(d[k]) and d[k] > 0 and np.isfinite(m[k])]
-    if len(common) < 2:
-        return (name, "-", None, None, "fewer than 2 comparable height bins")
-    rel = np.array([abs(m[k] / d[k] - 1) for k in common])
-    worst = common[int(rel.argmax())]
-    return (name, f"max relative error {rel.max():.3f} at h = {worst:g} m over {len(common)} "
-            f"bins (tolerance {REL_TOL:g})", None, bool(rel.max() <= REL_TOL), "")
+def passed(rows) -> bool:
+    """The verdict: no row failed (Holm-corrected tests and the P(h) tolerance)."""
+    return not any(r[3] is False for r in rows)
 
 
 def cmd_validate(args) -> int:
@@ -156,21 +332,26 @@ def cmd_validate(args) -> int:
     try:   # the parameter file first: a scene file given as one is refused at once
         _, params = load_scene_file(None, (), args.params)
         records = load_records(args.rundirs)
+        if args.seeds < 3:
+            raise DataError(f"--seeds {args.seeds}: at least 3 model runs per record are "
+                            "needed for their spread (default 20)")
     except (DataError, SceneError) as e:
         print(f"clog validate: error: {e}", file=sys.stderr)
         return 2
     sims = model_runs(records, params, n_seeds=args.seeds, seed=args.seed)
     rows = compare(records, sims)
     if args.plots:
-        for p in plot_overlays(records, sims, args.plots):
+        for p in plot_overlays(records, [s for ss in sims for s in ss], args.plots):
             print(f"  plot {p}")
-    print(f"clog validate: {len(records)} record(s) against {args.params} "
-          f"({args.seeds} model runs each)")
+    groups = group_by_scene(records)
+    print(f"clog validate: {len(records)} record(s) of {len(groups)} scene(s) against "
+          f"{args.params} ({args.seeds} model runs per record over its own span; tests "
+          f"Holm-corrected at {ALPHA:g})")
     for name, stat, p, ok, note in rows:
         verdict = "n/a" if ok is None else ("pass" if ok else "FAIL")
-        ps = "" if p is None else f"  p = {p:.3g}"
+        ps = "" if p is None else f"  Holm p = {p:.3g}"
         print(f"  {name:<16} {verdict:<5} {stat}{ps}{'  ' + note if note else ''}")
-    return 1 if any(ok is False for *_, ok, _n in rows) else 0
+    return 0 if passed(rows) else 1
 
 
 def plot_overlays(records: list[Record], sims: list[Record], out_dir) -> list:
@@ -188,9 +369,10 @@ def plot_overlays(records: list[Record], sims: list[Record], out_dir) -> list:
         a = np.sort(np.concatenate([analysis.avalanche_sizes(r) for r in recs]))
         if a.size:
             axs[0, 0].loglog(a, 1 - np.arange(a.size) / a.size, style, label=label)
-        w = [_w_of_h(r) for r in recs]
+        w = [observables(r)["W_h"] for r in recs]
         keys = sorted({k for d in w for k in d})
-        axs[0, 1].plot(keys, [1e3 * np.nanmean([d.get(k, np.nan) for d in w]) for k in keys],
+        axs[0, 1].plot([(k + 0.5) * W_BIN for k in keys],
+                       [1e3 * np.nanmean([d.get(k, np.nan) for d in w]) for k in keys],
                        style, marker="o", ms=3, label=label)
         t, e = _durations(recs)
         d = np.sort(t[e == 1])

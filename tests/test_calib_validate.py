@@ -1,25 +1,71 @@
-"""`clog validate`: the true parameters pass, clearly wrong ones fail."""
-from clogmodel import Scene, default_params, simulate
+"""`clog validate`: the true parameters pass, wrong ones fail; the comparison runs
+over the records' own span, includes the model's sampling noise, and never pools
+records of different scenes. Size and power: tests/test_validate_power.py."""
+import numpy as np
+
+from clogmodel import Scene, Silo, default_params, simulate
 from clogmodel.cli import main
-from calibration.validate import validate
+from calibration.validate import group_by_scene, holm, model_runs, passed, span, validate
 
 BASE = default_params()
 
 
 def test_true_params_pass_wrong_fail():
     recs = [simulate(Scene(), BASE, seed=s) for s in (31, 32)]
-    rows = validate(recs, BASE, n_seeds=4, seed=5)
-    assert [r[0] for r in rows] == ["avalanche sizes", "X_hf in arches", "clog durations",
-                                    "W(h)", "P(h)"]
+    rows = validate(recs, BASE, n_seeds=10, seed=5)
+    assert [r[0] for r in rows] == ["flow rate", "soft clogs", "hard clogs", "X_hf in arches",
+                                    "W(h)", "clog durations", "avalanche sizes", "P(h)"]
     assert all(r[3] for r in rows), rows
     wrong = BASE.with_changes({"blocking": {"p_hyd_ref": 0.1, "p_hf_ref": 0.2}})
-    rows = validate(recs, wrong, n_seeds=4, seed=5)
-    assert rows[0][3] is False and rows[1][3] is False
+    rows = {r[0]: r for r in validate(recs, wrong, n_seeds=10, seed=5)}
+    assert rows["soft clogs"][3] is False and rows["hard clogs"][3] is False
     slow = BASE.with_changes({"flow": {"beverloo_c": 3.0}})
-    rows = {r[0]: r for r in validate(recs, slow, n_seeds=4, seed=5)}
-    assert rows["W(h)"][3] is False and rows["P(h)"][3] is True
+    rows = {r[0]: r for r in validate(recs, slow, n_seeds=10, seed=5)}
+    assert rows["flow rate"][3] is False and rows["W(h)"][3] is False
+    assert rows["P(h)"][3] is True
     janssen = BASE.with_changes({"pressure": {"screening_length_hard": 0.02}})
-    assert {r[0]: r for r in validate(recs, janssen, n_seeds=2, seed=5)}["P(h)"][3] is False
+    rows = {r[0]: r for r in validate(recs, janssen, n_seeds=3, seed=5)}
+    assert rows["P(h)"][3] is False
+
+
+def test_the_records_span_not_a_run_to_empty():
+    """Records stopped after 300 s (a DEM-like duration): the model runs for 300 s and
+    is cut at the records' grains out, so the true parameters pass; P(h) is compared
+    only at the heights the records' series cover."""
+    p = BASE.with_changes({"run": {"max_time": 300.0}})
+    recs = [simulate(Scene(), p, seed=s) for s in (41, 42, 43)]
+    assert all(r.n_out < r.n_grains for r in recs)
+    sims = model_runs(recs, BASE, n_seeds=4, seed=2)
+    for r, ss in zip(recs, sims):
+        for s in ss:
+            assert s.t_end <= r.t_end + 1e-9 and s.n_out <= r.n_out
+    rows = {r[0]: r for r in validate(recs, BASE, n_seeds=10, seed=2)}
+    assert passed(rows.values()), rows
+    h_min = min(r.series["fill_height"].min() for r in recs)
+    assert "over" in rows["P(h)"][1] and h_min > 0.3
+
+
+def test_span_cuts_at_grains_out():
+    full = simulate(Scene(grains=2000), BASE, seed=3)
+    short = simulate(Scene(grains=2000), BASE.with_changes({"run": {"max_time": 10.0}}), seed=4)
+    cut = span(full, short)
+    assert cut.n_out == short.n_out == len(cut.exits)
+    assert (cut.clogs["n_out"] < short.n_out).all()
+
+
+def test_scenes_are_not_pooled():
+    recs = [simulate(Scene(grains=3000), BASE, seed=1),
+            simulate(Scene(grains=3000, silo=Silo(orifice=0.012)), BASE, seed=2),
+            simulate(Scene(grains=3000), BASE, seed=3)]
+    assert group_by_scene(recs) == [[0, 2], [1]]
+    rows = validate(recs, BASE, n_seeds=5, seed=1)
+    assert any(r[0].startswith("[scene 1: 2 record(s)] flow rate") for r in rows)
+    assert any(r[0].startswith("[scene 2: 1 record(s)] flow rate") for r in rows)
+
+
+def test_holm():
+    assert holm([0.01, 0.04, 0.03]) == [0.03, 0.06, 0.06]
+    assert holm([0.5]) == [0.5]
 
 
 def test_cli_validate(tmp_path, capsys):
@@ -27,7 +73,9 @@ def test_cli_validate(tmp_path, capsys):
     simulate(Scene(), BASE, seed=33).save(d)
     p = tmp_path / "wrong.toml"
     p.write_text("[blocking]\np_hyd_ref = 0.1\np_hf_ref = 0.2\n")
-    assert main(["validate", str(p), str(d), "--seeds", "3", "--plots", str(tmp_path)]) == 1
-    assert "FAIL" in capsys.readouterr().out
+    assert main(["validate", str(p), str(d), "--seeds", "5", "--plots", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL" in out and "Holm" in out
     assert (tmp_path / "validate_overlays.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["validate", str(p), str(tmp_path / "missing")]) == 2
+    assert main(["validate", str(p), str(d), "--seeds", "2"]) == 2
