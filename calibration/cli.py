@@ -20,8 +20,9 @@ t [s], m [kg]; clogs.csv has start [s], end [s] (empty: still blocked), arch_siz
 arch_hard, shell_hard (-1 unknown), flushed (0/1). --scene gives the experiment's
 silo and mixture (default: the paper's).
 
-output: the parameter TOML (the layout of clogmodel/data/default_params.toml, with
-the 95 % intervals and provenance under [meta]), report.md and fit_*.png next to it,
+output: the parameter TOML (the layout of the built-in set, clogmodel/data/
+paper-magnitudes.toml, with the provenance (records, commit, date) and the 95 %
+intervals under [meta]; keys not estimated are left out, with the reason), report.md and fit_*.png next to it,
 all written at once when complete. An existing FITTED.toml (or a report.md or
 fit_*.png beside it) is refused; --force replaces the files of an earlier
 `clog calibrate`, never other files. Probabilities and their bounds are in [0, 1].
@@ -110,7 +111,7 @@ def cmd_calibrate(args) -> int:
     from clogmodel.outdir import stage_dir
     out = Path(args.out)
     check_calibrate_out(out, args.force)          # before the fits, not after them
-    fits = calibrate(records, base)
+    fits = calibrate(records, base, seed=args.seed)
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = stage_dir(out)
     try:
@@ -147,13 +148,17 @@ def register(sub) -> None:
     p.add_argument("--experiment", metavar="MASS.csv", help="mass curve: t [s], m [kg]")
     p.add_argument("--clogs", metavar="CLOGS.csv", help="clogs of the experiment")
     p.add_argument("--scene", metavar="SCENE.toml", help="scene of the experiment")
-    p.add_argument("--base", metavar="PARAMS.toml",
-                   help="base parameters (reference values, and what the data leave open)")
+    p.add_argument("--base", metavar="NAME|PARAMS.toml",
+                   help="base parameters (reference values, and what the data leave open): a "
+                   "built-in set or a file (default: the set paper-magnitudes)")
     p.add_argument("--out", required=True, metavar="FITTED.toml",
                    help="parameter file to write (report.md and fit_*.png go beside it)")
     p.add_argument("--force", action="store_true",
                    help="replace the files of an earlier `clog calibrate` there")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the model runs that correct a mass curve for the stops it "
+                   "hides below the threshold (default 0)")
     p.set_defaults(func=cmd_calibrate)
     v = sub.add_parser("validate", help="compare records with the model at fitted parameters",
                        description="Run the model on each record's scene and span (its "

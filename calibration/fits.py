@@ -1193,15 +1193,16 @@ FITS = ("blocking", "thomas_durian", "eq2", "beverloo", "pressure", "arch_sizes"
         "lateral_weight", "release", "passing_sigma")
 
 
-def calibrate(records: list[Record], base: Params | None = None) -> dict:
+def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) -> dict:
     """Run every fit; returns {name: FitResult}. A fit that cannot use the data
-    returns a FitResult with a note (never raises for thin data)."""
+    returns a FitResult with a note (never raises for thin data). ``seed`` seeds the
+    model runs of the hidden-stop correction of mass curves (:func:`fit_beverloo`)."""
     base = _base(base)
     out = {}
     calls = {"blocking": lambda: fit_blocking(records, base),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
-             "beverloo": lambda: fit_beverloo(records, base),
+             "beverloo": lambda: fit_beverloo(records, base, seed=seed),
              "pressure": lambda: fit_pressure(records, base),
              "arch_sizes": lambda: fit_arch_sizes(records, base),
              "lateral_weight": lambda: fit_lateral_weight(records, base),

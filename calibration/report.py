@@ -1,4 +1,4 @@
-"""Write the fitted parameters (TOML in the layout of clogmodel/data/default_params.toml,
+"""Write the fitted parameters (TOML in the layout of clogmodel/data/paper-magnitudes.toml,
 with intervals and provenance under [meta]), report.md and one PNG per fit.
 Units: [m], [s], [Pa]; flow rates are shown in [g/s] in plots and tables.
 Probabilities (and their bounds) are shown within [0, 1]: a bound above 1 is clipped
@@ -145,9 +145,12 @@ def not_estimated(fits: dict, changes: dict) -> dict:
     return out
 
 
-def _meta(fits: dict, sources: list[str], changes: dict, skipped: dict | None = None) -> dict:
+def _meta(fits: dict, sources: list[str], changes: dict, skipped: dict | None = None,
+          name: str = "") -> dict:
     from clogmodel import __version__ as version
-    m = {"created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    now = _dt.datetime.now(_dt.timezone.utc)
+    m = {"name": name, "provenance": "fitted",
+         "created": now.isoformat(timespec="seconds"), "date": now.date().isoformat(),
          "generator": "clog calibrate", "commit": source_commit(), "version": version,
          "records": sources, "sources": sources,
          "description": "fitted by clog calibrate to the records listed; 95 % intervals "
@@ -191,7 +194,7 @@ def write_toml(path, fits: dict, base: Params, sources: list[str]) -> Params:
         else:
             comments.setdefault(sec, []).append(
                 f"# {key}: not estimated ({why}); the base value {_val(v)} is written")
-    d["meta"] = _meta(fits, sources, changes, skipped)
+    d["meta"] = _meta(fits, sources, changes, skipped, name=Path(path).stem)
     body = toml_dumps(d)
     for sec, lines in comments.items():
         body = body.replace(f"[{sec}]\n", f"[{sec}]\n" + "\n".join(lines) + "\n", 1)

@@ -82,8 +82,12 @@ def add_scene_args(p: argparse.ArgumentParser, params: bool = True) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
     if params:
-        p.add_argument("--params", metavar="PARAMS.toml",
-                       help="model parameter file, e.g. from `clog calibrate`")
+        from .params import DEFAULT_SET, param_set_names
+        p.add_argument("--params", metavar="NAME|PARAMS.toml",
+                       help="model parameters: a built-in set (" + ", ".join(
+                           n + (" = the default" if n == DEFAULT_SET else "")
+                           for n in param_set_names()) + ") or a parameter file, e.g. from "
+                       "`clog calibrate`")
 
 
 def cmd_run(args) -> int:

@@ -4,7 +4,11 @@ Every ingredient can be switched off (``pressure.model = "none"``,
 ``blocking.pressure_dependence = false``, ``flow.passing_sigma = 0``,
 ``flow.crowding = false``, ``reservoir.enabled = false``, ``arch.enabled = false``,
 ``release.enabled = false``); an ingredient that is off costs nothing in the kernel.
-The built-in values live in ``clogmodel/data/default_params.toml``.
+The built-in values are the parameter set ``paper-magnitudes``
+(``clogmodel/data/paper-magnitudes.toml``, placed by hand at the paper's experimental
+magnitudes). Named sets are the files ``clogmodel/data/NAME.toml``; each carries its
+provenance in a ``[meta]`` table (which the model ignores): see :func:`param_set_names`
+and :func:`param_set_file`.
 """
 from __future__ import annotations
 
@@ -20,7 +24,8 @@ from .scene import SceneError, check_value, did_you_mean
 
 __all__ = ["Params", "PressureParams", "FlowParams", "BlockingParams", "ReservoirParams",
            "ArchParams", "ReleaseParams", "RunParams", "AnalysisParams", "default_params",
-           "params_from_dict", "PARAM_SECTIONS"]
+           "params_from_dict", "PARAM_SECTIONS", "DEFAULT_SET", "param_set_names",
+           "param_set_file", "param_set_meta"]
 
 INF = math.inf
 
@@ -293,12 +298,49 @@ def _from_dict(d: Mapping, base_d: Mapping) -> Params:
     return Params(**out)
 
 
+DEFAULT_SET = "paper-magnitudes"
 _DEFAULT: list = []
 
 
+def _sets_dir():
+    return resources.files("clogmodel").joinpath("data")
+
+
+def param_set_names() -> tuple[str, ...]:
+    """Names of the built-in parameter sets (``clogmodel/data/NAME.toml``), sorted."""
+    return tuple(sorted(f.name[:-5] for f in _sets_dir().iterdir()
+                        if f.name.endswith(".toml") and not f.name.startswith(".")))
+
+
+def param_set_file(spec):
+    """The file of ``--params SPEC``: a built-in set's file when SPEC is one of
+    :func:`param_set_names` (a bare name: no path separator, no .toml), else SPEC
+    itself as a path. A bare name that is neither a set nor an existing file raises
+    SceneError naming the sets."""
+    from pathlib import Path
+    text = str(spec)
+    bare = "/" not in text and "\\" not in text and not text.endswith(".toml")
+    if bare and text in param_set_names():
+        return Path(str(_sets_dir().joinpath(f"{text}.toml")))
+    if bare and not Path(text).exists():
+        names = param_set_names()
+        raise SceneError(f"--params {text}: no such parameter set or file"
+                         f"{did_you_mean(text, names)} (built-in sets: {', '.join(names)}; "
+                         "or give a PARAMS.toml file)")
+    return Path(text)
+
+
+def param_set_meta(name: str) -> dict:
+    """The [meta] table (provenance) of a built-in set."""
+    return dict(tomllib.loads(param_set_file(name).read_text(encoding="utf-8")).get("meta", {}))
+
+
 def default_params() -> Params:
-    """The built-in parameters (``clogmodel/data/default_params.toml``)."""
+    """The built-in parameters: the set ``paper-magnitudes``
+    (``clogmodel/data/paper-magnitudes.toml``; its [meta] ignored)."""
     if not _DEFAULT:
-        text = resources.files("clogmodel").joinpath("data/default_params.toml").read_text()
-        _DEFAULT.append(_from_dict(tomllib.loads(text), {}))
+        text = _sets_dir().joinpath(f"{DEFAULT_SET}.toml").read_text(encoding="utf-8")
+        d = tomllib.loads(text)
+        d.pop("meta", None)
+        _DEFAULT.append(_from_dict(d, {}))
     return _DEFAULT[0]

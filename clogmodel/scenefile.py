@@ -100,9 +100,12 @@ def build(d: Mapping, base_params: Params | None = None) -> tuple[Scene, Params]
 
 
 def read_params_file(path) -> dict:
-    """The model sections of a parameter file (e.g. from ``clog calibrate``; [meta]
-    ignored). A scene file given as one (it holds scene sections) or an empty file is
+    """The model sections of a parameter file (e.g. from ``clog calibrate``) or of a
+    built-in set named by ``path`` (:func:`clogmodel.params.param_set_file`); [meta]
+    ignored. A scene file given as one (it holds scene sections) or an empty file is
     refused."""
+    from .params import param_set_file
+    path = param_set_file(path)        # a built-in set's name, or a file
     d = read_toml(path, "parameter file")
     d = {k: v for k, v in d.items() if k != "meta"}
     scene_secs = [k for k in d if k in SCENE_SECTIONS]
