@@ -156,14 +156,36 @@ def cmd_sweep(args) -> int:
     if args.out is None:
         raise SceneError("--out DIR is required (the results directory)")
     t0 = time.perf_counter()
-    res = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,
-                    progress=not args.quiet, force=args.force)
+    try:
+        res = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,
+                        progress=not args.quiet, force=args.force)
+    except KeyboardInterrupt:
+        _sweep_interrupted(sweep, args)
     if res.attrs.get("nothing_to_do"):
         print(f"clog sweep: nothing to do: all {sweep.n_runs} runs are in {args.out}/results")
         return 0
     print(f"clog sweep: {len(res)} runs of {sweep.n_runs} in {args.out}/results "
           f"({time.perf_counter() - t0:.1f} s)")
     return 0
+
+
+def _sweep_interrupted(sweep, args) -> None:
+    """Ctrl-C in `clog sweep`: one line saying what is kept and how to go on, then
+    exit 130 at once (runs still in flight are abandoned; a DEM run continues from its
+    last checkpoint when the same command runs again)."""
+    import os
+    import shlex
+
+    from .sweep import read_results
+    kept = len(read_results(args.out))
+    again = f"clog sweep {shlex.quote(str(args.sweep))} --out {shlex.quote(str(args.out))}"
+    if args.scheduler:
+        again += f" --scheduler {shlex.quote(args.scheduler)}"
+    print(f"clog sweep: interrupted: {kept} of {sweep.n_runs} runs are saved in "
+          f"{args.out}/results; to continue: {again}", file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(130)
 
 
 def build_parser() -> argparse.ArgumentParser:

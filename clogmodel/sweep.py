@@ -432,6 +432,14 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
         return _run_locked(sweep, out_dir, scheduler, workers, chunk, progress)
 
 
+def _ignore_further_interrupts() -> None:
+    """After the first Ctrl-C, a second one must not break the saving of the results."""
+    import signal
+    import threading
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _run_locked(sweep, out_dir, scheduler, workers, chunk, progress) -> pd.DataFrame:
     from tqdm.auto import tqdm
     done = read_results(out_dir, set_aside=True)
@@ -463,14 +471,21 @@ def _run_locked(sweep, out_dir, scheduler, workers, chunk, progress) -> pd.DataF
         else:
             from concurrent.futures import ThreadPoolExecutor, as_completed as done_iter
             pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+            wait = True
             try:
                 futures = [pool.submit(_run_chunk, sweep.base, c, *extra) for c in chunks]
                 for fut in done_iter(futures):
                     rows = fut.result()
                     writer.add(rows)
                     bar.update(len(rows))
+            except KeyboardInterrupt:
+                # the first Ctrl-C stops: keep what finished, start nothing more and do
+                # not wait for the runs in flight (a DEM run keeps its last checkpoint)
+                _ignore_further_interrupts()
+                wait = False
+                raise
             finally:   # on an error, do not run the chunks not yet started
-                pool.shutdown(wait=True, cancel_futures=True)
+                pool.shutdown(wait=wait, cancel_futures=True)
     finally:
         try:
             writer.flush()  # what finished is kept, whatever stopped us

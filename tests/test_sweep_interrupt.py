@@ -1,0 +1,50 @@
+"""Ctrl-C during `clog sweep`: the first one stops the sweep at once with one line
+saying what is kept and the command that continues it (exit 130, no traceback); the
+same command then finishes it, every run once, with the values of an uninterrupted
+run."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from clogmodel import Scene, Silo, default_params
+from clogmodel.model import simulate_summary
+from clogmodel.sweep import read_results
+
+
+def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[sweep]\nseed = 5\nrepetitions = 5000\n'
+                     '[grid]\n"silo.orifice" = [0.011, 0.012, 0.013]\n'
+                     '"mixture.x_hf" = [0.05, 0.1]\n')
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "clogmodel.cli", "sweep", str(sweep), "--out", str(out),
+           "--quiet", "--workers", "2"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=env)
+    t0 = time.monotonic()
+    while not (out / "sweep.json").exists():   # the sweep has started
+        assert p.poll() is None and time.monotonic() - t0 < 120, p.communicate()
+        time.sleep(0.05)
+    time.sleep(1.0)                              # ... and is running its chunks
+    p.send_signal(signal.SIGINT)
+    t_sig = time.monotonic()
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert time.monotonic() - t_sig < 10           # it stops, it does not run on
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("clog sweep: interrupted:") and "to continue: clog sweep" in err
+    kept = len(read_results(out))
+    assert 0 < kept < 30000
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    res = read_results(out)
+    assert len(res) == 30000 and not res.duplicated(["point_key", "repetition"]).any()
+    # rows equal the model's own runs of their seeds (spot checks)
+    for _, row in res.sample(3, random_state=1).iterrows():
+        scene = Scene(silo=Silo(orifice=row["silo.orifice"]), x_hf=row["mixture.x_hf"])
+        s = simulate_summary(scene, default_params(), int(row["seed"]))
+        assert s["grains_out"] == row["grains_out"] and s["t_end"] == row["t_end"]
