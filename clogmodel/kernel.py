@@ -150,9 +150,9 @@ def _bulk_species(s0, s1, s2, s3, n_bulk, bulk_hard, N, n_hard):
     hard_left = n_hard - bulk_hard
     if hard_left > 0:
         u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
-        if u * (N - n_bulk) < hard_left:
-            sp = 1
-            bulk_hard += 1
+        # branch-free: the species is a coin the predictor cannot learn
+        sp = np.int64(u * (N - n_bulk) < hard_left)
+        bulk_hard += sp
     return sp, bulk_hard, s0, s1, s2, s3
 
 
@@ -227,11 +227,12 @@ def discharge(k, tables, state, out):
 
     The hot state (counters, clock, random stream) lives in local variables so that
     it stays in registers; it is written back to ``state`` before every return and
-    around the (rare) clog events, which use the array form of the stream."""
-    rng, ints, floats = state.rng, state.ints, state.floats
+    around the (rare) clog events, which use the array form of the stream. The loop
+    is compiled once per (reservoir on/off, passing times sampled or regular), each
+    copy without the other's branches and live variables."""
+    rng, ints = state.rng, state.ints
     res_id, res_sp = state.res_id, state.res_sp
     N = k.n_grains
-    cap = out.clog_t.shape[0]
     if ints[I_RES_N] < 0:  # first call: fill the reservoir from the bulk
         ints[I_RES_N] = 0
         if k.use_reservoir:
@@ -242,10 +243,30 @@ def discharge(k, tables, state, out):
                 res_sp[j] = sp
                 ints[I_RES_HARD] += sp
             ints[I_RES_N] = m
+    sampled = tables.quantiles.shape[0] > 1
+    if k.use_reservoir:
+        if sampled:
+            return _loop(k, tables, state, out, True, True)
+        return _loop(k, tables, state, out, True, False)
+    if sampled:
+        return _loop(k, tables, state, out, False, True)
+    return _loop(k, tables, state, out, False, False)
+
+
+@njit(inline="always")
+def _loop(k, tables, state, out, use_reservoir, sampled):
+    """The discharge loop of :func:`discharge`; use_reservoir and sampled are
+    constants at each call site, so each copy keeps only its own branches."""
+    rng, ints, floats = state.rng, state.ints, state.floats
+    res_id, res_sp = state.res_id, state.res_sp
+    N = k.n_grains
+    cap = out.clog_t.shape[0]
     fill = tables.fill
+    tau_b = fill[0]
+    psoft_b = fill[1]
     q = tables.quantiles
     nq1 = q.shape[0] - 1
-    sampled = nq1 > 0
+    nq1f = float(nq1)
     # -- load the state into locals
     s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
     n_out = ints[I_OUT]
@@ -253,146 +274,130 @@ def discharge(k, tables, state, out):
     n_bulk = ints[I_BULK]
     bulk_hard = ints[I_BULK_HARD]
     res_n = ints[I_RES_N]
+    res_nf = float(res_n)
     res_hard = ints[I_RES_HARD]
     pending = ints[I_PENDING]
     pend_id = ints[I_PEND_ID]
     pend_sp = ints[I_PEND_SP]
     n_series = ints[I_SERIES]
+    series_cap = out.series.shape[0]
     first = ints[I_FIRST]
     t = floats[F_T]
     comp = floats[F_COMP]
     n_hard = k.n_hard
     stride = k.stride
     p_hf = k.p_hf
+    max_time = k.max_time
+    record_exits = k.record_exits
+    use_crowding = k.use_crowding
+    crowd_threshold = k.crowd_threshold
+    crowd_min_left = k.crowd_min_left
+    crowd_factor = k.crowd_factor
+    series_stride = k.series_stride
     # exits until the next series sample
-    next_sample = (k.series_stride - n_out % k.series_stride) % k.series_stride
+    next_sample = (series_stride - n_out % series_stride) % series_stride
+    # the table bin b = n_left // stride, kept by counting down (no division per grain)
+    n_left = N - n_out
+    b = n_left // stride
+    bin_lo = b * stride
     status = RUNNING
+    if n_clogs >= cap:
+        N = n_out  # no loop, status RUNNING: the caller grows the buffers and calls again
     while n_out < N:
-        if n_clogs >= cap:
-            break  # status RUNNING: the caller grows the buffers and calls again
-        n_left = N - n_out
-        b = n_left // stride
         # 1. the arriving grain
         slot = -1
-        if k.use_reservoir:
+        if use_reservoir:
             if pending >= 0:
                 slot = pending
             else:
                 u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
-                slot = int(u * res_n)
+                slot = int(u * res_nf)
             gid = res_id[slot]
             sp = np.int64(res_sp[slot])
-        elif pending >= 0:
-            gid = pend_id
-            sp = pend_sp
+            near = res_hard
         else:
-            gid = n_bulk
-            sp, bulk_hard, s0, s1, s2, s3 = _bulk_species(s0, s1, s2, s3, n_bulk, bulk_hard,
-                                                          N, n_hard)
-            n_bulk += 1
+            if pending >= 0:
+                gid = pend_id
+                sp = pend_sp
+            else:
+                gid = n_bulk
+                sp, bulk_hard, s0, s1, s2, s3 = _bulk_species(s0, s1, s2, s3, n_bulk,
+                                                              bulk_hard, N, n_hard)
+                n_bulk += 1
+            near = -1
         pending = -1
-        near = res_hard if k.use_reservoir else -1
         # 2. does it complete an arch?
         if first == 0:
-            p = fill[1, b] if sp == 0 else p_hf
+            p_soft = psoft_b[b]
+            p = p_soft if sp == 0 else p_hf  # a select, not a branch
             u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
             if u < p:
                 # a clog (rare): hand the stream to the array form for the cold path
                 rng[0], rng[1], rng[2], rng[3] = s0, s1, s2, s3
-                i = n_clogs
-                row = out.clog_i[i]
-                start = t
-                row[C_NOUT] = n_out
-                row[C_COMPLETING] = sp
-                row[C_NEAR] = near
-                row[C_LEFT] = n_left
-                if k.use_reservoir:
-                    x_local = res_hard / res_n
-                else:
-                    x_local = (n_hard - bulk_hard + sp) / (N - n_bulk + 1)
-                if k.use_arch:
-                    _draw_arch(k, tables, rng, row, sp, x_local, fill[1, b], out.clog_arch[i])
-                    near_hard = row[C_ARCH_HARD] + row[C_SHELL_HARD]
-                else:
-                    for j in range(MAX_ARCH):
-                        out.clog_arch[i, j] = -1
-                    row[C_SIZE] = 0
-                    row[C_ARCH_HARD] = sp
-                    row[C_ARCH_HARD_LAT] = 0
-                    row[C_SHELL_HARD] = 0
-                    row[C_SHELL_SIZE] = 0
-                    near_hard = sp
-                life = _release_time(k, rng, row[C_ARCH_HARD], near_hard)
+                status, life = _clog(k, tables, rng, out, n_clogs, t, n_out, sp, near,
+                                     n_left, b, res_hard, res_n, bulk_hard, n_bulk,
+                                     use_reservoir)
                 s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
-                ended = RELEASED
-                if life >= k.flush_wait:
-                    life = k.flush_wait
-                    ended = FLUSHED
-                if start + life > k.max_time:  # covers life = inf with a finite max_time
-                    life = max(k.max_time - start, 0.0)
-                    ended = STILL_BLOCKED
-                    status = TIME_LIMIT
-                elif life == np.inf:
-                    life = 0.0  # the record ends at the clog
-                    ended = STILL_BLOCKED
-                    status = BLOCKED
-                out.clog_t[i, 0] = start
-                out.clog_t[i, 1] = life
-                row[C_ENDED] = ended
-                n_clogs = i + 1
+                n_clogs += 1
                 # the completing grain waits at the orifice and passes first
                 first = 1
-                if k.use_reservoir:
+                if use_reservoir:
                     pending = slot
                 else:
                     pending = 1
                     pend_id = gid
                     pend_sp = sp
                 if status != RUNNING:
-                    t = start + life
+                    t = t + life
                     comp = 0.0
                     break
                 t, comp = _kahan_add(t, comp, life)
+                if n_clogs >= cap:
+                    break  # status RUNNING: the caller grows the buffers and calls again
                 continue
         first = 0
         # 3. it passes
-        dt = fill[0, b]
+        dt = tau_b[b]
         if sampled:
             u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
-            x = u * nq1
+            x = u * nq1f
             j = int(x)
             f = x - j
             dt *= q[j] * (1.0 - f) + q[j + 1] * f
-        if k.use_crowding and near > k.crowd_threshold and n_left >= k.crowd_min_left:
-            dt *= k.crowd_factor
-        if t + dt > k.max_time:
+        if use_crowding and near > crowd_threshold and n_left >= crowd_min_left:
+            dt *= crowd_factor
+        if t + dt > max_time:
             # the grain would pass after the end of the run: it stays
-            if k.use_reservoir:
+            if use_reservoir:
                 pending = slot
             else:
                 pending = 1
                 pend_id = gid
                 pend_sp = sp
-            t = k.max_time
+            t = max_time
             comp = 0.0
             status = TIME_LIMIT
             break
         t, comp = _kahan_add(t, comp, dt)
-        if k.record_exits:
+        if record_exits:
             out.exit_t[n_out] = t
             out.exit_id[n_out] = gid
             out.exit_sp[n_out] = sp
             out.exit_near[n_out] = near
         n_out += 1
+        n_left -= 1
+        if n_left < bin_lo:
+            b -= 1
+            bin_lo -= stride
         if next_sample == 0:
-            if n_series < out.series.shape[0]:
+            if n_series < series_cap:
                 out.series[n_series, 0] = t
-                out.series[n_series, 1] = n_left - 1
+                out.series[n_series, 1] = n_left
                 n_series += 1
-            next_sample = k.series_stride
+            next_sample = series_stride
         next_sample -= 1
         # refill the reservoir slot from the bulk
-        if k.use_reservoir:
+        if use_reservoir:
             res_hard -= sp
             if n_bulk < N:
                 nsp, bulk_hard, s0, s1, s2, s3 = _bulk_species(s0, s1, s2, s3, n_bulk,
@@ -406,6 +411,8 @@ def discharge(k, tables, state, out):
                 res_id[slot] = res_id[last]
                 res_sp[slot] = res_sp[last]
                 res_n = last
+                res_nf = float(last)
+    N = k.n_grains
     if status == RUNNING and n_out >= N:
         status = EMPTY
     # -- write the state back
@@ -425,3 +432,52 @@ def discharge(k, tables, state, out):
     floats[F_T] = t
     floats[F_COMP] = comp
     return status
+
+
+@njit(cache=True)
+def _clog(k, tables, rng, out, i, start, n_out, sp, near, n_left, b, res_hard, res_n,
+          bulk_hard, n_bulk, use_reservoir):
+    """Record clog i (the cold path of the loop: not inlined, so that the hot loop
+    keeps its registers): its arch, how and when it ends. Returns (status, life):
+    RUNNING or the run's end (TIME_LIMIT, BLOCKED) and the clog's duration [s]."""
+    N = k.n_grains
+    row = out.clog_i[i]
+    row[C_NOUT] = n_out
+    row[C_COMPLETING] = sp
+    row[C_NEAR] = near
+    row[C_LEFT] = n_left
+    if use_reservoir:
+        x_local = res_hard / res_n
+    else:
+        x_local = (k.n_hard - bulk_hard + sp) / (N - n_bulk + 1)
+    p_soft = tables.fill[1, b]
+    if k.use_arch:
+        _draw_arch(k, tables, rng, row, sp, x_local, p_soft, out.clog_arch[i])
+        near_hard = row[C_ARCH_HARD] + row[C_SHELL_HARD]
+    else:
+        for j in range(MAX_ARCH):
+            out.clog_arch[i, j] = -1
+        row[C_SIZE] = 0
+        row[C_ARCH_HARD] = sp
+        row[C_ARCH_HARD_LAT] = 0
+        row[C_SHELL_HARD] = 0
+        row[C_SHELL_SIZE] = 0
+        near_hard = sp
+    life = _release_time(k, rng, row[C_ARCH_HARD], near_hard)
+    ended = RELEASED
+    status = RUNNING
+    if life >= k.flush_wait:
+        life = k.flush_wait
+        ended = FLUSHED
+    if start + life > k.max_time:  # covers life = inf with a finite max_time
+        life = max(k.max_time - start, 0.0)
+        ended = STILL_BLOCKED
+        status = TIME_LIMIT
+    elif life == np.inf:
+        life = 0.0  # the record ends at the clog
+        ended = STILL_BLOCKED
+        status = BLOCKED
+    out.clog_t[i, 0] = start
+    out.clog_t[i, 1] = life
+    row[C_ENDED] = ended
+    return status, life
