@@ -217,6 +217,8 @@ def cmd_tradeoff(args) -> int:
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
     try:
         reference = load_records(args.reference) if args.reference else None
+        from .tradeoff import check_one_scene
+        check_one_scene(reference)
     except DataError as e:
         print(f"clog tradeoff: error: {e}", file=sys.stderr)
         return 2
@@ -283,7 +285,9 @@ def register_tradeoff(sub) -> None:
                        "+pressure, +reservoir, +arch, full) on a scene and tabulate wall time "
                        "per discharge and the error of each observable against a reference "
                        "(DEM records with --reference, else the full model), with standard "
-                       "errors. --tolerance OBS=MAX picks the cheapest level within it "
+                       "errors; wall time the median of >= 20 timed runs. --tolerance "
+                       "OBS=MAX picks the cheapest level whose upper 95 %% bound (err + 1.96 se) "
+                       "is within it. Reference records must share one scene "
                        "(observables: mean_avalanche, flow_rate, W_profile, X_hf, "
                        "released_share, clogs; relative errors except X_hf and "
                        "released_share, absolute).")

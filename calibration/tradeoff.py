@@ -39,9 +39,12 @@ from clogmodel.engines import engine
 from clogmodel.physics import flow_rate
 from clogmodel.seeds import derive_seeds
 
-__all__ = ["LEVELS", "level_params", "tradeoff", "pick_level", "OBSERVABLES"]
+__all__ = ["LEVELS", "level_params", "tradeoff", "pick_level", "OBSERVABLES",
+           "upper_bound", "check_one_scene", "MIN_TIMED"]
 
 LEVELS = ("constant_p", "+pressure", "+reservoir", "+arch", "full")
+MIN_TIMED = 20      # wall time: the median of at least this many timed runs per level
+UCB_Z = 1.96        # --tolerance judges err + UCB_Z * se
 OBSERVABLES = {
     "mean_avalanche": "relative error of the mean avalanche size (stops >= 1 s)",
     "flow_rate": "relative error of the mean flow rate during avalanches",
@@ -166,6 +169,7 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     from tqdm.auto import tqdm
     simulate = engine("clogmodel").simulate
     full = full or default_params()
+    check_one_scene(reference)
     ref_seeds = derive_seeds(seed, runs)
     ref_note = "records given"
     if not reference:
@@ -174,6 +178,7 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     ref_obs = [_observables(r) for r in reference]
     rows = []
     run_seeds = derive_seeds(seed + 1, runs)
+    time_seeds = derive_seeds(seed + 1, max(runs, MIN_TIMED))   # begins with run_seeds
     simulate(scene, full, 0)  # compile before timing
     for level in tqdm(LEVELS, desc="levels", disable=not progress):
         params = level_params(level, scene, reference, full)
@@ -183,7 +188,12 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
             r = simulate(scene, params, s)
             walls.append(time.perf_counter() - t)
             obs.append(_observables(r))
-        row = {"level": level, "wall_per_discharge_s": float(np.median(walls)), "runs": runs}
+        for s in time_seeds[len(walls):]:     # timed only: at least MIN_TIMED runs
+            t = time.perf_counter()
+            simulate(scene, params, s)
+            walls.append(time.perf_counter() - t)
+        row = {"level": level, "wall_per_discharge_s": float(np.median(walls)), "runs": runs,
+               "timed_runs": len(walls)}
         for k, (e, se) in _errors(obs, ref_obs).items():
             row[f"err_{k}"] = e
             row[f"se_{k}"] = se
@@ -194,20 +204,54 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     return df
 
 
+def upper_bound(err: float, se: float) -> float:
+    """The upper 95 % confidence bound err + 1.96 se of an error (nan when the error
+    or its se is unknown: a level whose error is not resolved is not within)."""
+    return err + UCB_Z * se if np.isfinite(err) and np.isfinite(se) else math.nan
+
+
 def pick_level(table: pd.DataFrame, tolerance: dict) -> tuple[str | None, str]:
     """The cheapest level whose errors are within ``tolerance`` ({observable: max error})
-    for the named observables, with the reason."""
+    for the named observables, judged by each error's upper confidence bound err +
+    1.96 se (:func:`upper_bound`), with the reason."""
     for k in tolerance:
         if k not in OBSERVABLES:
             raise ValueError(f"--tolerance {k}: unknown observable ({', '.join(OBSERVABLES)})")
     for row in table.sort_values("wall_per_discharge_s").itertuples():
-        bad = [k for k, tol in tolerance.items() if not getattr(row, f"err_{k}") <= tol]
+        ub = {k: upper_bound(getattr(row, f"err_{k}"), getattr(row, f"se_{k}"))
+              for k in tolerance}
+        bad = [k for k, tol in tolerance.items() if not ub[k] <= tol]
         if not bad:
-            within = ", ".join(f"{k} {getattr(row, f'err_{k}'):.3g} <= {tol:g}"
+            within = ", ".join(f"{k} {getattr(row, f'err_{k}'):.3g} + {UCB_Z:g} x "
+                               f"{getattr(row, f'se_{k}'):.2g} = {ub[k]:.3g} <= {tol:g}"
                                for k, tol in tolerance.items())
-            return row.level, (f"cheapest level within tolerance ({within}) at "
-                               f"{row.wall_per_discharge_s * 1e3:.2f} ms per discharge")
-    return None, "no level meets the tolerance"
+            return row.level, (f"cheapest level whose upper 95 % bounds are within tolerance "
+                               f"({within}) at {row.wall_per_discharge_s * 1e3:.2f} ms per "
+                               "discharge")
+    return None, "no level's upper 95 % bounds (err + 1.96 se) meet the tolerance"
+
+
+def check_one_scene(reference) -> None:
+    """Reference records must share one scene: a level is run on that scene, so records
+    of several scenes cannot be its reference (refused, naming the difference)."""
+    from .data import DataError
+    if not reference:
+        return
+    first = reference[0].meta.get("scene")
+    for i, r in enumerate(reference[1:], 1):
+        if r.meta.get("scene") != first:
+            a, b = reference[0].scene.to_dict(), r.scene.to_dict()
+            diff = []
+            for sec in sorted(set(a) | set(b)):
+                x, y = a.get(sec), b.get(sec)
+                if isinstance(x, dict) and isinstance(y, dict):
+                    diff += [f"{sec}.{k}: {x.get(k)!r} vs {y.get(k)!r}"
+                             for k in sorted(set(x) | set(y)) if x.get(k) != y.get(k)]
+                elif x != y:
+                    diff.append(f"{sec}: {x!r} vs {y!r}")
+            raise DataError(f"reference records of different scenes (record 1 and record "
+                            f"{i + 1}: {'; '.join(diff[:3]) or 'scene differs'}); a trade-off "
+                            "is made on one scene: give records of one scene")
 
 
 def write_table(df: pd.DataFrame, path: Path, command: str) -> Path:
@@ -216,7 +260,11 @@ def write_table(df: pd.DataFrame, path: Path, command: str) -> Path:
              f"Made by `{command}`.", "",
              f"Reference: {df.attrs.get('reference', '')}. Each level: {int(df.runs.iloc[0])} "
              f"runs, seeds {df.attrs.get('seeds', '')}. Errors are against the reference means; "
-             "+- is one standard error from the spread over runs.", "",
+             "+- is one standard error from the spread over runs. Wall time: the median of "
+             f"{int(df.timed_runs.min()) if 'timed_runs' in df else int(df.runs.iloc[0])} timed "
+             "runs per level (compilation excluded). `--tolerance OBS=MAX` picks the cheapest "
+             f"level whose upper 95 % bound, err + {UCB_Z:g} se, is within MAX for every "
+             "named observable.", "",
              "| level | ms per discharge | " + " | ".join(OBSERVABLES) + " |",
              "|---|---|" + "---|" * len(OBSERVABLES)]
     for r in df.itertuples():

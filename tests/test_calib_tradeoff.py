@@ -41,8 +41,56 @@ def test_tolerance_picks_cheapest_level(table):
     level, why = pick_level(table, {"mean_avalanche": 10.0})
     cheapest = table.sort_values("wall_per_discharge_s").level.iloc[0]
     assert level == cheapest and "cheapest" in why
-    level, _ = pick_level(table, {"released_share": 0.1})
+    # full's released-share error (about 0.07 +- 0.03 on 8 runs) is within 0.1, but
+    # its upper 95 % bound err + 1.96 se is not: no level is picked for 0.1
+    full = table.set_index("level").loc["full"]
+    ub = full["err_released_share"] + 1.96 * full["se_released_share"]
+    assert full["err_released_share"] < 0.1 < ub
+    assert pick_level(table, {"released_share": 0.1})[0] is None
+    level, _ = pick_level(table, {"released_share": ub + 0.01})
     assert level == "full"
     assert pick_level(table, {"released_share": -1})[0] is None
     with pytest.raises(ValueError, match="unknown observable"):
         pick_level(table, {"bogus": 1})
+
+
+def test_wall_time_is_the_median_of_at_least_20_runs(table):
+    assert (table["timed_runs"] >= 20).all()
+
+
+def test_tolerance_uses_the_upper_confidence_bound():
+    """A level whose error is within the tolerance but whose err + 1.96 se is not is
+    not picked; the reason states the bound."""
+    import pandas as pd
+    t = pd.DataFrame({"level": ["cheap", "dear"], "wall_per_discharge_s": [0.001, 0.01],
+                      "runs": [8, 8], "err_flow_rate": [0.04, 0.04],
+                      "se_flow_rate": [0.02, 0.001]})
+    level, why = pick_level(t, {"flow_rate": 0.05})
+    assert level == "dear" and "1.96" in why and "0.042" in why
+    t.loc[0, "se_flow_rate"] = float("nan")     # an unresolved error is not within
+    assert pick_level(t, {"flow_rate": 0.05})[0] == "dear"
+
+
+def test_table_states_the_rule(table, tmp_path):
+    from calibration.tradeoff import write_table
+    text = write_table(table, tmp_path / "t.md", "clog tradeoff").read_text()
+    assert "err + 1.96 se" in text and "median of 20 timed runs" in text
+
+
+def test_mixed_scene_references_refused(tmp_path, capsys):
+    from calibration.data import DataError
+    from calibration.tradeoff import check_one_scene
+    from clogmodel import Silo
+    from clogmodel.cli import main
+    a = simulate(Scene(grains=500), seed=1)
+    b = simulate(Scene(grains=500, silo=Silo(orifice=0.012)), seed=2)
+    with pytest.raises(DataError, match="different scenes.*silo.orifice: 0.011 vs 0.012"):
+        check_one_scene([a, a, b])
+    check_one_scene([a, simulate(Scene(grains=500), seed=3)])
+    a.save(tmp_path / "a")
+    b.save(tmp_path / "b")
+    assert main(["tradeoff", "--reference", str(tmp_path / "a"), str(tmp_path / "b"),
+                 "--out", str(tmp_path / "t.md"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "different scenes" in err and err.count("\n") == 1
+    assert not (tmp_path / "t.md").exists()
