@@ -42,8 +42,10 @@ def conditions(change: float):
 
 def trial(t: int, *, records: int, seeds: int, change: float, seed: int, grains: int) -> dict:
     """One trial: {condition: passed (bool)} and the failing rows' names."""
-    from clogmodel import Scene, default_params, simulate
+    from clogmodel import Scene, default_params
+    from clogmodel.engines import engine
     from clogmodel.seeds import derive_seeds
+    simulate = engine("clogmodel").simulate      # the records: the reduced model's
     from calibration.validate import passed, validate
     scene = Scene(grains=grains)
     truth = default_params()
