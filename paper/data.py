@@ -27,7 +27,9 @@ MIXTURES = (0.0, 0.05, 0.10)           # x_hf, Fig. 4b, 5
 FLOW_ORIFICES = (0.0105, 0.011, 0.0115, 0.012, 0.0125, 0.013)  # [m], Fig. 5b/c
 
 
-TABLES_VERSION = 3   # bump when the tables change shape: old caches are then remade
+LARGE_ORIFICE = 0.020                  # [m], D/d = 3.3: "rho > 3 practically identical"
+
+TABLES_VERSION = 4   # bump when the tables change shape: old caches are then remade
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,8 @@ def produce(out_dir, settings: Settings = Settings(), progress: bool = True) -> 
         "mass", "summary", "avalanches", "flow_h", "flow_near", "clogs", "passing")}
     conditions = sorted({(D, 0.05) for D in ORIFICES} | {(0.0115, x) for x in MIXTURES}
                         | {(D, x) for D in ORIFICES for x in (0.05, 0.10)}
-                        | {(D, x) for D in FLOW_ORIFICES for x in MIXTURES})
+                        | {(D, x) for D in FLOW_ORIFICES for x in MIXTURES}
+                        | {(LARGE_ORIFICE, x) for x in (0.0, 0.10)})
     for D, x in tqdm(conditions, desc="paper data", unit="condition", disable=not progress):
         recs = _runs(settings, D, x, f"{D:.5f}-{x:.3f}")
         tag = {"D": D, "x_hf": x}
@@ -274,6 +277,7 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
             "h0": float(ser["fill_height"].iloc[0]) if len(ser) else math.nan,
             "h1": float(ser["fill_height"].iloc[-1]) if len(ser) else math.nan,
             "fill_max_overlap": float(r.meta.get("fill_max_overlap", math.nan)),
+            "fill_max_overlap_y": float(r.meta.get("fill_max_overlap_y", math.nan)),
             "max_overlap": float(r.meta.get("max_overlap", math.nan)),
             "max_overlap_y": float(r.meta.get("max_overlap_y", math.nan)),
             "wall_time": float(r.meta.get("wall_time", math.nan)), "source": str(d)})

@@ -5,7 +5,11 @@ import math
 import time
 from pathlib import Path
 
-from .claims import claims_table
+from dataclasses import replace
+
+import pandas as pd
+
+from .claims import claims_table, headline, headline_counts
 from .data import Settings, dem_sources, produce
 from .figures import FIGURES
 from .figures_dem import DEM_FIGURES, scene_label
@@ -19,8 +23,56 @@ def _fmt(v):
     return f"{v:.3g}"
 
 
+def _value(v, se, unit):
+    if v is None or not math.isfinite(v):
+        return "-"
+    u = f" {unit}" if unit else ""
+    return f"{_fmt(v)} ± {_fmt(se)}{u}" if se is not None and math.isfinite(se) else \
+        f"{_fmt(v)}{u} (no se)"
+
+
+def claim_sets(out, settings: Settings, tables: dict, progress: bool = False):
+    """[(label, claims)] : the built-in parameter set's claims, and with ``--params``
+    that set's first (its tables are ``tables``) and the built-in set's beside it
+    (made once into DIR/data/builtin/)."""
+    from .data import model_params
+    from .provenance import ParamSet
+    if not settings.params_file:
+        return [("built-in parameters", claims_table(tables, ParamSet()))]
+    pset = ParamSet.from_file(settings.params_file)
+    main = claims_table(tables, pset, model_params(settings))
+    base_settings = replace(settings, params_file=None)
+    base = produce(Path(out) / "data" / "builtin", base_settings, progress=progress)
+    return [(f"--params {pset.name}", main),
+            ("built-in parameters", claims_table(base, ParamSet()))]
+
+
+def combined(sets) -> pd.DataFrame:
+    """claims.csv: the first set's rows; a second set's value, se, kind, basis and
+    verdict beside them as builtin_* columns."""
+    df = sets[0][1].copy()
+    if len(sets) > 1:
+        b = sets[1][1].set_index("key")[["ours", "se", "kind", "basis", "verdict"]]
+        b.columns = [f"builtin_{c}" for c in b.columns]
+        df = df.join(b, on="key")
+    return df
+
+
+def headline_lines(claims: pd.DataFrame, settings: Settings) -> list[str]:
+    """The console's headline from claims.csv: per provenance, predictions first; with
+    --params, the built-in set's line too."""
+    first = "--params " + Path(settings.params_file).name if settings.params_file \
+        else "built-in parameters"
+    out = [headline(claims, first)]
+    if "builtin_kind" in claims:
+        b = claims.assign(kind=claims["builtin_kind"], verdict=claims["builtin_verdict"])
+        out.append(headline(b, "built-in parameters"))
+    return out
+
+
 def make_report(out_dir, settings: Settings = Settings(), progress: bool = True) -> Path:
     """Produce (or load) the data, draw every figure, write claims.csv and report.md."""
+    from .provenance import VERDICT_RULE, TUNED
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -28,26 +80,67 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
     figs = {}
     for name, (fn, caption) in FIGURES.items():
         figs[name] = (fn(tables, out / f"{name}.png"), caption)
-    claims = claims_table(tables)
+    sets = claim_sets(out, settings, tables, progress)
+    claims = combined(sets)
     claims.to_csv(out / "claims.csv", index=False)
     lines = ["# Silo discharge of mixtures of soft and rigid grains: our counterpart", "",
              f"Reduced model (`clogmodel`), {settings.seeds} seeds per condition, sweep seed "
              f"{settings.seed}, parameters: "
-             f"{settings.params_file or 'built-in defaults (clogmodel/data/default_params.toml)'}."
-             f" DEM records: {_dem_origin(settings)}.", "",
-             "## Claims", "",
-             "| claim | paper | band | ours | ± se | where | source | verdict |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"{settings.params_file or 'built-in (clogmodel/data/default_params.toml)'}"
+             + (" beside the built-in ones" if settings.params_file else "") +
+             f". DEM records: {_dem_origin(settings)}.", "",
+             "## Headline", ""]
+    for label, c in sets:
+        h = headline_counts(c)
+        lines += [f"**{label}**", "",
+                  "| provenance | agrees | disagrees | inconclusive | no data | rows |",
+                  "|---|---|---|---|---|---|"]
+        for k in h.index:
+            r = h.loc[k]
+            lines.append(f"| {k} | {r['agrees']} | {r['disagrees']} | {r['inconclusive']} | "
+                         f"{r['no data']} | {r['rows']} |")
+        lines.append("")
+        bad = c[(c.kind == "prediction") & (c.verdict == "disagrees")]
+        if len(bad):
+            lines += ["Predictions that disagree: " + "; ".join(bad.claim) + ".", ""]
+    lines += ["Only the predictions test the physics: an `input` agrees because a parameter "
+              "was set to that number (or the model's form gives it by construction), a "
+              "`calibrated` row because it was fitted to the records named.", "",
+              "## How to read the claims", "",
+              "**Verdict.** " + VERDICT_RULE, "",
+              "**Provenance.** `input`: the value is a model parameter, was set to the "
+              "paper's number, or follows from the model's form by construction. "
+              "`calibrated`: its parameters were fitted to the records named. `prediction`: "
+              "nothing was tuned to it (the DEM with the paper's materials; reduced-model "
+              "values no parameter was set for). Each row says why.", "",
+              "The built-in parameters and what each was set to (checked in "
+              "`tests/test_paper_magnitudes.py`):", ""]
+    lines += [f"- `{k}`: {v}" for k, v in TUNED.items()]
+    lines += ["", "## Claims", ""]
+    two = len(sets) > 1
+    head = "| fig. | claim | paper | band | ours ± se | where | source | provenance | verdict |"
+    if two:
+        head += " built-in: ours ± se | provenance | verdict |"
+    lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for r in claims.itertuples():
-        lines.append(f"| {r.claim} | {r.paper} | {r.band} | {_fmt(r.ours)} | {_fmt(r.se)} | "
-                     f"{r.where} | {r.source} | **{r.verdict}** |")
-    bad = claims[claims.verdict == "disagrees"]
-    lines += ["", f"{(claims.verdict == 'agrees').sum()} of {len(claims)} claims agree; "
-              f"{len(bad)} disagree" + (": " + "; ".join(bad.claim) if len(bad) else "") +
-              f"; {(claims.verdict == 'inconclusive').sum()} are inconclusive (our "
-              "± 2 se straddles no effect)"
-              f"; {(claims.verdict == 'no data').sum()} lack data.", ""]
-    lines += ["## Figures: experiment side (reduced model)", ""]
+        row = (f"| {r.figure} | {r.claim} | {r.paper} | {r.band} | "
+               f"{_value(r.ours, r.se, r.unit)} | {r.where} | {r.source} | "
+               f"**{r.kind}**: {r.basis} | **{r.verdict}** |")
+        if two:
+            row += (f" {_value(r.builtin_ours, r.builtin_se, r.unit)} | **{r.builtin_kind}** | "
+                    f"**{r.builtin_verdict}** |")
+        lines.append(row)
+    lines += ["", "## What is waiting", ""]
+    from .claims import WAITING
+    lines += [f"- Issue {k}: {v}. " + {
+        14: "The DEM-side rows and Fig. 12-18 come from reduced scenes (600 grains, 10 cm, "
+            "18 cm beds) until then; the indentation at the bottom of the full silo is a "
+            "Hertz scaling of a 65 cm column, the 14 mm regime is missing.",
+        16: "`clog paper --params FITTED.toml` then adds the built-in set's column beside "
+            "the fitted one; rows whose parameters were all fitted to DEM records become "
+            "predictions of the experiment, and the 40 cm pressure of the fitted law gets a "
+            "value."}[k] for k, v in WAITING.items()]
+    lines += ["", "## Figures: experiment side (reduced model)", ""]
     for name, (path, caption) in figs.items():
         if name not in DEM_FIGURES:
             lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
@@ -151,7 +244,9 @@ def cmd_paper(args) -> int:
         if fresh:   # nothing half-made is left where nothing was
             shutil.rmtree(out, ignore_errors=True)
         raise
-    print(path)
+    for line in headline_lines(pd.read_csv(path.parent / "claims.csv"), settings):
+        print(line)
+    print(f"report: {path}")
     return 0
 
 

@@ -22,17 +22,24 @@ def test_paper_quick(tmp_path, capsys):
     assert "reduced scenes" in report                # and say what they are
     claims = pd.read_csv(out / "claims.csv")
     assert set(claims.verdict) <= {"agrees", "disagrees", "inconclusive", "no data"}
-    assert (claims.verdict == "agrees").sum() >= len(claims) // 2
+    assert set(claims.kind) <= {"input", "calibrated", "prediction"}
+    assert claims.key.is_unique and claims.basis.notna().all()
+    # the console ends with the headline (predictions first) and where the report is
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1] == f"report: {out / 'report.md'}"
+    assert lines[-2].startswith("built-in parameters: predictions: ")
+    assert "## Headline" in report and "**Verdict.**" in report
     # the DEM claims exist, each with a finite value or an explicit "no data"
     dem = claims[claims.source.str.contains("DEM") | claims.paper.str.contains("DEM")]
-    for claim in ("maximum overlap / d (DEM, full silo)", "passing-time peak (DEM), 600 grains",
+    for claim in ("maximum overlap / d, full silo", "passing-time peak (DEM), 600 grains",
                   "F/W, pure hydrogel column (tallest column)", "X_hf / x_hf in DEM arches"):
         assert claim in set(dem.claim), claim
     for r in dem.itertuples():
         assert (r.verdict == "no data") != math.isfinite(r.ours), r.claim
     # the shipped DEM data feed the overlap claim: a value, not "no data"
-    ov = claims.loc[claims.claim == "maximum overlap / d (DEM, full silo)"].iloc[0]
-    assert ov.verdict != "no data" and 0.0 < ov.ours < 0.5
+    ov = claims.loc[claims.claim == "maximum overlap / d, full silo"].iloc[0]
+    assert ov.verdict != "no data" and 0.0 < ov.ours < 50      # [% of d]
+    assert ov.unit == "% of d"
     # the exit speed comes from records with exit velocities (v_exit); without any it is
     # said, not invented
     ev = claims.loc[claims.claim.str.contains("exit speed")].iloc[0]
@@ -57,14 +64,13 @@ def test_shipped_dem_data_small_and_complete():
 def test_dem_figures_from_given_runs(tmp_path):
     """--dem RUNDIR: the DEM figures and claims from the given records only (here
     ref3000); what those records cannot show is drawn empty or said to lack data."""
-    from paper.claims import dem_claims
+    from paper.claims import Table, dem_claims
     t = _dem_tables(Settings(dem_runs=(str(_ref3000()),)))
     assert list(t["dem_summary"]["run"]) == ["ref3000"]
     for name, (fn, _) in DEM_FIGURES.items():
         assert fn(t, tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
-    rows = []
-    dem_claims(t, lambda claim, paper, band, value, se, where, source="", null=None:
-               rows.append((claim, value)))
-    vals = dict(rows)
+    tab = Table()
+    dem_claims(t, tab)
+    vals = dict(zip(tab.frame()["claim"], tab.frame()["ours"]))
     assert np.isfinite(vals["passing-time peak (DEM), 3000 grains"])
     assert not np.isfinite(vals["W(mu 0.3) / W(mu 0.05), 10 %"])   # one mu only: no data
