@@ -303,21 +303,20 @@ def _interrupted(plan) -> int:
     """The one line of a run stopped by Ctrl-C: what was saved, how to go on."""
     from .silo import time_text
     d = plan.get("discharge")
-    out = shlex.quote(str(plan["out"]))
-    if d is None:
-        if "args_json" in plan or (plan["stage"] / "args.json").exists():
-            saved = "the settled packing (the discharge starts again at t = 0 s)"
-        else:
-            print("clog dem run: interrupted during the fill; nothing saved (run the command "
-                  "again)", file=sys.stderr)
-            return 130
-    elif math.isfinite(d.checkpoint_t):
+    stage = plan["stage"]
+    if d is not None and math.isfinite(d.checkpoint_t):
         saved = f"the checkpoint of t = {time_text(d.checkpoint_t)} s"
-    else:
+    elif (stage / "checkpoint.npz").exists():
+        saved = "its last checkpoint"
+    elif (stage / "args.json").exists():
         saved = "the settled packing only (the discharge starts again at t = 0 s)"
+    else:
+        print("clog dem run: interrupted during the fill; nothing saved (run the command "
+              "again)", file=sys.stderr)
+        return 130
     t = f" at t = {time_text(d.system.t)} s" if d is not None else ""
-    print(f"clog dem run: interrupted{t}; saved {saved} in {plan['stage']}; continue with: "
-          f"clog dem run --resume {out}", file=sys.stderr)
+    print(f"clog dem run: interrupted{t}; saved {saved} in {stage}; continue with: "
+          f"clog dem run --resume {shlex.quote(str(plan['out']))}", file=sys.stderr)
     return 130
 
 

@@ -211,11 +211,45 @@ def _cell_of(C, x, y):
 
 
 @njit(cache=True, parallel=True)
-def build_neighbors(P, NB, C):
-    """Rebuild the Verlet list (cutoff R_i + R_j + skin): forward partners (j > i)
-    first, then reverse ones; the pair slots and the reverse lists; the spring of
-    pairs that were already listed is kept. Returns the first overflowing grain
-    or -1."""
+def _keep_old_pairs(NB, n):
+    """Copy the pair slots of the last build (for the spring look-up)."""
+    off = NB.off
+    pj = NB.pj
+    hist = NB.hist
+    off_old = NB.off_old
+    pj_old = NB.pj_old
+    hist_old = NB.hist_old
+    for i in prange(n + 1):
+        off_old[i] = off[i]
+    for p in prange(off[n]):
+        pj_old[p] = pj[p]
+        hist_old[p, 0] = hist[p, 0]
+        hist_old[p, 1] = hist[p, 1]
+        hist_old[p, 2] = hist[p, 2]
+
+
+@njit(cache=True)
+def _cell_list(P, NB, C):
+    """Cell list of the living grains (serial, by index: deterministic order)."""
+    head = NB.head
+    nxt = NB.nxt
+    pos = P.pos
+    alive = P.alive
+    head[:] = -1
+    for i in range(P.pos.shape[0] - 1, -1, -1):
+        if alive[i] == 0:
+            continue
+        cx, cy = _cell_of(C, pos[i, 0], pos[i, 1])
+        c = cy * C.nx + cx
+        nxt[i] = head[c]
+        head[c] = i
+
+
+@njit(cache=True, parallel=True)
+def _find_partners(P, NB, C):
+    """Every partner within R_i + R_j + skin [m] of each grain, forward ones (j > i)
+    first, then reverse ones (into NB.idx, NB.nf, NB.cnt); NB.xref := the positions.
+    A grain with more than max_neighbors gets P.err = NEIGHBOR_OVERFLOW."""
     n = P.pos.shape[0]
     pos = P.pos
     rad = P.rad
@@ -224,14 +258,6 @@ def build_neighbors(P, NB, C):
     idx = NB.idx
     ncnt = NB.cnt
     nf = NB.nf
-    off = NB.off
-    pj = NB.pj
-    hist = NB.hist
-    roff = NB.roff
-    rl = NB.rl
-    off_old = NB.off_old
-    pj_old = NB.pj_old
-    hist_old = NB.hist_old
     xref = NB.xref
     head = NB.head
     nxt = NB.nxt
@@ -239,24 +265,6 @@ def build_neighbors(P, NB, C):
     c_nx = C.nx
     c_ny = C.ny
     m = idx.shape[1]
-    cap = pj.shape[0]
-    # keep the old pairs for the history look-up
-    for i in prange(n + 1):
-        off_old[i] = off[i]
-    for p in prange(off[n]):
-        pj_old[p] = pj[p]
-        hist_old[p, 0] = hist[p, 0]
-        hist_old[p, 1] = hist[p, 1]
-        hist_old[p, 2] = hist[p, 2]
-    # cell list (serial, by index: deterministic order)
-    head[:] = -1
-    for i in range(n - 1, -1, -1):
-        if alive[i] == 0:
-            continue
-        cx, cy = _cell_of(C, pos[i, 0], pos[i, 1])
-        c = cy * c_nx + cx
-        nxt[i] = head[c]
-        head[c] = i
     for i in prange(n):
         ncnt[i] = 0
         nf[i] = 0
@@ -302,7 +310,27 @@ def build_neighbors(P, NB, C):
             idx[i, cf + r] = idx[i, m - cr + r]
         nf[i] = cf
         ncnt[i] = cf + cr
-    # pair slots and reverse lists (serial prefix sums; cap only binds on overflow)
+
+
+@njit(cache=True, parallel=True)
+def _pair_slots(P, NB):
+    """Pair slots and reverse lists from NB.idx (serial prefix sums; the capacity only
+    binds on an overflow, flagged in P.err); the spring of a pair already listed at
+    the last build is carried over, a new pair starts at zero."""
+    n = P.pos.shape[0]
+    err = P.err
+    idx = NB.idx
+    ncnt = NB.cnt
+    nf = NB.nf
+    off = NB.off
+    pj = NB.pj
+    hist = NB.hist
+    roff = NB.roff
+    rl = NB.rl
+    off_old = NB.off_old
+    pj_old = NB.pj_old
+    hist_old = NB.hist_old
+    cap = pj.shape[0]
     off[0] = 0
     roff[0] = 0
     for i in range(n):
@@ -342,12 +370,24 @@ def build_neighbors(P, NB, C):
                 if pj[q] == i:
                     rl[ro + r] = q
                     break
-    bad = -1
+
+
+@njit(cache=True)
+def build_neighbors(P, NB, C):
+    """Rebuild the Verlet list (cutoff R_i + R_j + skin): forward partners (j > i)
+    first, then reverse ones; the pair slots and the reverse lists; the spring of
+    pairs that were already listed is kept. Returns the first overflowing grain
+    or -1."""
+    n = P.pos.shape[0]
+    _keep_old_pairs(NB, n)
+    _cell_list(P, NB, C)
+    _find_partners(P, NB, C)
+    _pair_slots(P, NB)
+    err = P.err
     for i in range(n):
         if err[i] == NEIGHBOR_OVERFLOW:
-            bad = i
-            break
-    return bad
+            return i
+    return -1
 
 
 @njit(cache=True)
@@ -850,6 +890,52 @@ def compute_forces(P, NB, M, C, hist_dt, t):
 
 
 @njit(cache=True)
+def _record_exit(P, C, E, counters, i, t):
+    """Grain i left at time t [s]: append it to E (time, id, vertical velocity [m/s],
+    hard grains within C.near_radius above the orifice centre then) and take it out."""
+    n = P.pos.shape[0]
+    pos = P.pos
+    alive = P.alive
+    spc = P.spc
+    xc = 0.5 * (C.xl + C.xr)
+    r2n = C.near_radius * C.near_radius
+    k = counters[C_EXITS]
+    E.t[k] = t
+    E.id[k] = i
+    E.vy[k] = P.vel[i, 1]
+    near = 0
+    for j in range(n):
+        if alive[j] == 1 and j != i and spc[j] == C.hard_code:
+            ex = pos[j, 0] - xc
+            ey = pos[j, 1]
+            if ey > 0.0 and ex * ex + ey * ey < r2n:
+                near += 1
+    E.near[k] = near
+    counters[C_EXITS] = k + 1
+    alive[i] = 0
+
+
+@njit(cache=True)
+def _bottom_scan(P):
+    """Serial scan after the pair pass: (first grain with an error or -1, bottom force
+    [N], bar force [N]), summed in index order. Adding a zero changes no sum (the sums
+    never hold -0.0): only grains on the bottom, or with an error, do anything."""
+    err = P.err
+    fbot = P.fbot
+    fbar = P.fbar
+    bad = -1
+    fb = 0.0
+    fba = 0.0
+    for i in range(P.pos.shape[0]):
+        if err[i] != 0 or fbot[i] != 0.0 or fbar[i] != 0.0:
+            if err[i] != 0 and bad < 0:
+                bad = i
+            fb += fbot[i]
+            fba += fbar[i]
+    return bad, fb, fba
+
+
+@njit(cache=True)
 def advance(P, NB, M, C, nsteps, t0, k0, E, counters, acc):
     """Advance nsteps velocity-Verlet steps of C.dt: step s (from 0) ends at
     t0 + (k0 + s + 1) dt [s] (k0: steps already done since t0).
@@ -868,16 +954,9 @@ def advance(P, NB, M, C, nsteps, t0, k0, E, counters, acc):
     between them cheap serial scans of per-grain flags (exits, finiteness,
     rebuild, errors) and the bottom-force sums, in index order."""
     n = P.pos.shape[0]
-    pos = P.pos
-    alive = P.alive
-    fbot = P.fbot
-    fbar = P.fbar
     err = P.err
-    spc = P.spc
     flag = NB.flag
     dt = C.dt
-    xc = 0.5 * (C.xl + C.xr)
-    r2n = C.near_radius * C.near_radius
     if nsteps <= 0:
         return 0
     _kick_drift(P, NB, C)
@@ -895,20 +974,7 @@ def advance(P, NB, M, C, nsteps, t0, k0, E, counters, acc):
                 counters[C_PARTNER] = -1
                 return s
             if f == F_EXIT:
-                k = counters[C_EXITS]
-                E.t[k] = t
-                E.id[k] = i
-                E.vy[k] = P.vel[i, 1]
-                near = 0
-                for j in range(n):
-                    if alive[j] == 1 and j != i and spc[j] == C.hard_code:
-                        ex = pos[j, 0] - xc
-                        ey = pos[j, 1]
-                        if ey > 0.0 and ex * ex + ey * ey < r2n:
-                            near += 1
-                E.near[k] = near
-                counters[C_EXITS] = k + 1
-                alive[i] = 0
+                _record_exit(P, C, E, counters, i, t)
             else:
                 rebuild = True
         if rebuild:
@@ -920,17 +986,7 @@ def advance(P, NB, M, C, nsteps, t0, k0, E, counters, acc):
                 counters[C_PARTNER] = -1
                 return s
         _pair_forces(P, NB, M, C, dt)
-        bad = -1
-        fb = 0.0
-        fba = 0.0
-        for i in range(n):
-            # adding a zero changes no sum (the sums never hold -0.0): only grains on
-            # the bottom, or with an error, do anything
-            if err[i] != 0 or fbot[i] != 0.0 or fbar[i] != 0.0:
-                if err[i] != 0 and bad < 0:
-                    bad = i
-                fb += fbot[i]
-                fba += fbar[i]
+        bad, fb, fba = _bottom_scan(P)
         last = bad >= 0 or s == nsteps - 1
         _gather(P, NB, C, 1 if last else 2, t)
         if bad >= 0:

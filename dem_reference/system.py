@@ -19,7 +19,7 @@ from .contact import (damping_beta, effective_shear, effective_youngs, hertz_con
                       hertz_prefactors, rayleigh_time)
 
 __all__ = ["DEMSettings", "DEMError", "DEMSettingsError", "System", "time_step_limit",
-           "materials_from_scene"]
+           "resolve_dt", "materials_from_scene"]
 
 
 class DEMSettingsError(SceneError):
