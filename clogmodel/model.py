@@ -21,7 +21,7 @@ from . import kernel as K
 from . import physics
 from .params import Params, default_params
 from .record import Record, empty_tables, make_clogs_frame
-from .rng import seed_state
+from .rng import seed_state, seed_states
 from .scene import Scene, SceneError
 from .seeds import check_seed, derive_seeds
 from .stats import N_STATS, finish
@@ -248,25 +248,31 @@ def summaries_prepared(prep: "Prepared", seeds: Sequence[int]) -> list[dict]:
         return [summary_prepared(prep, s) for s in seeds]
     k = prep.kparams
     N = k.n_grains
-    rngs = np.stack([seed_state(s) for s in seeds])
+    if max(seeds) < 1 << 64:
+        rngs = seed_states(np.array(seeds, np.uint64))  # one nogil call, no Python per seed
+    else:
+        rngs = np.stack([seed_state(s) for s in seeds])
     state = K.new_state(rngs[0], prep.reservoir_size)
     cap = prep.clog_capacity
     buf = _new_buffers(k, N, cap)
     res = np.empty((len(seeds), B.N_BATCH))
     B.discharge_batch(k, prep.tables, rngs, state, buf, prep.masses,
                       float(prep.params.analysis.stop_threshold), res)
-    cols = finish(res[:, :N_STATS], prep.scene.x_hf)
+    # plain lists: a row is then built from Python numbers, not numpy scalars
+    cols = {c: v.tolist() for c, v in finish(res[:, :N_STATS], prep.scene.x_hf).items()}
+    out_l, tend_l, status_l, clogs_l = (res[:, c].tolist() for c in
+                                        (B.B_OUT, B.B_TEND, B.B_STATUS, B.B_CLOGS))
     wall = (time.perf_counter() - t0) / len(seeds)
     base = {"engine": ENGINE, "grains": prep.scene.grains}
     rows = []
     for r, seed in enumerate(seeds):
-        status = int(res[r, B.B_STATUS])
+        status = int(status_l[r])
         if status == K.RUNNING:  # its clog buffer filled up: rerun it with growing buffers
             rows.append(summary_prepared(prep, seed))
             continue
-        row = {**base, "seed": seed, "grains_out": int(res[r, B.B_OUT]),
-               "t_end": float(res[r, B.B_TEND]), "end_reason": K.STATUS_NAMES[status],
-               "clogs_all": int(res[r, B.B_CLOGS])}
+        row = {**base, "seed": seed, "grains_out": int(out_l[r]),
+               "t_end": float(tend_l[r]), "end_reason": K.STATUS_NAMES[status],
+               "clogs_all": int(clogs_l[r])}
         row.update(row_from_columns(cols, r))
         row["wall_time"] = wall
         rows.append(row)
@@ -283,6 +289,10 @@ def _meta(prep: Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict
         "reservoir_size": prep.reservoir_size, "exits_recorded": prep.record_exits,
         "p_hf": prep.p_hf,
     }
+
+
+def _same(a, b) -> bool:
+    return a is b or a == b
 
 
 def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable[int] = (0,),
@@ -319,17 +329,24 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
         # that every worker gets some (at most 64 runs each)
         size = max(1, min(64, -(-n // workers)))
         batches, j = [], 0
+        preps: list = []  # one preparation per run of equal (scene, params), shared
         while j < n:
             e = j + 1
-            while (e < n and e - j < size and scenes[e] == scenes[j]
-                   and params[e] == params[j]):
+            while (e < n and e - j < size and _same(scenes[e], scenes[j])
+                   and _same(params[e], params[j])):
                 e += 1
-            batches.append((j, e))
+            if not (batches and _same(scenes[j], scenes[batches[-1][0]])
+                    and _same(params[j], params[batches[-1][0]])):
+                preps.append([None])
+            batches.append((j, e, preps[-1]))
             j = e
 
         def batch(be):
-            j, e = be
-            return summaries_prepared(Prepared(scenes[j], params[j], True), seeds[j:e])
+            j, e, box = be
+            prep = box[0]
+            if prep is None:  # a benign race: two threads may both prepare it
+                prep = box[0] = Prepared(scenes[j], params[j], True)
+            return summaries_prepared(prep, seeds[j:e])
 
         out: list = []
         with ThreadPoolExecutor(max_workers=workers) as pool, \
