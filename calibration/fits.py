@@ -690,11 +690,17 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
     for i, nm in enumerate(names):
         s = float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) else math.nan
-        v = math.exp(th[i])
         at_bound = th[i] >= hi[i] - 1e-6 or th[i] < -20
         with np.errstate(over="ignore"):
-            ci = (math.exp(th[i] - tq * s), math.exp(th[i] + tq * s)) if math.isfinite(tq * s) \
-                else (math.nan, math.nan)
+            v = float(np.exp(th[i]))
+            ci = (float(np.exp(th[i] - tq * s)), float(np.exp(th[i] + tq * s))) \
+                if math.isfinite(tq * s) else (math.nan, math.nan)
+        if th[i] < -20:    # the log-scale fit ran to zero: the data show no such term
+            res.estimates[nm] = Estimate(0.0, math.nan, (0.0, math.nan), len(W), "",
+                                         "at its lower bound 0: not resolved from zero "
+                                         "(0 written)")
+            res.params[("flow", nm)] = 0.0
+            continue
         res.estimates[nm] = Estimate(v, v * s, ci, len(W), "",
                                      "at its bound" if at_bound else
                                      "log-scale t interval")
