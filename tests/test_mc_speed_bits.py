@@ -100,3 +100,16 @@ if __name__ == "__main__":
         print(f"    {case!r}: {record_hash(*case)!r},")
     print("}")
     print(f"SUMMARIES_HASH = {summaries_hash(1)!r}  # 2 workers: {summaries_hash(2)!r}")
+
+
+def test_seed_states_are_seedsequence():
+    """rng.seed_states (the batch path's jitted seeding) is numpy's SeedSequence, bit
+    for bit, over one- and two-word seeds and the edges of each."""
+    from clogmodel.rng import seed_state, seed_states
+    rng = np.random.default_rng(3)
+    seeds = [0, 1, 2, 2**32 - 1, 2**32, 2**32 + 1, 2**63 - 1, 2**63, 2**64 - 1,
+             *range(3, 200), *(int(v) for v in rng.integers(0, 2**63, 300, dtype=np.int64))]
+    want = np.stack([np.random.SeedSequence(s).generate_state(4, np.uint64) for s in seeds])
+    assert np.array_equal(seed_states(np.array(seeds, np.uint64)), want)
+    assert np.array_equal(seed_state(2**70),
+                          np.random.SeedSequence(2**70).generate_state(4, np.uint64))
