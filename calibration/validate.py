@@ -26,9 +26,9 @@ soft clogs         clogs of >= analysis.stop_threshold completed by a soft grain
                    record does not tell the completing grain)
 hard clogs         the same for hard grains (mixtures only)
 X_hf in arches     hard grains among the arch grains of those clogs [-]
-W(h)               flow rate during avalanches per 5 cm fill-height bin [kg/s], only
-                   bins that every record of the group covers; a t test per bin,
-                   Bonferroni over the bins
+W(h)               flow rate during avalanches per 5 cm fill-height bin [kg/s]: in
+                   each bin the records with flow there against their own model
+                   runs; a t test per bin, Bonferroni over the bins
 clog durations     log-rank test of the durations [s] (flushed/blocked censored),
                    records against all model runs
 avalanche sizes    two-sample Kolmogorov-Smirnov, records against all model runs
@@ -245,12 +245,14 @@ def compare(records: list[Record], sims: list[list[Record]]) -> list:
                          f"+- {sc * np.nanstd(reps, ddof=1):.2g} {UNITS[key]} (t = {t:.2f}, "
                          f"{dof} dof, raw p = {p:.3g})", p, None, ""))
             tests.append((len(rows) - 1, p))
-        # W(h): bins every record of the group covers
-        bins = set.intersection(*[set(o["W_h"]) for o in d_obs]) if d_obs else set()
+        # W(h): in each bin, the records that have flow there, against their own runs
+        bins = set().union(*[set(o["W_h"]) for o in d_obs]) if d_obs else set()
         pb = []
         for b in sorted(bins):
-            dv = float(np.mean([o["W_h"][b] for o in d_obs]))
-            reps = np.array([np.mean([o["W_h"].get(b, np.nan) for o in ro]) for ro in r_obs])
+            have = [j for j, o in enumerate(d_obs) if b in o["W_h"]]
+            dv = float(np.mean([d_obs[j]["W_h"][b] for j in have]))
+            reps = np.array([np.mean([ro[j]["W_h"].get(b, np.nan) for j in have])
+                             for ro in r_obs])
             res = _pred_t(dv, reps)
             if res is not None:
                 pb.append((res[1], b, res[0]))
@@ -262,8 +264,8 @@ def compare(records: list[Record], sims: list[list[Record]]) -> list:
                          p, None, ""))
             tests.append((len(rows) - 1, p))
         else:
-            rows.append((label + "W(h)", "-", None, None, "no height bin with flow in every "
-                         "record"))
+            rows.append((label + "W(h)", "-", None, None, "no height bin with flow in the "
+                         "records and in every model run"))
         # durations: log-rank, records against all the model runs
         flat = [s for i in idx for s in sims[i][:n_rep]]
         td, ed = _durations(recs)

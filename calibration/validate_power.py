@@ -68,13 +68,22 @@ def measure(trials: int = 100, records: int = 16, seeds: int = 20, change: float
     """The measurement (see the module docstring) as a dict."""
     t0 = time.perf_counter()
     kw = dict(records=records, seeds=seeds, change=change, seed=seed, grains=grains)
+    res = []
+
+    def note(r):      # one line per finished trial on stderr: a stopped run still says
+        res.append(r)
+        print(json.dumps({"trial_done": len(res), **{k: v["passed"] for k, v in r.items()}}),
+              file=sys.stderr, flush=True)
+
     if workers > 1:
         import multiprocessing as mp
         from functools import partial
         with mp.get_context("spawn").Pool(workers) as pool:
-            res = pool.map(partial(trial, **kw), range(trials))
+            for r in pool.imap_unordered(partial(trial, **kw), range(trials)):
+                note(r)
     else:
-        res = [trial(t, **kw) for t in range(trials)]
+        for t in range(trials):
+            note(trial(t, **kw))
     out = {"trials": trials, "records_per_trial": records, "model_runs_per_record": seeds,
            "scene": f"built-in (paper) scene, {grains} grains, run to empty",
            "truth": "built-in parameters (paper-magnitudes)", "change": change,
