@@ -166,7 +166,7 @@ def register(sub) -> None:
                        "different scenes are never pooled): flow rate, clogs per 1000 grains "
                        "by completing species and X_hf (prediction t tests against the model's "
                        "replicate spread), W(h) per 5 cm bin, clog durations (log-rank) and "
-                       "avalanche sizes (KS), all Holm-corrected at 5 %%; P(h) within 10 %% "
+                       "avalanche sizes (KS), all Holm-corrected at 5 %; P(h) within 10 % "
                        "where the records have it. Measured on model-made records (16 per "
                        "trial, 20 runs each): see calibration/validate_power.py. Exit 0: all "
                        "pass, 1: a failure, 2: bad input.")
@@ -286,7 +286,7 @@ def register_tradeoff(sub) -> None:
                        "per discharge and the error of each observable against a reference "
                        "(DEM records with --reference, else the full model), with standard "
                        "errors; wall time the median of >= 20 timed runs. --tolerance "
-                       "OBS=MAX picks the cheapest level whose upper 95 %% bound (err + 1.96 se) "
+                       "OBS=MAX picks the cheapest level whose upper 95 % bound (err + 1.96 se) "
                        "is within it. Reference records must share one scene "
                        "(observables: mean_avalanche, flow_rate, W_profile, X_hf, "
                        "released_share, clogs; relative errors except X_hf and "
