@@ -5,9 +5,16 @@
 Figures (all measured in this run, on this machine):
   peer_bernoulli_per_s    a serial numba loop of Bernoulli draws (np.random), the
                           random-number limit the kernel is compared against
-  kernel_passages_per_s_1t / _2t
+  kernel_passages_per_s_1t / _2t / _4t_oversubscribed
                           grain passages per second in the discharge kernel, full
-                          model (all ingredients on), 1 thread / 2 concurrent threads
+                          model (all ingredients on), 1 thread / 2 / 4 concurrent threads
+                          (4 on a 2-core machine is oversubscribed); wall clock
+  kernel_passages_per_cpu_s_1t, kernel_bare_passages_per_cpu_s_1t
+                          the same per second of the thread's own CPU time (what a
+                          core gives when other work shares the machine)
+  kernel_2t_speedup, kernel_2t_cpu_per_wall
+                          2-thread over 1-thread rate, and the CPU seconds the two
+                          threads got per wall second (< 2: the machine was shared)
   kernel_bare_passages_per_s_1t
                           the same with every ingredient off
   ratio_kernel_to_peer    kernel_passages_per_s_1t / peer_bernoulli_per_s
@@ -17,9 +24,19 @@ Figures (all measured in this run, on this machine):
   batch_runs, batch_s, batch_runs_per_s
                           discharges over an (x_hf, D) grid on all cores, each reduced
                           to its summary (simulate_many(summary_only=True))
+  batch_s_1w / _2w / _4w_oversubscribed, batch_cpu_s_1w
+                          the same batch on 1, 2, 4 worker threads (wall), and its CPU
+                          time on one worker
+  batch_serial_share, batch_amdahl_2w
+                          CPU share of the 1-worker batch outside the nogil jitted call
+                          (Python, holding the GIL) and the speedup it allows on 2 free
+                          cores, 1/(f + (1-f)/2)
   second_process_first_result_s
                           a fresh Python process: import + first simulate() (cached
                           compilation), and its total wall time
+  fresh_import_s, fresh_first_summary_s
+                          fresh processes: `import clogmodel` alone, and import + first
+                          simulate_many(seeds=range(8), summary_only=True)
 """
 from __future__ import annotations
 
@@ -28,6 +45,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -74,8 +92,10 @@ def kernel_rate(scene, params, threads: int) -> float:
                         np.empty((cap, K.MAX_ARCH), np.int8),
                         np.empty((N // k.series_stride + 2, 2)))
         t = time.perf_counter()
+        c = time.thread_time()
         K.discharge(k, prep.tables, state, out)
-        box[i] = (time.perf_counter() - t, int(state.ints[K.I_OUT] + state.ints[K.I_CLOGS]))
+        box[i] = (time.perf_counter() - t, int(state.ints[K.I_OUT] + state.ints[K.I_CLOGS]),
+                  time.thread_time() - c)
 
     run(0, {})  # warm
     box = {}
@@ -86,7 +106,37 @@ def kernel_rate(scene, params, threads: int) -> float:
     for th in ths:
         th.join()
     wall = time.perf_counter() - t
-    return sum(v[1] for v in box.values()) / wall
+    n = sum(v[1] for v in box.values())
+    cpu = sum(v[2] for v in box.values())
+    return n / wall, n / cpu, cpu / wall
+
+
+def _serial_share(scenes) -> float:
+    """CPU share of a 1-worker simulate_many(summary_only=True) spent outside the
+    nogil jitted batch call (best of 2)."""
+    from clogmodel import batch as B
+    from clogmodel import simulate_many
+    real = B.discharge_batch
+    inside = [0.0]
+
+    def timed(*a):
+        c = time.thread_time()
+        real(*a)
+        inside[0] += time.thread_time() - c
+
+    B.discharge_batch = timed
+    try:
+        best = 1.0
+        for _ in range(2):
+            inside[0] = 0.0
+            c = time.process_time()
+            simulate_many(scenes, range(len(scenes)), summary_only=True, progress=False,
+                          workers=1)
+            total = time.process_time() - c
+            best = min(best, (total - inside[0]) / total)
+        return best
+    finally:
+        B.discharge_batch = real
 
 
 def main():
@@ -107,14 +157,22 @@ def main():
     # a scene that clogs rarely, so that passages dominate (the rate counts passages
     # and clogs alike)
     big = Scene(silo=Silo(orifice=0.013), grains=n_kernel)
-    out["kernel_passages_per_s_1t"] = kernel_rate(big, full, 1)
-    out["kernel_passages_per_s_2t"] = kernel_rate(big, full, 2)
+    r1 = max((kernel_rate(big, full, 1) for _ in range(2)), key=lambda r: r[0])
+    r2 = kernel_rate(big, full, 2)
+    out["kernel_passages_per_s_1t"] = r1[0]
+    out["kernel_passages_per_s_2t"] = r2[0]
+    out["kernel_passages_per_s_4t_oversubscribed"] = kernel_rate(big, full, 4)[0]
+    out["kernel_passages_per_cpu_s_1t"] = r1[1]
+    out["kernel_2t_speedup"] = r2[0] / r1[0]
+    out["kernel_2t_cpu_per_wall"] = r2[2]
     bare = full.with_changes({"pressure": {"model": "none"},
                               "flow": {"passing_sigma": 0.0, "crowding": False},
                               "blocking": {"pressure_dependence": False},
                               "reservoir": {"enabled": False}, "arch": {"enabled": False},
                               "release": {"enabled": False}})
-    out["kernel_bare_passages_per_s_1t"] = kernel_rate(big, bare, 1)
+    rb = max((kernel_rate(big, bare, 1) for _ in range(2)), key=lambda r: r[0])
+    out["kernel_bare_passages_per_s_1t"] = rb[0]
+    out["kernel_bare_passages_per_cpu_s_1t"] = rb[1]
     out["ratio_kernel_to_peer"] = out["kernel_passages_per_s_1t"] / out["peer_bernoulli_per_s"]
 
     simulate(Scene(), seed=0)
@@ -130,18 +188,40 @@ def main():
     scenes = [Scene(silo=Silo(orifice=float(D)), x_hf=float(x)) for x in xs for D in Ds]
     reps = n_batch // len(scenes)
     all_scenes = [s for s in scenes for _ in range(reps)]
+    simulate_many(all_scenes[:200], range(200), summary_only=True, progress=False)  # warm
     t = time.perf_counter()
     res = simulate_many(all_scenes, range(len(all_scenes)), summary_only=True,
                         progress=False)
     dt = time.perf_counter() - t
     out.update(batch_runs=len(res), batch_s=dt, batch_runs_per_s=len(res) / dt)
+    for w, key in ((1, "batch_s_1w"), (2, "batch_s_2w"), (4, "batch_s_4w_oversubscribed")):
+        t = time.perf_counter()
+        c = time.process_time()
+        simulate_many(all_scenes, range(len(all_scenes)), summary_only=True, progress=False,
+                      workers=w)
+        out[key] = time.perf_counter() - t
+        if w == 1:
+            out["batch_cpu_s_1w"] = time.process_time() - c
+    out["batch_serial_share"] = f = _serial_share(all_scenes)
+    out["batch_amdahl_2w"] = 1.0 / (f + (1.0 - f) / 2.0)
+
+    def fresh(code):
+        # from an empty directory, so that the child imports the clogmodel this one did
+        with tempfile.TemporaryDirectory() as d:
+            r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                               check=True, cwd=d)
+        return float(r.stdout.strip().splitlines()[-1])
 
     code = ("import time; t=time.perf_counter(); from clogmodel import simulate; simulate(); "
             "print(time.perf_counter()-t)")
     t = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out["second_process_first_result_s"] = fresh(code)
     out["second_process_total_s"] = time.perf_counter() - t
-    out["second_process_first_result_s"] = float(r.stdout.strip())
+    out["fresh_import_s"] = fresh("import time; t=time.perf_counter(); import clogmodel; "
+                                  "print(time.perf_counter()-t)")
+    out["fresh_first_summary_s"] = fresh(
+        "import time; t=time.perf_counter(); from clogmodel import simulate_many; "
+        "simulate_many(seeds=range(8), summary_only=True); print(time.perf_counter()-t)")
     print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}))
 
 

@@ -279,18 +279,4 @@ def summary_arrays(t, masses, t_end, ended_blocked, duration, released, flushed,
     return row_from_columns(S.finish(st, x_hf), 0)
 
 
-def row_from_columns(cols: dict, i: int) -> dict:
-    """One run's summary dict (the layout of :func:`summary`) from the column arrays
-    of :func:`clogmodel.stats.finish`."""
-    return {
-        "clogs": int(cols["clogs"][i]),
-        "released_share": float(cols["released_share"][i]),
-        "flushed": int(cols["flushed"][i]),
-        "avalanches": int(cols["avalanches"][i]),
-        "mean_avalanche": float(cols["mean_avalanche"][i]),
-        "X_hf": float(cols["X_hf"][i]),
-        "X_hf_ci": (float(cols["X_hf_lo"][i]), float(cols["X_hf_hi"][i])),
-        "p_ratio_eq2": float(cols["p_ratio_eq2"][i]),
-        "p_ratio_ci": (float(cols["p_ratio_lo"][i]), float(cols["p_ratio_hi"][i])),
-        "flow_rate": float(cols["flow_rate"][i]),
-    }
+from .stats import row_from_columns  # noqa: E402,F401  (its home is stats: no pandas)

@@ -15,12 +15,10 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Iterable, Sequence
 
 import numpy as np
-import pandas as pd
 
 from . import kernel as K
 from . import physics
 from .params import Params, default_params
-from .record import Record, empty_tables, make_clogs_frame
 from .rng import seed_state, seed_states
 from .scene import Scene, SceneError
 from .seeds import check_seed, derive_seeds
@@ -154,6 +152,9 @@ def simulate(scene: Scene | None = None, params: Params | None = None, seed: int
         clogs and the fill series are still recorded).
     Returns a :class:`Record` (times [s], heights [m], pressures [Pa]).
     """
+    import pandas as pd  # (here, not at import: the summary paths never need it)
+
+    from .record import Record, empty_tables, make_clogs_frame
     scene = Scene() if scene is None else scene
     params = default_params() if params is None else params
     seed = check_seed(seed)
@@ -238,7 +239,7 @@ def summaries_prepared(prep: "Prepared", seeds: Sequence[int]) -> list[dict]:
     Same values as one :func:`summary_prepared` per seed; ``wall_time`` is the batch's
     wall time divided by the runs [s]."""
     from . import batch as B
-    from .analysis import row_from_columns
+    from .stats import row_from_columns
     t0 = time.perf_counter()
     seeds = [check_seed(s) for s in seeds]
     if not prep.record_exits:
@@ -291,6 +292,25 @@ def _meta(prep: Prepared, seed, end_reason, n_out, n_clogs, t_end, wall) -> dict
     }
 
 
+class _NoBar:
+    """tqdm's face when no bar is shown (tqdm costs 50 ms to import)."""
+
+    def __init__(self, iterable=None, **kw):
+        self.iterable = iterable
+
+    def __iter__(self):
+        return iter(self.iterable)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, n=1):
+        pass
+
+
 def _same(a, b) -> bool:
     return a is b or a == b
 
@@ -322,8 +342,11 @@ def simulate_many(scenes: Scene | Sequence[Scene] | None = None, seeds: Iterable
                          f"for {n} seeds; give one, or one per seed")
     workers = workers or os.cpu_count() or 1
 
-    from tqdm.auto import tqdm
     show = progress if progress is not None else n >= 200
+    if show:
+        from tqdm.auto import tqdm
+    else:
+        tqdm = _NoBar
     if summary_only:
         # runs of the same (scene, params) go to the kernel in batches, small enough
         # that every worker gets some (at most 64 runs each)

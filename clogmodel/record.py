@@ -40,7 +40,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 __all__ = ["Record", "load_record", "RecordError", "EXIT_COLUMNS", "CLOG_COLUMNS",
            "SERIES_COLUMNS"]
@@ -173,6 +172,7 @@ class Record:
 
 def load_record(directory) -> Record:
     """Read a record directory (exits/clogs/series parquet + record.json)."""
+    import pandas as pd
     d = Path(directory)
     if not d.is_dir():
         raise RecordError(f"{d}: no such record directory")
@@ -208,6 +208,7 @@ def load_record(directory) -> Record:
 
 def empty_tables(species_names) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Empty exits, clogs and series tables with the right dtypes."""
+    import pandas as pd
     exits = pd.DataFrame({
         "t": np.zeros(0), "grain": np.zeros(0, np.int64),
         "species": pd.Categorical.from_codes(np.zeros(0, np.int8), list(species_names)),
@@ -235,6 +236,7 @@ def make_clogs_frame(start, duration, ints, arch, fill_height, pressure, species
 
     ints columns: n_out, ended, arch_size, completing, arch_hard, arch_hard_lateral,
     shell_hard, shell_size, hard_near, grains_left (the kernel's layout)."""
+    import pandas as pd
     names = list(species_names)
     ended = ints[:, 1] if ended_codes is None else ended_codes
     completing = ints[:, 3]

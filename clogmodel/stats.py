@@ -20,7 +20,8 @@ from numba import njit
 from .clogs import FLUSHED, RELEASED
 from .laws import eq2_ratio
 
-__all__ = ["summary_stats", "finish", "wilson", "N_STATS", "FINISH_COLUMNS"]
+__all__ = ["summary_stats", "finish", "row_from_columns", "wilson", "N_STATS",
+           "FINISH_COLUMNS"]
 
 # columns of the statistics array written by summary_stats
 S_SIG, S_REL, S_FLUSHED, S_AVAL, S_AVAL_SUM, S_HARD, S_GRAINS, S_SPAN, S_MFLOW = range(9)
@@ -137,3 +138,20 @@ def finish(stats: np.ndarray, x_hf: float) -> dict:
     # counts of rows without statistics (a batch run to be rerun) read -1
     return {k: (np.nan_to_num(out[:, i], nan=-1).astype(np.int64) if k in _INT_COLUMNS
                 else out[:, i]) for i, k in enumerate(FINISH_COLUMNS)}
+
+
+def row_from_columns(cols: dict, i: int) -> dict:
+    """One run's summary dict (the layout of :func:`clogmodel.analysis.summary`) from
+    the column arrays (or lists) of :func:`finish`."""
+    return {
+        "clogs": int(cols["clogs"][i]),
+        "released_share": float(cols["released_share"][i]),
+        "flushed": int(cols["flushed"][i]),
+        "avalanches": int(cols["avalanches"][i]),
+        "mean_avalanche": float(cols["mean_avalanche"][i]),
+        "X_hf": float(cols["X_hf"][i]),
+        "X_hf_ci": (float(cols["X_hf_lo"][i]), float(cols["X_hf_hi"][i])),
+        "p_ratio_eq2": float(cols["p_ratio_eq2"][i]),
+        "p_ratio_ci": (float(cols["p_ratio_lo"][i]), float(cols["p_ratio_hi"][i])),
+        "flow_rate": float(cols["flow_rate"][i]),
+    }

@@ -113,3 +113,21 @@ def test_seed_states_are_seedsequence():
     assert np.array_equal(seed_states(np.array(seeds, np.uint64)), want)
     assert np.array_equal(seed_state(2**70),
                           np.random.SeedSequence(2**70).generate_state(4, np.uint64))
+
+
+def test_fresh_process_imports_only_what_it_uses(tmp_path):
+    """`import clogmodel` loads neither numba nor pandas; a summary-only batch loads
+    numba but never pandas, pyarrow, matplotlib or the DEM (a fresh process's first
+    result pays only for what it uses)."""
+    import subprocess
+    import sys
+    code = ("import sys, clogmodel\n"
+            "heavy = ('numba', 'pandas', 'pyarrow', 'matplotlib', 'scipy.optimize', 'dem_reference')\n"
+            "print(*[m in sys.modules for m in heavy])\n"
+            "from clogmodel import Scene, simulate_many\n"
+            "simulate_many(Scene(grains=200), range(3), summary_only=True, workers=1)\n"
+            "print(*[m in sys.modules for m in heavy])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=tmp_path).stdout.split("\n")
+    assert out[0] == "False False False False False False"
+    assert out[1] == "True False False False False False"
