@@ -22,7 +22,7 @@ import pandas as pd
 
 from clogmodel import Scene
 
-from .figures import beverloo_fit, w_band
+from .figures import beverloo_fit, paper_range, w_band
 from .provenance import DEM_PROV, PEER_PROV, KINDS, ParamSet, Prov, verdict
 
 __all__ = ["claims_table", "model_claims", "dem_claims", "Table", "headline",
@@ -148,8 +148,8 @@ def eq2_ratio(c: pd.DataFrame, x: float) -> tuple[float, float]:
     X, se = cluster_ratio(c["arch_hard"], c["arch_size"], _run_id(c))
     if not np.isfinite(X) or X >= 1:
         return math.nan, math.nan
-    r = X * (1 - x) / (x * (1 - X))
-    return r, se * (1 - x) / (x * (1 - X) ** 2)
+    from clogmodel.laws import eq2_ratio as eq2     # the law's one home
+    return float(eq2(X, x)), se * (1 - x) / (x * (1 - X) ** 2)   # and its derivative
 
 
 def hard_count_share(c: pd.DataFrame, k: int, size: int = 4) -> tuple[float, float]:
@@ -436,8 +436,8 @@ def model_claims(t: dict, tab: Table, params=None) -> None:
                    "flow.hard_suppression"), "Fig. 5")
     band = w_band(t, 0.40, 0.45)
     for x, paper, bnd in ((0.10, "C ~ 3.5", (3.0, 4.0)), (0.0, "C ~ 6", (5.0, 7.0))):
-        sub = band[np.isclose(band["x_hf"], x) & band["D"].isin(
-            [0.0105, 0.011, 0.0115, 0.012, 0.0125, 0.013])]
+        sub = paper_range(band)
+        sub = sub[np.isclose(sub["x_hf"], x)]
         C, k_, cov = beverloo_fit(sub["D"], sub["mean"])
         if x == 0.10:
             tab.add("bev_c10", "Beverloo C, x_hf = 0.1", paper, bnd, "", C,

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .plotting import pyplot, save_figure
+from .plotting import (COLUMN, MU, PAGE, XHF, count_label, mu_label, mu_style, pyplot,
+                       save_figure, seeds_words, wrap, x_label, x_style)
 
 __all__ = ["DEM_FIGURES", "scene_label", "pick", "first_seed", "flow_by_orifice",
            "column_means"]
@@ -22,7 +23,7 @@ X_COLORS = {0.0: "tab:blue", 0.05: "tab:orange", 0.1: "tab:red"}
 
 
 def _color(x):
-    return X_COLORS.get(round(float(x), 3), "tab:gray")
+    return x_style(x)["color"]
 
 
 def scene_label(s: pd.DataFrame) -> str:
@@ -121,36 +122,48 @@ def _main_runs(t):
     return int(s["grains"].mode().iloc[0])
 
 
+def _series_style(x, mu):
+    """One style per series: the composition's for pure hydrogel, the friction's for
+    mixtures (whose panels hold several mu), so that no two series share a colour."""
+    return x_style(0.0) if float(x) == 0 else mu_style(mu)
+
+
+def _series_label(x, mu):
+    return "pure hydrogel" if float(x) == 0 else f"{x_label(x)}, {mu_label(mu)}"
+
+
 def dem12(t, path):
     """m(t) raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2, x_hf = 0, 5, 10 % (Fig. 12)."""
     plt = pyplot()
     n = _main_runs(t)
     runs = first_seed(pick(t, D=0.011, mu=0.2, grains=n))
-    fig, axs = plt.subplots(2, 1, figsize=(6, 6), sharex=False, constrained_layout=True)
+    fig, axs = plt.subplots(2, 1, figsize=(COLUMN, 4.4))
     m = _rows(t, "dem_mass", runs)
     c = _rows(t, "dem_clogs", runs)
     for r in runs.sort_values("x_hf").itertuples():
         mm = m[m["run"] == r.run]
+        st = x_style(r.x_hf)
         k = int(((c["run"] == r.run) & c["significant"]).sum())
-        lab = f"x_hf = {r.x_hf:g} ({r.grains_out} out, {k} stops >= 1 s)"
+        lab = f"{x_label(r.x_hf)} ({r.grains_out} grains out, {count_label(k, 'stop')})"
         tt = np.r_[0.0, mm["t"].to_numpy(), r.t_end]       # the last plateau too
         mg = np.r_[0.0, mm["m"].to_numpy(), mm["m"].iloc[-1] if len(mm) else 0.0] * 1e3
-        axs[0].plot(tt, mg, color=_color(r.x_hf), label=lab)
+        axs[0].plot(tt, mg, color=st["color"], drawstyle="steps-post", label=lab)
         cc = c[c["run"] == r.run]
         for ended, mk in (("flushed", "v"), ("released", "o")):
             q = cc[cc["ended"] == ended]
-            axs[0].plot(q["start"], np.interp(q["start"], tt, mg), mk, ms=5, mfc="none",
-                        color=_color(r.x_hf))
-        axs[1].plot(mm["t_trimmed"], mm["m"] * 1e3, color=_color(r.x_hf))
+            axs[0].plot(q["start"], np.interp(q["start"], tt, mg), mk, ms=4, mfc="none",
+                        color=st["color"])
+        axs[1].plot(mm["t_trimmed"], mm["m"] * 1e3, color=st["color"], marker=st["marker"],
+                    markevery=max(len(mm) // 6, 1))
     if len(runs) == 0:
         _nodata(axs[0])
-    axs[0].set(xlabel="t [s]", ylabel="discharged mass [g]",
-               title=f"(a) D = 11 mm, mu_hyd-hf = 0.2: raw\n{scene_label(runs)}")
-    axs[1].set(xlabel="trimmed t [s]", ylabel="discharged mass [g]",
-               title="(b) stops >= 1 s trimmed")
+    axs[0].set(xlabel="time $t$ [s]", ylabel="discharged mass $m$ [g]",
+               title=wrap(f"(a) $D$ = 11 mm, {mu_label(0.2)}: raw\n{scene_label(runs)}", 55))
+    axs[1].set(xlabel="trimmed time [s]", ylabel="discharged mass $m$ [g]",
+               title="(b) stops $\\geq$ 1 s trimmed")
     axs[0].plot([], [], "kv", mfc="none", label="stop ended by a flush")
     axs[0].plot([], [], "ko", mfc="none", label="stop ended by itself")
-    axs[0].legend(fontsize=7)
+    axs[0].legend()
     return save_figure(fig, path)
 
 
@@ -162,21 +175,27 @@ def dem13(t, path):
     runs = first_seed(pick(t, D=0.012, x=0.05, mu=0.05, grains=n))
     if len(runs) == 0:
         runs = first_seed(pick(t, D=0.012, x=0.05, grains=n))
-    fig, axs = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)
+    fig, axs = plt.subplots(1, 2, figsize=(PAGE * 0.75, 2.5))
     m = _rows(t, "dem_mass", runs)
     for r in runs.itertuples():
         mm = m[m["run"] == r.run]
-        axs[0].plot(mm["t_trimmed"], mm["h"] * 100, label=f"mu_hyd-hf = {r.mu:g}")
-        axs[1].plot((r.grains * r.grain_mass - mm["m"]) * 1e3, mm["h"] * 100)
+        st = mu_style(r.mu)
+        axs[0].plot(mm["t_trimmed"], mm["h"] * 100, color=st["color"], label=mu_label(r.mu))
+        left = (r.grains * r.grain_mass - mm["m"]) * 1e3
+        axs[1].plot(left, mm["h"] * 100, color=st["color"])
+        if len(mm) > 1:
+            axs[1].plot(left.iloc[[0, -1]], mm["h"].iloc[[0, -1]] * 100, "k:", lw=0.7,
+                        label="straight chord")
     if len(runs) == 0:
         _nodata(axs[0])
         _nodata(axs[1])
-    axs[0].set(xlabel="trimmed t [s]", ylabel="bed height h [cm]",
-               title=f"(a) 5 % hard, D = 12 mm\n{scene_label(runs)}")
-    axs[1].set(xlabel="mass in the silo [g]", ylabel="h [cm]",
-               title="(b) h against the mass left (cf. inset)")
+    axs[0].set(xlabel="trimmed time [s]", ylabel="bed height $h$ [cm]",
+               title=wrap(f"(a) {XHF} = 5 %, $D$ = 12 mm\n{scene_label(runs)}", 45))
+    axs[1].set(xlabel="mass in the silo [g]", ylabel="bed height $h$ [cm]",
+               title="(b) $h$ against the mass left (cf. inset)")
     if len(runs):
-        axs[0].legend(fontsize=8)
+        axs[0].legend()
+        axs[1].legend()
     return save_figure(fig, path)
 
 
@@ -184,7 +203,7 @@ def dem14(t, path):
     """Flow rate against bed height at D = 12 mm for each mu_hyd-hf (Fig. 13b, 14)."""
     plt = pyplot()
     n = _main_runs(t)
-    fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True, constrained_layout=True)
+    fig, axs = plt.subplots(1, 3, figsize=(PAGE, 2.5), sharey=True)
     fh = t.get("dem_flow_h", pd.DataFrame())
     for ax, mu in zip(axs, MU_LEVELS):
         runs = pick(t, D=0.012, mu=mu, grains=n)
@@ -193,18 +212,19 @@ def dem14(t, path):
             f = fh[fh["run"] == r.run] if len(fh) else fh
             if len(f) == 0:
                 continue
-            ax.plot(f["h"] * 100, f["W"] * 1e3, "o-" if r.seed == 1 else "s--",
-                    color=_color(r.x_hf), ms=4,
-                    label=f"x_hf = {r.x_hf:g}, seed {r.seed} ({r.t_end:.0f} s)")
+            st = x_style(r.x_hf)
+            ax.plot(f["h"] * 100, f["W"] * 1e3, ls="-" if r.seed == 1 else "--",
+                    color=st["color"], marker=st["marker"], mfc="white" if r.seed > 1 else None,
+                    label=f"{x_label(r.x_hf)}, seed {r.seed} ({r.t_end:.0f} s)")
             drawn += 1
         if not drawn:
             _nodata(ax)
         else:
-            ax.legend(fontsize=7)
-        ax.set(xlabel="bed height h [cm]", title=f"mu_hyd-hf = {mu:g}")
-    axs[0].set_ylabel("flow rate W [g/s]")
-    fig.suptitle(f"Flow rate vs height, D = 12 mm, 2 cm bins ({scene_label(pick(t, grains=n))})",
-                 fontsize=9)
+            ax.legend()
+        ax.set(xlabel="bed height $h$ [cm]", title=f"{mu_label(mu)}")
+    axs[0].set_ylabel("flow rate $W$ [g/s]")
+    fig.suptitle(wrap(f"Flow rate against bed height, $D$ = 12 mm, 2 cm bins; "
+                      f"{scene_label(pick(t, grains=n))}"))
     return save_figure(fig, path)
 
 
@@ -212,35 +232,36 @@ def dem15(t, path):
     """Flow rate during avalanches against D for three mu_hyd-hf (Fig. 15)."""
     plt = pyplot()
     n = _main_runs(t)
-    fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True, constrained_layout=True)
+    fig, axs = plt.subplots(1, 3, figsize=(PAGE, 2.6), sharey=True)
     for ax, mu in zip(axs, MU_LEVELS):
         runs = pick(t, mu=mu, grains=n)
         drawn = 0
         fr = flow_by_orifice(runs)
         for x, g in fr.groupby("x_hf"):
             g = g.sort_values("D")
-            ax.errorbar(g["D"] * 1e3, g["W"] * 1e3, yerr=2 * g["se"] * 1e3,
-                        fmt="o-", color=_color(x), capsize=3,
-                        label=f"x_hf = {x:g} ({int(g['seeds'].min())}-{int(g['seeds'].max())}"
-                              " seeds)")
+            st = x_style(x)
+            ax.errorbar(g["D"] * 1e3, g["W"] * 1e3, yerr=2 * g["se"] * 1e3, ls="-",
+                        marker=st["marker"], color=st["color"],
+                        label=f"{x_label(x)} "
+                              f"({seeds_words(int(g['seeds'].min()), int(g['seeds'].max()))})")
             drawn += 1
         big = pick(t, mu=mu)
         big = big[big["grains"] != n] if n is not None else big
         for r in big.itertuples():
             ax.errorbar(r.D * 1e3, r.flow_rate * 1e3, yerr=2 * r.flow_rate_se * 1e3, fmt="*",
-                        ms=10, color=_color(r.x_hf),
-                        label=f"{r.grains} grains, {r.width * 100:g} cm, h {r.h1 * 100:.0f}-"
-                              f"{r.h0 * 100:.0f} cm")
+                        ms=8, color=x_style(r.x_hf)["color"],
+                        label=f"{r.grains} grains, {r.width * 100:g} cm wide, "
+                              f"$h$ {r.h1 * 100:.0f}-{r.h0 * 100:.0f} cm")
         if not drawn:
             _nodata(ax)
         else:
-            ax.legend(fontsize=7)
-        ax.set(xlabel="orifice D [mm]", title=f"mu_hyd-hf = {mu:g}")
-    axs[0].set_ylabel("flow rate W [g/s] (± 2 se)")
+            ax.legend()
+        ax.set(xlabel="orifice width $D$ [mm]", title=mu_label(mu))
+    axs[0].set_ylabel("flow rate $W$ [g/s] (± 2 se)")
     from .data import FLOW_BAND
-    fig.suptitle(f"Flow rate during avalanches vs orifice, bed height {FLOW_BAND[0] * 100:g}-"
-                 f"{FLOW_BAND[1] * 100:g} cm (the paper: 40-50 cm); stars: whole run; "
-                 f"{scene_label(pick(t, grains=n))}", fontsize=9)
+    fig.suptitle(wrap(f"Flow rate during avalanches, bed height {FLOW_BAND[0] * 100:g}-"
+                      f"{FLOW_BAND[1] * 100:g} cm (the paper: 40-50 cm); stars: a whole run; "
+                      f"{scene_label(pick(t, grains=n))}", 100))
     return save_figure(fig, path)
 
 
@@ -248,7 +269,7 @@ def dem16(t, path):
     """Bottom force against column height for settled columns (Fig. 16)."""
     plt = pyplot()
     col = t.get("dem_columns", pd.DataFrame())
-    fig, axs = plt.subplots(1, 3, figsize=(14, 3.8), constrained_layout=True)
+    fig, axs = plt.subplots(1, 3, figsize=(PAGE, 2.7))
     if len(col) == 0:
         _nodata(axs[0])
         _nodata(axs[1])
@@ -262,39 +283,41 @@ def dem16(t, path):
             continue
         b = np.floor(q["fill_height"] / 0.02)
         g = q.groupby(b)["pressure"].mean()
-        lab = "pure" if r.x_hf == 0 else f"x_hf {r.x_hf:g}, mu {r.mu:g}"
-        axs[2].plot((g.index + 0.5) * 2, g.to_numpy(), "o-", ms=3, color=_color(r.x_hf),
-                    label=f"{lab} ({r.t_end:.0f} s)")
+        st = _series_style(r.x_hf, r.mu)
+        ls = "--" if r.x_hf == 0.05 else "-"
+        axs[2].plot((g.index + 0.5) * 2, g.to_numpy(), ls=ls, color=st["color"],
+                    marker=st["marker"], mfc="white" if r.x_hf == 0.05 else None,
+                    label=f"{_series_label(r.x_hf, r.mu)} ({r.t_end:.0f} s)")
     if len(runs) == 0:
         _nodata(axs[2])
     else:
-        axs[2].legend(fontsize=7)
-    axs[2].set(xlabel="bed height h [cm]", ylabel="bar pressure [Pa]",
-               title=f"(c) during discharge, D = 12 mm, 4 cm bar\n{scene_label(runs)}")
-    axs[2].title.set_fontsize(8)
+        axs[2].legend(fontsize=5.5)
+    axs[2].set(xlabel="bed height $h$ [cm]", ylabel="pressure on the 4 cm bar $P$ [Pa]",
+               title="(c) discharges, $D$ = 12 mm")
     for (x, mu), g in column_means(col).groupby(["x_hf", "mu"]) if len(col) else []:
         g = g.sort_values("h")
-        lab = "pure hydrogel" if x == 0 else f"x_hf = {x:g}, mu_hyd-hf = {mu:g}"
-        ls = "-" if x == 0 or mu < 0.5 else "--"
-        c = _color(x) if mu < 0.5 else "tab:purple"
-        axs[0].plot(g["h"] * 100, g["F"], "o" + ls, color=c, label=lab)
-        axs[1].errorbar(g["h"] * 100, g["FW"], yerr=2 * g["FW_se"].fillna(0), fmt="o" + ls,
-                        color=c, capsize=3, label=lab)
+        st = _series_style(x, mu)
+        lab = _series_label(x, mu) + ("*" if x > 0 and mu > 0.5 else "")
+        axs[0].plot(g["h"] * 100, g["F"], ls="-", color=st["color"], marker=st["marker"])
+        sd = seeds_words(int(g["seeds"].min()), int(g["seeds"].max()))
+        axs[1].errorbar(g["h"] * 100, g["FW"], yerr=2 * g["FW_se"].fillna(0), ls="-",
+                        color=st["color"], marker=st["marker"], label=f"{lab}, {sd}")
     if len(col):
         g = col.sort_values("h")
         axs[0].plot(g["h"] * 100, g["W"], ":", color="k", lw=0.8, label="weight (hydrostatic)")
         w = sorted({float(v) * 100 for v in col["width"]})
-        n = f"{int(col['grains'].min())}-{int(col['grains'].max())} grains"
-        fig.suptitle(f"Settled closed DEM columns, {'/'.join(f'{v:g}' for v in w)} cm wide, "
-                     f"{n}, bottom lowered by 0.1 d (tests/test_dem_janssen.py approach)",
-                     fontsize=9)
-    axs[0].set(xlabel="bed height h [cm]", ylabel="bottom force F [N]",
-               title="(a) settled columns")
-    axs[1].set(xlabel="bed height h [cm]", ylabel="F / weight", ylim=(0, 1.1),
-               title="(b) F / weight (± 2 se over fill seeds where several)")
+        n = f"{int(col['grains'].min())} to {int(col['grains'].max())} grains"
+        fig.suptitle(f"(a, b) settled closed DEM columns, {'/'.join(f'{v:g}' for v in w)} cm "
+                     f"wide, {n} (bottom lowered by 0.1 $d$);\n(c) {scene_label(runs)}; "
+                     f"* {MU} = 0.6 is not among the paper's values")
+    axs[0].set(xlabel="bed height $h$ [cm]", ylabel="bottom force $F$ [N]",
+               title="(a) settled columns (series as in b)")
+    axs[1].set(xlabel="bed height $h$ [cm]", ylabel="$F$ / weight [-]", ylim=(0, 1.1),
+               title="(b) $F$ / weight (± 2 se over fill seeds)")
     axs[1].axhline(1, color="k", lw=0.6, ls=":")
     if len(col):
-        axs[0].legend(fontsize=7)
+        axs[0].legend(loc="upper left")
+        axs[1].legend(fontsize=5.5, loc="lower left")
     return save_figure(fig, path)
 
 
@@ -305,7 +328,7 @@ def dem17(t, path):
     runs = pick(t, D=0.012)
     p = _rows(t, "dem_passing", runs)
     p = in_band(p, runs)
-    fig, (ax, ins) = plt.subplots(1, 2, figsize=(10, 4.0), constrained_layout=True)
+    fig, (ax, ins) = plt.subplots(1, 2, figsize=(PAGE, 2.8))
     bins = np.logspace(-4, 0, 41)
     lin = np.arange(0, 0.0305, 0.001)
     # pooled per scene size and composition (the paper: the peak does not depend on mu)
@@ -316,26 +339,27 @@ def dem17(t, path):
         h, e = np.histogram(dt, bins=bins, density=True)
         ok = h > 0
         mus = sorted({float(m) for m in rr["mu"]}) if x > 0 else []
-        lab = (f"x_hf = {x:g}" + (f", mu {'/'.join(f'{m:g}' for m in mus)}" if mus else "")
-               + f" ({g} gr., {len(rr)} runs, n = {dt.size})")
+        lab = (x_label(x) + (f", {MU} {'/'.join(f'{m:g}' for m in mus)}" if mus else "")
+               + f" ({g} grains, {count_label(len(rr), 'run')}, {dt.size} passings)")
         ls = "--" if g > 1000 else "-"
-        ax.loglog(np.sqrt(e[1:] * e[:-1])[ok], h[ok], ls, color=_color(x), label=lab)
+        st = x_style(x)
+        mfc = "white" if g > 1000 else None
+        ax.loglog(np.sqrt(e[1:] * e[:-1])[ok], h[ok], ls, color=st["color"],
+                  marker=st["marker"], markevery=4, mfc=mfc, label=lab)
         hl, el = np.histogram(dt, bins=lin)
         ins.plot(0.5 * (el[1:] + el[:-1]) * 1e3, hl / max(dt.size, 1) / 1e-3, ls,
-                 color=_color(x), lw=1.2)
-    for a in (ax,):
-        a.axvline(0.006, color="k", lw=0.7, ls=":")
+                 color=st["color"], marker=st["marker"], markevery=3, mfc=mfc)
+    ax.axvline(0.006, color="k", lw=0.7, ls=":")
     ins.axvline(6, color="k", lw=0.7, ls=":")
-    ins.set(xlabel="dt [ms]", ylabel="p(dt) [1/s]", title="(b) linear axes, 1 ms bins "
-            "(the paper's inset)")
+    ins.set(xlabel=r"$\delta t$ [ms]", ylabel=r"$p(\delta t)$ [1/s]",
+            title="(b) linear axes, 1 ms bins (the paper's inset)")
     if len(p) == 0:
         _nodata(ax)
-    ax.set(xlabel="passing time dt [s]", ylabel="p(dt) [1/s]",
-           title=f"(a) D = 12 mm; dotted: the paper's peak 6 ms; beds below "
-                 f"{FLOW_BAND[1] * 100:g} cm cut to h {FLOW_BAND[0] * 100:g}-"
-                 f"{FLOW_BAND[1] * 100:g} cm\n{scene_label(runs)}")
-    ax.title.set_fontsize(9)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.set(xlabel=r"passing time $\delta t$ [s]", ylabel=r"$p(\delta t)$ [1/s]",
+           title=wrap(f"(a) $D$ = 12 mm; dotted: the paper's peak, 6 ms; beds below "
+                      f"{FLOW_BAND[1] * 100:g} cm cut to $h$ = {FLOW_BAND[0] * 100:g}-"
+                      f"{FLOW_BAND[1] * 100:g} cm\n{scene_label(runs)}", 60))
+    ax.legend(fontsize=5.5, loc="lower left")
     return save_figure(fig, path)
 
 
@@ -344,27 +368,31 @@ def dem18(t, path):
     plt = pyplot()
     c = t.get("dem_clogs", pd.DataFrame())
     c = c[c["significant"] & (c["arch_size"] > 0) & (c["x_hf"] > 0)] if len(c) else c
-    fig, ax = plt.subplots(figsize=(13, 4.0), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(PAGE, 3.0))
     if len(c) == 0:
         _nodata(ax, "no DEM clogs of mixtures")
-        ax.set_title("X_hf in DEM arches: no data")
+        ax.set_title(r"$X_{\mathrm{hf}}$ in DEM arches: no data")
         return save_figure(fig, path)
     groups = c.groupby(["mu", "x_hf", "D", "grains"])
     labels = []
     for i, ((mu, x, D, n), g) in enumerate(groups):
+        col = mu_style(mu)["color"]
         for k, (kind, q) in enumerate((("all", g), ("2-grain", g[g["arch_size"] == 2]))):
             X = q["arch_hard"].sum() / q["arch_size"].sum() if len(q) else np.nan
             xpos = i + (k - 0.5) * 0.38
             if np.isfinite(X):
-                ax.bar(xpos, X, width=0.36, color="tab:red" if k == 0 else "tab:pink",
-                       label="all arches" if i == 0 and k == 0 else None)
+                ax.bar(xpos, X, width=0.36, color=col, hatch="" if k == 0 else "////",
+                       edgecolor="white" if k else None, alpha=1.0 if k == 0 else 0.6)
             ax.text(xpos, (X if np.isfinite(X) else 0) + 0.01, str(len(q)), ha="center",
-                    fontsize=7)
+                    fontsize=6)
         ax.hlines(x, i - 0.45, i + 0.45, colors="k", linestyles="--", lw=0.8)
-        labels.append(f"mu {mu:g}\n{x * 100:g} %, {D * 1e3:g} mm" + (f"\n{n} gr." if n > 1000
-                                                                    else ""))
+        labels.append(f"{mu:g}\n{x * 100:g} %\n{D * 1e3:g} mm" + (f"\n{n} gr." if n > 1000
+                                                                  else ""))
     from matplotlib.patches import Patch
-    pink = Patch(color="tab:pink", label="2-grain arches")
+    handles = [Patch(color=mu_style(m)["color"], label=mu_label(m)) for m in MU_LEVELS
+               if np.isclose(c["mu"], m).any()]
+    handles += [Patch(facecolor="0.6", hatch="////", edgecolor="white",
+                      label="2-grain arches (hatched)")]
     # pooled over mu, D and scene per bulk x_hf, with the 95 % Wilson interval
     from clogmodel.analysis import binomial_ci
     i0 = len(labels)
@@ -373,19 +401,20 @@ def dem18(t, path):
         hard, size = int(g["arch_hard"].sum()), int(g["arch_size"].sum())
         X = hard / size
         lo, hi = binomial_ci(hard, size)
-        ax.bar(i0 + j, X, width=0.5, color="tab:brown", label="pooled, 95 % CI" if j == 0
-               else None)
+        ax.bar(i0 + j, X, width=0.5, color="0.45")
         ax.errorbar(i0 + j, X, yerr=[[X - lo], [hi - X]], color="k", capsize=4)
-        ax.text(i0 + j + 0.28, X + 0.01, str(len(g)), fontsize=7)
+        ax.text(i0 + j + 0.28, X + 0.01, str(len(g)), fontsize=6)
         ax.hlines(x, i0 + j - 0.45, i0 + j + 0.45, colors="k", linestyles="--", lw=0.8)
         labels.append(f"pooled\n{x * 100:g} %")
+    handles.append(Patch(color="0.45", label="all pooled, 95 % CI"))
     ax.set_xticks(range(len(labels)), labels, fontsize=6)
-    ax.set_ylabel("X_hf in the arch")
-    h, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=h[:1] + [pink] + h[1:], fontsize=8)
+    ax.set_xlabel(f"{MU}, {XHF} and orifice width $D$ (numbers: clogs; dashed: {XHF})")
+    ax.set_ylabel(r"hard share in the arch $X_{\mathrm{hf}}$ [-]")
+    ax.legend(handles=handles, ncol=len(handles), loc="upper left")
+    ax.set_ylim(0, max(0.6, ax.get_ylim()[1] * 1.15))
     s = t["dem_summary"]
-    ax.set_title(f"Hard share in arches of DEM clogs (numbers: clogs; dashed: bulk x_hf); "
-                 f"{len(c)} clogs in all, from {scene_label(s[s['x_hf'] > 0])}", fontsize=8)
+    ax.set_title(f"Hard share in the arches of DEM clogs: {count_label(len(c), 'clog')} from "
+                 f"{scene_label(s[s['x_hf'] > 0])}")
     return save_figure(fig, path)
 
 

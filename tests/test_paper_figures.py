@@ -64,6 +64,8 @@ def test_fig05_draws_band_means_and_their_beverloo_fit(drawn):
     figs, t = drawn
     ax = figs["fig05_flow_rate"].axes[1]
     band = F.w_band(t, 0.40, 0.45)
+    band = band[band["D"] <= 0.013 + 1e-9]         # the paper's orifices (not D/d > 3)
+    assert len(band) and band["D"].min() >= 0.0105 - 1e-9
     curves = [ln for ln in ax.get_lines() if ln.get_color() == "k"]
     groups = list(band.groupby("x_hf"))
     assert len(curves) == len(groups) >= 2
@@ -74,3 +76,129 @@ def test_fig05_draws_band_means_and_their_beverloo_fit(drawn):
         D = np.asarray(curve.get_xdata()) / 1e3
         np.testing.assert_allclose(np.asarray(curve.get_ydata(), float), F.beverloo_curve(D, C, k) * 1e3,
                                    rtol=1e-12)
+
+
+# -- the figures as a paper's: typeset, units, one style, distinct series, no file names
+
+def _texts(fig):
+    """Every visible text of a figure: titles, labels, legends, annotations, ticks."""
+    out = [t.get_text() for t in fig.findobj(lambda a: hasattr(a, "get_text"))
+           if getattr(a := t, "get_visible", lambda: True)()]
+    return [x for x in out if x]
+
+
+def test_no_internal_names_and_symbols_typeset(drawn):
+    figs, _ = drawn
+    for name, fig in figs.items():
+        for s in _texts(fig):
+            for bad in (".py", ".json", ".parquet", "tests/", "dem_data", "ref3000",
+                        "x_hf", "mu_hyd", "mu_hf", "X_hf", " n = ", "-2 seeds", "gr.)"):
+                assert bad not in s, (name, s)
+
+
+def test_every_axis_has_a_label_with_its_unit(drawn):
+    """Each panel that draws data names both axes; a quantity carries its unit in
+    brackets; only counts ("grains ...", "hard grains ..."), a probability P(T > tau)
+    and categorical axes (text tick labels) go without."""
+    import re
+    figs, _ = drawn
+    for name, fig in figs.items():
+        for ax in fig.axes:
+            if not (ax.get_lines() or ax.patches or ax.collections):
+                continue
+            for which, label in (("x", ax.get_xlabel()), ("y", ax.get_ylabel())):
+                if which == "y" and not label:
+                    shared = ax.get_shared_y_axes().get_siblings(ax)
+                    assert any(a.get_ylabel() for a in shared), (name, "y")
+                    continue
+                assert label, (name, which)
+                ticks = [t.get_text() for t in (ax.get_xticklabels() if which == "x"
+                                                else ax.get_yticklabels())]
+                categorical = any(re.search(r"[a-z%]", t) for t in ticks)
+                if "[" not in label and not categorical:
+                    assert re.search(r"grains|^\$P\(", label), (name, which, label)
+
+
+def test_readable_at_print_size(drawn):
+    figs, _ = drawn
+    for name, fig in figs.items():
+        w, h = fig.get_size_inches()
+        assert w <= 7.01, name                      # a page width at most
+        for ax in fig.axes:
+            for t in ax.get_xticklabels() + ax.get_yticklabels():
+                assert t.get_fontsize() >= 5.9, (name, t.get_text())
+
+
+def test_every_series_has_its_own_style(drawn):
+    """Within a panel no two labelled series share colour, marker and line style
+    (Fig. 16c's three mu curves once were one red)."""
+    from matplotlib.colors import to_hex
+    figs, _ = drawn
+    for name, fig in figs.items():
+        for ax in fig.axes:
+            seen = {}
+            for ln in ax.get_lines():
+                lab = ln.get_label()
+                if lab.startswith("_") or not len(ln.get_xdata()):
+                    continue
+                key = (to_hex(ln.get_color()), ln.get_marker(), ln.get_linestyle(),
+                       ln.get_markerfacecolor() if ln.get_marker() not in ("None", None)
+                       else None)
+                assert key not in seen, (name, lab, seen.get(key))
+                seen[key] = lab
+    ax = figs["fig16_dem_bottom_force"].axes[2]
+    cols = {ln.get_color() for ln in ax.get_lines() if "hf" in ln.get_label()}
+    assert len(cols) >= 3
+
+
+def test_fig02_zooms_into_plateaus_and_marks_the_flushes(drawn):
+    figs, t = drawn
+    fig = figs["fig02_mass_time"]
+    m = t["mass"].query("D == 0.011 and x_hf == 0.1")
+    c = t["clogs"].query("D == 0.011 and x_hf == 0.1 and run == 0 and significant")
+    lo, hi = F.zoom_window(c, float(m["t"].max()))
+    zoom = fig.axes[1]
+    assert zoom.get_xlim() == pytest.approx((lo, hi))
+    line = zoom.get_lines()[0]
+    sel = (m["t"] >= lo) & (m["t"] <= hi)
+    np.testing.assert_array_equal(line.get_xdata(), m.loc[sel, "t"].to_numpy())
+    np.testing.assert_allclose(line.get_ydata(), m.loc[sel, "m"].to_numpy() * 1e3)
+    # the paper's arrows: one per air flush, at its end, in each panel
+    from matplotlib.text import Annotation
+    for ax, (a, b) in zip(fig.axes, ((-np.inf, np.inf), (lo, hi))):
+        q = c[(c["ended"] == "flushed") & (c["start"] >= a) & (c["end"] <= b)]
+        arrows = [x for x in ax.texts if isinstance(x, Annotation)]
+        assert len(arrows) == len(q)
+        np.testing.assert_allclose(sorted(x.xy[0] for x in arrows), sorted(q["end"]))
+    # the zoom holds plateaus of both kinds
+    q = c[(c["start"] >= lo) & (c["end"] <= hi)]
+    assert set(q["ended"]) == {"flushed", "released"}
+    assert (q["duration"] >= 1).sum() >= 3
+
+
+def test_fig10_bars_are_the_shares_with_their_counts(drawn):
+    figs, t = drawn
+    c = t["clogs"].query("significant and arch_size > 0")
+    for ax, x in zip(figs["fig10_arch_sizes"].axes, (0.05, 0.10)):
+        heights = [p.get_height() for p in ax.patches]
+        texts = [int(tx.get_text()) for tx in ax.texts]
+        want_h, want_n = [], []
+        for D in (0.011, 0.012, 0.013):
+            s = c.query("x_hf == @x and D == @D")["arch_size"]
+            k = s.value_counts().reindex(range(2, 7), fill_value=0)
+            want_h += list(k / max(len(s), 1) * 100)
+            want_n += list(k)
+        np.testing.assert_allclose(heights, want_h)
+        assert texts == want_n
+
+
+def test_fig11_and_dem18_print_counts_on_the_bars(drawn):
+    figs, t = drawn
+    ax = figs["fig11_xhf_arches"].axes[0]
+    c = t["clogs"].query("significant and arch_size > 0 and x_hf > 0 and "
+                         "D in [0.011, 0.012, 0.013]")
+    nums = [int(x.get_text()) for x in ax.texts]
+    first = c.groupby(["x_hf", "D"]).size().to_numpy()       # "all arches", per group
+    assert nums[:len(first)] == list(first)
+    ax = figs["fig18_dem_xhf_arches"].axes[0]
+    assert sum(x.get_text().isdigit() for x in ax.texts) >= 2
