@@ -225,7 +225,7 @@ def fig08(t, path):
         axs[0].errorbar(g.index, g["mean"], yerr=g["std"] / np.sqrt(g["count"]), color=st[0],
                         marker=st[1], ls="-", label=label)
     axs[0].set(xlabel="hard grains near the orifice", ylabel="mean clog duration [s]",
-               title=f"(a) {XHF} = 5 %, $D$ = 12 mm, released clogs (± se)")
+               title=f"(a) {XHF} = 5 %, $D$ = 12 mm (± se)")
     axs[0].legend()
     near = (c["arch_hard"] + c["shell_hard"]) > 0
     for label, sel, st in (("pure hydrogel", (c["x_hf"] == 0.0), ("#0072B2", "-")),
@@ -238,7 +238,7 @@ def fig08(t, path):
             axs[1].loglog(d, 1 - np.arange(1, d.size + 1) / d.size + 1e-12, color=st[0],
                           ls=st[1], label=f"{label} ({count_label(d.size, 'clog')})")
     axs[1].set(xlabel=r"$\tau$ [s]", ylabel=r"$P(T > \tau)$", ylim=(1e-3, 1.1),
-               title="(b) $D$ = 12 mm")
+               title="(b) $D$ = 12 mm, released clogs")
     axs[1].legend()
     return save_figure(fig, path)
 

@@ -219,10 +219,14 @@ def dem14(t, path):
             drawn += 1
         if not drawn:
             _nodata(ax)
-        else:
-            ax.legend()
         ax.set(xlabel="bed height $h$ [cm]", title=f"{mu_label(mu)}")
     axs[0].set_ylabel("flow rate $W$ [g/s]")
+    seen = {}
+    for ax in axs:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncol=3)
     fig.suptitle(wrap(f"Flow rate against bed height, $D$ = 12 mm, 2 cm bins; "
                       f"{scene_label(pick(t, grains=n))}"))
     return save_figure(fig, path)
