@@ -313,7 +313,7 @@ def _find_partners(P, NB, C):
 
 
 @njit(cache=True, parallel=True)
-def _pair_slots(P, NB):
+def _fill_pair_slots(P, NB):
     """Pair slots and reverse lists from NB.idx (serial prefix sums; the capacity only
     binds on an overflow, flagged in P.err); the spring of a pair already listed at
     the last build is carried over, a new pair starts at zero."""
@@ -382,7 +382,7 @@ def build_neighbors(P, NB, C):
     _keep_old_pairs(NB, n)
     _cell_list(P, NB, C)
     _find_partners(P, NB, C)
-    _pair_slots(P, NB)
+    _fill_pair_slots(P, NB)
     err = P.err
     for i in range(n):
         if err[i] == NEIGHBOR_OVERFLOW:
@@ -427,14 +427,15 @@ def _flag(err, partner, i, code, other):
 
 
 @njit(cache=True, fastmath={"contract"}, error_model="numpy", inline="always")
-def _wall_force(P, M, C, whist, err, partner, i, w, r, nx, ny, nz, mu, hist_dt,
+def _wall_force(P, M, C, whist, err, partner, i, w, r, nx, ny, nz, mu, hist_dt, plate,
                 fx, fy, fz, tx, ty, tz):
     """Add the force [N] and torque [N m] of wall w on the living grain i to the sums
     (fx .. tz): centre at distance r [m] (0 < r < R) from its nearest point of the wall,
     unit normal n from the grain to the wall, friction mu [-], lever arm r. Advances the
     spring P.whist[i, w] by hist_dt [s] (the caller sets bit w of the wall mask) and
     flags an overlap above C.max_overlap. Returns the new sums and the y force of this
-    wall [N] (for the bottom sums)."""
+    wall [N] (for the bottom sums). plate: w is a plate (a constant of the caller:
+    the branches on it fold away)."""
     ri = P.rad[i]
     si = P.spc[i]
     delta = ri - r
@@ -442,10 +443,13 @@ def _wall_force(P, M, C, whist, err, partner, i, w, r, nx, ny, nz, mu, hist_dt,
         _flag(err, partner, i, OVERLAP, -1 - w)
     vel = P.vel
     omg = P.omg
-    if w < 2:    # the plates: n = (0, 0, nz), the specialised kinematics
+    # the plates (n = (0, 0, nz), spring without z part) take the plates' version of
+    # the kinematics and of the sums below: the same values, without the terms that
+    # vanish there
+    if plate:
         vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
             vel[i, 0], vel[i, 1], vel[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], r, None, None,
-            nz, whist[i, w, 0], whist[i, w, 1], whist[i, w, 2], hist_dt)
+            nz, whist[i, w, 0], whist[i, w, 1], 0.0, hist_dt)
     else:
         vapp, vt0, vt1, vt2, x0, x1, x2 = contact_kinematics(
             vel[i, 0], vel[i, 1], vel[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], r, nx, ny, nz,
@@ -455,6 +459,14 @@ def _wall_force(P, M, C, whist, err, partner, i, w, r, nx, ny, nz, mu, hist_dt,
     f0, f1, f2, x0, x1, x2, _s = tangential_force(kt, gt, mu, fn, x0, x1, x2, vt0, vt1, vt2)
     whist[i, w, 0] = x0
     whist[i, w, 1] = x1
+    if plate:
+        whist[i, w, 2] = 0.0
+        fx += f0
+        fy += f1
+        fz += -fn * nz
+        tx += r * (-nz * f1)
+        ty += r * (nz * f0)
+        return fx, fy, fz, tx, ty, tz, f1
     whist[i, w, 2] = x2
     gy = -fn * ny + f1
     fx += -fn * nx + f0
@@ -504,7 +516,7 @@ def _plates(P, M, C, whist, err, partner, i, wm, hist_dt):
         sz = 1.0 if w == 1 else -1.0    # normal (0, 0, sz) towards the plate
         fx, fy, fz, tx, ty, tz, _gy = _wall_force(P, M, C, whist, err, partner, i, w, r,
                                                   0.0, 0.0, sz, M.w_mu[P.spc[i]], hist_dt,
-                                                  fx, fy, fz, tx, ty, tz)
+                                                  True, fx, fy, fz, tx, ty, tz)
         wm |= 1 << w
     return fx, fy, fz, tx, ty, tz, wm
 
@@ -553,7 +565,7 @@ def _sides(P, M, C, whist, err, partner, fbot, fbar, i, wm, hist_dt, fx, fy, fz,
         mu = M.w_mu[si] if w < 4 else M.w_mub[si]
         fx, fy, fz, tx, ty, tz, gy = _wall_force(P, M, C, whist, err, partner, i, w, r,
                                                  dx * ir, dy * ir, dz * ir, mu, hist_dt,
-                                                 fx, fy, fz, tx, ty, tz)
+                                                 False, fx, fy, fz, tx, ty, tz)
         wm |= 1 << w
         if w >= 4:
             fbot[i] += gy
