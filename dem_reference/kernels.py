@@ -18,7 +18,14 @@ finiteness, displacement since the last rebuild, errors) are per-grain flags
 written in the parallel passes and scanned serially in index order; the
 bottom-force sums are serial too. The pair laws are the pure functions of
 :mod:`dem_reference.contact`, with the species-pair factors precomputed
-(``Materials.p_tab``, ``w_kn0`` .. ``w_gt0``). The step kernels use numba's
+(``Materials.p_tab``, ``w_kn0`` .. ``w_gt0``); the kinematics of every contact (plate,
+side wall, bottom block, pair, and the diagnostics) is its one
+:func:`~dem_reference.contact.contact_kinematics`. The force pass is short helpers
+(:func:`_plates`, :func:`_sides`, :func:`_wall_force`, :func:`_body_force`,
+:func:`_pair_slot`) inlined into the parallel loop (``inline="always"``: as calls,
+the NamedTuple arguments cost ~10x); every array they write is passed by a local
+name, because numba 0.68 silently drops a store made through a tuple (``P.fbot[i] =``)
+inside a prange body (tests/test_dem_kernels_split.py). The step kernels use numba's
 ``error_model="numpy"``: no zero-division checks in the loops (the only
 divisor that can vanish, a zero centre distance, trips the overlap guard). In
 the pair loops the grain and slot indices read from the lists are cast to
