@@ -29,7 +29,7 @@ FLOW_ORIFICES = (0.0105, 0.011, 0.0115, 0.012, 0.0125, 0.013)  # [m], Fig. 5b/c
 
 LARGE_ORIFICE = 0.020                  # [m], D/d = 3.3: "rho > 3 practically identical"
 
-TABLES_VERSION = 4   # bump when the tables change shape: old caches are then remade
+TABLES_VERSION = 5   # bump when the tables change shape: old caches are then remade
 
 
 @dataclass(frozen=True)
@@ -250,13 +250,103 @@ def _passing(r, ser) -> pd.DataFrame:
     return pd.DataFrame({"dt": dt, "h": h})
 
 
+def snapshot_arch(x, y, r, xl, xr, tol=0.02) -> list[int]:
+    """Indices of the blocking arch in one snapshot's grains (x, y centres [m], radii r
+    [m]; the slit from xl to xr at y = 0): the shortest chain of touching grains (gap
+    below ``tol`` of the radii) from a grain resting on the plate left of the slit or on
+    its left edge to one on the right, as dem_reference.arch.find_arch defines it. []
+    when no chain spans the slit."""
+    from collections import deque
+    x, y, r = (np.asarray(a, float) for a in (x, y, r))
+    xc, D = 0.5 * (xl + xr), xr - xl
+    d = 2 * float(np.median(r)) if r.size else 0.0
+    near = ((x - xc) ** 2 + y ** 2 < (D + 3 * d) ** 2) & (y > -r)
+    idx = np.flatnonzero(near)
+    if idx.size == 0:
+        return []
+    on_plate = y - r < tol * r
+    left = near & (((x <= xl) & on_plate) | (np.hypot(x - xl, y) < r * (1 + tol)))
+    right = near & (((x >= xr) & on_plate) | (np.hypot(x - xr, y) < r * (1 + tol)))
+    px, py, pr = x[idx], y[idx], r[idx]
+    dist = np.hypot(px[:, None] - px[None, :], py[:, None] - py[None, :])
+    touch = dist < (pr[:, None] + pr[None, :]) * (1 + tol)
+    np.fill_diagonal(touch, False)
+    prev, q, end = {}, deque(), -1
+    for k in np.flatnonzero(left[idx]):
+        prev[int(k)] = -1
+        q.append(int(k))
+    while q:
+        k = q.popleft()
+        if right[idx[k]]:
+            end = k
+            break
+        for j in np.flatnonzero(touch[k]):
+            if int(j) not in prev:
+                prev[int(j)] = k
+                q.append(int(j))
+    if end < 0:
+        return []
+    chain = []
+    while end >= 0:
+        chain.append(int(idx[end]))
+        end = prev[end]
+    return chain[::-1]
+
+
+def snapshot_tables(d: Path, r, name: str) -> tuple[list, list]:
+    """From a DEM run's snapshots (``RUNDIR/snapshots/*.npz``, written by ``clog dem run
+    --snapshot-every``): the grains of the vertical strip one grain wide above the
+    orifice in every snapshot (Fig. 7's space-time: run, t, y, species, v [m/s]), and,
+    for each stop with an arch, the grains near the orifice in the snapshot nearest the
+    middle of the stop (Fig. 9: run, clog, t, x (from the orifice centre), y, radius,
+    species, in_arch). Empty lists when the run has no snapshots."""
+    from dem_reference.snapshots import list_snapshots, read_snapshot
+    snaps = list_snapshots(d)
+    if not snaps:
+        return [], []
+    sc = r.scene
+    D, dd = sc.silo.orifice, sc.diameter
+    times, strips, frames = [], [], []
+    for p in snaps:
+        s = read_snapshot(p)
+        box = np.asarray(s["box"], float) if "box" in s else np.array([[0, sc.silo.width]])
+        xc = 0.5 * (box[0][0] + box[0][1])
+        X = np.asarray(s["x"], float)
+        v = np.asarray(s["v"], float) if "v" in s else np.zeros_like(X)
+        sel = (np.abs(X[:, 0] - xc) < dd / 2) & (X[:, 1] > 0)
+        t = float(np.asarray(s["t"]))
+        strips.append(pd.DataFrame({"run": name, "t": t, "y": X[sel, 1],
+                                    "species": np.asarray(s["species"])[sel],
+                                    "v": np.hypot(v[sel, 0], v[sel, 1])}))
+        times.append(t)
+        frames.append((t, xc, X, np.asarray(s["radius"], float), np.asarray(s["species"])))
+    pics = []
+    times = np.asarray(times)
+    c = A.significant_clogs(r)
+    for k, row in c[c["arch_size"] > 0].iterrows():
+        mid = row["start"] + 0.5 * min(row["duration"], 1.0)
+        j = int(np.argmin(np.abs(times - mid)))
+        if not (row["start"] <= times[j] <= row["end"]):
+            continue
+        t, xc, X, rad, spc = frames[j]
+        x, y = X[:, 0], X[:, 1]
+        near = ((x - xc) ** 2 + y ** 2 < (4 * dd) ** 2) & (y > -rad)
+        arch = set(snapshot_arch(x, y, rad, xc - D / 2, xc + D / 2))
+        ii = np.flatnonzero(near)
+        pics.append(pd.DataFrame({"run": name, "clog": int(k), "t": t, "x": x[ii] - xc,
+                                  "y": y[ii], "radius": rad[ii], "species": spc[ii],
+                                  "in_arch": [int(i) in arch for i in ii],
+                                  "arch_size": int(row["arch_size"]), "D": D}))
+    return strips, pics
+
+
 def _dem_tables(settings) -> dict[str, pd.DataFrame]:
     """Tables of the DEM records (Fig. 12-18 and the DEM claims). Empty frames when
     there are none."""
     from clogmodel import load_record
     t: dict[str, list] = {k: [] for k in ("dem_summary", "dem_mass", "dem_series",
                                           "dem_flow_h", "dem_passing", "dem_clogs",
-                                          "dem_exit_v")}
+                                          "dem_exit_v", "dem_spacetime", "dem_arch_pics")}
     for d in dem_sources(settings):
         r = load_record(d)
         sc = r.scene
@@ -302,6 +392,9 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
         c = r.clogs.drop(columns=["arch"]).assign(**tag)
         c["significant"] = c.index.isin(A.significant_clogs(r).index)
         t["dem_clogs"].append(c)
+        st, pics = snapshot_tables(Path(d), r, name)
+        t["dem_spacetime"] += st
+        t["dem_arch_pics"] += pics
     out = _frames(t)
     if len(out["dem_flow_h"]):
         out["dem_flow_h"] = out["dem_flow_h"].astype({"h": float, "W": float, "grains": float})

@@ -422,7 +422,106 @@ def dem18(t, path):
     return save_figure(fig, path)
 
 
+NO_SNAPSHOTS = ("no DEM snapshots: run `clog dem run --snapshot-every 0.05`\n"
+                "and pass the run with `clog paper --dem RUNDIR`")
+
+
+def _snap_run(t):
+    """The run whose snapshots Fig. 7 shows: the one with the most stops >= 1 s among
+    the runs that have snapshots (None: none)."""
+    st = t.get("dem_spacetime", pd.DataFrame())
+    if len(st) == 0:
+        return None
+    c = t.get("dem_clogs", pd.DataFrame())
+    runs = list(dict.fromkeys(st["run"]))
+    n = {r: int(((c["run"] == r) & c["significant"]).sum()) if len(c) else 0 for r in runs}
+    return max(runs, key=lambda r: (n[r], r))
+
+
+def dem07(t, path):
+    """Space-time of the vertical strip above the orifice (cf. Fig. 7): (a) grains by
+    species, (b) their speed, with the stops shaded: the material above keeps moving
+    after the orifice has clogged."""
+    plt = pyplot()
+    from matplotlib.colors import LogNorm
+    fig, axs = plt.subplots(2, 1, figsize=(COLUMN * 1.6, 4.0), sharex=True)
+    run = _snap_run(t)
+    if run is None:
+        for ax in axs:
+            _nodata(ax, NO_SNAPSHOTS)
+        axs[0].set(ylabel="height $y$ [cm]", title="(a) space-time above the orifice")
+        axs[1].set(xlabel="time $t$ [s]", ylabel="height $y$ [cm]")
+        return save_figure(fig, path)
+    st = t["dem_spacetime"]
+    st = st[st["run"] == run]
+    soft, hard = st[st["species"] == 0], st[st["species"] != 0]
+    dtau = float(np.median(np.diff(np.unique(st["t"])))) if st["t"].nunique() > 1 else 0.05
+    kw = {"marker": "s", "s": 4, "linewidths": 0}
+    axs[0].scatter(soft["t"], soft["y"] * 100, color="#E69F00", label="hydrogel", **kw)
+    axs[0].scatter(hard["t"], hard["y"] * 100, color="k", label="hard", **kw)
+    sc = axs[1].scatter(st["t"], st["y"] * 100, c=np.clip(st["v"], 1e-4, None),
+                        norm=LogNorm(1e-4, 1.0), cmap="viridis", **kw)
+    fig.colorbar(sc, ax=axs[1], label="grain speed [m/s]")
+    c = t.get("dem_clogs", pd.DataFrame())
+    c = c[(c["run"] == run) & c["significant"]] if len(c) else c
+    for ax in axs:
+        for r in c.itertuples():
+            ax.axvspan(r.start, r.end, color="0.85", lw=0, zorder=0)
+    s = pick(t)
+    s = s[s["run"] == run]
+    lab = (f"{x_label(s['x_hf'].iloc[0])}, {mu_label(s['mu'].iloc[0])}, "
+           f"$D$ = {s['D'].iloc[0] * 1e3:g} mm; {scene_label(s)}" if len(s) else "")
+    axs[0].set(ylabel="height $y$ [cm]",
+               title=wrap(f"(a) the strip one grain wide above the orifice, every "
+                          f"{dtau * 1e3:.0f} ms; shaded: stops ($\\geq$ 1 s); {lab}", 75))
+    axs[0].legend(loc="upper right", markerscale=2)
+    axs[1].set(xlabel="time $t$ [s]", ylabel="height $y$ [cm]",
+               title="(b) the same grains by speed: motion above a blocked orifice")
+    return save_figure(fig, path)
+
+
+def dem09(t, path):
+    """Blocking arches in DEM snapshots (cf. Fig. 9): the grains near the orifice in the
+    middle of a stop, hard dark, soft light, the arch outlined; one panel per arch size
+    (the first stop of each size)."""
+    plt = pyplot()
+    from matplotlib.patches import Circle
+    p = t.get("dem_arch_pics", pd.DataFrame())
+    if len(p) == 0:
+        fig, ax = plt.subplots(figsize=(COLUMN, 1.8))
+        _nodata(ax, NO_SNAPSHOTS)
+        ax.set(xlabel="$x$ [mm]", ylabel="$y$ [mm]", title="blocking arches (DEM)")
+        return save_figure(fig, path)
+    picks = []
+    for size, g in p.groupby("arch_size"):
+        k = g[["run", "clog"]].drop_duplicates().iloc[0]
+        picks.append(g[(g["run"] == k.run) & (g["clog"] == k.clog)])
+    picks = picks[:4]
+    fig, axs = plt.subplots(1, len(picks), figsize=(min(PAGE, 1.75 * len(picks) + 0.4), 2.0),
+                            squeeze=False)
+    for ax, g in zip(axs[0], picks):
+        for r in g.itertuples():
+            ax.add_patch(Circle((r.x * 1e3, r.y * 1e3), r.radius * 1e3,
+                                facecolor="0.15" if r.species else "#F5D28A",
+                                edgecolor="#D55E00" if r.in_arch else "0.5",
+                                lw=1.6 if r.in_arch else 0.4, zorder=3 if r.in_arch else 2))
+        D = float(g["D"].iloc[0]) * 1e3
+        ax.plot([-4 * 6, -D / 2], [0, 0], color="k", lw=2)
+        ax.plot([D / 2, 4 * 6], [0, 0], color="k", lw=2)
+        n_arch = int(g["in_arch"].sum())
+        ax.set(xlim=(-18, 18), ylim=(-6, 24), aspect="equal", xlabel="$x$ [mm]",
+               title=f"{int(g['arch_size'].iloc[0])}-grain arch, $D$ = {D:g} mm"
+                     + ("" if n_arch else " (not traced)"))
+    axs[0][0].set_ylabel("$y$ [mm]")
+    fig.suptitle(wrap(f"Arches of DEM stops (outlined; hard grains dark) from "
+                      f"{count_label(p['run'].nunique(), 'run')} with snapshots", 90))
+    return save_figure(fig, path)
+
+
 DEM_FIGURES = {
+    "fig07_dem_space_time": (dem07, "DEM space-time above the orifice: the material keeps "
+                             "moving after a stop (cf. Fig. 7; from DEM snapshots)"),
+    "fig09_dem_arches": (dem09, "DEM blocking arches from snapshots (cf. Fig. 9)"),
     "fig12_dem_mass_time": (dem12, "DEM m(t), raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2 "
                             "(Fig. 12; reduced scenes)"),
     "fig13_dem_height_time": (dem13, "DEM bed height h(t) on the trimmed clock, 5 %, "

@@ -42,10 +42,20 @@ def _plotted(fig):
     return np.concatenate(ys) if ys else np.zeros(0)
 
 
+SNAPSHOT_FIGURES = {"fig07_dem_space_time": "dem_spacetime", "fig09_dem_arches": "dem_arch_pics"}
+
+
 def test_every_figure_draws_finite_data(drawn):
-    figs, _ = drawn
+    """Each figure draws data; only the snapshot figures (Fig. 7, 9) may be empty, when
+    no DEM record has snapshots, and then they say so (tests/test_paper_snapshots.py
+    checks what they draw from snapshots)."""
+    figs, t = drawn
     assert set(figs) == set(F.FIGURES)
     for name, fig in figs.items():
+        if name in SNAPSHOT_FIGURES and len(t.get(SNAPSHOT_FIGURES[name], ())) == 0:
+            texts = " ".join(x.get_text() for ax in fig.axes for x in ax.texts)
+            assert "--snapshot-every" in texts, name
+            continue
         y = _plotted(fig)
         assert np.isfinite(y).sum() >= 3, name
 
