@@ -145,7 +145,8 @@ def _fresh_plan(args) -> dict:
         raise SceneError(f"--seed {seed}: must be a non-negative integer")
     duration = _duration(10.0 if args.duration is None else args.duration)
     settings = DEMSettings(dt=args.dt, threads=1 if args.threads is None else args.threads)
-    dt = resolve_dt(scene, settings)            # a dt above the stable limit: refused now
+    present = [c for c, k in ((0, scene.grains - scene.n_hard), (1, scene.n_hard)) if k > 0]
+    dt = resolve_dt(scene, settings, present)   # a dt above the stable limit: refused now
     plan = dict(scene=scene, seed=seed, duration=duration, settings=settings,
                 protocol=Protocol(stop_threshold=params.analysis.stop_threshold),
                 formats=_formats(args.snapshot_formats),

@@ -387,3 +387,14 @@ def test_show_with_a_broken_snapshot_is_one_line(tmp_path, capsys):
     _truncate(snaps[-1])
     one_line(capsys, main(["dem", "show", str(out)]), "dem show", snaps[-1].name)
     one_line(capsys, main(["dem", "show", str(out), "--time", "nan"]), "dem show", "--time")
+
+
+def test_the_early_dt_check_knows_the_species_present(tmp_path, capsys):
+    """Without hard grains the stable limit is the soft species' (as in the run), so a
+    dt above the hard grains' limit is not refused early."""
+    soft = ["--set", "silo.width=0.04", "--set", "fill.grains=40", "--set", "mixture.x_hf=0"]
+    assert main(["dem", "run", *soft, "--dt", "2e-5", "--duration", "0.005", "--no-progress",
+                 "--out", str(tmp_path / "soft")]) == 0
+    one_line(capsys, main(["dem", "run", "--set", "silo.width=0.04", "--set", "fill.grains=40",
+                           "--dt", "2e-5", "--out", str(tmp_path / "mixed")]), "dem run",
+             "dem.dt")
