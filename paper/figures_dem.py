@@ -476,7 +476,7 @@ def dem07(t, path):
                           f"{dtau * 1e3:.0f} ms; shaded: stops ($\\geq$ 1 s); {lab}", 75))
     axs[0].legend(loc="upper right", markerscale=2)
     axs[1].set(xlabel="time $t$ [s]", ylabel="height $y$ [cm]",
-               title="(b) the same grains by speed: motion above a blocked orifice")
+               title="(b) the same grains by speed (motion during a stop shows here)")
     return save_figure(fig, path)
 
 
@@ -514,7 +514,8 @@ def dem09(t, path):
                      + ("" if n_arch else " (not traced)"))
     axs[0][0].set_ylabel("$y$ [mm]")
     fig.suptitle(wrap(f"Arches of DEM stops (outlined; hard grains dark) from "
-                      f"{count_label(p['run'].nunique(), 'run')} with snapshots", 90))
+                      f"{count_label(p['run'].nunique(), 'run')} with snapshots",
+                      28 * len(picks)))
     return save_figure(fig, path)
 
 

@@ -52,6 +52,7 @@ def wrap(text: str, width: int = 110) -> str:
     """``text`` broken into lines of at most ``width`` characters (titles that must fit
     the figure at print size; existing line breaks kept)."""
     import textwrap
+    text = text.replace(" = ", "\u00a0=\u00a0")        # "D = 11 mm" stays on one line
     return "\n".join(textwrap.fill(line, width) for line in text.split("\n"))
 
 
