@@ -299,6 +299,20 @@ def hm_sagitta(mm: pd.DataFrame, total_mass: float) -> tuple[float, float]:
     return float(abs(a) * span), float(math.sqrt(cov[0, 0]) * span)
 
 
+def motion_delay(strip: pd.DataFrame, start: float, end: float, y_min: float,
+                 v_still: float = 1e-3) -> float:
+    """How long [s] after a stop began the grains of the strip above the orifice (Fig.
+    7's space-time: t, y [m], v [m/s]) higher than ``y_min`` kept moving: the first
+    snapshot in the stop whose median speed is below ``v_still`` [m/s], less the start
+    (the stop's length when they never came to rest; nan without snapshots in it)."""
+    q = strip[(strip["t"] >= start) & (strip["t"] <= end) & (strip["y"] > y_min)]
+    if len(q) == 0:
+        return math.nan
+    med = q.groupby("t")["v"].median()
+    still = med.index[med.to_numpy() < v_still]
+    return float((still[0] if len(still) else end) - start)
+
+
 def stops_per_grain(s: pd.DataFrame) -> tuple[float, float]:
     """Stops per 100 grains out over runs ``s`` (dem_summary rows), Poisson se."""
     k, n = int(s["clogs_all"].sum()), int(s["grains_out"].sum())
@@ -821,6 +835,23 @@ def dem_claims(t: dict, tab: Table) -> None:
                 f"mixtures, all mu; {per[Da][0]:.2f} vs {per[Db][0]:.2f} per 100 grains; "
                 "14 mm waits for the campaign (issue 14)", P, "Sec. 5.1",
                 src if np.isfinite(r) else nod)
+
+    # Fig. 7: the material above keeps moving after a stop (from snapshots)
+    st = t.get("dem_spacetime", pd.DataFrame())
+    dc = t.get("dem_clogs", pd.DataFrame())
+    delays = []
+    if len(st) and len(dc):
+        for r in dc[dc["significant"] & dc["run"].isin(set(st["run"]))].itertuples():
+            v = motion_delay(st[st["run"] == r.run], r.start, r.end, 3 * PAPER_D)
+            if np.isfinite(v):
+                delays.append(v)
+    tab.add("dem_delay", "motion above the orifice after a stop began (largest over the "
+            "stops)", "delay of up to several seconds", (1.0, 10.0), "s",
+            max(delays) if delays else math.nan, math.nan,
+            f"{len(delays)} stops >= 1 s with snapshots; grains higher than 3 d in the strip "
+            "above the orifice, at rest when their median speed < 1 mm/s" if delays else
+            "needs DEM runs with snapshots (clog dem run --snapshot-every 0.05; the campaign "
+            "of issue 14)", P, "Fig. 7", src if delays else "needs DEM snapshots")
 
     # bottom force of settled columns
     if len(col):

@@ -201,6 +201,16 @@ def test_h_of_m_sagitta():
     assert C.hm_sagitta(bent, 1.0)[0] == pytest.approx(0.0025 / np.ptp(bent["h"]), rel=1e-6)
 
 
+def test_motion_delay_after_a_stop():
+    t = np.repeat(np.arange(0, 3, 0.05), 3)
+    y = np.tile([0.01, 0.05, 0.10], 60)
+    v = np.where(t < 1.6, 0.01, 1e-5)               # moving until 1.6 s
+    strip = pd.DataFrame({"t": t, "y": y, "v": v})
+    assert C.motion_delay(strip, 1.0, 2.5, 0.02) == pytest.approx(0.6, abs=1e-9)
+    assert C.motion_delay(strip, 0.2, 1.2, 0.02) == pytest.approx(1.0)   # never at rest
+    assert math.isnan(C.motion_delay(strip, 5.0, 6.0, 0.02))
+
+
 def test_stops_per_grain():
     s = pd.DataFrame({"clogs_all": [2, 3], "grains_out": [100, 150]})
     assert C.stops_per_grain(s)[0] == pytest.approx(2.0)
@@ -224,6 +234,7 @@ NEW_ROWS = {   # key: (provenance under the built-in set, figure)
     "dem_four": ("prediction", "Fig. 10"), "dem_lateral": ("prediction", "Fig. 11"),
     "overlap_where": ("prediction", "Sec. 5.1"), "indent": ("prediction", "Sec. 2"),
     "p40_dem": ("prediction", "Sec. 4.1"), "mu_force": ("prediction", "Fig. 16"),
+    "dem_delay": ("prediction", "Fig. 7"),
 }
 
 
