@@ -148,7 +148,7 @@ def tangential_force(kt, gt, mu, fn, xi0, xi1, xi2, vt0, vt1, vt2):
     return f0, f1, f2, xi0, xi1, xi2, 0
 
 
-@njit(cache=True, fastmath={"contract"})
+@njit(cache=True, fastmath={"contract"}, inline="always")
 def contact_kinematics(dv0, dv1, dv2, w0, w1, w2, a, nx, ny, nz, xi0, xi1, xi2, hist_dt):
     """Kinematics of one contact: the relative velocity at the contact point and the
     tangential spring carried into the current tangent plane.
@@ -164,7 +164,8 @@ def contact_kinematics(dv0, dv1, dv2, w0, w1, w2, a, nx, ny, nz, xi0, xi1, xi2, 
     (> 0 closing), the tangential relative velocity v_r - v_app n [m/s] and the
     spring xi - (xi . n) n + v_t hist_dt [m]. The one home of these formulas for the
     plates, the side walls and bottom blocks, the grain pairs and the diagnostics
-    (kernels.contact_forces); compiled with FMA contraction like the force loop.
+    (kernels.contact_forces); inlined into each caller (numba IR: compiled with its
+    flags, the force loop's FMA contraction).
     n = (None, None, nz) asks for the plates' version: n along z, the same values
     with fewer operations."""
     if nx is None:
