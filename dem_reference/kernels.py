@@ -73,6 +73,11 @@ def prefer_openmp() -> bool:
         return False         # started already: too late to choose
     except ValueError:
         numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+        # waiting threads sleep instead of spinning (GNU OpenMP reads this when numba
+        # loads it): beside a busy process a spinning thread holds the core the other
+        # one needs; measured, 3000 grains, 2 threads, load average 3.5 on 2 cores:
+        # 15 ms per step spinning, 0.55 ms passive (1 thread: 0.33 ms)
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
         return True
 
 
