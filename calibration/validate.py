@@ -113,7 +113,10 @@ def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEE
 
 # -------------------------------------------------------------------- observables
 def _threshold(r: Record) -> float:
-    return analysis._threshold(r, None)
+    """The record's stop threshold [s] (its analysis.stop_threshold, else the paper's)."""
+    from clogmodel.clogs import STOP_THRESHOLD
+    return float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold",
+                                                                  STOP_THRESHOLD))
 
 
 def observables(r: Record) -> dict:
