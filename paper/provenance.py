@@ -3,7 +3,7 @@
 Every row of the claims table says where its value comes from:
 
 * ``input``: the value is a model parameter, was set to the paper's number (the
-  built-in parameters of ``clogmodel/data/default_params.toml`` were chosen so that
+  built-in parameters of ``clogmodel/data/paper-magnitudes.toml`` were chosen so that
   the statements checked in ``tests/test_paper_magnitudes.py`` hold), or follows from
   the model's form by construction. Its agreement shows the bookkeeping is right,
   nothing more.
@@ -39,7 +39,7 @@ VERDICT_RULE = (
     "reaches the band never agrees). **no data**: no value (the records it needs are "
     "missing; the row says which).")
 
-# Built-in parameters (clogmodel/data/default_params.toml) and the paper's statement
+# Built-in parameters (clogmodel/data/paper-magnitudes.toml) and the paper's statement
 # each was set to; tests/test_paper_magnitudes.py checks those not marked "by hand".
 TUNED = {
     "blocking.p_hyd_ref": "mean avalanches ~100 grains at 11 mm and ~1000 at 12 mm",

@@ -86,7 +86,7 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
     lines = ["# Silo discharge of mixtures of soft and rigid grains: our counterpart", "",
              f"Reduced model (`clogmodel`), {settings.seeds} seeds per condition, sweep seed "
              f"{settings.seed}, parameters: "
-             f"{settings.params_file or 'built-in (clogmodel/data/default_params.toml)'}"
+             f"{settings.params_file or 'built-in (clogmodel/data/paper-magnitudes.toml)'}"
              + (" beside the built-in ones" if settings.params_file else "") +
              f". DEM records: {_dem_origin(settings)}.", "",
              "## Headline", ""]
