@@ -55,6 +55,11 @@ def register(sub) -> None:
                      help="numba threads (default 1; may change on --resume: results do not "
                      "depend on it)")
     run.add_argument("--packing", metavar="FILE.npz", help="start from a saved packing")
+    run.add_argument("--fill", choices=("pour", "lattice"), default=None,
+                     help="how the silo is filled: pour (default; batches poured from a band "
+                     "above the bed, as the experiment and LIGGGHTS) or lattice (all grains "
+                     "dropped at once under a drag: the fill of the records made before the "
+                     "pour, a looser bed)")
     run.add_argument("--save-packing", metavar="FILE.npz", help="save the settled fill")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--snapshot-every", type=float, default=None, metavar="S",
@@ -105,7 +110,7 @@ FORMATS = ("npz", "vtk", "dump")
 FIXED_ON_RESUME = (("seed", "--seed"), ("dt", "--dt"), ("packing", "--packing"),
                    ("save_packing", "--save-packing"), ("snapshot_every", "--snapshot-every"),
                    ("snapshot_formats", "--snapshot-formats"),
-                   ("checkpoint_every", "--checkpoint-every"))
+                   ("checkpoint_every", "--checkpoint-every"), ("fill", "--fill"))
 
 
 def _interval(flag: str, v) -> float:
@@ -152,7 +157,8 @@ def _fresh_plan(args) -> dict:
                 formats=_formats(args.snapshot_formats),
                 snapshot_every=_interval("--snapshot-every", args.snapshot_every),
                 checkpoint_every=_interval("--checkpoint-every", args.checkpoint_every),
-                packing=None, fill_wall_time=0.0)
+                packing=None, fill_wall_time=0.0,
+                fill_method="pour" if args.fill is None else args.fill)
     for flag in ("--snapshot-every", "--checkpoint-every"):
         v = plan[flag[2:].replace("-", "_")]
         if 0 < v < dt:
@@ -213,7 +219,8 @@ def _resume_plan(args) -> dict:
     saved = {"seed": a["seed"], "dt": a["settings"].get("dt"), "packing": None,
              "save_packing": None, "snapshot_every": a["snapshot_every"] or None,
              "snapshot_formats": ",".join(a["snapshot_formats"]),
-             "checkpoint_every": a["checkpoint_every"] or None}
+             "checkpoint_every": a["checkpoint_every"] or None,
+             "fill": a.get("fill", "lattice")}   # a run staged before the pour: lattice
     for key, flag in FIXED_ON_RESUME:
         v = getattr(args, key)
         if v is not None and v != saved[key]:
@@ -254,7 +261,7 @@ def _prepare_stage(plan, args, progress) -> None:
         packing = plan["packing"]
         if packing is None:
             packing = fill(plan["scene"], plan["seed"], plan["settings"], plan["protocol"],
-                           progress)
+                           progress, method=plan["fill_method"])
         plan["fill_wall_time"] = time.perf_counter() - t0
         if args.save_packing:
             packing.save(args.save_packing)
@@ -266,7 +273,7 @@ def _prepare_stage(plan, args, progress) -> None:
             "protocol": plan["protocol"].to_dict(), "snapshot_every": plan["snapshot_every"],
             "snapshot_formats": list(plan["formats"]),
             "checkpoint_every": plan["checkpoint_every"],
-            "fill_wall_time": plan["fill_wall_time"]})
+            "fill_wall_time": plan["fill_wall_time"], "fill": plan["fill_method"]})
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise

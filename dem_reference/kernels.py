@@ -164,7 +164,9 @@ class Materials(NamedTuple):
     delta-free factors of the Hertz law (contact.hertz_prefactors) of each species
     pair (p_tab, one row of 8 per pair, with the friction mu and the lever-arm
     fractions ap = R_a / (R_a + R_b), aq = R_b / (R_a + R_b)) and of each species
-    with a wall (w_kn0 .. w_gt0)."""
+    with a wall (w_kn0 .. w_gt0). The overlap guard: p_tab[a, b, 7] the largest
+    overlap / (R_a + R_b) of a pair, w_ovl[a] the largest overlap / 2 R_a of a grain on
+    a wall (system.overlap_limits); above it the run stops (status OVERLAP)."""
     p_ystar: np.ndarray   # (S, S) [Pa]
     p_gstar: np.ndarray   # (S, S) [Pa]
     p_beta: np.ndarray    # (S, S) [-]
@@ -174,11 +176,12 @@ class Materials(NamedTuple):
     w_beta: np.ndarray    # (S,) [-]
     w_mu: np.ndarray      # (S,) plates and side walls [-]
     w_mub: np.ndarray     # (S,) bottom blocks and orifice edges [-]
-    p_tab: np.ndarray     # (S, S, 8) kn0, kt0, gn0, gt0, mu, ap, aq, 0 of a species pair
+    p_tab: np.ndarray     # (S, S, 8) kn0, kt0, gn0, gt0, mu, ap, aq, guard of a species pair
     w_kn0: np.ndarray     # (S,)
     w_kt0: np.ndarray
     w_gn0: np.ndarray
     w_gt0: np.ndarray
+    w_ovl: np.ndarray     # (S,) overlap guard of a grain on a wall [-] (/ 2 R)
 
 
 class Config(NamedTuple):
@@ -196,7 +199,8 @@ class Config(NamedTuple):
     y0: float             # lower edge of the cell grid [m]
     closed: int           # 1: orifice closed (bottom is a full plane)
     y_exit: float         # grains below this height exit [m]
-    max_overlap: float    # allowed overlap / (R_i + R_j) [-]
+    max_overlap: float    # the largest overlap guard of the run [-] (information only: the
+                          # kernels read each pair's in Materials; kept for the checkpoint layout)
     flush_rate: float     # air flush: drag rate towards the upward air speed [1/s] (0: off)
     flush_speed: float    # air flush: upward air speed [m/s]
     flush_radius: float   # radius around (xc, 0) pushed by the flush [m]
@@ -445,13 +449,13 @@ def _wall_force(P, M, C, whist, err, partner, i, w, r, nx, ny, nz, mu, hist_dt, 
     (fx .. tz): centre at distance r [m] (0 < r < R) from its nearest point of the wall,
     unit normal n from the grain to the wall, friction mu [-], lever arm r. Advances the
     spring P.whist[i, w] by hist_dt [s] (the caller sets bit w of the wall mask) and
-    flags an overlap above C.max_overlap. Returns the new sums and the y force of this
+    flags an overlap above M.w_ovl. Returns the new sums and the y force of this
     wall [N] (for the bottom sums). plate: w is a plate (a constant of the caller:
     the branches on it fold away)."""
     ri = P.rad[i]
     si = P.spc[i]
     delta = ri - r
-    if delta > C.max_overlap * 2.0 * ri:
+    if delta > M.w_ovl[si] * 2.0 * ri:
         _flag(err, partner, i, OVERLAP, -1 - w)
     vel = P.vel
     omg = P.omg
@@ -612,7 +616,7 @@ def _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, k, xi, vi, wi, hi
     and j = NB.pj[k] > i) into NB.pf[k]:
     force on i [N], n x F_t [N], lever arms of i and j [m]; zeros, and the spring
     forgotten, if they do not touch or j is gone. Advances NB.hist[k] by hist_dt [s]
-    and flags an overlap above C.max_overlap on grain i."""
+    and flags an overlap above the pair guard (its p_tab row, column 7) on grain i."""
     pos = P.pos
     j = NB.pj[k]
     ju = np.uint64(j)
@@ -630,13 +634,13 @@ def _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, k, xi, vi, wi, hi
         return
     r = math.sqrt(r2)
     delta = rsum - r
-    if delta > C.max_overlap * rsum:
+    tab = M.p_tab[np.uint64(si), np.uint64(P.spc[ju])]   # one row of pair constants
+    if delta > tab[7] * rsum:
         _flag(err, partner, i, OVERLAP, j)
     ir = 1.0 / r
     nx = dx * ir
     ny = dy * ir
     nz = dz * ir
-    tab = M.p_tab[np.uint64(si), np.uint64(P.spc[ju])]   # one row of pair constants
     ap = r * tab[5]
     aq = r * tab[6]
     omg = P.omg

@@ -35,9 +35,9 @@ from clogmodel.scene import Scene, SceneError, check_value, scene_from_dict
 
 from . import kernels as K
 from .arch import MAX_SITES, ArchInfo, find_arch, hard_near
-from .system import DEMSettings, DEMSettingsError, System
+from .system import DEMSettings, DEMSettingsError, System, guard_text
 
-__all__ = ["Protocol", "Packing", "fill", "discharge", "simulate", "fill_height",
+__all__ = ["Protocol", "Pour", "Packing", "fill", "FILL_METHODS", "discharge", "simulate", "fill_height",
            "Discharge", "DischargeState", "DischargeInterrupted", "ClogRow", "Probe",
            "clogs_frame", "lowered_bottom_force", "insertion_positions", "time_text",
            "PACKING_FORMAT",
@@ -109,11 +109,66 @@ class Protocol:
         return dataclasses.asdict(self)
 
 
+FILL_METHODS = ("pour", "lattice")
+
+
+@dataclass(frozen=True)
+class Pour:
+    """The pour fill (SI units): the default of :func:`fill`, as the experiment is filled
+    and as the paper's LIGGGHTS runs insert their grains.
+
+    Every ``interval`` [s] a batch of grains is inserted at rest relative to each other,
+    moving down at ``speed`` [m/s], at random free sites of a jittered lattice (spacing
+    1.08 d: no two inserted grains touch) in the band y in [y0, y0 + depth] over the
+    whole width; a site closer than a contact to any grain already in the cell is skipped
+    (overlap-free insertion; the grain waits for the next batch). Batches follow the
+    ``rate`` [grains / (s m)] per metre of cell width. The band starts at
+    y0 = max(height, h(n) + follow) [m], h(n) the height the n grains inserted by then
+    fill (Scene.height_per_grain): it stays at ``height`` while the bed is low (the
+    LIGGGHTS pours of issue 14: 100 grains every 0.06 s in 10 cm at 1.5 m/s from 30-40 cm)
+    and rises with the bed of a tall fill, so that no grain falls more than about
+    ``height`` + ``depth``. After the last grain the bed settles as the lattice drop does
+    (Protocol.settle_speed, settle_time_max counted from the last insertion), under the
+    linear ``drag`` [1/s] (0: none, as in LIGGGHTS). A pour that inserts nothing for
+    ``stall_batches`` batches in a row stops with a SceneError naming how many grains are in.
+    """
+    rate: float = 100 / 0.06 / 0.1
+    interval: float = 0.06
+    speed: float = 1.5
+    height: float = 0.30
+    depth: float = 0.10
+    follow: float = 0.12
+    drag: float = 0.0
+    stall_batches: int = 50
+
+    def __post_init__(self):
+        p = "pour"
+        check_value(f"{p}.rate", self.rate, 0, 1e9, lo_open=True, unit="1/(s m)")
+        check_value(f"{p}.interval", self.interval, 0, 100, lo_open=True, unit="s")
+        check_value(f"{p}.speed", self.speed, 0, 100, unit="m/s")
+        check_value(f"{p}.height", self.height, 0, 100, unit="m")
+        check_value(f"{p}.depth", self.depth, 0, 100, lo_open=True, unit="m")
+        check_value(f"{p}.follow", self.follow, 0, 100, unit="m")
+        check_value(f"{p}.drag", self.drag, 0, 1e4, unit="1/s")
+        if not isinstance(self.stall_batches, int) or self.stall_batches < 1:
+            raise SceneError(f"pour.stall_batches = {self.stall_batches!r}: must be a "
+                             "positive integer")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def band_top(self, scene: Scene) -> float:
+        """The highest centre a grain is inserted at [m]."""
+        return max(self.height, scene.initial_fill_height + self.follow) + self.depth
+
+
 @dataclass
 class Packing:
     """A settled fill: centres ``pos`` (N, 3) [m], ``vel`` [m/s], ``omega`` [rad/s],
     ``species`` codes (N,), the ``seed`` and ``scene`` (dict) it was made from, and
-    how settling went (``settle_time`` [s], ``settled``). The tangential springs
+    how settling went (``settle_time`` [s], ``settled``) and how it was made
+    (``fill``: {"method": "pour", the :class:`Pour` and its cost}; None: the lattice
+    drop, as every packing before the pour). The tangential springs
     are not stored: a discharge from a packing starts with them at zero (the
     grains re-seat within a few contact times)."""
     pos: np.ndarray
@@ -124,6 +179,7 @@ class Packing:
     scene: dict
     settle_time: float
     settled: bool
+    fill: dict | None = None
 
     def save(self, path) -> Path:
         """Write an .npz file (reusable with :meth:`load`)."""
@@ -131,7 +187,8 @@ class Packing:
         np.savez_compressed(path, pos=self.pos, vel=self.vel, omega=self.omega,
                             species=self.species, seed=self.seed,
                             scene=json.dumps(self.scene), settle_time=self.settle_time,
-                            settled=self.settled, format=PACKING_FORMAT)
+                            settled=self.settled, format=PACKING_FORMAT,
+                            **({} if self.fill is None else {"fill": json.dumps(self.fill)}))
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
     @classmethod
@@ -150,7 +207,8 @@ class Packing:
         try:
             return cls(z["pos"], z["vel"], z["omega"], z["species"].astype(np.int64),
                        int(z["seed"]), json.loads(str(z["scene"])), float(z["settle_time"]),
-                       bool(z["settled"]))
+                       bool(z["settled"]),
+                       json.loads(str(z["fill"])) if "fill" in z else None)
         except (KeyError, ValueError) as e:
             raise SceneError(f"packing = {str(path)!r}: incomplete or damaged ({e})") from None
 
@@ -204,11 +262,26 @@ def insertion_positions(scene: Scene, seed: int):
 
 
 def fill(scene: Scene, seed: int = 0, settings: DEMSettings = DEMSettings(),
-         protocol: Protocol = Protocol(), progress: bool = False) -> Packing:
-    """Pour scene.grains grains (species by x_hf, from ``seed``) into the silo with
-    the orifice closed and let them settle until the rms speed is below
-    protocol.settle_speed [m/s] (at most settle_time_max [s])."""
+         protocol: Protocol = Protocol(), progress: bool = False, *,
+         method: str = "pour", pour: Pour = Pour()) -> Packing:
+    """Fill the silo with scene.grains grains (species by x_hf, from ``seed``), the
+    orifice closed, and let them settle until the rms speed is below
+    protocol.settle_speed [m/s] (at most settle_time_max [s]).
+
+    method "pour" (default): :class:`Pour` ``pour``, batches inserted from a band above
+    the bed, as the experiment and LIGGGHTS fill. method "lattice": the fill of the
+    records made before the pour (paper/dem_data, dem_reference/data/ref3000): all grains
+    at once on a loose lattice (:func:`insertion_positions`, about 1.5 times the bed's
+    height) falling under the linear drag protocol.fill_drag (terminal speed
+    g / 40 = 0.25 m/s). It costs about as much as the pour and
+    settles a looser bed: on the 600-grain 10 cm scene 2.1-2.4 % taller than LIGGGHTS'
+    pour and, at 10 % hard, a bottom force of 0.944 +- 0.019 of the weight against
+    LIGGGHTS' 0.999 +- 0.010 (issue 14; the pour's figures in README.md)."""
     seed = _check_seed(seed)
+    if method not in FILL_METHODS:
+        raise SceneError(f"fill method {method!r}: must be one of {', '.join(FILL_METHODS)}")
+    if method == "pour":
+        return _pour(scene, seed, settings, protocol, progress, pour)
     pos, vel, codes = insertion_positions(scene, seed)
     top = max(scene.silo.height, pos[:, 1].max() + scene.diameter)
     s = System(scene, pos, codes, vel=vel, settings=settings, closed=True, top=top)
@@ -231,10 +304,125 @@ def fill(scene: Scene, seed: int = 0, settings: DEMSettings = DEMSettings(),
                    scene.to_dict(), s.t, settled)
 
 
-def _progress(enabled, total, desc):
+def _species_codes(scene: Scene, seed: int, rng) -> np.ndarray:
+    codes = np.zeros(scene.grains, np.int64)
+    codes[rng.permutation(scene.grains)[:scene.n_hard]] = 1
+    return codes
+
+
+def _band_sites(scene: Scene, y0: float, depth: float, rng) -> np.ndarray:
+    """(k, 3) centres of a jittered lattice (spacing 1.08 d) filling the band
+    [y0, y0 + depth] over the width, in random order [m]: no two closer than d."""
+    dmax = max(sp.diameter for sp in scene.species)
+    W, gap = scene.silo.width, scene.silo.gap
+    s = 1.08 * dmax
+    cols = int((W - dmax) // s) + 1
+    rows = max(1, int(depth // s) + 1)
+    x0 = 0.5 * (W - (cols - 1) * s)
+    jit = 0.45 * (s - dmax)
+    row, col = np.divmod(np.arange(rows * cols), cols)
+    x = x0 + col * s + rng.uniform(-jit, jit, row.size)
+    y = y0 + row * s + rng.uniform(-jit, jit, row.size)
+    zfree = max(0.0, 0.5 * (gap - dmax))
+    z = 0.5 * gap + rng.uniform(-0.9, 0.9, row.size) * zfree
+    return np.c_[x, y, z][rng.permutation(row.size)]
+
+
+def _pour(scene, seed, settings, protocol, progress, pour: Pour) -> Packing:
+    """The pour of :func:`fill` (see :class:`Pour`)."""
+    t_wall = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    n = scene.grains
+    codes = _species_codes(scene, seed, rng)
+    dmax = max(sp.diameter for sp in scene.species)
+    top = pour.band_top(scene) + dmax
+    park = np.c_[np.full(n, 0.5 * scene.silo.width), np.full(n, top),
+                 np.full(n, 0.5 * scene.silo.gap)]
+    s = System(scene, park, codes, settings=settings, closed=True, top=top,
+               alive=np.zeros(n, bool), insert_speed=pour.speed)
+    s.set_config(drag=pour.drag)
+    per_batch = pour.rate * scene.silo.width * pour.interval   # grains per batch [-]
+    batch_steps = max(1, int(round(pour.interval / s.dt)))
+    inserted, k, idle = 0, 0, 0
+    bar = _progress(progress, n, "pour", unit="grains")
+    while inserted < n:
+        due = min(n, int(round(per_batch * (k + 1)))) - inserted
+        if due > 0:
+            y0 = max(pour.height, (inserted + due) * scene.height_per_grain + pour.follow)
+            sites = _band_sites(scene, y0, pour.depth, rng)
+            a = s.alive
+            if a.any():   # skip sites that touch a grain in the cell (or within 5 % of it)
+                near = s.P.pos[a][s.P.pos[a, 1] > y0 - 2 * dmax]
+                if len(near):
+                    d2 = ((sites[:, None, :] - near[None, :, :]) ** 2).sum(-1)
+                    sites = sites[d2.min(1) > (1.05 * dmax) ** 2]
+            m = min(due, len(sites))
+            if m > 0:
+                ids = np.arange(inserted, inserted + m)
+                s.P.pos[ids] = sites[:m]
+                s.P.vel[ids] = (0.0, -pour.speed, 0.0)
+                s.P.omg[ids] = 0.0
+                s.P.alive[ids] = 1
+                s.refresh()
+                inserted += m
+                idle = 0
+                if bar is not None:
+                    bar.update(m)
+            else:
+                idle += 1
+                if idle >= pour.stall_batches:
+                    if bar is not None:
+                        bar.close()
+                    raise SceneError(
+                        f"pour: {inserted} of {n} grains inserted, then no free site in the "
+                        f"band y = {y0:.3g}..{y0 + pour.depth:.3g} m for {idle} batches "
+                        "(raise pour.height or pour.depth, or lower pour.rate)")
+        k += 1
+        if inserted < n:
+            s.step(batch_steps)
+    if bar is not None:
+        bar.close()
+    t_poured = s.t
+    s.set_config(drag=pour.drag)
+    settled = _settle(s, protocol, progress, t_poured)
+    meta = {"method": "pour", **pour.to_dict(), "batches": k,
+            "pour_time": t_poured, "wall_time": time.perf_counter() - t_wall}
+    if settings.max_overlap is None:
+        meta["overlap_guard"] = guard_text(s.guard)
+    return Packing(s.P.pos.copy(), s.P.vel.copy(), s.P.omg.copy(), codes.copy(), seed,
+                   scene.to_dict(), s.t, settled, meta)
+
+
+def _settle(s: System, protocol: Protocol, progress: bool, t0: float) -> bool:
+    """Run until the rms speed of the grains in the cell is below protocol.settle_speed
+    (checked every 0.02 s from t0 + 0.1 s on; at most settle_time_max after t0)."""
+    chunk = 0.02
+    bar = _progress(progress, protocol.settle_time_max, "settling")
+    settled = False
+    a = s.alive
+    while s.t - t0 < protocol.settle_time_max:
+        s.run_for(chunk)
+        v2 = np.mean(np.sum(s.P.vel[a] ** 2, 1))
+        if bar is not None:
+            bar.update(chunk)
+            bar.set_postfix_str(f"v_rms {math.sqrt(v2):.2g} m/s (settled below "
+                                f"{protocol.settle_speed:.2g})")
+        if s.t - t0 > 0.1 and v2 < protocol.settle_speed ** 2:
+            settled = True
+            break
+    if bar is not None:
+        bar.close()
+    return settled
+
+
+def _progress(enabled, total, desc, unit="s"):
     if not enabled:
         return None
     from tqdm import tqdm
+    if unit != "s":
+        return tqdm(total=total, desc=desc, unit=unit, leave=False,
+                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total} " + unit
+                               + " [{elapsed}<{remaining}] {postfix}")
     return tqdm(total=total, desc=desc, unit="s", unit_scale=True, leave=False,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s "
                            "[{elapsed}<{remaining}] {postfix}")
@@ -784,7 +972,7 @@ class Discharge:
     def _meta(self) -> dict:
         s, st, sc = self.system, self.state, self.scene
         ovl = st.ovl
-        return {
+        out = {
             "engine": ENGINE, "version": _version(), "seed": self.packing.seed,
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "scene": sc.to_dict(),
@@ -805,6 +993,14 @@ class Discharge:
                                 "diameter, sampled at the opening and every "
                                 "protocol.sample_interval",
         }
+        # keys that came with the pour and the derived guard: absent from the records
+        # made before them (a lattice-drop fill, a guard given as a number in
+        # params.dem.max_overlap), so those stay what their scripts make
+        if self.packing.fill is not None:
+            out["fill"] = self.packing.fill
+        if self.settings.max_overlap is None:
+            out["overlap_guard"] = guard_text(s.guard)
+        return out
 
 
 def clogs_frame(rows, species_names) -> pd.DataFrame:
@@ -828,7 +1024,8 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
               protocol: Protocol = Protocol(), progress: bool = False,
               snapshot_every: float = 0.0, snapshot_dir=None,
               snapshot_formats=("npz",), checkpoint=None,
-              checkpoint_every: float = 0.0) -> Record:
+              checkpoint_every: float = 0.0, fill_method: str = "pour",
+              pour: Pour = Pour()) -> Record:
     """Fill (or take ``packing``), open the orifice and discharge for ``duration``
     [s] of simulated time or until the silo is empty; returns the Record. Its
     ``end_reason`` is "empty", "time_limit", or "stalled": a check window without exits
@@ -845,13 +1042,15 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     Snapshots and checkpoints land on the step nearest to each multiple of their
     interval. See :class:`Discharge` for the protocol as an object.
 
-    seed: seeds the fill (ignored with a packing: the packing's seed is recorded).
+    seed: seeds the fill (ignored with a packing: the packing's seed is recorded);
+    fill_method, pour: the fill (:func:`fill`: "pour" by default, or "lattice").
     Raises :class:`~dem_reference.system.DEMError` if the run goes unphysical."""
     t_wall = time.perf_counter()
     seed = _check_seed(seed)
     check_value("duration", duration, 0, 1e6, lo_open=True, unit="s")
     if packing is None:
-        packing = fill(scene, seed, settings, protocol, progress)
+        packing = fill(scene, seed, settings, protocol, progress, method=fill_method,
+                       pour=pour)
     d = Discharge(scene, packing, duration, settings=settings, protocol=protocol,
                   progress=progress, snapshot_every=snapshot_every, snapshot_dir=snapshot_dir,
                   snapshot_formats=snapshot_formats, checkpoint=checkpoint,

@@ -19,7 +19,7 @@ from .contact import (damping_beta, effective_shear, effective_youngs, hertz_con
                       hertz_prefactors, rayleigh_time)
 
 __all__ = ["DEMSettings", "DEMError", "DEMSettingsError", "System", "time_step_limit",
-           "resolve_dt", "materials_from_scene"]
+           "resolve_dt", "materials_from_scene", "overlap_limits", "guard_text"]
 
 
 class DEMSettingsError(SceneError):
@@ -50,8 +50,15 @@ class DEMSettings:
         this many steps [-].
     skin: Verlet skin [m]; None: 0.2 d.
     max_neighbors: slots per grain in the neighbour list.
-    max_overlap: largest allowed overlap / (R_i + R_j) (wall: / 2R) [-]; above it the
-        run stops with a :class:`DEMError`.
+    max_overlap: the overlap guard: largest allowed overlap / (R_i + R_j) (wall: / 2R)
+        [-]; above it the run stops with a :class:`DEMError`. None (default): derived
+        from the physics per species pair and wall (:func:`overlap_limits`: the static
+        Hertz overlap under three times the mean bottom contact force of the column, or
+        the impact overlap of a grain falling from the top, whichever is larger, capped
+        at 0.5) so that every scene of the paper runs (its settled 10,000-grain packing
+        has pair overlaps up to 24-27 % of d at the bottom) and a blow-up still stops;
+        the record's meta ``overlap_guard`` says what was used. A number: that one
+        limit for every contact (the guard before: 0.2; the shipped data: 0.3).
     v_moving: a grain faster than this counts as moving (for the grain that
         completed an arch) [m/s].
     threads: numba threads (None: leave numba's setting); results do not depend on it.
@@ -72,7 +79,7 @@ class DEMSettings:
     collision_steps: float = 20.0
     skin: float | None = None
     max_neighbors: int = 32
-    max_overlap: float = 0.2
+    max_overlap: float | None = None
     v_moving: float = 0.01
     threads: int | None = 1
 
@@ -89,7 +96,8 @@ class DEMSettings:
         if not isinstance(self.max_neighbors, int) or not 4 <= self.max_neighbors <= 1000:
             raise DEMSettingsError(f"dem.max_neighbors = {self.max_neighbors!r}: must be an "
                                    "integer in [4, 1000]")
-        check_value(f"{f}.max_overlap", self.max_overlap, 0, 1, lo_open=True)
+        if self.max_overlap is not None:
+            check_value(f"{f}.max_overlap", self.max_overlap, 0, 1, lo_open=True)
         check_value(f"{f}.v_moving", self.v_moving, 0, 1e3, lo_open=True, unit="m/s")
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
             raise DEMSettingsError(f"dem.threads = {self.threads!r}: must be a positive integer")
@@ -98,13 +106,97 @@ class DEMSettings:
         return dataclasses.asdict(self)
 
 
-def materials_from_scene(scene: Scene) -> K.Materials:
+# -- the overlap guard --------------------------------------------------------------------
+GUARD_CHAIN = 3.0     # the largest static contact force / the mean one at the bottom [-]
+GUARD_CAP = 0.5       # no limit above half the contact diameter (a grain half through)
+GUARD_RULE = ("per species pair and species-wall: the larger of (a) the static Hertz "
+              "overlap under 3 x the mean bottom contact force of a hydrostatic column of "
+              "the cell's height (phi rho g H d gap; / (2 cos 30 deg) per grain pair of a "
+              "hexagonal packing, whole on a wall) and (b) the undamped Hertz overlap of a "
+              "head-on impact at twice the free-fall speed from the top (2 sqrt(v0^2 + "
+              "2 g H), v0 the insertion speed: a falling grain meets one rebounding from "
+              "the bottom), capped at 0.5 of the contact diameter (R_i + R_j, "
+              "wall: 2R); above it the run stops: a blow-up, not the physics of the scene")
+
+
+def overlap_limits(scene: Scene, height: float | None = None, speed: float = 0.0) -> dict:
+    """The default overlap guard of a scene (``DEMSettings.max_overlap = None``).
+
+    For each species pair and each species with a wall the limit / contact diameter
+    [-] is the larger of
+      * the static Hertz overlap delta = (3 F / (4 Y* sqrt(R*)))^(2/3) under
+        ``GUARD_CHAIN`` (3) times the mean contact force at the bottom of a
+        hydrostatic column of height H (no Janssen screening: an upper bound):
+        F_col = phi rho g H d gap per grain of the bottom row, carried by two
+        contacts at 30 deg from the vertical in a hexagonal packing (F_col /
+        (2 cos 30 deg) each) or by one on the bottom;
+      * the undamped Hertz head-on impact overlap
+        delta = (15 m* v^2 / (16 Y* sqrt(R*)))^(2/5) at v = 2 sqrt(speed^2 + 2 g H),
+        a grain falling from the top meeting one that rebounds from the bottom (a
+        pour's first batch: the hard pair at 5.4 m/s, 4.4 % of d);
+    capped at ``GUARD_CAP`` (0.5): a grain half through its partner is a blow-up
+    whatever the load. H = max(silo height, ``height``) [m] (the top of the fill or
+    insertion region), ``speed`` [m/s] the largest speed a grain starts with.
+    For the paper's materials and 80 cm cell: 0.5 (the cap) hyd-hyd, hyd-hf and
+    hyd-wall (the settled 10,000-grain packing has up to 0.24-0.27), 0.064 hf-hf and
+    0.074 hf-wall.
+
+    Returns {"pair": (S, S) array, "wall": (S,) array, "rule": text, "height": H,
+    "speed": v, "names": species names}."""
+    sp = scene.species
+    s = len(sp)
+    H = max(scene.silo.height, height or 0.0)
+    g = scene.silo.gravity
+    v = 2.0 * math.sqrt(speed * speed + 2.0 * g * H)
+    rho = max(A.density for A in sp)
+    dmax = max(A.diameter for A in sp)
+    f_col = scene.packing_fraction * rho * g * H * dmax * scene.silo.gap
+    f_pair = GUARD_CHAIN * f_col / (2.0 * math.cos(math.pi / 6.0))
+    f_wall = GUARD_CHAIN * f_col
+
+    def limit(ys, rs, ms, f, diameter):
+        static = (3.0 * f / (4.0 * ys * math.sqrt(rs))) ** (2.0 / 3.0)
+        impact = (15.0 * ms * v * v / (16.0 * ys * math.sqrt(rs))) ** 0.4
+        return min(GUARD_CAP, max(static, impact) / diameter)
+
+    W = max(sp, key=lambda A: A.youngs_modulus)
+    pair = np.zeros((s, s))
+    wall = np.zeros(s)
+    for a, A in enumerate(sp):
+        for b, B in enumerate(sp):
+            ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
+                                  B.poisson_ratio)
+            rs = A.radius * B.radius / (A.radius + B.radius)
+            ms = A.mass * B.mass / (A.mass + B.mass)
+            pair[a, b] = limit(ys, rs, ms, f_pair, A.radius + B.radius)
+        ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, W.youngs_modulus,
+                              W.poisson_ratio)
+        wall[a] = limit(ys, A.radius, A.mass, f_wall, A.diameter)
+    return {"pair": pair, "wall": wall, "rule": GUARD_RULE, "height": H, "speed": v,
+            "names": [A.name for A in sp]}
+
+
+def guard_text(limits: dict) -> dict:
+    """The guard of :func:`overlap_limits` for a record's meta: the rule, H [m], the
+    impact speed [m/s] and the limit / contact diameter by pair ("hyd-hf") and wall."""
+    n = limits["names"]
+    out = {"rule": limits["rule"], "height": float(limits["height"]),
+           "impact_speed": float(limits["speed"])}
+    out["limits"] = {f"{n[a]}-{n[b]}": float(limits["pair"][a, b])
+                     for a in range(len(n)) for b in range(a, len(n))}
+    out["limits"].update({f"{n[a]}-wall": float(limits["wall"][a]) for a in range(len(n))})
+    return out
+
+
+def materials_from_scene(scene: Scene, limits: dict | None = None) -> K.Materials:
     """Pair and wall constants by species code (0 soft, 1 hard).
 
     A wall has the Young's modulus and Poisson ratio of the stiffest species (the
     container is far stiffer than a hydrogel; the LIGGGHTS deck does the same), and
     R = m = inf; its friction is ``walls[name].friction`` for the plates and side
-    walls and ``bottom_friction`` for the bottom and the orifice edges."""
+    walls and ``bottom_friction`` for the bottom and the orifice edges. ``limits``: the
+    overlap guard ({"pair": (S, S), "wall": (S,)} / contact diameter, as
+    :func:`overlap_limits` returns it; None: overlap_limits(scene))."""
     sp = scene.species
     s = len(sp)
     py = np.zeros((s, s))
@@ -149,7 +241,11 @@ def materials_from_scene(scene: Scene) -> K.Materials:
     tab[:, :, 4] = pm
     tab[:, :, 5] = pa
     tab[:, :, 6] = pa.T
-    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb, tab, *wk)
+    if limits is None:
+        limits = overlap_limits(scene)
+    tab[:, :, 7] = limits["pair"]
+    return K.Materials(py, pg, pb, pm, wy, wg, wb, wm, wmb, tab, *wk,
+                       np.array(limits["wall"], np.float64))
 
 
 def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
@@ -209,12 +305,19 @@ class System:
     y_exit: grains whose centre falls below it leave [m] (default -d).
     top: upper end of the cell grid [m] (default: silo height); grains above share
         the top row of cells (still correct, only slower).
+    alive: (N,) mask of the grains in the cell (default all); the others wait outside
+        (the pour inserts them later: set P.alive and call :meth:`refresh`).
+    insert_speed: the largest speed a grain is given from outside [m/s] (the pour's);
+        with the top it sets the impact bound of the default overlap guard.
+    The overlap guard in use: ``self.guard`` ({"pair", "wall"} / contact diameter;
+    :func:`overlap_limits` unless settings.max_overlap is a number).
     """
 
     def __init__(self, scene: Scene, pos, species, vel=None, omega=None, *,
                  settings: DEMSettings = DEMSettings(), closed: bool = True,
                  gravity: float | None = None, y_exit: float | None = None,
-                 top: float | None = None, bar_length: float = 0.04):
+                 top: float | None = None, bar_length: float = 0.04, alive=None,
+                 insert_speed: float = 0.0):
         self.scene = scene
         self.settings = settings
         pos = np.array(pos, dtype=np.float64, ndmin=2)
@@ -232,6 +335,13 @@ class System:
         rad = np.array([sp[c].radius for c in spc])
         mass = np.array([sp[c].mass for c in spc])
         self.dt = resolve_dt(scene, settings, np.unique(spc))
+        S = len(scene.species)
+        if settings.max_overlap is None:
+            self.guard = overlap_limits(scene, top, insert_speed)
+        else:
+            self.guard = {"pair": np.full((S, S), float(settings.max_overlap)),
+                          "wall": np.full(S, float(settings.max_overlap))}
+        guard_max = float(max(self.guard["pair"].max(), self.guard["wall"].max()))
         d = float(np.mean([s.diameter for s in sp]))
         self.d = d
         skin = settings.skin if settings.skin is not None else 0.2 * d
@@ -250,14 +360,15 @@ class System:
             xr=xc + 0.5 * silo.orifice, gravity=float(g), dt=self.dt, skin=float(skin),
             cell=float(cell), nx=nx, ny=ny, y0=y0, closed=int(bool(closed)),
             y_exit=float(-d if y_exit is None else y_exit),
-            max_overlap=settings.max_overlap, flush_rate=0.0, flush_speed=0.0, flush_radius=0.0,
+            max_overlap=guard_max, flush_rate=0.0, flush_speed=0.0, flush_radius=0.0,
             bar_half=0.5 * bar_length, v_moving=settings.v_moving, near_radius=5.0 * d,
             hard_code=1, drag=0.0)
         m = settings.max_neighbors
         self.P = K.Particles(
             pos=pos.copy(), vel=vel.copy(), omg=omg.copy(), frc=np.zeros((n, 3)),
             trq=np.zeros((n, 3)), rad=rad, mass=mass, inertia=0.4 * mass * rad ** 2, spc=spc,
-            alive=np.ones(n, np.int64), moved=np.zeros(n), fbot=np.zeros(n), fbar=np.zeros(n),
+            alive=(np.ones(n, np.int64) if alive is None
+                   else np.asarray(alive, bool).astype(np.int64).reshape(n)), moved=np.zeros(n), fbot=np.zeros(n), fbar=np.zeros(n),
             err=np.zeros(n, np.int64), partner=np.full(n, -1, np.int64),
             whist=np.zeros((n, K.N_WALLS, 3)), wmask=np.zeros(n, np.int64))
         cap = (n * m) // 2 + 1   # pairs: at most N M / 2
@@ -270,7 +381,7 @@ class System:
             off_old=np.zeros(n + 1, np.int64), pj_old=np.zeros(cap, np.int64),
             hist_old=np.zeros((cap, 3)), xref=np.zeros((n, 3)),
             head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64))
-        self.M = materials_from_scene(scene)
+        self.M = materials_from_scene(scene, self.guard)
         self._t_mark = 0.0     # the clock: time at the last mark [s] ...
         self._k_mark = 0       # ... and steps since it (t = t_mark + k dt)
         self.E = K.Exits(np.zeros(n), np.zeros(n, np.int64), np.zeros(n, np.int64),
@@ -424,6 +535,11 @@ class System:
         else:
             other = ""
         sp = self.scene.species[int(P.spc[i])].name
+        if status == K.OVERLAP:
+            c = int(P.spc[i])
+            lim = (self.guard["pair"][c, int(P.spc[partner])] if partner >= 0
+                   else self.guard["wall"][c])
+            what += f" ({lim:.3g} of it, dem.max_overlap)"
         msg = (f"grain {i} ({sp}) at t = {self.t:.6g} s: {what}"
                + (f" (with {other})" if other else "")
                + f"; position {np.round(P.pos[i], 6).tolist()} m, velocity "

@@ -30,7 +30,7 @@ out = Path(sys.argv[2] if len(sys.argv) > 2 else "dem_reference/data/ref3000")
 scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10)
 settings = DEMSettings(max_overlap=0.3)
 t = time.perf_counter()
-pk = fill(scene, 1, settings)
+pk = fill(scene, 1, settings, method="lattice")   # the fill ref3000 was made with
 print("fill", time.perf_counter() - t, pk.settled, flush=True)
 ckpt = out.with_name(out.name + ".checkpoint.npz")
 rec = discharge(scene, 1, duration, packing=pk, settings=settings, progress=True,

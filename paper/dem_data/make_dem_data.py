@@ -117,7 +117,7 @@ def do_discharge(name, x, mu, D, dur, seed, out_dir=HERE):
     from dem_reference.system import System
     sc = scene(x, mu, D)
     t0 = time.perf_counter()
-    pk = fill(sc, seed, settings())
+    pk = fill(sc, seed, settings(), method="lattice")   # the fill these data were made with
     t_fill = time.perf_counter() - t0
     s = System(sc, pk.pos, pk.species, vel=pk.vel, settings=settings(), closed=True, top=0.8)
     ov, oy = s.max_overlap()
@@ -136,7 +136,7 @@ def column(x, mu, n, seed=SEED):
     height = max(0.8, 1.2 * n / (WIDTH / 0.006) * 0.0055)
     sc = scene(x, mu, 0.012, grains=n, height=round(height, 2))
     t0 = time.perf_counter()
-    pk = fill(sc, seed, settings())
+    pk = fill(sc, seed, settings(), method="lattice")   # the fill these data were made with
     s = System(sc, pk.pos, pk.species, vel=pk.vel, settings=settings(), closed=True,
                top=sc.silo.height)
     ov, oy = s.max_overlap()
