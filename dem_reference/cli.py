@@ -328,6 +328,41 @@ def _interrupted(plan) -> int:
     return 130
 
 
+LONG_RUN = 120.0   # a run expected to take longer than this [s] says so first
+
+
+def wall_text(seconds: float) -> str:
+    """A wall time for people: 45 s, 12 min, 3.4 h."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _say_cost(plan) -> None:
+    """Before a run expected to take more than LONG_RUN: grains, steps and the wall time
+    expected from a short timed start (silo.estimate_cost), on stderr."""
+    from .silo import estimate_cost
+    sc = plan["scene"]
+    if plan["packing"] is None and sc.grains < 1000 and plan["duration"] <= 10:
+        return      # a small scene: seconds to a few minutes, not worth the timed start
+    est = estimate_cost(sc, plan["duration"], plan["settings"], plan["protocol"],
+                        fill_method=None if plan["packing"] is not None else plan["fill_method"])
+    plan["estimate"] = est
+    if est["wall"] < LONG_RUN:
+        return
+    fill = (f"fill {est['fill_steps']:,} steps ({est['fill_note']}) ~"
+            f"{wall_text(est['fill_wall'])}, " if est["fill_steps"] else "")
+    print(f"clog dem run: {est['grains']:,} grains, dt = {est['dt']:.3g} s: {fill}"
+          f"discharge {plan['duration']:g} s = {est['discharge_steps']:,} steps ~"
+          f"{wall_text(est['discharge_wall'])}; expected wall time ~{wall_text(est['wall'])} "
+          f"on {est['threads']} thread(s) (from a timed start: {est['rate']:.2g} "
+          "grain-steps/s for a packed silo; the discharge costs less as the silo "
+          "empties; Ctrl-C in the discharge stops it with a checkpoint)", file=sys.stderr,
+          flush=True)
+
+
 def cmd_dem_run(args) -> int:
     """Fill + discharge, staged in a hidden directory beside --out (packing, checkpoint,
     snapshots) so that a stopped or killed run continues with --resume; the record
@@ -340,6 +375,8 @@ def cmd_dem_run(args) -> int:
     plan = _resume_plan(args) if args.resume else _fresh_plan(args)
     progress = not args.no_progress
     t0 = time.perf_counter()
+    if not args.resume:
+        _say_cost(plan)
     try:
         if not args.resume:
             _prepare_stage(plan, args, progress)

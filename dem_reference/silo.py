@@ -40,7 +40,7 @@ from .system import DEMSettings, DEMSettingsError, System, guard_text
 __all__ = ["Protocol", "Pour", "Packing", "fill", "FILL_METHODS", "discharge", "simulate", "fill_height",
            "Discharge", "DischargeState", "DischargeInterrupted", "ClogRow", "Probe",
            "clogs_frame", "lowered_bottom_force", "insertion_positions", "time_text",
-           "PACKING_FORMAT",
+           "PACKING_FORMAT", "estimate_cost",
            "CHECKPOINT_FORMAT"]
 
 ENGINE = "dem_reference"
@@ -302,6 +302,55 @@ def fill(scene: Scene, seed: int = 0, settings: DEMSettings = DEMSettings(),
         bar.close()
     return Packing(s.P.pos.copy(), s.P.vel.copy(), s.P.omg.copy(), codes.copy(), seed,
                    scene.to_dict(), s.t, settled)
+
+
+PACKED_SLOWDOWN = 1.5   # a packed silo's cost per grain-step / a loose lattice's [-]
+
+
+def estimate_cost(scene: Scene, duration: float, settings: DEMSettings = DEMSettings(),
+                  protocol: Protocol = Protocol(), *, fill_method: str | None = "pour",
+                  pour: Pour = Pour(), steps: int = 20) -> dict:
+    """What a DEM run will cost, from a short timed start: the scene's grains on the
+    loose lattice of :func:`insertion_positions` advanced ``steps`` steps (after one
+    untimed step that compiles the kernels), scaled by ``PACKED_SLOWDOWN`` (a packed
+    silo has ~2x the contacts). fill_method None: no fill (a given packing).
+
+    Returns {"grains", "dt" [s], "fill_steps", "discharge_steps", "rate" (grain-steps/s
+    of a packed silo, estimated), "fill_wall", "discharge_wall", "wall" [s], "threads",
+    "fill_note"}. The fill's steps count the pour (its batches) or the lattice's fall,
+    the fall and a typical 1 s of settling (at most protocol.settle_time_max); the
+    discharge's all N grains for ``duration`` (an upper bound: the silo empties)."""
+    seed = 0
+    pos, vel, codes = insertion_positions(scene, seed)
+    top = max(scene.silo.height, pos[:, 1].max() + scene.diameter)
+    s = System(scene, pos, codes, settings=settings, closed=True, top=top)
+    s.set_config(gravity=0.0)
+    s.step(1)
+    t0 = time.perf_counter()
+    s.step(steps)
+    rate = scene.grains * steps / max(time.perf_counter() - t0, 1e-9) / PACKED_SLOWDOWN
+    g = scene.silo.gravity
+    settle = min(1.0, protocol.settle_time_max)
+    if fill_method == "pour":
+        batches = math.ceil(scene.grains / (pour.rate * scene.silo.width * pour.interval))
+        t_fill = (batches * pour.interval + math.sqrt(2 * (pour.height + pour.depth) / g)
+                  + settle)
+        note = (f"pour: {batches} batches of {pour.interval:g} s, the fall and about "
+                f"{settle:g} s of settling (at most {protocol.settle_time_max:g} s)")
+    elif fill_method == "lattice":
+        t_fill = (pos[:, 1].max() - scene.initial_fill_height) * protocol.fill_drag / g + settle
+        note = (f"lattice drop: the fall at {g / protocol.fill_drag:.2g} m/s and about "
+                f"{settle:g} s of settling")
+    else:
+        t_fill, note = 0.0, "a given packing: no fill"
+    fill_steps = int(round(t_fill / s.dt))
+    dis_steps = int(round(duration / s.dt))
+    fill_wall = scene.grains * fill_steps / rate
+    dis_wall = scene.grains * dis_steps / rate
+    return {"grains": scene.grains, "dt": s.dt, "fill_steps": fill_steps,
+            "discharge_steps": dis_steps, "rate": rate, "fill_wall": fill_wall,
+            "discharge_wall": dis_wall, "wall": fill_wall + dis_wall,
+            "threads": settings.threads, "fill_note": note}
 
 
 def _species_codes(scene: Scene, seed: int, rng) -> np.ndarray:
