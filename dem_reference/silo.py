@@ -273,10 +273,13 @@ def fill(scene: Scene, seed: int = 0, settings: DEMSettings = DEMSettings(),
     records made before the pour (paper/dem_data, dem_reference/data/ref3000): all grains
     at once on a loose lattice (:func:`insertion_positions`, about 1.5 times the bed's
     height) falling under the linear drag protocol.fill_drag (terminal speed
-    g / 40 = 0.25 m/s). It costs about as much as the pour and
-    settles a looser bed: on the 600-grain 10 cm scene 2.1-2.4 % taller than LIGGGHTS'
-    pour and, at 10 % hard, a bottom force of 0.944 +- 0.019 of the weight against
-    LIGGGHTS' 0.999 +- 0.010 (issue 14; the pour's figures in README.md)."""
+    g / 40 = 0.25 m/s). It costs a little less than the pour (600 grains, 10 cm, 1
+    thread: 0.65 s pure / 4.7 s at 10 % hard against 0.85 / 5.9 s) and settles a looser
+    bed: 5 seeds each, bed 0.1826 +- 0.0009 m pure and 0.1843 +- 0.0012 m at 10 % hard
+    (the pour: 0.1780 +- 0.0008 and 0.1801 +- 0.0019; LIGGGHTS' pours 0.1780 and
+    0.1800), F_bottom / W at 10 % hard 0.956 +- 0.014 (pour 1.012 +- 0.014, LIGGGHTS
+    0.999 +- 0.010), 5.14 +- 0.11 grain contacts per grain (pour 5.28 +- 0.17)
+    (dem_reference/data/pour_vs_liggghts.py; issue 14)."""
     seed = _check_seed(seed)
     if method not in FILL_METHODS:
         raise SceneError(f"fill method {method!r}: must be one of {', '.join(FILL_METHODS)}")
