@@ -16,6 +16,7 @@ value comes from a small function of the tables, tested on its own in
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -334,12 +335,17 @@ def model_claims(t: dict, tab: Table, params=None) -> None:
     """Rows of the experiment-side statements from the reduced model's tables ``t``."""
     from clogmodel import default_params
     params = params or default_params()
+    for part in (_model_arches, _model_avalanches, _model_flow, _model_pressure_passing):
+        part(t, tab, params)
+
+
+def _model_arches(t: dict, tab: Table, params) -> None:
+    """Reduced-model claims: arch sizes and composition (Fig. 10, 11)."""
     c = t["clogs"]
     sig = c[c["significant"] & (c["arch_size"] > 0)]
     D3 = (0.011, 0.012, 0.013)
     mix = sig[sig["D"].isin(D3) & sig["x_hf"].isin([0.05, 0.10])]
     where_all = "11-13 mm, 5 and 10 %, clogs >= 1 s"
-
     # Fig. 10: arch sizes
     tab.add("arch_four", "four-grain arches", "> 80 % of all blocking structures", (80, 100),
             "%", *[v * 100 for v in arch_share(mix, [4])], where_all,
@@ -391,6 +397,11 @@ def model_claims(t: dict, tab: Table, params=None) -> None:
             Prov("input", "by construction: the shell's sites are hard at the local x_hf "
                  "(kernel _draw_arch)"), "Fig. 11b")
 
+
+def _model_avalanches(t: dict, tab: Table, params) -> None:
+    """Reduced-model claims: avalanches and clog durations (Fig. 4a, 8; the paper's 5 % mixture)."""
+    c = t["clogs"]
+    D3 = (0.011, 0.012, 0.013)
     # Fig. 4a / Appendix: avalanches (the paper's 5 % mixture)
     av = t["avalanches"]
     for D, paper, band in ((0.012, "~ 1000 grains (about 100 g)", (500, 2000)),
@@ -438,6 +449,9 @@ def model_claims(t: dict, tab: Table, params=None) -> None:
             Prov("prediction", "nothing set for it: the release law weighs arch and shell "
                  "hard grains alike (hard_factor^(arch+shell))"), "Fig. 8a")
 
+
+def _model_flow(t: dict, tab: Table, params) -> None:
+    """Reduced-model claims: flow rates (Fig. 5, 6)."""
     # Fig. 5: flow rates
     f = t["flow_h"]
 
@@ -512,6 +526,10 @@ def model_claims(t: dict, tab: Table, params=None) -> None:
                 _tuned("crowding_threshold = 3, crowding_min_height = 0.375 m are this "
                        "statement", "flow.crowding_threshold", "flow.crowding_min_height"),
                 "Fig. 6")
+
+
+def _model_pressure_passing(t: dict, tab: Table, params) -> None:
+    """Reduced-model claims: the 40 cm pressure and passing times."""
     # the 40 cm pressure: only a fitted law is evidence (the built-in one is an input)
     fitted = "pressure.screening_length_soft" in tab.pset.fitted
     if fitted:
@@ -570,11 +588,25 @@ def _rel_slope(fh):
     return float(p[0] / m * 0.1), float(math.sqrt(cov[0, 0]) / m * 0.1)
 
 
+class DemContext(NamedTuple):
+    """What every part of :func:`dem_claims` shares: the height band of the flow
+    rates, the source and no-data labels, the DEM summary and columns, the paper's
+    scene, its gap [m], rho0 phi g [Pa/m] and the DEM rows' provenance."""
+    hb: str
+    src: str
+    nod: str
+    s: pd.DataFrame
+    col: pd.DataFrame
+    scene: Scene
+    gap: float
+    rho_g: float
+    P: object
+
+
 def dem_claims(t: dict, tab: Table) -> None:
     """The paper's DEM-side statements (and the experimental ones the DEM can test)
     beside our DEM records (reduced scenes)."""
     from .data import FLOW_BAND
-    from .figures_dem import column_means, flow_by_orifice, in_band, pick
     hb = f"h {FLOW_BAND[0] * 100:g}-{FLOW_BAND[1] * 100:g} cm"
     src = "DEM (reduced scenes)"
     nod = "needs DEM records"
@@ -585,6 +617,16 @@ def dem_claims(t: dict, tab: Table) -> None:
     rho_g = scene.areal_density / gap * scene.silo.gravity      # [Pa/m]
     P = DEM_PROV
 
+    ctx = DemContext(hb, src, nod, s, col, scene, gap, rho_g, P)
+    for part in (_dem_overlaps, _dem_passing_times, _dem_flow, _dem_stops,
+                 _dem_release_delays, _dem_bottom_force, _dem_arches):
+        part(t, tab, ctx)
+
+
+def _dem_overlaps(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: overlaps: largest, where they sit, the bottom indentation, the 40 cm pressure."""
+    from .figures_dem import column_means
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # overlaps
     if len(col):
         c = col.sort_values(["grains", "x_hf"]).iloc[-1]
@@ -662,6 +704,12 @@ def dem_claims(t: dict, tab: Table) -> None:
             f"between the columns around 40 cm (hydrostatic would be {rho_g * 0.4 / 1e3:.2f} kPa)"
             if len(pc) else "-", P, "Sec. 4.1", src if len(pc) else nod)
 
+
+def _dem_passing_times(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: passing times and exit speeds."""
+    from .data import FLOW_BAND  # noqa: F401
+    from .figures_dem import in_band, pick
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # passing times
     p = t.get("dem_passing", pd.DataFrame())
     runs = pick(t, D=0.012)
@@ -720,6 +768,11 @@ def dem_claims(t: dict, tab: Table) -> None:
                 "m/s", math.nan, math.nan, "-", P, "Fig. 17",
                 "needs DEM records with exit velocities (v_exit)")
 
+
+def _dem_flow(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: flow rate against height and orifice, h(m)."""
+    from .figures_dem import flow_by_orifice, pick
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # flow rate against height
     fh = t.get("dem_flow_h", pd.DataFrame())
     pure_all = pick(t, D=0.012, x=0.0)
@@ -789,6 +842,11 @@ def dem_claims(t: dict, tab: Table) -> None:
             "slightly deviates (compression)", (0.0, 10.0), "% of the height range",
             v * 100, e * 100, where, P, "Fig. 13", src if np.isfinite(v) else nod)
 
+
+def _dem_stops(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: m(t), stops at 11 mm and the regimes across 11-14 mm."""
+    from .figures_dem import pick
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # m(t) and stops at 11 mm, mu 0.2
     m11 = pick(t, D=0.011, mu=0.2)
     m11 = m11[m11["grains"] == m11["grains"].min()] if len(m11) else m11
@@ -836,6 +894,10 @@ def dem_claims(t: dict, tab: Table) -> None:
                 "14 mm waits for the campaign (issue 14)", P, "Sec. 5.1",
                 src if np.isfinite(r) else nod)
 
+
+def _dem_release_delays(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: Fig. 7: how long the material keeps moving after a stop (snapshots)."""
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # Fig. 7: the material above keeps moving after a stop (from snapshots)
     st = t.get("dem_spacetime", pd.DataFrame())
     dc = t.get("dem_clogs", pd.DataFrame())
@@ -853,6 +915,12 @@ def dem_claims(t: dict, tab: Table) -> None:
             "needs DEM runs with snapshots (clog dem run --snapshot-every 0.05; the campaign "
             "of issue 14)", P, "Fig. 7", src if delays else "needs DEM snapshots")
 
+
+def _dem_bottom_force(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: bottom force of settled columns and the mu effect during discharge."""
+    from .figures_dem import column_means, pick
+    cm = column_means(ctx.col) if len(ctx.col) else column_means(pd.DataFrame())
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # bottom force of settled columns
     if len(col):
         for x, mu, key, claim, paper, band in (
@@ -891,6 +959,10 @@ def dem_claims(t: dict, tab: Table) -> None:
             f"{sc[0.3][2]} + {sc[0.05][2]} runs, 0.5 s blocks", P, "Fig. 16",
             src if np.isfinite(r) else nod)
 
+
+def _dem_arches(t: dict, tab: Table, ctx: DemContext) -> None:
+    """DEM claims: arches of the DEM clogs (Fig. 10, 11, 18)."""
+    hb, src, nod, s, col, scene, gap, rho_g, P = ctx
     # arches of the DEM clogs
     c = t.get("dem_clogs", pd.DataFrame())
     c = c[c["significant"] & (c["arch_size"] > 0)] if len(c) else c
