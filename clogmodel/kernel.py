@@ -256,7 +256,14 @@ def discharge(k, tables, state, out):
 @njit(inline="always")
 def _loop(k, tables, state, out, use_reservoir, sampled):
     """The discharge loop of :func:`discharge`; use_reservoir and sampled are
-    constants at each call site, so each copy keeps only its own branches."""
+    constants at each call site, so each copy keeps only its own branches.
+
+    Why it is one long function: it loads the run's state (the RNG words, counters,
+    time and its Kahan compensation, ~25 scalars) into locals once, so that LLVM keeps
+    them in registers for the whole loop, and stores them back once. Split into
+    per-event functions, every event would pass that state through memory or through
+    two dozen arguments; the rare event (a clog) is already apart in :func:`_clog`, and
+    the draws in :func:`_draw_bulk`, :func:`_draw_arch` and :func:`_release_time`."""
     rng, ints, floats = state.rng, state.ints, state.floats
     res_id, res_sp = state.res_id, state.res_sp
     N = k.n_grains
