@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -151,6 +152,258 @@ def _mle(nll, x0):
     return x, cov, float(best.fun)
 
 
+def _blocking_events(records: list[Record], res: FitResult) -> list:
+    """The per-passage event tables of the records that have them; notes on the
+    records skipped and the clogs left out."""
+    ev, skipped = [], 0
+    for r in records:
+        try:
+            ev.append(passage_events(r))
+        except DataError:
+            skipped += 1
+    if skipped:
+        res.add_note(f"{skipped} record(s) without passage species skipped (mass curves).")
+    unknown = sum(e.attrs.get("unknown_completing", 0) for e in ev)
+    if unknown:
+        res.add_note(f"{unknown} clog(s) without a completing grain (no arch found) left out "
+                     "of the blocking trials.")
+    return ev
+
+
+def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
+    """The events aggregated to blocks k of trials m per (hard, pressure P [Pa],
+    orifice D [m]), with the totals and which parts of the law the data can fit."""
+    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice"], sort=False)
+    agg = g["blocked"].agg(["sum", "count"]).reset_index()
+    hard = agg["hard"].to_numpy() == 1
+    P = agg["Pr"].to_numpy(float)
+    D = agg["orifice"].to_numpy(float)
+    k = agg["sum"].to_numpy(float)
+    m = agg["count"].to_numpy(float)
+    n_s, n_h = int(m[~hard].sum()), int(m[hard].sum())
+    k_s, k_h = int(k[~hard].sum()), int(k[hard].sum())
+    several_D = np.unique(D).size > 1
+    dD = (D - bp.reference_orifice) * 1e3  # [mm]
+    fD = np.exp(-(D - bp.reference_orifice) / bp.orifice_length)
+    use_s, use_h = k_s > 0, k_h > 0
+    use_D = several_D and (use_s or use_h)
+    P_span = float(np.ptp(P[~hard])) if n_s else 0.0
+    use_P = use_s and P_span > 10.0 and k_s >= 10 and bp_pressure_ok(P, bp)
+    return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
+                           k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
+                           use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
+                           use_P=use_P)
+
+
+def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
+    """The blocking law's parameter names, probabilities p(theta) per aggregate row,
+    negative log-likelihood and start point (with or without the pressure law)."""
+    hard, P, k, m, dD, fD = c.hard, c.P, c.k, c.m, c.dD, c.fD
+    use_s, use_h, use_D = c.use_s, c.use_h, c.use_D
+    names = []
+    if use_s:
+        names.append("log_p_hyd")
+        if with_P:
+            names += ["log_pc", "log_n"]
+    if use_h:
+        names.append("log_p_hf")
+    if use_D:
+        names.append("inv_lD_per_mm")
+    rows = (~hard & use_s) | (hard & use_h)
+
+    def probs(th):
+        kw = dict(zip(names, th))
+        off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
+        p = np.zeros(P.size)
+        if use_s:
+            ps = np.exp(kw["log_p_hyd"] + off)
+            if with_P:
+                with np.errstate(over="ignore"):
+                    ps = ps / (1 + (P / math.exp(kw["log_pc"])) ** math.exp(kw["log_n"]))
+            p = np.where(~hard, ps, p)
+        if use_h:
+            p = np.where(hard, np.exp(kw["log_p_hf"] + off), p)
+        return p
+
+    def nll(th):
+        if not np.all(np.isfinite(th)) or np.any(np.abs(th) > 50):
+            return 1e300
+        p = probs(th)
+        return -_binom_ll(k[rows], m[rows], p[rows])
+
+    x0 = []
+    for nm in names:
+        if nm == "log_p_hyd":
+            x0.append(math.log(c.k_s / c.n_s / np.average(fD[~hard], weights=m[~hard])))
+        elif nm == "log_pc":
+            x0.append(math.log(bp.pressure_scale))
+        elif nm == "log_n":
+            x0.append(math.log(bp.pressure_exponent))
+        elif nm == "log_p_hf":
+            x0.append(math.log(c.k_h / c.n_h / np.average(fD[hard], weights=m[hard])))
+        else:
+            x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
+    return names, probs, nll, np.array(x0)
+
+
+def _blocking_mle(c: SimpleNamespace, bp) -> dict:
+    """{with_P: (names, theta, cov, nll at the optimum, probs)}: the constant soft p
+    fit, and the pressure-law fit where the data allow it."""
+    fits = {}
+    if c.use_s or c.use_h:
+        for with_P in ((False, True) if c.use_P else (False,)):
+            names, probs, nll, x0 = _blocking_model(c, bp, with_P)
+            if with_P:  # start the soft level from the constant fit, raised a little
+                x0[0] = fits[False][1][0] + 0.3
+            x, cov, f = _mle(nll, x0)
+            fits[with_P] = (names, x, cov, f, probs)
+    return fits
+
+
+def _blocking_choose(res: FitResult, fits: dict) -> bool:
+    """Keep the pressure law (True) only if a likelihood-ratio test against a
+    constant soft p rejects the constant at 5 %."""
+    if True not in fits:
+        return False
+    lr = 2 * (fits[False][3] - fits[True][3])
+    pval = float(stats.chi2.sf(max(lr, 0.0), 2))
+    res.data["lr_pressure"] = (lr, pval)
+    if pval < 0.05:
+        return True
+    res.add_note(f"no significant pressure dependence (LR test p = {pval:.2g}): "
+                 "constant soft p, pressure_dependence = false.")
+    return False
+
+
+def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace) -> dict:
+    """The estimates of the fitted parameters (p_hyd_ref, p_hf_ref [-], pressure_scale
+    [Pa], pressure_exponent [-], orifice_length [m], their ratio) with Wald intervals
+    on the log scale; stores the shown fit in ``res.data``."""
+    k_s, n_s, k_h, n_h = c.k_s, c.n_s, c.k_h, c.n_h
+    est: dict = {}
+    shown = True if (True in fits and fits[True][2] is not None) else chosen
+    names, x, cov, f, probs = fits[shown]
+    res.data.update(names=names, theta=x, cov=cov, probs=probs, agg=c.agg,
+                    pressure_law=chosen)
+    se = np.sqrt(np.diag(cov)) if cov is not None else np.full(x.size, math.nan)
+    if cov is None:
+        res.add_note("singular information matrix: standard errors not available.")
+    kw = dict(zip(names, x))
+    skw = dict(zip(names, se))
+    if "log_p_hyd" in kw:
+        a, sa = kw["log_p_hyd"], skw["log_p_hyd"]
+        est["p_hyd_ref"] = Estimate(math.exp(a), math.exp(a) * sa, _log_ci(a, sa, 1.0), k_s, "",
+                                    f"{k_s} blocks in {n_s} soft passages"
+                                    + ("; at zero pressure" if chosen else
+                                       "; pressure-independent"))
+    if "log_pc" in kw:
+        for nm, key, unit in (("log_pc", "pressure_scale", "Pa"),
+                              ("log_n", "pressure_exponent", "")):
+            v, s = kw[nm], skw[nm]
+            est[key] = Estimate(math.exp(v), math.exp(v) * s, _log_ci(v, s), k_s, unit,
+                                "Wald interval; under-covers with one run (about 0.8 "
+                                "measured for the exponent)" if key == "pressure_exponent"
+                                else "")
+    if "log_p_hf" in kw:
+        cc, sc = kw["log_p_hf"], skw["log_p_hf"]
+        est["p_hf_ref"] = Estimate(math.exp(cc), math.exp(cc) * sc, _log_ci(cc, sc, 1.0), k_h,
+                                   "", f"{k_h} blocks in {n_h} hard passages")
+    if "inv_lD_per_mm" in kw:
+        q, sq = kw["inv_lD_per_mm"], skw["inv_lD_per_mm"]
+        lo, hi = q - Z * sq, q + Z * sq
+        if q > 0:
+            est["orifice_length"] = Estimate(1e-3 / q, 1e-3 * sq / q ** 2,
+                                             (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
+                                             k_s + k_h, "m")
+        else:
+            est["orifice_length"] = Estimate(math.inf, math.nan, (1e-3 / hi if hi > 0
+                                             else math.inf, math.inf), k_s + k_h, "m",
+                                             "blocking does not fall with D here")
+    if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
+        i, j = names.index("log_p_hf"), names.index("log_p_hyd")
+        lr_ = x[i] - x[j]
+        slr = math.sqrt(max(cov[i, i] + cov[j, j] - 2 * cov[i, j], 0.0))
+        est["ratio"] = Estimate(math.exp(lr_), math.exp(lr_) * slr, _log_ci(lr_, slr),
+                                k_s + k_h, "", "p_hf_ref / p_hyd_ref"
+                                + (" (soft at zero pressure)" if chosen else ""))
+    return est
+
+
+def _blocking_bounds(est: dict, c: SimpleNamespace) -> None:
+    """Species without blocks: a 95 % upper bound on p [-]; without trials: not
+    identified (in place, for the species ``est`` lacks)."""
+    hard, m, fD = c.hard, c.m, c.fD
+    for key, n, kk, mask, what in (("p_hyd_ref", c.n_s, c.k_s, ~hard, "soft"),
+                                   ("p_hf_ref", c.n_h, c.k_h, hard, "hard")):
+        if key in est:
+            continue
+        if n == 0:
+            est[key] = _unidentified(0, "", f"no {what} passages (x_hf = "
+                                     f"{'1' if what == 'soft' else '0'}): not identifiable")
+            continue
+        ub1, ub2 = _zero_event_ub(n)
+        f = float(np.average(fD[mask], weights=m[mask]))
+        if ub1 / f < 1:
+            note = (f"no {what} blocking in {n} passages: p < {ub1 / f:.3g} (95 % upper "
+                    "bound" + (", averaged over the fill pressure)" if what == "soft" else ")"))
+        else:  # a bound above 1 says nothing about a probability
+            note = f"no {what} blocking in {n} passages: too few to bound p below 1 at 95 %"
+        est[key] = Estimate(0.0, math.nan, (0.0, min(ub2 / f, 1.0)), n, "", note,
+                            upper_bound=min(ub1 / f, 1.0))
+
+
+def _blocking_scope_notes(res: FitResult, c: SimpleNamespace, bp) -> None:
+    """Notes on what one orifice D [m] or one pressure leaves at the base values."""
+    if not c.several_D:
+        Ds = float(c.D[0])
+        if abs(Ds - bp.reference_orifice) > 1e-12:
+            res.add_note(f"one orifice (D = {Ds:g} m): p at the reference orifice "
+                         f"{bp.reference_orifice:g} m uses the base orifice_length "
+                         f"{bp.orifice_length:g} m.")
+        else:
+            res.add_note("one orifice: orifice_length not identifiable (kept).")
+    if c.use_s and not c.use_P:
+        res.add_note("soft passages at (nearly) one pressure or < 10 soft blocks: "
+                     "pressure law not fitted, constant soft p.")
+
+
+def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> None:
+    """The [blocking] parameters the estimates determine (probabilities capped at 1,
+    pressure_scale [Pa], pressure_exponent capped at 20, orifice_length [m])."""
+    for key in ("p_hyd_ref", "p_hf_ref"):
+        if est[key].identified:
+            res.params[("blocking", key)] = min(est[key].value, 1.0)
+    if chosen is not None and c.use_s:
+        res.params[("blocking", "pressure_dependence")] = bool(chosen)
+        if chosen:
+            res.params[("blocking", "pressure_scale")] = est["pressure_scale"].value
+            res.params[("blocking", "pressure_exponent")] = min(est["pressure_exponent"].value,
+                                                                20.0)
+    if "orifice_length" in est and math.isfinite(est["orifice_length"].value):
+        res.params[("blocking", "orifice_length")] = est["orifice_length"].value
+
+
+def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
+    """Model-free cross-check: log p linear in P [kPa] per species (statsmodels
+    binomial GLM, log link), in ``res.data["glm"]``; skipped on any failure."""
+    if not (c.use_s and c.use_h and c.P_span > 10.0):
+        return
+    hard, P, k, m = c.hard, c.P, c.k, c.m
+    try:
+        import statsmodels.api as sm
+        X = np.column_stack([(~hard).astype(float), hard.astype(float),
+                             np.where(~hard, P / 1e3, 0.0)])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            glm = sm.GLM(np.column_stack([k, m - k]), X,
+                         family=sm.families.Binomial(link=sm.families.links.Log())
+                         ).fit(start_params=[math.log(c.k_s / c.n_s),
+                                             math.log(c.k_h / c.n_h), 0.0])
+        res.data["glm"] = glm
+    except Exception:  # noqa: BLE001 - a cross-check only
+        pass
+
+
 def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult:
     """p_hyd(P) and p_hf by maximum likelihood on the per-passage events.
 
@@ -168,18 +421,7 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     log p on species and P as a model-free cross-check (``data["glm"]``)."""
     bp = _base(base).blocking
     res = FitResult("blocking")
-    ev, skipped = [], 0
-    for r in records:
-        try:
-            ev.append(passage_events(r))
-        except DataError:
-            skipped += 1
-    if skipped:
-        res.add_note(f"{skipped} record(s) without passage species skipped (mass curves).")
-    unknown = sum(e.attrs.get("unknown_completing", 0) for e in ev)
-    if unknown:
-        res.add_note(f"{unknown} clog(s) without a completing grain (no arch found) left out "
-                     "of the blocking trials.")
+    ev = _blocking_events(records, res)
     if not ev:
         res.add_note("no record with per-passage species: p_hyd and p_hf not identified.")
         for k in ("p_hyd_ref", "p_hf_ref"):
@@ -188,193 +430,19 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     e = pd.concat(ev, ignore_index=True)
     res.n = len(e)
     res.data["events"] = e
-    # aggregate: (hard, pressure, orifice) -> blocks k of trials m
-    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice"], sort=False)
-    agg = g["blocked"].agg(["sum", "count"]).reset_index()
-    hard = agg["hard"].to_numpy() == 1
-    P = agg["Pr"].to_numpy(float)
-    D = agg["orifice"].to_numpy(float)
-    k = agg["sum"].to_numpy(float)
-    m = agg["count"].to_numpy(float)
-    n_s, n_h = int(m[~hard].sum()), int(m[hard].sum())
-    k_s, k_h = int(k[~hard].sum()), int(k[hard].sum())
-    several_D = np.unique(D).size > 1
-    dD = (D - bp.reference_orifice) * 1e3  # [mm]
-    fD = np.exp(-(D - bp.reference_orifice) / bp.orifice_length)
-    use_s, use_h = k_s > 0, k_h > 0
-    use_D = several_D and (use_s or use_h)
-    P_span = float(np.ptp(P[~hard])) if n_s else 0.0
-    use_P = use_s and P_span > 10.0 and k_s >= 10 and bp_pressure_ok(P, bp)
-    est: dict = {}
-
-    def build(with_P):
-        names = []
-        if use_s:
-            names.append("log_p_hyd")
-            if with_P:
-                names += ["log_pc", "log_n"]
-        if use_h:
-            names.append("log_p_hf")
-        if use_D:
-            names.append("inv_lD_per_mm")
-        rows = (~hard & use_s) | (hard & use_h)
-
-        def probs(th):
-            kw = dict(zip(names, th))
-            off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
-            p = np.zeros(P.size)
-            if use_s:
-                ps = np.exp(kw["log_p_hyd"] + off)
-                if with_P:
-                    with np.errstate(over="ignore"):
-                        ps = ps / (1 + (P / math.exp(kw["log_pc"])) ** math.exp(kw["log_n"]))
-                p = np.where(~hard, ps, p)
-            if use_h:
-                p = np.where(hard, np.exp(kw["log_p_hf"] + off), p)
-            return p
-
-        def nll(th):
-            if not np.all(np.isfinite(th)) or np.any(np.abs(th) > 50):
-                return 1e300
-            p = probs(th)
-            return -_binom_ll(k[rows], m[rows], p[rows])
-
-        x0 = []
-        for nm in names:
-            if nm == "log_p_hyd":
-                x0.append(math.log(k_s / n_s / np.average(fD[~hard], weights=m[~hard])))
-            elif nm == "log_pc":
-                x0.append(math.log(bp.pressure_scale))
-            elif nm == "log_n":
-                x0.append(math.log(bp.pressure_exponent))
-            elif nm == "log_p_hf":
-                x0.append(math.log(k_h / n_h / np.average(fD[hard], weights=m[hard])))
-            else:
-                x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
-        return names, probs, nll, np.array(x0)
-
-    fits = {}
-    if use_s or use_h:
-        for with_P in ((False, True) if use_P else (False,)):
-            names, probs, nll, x0 = build(with_P)
-            if with_P:  # start the soft level from the constant fit, raised a little
-                x0[0] = fits[False][1][0] + 0.3
-            x, cov, f = _mle(nll, x0)
-            fits[with_P] = (names, x, cov, f, probs)
+    c = _blocking_counts(e, bp)
+    fits = _blocking_mle(c, bp)
     chosen = None
+    est: dict = {}
     if fits:
-        chosen = False
-        if True in fits:
-            lr = 2 * (fits[False][3] - fits[True][3])
-            pval = float(stats.chi2.sf(max(lr, 0.0), 2))
-            res.data["lr_pressure"] = (lr, pval)
-            if pval < 0.05:
-                chosen = True
-            else:
-                res.add_note(f"no significant pressure dependence (LR test p = {pval:.2g}): "
-                             "constant soft p, pressure_dependence = false.")
-        shown = True if (True in fits and fits[True][2] is not None) else chosen
-        names, x, cov, f, probs = fits[shown]
-        res.data.update(names=names, theta=x, cov=cov, probs=probs, agg=agg,
-                        pressure_law=chosen)
-        se = np.sqrt(np.diag(cov)) if cov is not None else np.full(x.size, math.nan)
-        if cov is None:
-            res.add_note("singular information matrix: standard errors not available.")
-        kw = dict(zip(names, x))
-        skw = dict(zip(names, se))
-        if "log_p_hyd" in kw:
-            a, sa = kw["log_p_hyd"], skw["log_p_hyd"]
-            est["p_hyd_ref"] = Estimate(math.exp(a), math.exp(a) * sa, _log_ci(a, sa, 1.0), k_s, "",
-                                        f"{k_s} blocks in {n_s} soft passages"
-                                        + ("; at zero pressure" if chosen else
-                                           "; pressure-independent"))
-        if "log_pc" in kw:
-            for nm, key, unit in (("log_pc", "pressure_scale", "Pa"),
-                                  ("log_n", "pressure_exponent", "")):
-                v, s = kw[nm], skw[nm]
-                est[key] = Estimate(math.exp(v), math.exp(v) * s, _log_ci(v, s), k_s, unit,
-                                    "Wald interval; under-covers with one run (about 0.8 "
-                                    "measured for the exponent)" if key == "pressure_exponent"
-                                    else "")
-        if "log_p_hf" in kw:
-            c, sc = kw["log_p_hf"], skw["log_p_hf"]
-            est["p_hf_ref"] = Estimate(math.exp(c), math.exp(c) * sc, _log_ci(c, sc, 1.0), k_h, "",
-                                       f"{k_h} blocks in {n_h} hard passages")
-        if "inv_lD_per_mm" in kw:
-            q, sq = kw["inv_lD_per_mm"], skw["inv_lD_per_mm"]
-            lo, hi = q - Z * sq, q + Z * sq
-            if q > 0:
-                est["orifice_length"] = Estimate(1e-3 / q, 1e-3 * sq / q ** 2,
-                                                 (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
-                                                 k_s + k_h, "m")
-            else:
-                est["orifice_length"] = Estimate(math.inf, math.nan, (1e-3 / hi if hi > 0
-                                                 else math.inf, math.inf), k_s + k_h, "m",
-                                                 "blocking does not fall with D here")
-        if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
-            i, j = names.index("log_p_hf"), names.index("log_p_hyd")
-            lr_ = x[i] - x[j]
-            slr = math.sqrt(max(cov[i, i] + cov[j, j] - 2 * cov[i, j], 0.0))
-            est["ratio"] = Estimate(math.exp(lr_), math.exp(lr_) * slr, _log_ci(lr_, slr),
-                                    k_s + k_h, "", "p_hf_ref / p_hyd_ref"
-                                    + (" (soft at zero pressure)" if chosen else ""))
-    # species without blocks: an upper bound; without trials: not identified
-    for key, n, kk, mask, what in (("p_hyd_ref", n_s, k_s, ~hard, "soft"),
-                                   ("p_hf_ref", n_h, k_h, hard, "hard")):
-        if key in est:
-            continue
-        if n == 0:
-            est[key] = _unidentified(0, "", f"no {what} passages (x_hf = "
-                                     f"{'1' if what == 'soft' else '0'}): not identifiable")
-            continue
-        ub1, ub2 = _zero_event_ub(n)
-        f = float(np.average(fD[mask], weights=m[mask]))
-        if ub1 / f < 1:
-            note = (f"no {what} blocking in {n} passages: p < {ub1 / f:.3g} (95 % upper "
-                    "bound" + (", averaged over the fill pressure)" if what == "soft" else ")"))
-        else:  # a bound above 1 says nothing about a probability
-            note = f"no {what} blocking in {n} passages: too few to bound p below 1 at 95 %"
-        est[key] = Estimate(0.0, math.nan, (0.0, min(ub2 / f, 1.0)), n, "", note,
-                            upper_bound=min(ub1 / f, 1.0))
+        chosen = _blocking_choose(res, fits)
+        est = _blocking_fitted(res, fits, chosen, c)
+    _blocking_bounds(est, c)
     res.estimates = est
-    res.data.update(n_soft=n_s, n_hard=n_h, k_soft=k_s, k_hard=k_h)
-    if not several_D:
-        Ds = float(D[0])
-        if abs(Ds - bp.reference_orifice) > 1e-12:
-            res.add_note(f"one orifice (D = {Ds:g} m): p at the reference orifice "
-                         f"{bp.reference_orifice:g} m uses the base orifice_length "
-                         f"{bp.orifice_length:g} m.")
-        else:
-            res.add_note("one orifice: orifice_length not identifiable (kept).")
-    if use_s and not use_P:
-        res.add_note("soft passages at (nearly) one pressure or < 10 soft blocks: "
-                     "pressure law not fitted, constant soft p.")
-    # the parameters this determines
-    for key in ("p_hyd_ref", "p_hf_ref"):
-        if est[key].identified:
-            res.params[("blocking", key)] = min(est[key].value, 1.0)
-    if chosen is not None and use_s:
-        res.params[("blocking", "pressure_dependence")] = bool(chosen)
-        if chosen:
-            res.params[("blocking", "pressure_scale")] = est["pressure_scale"].value
-            res.params[("blocking", "pressure_exponent")] = min(est["pressure_exponent"].value,
-                                                                20.0)
-    if "orifice_length" in est and math.isfinite(est["orifice_length"].value):
-        res.params[("blocking", "orifice_length")] = est["orifice_length"].value
-    # model-free cross-check: log p linear in P (statsmodels GLM, log link)
-    if use_s and use_h and P_span > 10.0:
-        try:
-            import statsmodels.api as sm
-            X = np.column_stack([(~hard).astype(float), hard.astype(float),
-                                 np.where(~hard, P / 1e3, 0.0)])
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                glm = sm.GLM(np.column_stack([k, m - k]), X,
-                             family=sm.families.Binomial(link=sm.families.links.Log())
-                             ).fit(start_params=[math.log(k_s / n_s), math.log(k_h / n_h), 0.0])
-            res.data["glm"] = glm
-        except Exception:  # noqa: BLE001 - a cross-check only
-            pass
+    res.data.update(n_soft=c.n_s, n_hard=c.n_h, k_soft=c.k_s, k_hard=c.k_h)
+    _blocking_scope_notes(res, c, bp)
+    _blocking_params(res, est, chosen, c)
+    _blocking_glm(res, c)
     return res
 
 
