@@ -668,29 +668,9 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
                                        "W", "se", "grains"])
 
 
-def fit_beverloo(records: list[Record], base: Params | None = None,
-                 chunk: int = 500, seed: int = 0) -> FitResult:
-    """Beverloo C, k and the soft-grain pressure gain from the flow rates.
-
-    The flow rate W [kg/s] is measured in chunks of consecutive clean passing
-    intervals (no clog inside): about POINTS_PER_RECORD chunks per record, each of
-    MIN_CHUNK (50) to ``chunk`` intervals, so that short records (the DEM's) still give
-    points; a record with fewer than MIN_CHUNK clean intervals gives none (said). The
-    points are fitted by weighted nonlinear least squares (scipy curve_fit, each
-    point's se from the spread of its intervals, the covariance scaled by the
-    residuals) to W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0
-    phi gap sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa]
-    from the base. C, k and G are positive constants: they are fitted as logarithms
-    and their intervals (Student t on the log scale) transformed back, so they never
-    cross zero. k needs two orifices at least, G a pressure span. With crowding on in
-    the base, crowded intervals are left out (see :func:`_flow_points`).
-
-    A converted mass curve (:func:`hides_short_stops`) hides the stops shorter than
-    its threshold inside its intervals, which would bias C low; their mean time per
-    interval is taken out, from model runs at the base's blocking and release laws
-    (:func:`hidden_stop_time`, seeds from ``seed``), and the note says so."""
-    fp = _base(base).flow
-    res = FitResult("beverloo")
+def _beverloo_hidden(records: list[Record], base, seed: int, res: FitResult) -> dict:
+    """{record index: hidden_stop_time} for the converted mass curves, with a note on
+    the mean hidden-stop time per interval [ms] taken out."""
     hidden = {}
     for i, r in enumerate(records):
         if hides_short_stops(r):
@@ -702,17 +682,12 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
                      "hidden in their passing intervals; their mean time per interval "
                      f"({1e3 * float(np.nanmean(ex)):.3g} ms, {HIDDEN_STOP_RUNS} model runs at "
                      "the base blocking and release laws) is taken out before the fit.")
-    pts = _flow_points(records, chunk, fp, hidden)
-    starved = [i for i, r in enumerate(records) if i not in set(pts["record"])]
-    if starved:
-        res.add_note(f"{len(starved)} record(s) with fewer than {MIN_CHUNK} clean passing "
-                     "intervals give no flow-rate point.")
-    res.n = len(pts)
-    res.data["points"] = pts
-    if len(pts) < 2:
-        res.add_note("fewer than 2 flow-rate points: Beverloo not fitted.")
-        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "no flow data")
-        return res
+    return hidden
+
+
+def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
+    """The Beverloo law W [kg/s] on the points as a function of the log parameters,
+    which of k and G the data identify, the bounds and the start point."""
     D, d, x, A, g, P = (pts[c].to_numpy(float) for c in ("D", "d", "x_hf", "areal", "g", "P"))
     supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
     rhos = np.unique(np.round(D / d, 6))
@@ -741,21 +716,13 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     lo = [-np.inf] + ([-np.inf] if fit_k else []) + ([-np.inf] if fit_G else [])
     hi = [np.inf] + ([math.log(kmax)] if fit_k else []) + ([np.inf] if fit_G else [])
     lp0 = [min(max(math.log(max(v, 1e-6)), l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
-    W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
-    se = np.where(se > 0, se, max(float(np.median(se[se > 0])) if np.any(se > 0) else 1e-9,
-                                  1e-12))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            th, cov = optimize.curve_fit(model, np.zeros(len(W)), W, p0=lp0, sigma=se,
-                                         absolute_sigma=False, bounds=(lo, hi), method="trf",
-                                         max_nfev=20000)
-    except (RuntimeError, ValueError) as ex:
-        res.add_note(f"Beverloo fit failed: {ex}")
-        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "fit failed")
-        return res
-    dof = len(W) - len(th)
-    tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
+    return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, lo=lo, hi=hi,
+                           lp0=lp0)
+
+
+def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -> None:
+    """C, k, G [-] from the log-scale fit: t intervals transformed back, 0 where the
+    fit ran to zero; sets the [flow] parameters."""
     for i, nm in enumerate(names):
         s = float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) else math.nan
         at_bound = th[i] >= hi[i] - 1e-6 or th[i] < -20
@@ -764,19 +731,19 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
             ci = (float(np.exp(th[i] - tq * s)), float(np.exp(th[i] + tq * s))) \
                 if math.isfinite(tq * s) else (math.nan, math.nan)
         if th[i] < -20:    # the log-scale fit ran to zero: the data show no such term
-            res.estimates[nm] = Estimate(0.0, math.nan, (0.0, math.nan), len(W), "",
+            res.estimates[nm] = Estimate(0.0, math.nan, (0.0, math.nan), n, "",
                                          "at its lower bound 0: not resolved from zero "
                                          "(0 written)")
             res.params[("flow", nm)] = 0.0
             continue
-        res.estimates[nm] = Estimate(v, v * s, ci, len(W), "",
+        res.estimates[nm] = Estimate(v, v * s, ci, n, "",
                                      "at its bound" if at_bound else
                                      "log-scale t interval")
         res.params[("flow", nm)] = v
-    res.data["model"] = model
-    res.data["theta"] = th
-    chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
-    res.data["reduced_chi2"] = chi2
+
+
+def _beverloo_notes(res: FitResult, fp, fit_k: bool, fit_G: bool, chi2: float) -> None:
+    """Notes on what was kept at the base values and on a poor reduced chi^2."""
     if not fit_k:
         res.add_note(f"one D/d: k kept at {fp.beverloo_k:g}, C is conditional on it.")
     if not fit_G:
@@ -788,6 +755,66 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     if chi2 > 2:
         res.add_note(f"reduced chi^2 = {chi2:.2g}: the law misses structure (e.g. crowding "
                      "by hard grains); intervals are scaled by it.")
+
+
+def fit_beverloo(records: list[Record], base: Params | None = None,
+                 chunk: int = 500, seed: int = 0) -> FitResult:
+    """Beverloo C, k and the soft-grain pressure gain from the flow rates.
+
+    The flow rate W [kg/s] is measured in chunks of consecutive clean passing
+    intervals (no clog inside): about POINTS_PER_RECORD chunks per record, each of
+    MIN_CHUNK (50) to ``chunk`` intervals, so that short records (the DEM's) still give
+    points; a record with fewer than MIN_CHUNK clean intervals gives none (said). The
+    points are fitted by weighted nonlinear least squares (scipy curve_fit, each
+    point's se from the spread of its intervals, the covariance scaled by the
+    residuals) to W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0
+    phi gap sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa]
+    from the base. C, k and G are positive constants: they are fitted as logarithms
+    and their intervals (Student t on the log scale) transformed back, so they never
+    cross zero. k needs two orifices at least, G a pressure span. With crowding on in
+    the base, crowded intervals are left out (see :func:`_flow_points`).
+
+    A converted mass curve (:func:`hides_short_stops`) hides the stops shorter than
+    its threshold inside its intervals, which would bias C low; their mean time per
+    interval is taken out, from model runs at the base's blocking and release laws
+    (:func:`hidden_stop_time`, seeds from ``seed``), and the note says so."""
+    fp = _base(base).flow
+    res = FitResult("beverloo")
+    hidden = _beverloo_hidden(records, base, seed, res)
+    pts = _flow_points(records, chunk, fp, hidden)
+    starved = [i for i, r in enumerate(records) if i not in set(pts["record"])]
+    if starved:
+        res.add_note(f"{len(starved)} record(s) with fewer than {MIN_CHUNK} clean passing "
+                     "intervals give no flow-rate point.")
+    res.n = len(pts)
+    res.data["points"] = pts
+    if len(pts) < 2:
+        res.add_note("fewer than 2 flow-rate points: Beverloo not fitted.")
+        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "no flow data")
+        return res
+    bm = _beverloo_model(pts, fp)
+    model = bm.model
+    W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
+    se = np.where(se > 0, se, max(float(np.median(se[se > 0])) if np.any(se > 0) else 1e-9,
+                                  1e-12))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            th, cov = optimize.curve_fit(model, np.zeros(len(W)), W, p0=bm.lp0, sigma=se,
+                                         absolute_sigma=False, bounds=(bm.lo, bm.hi),
+                                         method="trf", max_nfev=20000)
+    except (RuntimeError, ValueError) as ex:
+        res.add_note(f"Beverloo fit failed: {ex}")
+        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "fit failed")
+        return res
+    dof = len(W) - len(th)
+    tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
+    _beverloo_estimates(res, bm.names, th, cov, bm.hi, tq, len(W))
+    res.data["model"] = model
+    res.data["theta"] = th
+    chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
+    res.data["reduced_chi2"] = chi2
+    _beverloo_notes(res, fp, bm.fit_k, bm.fit_G, chi2)
     return res
 
 
