@@ -819,15 +819,10 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
 
 
 # ----------------------------------------------------------------------- pressure
-def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult:
-    """Janssen screening lengths from the pressure series P(h) [Pa] vs [m].
-
-    Each record: L [m] by least squares of P = rho0 phi g L (1 - exp(-h/L)). Records
-    of several mixtures: 1/L = (1-x)/L_soft + x/L_hard by least squares; one mixture
-    with x > 0: L_soft from L with the base L_hard. Records whose pressure was not
-    measured (converted mass curves) are skipped."""
-    pp = _base(base).pressure
-    res = FitResult("pressure")
+def _pressure_rows(records: list[Record]) -> list:
+    """Per record (x_hf, L [m], se of L [m], kind): the Janssen screening length by
+    least squares of P(h) [Pa] on h [m], or "none" (zero pressure) or "hydrostatic"
+    (L = inf); records without a measured series, or whose fit fails, give none."""
     rows = []
     for r in records:
         if r.meta.get("pressure_measured", True) is False or len(r.series) < 3:
@@ -849,6 +844,87 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
         except (RuntimeError, ValueError):
             continue
         rows.append((sc.x_hf, float(L), sL, "janssen"))
+    return rows
+
+
+def _pressure_mixtures(res: FitResult, x: np.ndarray, L: np.ndarray, sL: np.ndarray) -> None:
+    """Several mixtures: 1/L = (1-x)/L_soft + x/L_hard [1/m] by least squares, Wald
+    intervals on 1/L transformed back to L_soft, L_hard [m]."""
+    M = np.column_stack([1 - x, x])
+    y = 1 / L
+    coef, *_ = np.linalg.lstsq(M, y, rcond=None)
+    resid = y - M @ coef
+    dof = len(y) - 2
+    s2 = float(resid @ resid / dof) if dof > 0 else 0.0
+    s2 = max(s2, float(np.mean((sL / L ** 2) ** 2)))
+    cov = s2 * np.linalg.inv(M.T @ M)
+    for i, key in enumerate(("screening_length_soft", "screening_length_hard")):
+        inv, sinv = float(coef[i]), float(math.sqrt(max(cov[i, i], 0.0)))
+        if inv <= 0:   # the estimate at the bound 1/L = 0: no screening (written)
+            res.estimates[key] = Estimate(math.inf, math.nan, (1 / (inv + Z * sinv)
+                                          if inv + Z * sinv > 0 else math.inf, math.inf),
+                                          len(y), "m", "1/L <= 0: no screening (L = inf "
+                                          "written, the bound of 1/L >= 0)")
+            res.params[("pressure", key)] = math.inf
+            continue
+        lo_inv, hi_inv = inv - Z * sinv, inv + Z * sinv
+        res.estimates[key] = Estimate(1 / inv, sinv / inv ** 2,
+                                      (1 / hi_inv, 1 / lo_inv if lo_inv > 0 else math.inf),
+                                      len(y), "m")
+        res.params[("pressure", key)] = 1 / inv
+    if s2 == 0:
+        res.add_note("noise-free pressure series (a model's law): se = 0.")
+
+
+def _pressure_one_mixture(res: FitResult, x0: float, L: np.ndarray, sL: np.ndarray,
+                          pp) -> None:
+    """One mixture x0: L_soft [m] from the mean L with the base L_hard (pure soft:
+    L_soft = mean L), log-scale t intervals; L_hard not estimated."""
+    Lm = float(np.mean(L))
+    sm_ = float(np.std(L, ddof=1) / math.sqrt(len(L))) if len(L) > 1 else float(sL[0])
+    inv_soft = (1 / Lm - x0 / pp.screening_length_hard) / (1 - x0) if x0 < 1 else math.nan
+    # positive lengths: intervals on the log scale (a t quantile with few records)
+    tq = float(stats.t.ppf(0.5 + LEVEL / 2, len(L) - 1)) if len(L) > 1 else Z
+    sl = sm_ / Lm                        # se of log L
+    why = (f"one mixture (x_hf = {x0:g}): the hard grains' screening length cannot be "
+           "told from the soft one")
+    if x0 > 0:
+        res.estimates["screening_length_hard"] = _unidentified(len(L), "m", why)
+        res.kept[("pressure", "screening_length_hard")] = why
+    if x0 == 0:
+        res.estimates["screening_length_soft"] = Estimate(
+            Lm, sm_, _log_ci_t(math.log(Lm), sl, tq), len(L), "m", "log-scale interval")
+        res.params[("pressure", "screening_length_soft")] = Lm
+        res.add_note("pure soft records: screening_length_hard not estimated (not written).")
+        res.kept[("pressure", "screening_length_hard")] = "no hard grains in the records"
+    elif x0 < 1 and inv_soft > 0:
+        v = 1 / inv_soft
+        sv = sm_ / Lm ** 2 / (1 - x0) / inv_soft ** 2
+        res.estimates["screening_length_soft"] = Estimate(
+            v, sv, _log_ci_t(math.log(v), sv / v, tq), len(L), "m",
+            f"one mixture (x = {x0:g}): uses the base screening_length_hard "
+            f"{pp.screening_length_hard:g} m; log-scale interval")
+        res.params[("pressure", "screening_length_soft")] = v
+        res.add_note("one mixture: screening_length_hard not estimated (not written; the "
+                     "soft length assumes the base hard one).")
+    else:
+        res.estimates["screening_length_soft"] = _unidentified(
+            len(L), "m", "not separable from the hard length with one mixture")
+        res.kept[("pressure", "screening_length_soft")] = "one mixture: not separable"
+        res.add_note(f"one mixture x = {x0:g}: the mixture L = {Lm:.4g} m cannot be split; "
+                     "neither screening length estimated (not written).")
+
+
+def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult:
+    """Janssen screening lengths from the pressure series P(h) [Pa] vs [m].
+
+    Each record: L [m] by least squares of P = rho0 phi g L (1 - exp(-h/L)). Records
+    of several mixtures: 1/L = (1-x)/L_soft + x/L_hard by least squares; one mixture
+    with x > 0: L_soft from L with the base L_hard. Records whose pressure was not
+    measured (converted mass curves) are skipped."""
+    pp = _base(base).pressure
+    res = FitResult("pressure")
+    rows = _pressure_rows(records)
     res.n = len(rows)
     res.data["rows"] = rows
     res.data["records"] = [r for r in records if r.meta.get("pressure_measured", True)
@@ -878,65 +954,9 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
                                           (float(L.min()), float(L.max())), len(L), "m",
                                           "mean, spread and range of the per-record L")
     if xs.size >= 2:
-        M = np.column_stack([1 - x, x])
-        y = 1 / L
-        coef, *_ = np.linalg.lstsq(M, y, rcond=None)
-        resid = y - M @ coef
-        dof = len(y) - 2
-        s2 = float(resid @ resid / dof) if dof > 0 else 0.0
-        s2 = max(s2, float(np.mean((sL / L ** 2) ** 2)))
-        cov = s2 * np.linalg.inv(M.T @ M)
-        for i, key in enumerate(("screening_length_soft", "screening_length_hard")):
-            inv, sinv = float(coef[i]), float(math.sqrt(max(cov[i, i], 0.0)))
-            if inv <= 0:   # the estimate at the bound 1/L = 0: no screening (written)
-                res.estimates[key] = Estimate(math.inf, math.nan, (1 / (inv + Z * sinv)
-                                              if inv + Z * sinv > 0 else math.inf, math.inf),
-                                              len(y), "m", "1/L <= 0: no screening (L = inf "
-                                              "written, the bound of 1/L >= 0)")
-                res.params[("pressure", key)] = math.inf
-                continue
-            lo_inv, hi_inv = inv - Z * sinv, inv + Z * sinv
-            res.estimates[key] = Estimate(1 / inv, sinv / inv ** 2,
-                                          (1 / hi_inv, 1 / lo_inv if lo_inv > 0 else math.inf),
-                                          len(y), "m")
-            res.params[("pressure", key)] = 1 / inv
-        if s2 == 0:
-            res.add_note("noise-free pressure series (a model's law): se = 0.")
+        _pressure_mixtures(res, x, L, sL)
     else:
-        x0 = float(xs[0])
-        Lm = float(np.mean(L))
-        sm_ = float(np.std(L, ddof=1) / math.sqrt(len(L))) if len(L) > 1 else float(sL[0])
-        inv_soft = (1 / Lm - x0 / pp.screening_length_hard) / (1 - x0) if x0 < 1 else math.nan
-        # positive lengths: intervals on the log scale (a t quantile with few records)
-        tq = float(stats.t.ppf(0.5 + LEVEL / 2, len(L) - 1)) if len(L) > 1 else Z
-        sl = sm_ / Lm                        # se of log L
-        why = (f"one mixture (x_hf = {x0:g}): the hard grains' screening length cannot be "
-               "told from the soft one")
-        if x0 > 0:
-            res.estimates["screening_length_hard"] = _unidentified(len(L), "m", why)
-            res.kept[("pressure", "screening_length_hard")] = why
-        if x0 == 0:
-            res.estimates["screening_length_soft"] = Estimate(
-                Lm, sm_, _log_ci_t(math.log(Lm), sl, tq), len(L), "m", "log-scale interval")
-            res.params[("pressure", "screening_length_soft")] = Lm
-            res.add_note("pure soft records: screening_length_hard not estimated (not written).")
-            res.kept[("pressure", "screening_length_hard")] = "no hard grains in the records"
-        elif x0 < 1 and inv_soft > 0:
-            v = 1 / inv_soft
-            sv = sm_ / Lm ** 2 / (1 - x0) / inv_soft ** 2
-            res.estimates["screening_length_soft"] = Estimate(
-                v, sv, _log_ci_t(math.log(v), sv / v, tq), len(L), "m",
-                f"one mixture (x = {x0:g}): uses the base screening_length_hard "
-                f"{pp.screening_length_hard:g} m; log-scale interval")
-            res.params[("pressure", "screening_length_soft")] = v
-            res.add_note("one mixture: screening_length_hard not estimated (not written; the "
-                         "soft length assumes the base hard one).")
-        else:
-            res.estimates["screening_length_soft"] = _unidentified(
-                len(L), "m", "not separable from the hard length with one mixture")
-            res.kept[("pressure", "screening_length_soft")] = "one mixture: not separable"
-            res.add_note(f"one mixture x = {x0:g}: the mixture L = {Lm:.4g} m cannot be split; "
-                         "neither screening length estimated (not written).")
+        _pressure_one_mixture(res, float(xs[0]), L, sL, pp)
     return res
 
 
