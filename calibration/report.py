@@ -210,108 +210,155 @@ def write_toml(path, fits: dict, base: Params, sources: list[str]) -> Params:
 
 
 # ------------------------------------------------------------------------- plots
+def _plot_blocking(b, plt):
+    """Binned blocking probability per passage [-] vs orifice pressure [Pa] per
+    species, with the MLE law; None when there is nothing to plot."""
+    if "events" not in b.data or "probs" not in b.data:
+        return None
+    e = b.data["events"]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for hard, lab, col in ((0, "soft", "C0"), (1, "hard", "C3")):
+        s = e[e["hard"] == hard]
+        if len(s) < 20:
+            continue
+        q = np.quantile(s["pressure"], np.linspace(0, 1, 11))
+        q = np.unique(q)
+        idx = np.clip(np.searchsorted(q, s["pressure"], side="right") - 1, 0, max(len(q) - 2, 0))
+        g = s.groupby(idx)
+        Pm, pr, n = g["pressure"].mean(), g["blocked"].mean(), g.size()
+        err = 1.96 * np.sqrt(np.maximum(pr * (1 - pr), 1e-12) / n)
+        ax.errorbar(Pm, pr, err, fmt="o", color=col, label=f"{lab} (binned)")
+    agg = b.data["agg"]
+    p = b.data["probs"](b.data["theta"])
+    for hard, col in ((0, "C0"), (1, "C3")):
+        m = (agg["hard"] == hard).to_numpy()
+        if m.any():
+            o = np.argsort(agg["Pr"].to_numpy()[m])
+            ax.plot(agg["Pr"].to_numpy()[m][o], p[m][o], "-", color=col)
+    ax.set_xlabel("orifice pressure P [Pa]")
+    ax.set_ylabel("blocking probability per passage")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _plot_beverloo(bv, plt):
+    """Flow-rate points W [g/s] vs orifice pressure [Pa] with the Beverloo fit; None
+    when there is nothing to plot."""
+    if "model" not in bv.data:
+        return None
+    pts = bv.data["points"]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.errorbar(pts["P"], 1e3 * pts["W"], 1.96e3 * pts["se"], fmt=".", alpha=.6,
+                label="data")
+    ax.plot(pts["P"], 1e3 * bv.data["model"](None, *bv.data["theta"]), "k.", ms=3,
+            label="fit")
+    ax.set_xlabel("orifice pressure P [Pa]")
+    ax.set_ylabel("flow rate W [g/s]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _plot_pressure(pr, plt):
+    """Orifice pressure P [Pa] vs fill height h [m] of up to 8 records; None when
+    there is nothing to plot."""
+    if not pr.data.get("records"):
+        return None
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for r in pr.data["records"][:8]:
+        s = r.series
+        ax.plot(s["fill_height"], s["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
+    ax.set_xlabel("fill height h [m]")
+    ax.set_ylabel("orifice pressure P [Pa]")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _plot_arch_sizes(a, plt):
+    """Arch size distribution [grains] per D/d; None when there is nothing to
+    plot."""
+    if not a.data.get("table"):
+        return None
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    tab = a.data["table"]
+    wdt = 0.8 / len(tab)
+    for i, (rho, cnt) in enumerate(sorted(tab.items())):
+        ax.bar(np.arange(2, 7) + i * wdt, cnt / cnt.sum(), wdt, label=f"D/d={rho:g}")
+    ax.set_xlabel("arch size [grains]")
+    ax.set_ylabel("share")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _plot_release(rl, plt):
+    """Kaplan-Meier survival of clog durations [s] with the fitted mixture; None
+    when there is nothing to plot."""
+    if "km" not in rl.data:
+        return None
+    km = rl.data["km"]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.step(km.surv_times, km.surv_prob, where="post", label="Kaplan-Meier")
+    if "fit" in rl.data:
+        ps, ph, sc, hf, al = rl.data["unpack"](rl.data["theta"])
+        d = rl.data["durations"]
+        tt = np.logspace(-3, math.log10(max(d["t"].max(), 1e-2)), 100)
+        stay = (1 - ps) * (1 - ph) ** d["arch_hard"].to_numpy()
+        scale = sc * hf ** d["near"].to_numpy()
+        S = [np.mean((1 - stay) + stay * (1 + t / scale) ** -al) for t in tt]
+        ax.plot(tt, S, "k--", label="fitted mixture")
+    ax.set_xscale("log")
+    ax.set_xlabel("clog duration [s]")
+    ax.set_ylabel("P(T > t)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _plot_passing_sigma(ps_, plt):
+    """Histogram of log passing-time residuals [-] with the fitted normal; None when
+    there is nothing to plot."""
+    if "residuals" not in ps_.data:
+        return None
+    r = ps_.data["residuals"]
+    sig = ps_["passing_sigma"].value
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.hist(r, bins=60, density=True, alpha=.6, label="log dt - local mean")
+    x = np.linspace(r.min(), r.max(), 200)
+    ax.plot(x, np.exp(-x ** 2 / (2 * sig ** 2)) / (sig * math.sqrt(2 * math.pi)), "k-",
+            label=f"normal, sigma={sig:.3g}")
+    ax.set_xlabel("log passing time residual [-]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+_PLOTS = (("blocking", _plot_blocking, "fit_blocking.png",
+            "Blocking probability vs pressure (MLE)"),
+           ("beverloo", _plot_beverloo, "fit_beverloo.png", "Flow rate (Beverloo)"),
+           ("pressure", _plot_pressure, "fit_pressure.png", "Orifice pressure P(h)"),
+           ("arch_sizes", _plot_arch_sizes, "fit_arch_sizes.png", "Arch size distribution"),
+           ("release", _plot_release, "fit_release.png",
+            "Clog durations (censored: flushed/blocked)"),
+           ("passing_sigma", _plot_passing_sigma, "fit_passing_sigma.png",
+            "Passing times (log-normal)"))
+
+
 def _plots(fits: dict, out: Path) -> list[tuple[str, str]]:
+    """One PNG (90 dpi) in ``out`` per fit with data to plot; returns [(title, file
+    name)] in the order of _PLOTS."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     made = []
-
-    def save(fig, name, title):
+    for key, draw, name, title in _PLOTS:
+        f = fits.get(key)
+        if f is None:
+            continue
+        fig = draw(f, plt)
+        if fig is None:
+            continue
         p = out / name
         fig.tight_layout()
         fig.savefig(p, dpi=90)
         plt.close(fig)
         made.append((title, name))
-
-    b = fits.get("blocking")
-    if b is not None and "events" in b.data and "probs" in b.data:
-        e = b.data["events"]
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        for hard, lab, col in ((0, "soft", "C0"), (1, "hard", "C3")):
-            s = e[e["hard"] == hard]
-            if len(s) < 20:
-                continue
-            q = np.quantile(s["pressure"], np.linspace(0, 1, 11))
-            q = np.unique(q)
-            idx = np.clip(np.searchsorted(q, s["pressure"], side="right") - 1, 0, max(len(q) - 2, 0))
-            g = s.groupby(idx)
-            Pm, pr, n = g["pressure"].mean(), g["blocked"].mean(), g.size()
-            err = 1.96 * np.sqrt(np.maximum(pr * (1 - pr), 1e-12) / n)
-            ax.errorbar(Pm, pr, err, fmt="o", color=col, label=f"{lab} (binned)")
-        agg = b.data["agg"]
-        p = b.data["probs"](b.data["theta"])
-        for hard, col in ((0, "C0"), (1, "C3")):
-            m = (agg["hard"] == hard).to_numpy()
-            if m.any():
-                o = np.argsort(agg["Pr"].to_numpy()[m])
-                ax.plot(agg["Pr"].to_numpy()[m][o], p[m][o], "-", color=col)
-        ax.set_xlabel("orifice pressure P [Pa]")
-        ax.set_ylabel("blocking probability per passage")
-        ax.legend(fontsize=8)
-        save(fig, "fit_blocking.png", "Blocking probability vs pressure (MLE)")
-    bv = fits.get("beverloo")
-    if bv is not None and "model" in bv.data:
-        pts = bv.data["points"]
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.errorbar(pts["P"], 1e3 * pts["W"], 1.96e3 * pts["se"], fmt=".", alpha=.6,
-                    label="data")
-        ax.plot(pts["P"], 1e3 * bv.data["model"](None, *bv.data["theta"]), "k.", ms=3,
-                label="fit")
-        ax.set_xlabel("orifice pressure P [Pa]")
-        ax.set_ylabel("flow rate W [g/s]")
-        ax.legend(fontsize=8)
-        save(fig, "fit_beverloo.png", "Flow rate (Beverloo)")
-    pr = fits.get("pressure")
-    if pr is not None and pr.data.get("records"):
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        for r in pr.data["records"][:8]:
-            s = r.series
-            ax.plot(s["fill_height"], s["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
-        ax.set_xlabel("fill height h [m]")
-        ax.set_ylabel("orifice pressure P [Pa]")
-        ax.legend(fontsize=7)
-        save(fig, "fit_pressure.png", "Orifice pressure P(h)")
-    a = fits.get("arch_sizes")
-    if a is not None and a.data.get("table"):
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        tab = a.data["table"]
-        wdt = 0.8 / len(tab)
-        for i, (rho, cnt) in enumerate(sorted(tab.items())):
-            ax.bar(np.arange(2, 7) + i * wdt, cnt / cnt.sum(), wdt, label=f"D/d={rho:g}")
-        ax.set_xlabel("arch size [grains]")
-        ax.set_ylabel("share")
-        ax.legend(fontsize=8)
-        save(fig, "fit_arch_sizes.png", "Arch size distribution")
-    rl = fits.get("release")
-    if rl is not None and "km" in rl.data:
-        km = rl.data["km"]
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.step(km.surv_times, km.surv_prob, where="post", label="Kaplan-Meier")
-        if "fit" in rl.data:
-            ps, ph, sc, hf, al = rl.data["unpack"](rl.data["theta"])
-            d = rl.data["durations"]
-            tt = np.logspace(-3, math.log10(max(d["t"].max(), 1e-2)), 100)
-            stay = (1 - ps) * (1 - ph) ** d["arch_hard"].to_numpy()
-            scale = sc * hf ** d["near"].to_numpy()
-            S = [np.mean((1 - stay) + stay * (1 + t / scale) ** -al) for t in tt]
-            ax.plot(tt, S, "k--", label="fitted mixture")
-        ax.set_xscale("log")
-        ax.set_xlabel("clog duration [s]")
-        ax.set_ylabel("P(T > t)")
-        ax.legend(fontsize=8)
-        save(fig, "fit_release.png", "Clog durations (censored: flushed/blocked)")
-    ps_ = fits.get("passing_sigma")
-    if ps_ is not None and "residuals" in ps_.data:
-        r = ps_.data["residuals"]
-        sig = ps_["passing_sigma"].value
-        fig, ax = plt.subplots(figsize=(5, 3.5))
-        ax.hist(r, bins=60, density=True, alpha=.6, label="log dt - local mean")
-        x = np.linspace(r.min(), r.max(), 200)
-        ax.plot(x, np.exp(-x ** 2 / (2 * sig ** 2)) / (sig * math.sqrt(2 * math.pi)), "k-",
-                label=f"normal, sigma={sig:.3g}")
-        ax.set_xlabel("log passing time residual [-]")
-        ax.legend(fontsize=8)
-        save(fig, "fit_passing_sigma.png", "Passing times (log-normal)")
     return made
 
 
