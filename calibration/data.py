@@ -185,6 +185,67 @@ def read_clogs_csv(path) -> pd.DataFrame:
     return pd.DataFrame({c: d[c] for c in CLOG_CSV_COLUMNS})
 
 
+def _exit_times(t: np.ndarray, m: np.ndarray, gm: float, n: int) -> np.ndarray:
+    """The times [s] at which the mass m [kg] first reaches k * gm, k = 1..n (linear
+    between samples, never decreasing)."""
+    targets = gm * np.arange(1, n + 1)
+    j = np.searchsorted(m, targets - 1e-12 * gm, side="left")
+    j = np.clip(j, 1, m.size - 1) if m.size > 1 else np.zeros(n, int)
+    if m.size > 1:
+        m0, m1, t0, t1 = m[j - 1], m[j], t[j - 1], t[j]
+        frac = np.where(m1 > m0, (targets - m0) / np.where(m1 > m0, m1 - m0, 1.0), 1.0)
+        te = t0 + np.clip(frac, 0, 1) * (t1 - t0)
+        te = np.maximum.accumulate(te)
+    else:
+        te = np.full(n, t[0])
+    return te
+
+
+def _raw_clogs(clogs: pd.DataFrame | None, te: np.ndarray, stop_threshold: float):
+    """(clogs table, exits before each clog, "stops" or "file"): the given table, or
+    without one every stop >= stop_threshold [s] between exit times te [s]."""
+    if clogs is None:
+        dt = np.diff(te)
+        k = np.flatnonzero(dt >= stop_threshold)
+        start, end = te[k], te[k + 1]
+        n_out = k + 1
+        c = pd.DataFrame({"start": start, "end": end, "arch_size": 0, "arch_hard": 0,
+                          "shell_hard": -1, "flushed": 0})
+        return c, n_out, "stops"
+    c = clogs.copy()
+    st = c["start"].to_numpy(float)
+    # exits at the clog's start (to rounding of the mass curve) came before it
+    n_out = np.searchsorted(te, st + 1e-9 * np.maximum(np.abs(st), 1.0), side="right")
+    return c, n_out, "file"
+
+
+def _clog_table(c: pd.DataFrame, n_out: np.ndarray, t_end: float, scene: Scene,
+                params: Params, names: list) -> tuple[pd.DataFrame, np.ndarray]:
+    """The Record's clogs table (a clog without end is still blocked at t_end [s]; fill
+    height [m] and pressure [Pa] from the scene and the pressure law) and the mask of
+    clogs still blocked."""
+    still = c["end"].isna().to_numpy()
+    end = np.where(still, t_end, c["end"].to_numpy(float))
+    start = c["start"].to_numpy(float)
+    ended = np.where(still, 2, np.where(c["flushed"].to_numpy() == 1, 1, 0))
+    left = scene.grains - n_out
+    hc = physics.fill_height(scene, left)
+    size = c["arch_size"].to_numpy().astype(np.int16)
+    cl = pd.DataFrame({
+        "start": start, "end": end, "duration": end - start,
+        "ended": pd.Categorical.from_codes(ended.astype(np.int8), list(ENDED)),
+        "n_out": n_out.astype(np.int64),
+        "completing": pd.Categorical.from_codes(np.full(len(c), -1, np.int8), names),
+        "arch_size": size, "arch": [""] * len(c),
+        "arch_hard": c["arch_hard"].to_numpy().astype(np.int16),
+        "arch_hard_lateral": np.full(len(c), -1, np.int16),
+        "shell_size": np.where(size > 0, size + 1, 0).astype(np.int16),
+        "shell_hard": c["shell_hard"].to_numpy().astype(np.int16),
+        "hard_near": np.full(len(c), -1, np.int16),
+        "fill_height": hc, "pressure": physics.orifice_pressure(scene, params.pressure, hc)})
+    return cl, still
+
+
 def experiment_record(mass: pd.DataFrame, clogs: pd.DataFrame | None = None,
                       scene: Scene | None = None, params: Params | None = None, *,
                       stop_threshold: float = 1.0, source: str = "") -> Record:
@@ -206,16 +267,7 @@ def experiment_record(mass: pd.DataFrame, clogs: pd.DataFrame | None = None,
                         f"({gm:.3g} kg) discharged")
     if n > scene.grains:
         scene = scene.replace(grains=n)
-    targets = gm * np.arange(1, n + 1)
-    j = np.searchsorted(m, targets - 1e-12 * gm, side="left")
-    j = np.clip(j, 1, m.size - 1) if m.size > 1 else np.zeros(n, int)
-    if m.size > 1:
-        m0, m1, t0, t1 = m[j - 1], m[j], t[j - 1], t[j]
-        frac = np.where(m1 > m0, (targets - m0) / np.where(m1 > m0, m1 - m0, 1.0), 1.0)
-        te = t0 + np.clip(frac, 0, 1) * (t1 - t0)
-        te = np.maximum.accumulate(te)
-    else:
-        te = np.full(n, t[0])
+    te = _exit_times(t, m, gm, n)
     names = [s.name for s in scene.species]
     exits = pd.DataFrame({"t": te, "grain": np.arange(n, dtype=np.int64),
                           "species": pd.Categorical.from_codes(np.zeros(n, np.int8), names),
@@ -227,39 +279,8 @@ def experiment_record(mass: pd.DataFrame, clogs: pd.DataFrame | None = None,
                            "fill_height": h,
                            "pressure": physics.orifice_pressure(scene, params.pressure, h)})
     t_end = float(t[-1])
-    if clogs is None:
-        dt = np.diff(te)
-        k = np.flatnonzero(dt >= stop_threshold)
-        start, end = te[k], te[k + 1]
-        n_out = k + 1
-        c = pd.DataFrame({"start": start, "end": end, "arch_size": 0, "arch_hard": 0,
-                          "shell_hard": -1, "flushed": 0})
-        clogs_from = "stops"
-    else:
-        c = clogs.copy()
-        st = c["start"].to_numpy(float)
-        # exits at the clog's start (to rounding of the mass curve) came before it
-        n_out = np.searchsorted(te, st + 1e-9 * np.maximum(np.abs(st), 1.0), side="right")
-        clogs_from = "file"
-    still = c["end"].isna().to_numpy()
-    end = np.where(still, t_end, c["end"].to_numpy(float))
-    start = c["start"].to_numpy(float)
-    ended = np.where(still, 2, np.where(c["flushed"].to_numpy() == 1, 1, 0))
-    left = N - n_out
-    hc = physics.fill_height(scene, left)
-    size = c["arch_size"].to_numpy().astype(np.int16)
-    cl = pd.DataFrame({
-        "start": start, "end": end, "duration": end - start,
-        "ended": pd.Categorical.from_codes(ended.astype(np.int8), list(ENDED)),
-        "n_out": n_out.astype(np.int64),
-        "completing": pd.Categorical.from_codes(np.full(len(c), -1, np.int8), names),
-        "arch_size": size, "arch": [""] * len(c),
-        "arch_hard": c["arch_hard"].to_numpy().astype(np.int16),
-        "arch_hard_lateral": np.full(len(c), -1, np.int16),
-        "shell_size": np.where(size > 0, size + 1, 0).astype(np.int16),
-        "shell_hard": c["shell_hard"].to_numpy().astype(np.int16),
-        "hard_near": np.full(len(c), -1, np.int16),
-        "fill_height": hc, "pressure": physics.orifice_pressure(scene, params.pressure, hc)})
+    c, n_out, clogs_from = _raw_clogs(clogs, te, stop_threshold)
+    cl, still = _clog_table(c, n_out, t_end, scene, params, names)
     meta = {"engine": "experiment", "source": source, "seed": None, "scene": scene.to_dict(),
             "params": params.to_dict(), "n_grains": N, "n_out": n, "n_clogs": len(cl),
             "t_end": t_end, "end_reason": "blocked" if still.any() else "experiment",
