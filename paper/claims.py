@@ -979,80 +979,97 @@ def _dem_arches(t: dict, tab: Table, ctx: DemContext) -> None:
         tab.add("dem_enriched", "X_hf / x_hf in DEM arches", "> 1: enriched (DEM)",
                 (1.0, math.inf), "", v, se, f"{nc}, {n} arch grains", P, "Fig. 18", src)
 
-        def share(q, test):
-            return _binom(int(test(q).sum()), len(q)) if len(q) else (math.nan, math.nan)
-        v, e = share(c, lambda q: q["arch_size"] == 4)
-        tab.add("dem_four", "four-grain arches (DEM)", "> 80 % (experiment)", (80, 100), "%",
-                v * 100, e * 100, f"{len(c)} DEM clogs, all compositions", P, "Fig. 10", src)
-        q = c[c["D"] <= 2 * PAPER_D + 1e-9]
-        if len(q):
-            other = 3 if (q["arch_size"] == 3).sum() >= (q["arch_size"] == 5).sum() else 5
-            k2, ko = int((q["arch_size"] == 2).sum()), int((q["arch_size"] == other).sum())
-            v, e = (k2 - ko) / len(q), math.sqrt(max(k2 + ko, 1)) / len(q)
-        else:
-            v, e = math.nan, math.nan
-        tab.add("dem_two", "two-grain more frequent than 3- and 5-grain arches, D <= 2d (DEM)",
-                "more often than the other structures (but 4) at D <= 2d", (0, 100), "pp",
-                v * 100, e * 100, f"{len(q)} DEM clogs at 11-12 mm", P, "Fig. 10", src)
-        v, e = share(c, lambda q: q["arch_size"] > 5)
-        tab.add("dem_gt5", "arches of more than 5 grains (DEM)", "practically never", (0, 2), "%",
-                v * 100, e * 100, f"{len(c)} DEM clogs", P, "Fig. 10", src)
-        q = cm_[cm_["arch_size"] == 4]
-        k, n = int(q["arch_hard_lateral"].sum()), int(q["arch_hard"].sum())
-        v, e = _binom(k, n)
-        tab.add("dem_lateral", "hard grains at the lateral sites of four-grain arches (DEM)",
-                "more than 60 % (experiment)", (60, 100), "%", v * 100, e * 100,
-                f"{n} hard grains in {len(q)} four-grain arches", P, "Fig. 11", src)
-        k, n = int(cm_["shell_hard"].sum()), int(cm_["shell_size"].sum())
-        ex = float((cm_["x_hf"] * cm_["shell_size"]).sum())
-        v, e = _binom(k, n)
-        tab.add("dem_shell", "hard share of the next shell / x_hf (DEM)",
-                "not significantly enhanced (experiment)", (0.8, 1.25), "",
-                k / ex if ex else math.nan, e * n / ex if ex else math.nan,
-                f"{nc}, {n} shell grains", P, "Fig. 11b", src)
-
-        def enr(q):
-            if len(q) == 0:
-                return math.nan, math.nan
-            k, n = int(q["arch_hard"].sum()), int(q["arch_size"].sum())
-            ex = float((q["x_hf"] * q["arch_size"]).sum())
-            _, e = _binom(k, n)
-            return k / ex, e * n / ex
-        r, e = _ratio(*enr(cm_[np.isclose(cm_["D"], 0.013)]), *enr(cm_[np.isclose(cm_["D"], 0.011)]))
-        tab.add("dem_xD", "X_hf / x_hf, 13 mm over 11 mm (DEM)",
-                "more hard grains in arches with larger D", (1.0, math.inf), "", r, e,
-                f"{int(np.isclose(cm_['D'], 0.013).sum())} + "
-                f"{int(np.isclose(cm_['D'], 0.011).sum())} clogs, all mu", P, "Fig. 18", src)
-        r, e = _ratio(*enr(cm_[np.isclose(cm_["mu"], 0.3)]), *enr(cm_[np.isclose(cm_["mu"], 0.05)]))
-        tab.add("dem_xmu", "X_hf / x_hf, mu 0.3 over mu 0.05 (DEM)",
-                "more hard grains in arches with higher mu_hyd-hf", (1.0, math.inf), "", r, e,
-                f"{int(np.isclose(cm_['mu'], 0.3).sum())} + "
-                f"{int(np.isclose(cm_['mu'], 0.05).sum())} clogs, 11-13 mm", P, "Fig. 18", src)
-        q = cm_[cm_["arch_size"] == 2]
-        v, e = share(q, lambda q: q["arch_hard"] == 2)
-        tab.add("dem_two_hh", "two-grain arches made of two hard grains (DEM)",
-                "overwhelmingly often", (70, 100), "%", v * 100, e * 100,
-                f"{len(q)} two-grain arches of mixtures", P, "Fig. 18", src)
-        dist = {}
-        for mu in (0.05, 0.2, 0.3):
-            v, e = enr(cm_[np.isclose(cm_["mu"], mu)])
-            dist[mu] = (abs(v - 2.0), e)
-        others = [m for m in (0.2, 0.3) if np.isfinite(dist[m][0])]
-        if np.isfinite(dist[0.05][0]) and others:
-            best = min(others, key=lambda m: dist[m][0])
-            v = dist[0.05][0] - dist[best][0]
-            e = math.hypot(dist[0.05][1], dist[best][1])
-            where = (f"|X_hf/x_hf - 2| at mu 0.05 minus that at mu {best:g} (the closer "
-                     f"other); {', '.join(f'mu {m:g}: {dist[m][0]:.2f}' for m in dist)}")
-        else:
-            v, e, where = math.nan, math.nan, "-"
-        tab.add("dem_mu_best", "mu_hyd-hf = 0.05 the closest match to the experiment's "
-                "X_hf ~ 2 x_hf", "closest match at mu 0.05", (-math.inf, 0.0), "", v, e,
-                where, P, "Fig. 18", src)
+        _dem_arch_sizes(tab, c, P, src)
+        _dem_arch_composition(tab, cm_, nc, P, src)
     else:
         tab.add("dem_enriched", "X_hf / x_hf in DEM arches", "> 1: enriched (DEM)",
                 (1.0, math.inf), "", math.nan, math.nan, "no clogs", P, "Fig. 18",
                 src if len(s) else nod)
+
+
+def _share(q, test):
+    """(share, se) of the rows of q passing test (nan without rows)."""
+    return _binom(int(test(q).sum()), len(q)) if len(q) else (math.nan, math.nan)
+
+
+def _enrichment(q):
+    """(X_hf / x_hf, se) of the arches of the clogs q: hard arch grains over those
+    expected at each clog's x_hf."""
+    if len(q) == 0:
+        return math.nan, math.nan
+    k, n = int(q["arch_hard"].sum()), int(q["arch_size"].sum())
+    ex = float((q["x_hf"] * q["arch_size"]).sum())
+    _, e = _binom(k, n)
+    return k / ex, e * n / ex
+
+
+def _dem_arch_sizes(tab: Table, c: pd.DataFrame, P, src: str) -> None:
+    """DEM claims on arch sizes (Fig. 10) from the significant clogs c."""
+    v, e = _share(c, lambda q: q["arch_size"] == 4)
+    tab.add("dem_four", "four-grain arches (DEM)", "> 80 % (experiment)", (80, 100), "%",
+            v * 100, e * 100, f"{len(c)} DEM clogs, all compositions", P, "Fig. 10", src)
+    q = c[c["D"] <= 2 * PAPER_D + 1e-9]
+    if len(q):
+        other = 3 if (q["arch_size"] == 3).sum() >= (q["arch_size"] == 5).sum() else 5
+        k2, ko = int((q["arch_size"] == 2).sum()), int((q["arch_size"] == other).sum())
+        v, e = (k2 - ko) / len(q), math.sqrt(max(k2 + ko, 1)) / len(q)
+    else:
+        v, e = math.nan, math.nan
+    tab.add("dem_two", "two-grain more frequent than 3- and 5-grain arches, D <= 2d (DEM)",
+            "more often than the other structures (but 4) at D <= 2d", (0, 100), "pp",
+            v * 100, e * 100, f"{len(q)} DEM clogs at 11-12 mm", P, "Fig. 10", src)
+    v, e = _share(c, lambda q: q["arch_size"] > 5)
+    tab.add("dem_gt5", "arches of more than 5 grains (DEM)", "practically never", (0, 2), "%",
+            v * 100, e * 100, f"{len(c)} DEM clogs", P, "Fig. 10", src)
+
+
+def _dem_arch_composition(tab: Table, cm_: pd.DataFrame, nc: str, P, src: str) -> None:
+    """DEM claims on the hard grains in the arches of mixtures cm_ (Fig. 11, 18)."""
+    q = cm_[cm_["arch_size"] == 4]
+    k, n = int(q["arch_hard_lateral"].sum()), int(q["arch_hard"].sum())
+    v, e = _binom(k, n)
+    tab.add("dem_lateral", "hard grains at the lateral sites of four-grain arches (DEM)",
+            "more than 60 % (experiment)", (60, 100), "%", v * 100, e * 100,
+            f"{n} hard grains in {len(q)} four-grain arches", P, "Fig. 11", src)
+    k, n = int(cm_["shell_hard"].sum()), int(cm_["shell_size"].sum())
+    ex = float((cm_["x_hf"] * cm_["shell_size"]).sum())
+    v, e = _binom(k, n)
+    tab.add("dem_shell", "hard share of the next shell / x_hf (DEM)",
+            "not significantly enhanced (experiment)", (0.8, 1.25), "",
+            k / ex if ex else math.nan, e * n / ex if ex else math.nan,
+            f"{nc}, {n} shell grains", P, "Fig. 11b", src)
+
+    r, e = _ratio(*_enrichment(cm_[np.isclose(cm_["D"], 0.013)]), *_enrichment(cm_[np.isclose(cm_["D"], 0.011)]))
+    tab.add("dem_xD", "X_hf / x_hf, 13 mm over 11 mm (DEM)",
+            "more hard grains in arches with larger D", (1.0, math.inf), "", r, e,
+            f"{int(np.isclose(cm_['D'], 0.013).sum())} + "
+            f"{int(np.isclose(cm_['D'], 0.011).sum())} clogs, all mu", P, "Fig. 18", src)
+    r, e = _ratio(*_enrichment(cm_[np.isclose(cm_["mu"], 0.3)]), *_enrichment(cm_[np.isclose(cm_["mu"], 0.05)]))
+    tab.add("dem_xmu", "X_hf / x_hf, mu 0.3 over mu 0.05 (DEM)",
+            "more hard grains in arches with higher mu_hyd-hf", (1.0, math.inf), "", r, e,
+            f"{int(np.isclose(cm_['mu'], 0.3).sum())} + "
+            f"{int(np.isclose(cm_['mu'], 0.05).sum())} clogs, 11-13 mm", P, "Fig. 18", src)
+    q = cm_[cm_["arch_size"] == 2]
+    v, e = _share(q, lambda q: q["arch_hard"] == 2)
+    tab.add("dem_two_hh", "two-grain arches made of two hard grains (DEM)",
+            "overwhelmingly often", (70, 100), "%", v * 100, e * 100,
+            f"{len(q)} two-grain arches of mixtures", P, "Fig. 18", src)
+    dist = {}
+    for mu in (0.05, 0.2, 0.3):
+        v, e = _enrichment(cm_[np.isclose(cm_["mu"], mu)])
+        dist[mu] = (abs(v - 2.0), e)
+    others = [m for m in (0.2, 0.3) if np.isfinite(dist[m][0])]
+    if np.isfinite(dist[0.05][0]) and others:
+        best = min(others, key=lambda m: dist[m][0])
+        v = dist[0.05][0] - dist[best][0]
+        e = math.hypot(dist[0.05][1], dist[best][1])
+        where = (f"|X_hf/x_hf - 2| at mu 0.05 minus that at mu {best:g} (the closer "
+                 f"other); {', '.join(f'mu {m:g}: {dist[m][0]:.2f}' for m in dist)}")
+    else:
+        v, e, where = math.nan, math.nan, "-"
+    tab.add("dem_mu_best", "mu_hyd-hf = 0.05 the closest match to the experiment's "
+            "X_hf ~ 2 x_hf", "closest match at mu 0.05", (-math.inf, 0.0), "", v, e,
+            where, P, "Fig. 18", src)
 
 
 def claims_table(t: dict, pset: ParamSet | None = None, params=None) -> pd.DataFrame:
