@@ -10,7 +10,8 @@ pytest and dask find their plugins):
     scene in [m], [kg], [Pa]; the record's times in [s]). An engine whose runs take
     long also has ``simulate_resumable(scene, seed, duration, work_dir,
     checkpoint_every) -> Record``: it keeps its state in ``work_dir`` so that a run
-    killed at any point continues there, bit for bit, when called again.
+    killed at any point continues there, bit for bit, when called again; and
+    ``discard(work_dir)`` removes that state once the caller has saved the record.
     Built in: ``clogmodel`` (the reduced model), ``dem_reference`` (the DEM).
 
 ``clogsim.commands``
