@@ -93,8 +93,9 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--packing", help="a saved packing (npz) to start from")
-    ap.add_argument("--max-overlap", type=float, default=0.2,
-                    help="DEM guard: largest overlap / d before the run stops (default 0.2)")
+    ap.add_argument("--max-overlap", type=float, default=None,
+                    help="DEM guard: largest overlap / d before the run stops (default: "
+                    "the guard from the physics, dem_reference.system.overlap_limits)")
     ap.add_argument("--profile", action="store_true",
                     help="instead: time each kernel of our step on --packing (or a fill)")
     ap.add_argument("--threads", type=int, default=1, help="numba threads of --profile")

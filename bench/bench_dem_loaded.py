@@ -25,7 +25,7 @@ from dem_reference.system import System, DEMSettings
 from pathlib import Path
 grains, steps, threads, path = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 from clogmodel.scene import scene_from_dict
-st = DEMSettings(max_overlap=0.3)
+st = DEMSettings()   # the overlap guard from the physics
 if Path(path).exists():
     pk = Packing.load(path)
     sc = scene_from_dict(pk.scene) if isinstance(pk.scene, dict) else pk.scene
@@ -33,7 +33,7 @@ else:
     sc = Scene(silo=Silo(width=0.2, orifice=0.012), grains=grains, x_hf=0.1)
     pk = fill(sc, 1, st)
     pk.save(path)
-s = System(sc, pk.pos, pk.species, vel=pk.vel, settings=DEMSettings(max_overlap=0.3, threads=threads),
+s = System(sc, pk.pos, pk.species, vel=pk.vel, settings=DEMSettings(threads=threads),
            closed=True, top=sc.silo.height)
 s.step(100)
 t = time.perf_counter()

@@ -31,8 +31,8 @@ def main(argv=None):
     ap.add_argument("--time", type=float, default=0.2, help="holding time [s]")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--packing", help="a saved packing (npz) to start from")
-    ap.add_argument("--max-overlap", type=float, default=0.3,
-                    help="DEM guard, largest overlap / d (default 0.3)")
+    ap.add_argument("--max-overlap", type=float, default=None,
+                    help="DEM guard, largest overlap / d (default: the guard from the physics)")
     args = ap.parse_args(argv)
     from clogmodel import Scene, Silo
     from dem_reference.peer import hold_liggghts, hold_ours, overlap_stats

@@ -21,8 +21,8 @@ pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None,
 
 def test_same_packing_same_static_state_as_liggghts():
     scene = Scene(silo=Silo(width=0.05, orifice=0.012), grains=150, x_hf=0.2)
-    settings = DEMSettings(max_overlap=0.3)
-    pk = fill(scene, 4, settings)
+    settings = DEMSettings()            # the overlap guard from the physics
+    pk = fill(scene, 4, settings)       # poured, as LIGGGHTS pours
     pos, rad, _, s = hold_ours(scene, pk, 0.05, settings)
     lp, lr, _ = hold_liggghts(scene, pk, int(round(0.05 / s.config.dt)), s.config.dt,
                               s.config.skin)
