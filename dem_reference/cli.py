@@ -435,7 +435,8 @@ def cmd_dem_export(args) -> int:
     from clogmodel.outdir import check_out_dir, commit_dir, stage_dir
     scene, _ = load_scene_file(args.scene, args.overrides)
     dt = args.dt if args.dt is not None else resolve_dt(scene, DEMSettings())
-    deck = ("in.silo", "bottom.stl", "log.liggghts", "*.dump", "dump.*")   # --out policy
+    deck = ("in.silo", "bottom.stl", "log.liggghts", "*.dump", "dump.*",
+            "series.txt")   # --out policy
     out = check_out_dir(args.out, force=args.force, allowed=deck, what="a LIGGGHTS deck")
     tmp = stage_dir(out)
     try:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from clogmodel import Scene
 
-__all__ = ["write_deck", "liggghts_timestep_limit", "DeckSettings"]
+__all__ = ["write_deck", "liggghts_timestep_limit", "DeckSettings", "read_liggghts_run"]
 
 from dataclasses import dataclass
 
@@ -197,11 +197,35 @@ def write_packing_deck(scene: Scene, pos, species, out_dir, steps: int,
     return path
 
 
+def _pour_band(scene: Scene, pour) -> tuple[float, float]:
+    """The insertion band [y0, y1] [m]: our pour's band at the full fill's height (fixed:
+    a LIGGGHTS region does not follow the bed), y0 = max(height, h_fill + follow)."""
+    y0 = max(pour.height, scene.initial_fill_height + pour.follow)
+    return y0, y0 + pour.depth
+
+
 def write_deck(scene: Scene, out_dir, seed: int = 0,
-               settings: DeckSettings = DeckSettings()) -> Path:
+               settings: DeckSettings = DeckSettings(), pour=None,
+               exit_every: float = 0.005) -> Path:
     """Write ``in.silo`` and ``bottom.stl`` for ``scene`` into ``out_dir``; returns the
-    deck's path. SI units throughout; the timestep is refused above the Rayleigh limit."""
+    deck's path. SI units throughout; the timestep is refused above the Rayleigh limit.
+
+    The fill is poured as our :class:`dem_reference.silo.Pour` (default ``Pour()``):
+    ``fix insert/rate/region`` puts batches every ``pour.interval`` at ``pour.rate``
+    per metre of width, overlap-free, moving down at ``pour.speed``, into the band
+    y in [y0, y0 + depth], y0 = max(height, h_fill + follow) (fixed: the band does not
+    follow the bed). The pour repeats batches until every grain is in; after the
+    expected pour time plus ``pour.stall_batches`` batches more the deck stops with
+    "ERROR: LIGGGHTS inserted only n of N grains" (and a non-zero exit status). Then
+    it settles for ``settings.settle_time`` with the plug in.
+
+    Discharge (t = 0 at the opening: ``reset_timestep 0``) writes, every ``exit_every`` [s]: ``exits.dump`` (the grains below
+    y = -d, id type x y vy, just before they are deleted; its timestep is the exit
+    step) and ``series.txt`` (t [s], grains in the cell, the vertical force on the
+    bottom plate and orifice edges [N]); :func:`read_liggghts_run` reads them."""
     from clogmodel.scene import SceneError
+    from .silo import Pour
+    pour = Pour() if pour is None else pour
     limit = liggghts_timestep_limit(scene)
     if settings.dt > limit:
         raise SceneError(f"dt = {settings.dt:g}: above the Rayleigh limit {limit:.3g} s of the "
@@ -212,33 +236,177 @@ def write_deck(scene: Scene, out_dir, seed: int = 0,
     soft, hard = scene.species
     s = scene.silo
     d = max(soft.diameter, hard.diameter)
-    # insertion region: the upper part of the container, loose enough to pack at random
-    fill_h = scene.initial_fill_height
-    y0, y1 = min(fill_h, s.height - 2 * d), s.height
-    if y1 - y0 < 2 * fill_h:  # not enough room above the fill: insert over the whole cell
-        y0 = d
-    settle = int(round(settings.settle_time / settings.dt))
-    discharge = int(round(settings.discharge_time / settings.dt))
-    every = max(1, int(round(0.01 / settings.dt)))
+    N = int(scene.grains)
+    y0, y1 = _pour_band(scene, pour)
+    top = max(s.height, y1 + d)
+    dt = settings.dt
+    batch_steps = max(1, int(round(pour.interval / dt)))
+    per_s = pour.rate * s.width                      # grains / s over the whole width
+    n_batches = math.ceil(N / max(per_s * batch_steps * dt, 1e-300)) + pour.stall_batches
+    settle = int(round(settings.settle_time / dt))
+    discharge = int(round(settings.discharge_time / dt))
+    every = max(1, int(round(exit_every / dt)))
     dump = (f"dump dmp all custom {settings.dump_every} dump.silo id type x y z vx vy vz "
             f"fx fy fz radius\n" if settings.dump_every else "")
     header = (f"# LIGGGHTS 3.8 deck written by dem_reference.liggghts for a clogmodel Scene\n"
               f"# silo {s.width:g} x {s.height:g} m, gap {s.gap:g} m, orifice {s.orifice:g} m;\n"
-              f"# {scene.grains} grains, x_hf = {scene.x_hf:g}; seed {seed}. SI units.\n")
-    box = (f"region domain block 0 {s.width:.9g} {-0.1:.9g} {s.height:.9g} 0 {s.gap:.9g} "
+              f"# {N} grains, x_hf = {scene.x_hf:g}; seed {seed}. SI units.\n")
+    box = (f"region domain block 0 {s.width:.9g} {-0.1:.9g} {top:.9g} 0 {s.gap:.9g} "
            f"units box\ncreate_box 4 domain\n")
-    deck = header + _PREAMBLE + box + _physics(scene, settings) + _PLUG + f"""fix pts1 all particletemplate/sphere {_prime_seed(seed, 1)} atom_type 1 density constant {soft.density:.9g} radius constant {soft.radius:.9g}
+    physics = _physics(scene, settings).replace(
+        "fix bottom all mesh/surface file", "fix bottom all mesh/surface/stress file")
+    deck = header + _PREAMBLE + box + physics + _PLUG + f"""fix pts1 all particletemplate/sphere {_prime_seed(seed, 1)} atom_type 1 density constant {soft.density:.9g} radius constant {soft.radius:.9g}
 fix pts2 all particletemplate/sphere {_prime_seed(seed, 2)} atom_type 2 density constant {hard.density:.9g} radius constant {hard.radius:.9g}
 fix pdd all particledistribution/discrete {_prime_seed(seed, 3)} 2 pts1 {1 - scene.x_hf:.9g} pts2 {scene.x_hf:.9g}
-region ins block 0 {s.width:.9g} {y0:.9g} {y1:.9g} 0 {s.gap:.9g} units box
-fix ins all insert/pack seed {_prime_seed(seed, 4)} distributiontemplate pdd insert_every once overlapcheck yes all_in yes particles_in_region {scene.grains} region ins
-""" + _integrate(settings) + f"""{dump}# settle with the orifice plugged
+# pour (dem_reference.silo.Pour): batches every {pour.interval:g} s, {per_s:.6g} grains/s,
+# at {pour.speed:g} m/s downwards, overlap-free, in the band y = {y0:.6g}..{y1:.6g} m
+region band block 0 {s.width:.9g} {y0:.9g} {y1:.9g} 0 {s.gap:.9g} units box
+fix ins all insert/rate/region seed {_prime_seed(seed, 4)} distributiontemplate pdd nparticles {N} particlerate {per_s:.9g} insert_every {batch_steps} overlapcheck yes all_in yes vel constant 0 {-pour.speed:.9g} 0 region band ntry_mc 10000
+""" + _integrate(settings) + f"""{dump}variable na equal atoms
+variable t equal step*{dt:.17g}
+# repeat batches until all {N} grains are in (at most {n_batches} batches)
+variable batch loop {n_batches}
+label pour
+run {batch_steps}
+if "${{na}} >= {N}" then "jump SELF poured"
+next batch
+jump SELF pour
+label poured
+if "${{na}} < {N}" then 'print "ERROR: LIGGGHTS inserted only ${{na}} of {N} grains after {n_batches} batches"' "insertion_failed_stop"
+print "POURED ${{na}} of {N} grains at t = ${{t}} s"
+unfix ins
+# settle with the orifice plugged
 run {settle}
-# discharge: remove the plug; grains below the plate leave
+# discharge: remove the plug; grains below y = -d are written to exits.dump, then deleted
 unfix plug
+reset_timestep 0
 """ + _SLIT + f"""region below block INF INF INF {-d:.9g} INF INF units box
-run {discharge} every {every} "delete_atoms region below"
+variable fy equal f_bottom[2]
+fix series all print {every} "${{t}} ${{na}} ${{fy}}" file series.txt screen no title "# t[s] atoms fy_bottom[N]"
+dump exits all custom {every} exits.dump id type x y vy
+dump_modify exits region below
+run {discharge} every {every} "delete_atoms region below compress no"
+print "DISCHARGED: ${{na}} grains left at t = ${{t}} s"
 """
     path = out / "in.silo"
     path.write_text(deck)
     return path
+
+
+def _deck_dt(deck_text: str) -> float:
+    import re
+    m = re.search(r"^timestep (\S+)", deck_text, re.M)
+    if m is None:
+        raise ValueError("in.silo: no timestep line")
+    return float(m.group(1))
+
+
+def _read_exits_dump(path):
+    """(step, id, type, vy) rows of every frame of exits.dump, first sighting of each id."""
+    import numpy as np
+    rows = []
+    step = None
+    cols = None
+    lines = Path(path).read_text().splitlines() if Path(path).exists() else []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("ITEM: TIMESTEP"):
+            step = int(lines[i + 1])
+            i += 2
+            continue
+        if line.startswith("ITEM: ATOMS"):
+            cols = line.split()[2:]
+            i += 1
+            while i < len(lines) and not lines[i].startswith("ITEM:"):
+                v = lines[i].split()
+                if v:
+                    rows.append((step, int(v[cols.index("id")]), int(v[cols.index("type")]),
+                                 float(v[cols.index("vy")])))
+                i += 1
+            continue
+        i += 1
+    a = np.array(rows, float).reshape(-1, 4)
+    if len(a):
+        a = a[np.lexsort((a[:, 1], a[:, 0]))]
+        _, first = np.unique(a[:, 1], return_index=True)
+        a = a[np.sort(first)]
+    return a
+
+
+def read_liggghts_run(run_dir, scene: Scene, stop_threshold: float | None = None):
+    """A LIGGGHTS run of :func:`write_deck`'s deck as a :class:`clogmodel.Record`
+    (engine "liggghts"): ``exits`` from ``exits.dump`` (t [s] after the opening, the
+    dump step of the grain's first sighting below y = -d, so exit times are resolved
+    to the deck's exit interval; grain id; species from the atom type; hard_near -1, not
+    modelled; v_exit [m/s]), ``series`` from ``series.txt`` (grains_left from LIGGGHTS'
+    atom count, fill_height = grains_left x Scene.height_per_grain, ``pressure`` the mean
+    vertical stress on the bottom plate F_y / (W gap) [Pa], not the orifice bar of our DEM,
+    and ``bottom_force`` [N]) and ``clogs`` from the stops between exits (and from the
+    opening to the first exit, from the last exit to the end) of at least
+    ``stop_threshold`` [s] (default clogmodel.clogs.STOP_THRESHOLD): "released" when an
+    exit follows, "blocked" at the end; the completing species and the arch are unknown
+    (NaN / empty; meta says so)."""
+    import re
+
+    import numpy as np
+    import pandas as pd
+
+    from clogmodel import Record
+    from clogmodel.clogs import STOP_THRESHOLD
+    from clogmodel.record import make_clogs_frame
+    from .arch import MAX_SITES
+    thr = STOP_THRESHOLD if stop_threshold is None else float(stop_threshold)
+    d = Path(run_dir)
+    deck = (d / "in.silo").read_text()
+    dt = _deck_dt(deck)
+    m = re.search(r"seed (-?\d+)\. SI units", deck)
+    seed = int(m.group(1)) if m else None
+    names = [x.name for x in scene.species]
+    ser = np.loadtxt(d / "series.txt", comments="#", ndmin=2)
+    if ser.size == 0:
+        raise ValueError(f"{d}/series.txt: empty (did the discharge run?)")
+    t_ser, left, fy = ser[:, 0], ser[:, 1].astype(np.int64), ser[:, 2]
+    area = scene.silo.width * scene.silo.gap
+    series = pd.DataFrame({"t": t_ser, "grains_left": left,
+                           "fill_height": left * scene.height_per_grain,
+                           "pressure": -fy / area, "bottom_force": -fy})
+    ex = _read_exits_dump(d / "exits.dump")
+    t_ex = ex[:, 0] * dt
+    exits = pd.DataFrame({
+        "t": t_ex, "grain": ex[:, 1].astype(np.int64),
+        "species": pd.Categorical.from_codes(ex[:, 2].astype(np.int8) - 1, names),
+        "hard_near": np.full(len(ex), -1, np.int16), "v_exit": ex[:, 3]})
+    t_end = float(t_ser[-1])
+    edges = np.concatenate([[0.0], t_ex, [t_end]])
+    gaps = np.diff(edges)
+    k = np.flatnonzero(gaps >= thr)
+    start, dur = edges[k], gaps[k]
+    last = k == len(gaps) - 1
+    ended = np.where(last & (left[-1] > 0), 2, 0).astype(np.int8)  # blocked / released
+    ints = np.zeros((len(k), 10), np.int64)
+    ints[:, 0] = k                                      # grains out before the stop
+    ints[:, 1] = ended
+    ints[:, 3] = -1                                     # completing species: unknown
+    ints[:, 8] = -1
+    fh = np.interp(start, t_ser, left * scene.height_per_grain)
+    pr = np.interp(start, t_ser, -fy / area)
+    clogs = make_clogs_frame(start, dur, ints, np.full((len(k), MAX_SITES), -1, np.int8),
+                             fh, pr, names)
+    log = d / "log.liggghts"
+    deleted = None
+    if log.exists():
+        deleted = sum(int(x) for x in re.findall(r"^Deleted (\d+) atoms", log.read_text(), re.M))
+    meta = {"engine": "liggghts", "version": "LIGGGHTS 3.8", "seed": seed,
+            "scene": scene.to_dict(),
+            "params": {"analysis": {"stop_threshold": thr}, "dem": {"dt": dt}},
+            "n_grains": int(scene.grains), "n_out": int(len(exits)), "n_clogs": int(len(clogs)),
+            "t_end": t_end, "end_reason": "empty" if left[-1] == 0 else "time_limit",
+            "grains_left": int(scene.grains - len(exits)), "deleted_in_log": deleted,
+            "exit_time_resolution": float(np.min(np.diff(t_ser))) if len(t_ser) > 1 else None,
+            "completing": "unknown: the LIGGGHTS deck does not find arches (NaN)",
+            "pressure": "mean vertical stress on the bottom plate F_y / (width gap) [Pa] "
+                        "from fix mesh/surface/stress, not our DEM's orifice bar",
+            "clogs_from": "stops between exits >= stop_threshold; the deck has no clog "
+                          "check or flush"}
+    return Record(exits, clogs, series, meta)

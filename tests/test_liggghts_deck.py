@@ -15,7 +15,7 @@ SMALL = Scene(silo=Silo(width=0.1, orifice=0.012), grains=300)
 def test_deck_carries_the_scene(tmp_path):
     deck = write_deck(SMALL, tmp_path, seed=3).read_text()
     assert "pair_style gran model hertz tangential history" in deck
-    assert "particles_in_region 300" in deck
+    assert "nparticles 300" in deck
     assert "youngsModulus peratomtype 100000 5e+07" in deck
     # friction matrix: hyd-hyd 0.02, hyd-hf 0.2, hf-hf 0.6, hyd-bottom 0.2, hf-plates 0.6
     m = re.search(r"coefficientFriction peratomtypepair 4 (.*)", deck).group(1).split()
@@ -48,5 +48,5 @@ def test_liggghts_runs_the_deck(tmp_path):
     assert "ERROR" not in r.stdout
     loops = re.findall(r"Loop time of \S+ on \d+ procs for (\d+) steps with (\d+) atoms",
                        r.stdout)
-    assert [int(a) for _, a in loops] == [300, 300]
-    assert int(loops[0][0]) == 200
+    assert "POURED 300 of 300 grains" in r.stdout      # batches until every grain is in
+    assert int(loops[-1][1]) == 300 and int(loops[-2][0]) == 200   # settle, then discharge
