@@ -204,9 +204,54 @@ def _pour_band(scene: Scene, pour) -> tuple[float, float]:
     return y0, y0 + pour.depth
 
 
+def _protocol_loop(scene: Scene, protocol, dt: float, every: int, steps: int) -> str:
+    """The discharge in windows of ``protocol.check_interval`` (a multiple of the exit
+    interval); a window without exits is a clog, cleared as our DEM does: the log gets
+    "FLUSH t = ..." and the grains within ``flush_remove_radius`` of the orifice centre
+    are deleted (LIGGGHTS' next "Deleted n atoms" line counts them; they are not exits),
+    then for ``flush_duration`` the grains within ``flush_radius`` (None: 5 d) get the air
+    drag m flush_rate (flush_speed - max(v_y, 0)) upwards while v_y < flush_speed (fix
+    addforce on a region, re-evaluated every step). Ends at the first window or flush
+    that ends at or after ``steps`` steps (flushes count as discharge time), or when the
+    cell is empty."""
+    s = scene.silo
+    d = float(sum(x.diameter for x in scene.species) / len(scene.species))
+    rf = protocol.flush_radius if protocol.flush_radius is not None else 5 * d
+    win = max(1, int(round(protocol.check_interval / dt / every))) * every
+    win = min(win, max(every, math.ceil(steps / every) * every))   # a short discharge
+    fl = max(1, int(round(protocol.flush_duration / dt / every))) * every
+    n_win = max(1, math.ceil(steps / win))
+    cx = 0.5 * s.width
+    exe = f'every {every} "delete_atoms region below compress no"'
+    return f"""# the paper's clog check and flush (dem_reference.silo.Protocol): windows of {win * dt:.6g} s
+region rem cylinder z {cx:.9g} 0 {protocol.flush_remove_radius:.9g} INF INF units box
+region air cylinder z {cx:.9g} 0 {rf:.9g} INF INF units box
+variable fair atom mass*{protocol.flush_rate:.9g}*({protocol.flush_speed:.9g}-vy*(vy>0))*(vy<{protocol.flush_speed:.9g})
+variable stp equal step
+variable win loop {n_win}
+label window
+variable nbefore equal ${{na}}
+run {win} {exe}
+if "${{na}} == 0" then "jump SELF discharged"
+if "${{stp}} >= {steps}" then "jump SELF discharged"
+if "${{na}} < ${{nbefore}}" then "jump SELF nextwindow"
+print "FLUSH t = ${{t}}"
+delete_atoms region rem compress no
+print "FLUSH removed: ${{na}} grains left"
+fix air all addforce 0.0 v_fair 0.0 region air
+run {fl} {exe}
+unfix air
+if "${{stp}} >= {steps}" then "jump SELF discharged"
+label nextwindow
+next win
+jump SELF window
+label discharged
+"""
+
+
 def write_deck(scene: Scene, out_dir, seed: int = 0,
                settings: DeckSettings = DeckSettings(), pour=None,
-               exit_every: float = 0.005) -> Path:
+               exit_every: float = 0.005, protocol=None) -> Path:
     """Write ``in.silo`` and ``bottom.stl`` for ``scene`` into ``out_dir``; returns the
     deck's path. SI units throughout; the timestep is refused above the Rayleigh limit.
 
@@ -222,10 +267,13 @@ def write_deck(scene: Scene, out_dir, seed: int = 0,
     Discharge (t = 0 at the opening: ``reset_timestep 0``) writes, every ``exit_every`` [s]: ``exits.dump`` (the grains below
     y = -d, id type x y vy, just before they are deleted; its timestep is the exit
     step) and ``series.txt`` (t [s], grains in the cell, the vertical force on the
-    bottom plate and orifice edges [N]); :func:`read_liggghts_run` reads them."""
+    bottom plate and orifice edges [N]); :func:`read_liggghts_run` reads them. The
+    discharge runs the paper's clog check and flush as :class:`dem_reference.silo.Protocol`
+    (default ``Protocol()``): see :func:`_protocol_loop`."""
     from clogmodel.scene import SceneError
-    from .silo import Pour
+    from .silo import Pour, Protocol
     pour = Pour() if pour is None else pour
+    protocol = Protocol() if protocol is None else protocol
     limit = liggghts_timestep_limit(scene)
     if settings.dt > limit:
         raise SceneError(f"dt = {settings.dt:g}: above the Rayleigh limit {limit:.3g} s of the "
@@ -285,8 +333,7 @@ variable fy equal f_bottom[2]
 fix series all print {every} "${{t}} ${{na}} ${{fy}}" file series.txt screen no title "# t[s] atoms fy_bottom[N]"
 dump exits all custom {every} exits.dump id type x y vy
 dump_modify exits region below
-run {discharge} every {every} "delete_atoms region below compress no"
-print "DISCHARGED: ${{na}} grains left at t = ${{t}} s"
+""" + _protocol_loop(scene, protocol, dt, every, discharge) + f"""print "DISCHARGED: ${{na}} grains left at t = ${{t}} s"
 """
     path = out / "in.silo"
     path.write_text(deck)
@@ -344,9 +391,12 @@ def read_liggghts_run(run_dir, scene: Scene, stop_threshold: float | None = None
     vertical stress on the bottom plate F_y / (W gap) [Pa], not the orifice bar of our DEM,
     and ``bottom_force`` [N]) and ``clogs`` from the stops between exits (and from the
     opening to the first exit, from the last exit to the end) of at least
-    ``stop_threshold`` [s] (default clogmodel.clogs.STOP_THRESHOLD): "released" when an
+    ``stop_threshold`` [s] (default clogmodel.clogs.STOP_THRESHOLD): "flushed" when the
+    deck's clog check flushed inside the stop ("FLUSH t = ..." in ``log.liggghts``; the
+    grains it deleted are ``meta["removed"]``, not exits), else "released" when an
     exit follows, "blocked" at the end; the completing species and the arch are unknown
-    (NaN / empty; meta says so)."""
+    (NaN / empty; meta says so). ``meta["deleted_in_log"]``: the grains LIGGGHTS
+    deleted below the orifice by its log (None without ``log.liggghts``)."""
     import re
 
     import numpy as np
@@ -395,18 +445,40 @@ def read_liggghts_run(run_dir, scene: Scene, stop_threshold: float | None = None
                              fh, pr, names)
     log = d / "log.liggghts"
     deleted = None
+    flushes, removed = [], 0
     if log.exists():
-        deleted = sum(int(x) for x in re.findall(r"^Deleted (\d+) atoms", log.read_text(), re.M))
+        deleted, after_flush = 0, False
+        for line in log.read_text(errors="replace").splitlines():
+            mf = re.match(r"FLUSH t = (\S+)", line)
+            if mf:
+                flushes.append(float(mf.group(1)))
+                after_flush = True
+                continue
+            md = re.match(r"Deleted (\d+) atoms", line)
+            if md:
+                if after_flush:
+                    removed += int(md.group(1))
+                    after_flush = False
+                else:
+                    deleted += int(md.group(1))
+    fl = np.asarray(flushes)
+    flushed = np.array([bool(((fl > a) & (fl <= a + b + 1e-9)).any())
+                        for a, b in zip(start, dur)], bool)
+    clogs["ended"] = pd.Categorical.from_codes(
+        np.where(flushed, 1, np.where(last & (left[-1] > 0), 2, 0)).astype(np.int8),
+        list(clogs["ended"].cat.categories))
     meta = {"engine": "liggghts", "version": "LIGGGHTS 3.8", "seed": seed,
             "scene": scene.to_dict(),
             "params": {"analysis": {"stop_threshold": thr}, "dem": {"dt": dt}},
             "n_grains": int(scene.grains), "n_out": int(len(exits)), "n_clogs": int(len(clogs)),
             "t_end": t_end, "end_reason": "empty" if left[-1] == 0 else "time_limit",
-            "grains_left": int(scene.grains - len(exits)), "deleted_in_log": deleted,
+            "grains_left": int(scene.grains - len(exits) - removed),
+            "deleted_in_log": deleted, "removed": int(removed), "flushes": flushes,
             "exit_time_resolution": float(np.min(np.diff(t_ser))) if len(t_ser) > 1 else None,
             "completing": "unknown: the LIGGGHTS deck does not find arches (NaN)",
             "pressure": "mean vertical stress on the bottom plate F_y / (width gap) [Pa] "
                         "from fix mesh/surface/stress, not our DEM's orifice bar",
-            "clogs_from": "stops between exits >= stop_threshold; the deck has no clog "
-                          "check or flush"}
+            "clogs_from": "stops between exits (from the opening, to the end) >= "
+                          "stop_threshold; 'flushed' when a FLUSH of the deck's clog check "
+                          "fell inside the stop; arches are not found (arch empty)"}
     return Record(exits, clogs, series, meta)

@@ -74,3 +74,27 @@ def test_discharge_reads_as_a_record(tmp_path):
     assert st.clogs.completing.isna().all()
     back = load_record(rec.save(tmp_path / "rec"))
     assert len(back.exits) == len(rec.exits) and back.engine == "liggghts"
+
+
+def test_clog_check_flushes(tmp_path):
+    """An 8.5 mm slit (1.4 d) clogs within a window of 0.2 s: the deck's clog check
+    flushes (removes the grains at the orifice, blows the rest up) and the reader marks
+    those stops "flushed"; every grain is in the cell, out, or removed by a flush."""
+    from dem_reference.silo import Protocol
+    scene = Scene(silo=Silo(width=0.05, orifice=0.0085, height=0.3), grains=200)
+    deck = write_deck(scene, tmp_path, seed=1, protocol=Protocol(check_interval=0.2),
+                      settings=DeckSettings(dt=2e-5, settle_time=0.2, discharge_time=1.0,
+                                            thermo_every=5000)).read_text()
+    assert "region rem cylinder z 0.025 0 0.005" in deck
+    assert "addforce 0.0 v_fair 0.0 region air" in deck
+    r = _run(tmp_path)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    n_flush = r.stdout.count("FLUSH t = ")
+    assert n_flush >= 1
+    rec = read_liggghts_run(tmp_path, scene, stop_threshold=0.1)
+    assert len(rec.meta["flushes"]) == n_flush
+    assert (rec.clogs.ended == "flushed").sum() >= 1
+    assert len(rec.exits) == rec.meta["deleted_in_log"]
+    left = int(rec.series.grains_left.iloc[-1])
+    assert len(rec.exits) + rec.meta["removed"] + left == 200
+    assert rec.t_end == pytest.approx(1.0, abs=0.11)   # ends with the window or flush
