@@ -90,8 +90,11 @@ def register(sub) -> None:
     ex = dsub.add_parser("export-liggghts", help="write the scene as a LIGGGHTS 3.8 deck",
                          description="Write in.silo and bottom.stl so that `liggghts -in "
                          "in.silo` (the paper's own DEM code) runs the same scene: materials "
-                         "by type, walls, a slit bottom mesh, insertion, settling with the "
-                         "orifice plugged, discharge.")
+                         "by type, walls, a slit bottom mesh, our pour (batches until every "
+                         "grain is in, else an ERROR), settling with the orifice plugged, "
+                         "discharge with the paper's clog check and flush. The run writes "
+                         "exits.dump and series.txt; dem_reference.liggghts."
+                         "read_liggghts_run(DIR, scene) reads them as a Record.")
     add_scene_args(ex, params=False)
     ex.add_argument("--out", required=True, metavar="DIR",
                     help="deck directory (an existing non-empty one is refused)")
