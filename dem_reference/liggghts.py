@@ -2,9 +2,12 @@
 
 :func:`write_deck` writes ``in.silo`` and ``bottom.stl`` (the bottom plate with its
 centred slit) for any :class:`clogmodel.Scene`, so a user can rerun our scene in
-LIGGGHTS: materials per species, walls, insertion, settling with the orifice
-plugged, then discharge with grains removed below the plate. ``liggghts -in in.silo``
-runs it (``mpirun --allow-run-as-root -np 2 liggghts -in in.silo`` on two ranks).
+LIGGGHTS: materials per species, walls, our pour (batches until every grain is in, or
+an ERROR and a non-zero exit), settling with the orifice plugged, then discharge with
+grains removed below the plate and the paper's clog check and flush. ``liggghts -in
+in.silo -log log.liggghts`` runs it (``mpirun --allow-run-as-root -np 2 liggghts ...``
+on two ranks); :func:`read_liggghts_run` reads the run (``exits.dump``,
+``series.txt``, ``log.liggghts``) as a :class:`clogmodel.Record` (engine "liggghts").
 
 Atom types: 1 = soft species, 2 = hard species, 3 = front/back plates and side walls,
 4 = bottom plate, orifice edges and the plug. LIGGGHTS takes a wall's elastic
