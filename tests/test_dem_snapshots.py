@@ -73,4 +73,5 @@ def test_dem_run_snapshots_show_refuse_and_export(tmp_path, capsys):
                  "--no-progress"]) == 2
     assert "pass --force" in capsys.readouterr().err
     assert main(["dem", "export-liggghts", *tiny, "--out", str(tmp_path / "deck")]) == 0
-    assert "particles_in_region 40" in (tmp_path / "deck" / "in.silo").read_text()
+    deck = (tmp_path / "deck" / "in.silo").read_text()
+    assert "nparticles 40 " in deck and 'if "${na} >= 40" then' in deck  # every grain poured
