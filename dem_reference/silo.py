@@ -32,6 +32,7 @@ import pandas as pd
 from clogmodel.clogs import BLOCKED, FLUSHED, RELEASED, STOP_THRESHOLD
 from clogmodel.record import CLOG_COLUMNS, Record, make_clogs_frame
 from clogmodel.scene import Scene, SceneError, check_value, scene_from_dict
+from clogmodel.seeds import check_seed
 
 from . import kernels as K
 from .arch import MAX_SITES, ArchInfo, find_arch, hard_near
@@ -226,12 +227,6 @@ class Packing:
             raise SceneError("packing: made for other grain diameters")
 
 
-def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SceneError(f"seed = {seed!r}: must be a non-negative integer")
-    return int(seed)
-
-
 def insertion_positions(scene: Scene, seed: int):
     """Reproducible loose lattice of N grains above the bottom: (pos (N, 3) [m],
     vel (N, 3) [m/s], species codes (N,)). Exactly round(x_hf N) hard grains at
@@ -280,7 +275,7 @@ def fill(scene: Scene, seed: int = 0, settings: DEMSettings = DEMSettings(),
     0.1800), F_bottom / W at 10 % hard 0.956 +- 0.014 (pour 1.012 +- 0.014, LIGGGHTS
     0.999 +- 0.010), 5.14 +- 0.11 grain contacts per grain (pour 5.28 +- 0.17)
     (dem_reference/data/pour_vs_liggghts.py; issue 14)."""
-    seed = _check_seed(seed)
+    seed = check_seed(seed)
     if method not in FILL_METHODS:
         raise SceneError(f"fill method {method!r}: must be one of {', '.join(FILL_METHODS)}")
     if method == "pour":
@@ -1098,7 +1093,7 @@ def discharge(scene: Scene, seed: int = 0, duration: float = 10.0, *,
     fill_method, pour: the fill (:func:`fill`: "pour" by default, or "lattice").
     Raises :class:`~dem_reference.system.DEMError` if the run goes unphysical."""
     t_wall = time.perf_counter()
-    seed = _check_seed(seed)
+    seed = check_seed(seed)
     check_value("duration", duration, 0, 1e6, lo_open=True, unit="s")
     if packing is None:
         packing = fill(scene, seed, settings, protocol, progress, method=fill_method,
