@@ -1,44 +1,39 @@
-"""DEM throughput against the peer, LIGGGHTS 3.8, on the same grains; one JSON line.
+"""DEM speed against the peer, LIGGGHTS 3.8, on the same grains; one JSON line.
 
-    python bench/bench_dem.py [--grains 600] [--steps 2000] [--packing FILE.npz]
+    python bench/bench_dem.py [--sim-time 0.02] [--repeat 3] [--packing FILE.npz]
+                              [--grains N]
 
-Fills a silo (10 cm wide per 600 grains, D = 12 mm, 10 % hard, the paper's materials)
-with our DEM once (or loads ``--packing``), then runs the discharge phase (orifice
-open; ``--closed``: the packed silo with the orifice plugged) from that packing for
-``--steps`` steps in both codes, with the same time step and neighbour skin:
-  - ours on 1 and 2 numba threads (threading layer omp unless NUMBA_THREADING_LAYER
-    is set; TBB was measured 5x slower here);
-  - LIGGGHTS (``apt-get install -y liggghts``) on 1 and 2 MPI ranks, from a deck of the
-    same packing (dem_reference.liggghts.write_packing_deck), timed by its own
-    "Loop time" line.
-Figures: particle-steps per second for each, and the ratios ours/LIGGGHTS at equal
-cores. The machines this runs on are shared and noisy (rates swing by tens of per
-cent over minutes), so each code is measured ``--repeat`` times (default 3), ours
-and the peer one after the other, at each core count: the rates are medians, and
-each ratio is the median over the (ours, peer) pairs measured back to back, with
-their range (``ratio_1core_range`` ...). Each measurement is also cut into
-``--segments`` parts (default 5; LIGGGHTS: as many ``run`` commands, each with its own
-Loop time) timed apart, and ``*_best`` gives each code's best part and
-``ratio_1core_best``/``ratio_2core_best`` their ratio: the two codes as they run when
-nothing else disturbs them. Memory per grain of our state is reported
-too. Without LIGGGHTS the peer figures are null and say why.
+The figure is simulated seconds per wall second (grain-steps per second no longer
+compares two integrators: our multirate step is 8 of single rate's). By default on the
+paper's packing: 40 cm cell, 10,000 grains, 10 % hard, D = 11 mm, poured by our DEM
+with seed 1 once and kept in bench/.cache/ (``--packing`` takes another, ``--grains N``
+a fill of N grains in 10 cm per 600 grains, D = 12 mm). From it, the discharge phase
+(orifice open; ``--closed``: plugged) runs ``--sim-time`` simulated seconds in
+  - ours, multirate (the default policy: the stiff contacts sub-stepped),
+  - ours, single rate (``dem.substeps = 1``),
+  - LIGGGHTS (``apt-get install -y liggghts``) at its stable dt = 1e-5 s
+    (``--peer-dt``) and our skin, from a deck of the same packing
+    (dem_reference.liggghts.write_packing_deck), timed by its own "Loop time" lines,
+on 1 and 2 cores (numba threads; MPI ranks), one after the other in each repeat. The
+machines here are shared and noisy: each code is measured ``--repeat`` times (default
+3) and cut into ``--segments`` parts (default 5) timed apart; the rates are medians of
+the segment medians, the ratios (``speedup_1core`` = ours multirate / LIGGGHTS,
+``singlerate_1core`` = ours single rate / LIGGGHTS, ``multirate_gain_1core`` = ours
+multirate / single rate, and the same at 2 cores) medians over the repeats with their
+ranges (``*_range``). Without LIGGGHTS the peer figures are null and say why.
 
-    python bench/bench_dem.py ... --cpu-time
-
-adds the one-core figures in CPU time, which a shared, loaded machine disturbs far
-less than wall time: ours from the process CPU time of the timed steps (1 thread),
-LIGGGHTS from the CPU time of two runs of the deck, ``steps`` and 2 ``steps`` long
-(their difference is ``steps`` steps without the set-up): ``ours_1t_cpu``,
-``liggghts_1r_cpu`` [particle-steps per CPU second], ``ratio_1core_cpu``.
-
-    python bench/bench_dem.py --packing FILE.npz --profile [--threads 1]
+    python bench/bench_dem.py --profile [--threads 1] [--substeps K]
 
 times each kernel of our step separately on the packing (best of 5, microseconds):
-the pair pass (walls, body forces and each pair force once, kernels._pair_forces),
-the gather (kernels._gather: per-grain sums of the pair slots), a neighbour
-rebuild, and a whole step (two parallel regions: pair pass, then gather fused with
-the half kicks and the drift; serial flag scans between), with the rest (kicks,
-drift, scans, launches) as the difference.
+the slow pass (walls, body forces and each pair force once, kernels._pair_forces),
+the gather (kernels._gather), a neighbour rebuild, the sub-steps of the stiff
+contacts (kernels._substeps, multirate only) and a whole step, with the rest
+(kicks, drift, scans, launches) as the difference.
+
+    python bench/bench_dem.py --scaling
+
+cost per step against N = 500 .. 40,000 (loose lattices falling under gravity), the
+fitted exponent and bytes per grain.
 """
 from __future__ import annotations
 
@@ -46,7 +41,6 @@ import argparse
 import json
 import os
 import re
-import resource
 import shutil
 import subprocess
 import tempfile
@@ -87,169 +81,161 @@ def _segmented(deck_dir, segments: int):
     path.write_text("\n".join(lines) + "\n")
 
 
+def paper_packing(seed: int = 1):
+    """The paper's scene poured by our DEM (fill seed ``seed``), kept in bench/.cache/
+    (made once: a few minutes on 2 cores)."""
+    from clogmodel import Scene
+    from dem_reference.silo import Packing, fill
+    path = Path(__file__).parent / ".cache" / f"paper-pour-seed{seed}.npz"
+    if path.exists():
+        return Packing.load(path)
+    pk = fill(Scene(), seed, progress=True)
+    path.parent.mkdir(exist_ok=True)
+    pk.save(path)
+    return pk
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grains", type=int, default=600)
-    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--grains", type=int, default=None,
+                    help="a fill of N grains (10 cm per 600, D = 12 mm) instead of the "
+                    "paper's packing")
+    ap.add_argument("--sim-time", type=float, default=0.02,
+                    help="simulated seconds each code runs per measurement (default 0.02)")
+    ap.add_argument("--peer-dt", type=float, default=1e-5,
+                    help="LIGGGHTS time step [s] (default 1e-5, its stable step)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--packing", help="a saved packing (npz) to start from")
     ap.add_argument("--max-overlap", type=float, default=None,
                     help="DEM guard: largest overlap / d before the run stops (default: "
                     "the guard from the physics, dem_reference.system.overlap_limits)")
     ap.add_argument("--profile", action="store_true",
-                    help="instead: time each kernel of our step on --packing (or a fill)")
+                    help="instead: time each kernel of our step on the packing")
     ap.add_argument("--threads", type=int, default=1, help="numba threads of --profile")
-    ap.add_argument("--cpu-time", action="store_true",
-                    help="also the one-core figures in CPU time (see above)")
+    ap.add_argument("--substeps", type=int, default=None,
+                    help="sub-steps of --profile (default: the DEM's policy; 1: single rate)")
     ap.add_argument("--repeat", type=int, default=3,
-                    help="measurements of each code, ours and the peer in turn; rates and "
-                    "ratios are medians, with the range of the ratios (default 3)")
+                    help="measurements of each code, in turn; rates and ratios are "
+                    "medians, with the range of the ratios (default 3)")
     ap.add_argument("--closed", action="store_true",
                     help="the packed silo with the orifice plugged instead of the "
                     "discharge phase")
     ap.add_argument("--segments", type=int, default=5,
-                    help="each measurement in this many equal parts, timed apart: the "
-                    "best part of each code is reported too, *_best (default 5)")
+                    help="each measurement in this many equal parts, timed apart "
+                    "(default 5)")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
     a = ap.parse_args(argv)
     if a.repeat < 1:
         ap.error(f"--repeat {a.repeat}: must be at least 1")
-    if a.segments < 1 or a.steps // a.segments < 1:
-        ap.error(f"--segments {a.segments}: must be between 1 and --steps")
+    if a.segments < 1:
+        ap.error(f"--segments {a.segments}: must be at least 1")
+    if not 0 < a.sim_time <= 10:
+        ap.error(f"--sim-time {a.sim_time}: must be in (0, 10] s")
     if a.scaling:
         return scaling()
     import numba
     import numpy as np
 
     from clogmodel import Scene, Silo
+    from clogmodel.scene import scene_from_dict
     from dem_reference.liggghts import DeckSettings, write_packing_deck
     from dem_reference.silo import Packing, fill
 
     t0 = time.perf_counter()
     if a.packing:  # the packing's own scene
-        from clogmodel.scene import scene_from_dict
         pk = Packing.load(a.packing)
         sc = scene_from_dict(pk.scene)
-    else:
+    elif a.grains:
         width = max(0.1, 0.1 * a.grains / 600)
         sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains)
         pk = fill(sc, a.seed)
+    else:
+        pk = paper_packing(a.seed)
+        sc = scene_from_dict(pk.scene)
     if a.profile:
-        return profile(sc, pk, a.threads, a.max_overlap)
-    out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width, "steps": a.steps,
+        return profile(sc, pk, a.threads, a.max_overlap, a.substeps)
+    out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width,
+           "orifice_m": sc.silo.orifice, "x_hf": sc.x_hf, "sim_time_s": a.sim_time,
            "phase": "packed, orifice closed" if a.closed else "discharge",
            "repeat": a.repeat, "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
-           "fill_wall_s": time.perf_counter() - t0}
-    runs = {k: [] for k in ("ours_1t", "ours_1t_cpu", "ours_2t", "liggghts_1r",
-                            "liggghts_1r_cpu", "liggghts_2r")}
-    best = {k: [] for k in runs}
+           "packing_s": time.perf_counter() - t0, "peer_dt": a.peer_dt,
+           "unit": "simulated s per wall s"}
+    keys = [f"{c}_{th}" for th in ("1core", "2core") for c in ("ours_mr", "ours_sr", "liggghts")]
+    runs = {k: [] for k in keys}
     with tempfile.TemporaryDirectory() as d:
-        for _ in range(a.repeat):   # ours and the peer in turn: a slow spell hits both
+        for _ in range(a.repeat):   # the codes in turn: a slow spell hits all of them
             for th in (1, 2):
                 if th > numba.config.NUMBA_NUM_THREADS:
                     continue
-                wall, cpu, s = _ours(sc, pk, th, a.steps, a.max_overlap, a.segments,
-                                     a.closed)
-                _record(runs, best, f"ours_{th}t", wall)
-                if th == 1:
-                    _record(runs, best, "ours_1t_cpu", cpu)
-                    out["dt"] = s.dt
+                tag = f"{th}core"
+                for code, substeps in (("ours_mr", None), ("ours_sr", 1)):
+                    rate, s = _ours(sc, pk, th, a.sim_time, a.max_overlap, a.segments,
+                                    a.closed, substeps)
+                    runs[f"{code}_{tag}"].append(rate)
+                    out[f"{code}_dt"] = s.dt
+                    out[f"{code}_substeps"] = s.substeps
                     out["skin"] = s.config.skin
-                    state = sum(v.nbytes for v in s.P) + sum(v.nbytes for v in s.NB)
-                    out["state_bytes_per_grain"] = state / s.n
                 numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-                write_packing_deck(sc, pk.pos, pk.species, d, a.steps,
-                                   DeckSettings(dt=out["dt"], skin=out["skin"],
-                                                thermo_every=max(1, a.steps)), vel=pk.vel,
+                steps = max(a.segments, int(round(a.sim_time / a.peer_dt)))
+                write_packing_deck(sc, pk.pos, pk.species, d, steps,
+                                   DeckSettings(dt=a.peer_dt, skin=out["skin"],
+                                                thermo_every=steps), vel=pk.vel,
                                    closed=a.closed)
                 _segmented(d, a.segments)
                 rates, why = _liggghts(d, th)
                 if why:
-                    out[f"liggghts_{th}r_note"] = why
-                elif rates:
-                    _record(runs, best, f"liggghts_{th}r", rates)
-                if th == 1 and a.cpu_time and rates:
-                    _record(runs, best, "liggghts_1r_cpu",
-                            [_liggghts_cpu_rate(sc, pk, d, a.steps, out, a.closed)])
+                    out[f"liggghts_{tag}_note"] = why
+                elif rates:   # grain-steps/s of each segment -> simulated s per wall s
+                    runs[f"liggghts_{tag}"].append(
+                        float(np.median(rates)) * a.peer_dt / len(pk.pos))
     for k, v in runs.items():
-        if k.endswith("_cpu") and not a.cpu_time:
-            continue
         out[k] = float(np.median(v)) if v else None
-        out[k + "_best"] = float(max(best[k])) if best[k] else None
-    # ratios of each (ours, peer) pair measured one after the other (medians of their
-    # segments): median and range; and the ratio of the best segments of each code
-    for key, ours_k, peer_k in (("ratio_1core", "ours_1t", "liggghts_1r"),
-                                ("ratio_2core", "ours_2t", "liggghts_2r"),
-                                ("ratio_1core_cpu", "ours_1t_cpu", "liggghts_1r_cpu")):
-        if key.endswith("_cpu") and not a.cpu_time:
-            continue
-        r = [o / p for o, p in zip(runs[ours_k], runs[peer_k]) if o and p]
-        out[key] = float(np.median(r)) if r else None
-        if len(r) > 1:
-            out[key + "_range"] = [float(f"{min(r):.4g}"), float(f"{max(r):.4g}")]
-        if not key.endswith("_cpu"):
-            ob, pb = out.get(ours_k + "_best"), out.get(peer_k + "_best")
-            out[key + "_best"] = ob / pb if ob and pb else None
+    for tag in ("1core", "2core"):
+        for key, num, den in ((f"speedup_{tag}", "ours_mr", "liggghts"),
+                              (f"singlerate_{tag}", "ours_sr", "liggghts"),
+                              (f"multirate_gain_{tag}", "ours_mr", "ours_sr")):
+            r = [x / y for x, y in zip(runs[f"{num}_{tag}"], runs[f"{den}_{tag}"]) if x and y]
+            out[key] = float(np.median(r)) if r else None
+            if len(r) > 1:
+                out[key + "_range"] = [float(f"{min(r):.4g}"), float(f"{max(r):.4g}")]
+    if out.get("ours_mr_2core"):
+        # a whole discharge (the silo empties: the cost falls as it does) at the 2-core
+        # rate of the full silo: an upper bound [s] per simulated second
+        out["wall_s_per_sim_s_2core"] = 1.0 / out["ours_mr_2core"]
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
                       for k, v in out.items()}))
 
 
-def _record(runs, best, key, segment_rates):
-    """One measurement: the median of its segments, and each segment for the best."""
+def _ours(sc, pk, threads, sim_time, max_overlap, segments=1, closed=False, substeps=None):
+    """Simulated seconds per wall second of our DEM on the packing's discharge phase
+    (``closed``: orifice plugged) after 20 untimed steps: the median over ``segments``
+    equal parts of ``sim_time`` [s]; and the System."""
     import numpy as np
-    runs[key].append(float(np.median(segment_rates)))
-    best[key].extend(segment_rates)
 
-
-def _ours(sc, pk, threads, steps, max_overlap, segments=1, closed=False):
-    """Grain-steps per wall second and per CPU second of our DEM on the packing's
-    discharge phase (``closed``: orifice plugged, the packed silo) after 100 untimed
-    steps, for each of ``segments`` equal parts of ``steps``; and the System."""
     from dem_reference.system import DEMSettings, System
-    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=closed,
-               settings=DEMSettings(threads=threads, max_overlap=max_overlap), top=0.8)
-    s.step(100)
-    k = steps // segments
-    wall, cpu = [], []
+    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=closed, top=0.8,
+               settings=DEMSettings(threads=threads, max_overlap=max_overlap,
+                                    substeps=substeps))
+    s.step(20)
+    k = max(1, int(round(sim_time / s.dt / segments)))
+    rates = []
     for _ in range(segments):
-        n0 = int(s.alive.sum())
         t0 = time.perf_counter()
-        c0 = time.process_time()
         s.step(k)
-        w = time.perf_counter() - t0
-        c = time.process_time() - c0
-        gs = 0.5 * (n0 + int(s.alive.sum())) * k
-        wall.append(gs / w)
-        cpu.append(gs / c)
-    return wall, cpu, s
+        rates.append(k * s.dt / (time.perf_counter() - t0))
+    return float(np.median(rates)), s
 
 
-def _liggghts_cpu_rate(sc, pk, d, steps, out, closed=False):
-    """LIGGGHTS 1-rank grain-steps per CPU second: the CPU time of a deck of
-    2 x steps steps less that of one of steps (the set-up cancels)."""
-    from dem_reference.liggghts import DeckSettings, write_packing_deck
-    cpu = []
-    for k in (1, 2):
-        write_packing_deck(sc, pk.pos, pk.species, d, k * steps,
-                           DeckSettings(dt=out["dt"], skin=out["skin"],
-                                        thermo_every=max(1, k * steps)), vel=pk.vel,
-                           closed=closed)
-        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        _liggghts(d, 1)
-        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu.append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
-    return len(pk.pos) * steps / (cpu[1] - cpu[0])
-
-
-def profile(sc, pk, threads, max_overlap, reps=5):
+def profile(sc, pk, threads, max_overlap, substeps=None, reps=5):
     """Per-kernel times [us] of the discharge phase from a packing."""
     from dem_reference import kernels as K
     from dem_reference.system import DEMSettings, System
-    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False,
-               settings=DEMSettings(threads=threads, max_overlap=max_overlap), top=0.8)
-    s.step(100)
+    s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False, top=0.8,
+               settings=DEMSettings(threads=threads, max_overlap=max_overlap,
+                                    substeps=substeps))
+    s.step(20)
 
     def best(f, inner):
         b = float("inf")
@@ -267,9 +253,14 @@ def profile(sc, pk, threads, max_overlap, reps=5):
            "pair_us": best(lambda: K._pair_forces(s.P, s.NB, s.M, s.config, 0.0), 40),
            "gather_us": best(lambda: K._gather(s.P, s.NB, s.config, 0, s.t), 40),
            "rebuild_us": best(lambda: K.build_neighbors(s.P, s.NB, s.config), 5),
-           "rebuilds_per_step": per}
-    out["rest_us"] = (step - out["pair_us"] - out["gather_us"]
+           "rebuilds_per_step": per, "substeps": s.substeps, "dt": s.dt}
+    ids = K.stiff_grains(s.P, s.config)
+    out["substeps_us"] = (best(lambda: K._substeps(s.P, s.NB, s.M, s.config, ids,
+                                                   s.counters, s.acc), 10)
+                          if ids.size else 0.0)
+    out["rest_us"] = (step - out["pair_us"] - out["gather_us"] - out["substeps_us"]
                       - out["rebuild_us"] * per)
+    out["sim_s_per_wall_s"] = s.dt / step * 1e6
     out["grain_steps_per_s"] = out["grains"] / step * 1e6
     print(json.dumps({k: (float(f"{v:.4g}") if isinstance(v, float) else v)
                       for k, v in out.items()}))

@@ -3,13 +3,18 @@
 Levels (all on the same scene, same fill seeds):
 
 ============  ===================================================================
-reference     the paper's stiffness, time step at 50 % of the stable limit
-paper         the paper's stiffness, time step at the limit
+reference     the paper's stiffness, single rate, time step at 50 % of the stable limit
+paper         the paper's stiffness, single rate, time step at the limit
+multirate     the paper's stiffness, the stiff contacts sub-stepped (the DEM's
+              default: steps of the slow contacts' limit, sub-steps at the limit)
 hard_Y/10     hard grains' Young's modulus / 10 (the time step grows with it)
 hard_Y/100    hard grains' Young's modulus / 100
 width x2      the silo twice as wide (twice the grains), paper's stiffness
 width x4      four times as wide (10 -> 40 cm: the paper's width)
 ============  ===================================================================
+
+All levels but ``multirate`` run single rate (``dem.substeps = 1``), so that each
+changes one thing against the reference.
 
 For each level: wall time per simulated second, and the error of each observable
 against the reference, with its standard error from the spread over the seeds:
@@ -32,25 +37,29 @@ from clogmodel import Scene, Silo, analysis as A
 
 __all__ = ["DEM_LEVELS", "dem_level_scene", "dem_tradeoff", "tabulate", "write_dem_table"]
 
-DEM_LEVELS = ("reference", "paper", "hard_Y/10", "hard_Y/100", "width x2", "width x4")
+DEM_LEVELS = ("reference", "paper", "multirate", "hard_Y/10", "hard_Y/100", "width x2",
+              "width x4")
 DEM_OBSERVABLES = {"flow_rate": "relative error of the flow rate during avalanches",
                    "clog_rate": "relative error of clogs per 1000 grains out",
                    "pressure": "relative error of the mean pressure on the 4 cm bar"}
 
 
-def dem_level_scene(level: str, scene: Scene) -> tuple[Scene, float]:
-    """(scene, dt_safety) of a level."""
+def dem_level_scene(level: str, scene: Scene) -> tuple[Scene, float, int | None]:
+    """(scene, dt_safety, substeps) of a level (substeps None: the DEM's multirate
+    default, 1: single rate)."""
     soft, hard = scene.species
     if level in ("reference", "paper"):
-        return scene, 0.5 if level == "reference" else 1.0
+        return scene, 0.5 if level == "reference" else 1.0, 1
+    if level == "multirate":
+        return scene, 1.0, None
     if level.startswith("hard_Y/"):
         f = float(level.split("/")[1])
         return scene.replace(species=(soft, replace(hard, youngs_modulus=hard.youngs_modulus
-                                                    / f))), 1.0
+                                                    / f))), 1.0, 1
     if level.startswith("width x"):
         f = int(level.split("x")[1])
         return scene.replace(silo=replace(scene.silo, width=f * scene.silo.width),
-                             grains=f * scene.grains), 1.0
+                             grains=f * scene.grains), 1.0, 1
     raise ValueError(f"level {level!r}: one of {', '.join(DEM_LEVELS)}")
 
 
@@ -60,10 +69,10 @@ def _one(args):
     from clogmodel.engines import engine
     from clogmodel.scene import scene_from_dict
     level, scene_d, seed, duration = args
-    scene, safety = dem_level_scene(level, scene_from_dict(scene_d))
+    scene, safety, substeps = dem_level_scene(level, scene_from_dict(scene_d))
     t = time.perf_counter()
     rec = engine("dem_reference").simulate(scene, seed=seed, duration=duration,
-                                           dt_safety=safety)
+                                           dt_safety=safety, substeps=substeps)
     wall = time.perf_counter() - t
     s = A.summary(rec)
     out = max(s["grains_out"], 1)

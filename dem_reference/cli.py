@@ -209,6 +209,8 @@ def _resume_plan(args) -> dict:
     a = _read_args_json(stage / "args.json")
     try:
         scene = scene_from_dict(a["scene"])
+        # a run staged before multirate (no "substeps") goes on single-rate, as it began
+        a["settings"] = dict({"substeps": 1}, **a["settings"])
         settings = DEMSettings(**a["settings"])
         protocol = Protocol(**a["protocol"])
     except (SceneError, TypeError) as e:

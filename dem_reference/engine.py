@@ -16,18 +16,20 @@ __all__ = ["simulate", "simulate_resumable", "discard"]
 
 
 def simulate(scene: Scene, params=None, seed: int = 0, *, duration: float = 10.0,
-             dt_safety: float = 1.0, fill: str = "pour") -> Record:
+             dt_safety: float = 1.0, fill: str = "pour", substeps: int | None = None) -> Record:
     """Fill ``scene`` with fill seed ``seed`` and discharge it for ``duration`` [s]
     with the paper's protocol. ``params``: the reduced model's parameters, of which
     the DEM reads only ``analysis.stop_threshold`` [s] (None: the paper's 1 s).
     ``dt_safety``: the time step as a fraction of the stable limit (<= 1); ``fill``:
-    "pour" (default) or "lattice" (:func:`dem_reference.silo.fill`)."""
+    "pour" (default) or "lattice" (:func:`dem_reference.silo.fill`); ``substeps``:
+    the multirate sub-steps (None: as many as pay, 1: single rate; DEMSettings)."""
     from .silo import Protocol, discharge
     from .system import DEMSettings
     protocol = Protocol() if params is None else Protocol(
         stop_threshold=params.analysis.stop_threshold)
     return discharge(scene, seed=seed, duration=duration, protocol=protocol,
-                     settings=DEMSettings(dt_safety=dt_safety), fill_method=fill)
+                     settings=DEMSettings(dt_safety=dt_safety, substeps=substeps),
+                     fill_method=fill)
 
 
 def simulate_resumable(scene: Scene, seed: int, duration: float, work_dir,

@@ -830,7 +830,7 @@ class Discharge:
         a = np.flatnonzero(P.alive == 1)
         write_snapshot(self.snapshot_dir, int(round(s.t / s.dt)), {
             "t": s.t, "id": a, "species": P.spc[a].astype(np.int8), "x": P.pos[a].copy(),
-            "v": P.vel[a].copy(), "radius": P.rad[a].copy(), "f": P.frc[a].copy()},
+            "v": P.vel[a].copy(), "radius": P.rad[a].copy(), "f": (P.frc + P.sfrc)[a]},
             self.box, formats=self.snapshot_formats)
 
     def save_checkpoint(self) -> bool:
@@ -1024,7 +1024,8 @@ class Discharge:
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "scene": sc.to_dict(),
             "params": {"analysis": {"stop_threshold": self.protocol.stop_threshold},
-                       "dem": dict(self.settings.to_dict(), dt=s.dt, skin=s.config.skin),
+                       "dem": dict(self.settings.to_dict(), dt=s.dt, skin=s.config.skin,
+                                   substeps=s.substeps),
                        "protocol": dict(self.protocol.to_dict(), flush_radius=self.flush_radius)},
             "n_grains": sc.grains, "n_out": s.n_exits, "n_clogs": len(st.clogs), "t_end": s.t,
             "end_reason": st.end_reason, "wall_time": self.wall_time(),

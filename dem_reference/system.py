@@ -19,7 +19,7 @@ from .contact import (damping_beta, effective_shear, effective_youngs, hertz_con
                       hertz_prefactors, rayleigh_time)
 
 __all__ = ["DEMSettings", "DEMError", "DEMSettingsError", "System", "time_step_limit",
-           "resolve_dt", "materials_from_scene", "overlap_limits", "guard_text"]
+           "slow_step_limit", "resolve_dt", "resolve_steps", "materials_from_scene", "overlap_limits", "guard_text"]
 
 
 class DEMSettingsError(SceneError):
@@ -61,6 +61,15 @@ class DEMSettings:
         limit for every contact (the guard before: 0.2; the shipped data: 0.3).
     v_moving: a grain faster than this counts as moving (for the grain that
         completed an arch) [m/s].
+    substeps: multirate time integration (r-RESPA, kernels ``_substeps``): the stiff
+        contacts (hard-hard, hard-wall) advance in ``substeps`` sub-steps of dt inside
+        each step of ``substeps`` x dt, the soft ones (every contact of a hydrogel
+        grain, the hard grains' contacts with hydrogel grains) once per step. None
+        (default): as many as the slow contacts allow (:func:`slow_step_limit`), when
+        the scene has both species and that is at least 2 (the paper's materials: 9;
+        a scene of one species runs single-rate); 1: single rate; k >= 2: k sub-steps,
+        refused when k dt is above the slow limit. What it costs and gains:
+        docs in README ("Multirate time steps") and bench/bench_dem.py.
     threads: numba threads (None: leave numba's setting); results do not depend on it.
         Default 1: the step loop opens two parallel regions per step (pair pass,
         gather), and on a loaded machine a second thread waits for a time slice at
@@ -82,6 +91,7 @@ class DEMSettings:
     max_overlap: float | None = None
     v_moving: float = 0.01
     threads: int | None = 1
+    substeps: int | None = None
 
     def __post_init__(self):
         f = "dem"
@@ -101,6 +111,11 @@ class DEMSettings:
         check_value(f"{f}.v_moving", self.v_moving, 0, 1e3, lo_open=True, unit="m/s")
         if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
             raise DEMSettingsError(f"dem.threads = {self.threads!r}: must be a positive integer")
+        if self.substeps is not None and (isinstance(self.substeps, bool)
+                                          or not isinstance(self.substeps, int)
+                                          or not 1 <= self.substeps <= 1000):
+            raise DEMSettingsError(f"dem.substeps = {self.substeps!r}: must be None (as many "
+                                   "as pay) or an integer in [1, 1000] (1: single rate)")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -248,6 +263,38 @@ def materials_from_scene(scene: Scene, limits: dict | None = None) -> K.Material
                        np.array(limits["wall"], np.float64))
 
 
+def _limit(scene: Scene, settings: DEMSettings, species, stiff: bool) -> dict:
+    """The stable step [s] of the contacts of the species codes present (None: both):
+    every species pair and species-wall contact if ``stiff``, else only the slow ones
+    (those a multirate step does not sub-step: all but hard-hard and hard-wall; the
+    Rayleigh time of the hard species left out too)."""
+    codes = range(len(scene.species)) if species is None else sorted(
+        set(int(c) for c in species))
+    hard = scene.species.index(scene.hard)
+    sp = [(c, scene.species[c]) for c in codes]
+    tr = min((rayleigh_time(A.radius, A.density, A.youngs_modulus, A.poisson_ratio)
+              for c, A in sp if stiff or c != hard), default=math.inf)
+    best = (math.inf, "")
+    for k, (a, A) in enumerate(sp):
+        for b, B in sp[k:]:
+            if not stiff and a == hard and b == hard:
+                continue
+            ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
+                                  B.poisson_ratio)
+            rs = A.radius * B.radius / (A.radius + B.radius)
+            ms = A.mass * B.mass / (A.mass + B.mass)
+            tc = hertz_contact_time(ms, rs, ys, settings.impact_speed)
+            best = min(best, (tc, f"{A.name}-{B.name}"))
+        if not stiff and a == hard:
+            continue
+        ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
+                              A.poisson_ratio)
+        tc = hertz_contact_time(A.mass, A.radius, ys, settings.impact_speed)
+        best = min(best, (tc, f"{A.name}-wall"))
+    limit = min(settings.rayleigh_fraction * tr, best[0] / settings.collision_steps)
+    return {"limit": limit, "rayleigh": tr, "contact_time": best[0], "stiffest": best[1]}
+
+
 def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
                     species=None) -> dict:
     """The stable time step of a scene [s] and where it comes from.
@@ -258,30 +305,23 @@ def time_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
     ``impact_speed``. species: the species codes present (None: both); a fill
     without hard grains (x_hf = 0) is limited by the soft species only.
     Returns {"limit", "rayleigh", "contact_time", "stiffest"}."""
-    sp = scene.species
-    if species is not None:
-        sp = tuple(scene.species[c] for c in sorted(set(int(c) for c in species)))
-    tr = min(rayleigh_time(A.radius, A.density, A.youngs_modulus, A.poisson_ratio) for A in sp)
-    best = (math.inf, "")
-    for a, A in enumerate(sp):
-        for B in sp[a:]:
-            ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, B.youngs_modulus,
-                                  B.poisson_ratio)
-            rs = A.radius * B.radius / (A.radius + B.radius)
-            ms = A.mass * B.mass / (A.mass + B.mass)
-            tc = hertz_contact_time(ms, rs, ys, settings.impact_speed)
-            best = min(best, (tc, f"{A.name}-{B.name}"))
-        ys = effective_youngs(A.youngs_modulus, A.poisson_ratio, A.youngs_modulus,
-                              A.poisson_ratio)
-        tc = hertz_contact_time(A.mass, A.radius, ys, settings.impact_speed)
-        best = min(best, (tc, f"{A.name}-wall"))
-    limit = min(settings.rayleigh_fraction * tr, best[0] / settings.collision_steps)
-    return {"limit": limit, "rayleigh": tr, "contact_time": best[0], "stiffest": best[1]}
+    return _limit(scene, settings, species, True)
+
+
+def slow_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
+                    species=None) -> dict:
+    """The stable step [s] of a multirate run's steps: as :func:`time_step_limit` over
+    the contacts evaluated once per step (every contact but hard-hard and hard-wall,
+    which are sub-stepped) and the Rayleigh time of the soft species. The paper's
+    materials: 9.80e-5 s (hyd-hf, contact time 1.96 ms at 1 m/s / 20) against
+    1.09e-5 s for the hard contacts. Same keys as time_step_limit."""
+    return _limit(scene, settings, species, False)
 
 
 def resolve_dt(scene: Scene, settings: DEMSettings, species=None) -> float:
-    """The time step to use [s]; refuses a requested dt above the stable limit
-    (of the species codes present, None: both)."""
+    """The time step of the stiffest contacts to use [s] (the sub-step of a multirate
+    run); refuses a requested dt above the stable limit (of the species codes present,
+    None: both)."""
     lim = time_step_limit(scene, settings, species)
     if settings.dt is None:
         return settings.dt_safety * lim["limit"]
@@ -292,6 +332,35 @@ def resolve_dt(scene: Scene, settings: DEMSettings, species=None) -> float:
             f"Hertz contact time {lim['contact_time']:.4g} s of {lim['stiffest']} at "
             f"{settings.impact_speed:g} m/s / {settings.collision_steps:g}))")
     return float(settings.dt)
+
+
+def resolve_steps(scene: Scene, settings: DEMSettings, species=None) -> tuple[float, int]:
+    """(step [s], sub-steps) of a run: the step is sub-steps x :func:`resolve_dt`.
+    settings.substeps None: floor(slow limit / dt) when both species are present and
+    that is >= 2, else 1; an explicit k >= 2 is refused (one line, with the limit)
+    when k dt exceeds :func:`slow_step_limit` or a species is missing."""
+    dt = resolve_dt(scene, settings, species)
+    codes = (set(range(len(scene.species))) if species is None
+             else set(int(c) for c in species))
+    k = settings.substeps
+    if k == 1:
+        return dt, 1
+    both = len(codes) >= 2
+    slow = slow_step_limit(scene, settings, species)
+    if k is None:
+        target = settings.dt_safety * slow["limit"]
+        n = int(math.floor(target / dt * (1 + 1e-12))) if both else 1
+        return (dt * n, n) if n >= 2 else (dt, 1)
+    if not both:
+        raise DEMSettingsError(f"dem.substeps = {k}: a scene of one species has no slow "
+                               "contacts to step over; use 1 or None")
+    if k * dt > slow["limit"] * (1 + 1e-12):
+        raise DEMSettingsError(
+            f"dem.substeps = {k}: the step {k} x {dt:.4g} s = {k * dt:.4g} s is above the "
+            f"slow contacts' stable limit {slow['limit']:.6g} s (Hertz contact time "
+            f"{slow['contact_time']:.4g} s of {slow['stiffest']} / "
+            f"{settings.collision_steps:g}); at most {int(slow['limit'] / dt)} sub-steps")
+    return dt * k, k
 
 
 class System:
@@ -334,7 +403,7 @@ class System:
         sp = scene.species
         rad = np.array([sp[c].radius for c in spc])
         mass = np.array([sp[c].mass for c in spc])
-        self.dt = resolve_dt(scene, settings, np.unique(spc))
+        self.dt, self.substeps = resolve_steps(scene, settings, np.unique(spc))
         S = len(scene.species)
         if settings.max_overlap is None:
             self.guard = overlap_limits(scene, top, insert_speed)
@@ -362,7 +431,7 @@ class System:
             y_exit=float(-d if y_exit is None else y_exit),
             max_overlap=guard_max, flush_rate=0.0, flush_speed=0.0, flush_radius=0.0,
             bar_half=0.5 * bar_length, v_moving=settings.v_moving, near_radius=5.0 * d,
-            hard_code=1, drag=0.0)
+            hard_code=1, drag=0.0, nsub=int(self.substeps))
         m = settings.max_neighbors
         self.P = K.Particles(
             pos=pos.copy(), vel=vel.copy(), omg=omg.copy(), frc=np.zeros((n, 3)),
@@ -370,7 +439,9 @@ class System:
             alive=(np.ones(n, np.int64) if alive is None
                    else np.asarray(alive, bool).astype(np.int64).reshape(n)), moved=np.zeros(n), fbot=np.zeros(n), fbar=np.zeros(n),
             err=np.zeros(n, np.int64), partner=np.full(n, -1, np.int64),
-            whist=np.zeros((n, K.N_WALLS, 3)), wmask=np.zeros(n, np.int64))
+            whist=np.zeros((n, K.N_WALLS, 3)), wmask=np.zeros(n, np.int64),
+            sfrc=np.zeros((n, 3)), strq=np.zeros((n, 3)), sfbot=np.zeros(n),
+            sfbar=np.zeros(n), smean=np.zeros((n, 6)))
         cap = (n * m) // 2 + 1   # pairs: at most N M / 2
         self.NB = K.Neighbors(
             idx=np.zeros((n, m), np.int64), cnt=np.zeros(n, np.int64),
@@ -503,6 +574,9 @@ class System:
             for k, v in nt._asdict().items():
                 if name == "NB" and k in K.NB_SCRATCH:
                     continue
+                if f"{name}_{k}" not in st and k in K.P_MULTIRATE:
+                    v[...] = 0.0      # a state from before multirate: single rate (below)
+                    continue
                 if f"{name}_{k}" not in st:
                     raise DEMSettingsError(f"checkpoint: no {name}.{k}; it was written by "
                                            "another version of the DEM and cannot be resumed")
@@ -521,7 +595,16 @@ class System:
         else:
             self.t = float(st["t"])
         types = [type(v) for v in self.config]
-        self.config = K.Config(*[tp(v) for tp, v in zip(types, st["config"])])
+        values = list(st["config"])
+        if len(values) == len(types) - 1:
+            values.append(1)          # written before multirate (no nsub): single rate
+        config = K.Config(*[tp(v) for tp, v in zip(types, values)])
+        if config.nsub != self.config.nsub or config.dt != self.config.dt:
+            raise DEMSettingsError(
+                f"checkpoint: written with a step of {config.dt:.6g} s in {config.nsub} "
+                f"sub-step(s), this run has {self.config.dt:.6g} s in {self.config.nsub} "
+                "(dem.dt, dem.substeps); resume it with the settings it was made with")
+        self.config = config
 
     # -- running ------------------------------------------------------------------
     def _raise(self, status, i, partner):

@@ -11,12 +11,14 @@ TINY = Scene(silo=Silo(width=0.05, orifice=0.012), grains=40)
 
 
 def test_levels_change_only_what_they_say():
-    s, f = dem_level_scene("hard_Y/10", TINY)
-    assert s.hard.youngs_modulus == TINY.hard.youngs_modulus / 10 and f == 1.0
+    s, f, k = dem_level_scene("hard_Y/10", TINY)
+    assert s.hard.youngs_modulus == TINY.hard.youngs_modulus / 10 and f == 1.0 and k == 1
     assert s.soft == TINY.soft and s.silo == TINY.silo
-    s, f = dem_level_scene("reference", TINY)
-    assert s == TINY and f == 0.5
-    s, _ = dem_level_scene("width x2", TINY)
+    s, f, k = dem_level_scene("reference", TINY)
+    assert s == TINY and f == 0.5 and k == 1
+    s, f, k = dem_level_scene("multirate", TINY)
+    assert s == TINY and f == 1.0 and k is None
+    s, _, _ = dem_level_scene("width x2", TINY)
     assert s.silo.width == 0.1 and s.grains == 80
 
 
@@ -41,12 +43,14 @@ def test_tabulate_against_hand_computed_errors():
 
 
 def test_tiny_table(tmp_path):
-    df = dem_tradeoff(TINY, seeds=(1,), duration=0.05, levels=DEM_LEVELS[:3], workers=2)
+    df = dem_tradeoff(TINY, seeds=(1,), duration=0.05, levels=DEM_LEVELS[:4], workers=2)
     t = df.set_index("level")
     # a softer hard species allows a larger stable time step: cheaper per simulated second
     assert t.loc["hard_Y/10", "dt"] > t.loc["paper", "dt"] > t.loc["reference", "dt"]
+    # multirate: the step of the slow contacts, several of the paper level's steps
+    assert t.loc["multirate", "dt"] >= 2 * t.loc["paper", "dt"]
 
 
 def test_width_levels():
-    s, _ = dem_level_scene("width x4", TINY)
+    s, _, _ = dem_level_scene("width x4", TINY)
     assert s.silo.width == 0.2 and s.grains == 160 and s.species == TINY.species

@@ -139,13 +139,16 @@ def _cross(a, b):
                      a[0] * b[1] - a[1] * b[0]])
 
 
-def slow_force(sc, x, v, w, R, m, codes, hist, dt):
-    """Forces and torques of grain-grain contacts, plain Python (no walls)."""
+def slow_force(sc, x, v, w, R, m, codes, hist, dt, keep=None):
+    """Forces and torques of grain-grain contacts, plain Python (no walls); keep(i, j):
+    only the pairs it accepts (None: all)."""
     n = len(x)
     F = [np.zeros(3) for _ in range(n)]
     T = [np.zeros(3) for _ in range(n)]
     for i in range(n):
         for j in range(i + 1, n):
+            if keep is not None and not keep(i, j):
+                continue
             d = x[j] - x[i]
             r = np.linalg.norm(d)
             delta = R[i] + R[j] - r
@@ -217,7 +220,7 @@ def test_kernel_matches_slow_reference_oblique_frictional(mu):
     omg = [[0, 0, 30.0], [5.0, 0, -10.0], [0, 8.0, 0]]
     codes = [0, 1, 0]
     s = System(sc, pos, codes, vel=vel, omega=omg, gravity=0.0,
-               settings=DEMSettings(dt_safety=0.5))
+               settings=DEMSettings(dt_safety=0.5, substeps=1))   # multirate: its own test
     n = 400
     xs, vs, ws = slow_run(sc, pos, vel, omg, codes, s.dt, n)
     s.step(n)
@@ -233,14 +236,20 @@ def test_kernel_matches_slow_reference_oblique_frictional(mu):
         assert np.array_equal(ws, np.array(omg, float))
 
 
-def test_momentum_conserved_in_pair_contacts():
+@pytest.mark.parametrize("substeps,l_tol", [(1, 1e-12), (None, 1e-10)],
+                         ids=["single-rate", "multirate"])
+def test_momentum_conserved_in_pair_contacts(substeps, l_tol):
+    """Momentum exactly (equal and opposite pair forces, kicks of the same impulse);
+    angular momentum to rounding in single rate; in multirate the hard grain's slow
+    force is held while it moves over the step, so r x F is conserved to O(dt^2)
+    (measured 2e-12 relative)."""
     sc = make_scene(mu=0.5)
     c = 0.05
     pos = [[c, c, c], [c + 0.00601, c + 0.003, c + 0.0004]]
     vel = [[0.4, 0.1, 0.0], [-0.3, -0.05, 0.02]]
     omg = [[0, 0, 50.0], [5.0, 0, -20.0]]
     s = System(sc, pos, [0, 1], vel=vel, omega=omg, gravity=0.0,
-               settings=DEMSettings(dt_safety=0.5))
+               settings=DEMSettings(dt_safety=0.5, substeps=substeps))
     P = s.P
 
     def moments():
@@ -251,7 +260,7 @@ def test_momentum_conserved_in_pair_contacts():
     s.step(2000)
     p1, L1 = moments()
     assert np.abs(p1 - p0).max() < 1e-13
-    assert np.abs(L1 - L0).max() < 1e-12 * np.abs(L0).max()
+    assert np.abs(L1 - L0).max() < l_tol * np.abs(L0).max()
     assert abs(P.omg[0, 2] - 50.0) > 1.0     # friction acted
 
 
@@ -266,7 +275,7 @@ def test_energy_conserved_elastic_frictionless_many_collisions():
     pos = np.c_[xs.ravel(), ys.ravel(), np.full(n, 0.00325)]
     vel = np.c_[rng.normal(0, 0.2, (n, 2)), np.zeros(n)]
     codes = rng.integers(0, 2, n)
-    s = System(sc, pos, codes, vel=vel, gravity=0.0, settings=DEMSettings())
+    s = System(sc, pos, codes, vel=vel, gravity=0.0, settings=DEMSettings(substeps=1))
     assert s.dt == pytest.approx(time_step_limit(sc)["limit"])
     e0 = s.kinetic_energy() + s.elastic_energy()
     worst = 0.0

@@ -4,13 +4,14 @@ import pytest
 from clogmodel import Scene, Silo
 from dem_reference import cli
 from dem_reference.silo import Protocol, estimate_cost
-from dem_reference.system import DEMSettings, resolve_dt
+from dem_reference.system import DEMSettings, resolve_steps
 
 
 def test_estimate_counts_the_steps_of_fill_and_discharge():
     sc = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600, x_hf=0.1)
     est = estimate_cost(sc, 2.0)
-    dt = resolve_dt(sc, DEMSettings())
+    dt, k = resolve_steps(sc, DEMSettings())   # the multirate step: 8 sub-steps
+    assert k == 8
     assert est["dt"] == dt and est["grains"] == 600
     assert est["discharge_steps"] == round(2.0 / dt)
     # the pour: 6 batches of 0.06 s, a fall of ~0.28 s from 40 cm, ~1 s of settling
@@ -22,12 +23,12 @@ def test_estimate_counts_the_steps_of_fill_and_discharge():
 
 
 def test_the_paper_scene_says_how_long_it_will_take(capsys):
-    plan = {"scene": Scene(), "duration": 1.0, "settings": DEMSettings(),
+    plan = {"scene": Scene(), "duration": 5.0, "settings": DEMSettings(),
             "protocol": Protocol(), "packing": None, "fill_method": "pour"}
     cli._say_cost(plan)
     err = capsys.readouterr().err
     assert "10,000 grains" in err and "expected wall time" in err
-    assert "fill" in err and "pour" in err and "discharge 1 s" in err
+    assert "fill" in err and "pour" in err and "discharge 5 s" in err
     assert plan["estimate"]["wall"] > cli.LONG_RUN
 
 

@@ -2,6 +2,7 @@
 lists consistent, and the kernel (each pair force computed once, then gathered)
 equal to a plain-Python loop over all pairs of a 50-grain cluster."""
 import numpy as np
+import pytest
 
 from dem_reference import kernels as K
 from dem_reference.system import DEMSettings, System
@@ -44,24 +45,32 @@ def test_pairs_once_and_reverse_lists():
         assert set(NB.idx[j, NB.nf[j]:NB.cnt[j]]) == {i for i in range(j) if d[i, j] < cut[i, j]}
 
 
-def test_forces_equal_plain_pairwise_sum():
+@pytest.mark.parametrize("substeps", [1, None], ids=["single-rate", "multirate"])
+def test_forces_equal_plain_pairwise_sum(substeps):
+    """Multirate: the slow part (P.frc) and the stiff part (P.sfrc) add up to the plain
+    sum: every contact is in exactly one of them."""
     pos, vel, omg, codes = cluster()
     sc = make_scene(mu=0.5)
-    s = System(sc, pos, codes, vel=vel, omega=omg, gravity=0.0)
+    s = System(sc, pos, codes, vel=vel, omega=omg, gravity=0.0,
+               settings=DEMSettings(substeps=substeps))
+    assert s.substeps == (1 if substeps == 1 else 8)
     R = list(s.P.rad)
     m = list(s.P.mass)
     F, T = slow_force(sc, list(pos), list(vel), list(omg), R, m, codes, {}, 0.0)
     F, T = np.array(F), np.array(T)
     assert np.abs(F).max() > 0
-    assert np.abs(s.P.frc - F).max() < 1e-9 * np.abs(F).max()
-    assert np.abs(s.P.trq - T).max() < 1e-9 * np.abs(T).max()
+    assert np.abs(s.P.frc + s.P.sfrc - F).max() < 1e-9 * np.abs(F).max()
+    assert np.abs(s.P.trq + s.P.strq - T).max() < 1e-9 * np.abs(T).max()
+    if substeps is None:   # both parts are there: a hard-hard contact is stiff
+        assert np.abs(s.P.sfrc).max() > 0.01 * np.abs(F).max()
 
 
 def test_cluster_run_matches_plain_python():
     pos, vel, omg, codes = cluster()
     sc = make_scene(mu=0.5)
     s = System(sc, pos, codes, vel=vel, omega=omg, gravity=0.0,
-               settings=DEMSettings(skin=2e-4))      # several rebuilds on the way
+               settings=DEMSettings(skin=2e-4, substeps=1))   # several rebuilds on the way;
+    # multirate against plain Python: tests/test_dem_multirate.py
     nsteps = 60
     xs, vs, ws = slow_run(sc, pos, vel, omg, codes, s.dt, nsteps)
     s.step(nsteps)

@@ -73,7 +73,8 @@ def test_history_survives_rebuilds(settled):
 
 def test_friction_cap_holds_at_every_contact_of_a_sheared_packing(settled):
     sc, pos, codes = settled
-    s = System(sc, pos, codes, top=0.1)
+    # single rate: the half-step velocities below are single rate's
+    s = System(sc, pos, codes, top=0.1, settings=DEMSettings(substeps=1))
     shear(s, rate=30.0)
     sliding = total = 0
     for _ in range(30):

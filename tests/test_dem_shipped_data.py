@@ -55,7 +55,7 @@ def test_ref3000_opens_as_the_code_makes_it():
     from dem_reference.silo import discharge, fill
     from dem_reference.system import DEMSettings
     scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10)
-    settings = DEMSettings(max_overlap=0.3)
+    settings = DEMSettings(max_overlap=0.3, substeps=1)   # single rate, as it was made
     rec = discharge(scene, 1, 1.5, packing=fill(scene, 1, settings, method="lattice"),
                     settings=settings)
     ref = load_record(Path(__file__).parents[1] / "dem_reference" / "data" / "ref3000")
