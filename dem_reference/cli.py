@@ -24,8 +24,9 @@ examples:
 --set takes section.key=value of the scene (silo, fill, mixture, species.NAME,
 pairs.A-B, walls.NAME) and analysis.stop_threshold; the reduced model's other
 sections are accepted and ignored. Units are SI: [m], [s], [kg], [Pa].
-The DEM is expensive: about 1e6-1e7 grain-steps per second per core, with
-time steps of ~1e-5 s for the paper's hard grains.
+The DEM is expensive: about 1e6-1e7 grain-steps per second per core. The paper's
+hard grains need sub-steps of ~1e-5 s; by default they take 8 of them inside each step
+of ~9e-5 s of the soft contacts (multirate; --substeps 1: every contact at ~1e-5 s).
 
 output: DIR/exits.parquet, clogs.parquet, series.parquet, record.json.
 exit codes: 0 ok, 1 the run went unphysical (message names the grain),
@@ -50,7 +51,13 @@ def register(sub) -> None:
                      help="simulated discharge time [s] (default 10; with --resume: a longer "
                      "one continues the run further)")
     run.add_argument("--dt", type=float, default=None,
-                     help="time step [s] (default: the stable limit)")
+                     help="time step of the stiffest contacts [s] (default: the stable "
+                     "limit); with multirate, the sub-step")
+    run.add_argument("--substeps", type=int, default=None,
+                     help="sub-steps of the hard grains' stiff contacts (hard-hard, "
+                     "hard-wall) per step of the soft ones (default: as many as the soft "
+                     "contacts' stable step allows, 8 for the paper's materials, when both "
+                     "species are present; 1: single rate, every contact at --dt)")
     run.add_argument("--threads", type=int, default=None,
                      help="numba threads (default 1; may change on --resume: results do not "
                      "depend on it)")
@@ -110,7 +117,8 @@ def register(sub) -> None:
 
 FORMATS = ("npz", "vtk", "dump")
 # flags fixed by the first run: with --resume they must be left out (or repeat its value)
-FIXED_ON_RESUME = (("seed", "--seed"), ("dt", "--dt"), ("packing", "--packing"),
+FIXED_ON_RESUME = (("seed", "--seed"), ("dt", "--dt"), ("substeps", "--substeps"),
+                   ("packing", "--packing"),
                    ("save_packing", "--save-packing"), ("snapshot_every", "--snapshot-every"),
                    ("snapshot_formats", "--snapshot-formats"),
                    ("checkpoint_every", "--checkpoint-every"), ("fill", "--fill"))
@@ -146,15 +154,16 @@ def _fresh_plan(args) -> dict:
     from clogmodel.scenefile import load_scene_file
 
     from .silo import Packing, Protocol
-    from .system import DEMSettings, resolve_dt
+    from .system import DEMSettings, resolve_steps
     scene, params = load_scene_file(args.scene, args.overrides)
     seed = 0 if args.seed is None else args.seed
     if seed < 0:
         raise SceneError(f"--seed {seed}: must be a non-negative integer")
     duration = _duration(10.0 if args.duration is None else args.duration)
-    settings = DEMSettings(dt=args.dt, threads=1 if args.threads is None else args.threads)
+    settings = DEMSettings(dt=args.dt, threads=1 if args.threads is None else args.threads,
+                           substeps=args.substeps)
     present = [c for c, k in ((0, scene.grains - scene.n_hard), (1, scene.n_hard)) if k > 0]
-    dt = resolve_dt(scene, settings, present)   # a dt above the stable limit: refused now
+    dt, _ = resolve_steps(scene, settings, present)   # a dt or substeps too large: refused now
     plan = dict(scene=scene, seed=seed, duration=duration, settings=settings,
                 protocol=Protocol(stop_threshold=params.analysis.stop_threshold),
                 formats=_formats(args.snapshot_formats),
@@ -221,7 +230,8 @@ def _resume_plan(args) -> dict:
                 or params.analysis.stop_threshold != protocol.stop_threshold):
             raise SceneError("the scene (SCENE.toml, --set) cannot change on resume; leave "
                              f"them out to continue the run of {out}")
-    saved = {"seed": a["seed"], "dt": a["settings"].get("dt"), "packing": None,
+    saved = {"seed": a["seed"], "dt": a["settings"].get("dt"),
+             "substeps": a["settings"].get("substeps"), "packing": None,
              "save_packing": None, "snapshot_every": a["snapshot_every"] or None,
              "snapshot_formats": ",".join(a["snapshot_formats"]),
              "checkpoint_every": a["checkpoint_every"] or None,
@@ -359,7 +369,9 @@ def _say_cost(plan) -> None:
         return
     fill = (f"fill {est['fill_steps']:,} steps ({est['fill_note']}) ~"
             f"{wall_text(est['fill_wall'])}, " if est["fill_steps"] else "")
-    print(f"clog dem run: {est['grains']:,} grains, dt = {est['dt']:.3g} s: {fill}"
+    sub = (f" ({est['substeps']} sub-steps for the hard contacts)"
+           if est.get("substeps", 1) > 1 else "")
+    print(f"clog dem run: {est['grains']:,} grains, dt = {est['dt']:.3g} s{sub}: {fill}"
           f"discharge {plan['duration']:g} s = {est['discharge_steps']:,} steps ~"
           f"{wall_text(est['discharge_wall'])}; expected wall time ~{wall_text(est['wall'])} "
           f"on {est['threads']} thread(s) (from a timed start: {est['rate']:.2g} "

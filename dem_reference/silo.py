@@ -313,7 +313,7 @@ def estimate_cost(scene: Scene, duration: float, settings: DEMSettings = DEMSett
     untimed step that compiles the kernels), scaled by ``PACKED_SLOWDOWN`` (a packed
     silo has ~2x the contacts). fill_method None: no fill (a given packing).
 
-    Returns {"grains", "dt" [s], "fill_steps", "discharge_steps", "rate" (grain-steps/s
+    Returns {"grains", "dt" [s] (the step), "substeps", "fill_steps", "discharge_steps", "rate" (grain-steps/s
     of a packed silo, estimated), "fill_wall", "discharge_wall", "wall" [s], "threads",
     "fill_note"}. The fill's steps count the pour (its batches) or the lattice's fall,
     the fall and a typical 1 s of settling (at most protocol.settle_time_max); the
@@ -345,7 +345,8 @@ def estimate_cost(scene: Scene, duration: float, settings: DEMSettings = DEMSett
     dis_steps = int(round(duration / s.dt))
     fill_wall = scene.grains * fill_steps / rate
     dis_wall = scene.grains * dis_steps / rate
-    return {"grains": scene.grains, "dt": s.dt, "fill_steps": fill_steps,
+    return {"grains": scene.grains, "dt": s.dt, "substeps": s.substeps,
+            "fill_steps": fill_steps,
             "discharge_steps": dis_steps, "rate": rate, "fill_wall": fill_wall,
             "discharge_wall": dis_wall, "wall": fill_wall + dis_wall,
             "threads": settings.threads, "fill_note": note}

@@ -112,6 +112,8 @@ def copy_run(src, tmp_path):
     (["--snapshot-formats", "png"], "'png'"),
     (["--threads", "0"], "dem.threads"),
     (["--dt", "1"], "dem.dt"),
+    (["--substeps", "50"], "dem.substeps = 50: the step"),
+    (["--substeps", "0"], "dem.substeps"),
     (["--seed", "-3"], "--seed"),
 ])
 def test_bad_flags_refused_before_the_fill(flags, needle, tmp_path, capsys, monkeypatch):
@@ -245,6 +247,7 @@ def test_broken_resume_input_is_one_line(name, damage, needle, interrupted, tmp_
 
 @pytest.mark.parametrize("flags, needle", [
     (["--seed", "2"], "--seed 2: cannot change on resume"),
+    (["--substeps", "1"], "--substeps 1: cannot change on resume"),
     (["--set", "silo.orifice=0.013"], "cannot change on resume"),
     (["--checkpoint-every", "0.1"], "--checkpoint-every 0.1: cannot change on resume"),
     (["--snapshot-every", "0.1"], "cannot change on resume"),
