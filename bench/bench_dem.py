@@ -255,9 +255,16 @@ def profile(sc, pk, threads, max_overlap, substeps=None, reps=5):
            "rebuild_us": best(lambda: K.build_neighbors(s.P, s.NB, s.config), 5),
            "rebuilds_per_step": per, "substeps": s.substeps, "dt": s.dt}
     ids = K.stiff_grains(s.P, s.config)
-    out["substeps_us"] = (best(lambda: K._substeps(s.P, s.NB, s.M, s.config, ids,
-                                                   s.counters, s.acc), 10)
-                          if ids.size else 0.0)
+    out["substeps_us"] = 0.0
+    if ids.size:   # one step's sub-steps from the same state each time (restored after)
+        b = float("inf")
+        for _ in range(reps):
+            st = s.state()
+            t = time.perf_counter()
+            K._substeps(s.P, s.NB, s.M, s.config, ids, s.counters, s.acc)
+            b = min(b, time.perf_counter() - t)
+            s.restore(st)
+        out["substeps_us"] = 1e6 * b
     out["rest_us"] = (step - out["pair_us"] - out["gather_us"] - out["substeps_us"]
                       - out["rebuild_us"] * per)
     out["sim_s_per_wall_s"] = s.dt / step * 1e6

@@ -6,7 +6,9 @@ Fills a packed 20 cm silo (10 % hard, seed 1; kept in /tmp for the next run) or 
 ``--packing``, then times the same steps on 1 thread and on
 2 threads while one other process keeps a core busy, with GNU OpenMP's waiting threads
 spinning (OMP_WAIT_POLICY=ACTIVE) and sleeping (PASSIVE, what a DEM run on more than
-one thread sets unless the user chose). Each measurement is a fresh process (the wait
+one thread set before) and spinning at most GOMP_SPINCOUNT = 10000 turns, then
+sleeping (BOUNDED, what it sets now unless the user chose), and the same on a quiet
+machine. Each measurement is a fresh process (the wait
 policy is read when numba loads OpenMP). Prints microseconds per step and the ratios
 to 1 thread: a ratio far above 1 is threads fighting for a core.
 """
@@ -53,7 +55,12 @@ def main(argv=None):
     path = a.packing or f"/tmp/bench_dem_loaded_{a.grains}.npz"
 
     def us(threads, policy):
-        env = dict(os.environ, OMP_WAIT_POLICY=policy)
+        env = {k: v for k, v in os.environ.items()
+               if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+        if policy == "BOUNDED":    # spin up to GOMP_SPINCOUNT, then sleep
+            env["GOMP_SPINCOUNT"] = "10000"
+        else:
+            env["OMP_WAIT_POLICY"] = policy
         out = subprocess.run([sys.executable, "-c", STEP, str(a.grains), str(a.steps),
                               str(threads), path], capture_output=True, text=True, env=env,
                              check=True)
@@ -64,11 +71,16 @@ def main(argv=None):
         time.sleep(0.5)
         r = {"grains": a.grains, "steps": a.steps, "busy_processes": 1,
              "us_1thread": us(1, "PASSIVE"), "us_2threads_spinning": us(2, "ACTIVE"),
-             "us_2threads_passive": us(2, "PASSIVE")}
+             "us_2threads_passive": us(2, "PASSIVE"),
+             "us_2threads_bounded": us(2, "BOUNDED")}
     finally:
         busy.kill()
-    r["ratio_spinning"] = round(r["us_2threads_spinning"] / r["us_1thread"], 2)
-    r["ratio_passive"] = round(r["us_2threads_passive"] / r["us_1thread"], 2)
+    r.update(us_quiet_1thread=us(1, "PASSIVE"), us_quiet_2threads_passive=us(2, "PASSIVE"),
+             us_quiet_2threads_bounded=us(2, "BOUNDED"))
+    for k in ("spinning", "passive", "bounded"):
+        r[f"ratio_{k}"] = round(r[f"us_2threads_{k}"] / r["us_1thread"], 2)
+    for k in ("passive", "bounded"):
+        r[f"ratio_quiet_{k}"] = round(r[f"us_quiet_2threads_{k}"] / r["us_quiet_1thread"], 2)
     print(json.dumps(r))
 
 

@@ -54,7 +54,25 @@ from .contact import (contact_kinematics, hertz_coefficients, hertz_scaled, norm
                       tangential_force)
 
 
-def prefer_openmp() -> bool:
+def wait_policy(threads: int, load: float | None = None, cpus: int | None = None) -> str:
+    """GNU OpenMP's wait policy for a run on ``threads`` threads: "ACTIVE" (waiting
+    threads spin) when the machine has a free core for each of them (1-minute load
+    average + threads <= cores + 0.5), else "PASSIVE" (they sleep). Measured on the
+    2-core machines here (bench/bench_dem_loaded.py, 3000 grains, multirate, 2 threads
+    against 1): quiet, sleeping threads made a step 3.1x slower than one thread
+    (waking a thread costs ~0.1 ms, and a multirate step opens ~26 parallel regions),
+    spinning ones 0.65x; beside one busy process spinning 1.28x, sleeping 1.15x (at
+    load average 3.5, spinning was 45x). load, cpus: None reads the machine's."""
+    if load is None:
+        try:
+            load = os.getloadavg()[0]
+        except OSError:
+            load = 0.0
+    cpus = cpus or os.cpu_count() or 1
+    return "ACTIVE" if load + threads <= cpus + 0.5 else "PASSIVE"
+
+
+def prefer_openmp(threads: int = 2) -> bool:
     """Make OpenMP numba's first threading layer, before numba starts its threads,
     unless the user chose one (NUMBA_THREADING_LAYER or
     NUMBA_THREADING_LAYER_PRIORITY). Called by :class:`~dem_reference.system.System`
@@ -64,7 +82,8 @@ def prefer_openmp() -> bool:
     0.5-0.7 ms with TBB on 2 threads, 3 us with OpenMP; a 3000-grain DEM step 10-50 %
     slower). The price: GNU OpenMP is not fork-safe, a process forked after it ran
     is terminated by numba ("fork() called from a process already using GNU
-    OpenMP"); use the spawn start method then. Returns True if the priority was
+    OpenMP"); use the spawn start method then. It also sets OMP_WAIT_POLICY for
+    ``threads`` threads (:func:`wait_policy`) unless the user did. Returns True if the priority was
     set, False if the user chose or numba's threads run already."""
     if {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
         return False
@@ -73,11 +92,9 @@ def prefer_openmp() -> bool:
         return False         # started already: too late to choose
     except ValueError:
         numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
-        # waiting threads sleep instead of spinning (GNU OpenMP reads this when numba
-        # loads it): beside a busy process a spinning thread holds the core the other
-        # one needs; measured, 3000 grains, 2 threads, load average 3.5 on 2 cores:
-        # 15 ms per step spinning, 0.55 ms passive (1 thread: 0.33 ms)
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        # waiting threads spin on a machine with free cores and sleep beside busy
+        # processes (GNU OpenMP reads this when numba loads it): see wait_policy
+        os.environ.setdefault("OMP_WAIT_POLICY", wait_policy(threads))
         return True
 
 

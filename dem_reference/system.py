@@ -508,7 +508,7 @@ class System:
     def _threads(self):
         if self.settings.threads is not None:
             if self.settings.threads > 1:
-                K.prefer_openmp()
+                K.prefer_openmp(self.settings.threads)
             numba.set_num_threads(min(self.settings.threads, numba.config.NUMBA_NUM_THREADS))
 
     def _check_inside(self):

@@ -1,7 +1,7 @@
-"""Two DEM threads beside a busy process must not spin for a core the other needs: a
-run on more than one thread makes GNU OpenMP's waiting threads sleep
-(OMP_WAIT_POLICY=PASSIVE, unless the user set it). bench/bench_dem_loaded.py measures
-the effect."""
+"""Two DEM threads beside a busy process must not spin for a core the other needs, and
+on a quiet machine must not sleep between the parallel regions of a step: a run on more
+than one thread sets GNU OpenMP's wait policy by the machine's load (kernels.wait_policy,
+unless the user set it). bench/bench_dem_loaded.py measures the effect."""
 import os
 import subprocess
 import sys
@@ -20,8 +20,13 @@ def _policy(**env):
     return out.stdout.strip()
 
 
-def test_waiting_threads_sleep():
-    assert _policy() == "PASSIVE"
+def test_waiting_threads_spin_on_free_cores_and_sleep_beside_busy_ones():
+    from dem_reference.kernels import wait_policy
+    assert wait_policy(2, load=0.3, cpus=2) == "ACTIVE"
+    assert wait_policy(2, load=1.2, cpus=2) == "PASSIVE"    # one busy process
+    assert wait_policy(2, load=3.5, cpus=16) == "ACTIVE"
+    assert wait_policy(8, load=9.0, cpus=16) == "PASSIVE"
+    assert _policy() in ("ACTIVE", "PASSIVE")               # set, whatever the load now
 
 
 def test_the_users_choice_is_kept():
