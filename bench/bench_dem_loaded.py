@@ -5,10 +5,10 @@
 Fills a packed 20 cm silo (10 % hard, seed 1; kept in /tmp for the next run) or loads
 ``--packing``, then times the same steps on 1 thread and on
 2 threads while one other process keeps a core busy, with GNU OpenMP's waiting threads
-spinning (OMP_WAIT_POLICY=ACTIVE) and sleeping (PASSIVE, what a DEM run on more than
-one thread set before) and spinning at most GOMP_SPINCOUNT = 10000 turns, then
-sleeping (BOUNDED, what it sets now unless the user chose), and the same on a quiet
-machine. Each measurement is a fresh process (the wait
+spinning (OMP_WAIT_POLICY=ACTIVE), sleeping (PASSIVE) and spinning at most
+GOMP_SPINCOUNT = 10000 turns, then sleeping (BOUNDED), and the same on a quiet
+machine. A DEM run on more than one thread picks ACTIVE or PASSIVE by the machine's
+load (dem_reference.kernels.wait_policy) unless the user chose. Each measurement is a fresh process (the wait
 policy is read when numba loads OpenMP). Prints microseconds per step and the ratios
 to 1 thread: a ratio far above 1 is threads fighting for a core.
 """
