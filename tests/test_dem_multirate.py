@@ -275,3 +275,31 @@ def test_settled_silo_comes_to_rest_as_in_single_rate(settled):
     assert ke8 < 1.2 * ke1 + 1e-12 and w8 < 1.2 * w1 + 1e-3
     assert fb8 == pytest.approx(fb1, rel=2e-3) and fb1 == pytest.approx(weight, rel=0.05)
     assert ov8 == pytest.approx(ov1, rel=2e-3)
+
+
+@pytest.mark.slow
+def test_silo_statistics_agree_with_single_rate_on_the_same_packings(tmp_path):
+    """Eight shipped single-rate mixture records (paper/dem_data) made again multirate
+    from the same fills: the paired differences of the avalanche flow rate and the bar
+    pressure pass the Wilcoxon signed-rank test at 1 % (size 1 %; with eight runs it
+    detects systematic shifts above ~13 %, the full comparison of 29 runs,
+    dem_reference/data/multirate_vs_single.py, above ~5 %). About 2 minutes."""
+    import importlib.util
+    from pathlib import Path
+
+    from clogmodel import load_record
+    path = Path(__file__).parents[1] / "dem_reference" / "data" / "multirate_vs_single.py"
+    spec = importlib.util.spec_from_file_location("mvs", path)
+    mvs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvs)
+    runs = [r for r in mvs._make_dem_data().runs() if r[1] > 0 and r[4] <= 3.0][:8]
+    single, multi = [], []
+    for r in runs:
+        mvs.remake((r, tmp_path))
+        single.append(mvs.observables(load_record(mvs.DATA / r[0])))
+        multi.append(mvs.observables(load_record(tmp_path / r[0])))
+        assert load_record(tmp_path / r[0]).meta["params"]["dem"]["substeps"] == 8
+    for k in ("flow_rate", "pressure"):
+        res = mvs.paired([s[k] for s in single], [m[k] for m in multi])
+        print(k, res)
+        assert res["wilcoxon_p"] > 0.01, (k, res)
