@@ -142,12 +142,16 @@ def observables(r: Record) -> dict:
                             w["W"].to_numpy()))}
 
 
-def _group_stats(obs: list[dict], x_hf: float) -> dict:
-    """Scalar statistics of a group of records (one replicate, or the data)."""
+def _group_stats(obs: list[dict], x_hf: float, by_species: bool | None = None) -> dict:
+    """Scalar statistics of a group of records (one replicate, or the data).
+    ``by_species``: clogs per completing species (None: when every record tells it);
+    False: all clogs together, as the data's when the records do not tell it."""
     out = {}
     fr = [o["flow_rate"] for o in obs if np.isfinite(o["flow_rate"])]
     out["flow rate"] = float(np.mean(fr)) if fr else math.nan
-    if all(o["tells"] for o in obs):
+    if by_species is None:
+        by_species = all(o["tells"] for o in obs)
+    if by_species:
         ns, ks = sum(o["n_soft"] for o in obs), sum(o["k_soft"] for o in obs)
         out["soft clogs"] = 1e3 * ks / ns if ns else math.nan
         if x_hf > 0:
@@ -166,6 +170,15 @@ UNITS = {"flow rate": "g/s", "soft clogs": "per 1000 soft grains",
          "hard clogs": "per 1000 hard grains", "clogs": "per 1000 grains",
          "X_hf in arches": ""}
 SCALE = {"flow rate": 1e3}
+
+
+def _no_data_note(key: str, dv: float, d_obs: list[dict]) -> str:
+    """Why a scalar row is not compared: the records lack it, or the model runs do."""
+    if math.isfinite(dv):
+        return "too few model runs with a value"
+    if key == "X_hf in arches" and not any(o["arch_grains"] for o in d_obs):
+        return "no arches in the records (an engine that does not find them, or no clogs)"
+    return "no data in the records"
 
 
 def _pred_t(data: float, reps: np.ndarray):
@@ -241,13 +254,15 @@ def compare(records: list[Record], sims: list[list[Record]]) -> list:
         d_obs = [observables(r) for r in recs]
         r_obs = [[observables(sims[i][j]) for i in idx] for j in range(n_rep)]
         d_st = _group_stats(d_obs, x_hf)
-        r_st = [_group_stats(o, x_hf) for o in r_obs]
+        # the model's clogs counted as the data's: all together when the records do not
+        # tell the completing species (a LIGGGHTS record, a mass curve)
+        r_st = [_group_stats(o, x_hf, by_species="soft clogs" in d_st) for o in r_obs]
         for key, dv in d_st.items():
             reps = np.array([s.get(key, math.nan) for s in r_st], float)
             res = _pred_t(dv, reps)
             sc = SCALE.get(key, 1.0)
             if res is None:
-                rows.append((label + key, "-", None, None, "too few model runs or no data"))
+                rows.append((label + key, "-", None, None, _no_data_note(key, dv, d_obs)))
                 continue
             t, p, dof = res
             rows.append((label + key, f"data {sc * dv:.4g}, model {sc * np.nanmean(reps):.4g} "
@@ -309,7 +324,12 @@ def compare(records: list[Record], sims: list[list[Record]]) -> list:
 
 def _p_row(label, recs, sims_per_rec):
     errs = []
+    # a series whose pressure is not the orifice pressure (meta pressure_measured false:
+    # a mass curve's law, LIGGGHTS' bottom-plate stress) is not compared
+    other = [r for r in recs if r.meta.get("pressure_measured", True) is False]
     for r, ss in zip(recs, sims_per_rec):
+        if r.meta.get("pressure_measured", True) is False:
+            continue
         d = _p_of_h(r)
         if not d:
             continue
@@ -320,7 +340,12 @@ def _p_row(label, recs, sims_per_rec):
             if vals and d[g] > 0:
                 errs.append((abs(float(np.mean(vals)) / d[g] - 1), g))
     if len(errs) < 2:
-        return (label + "P(h)", "-", None, None, "fewer than 2 comparable heights")
+        why = "fewer than 2 comparable heights"
+        if other:
+            engines = ", ".join(sorted({r.engine or "?" for r in other}))
+            why += (f"; {len(other)} of {len(recs)} record(s) ({engines}) have no orifice "
+                    "pressure, not compared")
+        return (label + "P(h)", "-", None, None, why)
     e, g = max(errs)
     return (label + "P(h)", f"max relative error {e:.3f} at h = {g:g} m over {len(errs)} "
             f"heights (tolerance {REL_TOL:g})", None, bool(e <= REL_TOL), "")

@@ -34,6 +34,25 @@ exit codes: 0 ok, 1 the run went unphysical (message names the grain),
 """
 
 
+IMPORT_EPILOG = """\
+example:
+  clog dem export-liggghts examples/scene.toml --out deck
+  (cd deck && liggghts -in in.silo -log log.liggghts)
+  clog dem import-liggghts deck --out runs/liggghts
+  clog validate paper-magnitudes runs/liggghts runs/dem600
+  clog paper --dem runs/liggghts runs/dem600 --out report
+
+A deck exported before it carried scene.toml: give the scene it was made from,
+  clog dem import-liggghts olddeck examples/scene.toml --set silo.orifice=0.012 --out rec
+(checked against the deck's header: width, height, gap, orifice, grains, x_hf).
+
+output: RECORD_DIR/exits.parquet, clogs.parquet, series.parquet, record.json
+(meta: engine "liggghts", deck = RUNDIR).
+exit codes: 0 ok, 2 bad input: no exits.dump, a truncated dump or series, a run
+that did not finish, no scene (one line; nothing written).
+"""
+
+
 def register(sub) -> None:
     """Add ``clog dem run`` to the ``clog`` subparsers."""
     dem = sub.add_parser("dem", help="the Hertz-Mindlin DEM reference (slow, physical)",
@@ -112,6 +131,29 @@ def register(sub) -> None:
     ex.add_argument("--settle-time", type=float, default=1.0, help="[s] (default 1)")
     ex.add_argument("--discharge-time", type=float, default=10.0, help="[s] (default 10)")
     ex.set_defaults(func=cmd_dem_export)
+    im = dsub.add_parser("import-liggghts", help="read a finished LIGGGHTS run of an "
+                         "exported deck as a record",
+                         description="Read the finished LIGGGHTS run of a deck from "
+                         "`clog dem export-liggghts`\n(RUNDIR: in.silo, scene.toml, "
+                         "exits.dump, series.txt, log.liggghts) and save it as a\nrecord "
+                         "(engine liggghts) that `clog validate` and `clog paper --dem` "
+                         "take like\nany other. It has no arches (completing species and "
+                         "arch NaN/empty), and its\npressure is the mean vertical stress on "
+                         "the bottom plate [Pa], not our DEM's\norifice bar.",
+                         epilog=IMPORT_EPILOG,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    im.add_argument("rundir", metavar="RUNDIR", help="the deck directory LIGGGHTS ran in")
+    im.add_argument("scene", nargs="?", metavar="SCENE.toml",
+                    help="only for a deck without scene.toml (exported before the deck "
+                    "carried its scene): the scene it was made from")
+    im.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="SECTION.KEY=VALUE", help="with SCENE.toml (or the built-in "
+                    "scene), for a deck without scene.toml: override one value (repeatable)")
+    im.add_argument("--out", required=True, metavar="RECORD_DIR",
+                    help="record directory (an existing non-empty one is refused)")
+    im.add_argument("--force", action="store_true",
+                    help="replace a record in --out (never a directory holding other files)")
+    im.set_defaults(func=cmd_dem_import)
     dem.set_defaults(func=lambda args: (dem.print_help(), 2)[1])
 
 
@@ -445,24 +487,106 @@ def cmd_dem_show(args) -> int:
 def cmd_dem_export(args) -> int:
     from clogmodel.scenefile import load_scene_file
 
-    from .liggghts import DeckSettings, write_deck
+    from .liggghts import DECK_SCENE, DeckSettings, write_deck, write_deck_scene
     from .system import DEMSettings, resolve_dt
     import shutil
 
     from clogmodel.outdir import check_out_dir, commit_dir, stage_dir
-    scene, _ = load_scene_file(args.scene, args.overrides)
+    scene, params = load_scene_file(args.scene, args.overrides)
     dt = args.dt if args.dt is not None else resolve_dt(scene, DEMSettings())
     deck = ("in.silo", "bottom.stl", "log.liggghts", "*.dump", "dump.*",
-            "series.txt")   # --out policy
+            "series.txt", DECK_SCENE)   # --out policy
     out = check_out_dir(args.out, force=args.force, allowed=deck, what="a LIGGGHTS deck")
     tmp = stage_dir(out)
     try:
         write_deck(scene, tmp, seed=args.seed, settings=DeckSettings(
             dt=dt, settle_time=args.settle_time, discharge_time=args.discharge_time))
+        # self-describing: `clog dem import-liggghts` reads the scene back from the deck
+        write_deck_scene(scene, tmp, stop_threshold=params.analysis.stop_threshold)
         commit_dir(tmp, out, allowed=deck, what="a LIGGGHTS deck", force=args.force)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     path = out / "in.silo"
     print(f"{path}  (run: cd {args.out} && liggghts -in in.silo; dt = {dt:.3g} s)")
+    return 0
+
+
+def _import_scene(args, rundir: Path, deck_text: str):
+    """(Scene, stop_threshold, where it came from) of ``import-liggghts``: the deck's
+    scene.toml, else SCENE.toml/--set (an older deck); a given scene must be the deck's."""
+    from clogmodel.scenefile import load_scene_file
+
+    from .liggghts import DECK_SCENE, check_deck_scene, read_deck_scene
+    given = None
+    if args.scene or args.overrides:
+        given = load_scene_file(args.scene, args.overrides)
+    own = read_deck_scene(rundir)
+    if own is not None:
+        scene, thr = own
+        if given is not None and (given[0].to_dict() != scene.to_dict()
+                                  or given[1].analysis.stop_threshold != thr):
+            raise SceneError(f"{rundir}: the deck has its own {DECK_SCENE} and the given "
+                             "scene (SCENE.toml, --set) is not it; leave them out")
+        where = f"{rundir / DECK_SCENE}"
+    elif given is not None:
+        scene, thr = given[0], float(given[1].analysis.stop_threshold)
+        where = (args.scene or "the built-in scene") + "".join(
+            f" --set {o}" for o in args.overrides)
+    else:
+        raise SceneError(f"{rundir}: no {DECK_SCENE} (a deck exported before it carried "
+                         "its scene): give the scene it was made from, SCENE.toml and/or "
+                         "--set, e.g. clog dem import-liggghts "
+                         f"{shlex.quote(str(rundir))} examples/scene.toml --out RECORD_DIR")
+    check_deck_scene(scene, deck_text, where=str(rundir / "in.silo"))
+    return scene, thr, where
+
+
+def cmd_dem_import(args) -> int:
+    """``clog dem import-liggghts``: a finished LIGGGHTS run of an exported deck as a
+    record. Every fault of the run directory is one line (exit 2); nothing is written
+    unless the whole record is."""
+    from clogmodel.analysis import summary
+    from clogmodel.cli import print_summary
+    from clogmodel.outdir import check_out_dir
+
+    from .liggghts import read_liggghts_run
+    t0 = time.perf_counter()
+    rundir = Path(args.rundir)
+    if not rundir.is_dir():
+        raise SceneError(f"{rundir}: no such directory (the deck LIGGGHTS ran in)")
+    try:
+        deck_text = (rundir / "in.silo").read_text()
+    except FileNotFoundError:
+        raise SceneError(f"{rundir}: no in.silo: not a deck of clog dem export-liggghts") \
+            from None
+    out = check_out_dir(args.out, force=args.force)   # refused before anything is read
+    scene, thr, where = _import_scene(args, rundir, deck_text)
+    for name in ("exits.dump", "series.txt"):
+        if not (rundir / name).is_file():
+            raise SceneError(f"{rundir}: no {name}: LIGGGHTS has not run this deck (run: "
+                             f"cd {shlex.quote(str(rundir))} && liggghts -in in.silo -log "
+                             "log.liggghts)")
+    log = rundir / "log.liggghts"
+    if log.is_file():
+        text = log.read_text(errors="replace")
+        if "DISCHARGED:" not in text:
+            last = next((ln for ln in reversed(text.splitlines()) if "ERROR" in ln), "")
+            raise SceneError(f"{log}: the run did not finish (no DISCHARGED line"
+                             + (f"; {' '.join(last.split())}" if last else "") + ")")
+    else:
+        print(f"clog dem import-liggghts: warning: {rundir}: no log.liggghts: whether the "
+              "run finished and the grains it deleted are unknown", file=sys.stderr)
+    try:
+        rec = read_liggghts_run(rundir, scene, stop_threshold=thr)
+    except (ValueError, IndexError, KeyError) as e:
+        raise SceneError(f"{rundir}: not a finished run of the deck: "
+                         f"{' '.join(str(e).split())}") from None
+    rec.meta["deck"] = str(rundir.resolve())
+    rec.meta["scene_from"] = where
+    rec.save(out, overwrite=args.force)
+    print(f"clog dem import-liggghts: {scene.grains} grains, x_hf = {scene.x_hf:g}, "
+          f"D = {scene.silo.orifice * 1e3:g} mm, seed {rec.seed}, dt = "
+          f"{rec.meta['params']['dem']['dt']:.3g} s (LIGGGHTS run in {rundir})")
+    print_summary(summary(rec), time.perf_counter() - t0, out)
     return 0

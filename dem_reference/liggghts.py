@@ -22,7 +22,8 @@ from pathlib import Path
 
 from clogmodel import Scene
 
-__all__ = ["write_deck", "liggghts_timestep_limit", "DeckSettings", "read_liggghts_run"]
+__all__ = ["write_deck", "liggghts_timestep_limit", "DeckSettings", "read_liggghts_run",
+           "write_deck_scene", "read_deck_scene", "check_deck_scene", "DECK_SCENE"]
 
 from dataclasses import dataclass
 
@@ -352,28 +353,51 @@ def _deck_dt(deck_text: str) -> float:
 
 
 def _read_exits_dump(path):
-    """(step, id, type, vy) rows of every frame of exits.dump, first sighting of each id."""
+    """(step, id, type, vy) rows of every frame of exits.dump, first sighting of each id.
+    A missing file, or one cut short (a frame with fewer atom lines than its "NUMBER OF
+    ATOMS", a short or unreadable line), raises ValueError naming the line."""
     import numpy as np
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{p}: no such file (has LIGGGHTS run the deck? cd {p.parent} && "
+                         "liggghts -in in.silo -log log.liggghts)")
     rows = []
     step = None
-    cols = None
-    lines = Path(path).read_text().splitlines() if Path(path).exists() else []
+    n_atoms = None
+    lines = p.read_text(errors="replace").splitlines()
+
+    def bad(i, why):
+        return ValueError(f"{p}: truncated or not a dump of the deck at line {i + 1} ({why})")
     i = 0
     while i < len(lines):
         line = lines[i]
-        if line.startswith("ITEM: TIMESTEP"):
-            step = int(lines[i + 1])
+        if line.startswith("ITEM: TIMESTEP") or line.startswith("ITEM: NUMBER OF ATOMS"):
+            try:
+                v = int(lines[i + 1])
+            except (IndexError, ValueError):
+                raise bad(i + 1, f"no number after {line!r}") from None
+            if line.startswith("ITEM: TIMESTEP"):
+                step, n_atoms = v, None
+            else:
+                n_atoms = v
             i += 2
             continue
         if line.startswith("ITEM: ATOMS"):
             cols = line.split()[2:]
-            i += 1
-            while i < len(lines) and not lines[i].startswith("ITEM:"):
-                v = lines[i].split()
-                if v:
-                    rows.append((step, int(v[cols.index("id")]), int(v[cols.index("type")]),
-                                 float(v[cols.index("vy")])))
-                i += 1
+            if step is None or n_atoms is None or not {"id", "type", "vy"} <= set(cols):
+                raise bad(i, "an ATOMS frame without its timestep, atom count or the "
+                          "columns id type vy")
+            ci, ct, cv = cols.index("id"), cols.index("type"), cols.index("vy")
+            for k in range(n_atoms):
+                j = i + 1 + k
+                v = lines[j].split() if j < len(lines) else []
+                if len(v) != len(cols):
+                    raise bad(j, f"frame of step {step}: {k} of {n_atoms} atom lines")
+                try:
+                    rows.append((step, int(v[ci]), int(v[ct]), float(v[cv])))
+                except ValueError:
+                    raise bad(j, f"not numbers: {lines[j]!r}") from None
+            i += 1 + n_atoms
             continue
         i += 1
     a = np.array(rows, float).reshape(-1, 4)
@@ -416,9 +440,16 @@ def read_liggghts_run(run_dir, scene: Scene, stop_threshold: float | None = None
     m = re.search(r"seed (-?\d+)\. SI units", deck)
     seed = int(m.group(1)) if m else None
     names = [x.name for x in scene.species]
-    ser = np.loadtxt(d / "series.txt", comments="#", ndmin=2)
+    try:
+        ser = np.loadtxt(d / "series.txt", comments="#", ndmin=2)
+    except ValueError as e:
+        raise ValueError(f"{d}/series.txt: truncated or not the deck's series "
+                         f"({' '.join(str(e).split())})") from None
     if ser.size == 0:
         raise ValueError(f"{d}/series.txt: empty (did the discharge run?)")
+    if ser.shape[1] < 3:
+        raise ValueError(f"{d}/series.txt: {ser.shape[1]} columns, not the deck's three "
+                         "(t, atoms, fy_bottom)")
     t_ser, left, fy = ser[:, 0], ser[:, 1].astype(np.int64), ser[:, 2]
     area = scene.silo.width * scene.silo.gap
     series = pd.DataFrame({"t": t_ser, "grains_left": left,
@@ -481,7 +512,111 @@ def read_liggghts_run(run_dir, scene: Scene, stop_threshold: float | None = None
             "completing": "unknown: the LIGGGHTS deck does not find arches (NaN)",
             "pressure": "mean vertical stress on the bottom plate F_y / (width gap) [Pa] "
                         "from fix mesh/surface/stress, not our DEM's orifice bar",
+            # the calibration's flag: this series' pressure is not the orifice pressure
+            # (not fitted by clog calibrate, not compared by clog validate's P(h))
+            "pressure_measured": False, "species_known": True,
             "clogs_from": "stops between exits (from the opening, to the end) >= "
                           "stop_threshold; 'flushed' when a FLUSH of the deck's clog check "
                           "fell inside the stop; arches are not found (arch empty)"}
     return Record(exits, clogs, series, meta)
+
+
+# -- the deck's own scene (written by `clog dem export-liggghts`) -----------------------
+
+DECK_SCENE = "scene.toml"
+
+
+def _toml_value(v) -> str:
+    import json
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)                  # the shortest text that reads back exactly
+    if isinstance(v, str):
+        return json.dumps(v)            # a TOML basic string
+    raise TypeError(f"cannot write {type(v).__name__} {v!r} to a scene file")
+
+
+def _toml_key(k: str) -> str:
+    import json
+    import re
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
+
+
+def _toml_tables(d: dict, prefix: str = "") -> list[str]:
+    plain = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in d.items()
+             if not isinstance(v, dict)]
+    out = ([f"[{prefix}]"] + plain + [""]) if prefix and plain else []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out += _toml_tables(v, f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k))
+    return out
+
+
+def write_deck_scene(scene: Scene, out_dir, stop_threshold: float | None = None) -> Path:
+    """Write ``out_dir/scene.toml``: the scene a deck was made from (and the record's
+    ``analysis.stop_threshold`` [s]), as a scene file that
+    :func:`clogmodel.scenefile.load_scene_file` reads back to the same Scene (checked
+    here: a scene that would not read back exactly is refused). It makes a deck
+    self-describing: ``clog dem import-liggghts`` reads it, and ``clog dem run
+    DECK/scene.toml`` runs the same scene in our DEM."""
+    import tomllib
+
+    from clogmodel.scene import SceneError
+    from clogmodel.scenefile import build
+    d = scene.to_dict()
+    if stop_threshold is not None:
+        d["analysis"] = {"stop_threshold": float(stop_threshold)}
+    text = ("# the scene of this LIGGGHTS deck (written by clog dem export-liggghts;\n"
+            "# read by clog dem import-liggghts). SI units.\n"
+            + "\n".join(_toml_tables(d)))
+    back, params = build(tomllib.loads(text))
+    if back.to_dict() != scene.to_dict() or (
+            stop_threshold is not None
+            and params.analysis.stop_threshold != float(stop_threshold)):
+        raise SceneError(f"{DECK_SCENE}: the scene does not read back exactly (a bug)")
+    path = Path(out_dir) / DECK_SCENE
+    path.write_text(text)
+    return path
+
+
+def _deck_header(deck_text: str) -> dict:
+    """The scene numbers of write_deck's header (%g, as written); {} when absent."""
+    import re
+    m = re.search(r"^# silo (\S+) x (\S+) m, gap (\S+) m, orifice (\S+) m;\n"
+                  r"# (\d+) grains, x_hf = (\S+); seed", deck_text, re.M)
+    if m is None:
+        return {}
+    keys = ("silo.width", "silo.height", "silo.gap", "silo.orifice", "fill.grains",
+            "mixture.x_hf")
+    return dict(zip(keys, m.groups()))
+
+
+def check_deck_scene(scene: Scene, deck_text: str, where: str = "in.silo") -> None:
+    """Refuse (SceneError, one line) a scene that is not the one of a deck's header:
+    width, height, gap, orifice, grains and x_hf as write_deck wrote them."""
+    from clogmodel.scene import SceneError
+    mine = {"silo.width": f"{scene.silo.width:g}", "silo.height": f"{scene.silo.height:g}",
+            "silo.gap": f"{scene.silo.gap:g}", "silo.orifice": f"{scene.silo.orifice:g}",
+            "fill.grains": f"{int(scene.grains)}", "mixture.x_hf": f"{scene.x_hf:g}"}
+    for k, v in _deck_header(deck_text).items():
+        if mine[k] != v:
+            raise SceneError(f"{where}: the deck was written for {k} = {v}, the scene has "
+                             f"{mine[k]}: not the scene of this deck")
+
+
+def read_deck_scene(deck_dir):
+    """(Scene, stop_threshold [s]) of a deck's ``scene.toml``; None when the deck has
+    none (written before the deck carried its scene)."""
+    from clogmodel.scenefile import load_scene_file
+    path = Path(deck_dir) / DECK_SCENE
+    if not path.exists():
+        return None
+    scene, params = load_scene_file(path)
+    return scene, float(params.analysis.stop_threshold)

@@ -29,7 +29,7 @@ FLOW_ORIFICES = (0.0105, 0.011, 0.0115, 0.012, 0.0125, 0.013)  # [m], Fig. 5b/c
 
 LARGE_ORIFICE = 0.020                  # [m], D/d = 3.3: "rho > 3 practically identical"
 
-TABLES_VERSION = 5   # bump when the tables change shape: old caches are then remade
+TABLES_VERSION = 6   # bump when the tables change shape: old caches are then remade
 
 
 @dataclass(frozen=True)
@@ -163,6 +163,14 @@ def _ref3000() -> Path:
 
 
 
+def paper_scale_sources() -> list[Path]:
+    """The shipped full-scale DEM records: the paper's own scene (40 cm, 10,000 grains,
+    10 % hard, D = 12 mm, mu_hyd-hf = 0.2) discharged from the pour to empty
+    (dem_reference/data/paper_D12, made by dem_reference/data/make_paper_D12.py)."""
+    d = _ref3000().parent / "paper_D12"
+    return [d] if (d / "record.json").exists() else []
+
+
 def dem_sources(settings: Settings) -> list[Path]:
     """The DEM record directories the figures read: ``settings.dem_runs`` when given,
     else the shipped reduced-scene runs (paper/dem_data/*/) and ref3000."""
@@ -177,7 +185,7 @@ def dem_sources(settings: Settings) -> list[Path]:
 def dem_fingerprint(settings: Settings) -> str:
     """Changes when a DEM source changes (names, sizes and mtimes of its files)."""
     parts = []
-    for d in dem_sources(settings) + [DEM_DATA / "columns.parquet"]:
+    for d in dem_sources(settings) + paper_scale_sources() + [DEM_DATA / "columns.parquet"]:
         for f in sorted(Path(d).glob("*")) if Path(d).is_dir() else [Path(d)]:
             if f.exists():
                 st = f.stat()
@@ -340,6 +348,50 @@ def snapshot_tables(d: Path, r, name: str) -> tuple[list, list]:
     return strips, pics
 
 
+def _paper_scale_tables() -> dict[str, pd.DataFrame]:
+    """Tables of the full-scale records (:func:`paper_scale_sources`), kept apart from
+    the reduced scenes' (their statistics must not pool): ``dem_paper_summary``,
+    ``_mass`` (trimmed m(t) with the bed height), ``_series`` (grains left, bed height,
+    bar pressure against t), ``_flow_h`` (flow rate in 5 cm bins of bed height),
+    ``_passing`` (passing times with the bed height) and ``_clogs``."""
+    from clogmodel import load_record
+    t: dict[str, list] = {f"dem_paper_{k}": [] for k in ("summary", "mass", "series",
+                                                          "flow_h", "passing", "clogs")}
+    for d in paper_scale_sources():
+        r = load_record(d)
+        sc = r.scene
+        tag = {"run": Path(d).name, "D": sc.silo.orifice, "x_hf": sc.x_hf,
+               "mu": sc.pair(sc.soft.name, sc.hard.name).friction, "grains": r.n_grains,
+               "width": sc.silo.width, "seed": r.seed}
+        s = A.summary(r)
+        ser = r.series
+        dem = r.meta.get("params", {}).get("dem", {})
+        t["dem_paper_summary"].append({
+            **tag, "t_end": r.t_end, "grains_out": r.n_out, "clogs_all": s["clogs_all"],
+            "X_hf": s["X_hf"], "X_hf_lo": s["X_hf_ci"][0], "X_hf_hi": s["X_hf_ci"][1],
+            "flow_rate": s["flow_rate"], "end_reason": r.meta.get("end_reason", ""),
+            "wall_time": float(r.meta.get("wall_time", math.nan)),
+            "fill_wall_time": float(r.meta.get("fill_wall_time", math.nan)),
+            "threads": dem.get("threads"), "substeps": dem.get("substeps"),
+            "dt": dem.get("dt"), "h0": float(ser["fill_height"].iloc[0]) if len(ser) else
+            math.nan, "source": str(d)})
+        tr = A.trimmed_mass_curve(r)
+        h = (np.interp(tr["t"], ser["t"], ser["fill_height"]) if len(ser)
+             else np.full(len(tr), np.nan))
+        if len(tr):
+            t["dem_paper_mass"].append(tr.assign(h=h, **tag).iloc[::max(1, len(tr) // 3000)])
+        t["dem_paper_series"].append(ser.assign(**tag))
+        t["dem_paper_flow_h"].append(A.flow_rate_vs_height(r, bin_width=0.05, min_grains=30)
+                                     .assign(**tag))
+        t["dem_paper_passing"].append(_passing(r, ser).assign(**tag))
+        t["dem_paper_clogs"].append(r.clogs.drop(columns=["arch"]).assign(**tag))
+    out = _frames(t)
+    if len(out["dem_paper_flow_h"]):
+        out["dem_paper_flow_h"] = out["dem_paper_flow_h"].astype({"h": float, "W": float,
+                                                                  "grains": float})
+    return out
+
+
 def _dem_tables(settings) -> dict[str, pd.DataFrame]:
     """Tables of the DEM records (Fig. 12-18 and the DEM claims). Empty frames when
     there are none."""
@@ -379,7 +431,11 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
         if len(tr):
             step = max(1, len(tr) // 2000)
             t["dem_mass"].append(tr.assign(h=h, **tag).iloc[::step])
-        t["dem_series"].append(ser.assign(**tag))
+        # the bar pressure of Fig. 16 and its claims: not a series whose pressure is
+        # something else (LIGGGHTS' bottom-plate stress: meta pressure_measured false)
+        bar = r.meta.get("pressure_measured", True) is not False
+        t["dem_series"].append(ser.assign(**tag) if bar else
+                               ser.assign(pressure=math.nan, **tag))
         t["dem_flow_h"].append(A.flow_rate_vs_height(r, bin_width=0.02, min_grains=15)
                                .assign(**tag))
         t["dem_passing"].append(_passing(r, ser).assign(**tag))
@@ -398,6 +454,7 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
     out = _frames(t)
     if len(out["dem_flow_h"]):
         out["dem_flow_h"] = out["dem_flow_h"].astype({"h": float, "W": float, "grains": float})
+    out.update(_paper_scale_tables())
     cols = DEM_DATA / "columns.parquet"
     out["dem_columns"] = pd.read_parquet(cols) if cols.exists() else pd.DataFrame()
     return out

@@ -519,10 +519,93 @@ def dem09(t, path):
     return save_figure(fig, path)
 
 
+def dem_paper_scale(t, path):
+    """The paper's own scene in the DEM, from the pour to empty (dem_reference/data/
+    paper_D12): (a) m(t) with the stops, (b) h(t), (c) the flow rate against the bed
+    height over the whole height, (d) the bar pressure during the discharge against the
+    bed height, (e) the passing-time distribution, (f) the hard grains in the arches."""
+    plt = pyplot()
+    s = t.get("dem_paper_summary", pd.DataFrame())
+    fig, axs = plt.subplots(3, 2, figsize=(PAGE, 7.6))
+    a = axs.ravel()
+    if len(s) == 0:
+        for ax in a:
+            _nodata(ax, "no full-scale DEM record\n(dem_reference/data/paper_D12)")
+        return save_figure(fig, path)
+    r = s.iloc[0]
+    run = r["run"]
+    st = x_style(r["x_hf"])
+    sel = lambda name: (lambda df: df[df["run"] == run] if len(df) else df)(  # noqa: E731
+        t.get(name, pd.DataFrame()))
+    m, ser, fh, p, c = (sel(f"dem_paper_{k}") for k in ("mass", "series", "flow_h",
+                                                          "passing", "clogs"))
+    tt = np.r_[0.0, m["t"].to_numpy(), r["t_end"]]
+    mg = np.r_[0.0, m["m"].to_numpy(), m["m"].iloc[-1] if len(m) else 0.0]
+    a[0].plot(tt, mg, color=st["color"], drawstyle="steps-post",
+              label=f"{int(r['grains_out']):,} grains out")
+    for ended, mk in (("flushed", "v"), ("released", "o"), ("blocked", "x")):
+        q = c[c["ended"] == ended] if len(c) else c
+        if len(q):
+            a[0].plot(q["start"], np.interp(q["start"], tt, mg), mk, ms=4, mfc="none",
+                      color="k", label=f"{count_label(len(q), 'stop')} ended: {ended}")
+    a[0].set(xlabel="time $t$ [s]", ylabel="discharged mass $m$ [kg]",
+             title="(a) mass against time")
+    a[0].legend(fontsize="small")
+    a[1].plot(ser["t"], ser["fill_height"] * 100, color=st["color"])
+    a[1].set(xlabel="time $t$ [s]", ylabel="bed height $h$ [cm]", title="(b) bed height")
+    ok = fh[np.isfinite(fh["W"])] if len(fh) else fh
+    a[2].plot(ok["h"] * 100, ok["W"] * 1e3, "o-", color=st["color"], ms=3,
+              label="5 cm bins, avalanches only")
+    a[2].set(xlabel="bed height $h$ [cm]", ylabel="flow rate $W$ [g/s]", ylim=(0, None),
+             title="(c) flow rate against bed height")
+    a[2].legend(fontsize="small")
+    q = ser[ser["t"] > 0] if len(ser) else ser
+    a[3].plot(q["fill_height"] * 100, q["pressure"] / 1e3, ".", ms=1.5, color=st["color"],
+              alpha=0.5, label="every 0.05 s")
+    a[3].set(xlabel="bed height $h$ [cm]", ylabel="pressure on the 4 cm bar [kPa]",
+             title="(d) orifice pressure during the discharge")
+    a[3].legend(fontsize="small", markerscale=4)
+    dt = p["dt"].to_numpy(float) if len(p) else np.zeros(0)
+    dt = dt[dt > 0]
+    if dt.size:
+        bins = np.logspace(np.log10(dt.min()), np.log10(dt.max()), 40)
+        a[4].hist(dt * 1e3, bins=bins * 1e3, color=st["color"], alpha=0.7,
+                  label=f"{dt.size:,} passing times")
+        a[4].set_xscale("log")
+        a[4].set_yscale("log")
+        a[4].legend(fontsize="small")
+    a[4].set(xlabel="passing time [ms]", ylabel="successive grains [count]",
+             title="(e) passing times")
+    if len(c) and c["arch_size"].sum() > 0:
+        k = c.loc[c["arch_size"] > 0, "arch_hard"].to_numpy(int)   # stops with an arch
+        vals, counts = np.unique(k, return_counts=True)
+        bars = a[5].bar(vals, counts, color=st["color"])
+        a[5].bar_label(bars, fontsize="small")
+        a[5].set_xticks(vals)
+        a[5].set_ylim(0, 1.15 * counts.max())
+        a[5].set_title(f"(f) hard grains per arch; {XHF} in arches "
+                       f"{r['X_hf']:.2f} [{r['X_hf_lo']:.2f}, {r['X_hf_hi']:.2f}]",
+                       fontsize="small")
+    else:
+        _nodata(a[5], "no arches")
+        a[5].set_title("(f) hard grains per arch")
+    a[5].set(xlabel="hard grains in the arch", ylabel="arches [count]")
+    fig.suptitle(f"DEM, the paper's scene: {int(r['grains']):,} grains, "
+                 f"{r['width'] * 100:g} cm wide, {XHF} = {r['x_hf']:g}, "
+                 f"$D$ = {r['D'] * 1e3:g} mm, {mu_label(r['mu'])}\npoured, then "
+                 f"discharged until {r['end_reason'].replace('_', ' ')} at "
+                 f"{r['t_end']:.0f} s (fill seed {int(r['seed'])})", fontsize="medium")
+    return save_figure(fig, path)
+
+
 DEM_FIGURES = {
     "fig07_dem_space_time": (dem07, "DEM space-time above the orifice: the material keeps "
                              "moving after a stop (cf. Fig. 7; from DEM snapshots)"),
     "fig09_dem_arches": (dem09, "DEM blocking arches from snapshots (cf. Fig. 9)"),
+    "fig12b_dem_paper_scene": (dem_paper_scale, "DEM of the paper's own scene (40 cm, "
+                               "10,000 grains, 10 % hard, D = 12 mm) from the pour to empty: "
+                               "m(t), h(t), W(h), orifice pressure, passing times, hard "
+                               "grains in arches"),
     "fig12_dem_mass_time": (dem12, "DEM m(t), raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2 "
                             "(Fig. 12; reduced scenes)"),
     "fig13_dem_height_time": (dem13, "DEM bed height h(t) on the trimmed clock, 5 %, "

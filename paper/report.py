@@ -188,8 +188,8 @@ def _dem_section(tables, settings, figs) -> list[str]:
                   "trends, not magnitudes. Each figure's title states its grain numbers and "
                   "durations.",
                   "", "DEM records read:", ""]
-        cols = ["run", "grains", "width", "D", "x_hf", "mu", "seed", "t_end", "grains_out",
-                "clogs_all", "flow_rate", "h0", "h1", "fill_max_overlap",
+        cols = ["run", "engine", "grains", "width", "D", "x_hf", "mu", "seed", "t_end",
+                "grains_out", "clogs_all", "flow_rate", "h0", "h1", "fill_max_overlap",
                 "max_overlap", "wall_time"]
         lines += _table(s[[c for c in cols if c in s.columns]]) + [""]
         col = tables.get("dem_columns")
