@@ -22,6 +22,10 @@ A sweep file (TOML)::
     n = 200
     "silo.orifice" = [0.0105, 0.014]
 
+    [[points]]              # ... or the points of a design, one table each (same keys)
+    "silo.orifice" = 0.011
+    "mixture.x_hf" = 0.05
+
 Results stream into ``OUT/results/part-*.parquet`` (one row per run: point, repetition,
 seed, the parameters, summary statistics) as chunks finish; running the same command
 again skips the runs already there, so a killed sweep continues where it stopped.
@@ -117,10 +121,10 @@ def load_sweep(path) -> Sweep:
     if not d:
         raise SceneError(f"{path}: an empty sweep file (see examples/sweep.toml)")
     for k in d:
-        if k not in ("sweep", "base", "grid", "random"):
+        if k not in ("sweep", "base", "grid", "random", "points"):
             raise SceneError(f"{k}: unknown section of a sweep file"
-                             f"{did_you_mean(k, ('sweep', 'base', 'grid', 'random'))} "
-                             "(sweep, base, grid, random)")
+                             f"{did_you_mean(k, ('sweep', 'base', 'grid', 'random', 'points'))}"
+                             " (sweep, base, grid, random, points)")
     s = d.get("sweep", {})
     keys_ = ("seed", "repetitions", "scene", "engine", "duration", "checkpoint_every")
     for k in s:
@@ -149,9 +153,27 @@ def load_sweep(path) -> Sweep:
             raise SceneError(f"sweep.scene = {s['scene']!r}: no such file")
         base = read_toml(scene_path)
     base = _merge(base, d.get("base", {}))
-    if "grid" in d and "random" in d:
-        raise SceneError("give [grid] or [random], not both")
-    if "grid" in d:
+    if sum(k in d for k in ("grid", "random", "points")) > 1:
+        raise SceneError("give one of [grid], [random] or [[points]]")
+    if "points" in d:
+        pts = d["points"]
+        if not isinstance(pts, list) or not pts or not all(isinstance(p, dict) and p
+                                                           for p in pts):
+            raise SceneError("points: must be one or more [[points]] tables of dotted keys")
+        keys = tuple(pts[0])
+        for i, p in enumerate(pts):
+            if set(p) != set(keys):
+                raise SceneError(f"points[{i}]: keys {sorted(p)}; every point must give "
+                                 f"the same keys as the first ({', '.join(keys)})")
+        seen = set()
+        for i, p in enumerate(pts):
+            k = json.dumps(p, sort_keys=True)
+            if k in seen:
+                raise SceneError(f"points[{i}]: the same point twice (a replicate is a "
+                                 "repetition: sweep.repetitions, or a sweep of its own)")
+            seen.add(k)
+        points = tuple({k: p[k] for k in keys} for p in pts)
+    elif "grid" in d:
         g = d["grid"]
         keys = tuple(g)
         for k, v in g.items():

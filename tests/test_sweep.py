@@ -148,3 +148,36 @@ def test_example_dem_sweep_is_the_papers_design():
     s = load_sweep(Path(__file__).parents[1] / "examples" / "sweep_dem.toml")
     assert s.engine == "dem_reference" and s.repetitions == 4 and s.checkpoint_every < s.duration
     assert len(s.points) == 9
+
+
+def test_a_design_of_points_runs_those_points(tmp_path):
+    """[[points]]: the runs of a design (a space-filling subset), with the seeds a grid
+    of the same points would give; bad designs are refused in one line."""
+    design = SWEEP.split("[grid]")[0] + """
+[[points]]
+"silo.orifice" = 0.011
+"mixture.x_hf" = 0.1
+[[points]]
+"silo.orifice" = 0.012
+"mixture.x_hf" = 0.0
+"""
+    p = tmp_path / "d.toml"
+    p.write_text(design)
+    sw = load_sweep(p)
+    assert sw.points == ({"silo.orifice": 0.011, "mixture.x_hf": 0.1},
+                         {"silo.orifice": 0.012, "mixture.x_hf": 0.0})
+    grid = load_sweep(_write(tmp_path, SWEEP))
+    keys = {grid.point_key(i) for i in range(len(grid.points))}
+    assert {sw.point_key(i) for i in range(2)} <= keys     # same points, same keys
+    for bad, msg in ((design + '[[points]]\n"silo.orifice" = 0.013\n', "same keys"),
+                     (design + '[[points]]\n"silo.orifice" = 0.011\n"mixture.x_hf" = 0.1\n',
+                      "the same point twice"),
+                     (design + '[grid]\n"silo.orifice" = [0.011]\n', "one of")):
+        with pytest.raises(SceneError, match=msg):
+            load_sweep(_write(tmp_path, bad))
+
+
+def _write(tmp_path, text, name="x.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
