@@ -983,7 +983,7 @@ def _dem_arches(t: dict, tab: Table, ctx: DemContext) -> None:
         _dem_arch_composition(tab, cm_, nc, P, src)
     else:
         tab.add("dem_enriched", "X_hf / x_hf in DEM arches", "> 1: enriched (DEM)",
-                (1.0, math.inf), "", math.nan, math.nan, "no clogs", P, "Fig. 18",
+                (1.0, math.inf), "", math.nan, math.nan, "no clogs with a found arch", P, "Fig. 18",
                 src if len(s) else nod)
 
 
