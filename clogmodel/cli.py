@@ -152,7 +152,7 @@ def cmd_sweep(args) -> int:
         for p in plot_sweep(args.out):
             print(p)
         return 0
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, params=args.params)
     if args.out is None:
         raise SceneError("--out DIR is required (the results directory)")
     t0 = time.perf_counter()
@@ -181,6 +181,8 @@ def _sweep_interrupted(sweep, args) -> None:
     again = f"clog sweep {shlex.quote(str(args.sweep))} --out {shlex.quote(str(args.out))}"
     if args.scheduler:
         again += f" --scheduler {shlex.quote(args.scheduler)}"
+    if getattr(args, "params", None):
+        again += f" --params {shlex.quote(str(args.params))}"
     print(f"clog sweep: interrupted: {kept} of {sweep.n_runs} runs are saved in "
           f"{args.out}/results; to continue: {again}", file=sys.stderr)
     sys.stdout.flush()
@@ -217,6 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "continued; anything else is refused)")
     sw.add_argument("--force", action="store_true",
                     help="replace a different sweep in --out (never other files)")
+    from .params import DEFAULT_SET, param_set_names
+    sw.add_argument("--params", metavar="NAME|PARAMS.toml",
+                    help="the model's parameters for every run: a built-in set (" + ", ".join(
+                        n + (" = the default" if n == DEFAULT_SET else "")
+                        for n in param_set_names()) + ") or a parameter file (overrides "
+                    "the sweep file's sweep.params; part of the sweep: a sweep in --out "
+                    "with other parameters is refused)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler")
     sw.add_argument("--workers", type=int, metavar="N", help="local threads (default: cores)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")

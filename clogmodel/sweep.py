@@ -7,6 +7,9 @@ A sweep file (TOML)::
     seed = 42               # the sweep's seed; each run's seed derives from it and the point
     repetitions = 10        # seeds per point
     scene = "scene.toml"    # optional base scene file, relative to the sweep file
+    params = "paper-magnitudes"   # optional: the model's parameters, a built-in set or a
+                            # parameter file (relative to the sweep file); clog sweep
+                            # --params overrides it
     engine = "clogmodel"    # the reduced model; "dem_reference" runs the DEM (slow)
     duration = 10.0         # DEM only: simulated discharge time per run [s]
     checkpoint_every = 1.0  # DEM only: checkpoint interval of each run [s simulated]
@@ -112,8 +115,11 @@ def _merge(a: dict, b: dict) -> dict:
     return out
 
 
-def load_sweep(path) -> Sweep:
-    """Read and validate a sweep file (every point is checked to build a valid scene)."""
+def load_sweep(path, params=None) -> Sweep:
+    """Read and validate a sweep file (every point is checked to build a valid scene).
+    ``params``: the model's parameter set (a built-in name or a file), in place of the
+    file's ``sweep.params``. Precedence: built-in defaults < params < sweep.scene <
+    [base] < each point."""
     from .scene import did_you_mean
     from .scenefile import read_toml
     path = Path(path)
@@ -126,11 +132,12 @@ def load_sweep(path) -> Sweep:
                              f"{did_you_mean(k, ('sweep', 'base', 'grid', 'random', 'points'))}"
                              " (sweep, base, grid, random, points)")
     s = d.get("sweep", {})
-    keys_ = ("seed", "repetitions", "scene", "engine", "duration", "checkpoint_every")
+    keys_ = ("seed", "repetitions", "scene", "params", "engine", "duration",
+             "checkpoint_every")
     for k in s:
         if k not in keys_:
             raise SceneError(f"sweep.{k}: unknown key{did_you_mean(k, keys_)} (seed, "
-                             "repetitions, scene, engine, duration, checkpoint_every)")
+                             "repetitions, scene, params, engine, duration, checkpoint_every)")
     seed, reps = s.get("seed", 0), s.get("repetitions", 1)
     if not isinstance(seed, int) or seed < 0:
         raise SceneError(f"sweep.seed = {seed!r}: must be a non-negative integer")
@@ -152,6 +159,15 @@ def load_sweep(path) -> Sweep:
         if not scene_path.exists():
             raise SceneError(f"sweep.scene = {s['scene']!r}: no such file")
         base = read_toml(scene_path)
+    pset = params if params is not None else s.get("params")
+    if pset is not None:
+        from .params import param_set_names
+        from .scenefile import read_params_file
+        if not isinstance(pset, str) or not pset:
+            raise SceneError(f"sweep.params = {pset!r}: a built-in set's name or a file")
+        if pset not in param_set_names() and params is None:
+            pset = str(path.parent / pset)      # a file named in the sweep file
+        base = _merge(read_params_file(pset), base)
     base = _merge(base, d.get("base", {}))
     if sum(k in d for k in ("grid", "random", "points")) > 1:
         raise SceneError("give one of [grid], [random] or [[points]]")

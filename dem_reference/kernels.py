@@ -32,6 +32,10 @@ the pair loops the grain and slot indices read from the lists are cast to
 unsigned (``np.uint64``), which spares numba's negative-index wraparound on
 every array access (same bits, fewer instructions).
 
+Multirate (Config.nsub > 1, DEMSettings.substeps): the hard grains' stiff contacts
+(hard-hard, hard-wall) are evaluated in nsub sub-steps inside each step of the slow
+ones; see the section "multirate" below and tests/test_dem_multirate.py.
+
 Geometry (SI units, [m]): front/back plates z = 0 and z = gap, side walls x = 0
 and x = width, a bottom plate y <= 0 with a slit xl < x < xr through it. The
 bottom is two solid blocks {x <= xl, y <= 0} and {x >= xr, y <= 0}; the contact
@@ -1281,7 +1285,8 @@ def compute_forces(P, NB, M, C, hist_dt, t):
 
     hist_dt: time step used to advance the tangential springs [s] (0 to evaluate
     without changing them). Writes P.frc, P.trq, P.fbot, P.fbar, P.err, NB.pf and
-    the springs."""
+    the springs; multirate (C.nsub > 1) the stiff part into P.sfrc, P.strq, P.sfbot,
+    P.sfbar (the total force is P.frc + P.sfrc)."""
     _pair_forces(P, NB, M, C, hist_dt)
     _gather(P, NB, C, 0, t)
     ids = stiff_grains(P, C)
@@ -1353,7 +1358,10 @@ def advance(P, NB, M, C, nsteps, t0, k0, E, counters, acc):
     Two parallel regions per step: the pair/wall forces, then the gather with the
     second half kick fused with the first half kick and drift of the next step;
     between them cheap serial scans of per-grain flags (exits, finiteness,
-    rebuild, errors) and the bottom-force sums, in index order."""
+    rebuild, errors) and the bottom-force sums, in index order. Multirate
+    (C.nsub > 1, both species present): each step starts with the hard grains'
+    sub-steps (:func:`_substeps`), and the pass above evaluates only the slow contacts
+    (P.frc, P.trq); P.sfrc, P.strq hold the stiff ones (the section "multirate")."""
     n = P.pos.shape[0]
     err = P.err
     flag = NB.flag

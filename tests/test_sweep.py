@@ -181,3 +181,31 @@ def _write(tmp_path, text, name="x.toml"):
     p = tmp_path / name
     p.write_text(text)
     return p
+
+
+def test_sweep_params_set_every_run_and_are_part_of_the_sweep(tmp_path, capsys):
+    """--params (or sweep.params) gives every run the model's parameters: a faster
+    Beverloo constant flows faster; the same directory with other parameters is
+    refused, the same parameters continue."""
+    p = _write(tmp_path, SWEEP.replace("repetitions = 3", "repetitions = 2"), "s.toml")
+    fast = tmp_path / "fast.toml"
+    fast.write_text("[flow]\nbeverloo_c = 7.0\n")
+    assert main(["sweep", str(p), "--out", str(tmp_path / "a"), "--quiet"]) == 0
+    assert main(["sweep", str(p), "--out", str(tmp_path / "b"), "--quiet",
+                 "--params", str(fast)]) == 0
+    a, b = read_results(tmp_path / "a"), read_results(tmp_path / "b")
+    ratio = (b.groupby("point_key")["flow_rate"].mean()
+             / a.groupby("point_key")["flow_rate"].mean())
+    assert ratio.between(1.8, 2.2).all(), ratio          # W ~ C: twice C, twice W
+    assert load_sweep(p, params="paper-magnitudes").base["flow"]["beverloo_c"] == 3.5
+    capsys.readouterr()
+    assert main(["sweep", str(p), "--out", str(tmp_path / "b"), "--quiet"]) == 2
+    assert "error" in capsys.readouterr().err
+    assert main(["sweep", str(p), "--out", str(tmp_path / "b"), "--quiet",
+                 "--params", str(fast)]) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    in_file = _write(tmp_path, SWEEP.replace("[sweep]", '[sweep]\nparams = "fast.toml"'),
+                     "s2.toml")
+    assert load_sweep(in_file).base["flow"]["beverloo_c"] == 7.0
+    with pytest.raises(SceneError, match="no-such-set"):
+        load_sweep(p, params="no-such-set")
