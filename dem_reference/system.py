@@ -19,7 +19,8 @@ from .contact import (damping_beta, effective_shear, effective_youngs, hertz_con
                       hertz_prefactors, rayleigh_time)
 
 __all__ = ["DEMSettings", "DEMError", "DEMSettingsError", "System", "time_step_limit",
-           "slow_step_limit", "resolve_dt", "resolve_steps", "materials_from_scene", "overlap_limits", "guard_text"]
+           "slow_step_limit", "resolve_dt", "resolve_steps", "materials_from_scene",
+           "overlap_limits", "guard_text"]
 
 
 class DEMSettingsError(SceneError):
@@ -61,15 +62,16 @@ class DEMSettings:
         limit for every contact (the guard before: 0.2; the shipped data: 0.3).
     v_moving: a grain faster than this counts as moving (for the grain that
         completed an arch) [m/s].
-    substeps: multirate time integration (r-RESPA, kernels ``_substeps``): the stiff
-        contacts (hard-hard, hard-wall) advance in ``substeps`` sub-steps of dt inside
-        each step of ``substeps`` x dt, the soft ones (every contact of a hydrogel
-        grain, the hard grains' contacts with hydrogel grains) once per step. None
-        (default): as many as the slow contacts allow (:func:`slow_step_limit`), when
-        the scene has both species and that is at least 2 (the paper's materials: 9;
-        a scene of one species runs single-rate); 1: single rate; k >= 2: k sub-steps,
-        refused when k dt is above the slow limit. What it costs and gains:
-        docs in README ("Multirate time steps") and bench/bench_dem.py.
+    substeps: multirate time integration (multiple time steps, kernels ``_substeps``):
+        the stiff contacts (hard-hard, hard-wall) advance in ``substeps`` sub-steps of
+        dt inside each step of ``substeps`` x dt, the soft ones (every contact of a
+        hydrogel grain, the hard grains' contacts with hydrogel grains included) once
+        per step. None (default): as many as the slow contacts allow, dt_safety x
+        :func:`slow_step_limit` / dt rounded down, when the scene has both species and
+        that is at least 2 (the paper's materials: 8; a scene of one species runs single
+        rate); 1: single rate; k >= 2: k sub-steps, refused when k dt is above the slow
+        limit. What it costs and gains: README ("Multirate time steps"),
+        tests/test_dem_multirate.py and bench/bench_dem.py.
     threads: numba threads (None: leave numba's setting); results do not depend on it.
         Default 1: the step loop opens two parallel regions per step (pair pass,
         gather), and on a loaded machine a second thread waits for a time slice at
@@ -313,7 +315,7 @@ def slow_step_limit(scene: Scene, settings: DEMSettings = DEMSettings(),
     """The stable step [s] of a multirate run's steps: as :func:`time_step_limit` over
     the contacts evaluated once per step (every contact but hard-hard and hard-wall,
     which are sub-stepped) and the Rayleigh time of the soft species. The paper's
-    materials: 9.80e-5 s (hyd-hf, contact time 1.96 ms at 1 m/s / 20) against
+    materials: 9.71e-5 s (hyd-hf, contact time 1.94 ms at 1 m/s / 20) against
     1.09e-5 s for the hard contacts. Same keys as time_step_limit."""
     return _limit(scene, settings, species, False)
 
@@ -336,8 +338,8 @@ def resolve_dt(scene: Scene, settings: DEMSettings, species=None) -> float:
 
 def resolve_steps(scene: Scene, settings: DEMSettings, species=None) -> tuple[float, int]:
     """(step [s], sub-steps) of a run: the step is sub-steps x :func:`resolve_dt`.
-    settings.substeps None: floor(slow limit / dt) when both species are present and
-    that is >= 2, else 1; an explicit k >= 2 is refused (one line, with the limit)
+    settings.substeps None: floor(dt_safety x slow limit / dt) when both species are
+    present and that is >= 2, else 1; an explicit k >= 2 is refused (one line, with the limit)
     when k dt exceeds :func:`slow_step_limit` or a species is missing."""
     dt = resolve_dt(scene, settings, species)
     codes = (set(range(len(scene.species))) if species is None
