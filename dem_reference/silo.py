@@ -316,8 +316,11 @@ def estimate_cost(scene: Scene, duration: float, settings: DEMSettings = DEMSett
     Returns {"grains", "dt" [s] (the step), "substeps", "fill_steps", "discharge_steps", "rate" (grain-steps/s
     of a packed silo, estimated), "fill_wall", "discharge_wall", "wall" [s], "threads",
     "fill_note"}. The fill's steps count the pour (its batches) or the lattice's fall,
-    the fall and a typical 1 s of settling (at most protocol.settle_time_max); the
-    discharge's all N grains for ``duration`` (an upper bound: the silo empties)."""
+    the fall and a typical 1 s of settling (at most protocol.settle_time_max), with half
+    the grains in the silo on average while the batches come in (measured, the paper's
+    10,000 grains on one thread: 74 s estimated, 58 s poured; before the ramp was
+    counted 101 s); the discharge's all N grains for ``duration`` (an upper bound: the
+    silo empties)."""
     seed = 0
     pos, vel, codes = insertion_positions(scene, seed)
     top = max(scene.silo.height, pos[:, 1].max() + scene.diameter)
@@ -329,10 +332,11 @@ def estimate_cost(scene: Scene, duration: float, settings: DEMSettings = DEMSett
     rate = scene.grains * steps / max(time.perf_counter() - t0, 1e-9) / PACKED_SLOWDOWN
     g = scene.silo.gravity
     settle = min(1.0, protocol.settle_time_max)
+    t_ramp = 0.0     # of the fill, the time over which the grains enter (half on average)
     if fill_method == "pour":
         batches = math.ceil(scene.grains / (pour.rate * scene.silo.width * pour.interval))
-        t_fill = (batches * pour.interval + math.sqrt(2 * (pour.height + pour.depth) / g)
-                  + settle)
+        t_ramp = batches * pour.interval
+        t_fill = t_ramp + math.sqrt(2 * (pour.height + pour.depth) / g) + settle
         note = (f"pour: {batches} batches of {pour.interval:g} s, the fall and about "
                 f"{settle:g} s of settling (at most {protocol.settle_time_max:g} s)")
     elif fill_method == "lattice":
@@ -343,7 +347,8 @@ def estimate_cost(scene: Scene, duration: float, settings: DEMSettings = DEMSett
         t_fill, note = 0.0, "a given packing: no fill"
     fill_steps = int(round(t_fill / s.dt))
     dis_steps = int(round(duration / s.dt))
-    fill_wall = scene.grains * fill_steps / rate
+    # while the pour inserts its batches, half the grains are in the silo on average
+    fill_wall = scene.grains * (fill_steps - 0.5 * round(t_ramp / s.dt)) / rate
     dis_wall = scene.grains * dis_steps / rate
     return {"grains": scene.grains, "dt": s.dt, "substeps": s.substeps,
             "fill_steps": fill_steps,

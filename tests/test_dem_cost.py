@@ -17,8 +17,10 @@ def test_estimate_counts_the_steps_of_fill_and_discharge():
     # the pour: 6 batches of 0.06 s, a fall of ~0.28 s from 40 cm, ~1 s of settling
     assert est["fill_steps"] == pytest.approx((0.36 + 0.286 + 1.0) / dt, rel=0.01)
     assert est["rate"] > 1e4
-    assert est["wall"] == pytest.approx(600 * (est["fill_steps"] + est["discharge_steps"])
-                                        / est["rate"])
+    # the pour's batches come in over 0.36 s: half the grains on average then
+    ramp = round(0.36 / dt)
+    assert est["wall"] == pytest.approx(600 * (est["fill_steps"] - 0.5 * ramp
+                                               + est["discharge_steps"]) / est["rate"])
     assert estimate_cost(sc, 2.0, fill_method=None)["fill_steps"] == 0
 
 
