@@ -49,6 +49,17 @@ def _fmt(v, spec=".3g"):
     return format(v, spec)
 
 
+def _wall_text(seconds: float) -> str:
+    """A wall time for people: 12.3 ms, 4.5 s, 39 min, 2.1 h."""
+    if seconds < 1:
+        return f"{seconds * 1e3:.1f} ms"
+    if seconds < 90:
+        return f"{seconds:.1f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def print_summary(s: dict, wall: float, out_dir: Path | None, file=None) -> None:
     """The summary table of one discharge."""
     file = file or sys.stdout
@@ -65,7 +76,7 @@ def print_summary(s: dict, wall: float, out_dir: Path | None, file=None) -> None
                            f"({s['avalanches']} avalanches)"),
         ("X_hf in arches", f"{_fmt(s['X_hf'])}  (95 % CI {_fmt(lo)} .. {_fmt(hi)})"),
         ("p_hf/p_hyd (Eq. 2)", f"{_fmt(s['p_ratio_eq2'])}  (95 % CI {_fmt(rlo)} .. {_fmt(rhi)})"),
-        ("wall time", f"{wall * 1e3:.1f} ms"),
+        ("wall time", _wall_text(wall)),
     ]
     if out_dir is not None:
         rows.append(("record", str(out_dir)))

@@ -661,6 +661,30 @@ def _dem_overlaps(t: dict, tab: Table, ctx: DemContext) -> None:
                 float(s.loc[i, k]) * 100, math.nan,
                 f"{how}; {int(s.loc[i, 'grains'])} grains, h {s.loc[i, 'h0'] * 100:.0f} cm "
                 f"({s.loc[i, 'run']})", P, "Sec. 5.1", src)
+    # the paper's own scene, full, at the opening (dem_reference/data/paper_D12)
+    ps = t.get("dem_paper_summary", pd.DataFrame())
+    if len(ps) and "ovl_bottom_mean" in ps:
+        r = ps.iloc[0]
+        full = (f"the paper's scene ({int(r['grains']):,} grains, {r['width'] * 100:g} cm, "
+                f"x_hf {r['x_hf']:g}) poured, at the opening, bed {r['h0'] * 100:.0f} cm")
+        src_p = "DEM (paper's scene)"
+        tab.add("overlap_paper_bottom", "typical overlap / d at the bottom of the full silo",
+                "~ 10 % (DEM, when full, in the bottom)", (5, 15), "% of d",
+                float(r["ovl_bottom_mean"]) * 100, math.nan,
+                f"mean of the {int(r['ovl_bottom_contacts'])} grain pairs touching within "
+                f"{r['ovl_band_m'] * 100:g} cm of the bottom (95th percentile "
+                f"{r['ovl_bottom_p95'] * 100:.1f} %); {full}", P, "Sec. 5.1", src_p)
+        tab.add("overlap_paper_max", "largest pair overlap / d in the full silo",
+                "~ 10 % (DEM, when full)", (5, 15), "% of d", float(r["ovl_max"]) * 100,
+                math.nan, f"at h = {r['ovl_max_y'] * 100:.1f} cm; LIGGGHTS 3.8 gives 27 % on "
+                f"its own settled packing of these materials; {full}", P, "Sec. 5.1", src_p)
+        tab.add("indent_paper", "indentation of hydrogel contacts at the bottom of the full "
+                "silo (DEM)", "approximately 1.3 mm (rough estimate)", (0.9, 1.7), "mm",
+                float(r["ovl_bottom_hyd_hyd_mean_mm"]), math.nan,
+                f"mean overlap of the two grains of a hyd-hyd pair within "
+                f"{r['ovl_band_m'] * 100:g} cm of the bottom; the paper's estimate is for an "
+                f"80 cm silo of pure hydrogel, this bed is {r['h0'] * 100:.0f} cm at "
+                f"{r['x_hf'] * 100:g} % hard; {full}", P, "Sec. 2", src_p)
     # where the largest overlaps sit: a distribution over every settled fill
     ys, hs = [], []
     if len(col):

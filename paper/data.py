@@ -374,7 +374,9 @@ def _paper_scale_tables() -> dict[str, pd.DataFrame]:
             "fill_wall_time": float(r.meta.get("fill_wall_time", math.nan)),
             "threads": dem.get("threads"), "substeps": dem.get("substeps"),
             "dt": dem.get("dt"), "h0": float(ser["fill_height"].iloc[0]) if len(ser) else
-            math.nan, "source": str(d)})
+            math.nan, "source": str(d),
+            **{f"ovl_{k}": v for k, v in r.meta.get("full_silo_overlaps", {}).items()
+               if isinstance(v, (int, float))}})
         tr = A.trimmed_mass_curve(r)
         h = (np.interp(tr["t"], ser["t"], ser["fill_height"]) if len(ser)
              else np.full(len(tr), np.nan))

@@ -186,8 +186,20 @@ def _dem_section(tables, settings, figs) -> list[str]:
                   + "), the paper's materials and stiffness. Bed heights, avalanche "
                   "statistics and clog counts are therefore far from the paper's: compare "
                   "trends, not magnitudes. Each figure's title states its grain numbers and "
-                  "durations.",
-                  "", "DEM records read:", ""]
+                  "durations.", ""]
+        ps = tables.get("dem_paper_summary")
+        if ps is not None and len(ps):
+            r = ps.iloc[0]
+            lines += [f"**One run of the paper's own scene** (Fig. 12b): {int(r['grains']):,} "
+                      f"grains, {r['width'] * 100:g} cm, x_hf = {r['x_hf']:g}, D = "
+                      f"{r['D'] * 1e3:g} mm, mu_hyd-hf = {r['mu']:g}, poured and discharged "
+                      f"to {r['end_reason']} at {r['t_end']:.0f} s ({int(r['grains_out']):,} "
+                      f"grains out, {int(r['clogs_all'])} stops; "
+                      f"{r['wall_time'] / 60:.0f} min of computing on {r['threads']} "
+                      f"thread(s), {int(r['substeps'] or 1)} sub-steps), shipped in "
+                      "`dem_reference/data/paper_D12` by `dem_reference/data/"
+                      "make_paper_D12.py`. It is one packing, not the paper's four.", ""]
+        lines += ["DEM records read:", ""]
         cols = ["run", "engine", "grains", "width", "D", "x_hf", "mu", "seed", "t_end",
                 "grains_out", "clogs_all", "flow_rate", "h0", "h1", "fill_max_overlap",
                 "max_overlap", "wall_time"]

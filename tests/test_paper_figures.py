@@ -218,3 +218,19 @@ def test_fig11_and_dem18_print_counts_on_the_bars(drawn):
     ax = figs["fig18_dem_xhf_arches"].axes[0]
     assert sum(x.get_text().isdigit() for x in ax.texts) >= 2
 
+
+
+def test_the_paper_scene_draws_its_full_scale_record(drawn):
+    """The shipped 10,000-grain record (dem_reference/data/paper_D12): W(h) over the
+    whole height and the arch bars are the tables' values."""
+    figs, t = drawn
+    s = t["dem_paper_summary"]
+    assert len(s) == 1 and int(s["grains"].iloc[0]) == 10000
+    ax = figs[PAPER_SCALE].axes
+    fh = t["dem_paper_flow_h"]
+    ok = fh[np.isfinite(fh["W"])]
+    assert np.allclose(ax[2].get_lines()[0].get_ydata(), ok["W"] * 1e3)
+    assert ok["h"].max() > 0.5 and ok["h"].min() < 0.1      # the whole height
+    c = t["dem_paper_clogs"]
+    _, counts = np.unique(c.loc[c["arch_size"] > 0, "arch_hard"], return_counts=True)
+    assert [p.get_height() for p in ax[5].patches] == list(counts)
