@@ -353,10 +353,12 @@ def _paper_scale_tables() -> dict[str, pd.DataFrame]:
     the reduced scenes' (their statistics must not pool): ``dem_paper_summary``,
     ``_mass`` (trimmed m(t) with the bed height), ``_series`` (grains left, bed height,
     bar pressure against t), ``_flow_h`` (flow rate in 5 cm bins of bed height),
-    ``_passing`` (passing times with the bed height) and ``_clogs``."""
+    ``_passing`` (passing times with the bed height), ``_clogs`` and, from its shipped
+    snapshots (cropped to what Fig. 7 and 9 read), ``_spacetime`` and ``_arch_pics``."""
     from clogmodel import load_record
     t: dict[str, list] = {f"dem_paper_{k}": [] for k in ("summary", "mass", "series",
-                                                          "flow_h", "passing", "clogs")}
+                                                          "flow_h", "passing", "clogs",
+                                                          "spacetime", "arch_pics")}
     for d in paper_scale_sources():
         r = load_record(d)
         sc = r.scene
@@ -386,7 +388,12 @@ def _paper_scale_tables() -> dict[str, pd.DataFrame]:
         t["dem_paper_flow_h"].append(A.flow_rate_vs_height(r, bin_width=0.05, min_grains=30)
                                      .assign(**tag))
         t["dem_paper_passing"].append(_passing(r, ser).assign(**tag))
-        t["dem_paper_clogs"].append(r.clogs.drop(columns=["arch"]).assign(**tag))
+        c = r.clogs.drop(columns=["arch"]).assign(**tag)
+        c["significant"] = c.index.isin(A.significant_clogs(r).index)
+        t["dem_paper_clogs"].append(c)
+        st, pics = snapshot_tables(Path(d), r, tag["run"])
+        t["dem_paper_spacetime"] += st
+        t["dem_paper_arch_pics"] += pics
     out = _frames(t)
     if len(out["dem_paper_flow_h"]):
         out["dem_paper_flow_h"] = out["dem_paper_flow_h"].astype({"h": float, "W": float,

@@ -426,6 +426,18 @@ NO_SNAPSHOTS = ("no DEM snapshots: run `clog dem run --snapshot-every 0.05`\n"
                 "and pass the run with `clog paper --dem RUNDIR`")
 
 
+def _snapshot_set(t):
+    """The tables Fig. 7 and 9 draw: the reduced scenes' when one of their runs has
+    snapshots (`clog paper --dem RUNDIR` with --snapshot-every), else the shipped
+    full-scale record's (dem_reference/data/paper_D12, its snapshots every 0.5 s)."""
+    if len(t.get("dem_spacetime", ())) or not len(t.get("dem_paper_spacetime", ())):
+        return t
+    return {"dem_spacetime": t["dem_paper_spacetime"],
+            "dem_arch_pics": t.get("dem_paper_arch_pics", pd.DataFrame()),
+            "dem_clogs": t.get("dem_paper_clogs", pd.DataFrame()),
+            "dem_summary": t.get("dem_paper_summary", pd.DataFrame())}
+
+
 def _snap_run(t):
     """The run whose snapshots Fig. 7 shows: the one with the most stops >= 1 s among
     the runs that have snapshots (None: none)."""
@@ -444,6 +456,7 @@ def dem07(t, path):
     after the orifice has clogged."""
     plt = pyplot()
     from matplotlib.colors import LogNorm
+    t = _snapshot_set(t)
     fig, axs = plt.subplots(2, 1, figsize=(COLUMN * 1.6, 4.0), sharex=True)
     run = _snap_run(t)
     if run is None:
@@ -486,6 +499,7 @@ def dem09(t, path):
     (the first stop of each size)."""
     plt = pyplot()
     from matplotlib.patches import Circle
+    t = _snapshot_set(t)
     p = t.get("dem_arch_pics", pd.DataFrame())
     if len(p) == 0:
         fig, ax = plt.subplots(figsize=(COLUMN, 1.8))
@@ -498,7 +512,7 @@ def dem09(t, path):
         picks.append(g[(g["run"] == k.run) & (g["clog"] == k.clog)])
     picks = picks[:4]
     fig, axs = plt.subplots(1, len(picks), figsize=(min(PAGE, 1.75 * len(picks) + 0.4), 2.0),
-                            squeeze=False)
+                            squeeze=False, sharey=True)
     for ax, g in zip(axs[0], picks):
         for r in g.itertuples():
             ax.add_patch(Circle((r.x * 1e3, r.y * 1e3), r.radius * 1e3,

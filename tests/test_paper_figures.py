@@ -53,7 +53,8 @@ def test_every_figure_draws_finite_data(drawn):
     figs, t = drawn
     assert set(figs) == set(F.FIGURES)
     for name, fig in figs.items():
-        if name in SNAPSHOT_FIGURES and len(t.get(SNAPSHOT_FIGURES[name], ())) == 0:
+        if name in SNAPSHOT_FIGURES and len(t.get(SNAPSHOT_FIGURES[name], ())) == 0 and len(
+                t.get(SNAPSHOT_FIGURES[name].replace("dem_", "dem_paper_"), ())) == 0:
             texts = " ".join(x.get_text() for ax in fig.axes for x in ax.texts)
             assert "--snapshot-every" in texts, name
             continue
@@ -121,10 +122,15 @@ def test_every_axis_has_a_label_with_its_unit(drawn):
         for ax in fig.axes:
             if not (ax.get_lines() or ax.patches or ax.collections):
                 continue
+            if getattr(ax, "_colorbar", None) is not None:
+                assert ax.get_ylabel() or ax.get_xlabel(), (name, "colorbar")
+                continue
             for which, label in (("x", ax.get_xlabel()), ("y", ax.get_ylabel())):
-                if which == "y" and not label:
-                    shared = ax.get_shared_y_axes().get_siblings(ax)
-                    assert any(a.get_ylabel() for a in shared), (name, "y")
+                if not label:    # panels sharing an axis: one of them names it
+                    shared = (ax.get_shared_y_axes() if which == "y"
+                              else ax.get_shared_x_axes()).get_siblings(ax)
+                    assert any((a.get_ylabel() if which == "y" else a.get_xlabel())
+                               for a in shared if a is not ax), (name, which)
                     continue
                 assert label, (name, which)
                 ticks = [t.get_text() for t in (ax.get_xticklabels() if which == "x"
