@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import vectorize
+from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length",
-           "eq1_hard_fraction", "eq2_ratio"]
+           "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
 
 
 def beverloo_rate(C, areal_density, gravity, orifice, k_d):
@@ -47,10 +47,28 @@ def eq1_hard_fraction(x_hf, p_hf, p_hyd):
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), x)
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
-def eq2_ratio(X_hf, x_hf):
+@njit(cache=True, nogil=True)
+def eq2_ratio_scalar(X_hf, x_hf):
     """Eq. 2: p_hf/p_hyd = X (1 - x) / (x (1 - X)) [-]; nan where undefined (x outside
-    (0, 1), X = 1, or nan). A ufunc: scalars or arrays, also inside jitted code."""
+    (0, 1), X = 1, or nan). Floats; callable inside jitted code (the law's one home)."""
     if 0.0 < x_hf < 1.0 and X_hf < 1.0:
         return X_hf * (1.0 - x_hf) / (x_hf * (1.0 - X_hf))
     return math.nan
+
+
+@njit(cache=True, nogil=True)
+def _eq2_ratio_flat(X, x, out):
+    for i in range(X.size):
+        out[i] = eq2_ratio_scalar(X[i], x[i])
+
+
+def eq2_ratio(X_hf, x_hf):
+    """Eq. 2 on scalars or arrays (broadcast): :func:`eq2_ratio_scalar` elementwise [-].
+
+    A plain function rather than a numba ufunc: an eagerly built ufunc cost 0.1 s of
+    every ``import clogmodel`` (issue 18); this loads its cached kernel on first use."""
+    X, x = np.broadcast_arrays(np.asarray(X_hf, float), np.asarray(x_hf, float))
+    out = np.empty(X.shape)
+    _eq2_ratio_flat(np.ascontiguousarray(X).ravel(), np.ascontiguousarray(x).ravel(),
+                    out.reshape(-1))
+    return out[()] if out.ndim == 0 else out

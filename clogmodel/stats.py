@@ -12,13 +12,12 @@ Units: times [s], masses [kg], flow rates [kg/s].
 from __future__ import annotations
 
 import math
-from statistics import NormalDist
 
 import numpy as np
 from numba import njit
 
 from .clogs import FLUSHED, RELEASED
-from .laws import eq2_ratio
+from .laws import eq2_ratio_scalar
 
 __all__ = ["summary_stats", "finish", "row_from_columns", "wilson", "N_STATS",
            "FINISH_COLUMNS"]
@@ -86,7 +85,9 @@ def summary_stats(t, m, t_end, blocked, duration, ended, arch_size, arch_hard, t
     out[S_MFLOW] = mflow
 
 
-_Z95 = NormalDist().inv_cdf(0.975)
+# the 97.5 % normal quantile, statistics.NormalDist().inv_cdf(0.975) (a test checks it):
+# importing statistics costs every fresh process 30 ms (issue 18)
+Z95 = 1.9599639845400536
 FINISH_COLUMNS = ("clogs", "released_share", "flushed", "avalanches", "mean_avalanche",
                   "X_hf", "X_hf_lo", "X_hf_hi", "p_ratio_eq2", "p_ratio_lo", "p_ratio_hi",
                   "flow_rate")
@@ -121,9 +122,9 @@ def _finish(s, x_hf, z, out):
         X = s[r, S_HARD] / grains if grains > 0 else nan
         lo, hi = wilson(s[r, S_HARD], grains, z)  # its Wilson score interval
         out[r, 5], out[r, 6], out[r, 7] = X, lo, hi
-        out[r, 8] = eq2_ratio(X, x_hf)
-        out[r, 9] = eq2_ratio(lo, x_hf)
-        out[r, 10] = eq2_ratio(hi, x_hf)
+        out[r, 8] = eq2_ratio_scalar(X, x_hf)
+        out[r, 9] = eq2_ratio_scalar(lo, x_hf)
+        out[r, 10] = eq2_ratio_scalar(hi, x_hf)
         out[r, 11] = s[r, S_MFLOW] / span if span > 0 else nan
 
 
@@ -134,7 +135,7 @@ def finish(stats: np.ndarray, x_hf: float) -> dict:
     p_ratio_lo/p_ratio_hi, flow_rate [kg/s]; nan where undefined."""
     s = np.ascontiguousarray(np.atleast_2d(np.asarray(stats, float)))
     out = np.empty((s.shape[0], len(FINISH_COLUMNS)))
-    _finish(s, float(x_hf), _Z95, out)
+    _finish(s, float(x_hf), Z95, out)
     # counts of rows without statistics (a batch run to be rerun) read -1
     return {k: (np.nan_to_num(out[:, i], nan=-1).astype(np.int64) if k in _INT_COLUMNS
                 else out[:, i]) for i, k in enumerate(FINISH_COLUMNS)}

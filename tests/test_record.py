@@ -93,6 +93,29 @@ def test_eq2_inverts_eq1():
     assert np.isnan(eq2_ratio(0.3, 0.0)) and np.isnan(eq2_ratio(1.0, 0.5))
 
 
+def test_eq2_on_arrays_broadcasts_like_the_scalar_law():
+    from clogmodel.laws import eq2_ratio, eq2_ratio_scalar
+    X = np.array([[0.0, 0.1, 0.5, 1.0, np.nan]]).T       # (5, 1)
+    x = np.array([0.0, 0.05, 0.1, 0.99, 1.0])            # (5,)
+    out = eq2_ratio(X, x)
+    assert out.shape == (5, 5)
+    for i in range(5):
+        for j in range(5):
+            want = eq2_ratio_scalar(float(X[i, 0]), float(x[j]))
+            assert (np.isnan(out[i, j]) and np.isnan(want)) or out[i, j] == want
+    assert out[1, 2] == pytest.approx(0.1 * 0.9 / (0.1 * 0.9)) and np.isnan(out[3, 1])
+    assert isinstance(eq2_ratio(0.2, 0.1), np.floating)     # a scalar in, a scalar out
+    # a view that is not contiguous
+    assert np.allclose(eq2_ratio(X[::2, 0], x[1:4:1][:3]), [eq2_ratio_scalar(X[k, 0], x[1 + j])
+                       for j, k in enumerate((0, 2, 4))], equal_nan=True)
+
+
+def test_z95_is_the_normal_quantile():
+    from statistics import NormalDist
+    from clogmodel.stats import Z95
+    assert Z95 == NormalDist().inv_cdf(0.975)   # to the last bit: the summaries depend on it
+
+
 def test_record_json_has_provenance(tmp_path):
     simulate(Scene(grains=500), seed=7).save(tmp_path / "r")
     meta = json.loads((tmp_path / "r" / "record.json").read_text())
