@@ -45,7 +45,7 @@ from clogmodel.params import Params, default_params
 from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
 
-__all__ = ["DataError", "load_records", "read_mass_csv", "read_clogs_csv",
+__all__ = ["DataError", "load_records", "without_tail", "TAIL_HEIGHT", "read_mass_csv", "read_clogs_csv",
            "experiment_record", "as_experiment", "passage_events", "passing_intervals", "MASS_COLUMNS",
            "CLOG_CSV_COLUMNS"]
 
@@ -60,18 +60,53 @@ class DataError(RecordError):
 
 
 # ----------------------------------------------------------------------------- records
-def load_records(dirs: Iterable) -> list[Record]:
+def load_records(dirs: Iterable, *, tail: bool = False) -> list[Record]:
     """Read record directories (either engine). A missing or malformed one raises
-    DataError naming it."""
+    DataError naming it. Each is cut to its discharge (:func:`without_tail`) unless
+    ``tail``."""
     out = []
     for d in dirs:
         try:
-            out.append(load_record(d))
+            r = load_record(d)
         except RecordError as e:
             raise DataError(str(e)) from None
+        out.append(r if tail else without_tail(r))
     if not out:
         raise DataError("no records given")
     return out
+
+
+TAIL_HEIGHT = 2.0   # [soft-grain diameters]: below this fill a stop ends the discharge
+
+
+def without_tail(r: Record) -> Record:
+    """The record cut at the end of its discharge: at its first stop of at least the
+    stop threshold with a fill height below ``TAIL_HEIGHT`` soft-grain diameters.
+
+    A flat-bottomed silo never empties: a DEM run goes on with a few grains heaped in
+    the corners, whose stalls (dozens, without an arch, at 2-4 mm of fill) are not
+    clogs and would swamp the clog, avalanche and W(h) statistics of the discharge.
+    Exits before that stop, clogs before it and the series up to it are kept; meta
+    ``t_end`` becomes the stop's start and ``tail_cut`` says what was cut. A record
+    without such a stop is returned as it is (the reduced model's are, as a rule)."""
+    c = r.clogs
+    if not len(c):
+        return r
+    thr = float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold", 1.0))
+    d = r.scene.soft.diameter
+    sig = ((c["duration"] >= thr) | (c["ended"] != "released")).to_numpy()
+    low = (c["fill_height"].to_numpy(float) < TAIL_HEIGHT * d) & sig
+    if not low.any():
+        return r
+    k = int(np.argmax(low))
+    t_cut = float(c["start"].iloc[k])
+    ex = r.exits[r.exits["t"] <= t_cut]
+    se = r.series[r.series["t"] <= t_cut]
+    cut = {"t": t_cut, "grains_left": int(r.n_grains - len(ex)), "stops": int(len(c) - k),
+           "rule": f"first stop >= {thr:g} s below {TAIL_HEIGHT:g} soft diameters of fill"}
+    meta = dict(r.meta, n_out=int(len(ex)), n_clogs=k, t_end=t_cut, tail_cut=cut)
+    return Record(ex.reset_index(drop=True), c.iloc[:k].reset_index(drop=True),
+                  se.reset_index(drop=True), meta)
 
 
 # ----------------------------------------------------------------------------- CSV

@@ -7,7 +7,11 @@ What is compared, and how the size of the test is kept:
 * Each record gets ``n_seeds`` model runs on its scene, over its own span: the model
   runs for the record's duration (``run.max_time`` = its ``t_end``) and is cut at the
   record's grains out (the heights it covered). A replicate of a group is one such
-  run per record of the group.
+  run per record of the group. The command line reads each record up to the end of
+  its discharge (``calibration.data.without_tail``: a DEM silo's empty-bed stalls are
+  not clogs), and the model follows the record's clog protocol (DEM records: no
+  self-release, a flush 1-2 check intervals after the last exit;
+  :func:`protocol_changes`).
 * Scalar observables of a group (below) are compared with the model's replicates by
   a prediction t test: t = (data - mean of the replicates) / (their standard deviation
   sqrt(1 + 1/n)), Student t with n - 1 degrees of freedom. Under the right model the
@@ -58,7 +62,7 @@ from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.seeds import derive_seeds
 
-__all__ = ["validate", "model_runs", "compare", "plot_overlays", "group_by_scene", "span",
+__all__ = ["validate", "model_runs", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
            "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
 
 ALPHA = 0.05
@@ -94,18 +98,32 @@ def span(sim: Record, ref: Record) -> Record:
     return Record(ex, c, s, meta)
 
 
+def protocol_changes(r: Record) -> dict:
+    """Parameter changes that give the model the record's clog protocol (empty when the
+    record's is the model's own): a DEM record (``meta.params.protocol``) checks the
+    flow every ``check_interval`` and flushes at the first empty one, 1-2 intervals
+    after the last exit, and its Hertz-Mindlin grains never release by themselves; so
+    the model runs with its release law off and ``flush_wait`` = 1.5 intervals (the
+    mean of that wait)."""
+    proto = r.meta.get("params", {}).get("protocol") or {}
+    if "check_interval" not in proto:
+        return {}
+    return {"release": {"enabled": False, "flush_wait": 1.5 * float(proto["check_interval"])}}
+
+
 def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEEDS,
                seed: int = 0) -> list[list[Record]]:
     """The reduced model (the ``clogmodel`` engine of :mod:`clogmodel.engines`) on each
     record's scene over the record's span: ``run.max_time`` = the record's t_end [s],
-    cut at its grains out (:func:`span`); n_seeds runs per record, seeds
+    cut at its grains out (:func:`span`), under the record's clog protocol
+    (:func:`protocol_changes`); n_seeds runs per record, seeds
     ``derive_seeds(seed + i, n_seeds)`` for record i. Returns one list per record."""
     simulate = engine("clogmodel").simulate
     out = []
     for i, r in enumerate(records):
-        p = params
+        p = params.with_changes(protocol_changes(r)) if protocol_changes(r) else params
         if math.isfinite(r.t_end) and r.t_end > 0:
-            p = params.with_changes({"run": {"max_time": float(r.t_end)}})
+            p = p.with_changes({"run": {"max_time": float(r.t_end)}})
         out.append([span(simulate(r.scene, p, seed=int(s)), r)
                     for s in derive_seeds(seed + i, n_seeds)])
     return out
@@ -383,6 +401,15 @@ def cmd_validate(args) -> int:
     print(f"clog validate: {len(records)} record(s) of {len(groups)} scene(s) against "
           f"{args.params} ({args.seeds} model runs per record over its own span; tests "
           f"Holm-corrected at {ALPHA:g})")
+    n_dem = sum(1 for r in records if protocol_changes(r))
+    if n_dem:
+        print(f"  {n_dem} record(s) with the DEM clog protocol: the model runs there without "
+              "its release law (Hertz-Mindlin grains never release) and flushes 1.5 check "
+              "intervals after the last exit, as the DEM does on average")
+    cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
+    if cut:
+        print(f"  {len(cut)} record(s) cut at the end of their discharge "
+              f"({sum(c['stops'] for c in cut)} stops of the empty bed dropped: {cut[0]['rule']})")
     for name, stat, p, ok, note in rows:
         verdict = "n/a" if ok is None else ("pass" if ok else "FAIL")
         ps = "" if p is None else f"  Holm p = {p:.3g}"

@@ -1,0 +1,83 @@
+"""Records read as their discharge (the empty-bed tail cut) and the DEM's clog protocol
+in the model runs of ``clog validate``."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from calibration.data import TAIL_HEIGHT, without_tail
+from calibration.validate import protocol_changes
+from clogmodel import Scene, Silo, default_params, simulate
+from clogmodel.record import Record
+
+
+def _record_with_stops():
+    """A model record of a small silo with several significant stops (seed fixed)."""
+    sc = Scene(silo=Silo(orifice=0.0112), grains=1500, x_hf=0.1)
+    p = default_params().with_changes({"release": {"enabled": False, "flush_wait": 1.5}})
+    for seed in range(20):
+        r = simulate(sc, p, seed=seed)
+        if len(r.clogs) >= 4:
+            # no stop low in the bed but those a test puts there (the model's own clogs
+            # go down to the last grains)
+            c = r.clogs.copy()
+            c["fill_height"] = np.maximum(c["fill_height"], 1.5 * TAIL_HEIGHT * sc.soft.diameter)
+            return Record(r.exits, c, r.series, dict(r.meta))
+    raise AssertionError("no seed gave 4 stops")
+
+
+def _with_low_fill(r, rows, duration=None):
+    c = r.clogs.copy()
+    c.loc[rows, "fill_height"] = 0.5 * TAIL_HEIGHT * r.scene.soft.diameter
+    if duration is not None:
+        c.loc[rows, "duration"] = duration
+        c.loc[rows, "ended"] = pd.Categorical(["released"] * len(rows),
+                                              categories=c["ended"].cat.categories)
+    return Record(r.exits, c, r.series, dict(r.meta))
+
+
+def test_a_record_without_low_stops_is_kept_whole():
+    r = _record_with_stops()
+    assert (r.clogs["fill_height"] >= TAIL_HEIGHT * r.scene.soft.diameter).all()
+    assert without_tail(r) is r
+
+
+def test_the_tail_is_cut_at_the_first_significant_stop_of_the_empty_bed():
+    r = _record_with_stops()
+    k = 2
+    t = _with_low_fill(r, [k, k + 1])
+    cut = without_tail(t)
+    t_cut = float(r.clogs["start"].iloc[k])
+    assert len(cut.clogs) == k and cut.meta["n_clogs"] == k
+    assert cut.t_end == t_cut and cut.meta["tail_cut"]["t"] == t_cut
+    assert (cut.exits["t"] <= t_cut).all() and cut.n_out == len(cut.exits)
+    assert cut.n_out == int((r.exits["t"] <= t_cut).sum()) < r.n_out
+    assert cut.meta["tail_cut"]["stops"] == len(r.clogs) - k
+    assert cut.meta["tail_cut"]["grains_left"] == r.n_grains - cut.n_out
+    assert (cut.series["t"] <= t_cut).all() and len(cut.series) > 0
+    # the original is untouched
+    assert len(t.clogs) == len(r.clogs) and t.n_out == r.n_out
+
+
+def test_a_short_released_stop_low_in_the_bed_does_not_end_the_discharge():
+    r = _record_with_stops()
+    thr = r.meta["params"]["analysis"]["stop_threshold"]
+    t = _with_low_fill(r, [1], duration=0.5 * thr)
+    assert without_tail(t) is t
+    t2 = _with_low_fill(t, [3])
+    assert len(without_tail(t2).clogs) == 3
+
+
+def test_dem_records_run_the_model_without_release_and_with_the_check_flush():
+    r = _record_with_stops()
+    assert protocol_changes(r) == {}
+    meta = dict(r.meta, params=dict(r.meta["params"], protocol={"check_interval": 2.0}))
+    d = Record(r.exits, r.clogs, r.series, meta)
+    assert protocol_changes(d) == {"release": {"enabled": False, "flush_wait": 3.0}}
+    p = default_params().with_changes(protocol_changes(d))
+    assert p.release.enabled is False and p.release.flush_wait == pytest.approx(3.0)
+    # and the model runs of validate follow it: every clog flushed after 3 s
+    from calibration.validate import model_runs
+    sims = model_runs([d], default_params(), n_seeds=3, seed=5)[0]
+    c = pd.concat([s.clogs.iloc[:-1] for s in sims])   # the last may still block at the end
+    assert len(c) > 10 and (c["ended"] == "flushed").all()
+    assert np.allclose(c["duration"], 3.0)
