@@ -214,9 +214,15 @@ def cmd_tradeoff(args) -> int:
         print(out.read_text())
         print(f"written: {out} and {out.with_suffix('.csv')}")
         return 0
+    from clogmodel.params import param_set_names
+    dirs = args.reference
+    if dirs is None and not args.scene and not args.overrides:
+        dirs = shipped_reference()        # the DEM, by default: the shipped campaign's
+    if dirs and args.params is None and "dem" in param_set_names():
+        args.params = "dem"               # against the DEM, the set fitted to it
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
     try:
-        reference = load_records(args.reference) if args.reference else None
+        reference = load_records(dirs) if dirs else None
         from .tradeoff import check_one_scene
         check_one_scene(reference)
     except DataError as e:
@@ -279,13 +285,28 @@ def _write_tradeoff(args, write_md, df) -> Path:
     return out
 
 
+SHIPPED_REFERENCE = "centre/records/00001-*"   # D = 12 mm, 10 % hard, mu 0.2: 3 seeds
+
+
+def shipped_reference() -> list[str]:
+    """The default reference of ``clog tradeoff``: the DEM campaign's centre scene at
+    10 % hard (calibration/data/dem_campaign/centre; 3 fill seeds); [] when absent."""
+    base = Path(__file__).resolve().parent / "data" / "dem_campaign"
+    return [str(p) for p in sorted(base.glob(SHIPPED_REFERENCE)) if (p / "record.json").exists()]
+
+
 def register_tradeoff(sub) -> None:
     t = sub.add_parser("tradeoff", help="speed/accuracy table across model fidelities",
                        description="Run each fidelity level of the reduced model (constant p, "
                        "+pressure, +reservoir, +arch, full) on a scene and tabulate wall time "
-                       "per discharge and the error of each observable against a reference "
-                       "(DEM records with --reference, else the full model), with standard "
-                       "errors; wall time the median of >= 20 timed runs. --tolerance "
+                       "per discharge and the error of each observable against a reference, "
+                       "with standard errors; wall time the median of >= 20 timed runs. The "
+                       "reference: DEM records (--reference; by default the shipped DEM "
+                       "campaign's centre scene, D = 12 mm, 10 %% hard, 3 seeds, with --params "
+                       "dem), or the full model on SCENE when a scene is given without "
+                       "--reference. Against DEM records every level runs under the DEM's clog "
+                       "protocol over each record's span (no self-release: the full level does "
+                       "not apply). --tolerance "
                        "OBS=MAX picks the cheapest level whose upper 95 % bound (err + 1.96 se) "
                        "is within it. Reference records must share one scene "
                        "(observables: mean_avalanche, flow_rate, W_profile, X_hf, "
@@ -293,7 +314,8 @@ def register_tradeoff(sub) -> None:
                        "released_share, absolute).")
     from clogmodel.cli import add_scene_args
     add_scene_args(t)
-    t.add_argument("--reference", nargs="*", metavar="RUNDIR", help="reference records")
+    t.add_argument("--reference", nargs="+", metavar="RUNDIR",
+                   help="reference records of one scene (default: the shipped DEM centre scene)")
     t.add_argument("--runs", type=int, default=16, help="runs per level (default 16)")
     t.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     t.add_argument("--tolerance", action="append", metavar="OBS=MAX",

@@ -45,7 +45,7 @@ from clogmodel.params import Params, default_params
 from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
 
-__all__ = ["DataError", "load_records", "without_tail", "TAIL_HEIGHT", "read_mass_csv", "read_clogs_csv",
+__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "TAIL_HEIGHT", "protocol_changes", "read_mass_csv", "read_clogs_csv",
            "experiment_record", "as_experiment", "passage_events", "passing_intervals", "MASS_COLUMNS",
            "CLOG_CSV_COLUMNS"]
 
@@ -70,10 +70,37 @@ def load_records(dirs: Iterable, *, tail: bool = False) -> list[Record]:
             r = load_record(d)
         except RecordError as e:
             raise DataError(str(e)) from None
+        r = solid_bar_pressure(r)
         out.append(r if tail else without_tail(r))
     if not out:
         raise DataError("no records given")
     return out
+
+
+def solid_bar_pressure(r: Record) -> Record:
+    """A DEM record's series pressure as the mean pressure on the bar's solid part [Pa].
+
+    The DEM (``meta.params.protocol.bar_length``, engine dem_reference) divides the
+    bar's force by its whole length, the orifice included, so its value is (1 - D/bar)
+    of the stress on the floor beside the orifice: 27 % low at D = 11 mm on the 4 cm
+    bar, 35 % at 14 mm, a dependence on D that no pressure law has. The reduced
+    model's orifice pressure is the floor's stress, so the series is scaled by
+    bar/(bar - D) (meta ``pressure_basis`` says so). Other records as they are."""
+    proto = r.meta.get("params", {}).get("protocol") or {}
+    bar = proto.get("bar_length")
+    if r.engine != "dem_reference" or not bar or r.meta.get("pressure_basis"):
+        return r
+    D = r.scene.silo.orifice
+    if not 0 < D < bar:
+        return r
+    f = bar / (bar - D)
+    se = r.series.copy()
+    se["pressure"] = se["pressure"] * f
+    c = r.clogs.copy()
+    c["pressure"] = c["pressure"] * f
+    meta = dict(r.meta, pressure_basis=f"the bar's solid part: the DEM's bar pressure x "
+                f"{f:.4f} = bar/(bar - D), bar {bar:g} m, D {D:g} m")
+    return Record(r.exits, c, se, meta)
 
 
 TAIL_HEIGHT = 2.0   # [soft-grain diameters]: below this fill a stop ends the discharge
@@ -107,6 +134,19 @@ def without_tail(r: Record) -> Record:
     meta = dict(r.meta, n_out=int(len(ex)), n_clogs=k, t_end=t_cut, tail_cut=cut)
     return Record(ex.reset_index(drop=True), c.iloc[:k].reset_index(drop=True),
                   se.reset_index(drop=True), meta)
+
+
+def protocol_changes(r: Record) -> dict:
+    """Parameter changes that give the model the record's clog protocol (empty when the
+    record's is the model's own): a DEM record (``meta.params.protocol``) checks the
+    flow every ``check_interval`` and flushes at the first empty one, 1-2 intervals
+    after the last exit, and its Hertz-Mindlin grains never release by themselves; so
+    the model runs with its release law off and ``flush_wait`` = 1.5 intervals (the
+    mean of that wait)."""
+    proto = r.meta.get("params", {}).get("protocol") or {}
+    if "check_interval" not in proto:
+        return {}
+    return {"release": {"enabled": False, "flush_wait": 1.5 * float(proto["check_interval"])}}
 
 
 # ----------------------------------------------------------------------------- CSV

@@ -687,7 +687,8 @@ def _beverloo_hidden(records: list[Record], base, seed: int, res: FitResult) -> 
 
 def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     """The Beverloo law W [kg/s] on the points as a function of the log parameters,
-    which of k and G the data identify, the bounds and the start point."""
+    which of k, G and the hard suppression the data identify, the bounds and the start
+    point."""
     D, d, x, A, g, P = (pts[c].to_numpy(float) for c in ("D", "d", "x_hf", "areal", "g", "P"))
     supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
     rhos = np.unique(np.round(D / d, 6))
@@ -696,28 +697,37 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     # 10 % across the data at the base gain (hard grains suppress it)
     fit_G = fp.softness_gain * float(np.ptp(P * supp)) > 0.10 or (
         fp.softness_gain == 0 and float(np.ptp(P * supp * fp.softness_pressure)) > 50.0)
+    # how hard grains suppress the gain: needs the gain at two compositions at least,
+    # one of them a mixture with a pressure span
+    xs = np.unique(np.round(x, 9))
+    fit_S = fit_G and xs.size >= 2 and float(np.ptp(P[x > 0])) > 50.0 if (x > 0).any() \
+        else False
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
-        (["softness_gain"] if fit_G else [])
+        (["softness_gain"] if fit_G else []) + (["hard_suppression"] if fit_S else [])
 
     def model_nat(_, *th):
         kw = dict(zip(names, th))
         C = kw["beverloo_c"]
         k = kw.get("beverloo_k", fp.beverloo_k)
         G = kw.get("softness_gain", fp.softness_gain)
-        return beverloo_rate(C * (1 + G * supp * P), A, g, D, k * d)
+        s = np.exp(-x / kw["hard_suppression"]) / fp.softness_pressure if fit_S else supp
+        return beverloo_rate(C * (1 + G * s * P), A, g, D, k * d)
 
     def model(_, *lth):
         with np.errstate(over="ignore"):
             return model_nat(_, *np.exp(lth))
 
     p0 = [fp.beverloo_c] + ([fp.beverloo_k] if fit_k else []) + \
-        ([max(fp.softness_gain, 0.1)] if fit_G else [])
+        ([max(fp.softness_gain, 0.1)] if fit_G else []) + \
+        ([max(fp.hard_suppression, 0.05)] if fit_S else [])
     kmax = float((D / d).min()) - 1e-6
-    lo = [-np.inf] + ([-np.inf] if fit_k else []) + ([-np.inf] if fit_G else [])
-    hi = [np.inf] + ([math.log(kmax)] if fit_k else []) + ([np.inf] if fit_G else [])
+    # a suppression length past 10 (x_hf / 10 < 1 %) is no suppression at all
+    lo = [-np.inf] * (1 + fit_k + fit_G + fit_S)
+    hi = [np.inf] + ([math.log(kmax)] if fit_k else []) + ([np.inf] if fit_G else []) + \
+        ([math.log(10.0)] if fit_S else [])
     lp0 = [min(max(math.log(max(v, 1e-6)), l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
-    return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, lo=lo, hi=hi,
-                           lp0=lp0)
+    return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, fit_S=fit_S,
+                           lo=lo, hi=hi, lp0=lp0)
 
 
 def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -> None:
@@ -742,13 +752,17 @@ def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -
         res.params[("flow", nm)] = v
 
 
-def _beverloo_notes(res: FitResult, fp, fit_k: bool, fit_G: bool, chi2: float) -> None:
+def _beverloo_notes(res: FitResult, fp, fit_k: bool, fit_G: bool, chi2: float,
+                    fit_S: bool = False) -> None:
     """Notes on what was kept at the base values and on a poor reduced chi^2."""
     if not fit_k:
         res.add_note(f"one D/d: k kept at {fp.beverloo_k:g}, C is conditional on it.")
     if not fit_G:
         res.add_note("no pressure span where the soft gain acts (hard grains suppress it): "
                      "softness_gain kept.")
+    elif fit_S:
+        res.add_note(f"softness_gain per softness_pressure {fp.softness_pressure:g} Pa; "
+                     "hard_suppression fitted from the compositions.")
     else:
         res.add_note(f"softness_gain assumes the base hard_suppression "
                      f"{fp.hard_suppression:g} and softness_pressure {fp.softness_pressure:g} Pa.")
@@ -768,8 +782,10 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     points are fitted by weighted nonlinear least squares (scipy curve_fit, each
     point's se from the spread of its intervals, the covariance scaled by the
     residuals) to W = C (1 + G exp(-x_hf/hard_suppression) P/softness_pressure) rho0
-    phi gap sqrt(g) (D - k d)^1.5, with hard_suppression and softness_pressure [Pa]
-    from the base. C, k and G are positive constants: they are fitted as logarithms
+    phi gap sqrt(g) (D - k d)^1.5, with softness_pressure [Pa] from the base, and
+    hard_suppression [-] from it too unless the points hold two compositions, a mixture
+    among them with a pressure span (then fitted, at most 10: beyond, hard grains
+    suppress nothing). C, k, G and hard_suppression are positive constants: they are fitted as logarithms
     and their intervals (Student t on the log scale) transformed back, so they never
     cross zero. k needs two orifices at least, G a pressure span. With crowding on in
     the base, crowded intervals are left out (see :func:`_flow_points`).
@@ -814,7 +830,7 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     res.data["theta"] = th
     chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
     res.data["reduced_chi2"] = chi2
-    _beverloo_notes(res, fp, bm.fit_k, bm.fit_G, chi2)
+    _beverloo_notes(res, fp, bm.fit_k, bm.fit_G, chi2, bm.fit_S)
     return res
 
 

@@ -162,10 +162,34 @@ def _nz(x):
     return 0.0 if not np.isfinite(x) else x
 
 
+def _reference_runs(reference: list[Record], full: Params):
+    """How the levels are run against DEM-protocol records: (the full parameters under
+    the records' clog protocol, the levels that apply, a function (params, seed, j) ->
+    the model's run on record j's span, a note); for other references, as they are."""
+    from .data import protocol_changes
+    from .validate import span
+    simulate = engine("clogmodel").simulate
+    proto = protocol_changes(reference[0]) if reference else {}
+    if not proto:
+        return full, LEVELS, lambda scene, p, s, j: simulate(scene, p, s), ""
+    full = full.with_changes(proto)
+
+    def run(scene, p, s, j):
+        r = reference[j % len(reference)]
+        return span(simulate(scene, p.with_changes({"run": {"max_time": float(r.t_end)}}), s), r)
+    return full, LEVELS[:-1], run, ("; every level runs under the records' DEM clog protocol "
+                                    "(no self-release, flushed 1.5 check intervals after the "
+                                    "last exit) over each record's span in turn, so the full "
+                                    "level is +arch and released_share is not compared")
+
+
 def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int = 16,
              seed: int = 0, full: Params | None = None, progress: bool = True) -> pd.DataFrame:
     """One row per level: wall time per discharge [s] and each observable's error
-    (``err_*``) with its standard error (``se_*``) against the reference."""
+    (``err_*``) with its standard error (``se_*``) against the reference. Against
+    records of the DEM's clog protocol (:func:`calibration.data.protocol_changes`)
+    every level runs under that protocol over the records' spans (the full level,
+    the release law, does not apply)."""
     from tqdm.auto import tqdm
     simulate = engine("clogmodel").simulate
     full = full or default_params()
@@ -175,31 +199,34 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     if not reference:
         reference = [simulate(scene, full, s) for s in ref_seeds]
         ref_note = f"full reduced model, {runs} runs, seeds derive_seeds({seed}, {runs})"
+    full, levels, run, note = _reference_runs(reference, full)
     ref_obs = [_observables(r) for r in reference]
     rows = []
     run_seeds = derive_seeds(seed + 1, runs)
     time_seeds = derive_seeds(seed + 1, max(runs, MIN_TIMED))   # begins with run_seeds
     simulate(scene, full, 0)  # compile before timing
-    for level in tqdm(LEVELS, desc="levels", disable=not progress):
+    for level in tqdm(levels, desc="levels", disable=not progress):
         params = level_params(level, scene, reference, full)
         walls, obs = [], []
-        for s in run_seeds:
+        for j, s in enumerate(run_seeds):
             t = time.perf_counter()
-            r = simulate(scene, params, s)
+            r = run(scene, params, s, j)
             walls.append(time.perf_counter() - t)
             obs.append(_observables(r))
-        for s in time_seeds[len(walls):]:     # timed only: at least MIN_TIMED runs
+        for j, s in enumerate(time_seeds[len(walls):], len(walls)):   # timed only
             t = time.perf_counter()
-            simulate(scene, params, s)
+            run(scene, params, s, j)
             walls.append(time.perf_counter() - t)
         row = {"level": level, "wall_per_discharge_s": float(np.median(walls)), "runs": runs,
                "timed_runs": len(walls)}
         for k, (e, se) in _errors(obs, ref_obs).items():
+            if note and k == "released_share":
+                e = se = math.nan
             row[f"err_{k}"] = e
             row[f"se_{k}"] = se
         rows.append(row)
     df = pd.DataFrame(rows)
-    df.attrs["reference"] = ref_note
+    df.attrs["reference"] = ref_note + note
     df.attrs["seeds"] = f"derive_seeds({seed + 1}, {runs})"
     return df
 

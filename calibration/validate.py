@@ -36,9 +36,16 @@ W(h)               flow rate during avalanches per 5 cm fill-height bin [kg/s]: 
 clog durations     log-rank test of the durations [s] (flushed/blocked censored),
                    records against all model runs
 avalanche sizes    two-sample Kolmogorov-Smirnov, records against all model runs
-P(h)               orifice pressure against fill height [Pa], only at heights the
-                   record's series covers: relative error below REL_TOL (a tolerance,
-                   not a test: the reduced model's pressure law is deterministic)
+P(h)               orifice pressure against fill height [Pa], the mean of the series
+                   within 2.5 cm of each 5 cm step (against the model at the samples'
+                   mean height), only at heights the record's series covers: the mean
+                   relative error over those heights within REL_TOL (a tolerance, not a
+                   test: the reduced model's pressure law is deterministic). Not each
+                   window: a DEM record's 5 cm windows of bar pressure scatter by 15-25 %
+                   from fill seed to fill seed (measured on the width study's 3 seeds),
+                   so a per-window tolerance would fail the DEM against itself; a wrong
+                   screening length (paper-magnitudes' 2 m against the DEM's 0.27 m)
+                   is off by 50-80 % on average
 
 Size and power, measured (``python calibration/validate_power.py``: 100 trials, each
 16 model-made records of the paper's 10,000-grain scene at the built-in parameters and
@@ -61,6 +68,8 @@ from clogmodel.engines import engine
 from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.seeds import derive_seeds
+
+from .data import protocol_changes
 
 __all__ = ["validate", "model_runs", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
            "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
@@ -96,19 +105,6 @@ def span(sim: Record, ref: Record) -> Record:
     s = sim.series[sim.series["t"] <= t_last]
     meta = dict(sim.meta, n_out=n, n_clogs=len(c), t_end=t_last, end_reason="span")
     return Record(ex, c, s, meta)
-
-
-def protocol_changes(r: Record) -> dict:
-    """Parameter changes that give the model the record's clog protocol (empty when the
-    record's is the model's own): a DEM record (``meta.params.protocol``) checks the
-    flow every ``check_interval`` and flushes at the first empty one, 1-2 intervals
-    after the last exit, and its Hertz-Mindlin grains never release by themselves; so
-    the model runs with its release law off and ``flush_wait`` = 1.5 intervals (the
-    mean of that wait)."""
-    proto = r.meta.get("params", {}).get("protocol") or {}
-    if "check_interval" not in proto:
-        return {}
-    return {"release": {"enabled": False, "flush_wait": 1.5 * float(proto["check_interval"])}}
 
 
 def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEEDS,
@@ -221,19 +217,40 @@ def _durations(recs):
     return (np.concatenate(t), np.concatenate(e)) if t else (np.zeros(0), np.zeros(0, int))
 
 
-def _p_of_h(r: Record, grid=None) -> dict:
-    """Orifice pressure [Pa] at 5 cm steps of fill height, only inside the heights
-    the record's series covers (no extrapolation)."""
+def _p_of_h(r: Record) -> dict:
+    """The record's orifice pressure in 5 cm windows of fill height: {window centre [m]:
+    (mean fill height [m], mean pressure [Pa]) of the series samples within 2.5 cm of
+    it}, only where the series has samples (a DEM's bar pressure fluctuates from
+    sample to sample; the mean height, not the centre, is where the mean holds, as the
+    samples crowd where the flow is slow). The unmeasured zero at t = 0 of a DEM
+    series is left out."""
     s = r.series
     if len(s) < 2 or not np.isfinite(s["pressure"]).all() or (s["pressure"] == 0).all():
         return {}
     h = s["fill_height"].to_numpy(float)
-    o = np.argsort(h)
-    if grid is None:
-        grid = np.round(np.arange(math.ceil(h.min() / W_BIN) * W_BIN, h.max() + 1e-12,
-                                  W_BIN), 3)
-    grid = np.asarray([g for g in grid if h.min() - 1e-9 <= g <= h.max() + 1e-9])
-    return dict(zip(np.round(grid, 3), np.interp(grid, h[o], s["pressure"].to_numpy()[o])))
+    P = s["pressure"].to_numpy(float)
+    keep = ~((s["t"].to_numpy(float) == 0) & (P == 0))
+    h, P = h[keep], P[keep]
+    if h.size < 2:
+        return {}
+    grid = np.round(np.arange(math.ceil(h.min() / W_BIN) * W_BIN, h.max() + 1e-12, W_BIN), 3)
+    out = {}
+    for g in grid:
+        sel = np.abs(h - g) <= W_BIN / 2
+        if sel.any():
+            out[round(float(g), 3)] = (float(h[sel].mean()), float(P[sel].mean()))
+    return out
+
+
+def _p_at(r: Record, h: float) -> float:
+    """The record's series pressure [Pa] interpolated at fill height h [m] (nan outside
+    the heights it covers): for the model's smooth law."""
+    s = r.series
+    x, y = s["fill_height"].to_numpy(float), s["pressure"].to_numpy(float)
+    if x.size < 2 or not x.min() - 1e-9 <= h <= x.max() + 1e-9:
+        return math.nan
+    o = np.argsort(x)
+    return float(np.interp(h, x[o], y[o]))
 
 
 def holm(pvals: list[float]) -> list[float]:
@@ -349,14 +366,10 @@ def _p_row(label, recs, sims_per_rec):
         if r.meta.get("pressure_measured", True) is False:
             continue
         d = _p_of_h(r)
-        if not d:
-            continue
-        grid = np.array(sorted(d))
-        m = [_p_of_h(s, grid) for s in ss]
-        for g in grid:
-            vals = [q[g] for q in m if g in q]
-            if vals and d[g] > 0:
-                errs.append((abs(float(np.mean(vals)) / d[g] - 1), g))
+        for g, (hm, pm) in sorted(d.items()):
+            vals = [v for v in (_p_at(q, hm) for q in ss) if np.isfinite(v)]
+            if vals and pm > 0:
+                errs.append((float(np.mean(vals)) / pm - 1, g))
     if len(errs) < 2:
         why = "fewer than 2 comparable heights"
         if other:
@@ -364,9 +377,11 @@ def _p_row(label, recs, sims_per_rec):
             why += (f"; {len(other)} of {len(recs)} record(s) ({engines}) have no orifice "
                     "pressure, not compared")
         return (label + "P(h)", "-", None, None, why)
-    e, g = max(errs)
-    return (label + "P(h)", f"max relative error {e:.3f} at h = {g:g} m over {len(errs)} "
-            f"heights (tolerance {REL_TOL:g})", None, bool(e <= REL_TOL), "")
+    bias = float(np.mean([e for e, _ in errs]))
+    e, g = max(errs, key=lambda x: abs(x[0]))
+    return (label + "P(h)", f"mean relative error {bias:+.3f} over {len(errs)} heights "
+            f"(tolerance {REL_TOL:g}; largest {e:+.3f} at h = {g:g} m)", None,
+            bool(abs(bias) <= REL_TOL), "")
 
 
 def passed(rows) -> bool:
@@ -444,7 +459,8 @@ def plot_overlays(records: list[Record], sims: list[Record], out_dir) -> list:
         p = [_p_of_h(r) for r in recs]
         keys = sorted({k for q in p for k in q})
         if keys:
-            axs[1, 1].plot(keys, [np.nanmean([q.get(k, np.nan) for q in p]) for k in keys],
+            nan2 = (np.nan, np.nan)
+            axs[1, 1].plot(keys, [np.nanmean([q.get(k, nan2)[1] for q in p]) for k in keys],
                            style, marker="o", ms=3, label=label)
     axs[0, 0].set(xlabel="avalanche size S [grains]", ylabel="P(size >= S)")
     axs[0, 1].set(xlabel="fill height h [m]", ylabel="W [g/s]")

@@ -93,10 +93,11 @@ def add_scene_args(p: argparse.ArgumentParser, params: bool = True) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE", help="override one value (repeatable)")
     if params:
-        from .params import DEFAULT_SET, param_set_names
+        from .params import DEFAULT_SET, param_set_meta, param_set_names
         p.add_argument("--params", metavar="NAME|PARAMS.toml",
-                       help="model parameters: a built-in set (" + ", ".join(
-                           n + (" = the default" if n == DEFAULT_SET else "")
+                       help="model parameters: a built-in set (" + "; ".join(
+                           n + " (" + str(param_set_meta(n).get("provenance", "?"))
+                           + (", the default" if n == DEFAULT_SET else "") + ")"
                            for n in param_set_names()) + ") or a parameter file, e.g. from "
                        "`clog calibrate`")
 

@@ -1,0 +1,172 @@
+"""Validation on DEM scenes the fit never saw (issue 16, step 3).
+
+    python calibration/data/dem_campaign/holdout_validation.py [RUNDIR ...] [--seeds 20]
+
+Default records: ``holdout/records`` beside this script (7 % hard, D = 14.5 mm, and a
+20 cm cell: a composition, an orifice and a width outside the fit of ``dem``). Each
+record is read as its discharge (:func:`calibration.data.without_tail`), and the model
+runs on each record's scene and span under the DEM's clog protocol
+(:func:`calibration.validate.model_runs`), for three parameter sets:
+
+- ``dem``: fitted to the campaign (campaign/ and centre/), the set on trial;
+- ``paper-magnitudes``: placed by hand at the paper's experimental magnitudes;
+- ``dem, p_hyd x 3``: the fitted set with a soft blocking probability three times too
+  large, a wrong model that must fail.
+
+Per scene (records of one scene pooled; never across scenes), the issue's targets:
+
+flow rate        mean avalanche flow rate [g/s] within 5 % of the DEM's mean
+clogs / 1000     significant clogs per 1000 grains out within the DEM's 95 % interval
+                 (exact Poisson interval of the pooled count)
+X_hf             hard grains among the arch grains within the DEM's 95 % Wilson interval
+W(h)             avalanche flow rate per 5 cm fill-height bin within 10 % in every bin
+                 with flow in all the scene's records
+
+and `clog validate`'s statistical tests (prediction t tests against the model's own
+replicate spread, Holm-corrected at 5 %), whose size and power are stated in
+:mod:`calibration.validate`. The targets are tolerances, not tests: with 2 records a
+scene the DEM's own noise is of the order of the 5 % and 10 % bands (stated per row as
+the DEM's standard error where it has one). Writes ``holdout_validation.md`` beside
+this script.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+HERE = Path(__file__).resolve().parent
+FLOW_TOL, W_TOL = 0.05, 0.10
+
+
+def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
+    """Exact (Garwood) 95 % interval of a rate k / n, times ``per``."""
+    lo = stats.chi2.ppf(0.025, 2 * k) / 2 if k > 0 else 0.0
+    hi = stats.chi2.ppf(0.975, 2 * k + 2) / 2
+    return per * lo / n, per * hi / n
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    from clogmodel.analysis import binomial_ci
+    return binomial_ci(k, n)
+
+
+def _pooled(obs: list[dict]) -> dict:
+    fr = [o["flow_rate"] for o in obs if np.isfinite(o["flow_rate"])]
+    out = {"flow": (float(np.mean(fr)) if fr else math.nan,
+                    float(np.std(fr, ddof=1) / math.sqrt(len(fr))) if len(fr) > 1 else math.nan),
+           "clogs": (sum(o["clogs"] for o in obs), sum(o["grains_out"] for o in obs)),
+           "arch": (sum(o["arch_hard"] for o in obs), sum(o["arch_grains"] for o in obs))}
+    bins = set.intersection(*[set(o["W_h"]) for o in obs]) if obs else set()
+    out["W"] = {b: float(np.mean([o["W_h"][b] for o in obs])) for b in sorted(bins)}
+    return out
+
+
+def scene_rows(recs, sims, x_hf) -> tuple[list[dict], bool]:
+    """Rows (observable, DEM, model, error, interval, ok) of one scene, and its verdict."""
+    from calibration.validate import W_BIN, observables
+    d = _pooled([observables(r) for r in recs])
+    n_rep = min(len(s) for s in sims)
+    reps = [_pooled([observables(s[j]) for s in sims]) for j in range(n_rep)]
+    rows = []
+    fm = float(np.nanmean([r["flow"][0] for r in reps]))
+    err = fm / d["flow"][0] - 1
+    rows.append({"obs": "flow rate [g/s]", "dem": f"{1e3 * d['flow'][0]:.2f} ± "
+                 f"{1e3 * d['flow'][1]:.2f}", "model": f"{1e3 * fm:.2f}",
+                 "error": f"{100 * err:+.1f} %", "band": f"± {100 * FLOW_TOL:g} %",
+                 "ok": abs(err) <= FLOW_TOL})
+    k, n = d["clogs"]
+    cm = float(np.mean([1e3 * r["clogs"][0] / r["clogs"][1] for r in reps]))
+    lo, hi = poisson_ci(k, n)
+    rows.append({"obs": "clogs per 1000 out", "dem": f"{1e3 * k / n:.2f} ({k} clogs)",
+                 "model": f"{cm:.2f}", "error": f"{cm - 1e3 * k / n:+.2f}",
+                 "band": f"[{lo:.2f}, {hi:.2f}]", "ok": lo <= cm <= hi})
+    if x_hf > 0:
+        h, g = d["arch"]
+        xm = [r["arch"][0] / r["arch"][1] for r in reps if r["arch"][1] > 0]
+        if g > 0 and xm:
+            lo, hi = wilson(h, g)
+            x = float(np.mean(xm))
+            rows.append({"obs": "X_hf in arches", "dem": f"{h / g:.3f} ({h}/{g})",
+                         "model": f"{x:.3f}", "error": f"{x - h / g:+.3f}",
+                         "band": f"[{lo:.3f}, {hi:.3f}]", "ok": lo <= x <= hi})
+        else:
+            rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
+                         "model": "-", "error": "-", "band": "-", "ok": None})
+    worst, wb, nb = 0.0, None, 0
+    for b, w in d["W"].items():
+        vals = [r["W"].get(b, math.nan) for r in reps]
+        if w > 0 and np.isfinite(vals).sum() >= 3:
+            e = float(np.nanmean(vals)) / w - 1
+            nb += 1
+            if abs(e) >= abs(worst):
+                worst, wb = e, b
+    rows.append({"obs": "W(h), worst 5 cm bin", "dem": f"{nb} bins", "model": "-" if wb is None
+                 else f"h = {(wb + 0.5) * W_BIN:.3f} m", "error": f"{100 * worst:+.1f} %",
+                 "band": f"± {100 * W_TOL:g} %", "ok": abs(worst) <= W_TOL if nb else None})
+    return rows, all(r["ok"] is not False for r in rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("rundirs", nargs="*", help="held-out records (default: holdout/records)")
+    ap.add_argument("--seeds", type=int, default=20, help="model runs per record (default 20)")
+    ap.add_argument("--out", default=str(HERE / "holdout_validation.md"))
+    a = ap.parse_args(argv)
+    from calibration.data import load_records
+    from calibration.validate import compare, group_by_scene, model_runs, passed
+    from clogmodel.scenefile import load_scene_file
+
+    dirs = [Path(x) for x in a.rundirs] or sorted(
+        d for d in (HERE / "holdout" / "records").iterdir() if (d / "record.json").exists())
+    records = load_records(dirs)
+    _, dem = load_scene_file(None, (), "dem")
+    _, hand = load_scene_file(None, (), "paper-magnitudes")
+    wrong = dem.with_changes({"blocking": {"p_hyd_ref": 3 * dem.blocking.p_hyd_ref}})
+    sets = {"dem": dem, "paper-magnitudes": hand, "dem, p_hyd x 3": wrong}
+    groups = group_by_scene(records)
+    lines = ["# Held-out validation of the `dem` set on DEM scenes it never saw", "",
+             f"Made by `python calibration/data/dem_campaign/holdout_validation.py` "
+             f"({a.seeds} model runs per record over its own span, under the DEM's clog "
+             "protocol). Targets (tolerances): flow rate within 5 %, clogs per 1000 grains "
+             "out and X_hf within the DEM's 95 % interval, W(h) within 10 % in every 5 cm "
+             "bin. `clog validate` (statistical tests, Holm at 5 %) is the last column.", ""]
+    verdicts = {}
+    for name, p in sets.items():
+        sims = model_runs(records, p, n_seeds=a.seeds, seed=0)
+        stat_ok = passed(compare(records, sims))
+        verdicts[name] = {"validate": stat_ok}
+        for gi, idx in enumerate(groups):
+            recs = [records[i] for i in idx]
+            sc = recs[0].scene
+            rows, ok = scene_rows(recs, [sims[i] for i in idx], sc.x_hf)
+            key = (f"D = {1e3 * sc.silo.orifice:g} mm, x_hf = {100 * sc.x_hf:g} %, width "
+                   f"{100 * sc.silo.width:g} cm, mu_hyd-hf = "
+                   f"{sc.pair(sc.soft.name, sc.hard.name).friction:g} ({len(recs)} records)")
+            verdicts[name][key] = ok
+            if name == "dem":
+                lines += [f"## {key}", "", "| observable | DEM | `dem` model | error | target |"
+                          " within |", "|---|---|---|---|---|---|"]
+                lines += [f"| {r['obs']} | {r['dem']} | {r['model']} | {r['error']} | "
+                          f"{r['band']} | {'-' if r['ok'] is None else ('yes' if r['ok'] else '**no**')} |"
+                          for r in rows] + [""]
+        print(f"  {name}: " + ", ".join(f"{'pass' if v else 'FAIL'}" for v in verdicts[name].values()),
+              file=sys.stderr)
+    keys = [k for k in verdicts["dem"] if k != "validate"]
+    lines += ["## Verdicts", "", "| set | " + " | ".join(keys) + " | clog validate |",
+              "|---|" + "---|" * (len(keys) + 1)]
+    for name, v in verdicts.items():
+        lines.append(f"| {name} | " + " | ".join("all targets" if v[k] else "**misses**"
+                                                  for k in keys)
+                     + f" | {'pass' if v['validate'] else '**FAIL**'} |")
+    Path(a.out).write_text("\n".join(lines) + "\n")
+    print(f"holdout_validation: {len(records)} records of {len(groups)} scenes -> {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,137 @@
+"""Fit the reduced model to the DEM campaign: the parameter set ``dem`` (issue 16, step 2).
+
+    python calibration/data/dem_campaign/make_dem_set.py            # the shipped records
+    python calibration/data/dem_campaign/make_dem_set.py RUNDIR...  # other fit records
+
+Fits `clog calibrate`'s laws to the records of ``campaign/`` and ``centre/`` beside this
+script (never ``holdout/``: those are kept for validation), each read as its discharge
+(the empty-bed stalls cut, :func:`calibration.data.without_tail`), and writes
+
+- ``clogmodel/data/dem.toml``: the set ``--params dem``, every value written out, with
+  its provenance (records, commit, date) and 95 % intervals under [meta];
+- ``fit/``: clog calibrate's own output beside this script (params.toml, report.md and
+  the fit figures).
+
+What does not come from the DEM, and why (said in the file as well):
+
+- the release law: Hertz-Mindlin grains have no viscoelastic relaxation and the DEM
+  protocol flushes every clog, so no DEM clog ever dissolves by itself. The values are
+  the hand-set ones of ``paper-magnitudes``, placed at the paper's experimental
+  statements (Fig. 8: about half the clogs at 11 mm dissolve by themselves, durations
+  of up to several seconds that grow with the hard grains in the arch and the next
+  shell; checked by tests/test_paper_magnitudes.py);
+- the clog protocol: the DEM counts the exits every second and flushes at the first
+  empty second, 1-2 s after the last exit, so ``flush_wait`` = 1.5 s, the mean of that
+  wait; the stop threshold is the DEM's 1 s;
+- what a fit leaves undetermined keeps the paper-magnitudes value (listed in
+  [meta] ``not_estimated``).
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import tomllib
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[2]
+FIT_DIRS = ("campaign", "centre")
+OUT = ROOT / "clogmodel" / "data" / "dem.toml"
+FLUSH_WAIT = 1.5      # [s]: 1.5 check intervals of the DEM protocol (check_interval 1 s)
+
+HEADER = """\
+# Parameter set "dem": the reduced model FITTED to the DEM campaign of issue 16
+# (calibration/data/dem_campaign: 15 cm cell, 45 cm beds discharged to empty, D = 11-14 mm,
+# x_hf = 0-10 %, mu_hyd-hf = 0.05-0.3), by calibration/data/dem_campaign/make_dem_set.py.
+# [meta] holds the records, commit, date and the 95 % interval of every fitted value.
+#
+# Not from the DEM:
+# - [release] (the law by which clogs dissolve by themselves): Hertz-Mindlin grains have no
+#   viscoelastic relaxation and the DEM flushes every clog, so no DEM clog dissolves by
+#   itself. Its values are paper-magnitudes', placed at the paper's experimental statements
+#   (Fig. 8); they are inputs, not fits.
+# - flush_wait = 1.5 s and stop_threshold = 1 s follow the DEM protocol (exits counted every
+#   1 s, a flush at the first empty second: 1-2 s after the last exit).
+# - keys listed in [meta] not_estimated keep the paper-magnitudes value.
+# SI units: [m], [s], [Pa].
+
+"""
+
+
+def records_dirs(args: list[str]) -> list[Path]:
+    if args:
+        return [Path(a) for a in args]
+    dirs = []
+    for sub in FIT_DIRS:
+        rec = HERE / sub / "records"
+        dirs += sorted(d for d in rec.iterdir() if (d / "record.json").exists()) \
+            if rec.is_dir() else []
+    return dirs
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("rundirs", nargs="*", help="fit records (default: campaign/ and centre/)")
+    ap.add_argument("--out", default=str(OUT), help="the set's file (default: %(default)s)")
+    ap.add_argument("--fit-dir", default=str(HERE / "fit"),
+                    help="where clog calibrate's own output goes (default: %(default)s)")
+    a = ap.parse_args(argv)
+    from calibration.data import load_records
+    from calibration.fits import calibrate
+    from calibration.report import toml_dumps, write_report, write_toml
+    from clogmodel.params import default_params
+
+    dirs = records_dirs(a.rundirs)
+    if not dirs:
+        print("make_dem_set: no records (run the campaign's sweeps first, see README.md)",
+              file=sys.stderr)
+        return 2
+    records = load_records(dirs)
+    sources = [str(d.resolve().relative_to(ROOT)) if d.resolve().is_relative_to(ROOT)
+               else str(d) for d in dirs]
+    base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
+                                          "analysis": {"stop_threshold": 1.0}})
+    fits = calibrate(records, base, seed=0)
+    fit_dir = Path(a.fit_dir)
+    with tempfile.TemporaryDirectory() as tmp:
+        stage = Path(tmp)
+        params = write_toml(stage / "params.toml", fits, base, sources)
+        write_report(stage / "report.md", fits, stage / "params.toml", sources, plots=True)
+        meta = tomllib.loads((stage / "params.toml").read_text())["meta"]
+        if fit_dir.exists():
+            shutil.rmtree(fit_dir)
+        shutil.copytree(stage, fit_dir)
+    cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
+    meta.update({
+        "name": "dem", "provenance": "fitted",
+        "generator": "calibration/data/dem_campaign/make_dem_set.py (clog calibrate's fits)",
+        "description": f"fitted to {len(records)} DEM records of the issue-16 campaign "
+                       "(campaign/ and centre/); 95 % intervals under [meta.<fit>]; release "
+                       "law and clog protocol not from the DEM (see the file's header)",
+        "base": "paper-magnitudes, with flush_wait 1.5 s and stop_threshold 1 s",
+        "release_source": "paper-magnitudes (placed at the paper's Fig. 8 statements): "
+                          "no DEM clog dissolves by itself",
+        "protocol": f"flush_wait {FLUSH_WAIT} s = 1.5 check intervals of the DEM protocol",
+        "tail_cut": f"{len(cut)} of {len(records)} records cut at the end of their "
+                    f"discharge ({sum(c['stops'] for c in cut)} empty-bed stops)",
+        "report": "calibration/data/dem_campaign/fit/report.md",
+    })
+    d = params.to_dict()
+    d["meta"] = meta
+    out = Path(a.out)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(HEADER + toml_dumps(d) + "\n")
+    tmp.replace(out)
+    print(f"make_dem_set: {len(records)} records -> {out} (and {fit_dir}/)")
+    for sec, keys in (("flow", ("beverloo_c", "beverloo_k")),
+                      ("blocking", ("p_hyd_ref", "p_hf_ref", "pressure_dependence")),
+                      ("pressure", ("screening_length_soft", "screening_length_hard"))):
+        print("  " + ", ".join(f"{sec}.{k} = {d[sec][k]:.4g}" if isinstance(d[sec][k], float)
+                               else f"{sec}.{k} = {d[sec][k]}" for k in keys))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
