@@ -81,3 +81,51 @@ def test_dem_records_run_the_model_without_release_and_with_the_check_flush():
     c = pd.concat([s.clogs.iloc[:-1] for s in sims])   # the last may still block at the end
     assert len(c) > 10 and (c["ended"] == "flushed").all()
     assert np.allclose(c["duration"], 3.0)
+
+
+def _as_dem(r, bar=0.04):
+    meta = dict(r.meta, engine="dem_reference",
+                params=dict(r.meta["params"], protocol={"check_interval": 1.0,
+                                                        "bar_length": bar}))
+    return Record(r.exits, r.clogs, r.series, meta)
+
+
+def test_dem_bar_pressure_is_read_on_the_bars_solid_part():
+    from calibration.data import solid_bar_pressure
+    r = _record_with_stops()
+    assert solid_bar_pressure(r) is r                      # not a DEM record
+    d = _as_dem(r)
+    s = solid_bar_pressure(d)
+    f = 0.04 / (0.04 - r.scene.silo.orifice)
+    assert np.allclose(s.series["pressure"], f * r.series["pressure"])
+    assert np.allclose(s.clogs["pressure"], f * r.clogs["pressure"])
+    assert "solid part" in s.meta["pressure_basis"]
+    assert solid_bar_pressure(s) is s                      # never twice
+    assert np.allclose(d.series["pressure"], r.series["pressure"])   # input untouched
+
+
+def test_p_of_h_compares_window_means_at_their_mean_height():
+    """A noisy DEM-like series of the model's own law: single samples scatter by 30 %
+    and whole windows by +-15 % in turn (a DEM's bar pressure scatters so from seed to
+    seed); on average over the heights it agrees with the law, so it passes though no
+    window is within 10 %; the law scaled by 1.2 is off by 20 % on average and fails."""
+    from calibration.validate import REL_TOL, _p_of_h, _p_row
+    r = _record_with_stops()
+    rng = np.random.default_rng(7)
+    se = r.series.copy()
+    noisy = se.copy()
+    k = np.round(se["fill_height"].to_numpy() / 0.05).astype(int)
+    noisy["pressure"] = se["pressure"] * (1 + 0.15 * (-1.0) ** k
+                                          + 0.3 * rng.standard_normal(len(se)))
+    d = Record(r.exits, r.clogs, noisy, dict(r.meta))
+    w = _p_of_h(d)
+    assert len(w) >= 2 and all(abs(h - g) <= 0.025 for g, (h, _) in w.items())
+    ok = _p_row("", [d], [[r]])
+    assert ok[3] is True, ok
+    worst = float(ok[1].split("largest ")[1].split()[0])
+    assert abs(worst) > REL_TOL                             # no window within the band
+    high = se.copy()
+    high["pressure"] = 1.2 * se["pressure"]
+    bad = _p_row("", [d], [[Record(r.exits, r.clogs, high, dict(r.meta))]])
+    bias = float(bad[1].split("mean relative error ")[1].split()[0])
+    assert bad[3] is False and bias > REL_TOL

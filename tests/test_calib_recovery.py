@@ -87,6 +87,28 @@ def test_beverloo_recovered():
     assert f.data["reduced_chi2"] < 2
 
 
+def test_hard_suppression_recovered_from_three_compositions():
+    """Soft-grain gain and its suppression by hard grains at 0, 5 and 10 %, known truth
+    (the DEM shows no suppression; a 6 % suppression length must be found, and the
+    base's 3 % must not be assumed)."""
+    truth = {"softness_gain": 2.0, "hard_suppression": 0.06}
+    p = BASE.with_changes({"flow": dict(truth, crowding=False)})
+    base = BASE.with_changes({"flow": {"crowding": False}})     # hard_suppression 0.03
+    recs = []
+    for i, (D, x) in enumerate([(0.011, 0.0), (0.013, 0.0), (0.012, 0.05), (0.014, 0.05),
+                                (0.011, 0.1), (0.013, 0.1)]):
+        recs += runs([60 + i], Scene(silo=Silo(orifice=D), x_hf=x, grains=6000), p)
+    f = fit_beverloo(recs, base)
+    assert "hard_suppression" in f.estimates and "fitted from the compositions" in f.note
+    for key, v in truth.items():
+        assert f[key].covers(v), (key, f[key].value, f[key].ci)
+    assert not f["hard_suppression"].covers(base.flow.hard_suppression)
+    assert f.data["reduced_chi2"] < 2
+    # one composition: the suppression is kept at the base value, and said
+    f1 = fit_beverloo([r for r in recs if r.scene.x_hf == 0.05], base)
+    assert "hard_suppression" not in f1.estimates and "assumes the base" in f1.note
+
+
 def test_pressure_lengths_recovered():
     recs = [simulate(Scene(x_hf=x, grains=3000), BASE, seed=1) for x in (0.0, 0.1, 0.3)]
     f = fit_pressure(recs, BASE)
