@@ -5,7 +5,7 @@ import math
 import pytest
 
 from calibration.tradeoff import LEVELS, level_params, pick_level, tradeoff
-from clogmodel import Scene, simulate
+from clogmodel import Scene, Silo, simulate
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +94,49 @@ def test_mixed_scene_references_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "different scenes" in err and err.count("\n") == 1
     assert not (tmp_path / "t.md").exists()
+
+
+def _dem_like(r):
+    """A model record dressed as a DEM one (its protocol in the meta, no release)."""
+    from clogmodel.record import Record
+    meta = dict(r.meta, engine="dem_reference",
+                params=dict(r.meta["params"], protocol={"check_interval": 1.0,
+                                                        "bar_length": 0.04}))
+    return Record(r.exits, r.clogs, r.series, meta)
+
+
+def test_against_dem_records_every_level_runs_their_protocol_over_their_spans():
+    from clogmodel import default_params
+    scene = Scene(grains=1500, x_hf=0.1, silo=Silo(orifice=0.0115))
+    dem_like = default_params().with_changes({"release": {"enabled": False,
+                                                          "flush_wait": 1.5},
+                                              "run": {"max_time": 40.0}})
+    ref = [_dem_like(simulate(scene, dem_like, seed=s)) for s in (11, 12)]
+    df = tradeoff(scene, ref, runs=6, seed=2, progress=False)
+    assert list(df.level) == list(LEVELS[:-1])                # no release law: no full level
+    assert "DEM clog protocol" in df.attrs["reference"]
+    assert df["err_released_share"].isna().all()
+    # the +arch level is the model that made the records: its errors are noise only
+    arch = df.set_index("level").loc["+arch"]
+    for k in ("flow_rate", "X_hf"):
+        assert arch[f"err_{k}"] < 4 * arch[f"se_{k}"] + 0.02, (k, arch[f"err_{k}"])
+    # and each run is cut to its record's span
+    from calibration.tradeoff import _reference_runs
+    full, levels, run, note = _reference_runs(ref, default_params())
+    assert not full.release.enabled and full.release.flush_wait == 1.5
+    for j in range(2):
+        r = run(scene, full, 5, j)
+        assert r.n_out <= ref[j].n_out and r.t_end <= ref[j].t_end + 1e-9
+
+
+def test_default_reference_is_the_shipped_dem_centre_scene():
+    from calibration.cli import shipped_reference
+    dirs = shipped_reference()
+    if not dirs:
+        pytest.skip("the DEM campaign's centre records are not shipped in this checkout")
+    from calibration.data import load_records
+    from calibration.tradeoff import check_one_scene
+    recs = load_records(dirs)
+    check_one_scene(recs)
+    sc = recs[0].scene
+    assert len(recs) >= 3 and sc.x_hf == pytest.approx(0.1) and sc.silo.orifice == 0.012
