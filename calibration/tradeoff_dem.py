@@ -113,22 +113,39 @@ def dem_tradeoff(scene: Scene | None = None, *, seeds=(1, 2), duration: float = 
 def tabulate(runs: pd.DataFrame, levels=DEM_LEVELS) -> pd.DataFrame:
     """One row per level from one row per run (columns level, seed, dt [s],
     wall_per_sim_s [s/s] and the DEM_OBSERVABLES): the median wall time per simulated
-    second, and per observable the relative error of the level's mean against the
-    reference level's mean, err = |m/m_ref - 1|, with its standard error from the
-    spread over the seeds, se = hypot(se_m, se_ref m/m_ref)/|m_ref|."""
-    ref = runs[runs.level == "reference"]
+    second, and per observable the signed relative error of the level's mean against
+    the reference level's mean over the same fill seeds, err = m/m_ref - 1, with the
+    standard error of that ratio from the seeds paired (the levels share fill seeds:
+    se = sd(x_s - (1 + err) r_s) / (sqrt(n) m_ref), the delta method for a ratio of
+    paired means), and ``resolved_*``: se below a third of |err|."""
+    ref = runs[runs.level == "reference"].set_index("seed")
     rows = []
     for lv in levels:
         r = runs[runs.level == lv]
         row = {"level": lv, "runs": len(r), "dt": float(r["dt"].iloc[0]),
                "wall_per_sim_s": float(r["wall_per_sim_s"].median())}
         for k in DEM_OBSERVABLES:
-            m, mr = r[k].mean(), ref[k].mean()
-            se = math.hypot(_se(r[k]), _se(ref[k]) * m / mr) / abs(mr) if mr else math.nan
-            row[f"err_{k}"] = abs(m / mr - 1) if mr else math.nan
+            e, se = _paired_ratio(r.set_index("seed")[k], ref[k])
+            row[f"err_{k}"] = e
             row[f"se_{k}"] = se
+            row[f"resolved_{k}"] = bool(np.isfinite(se) and se < abs(e) / 3)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _paired_ratio(x: pd.Series, r: pd.Series) -> tuple[float, float]:
+    """(mean(x)/mean(r) - 1, its standard error) over the seeds both have, finite."""
+    j = x.index.intersection(r.index)
+    x, r = x.loc[j].to_numpy(float), r.loc[j].to_numpy(float)
+    ok = np.isfinite(x) & np.isfinite(r)
+    x, r = x[ok], r[ok]
+    if x.size == 0 or r.mean() == 0:
+        return math.nan, math.nan
+    e = x.mean() / r.mean() - 1
+    if x.size < 2:
+        return float(e), math.nan
+    z = x - (1 + e) * r
+    return float(e), float(z.std(ddof=1) / (math.sqrt(x.size) * abs(r.mean())))
 
 
 def _se(x):
@@ -141,13 +158,18 @@ def write_dem_table(df: pd.DataFrame, path, command: str):
     a = df.attrs
     lines = ["# Speed/accuracy trade of the DEM", "", f"Made by `{command}`.", "",
              f"{a['grains']} grains, {a['width'] * 100:g} cm silo, D = 12 mm, 10 % hard; "
-             f"{a['duration']:g} s of discharge per run; fill seeds {a['seeds']}. Errors "
-             "against the reference level (paper's stiffness, dt at 50 % of the limit); ± is "
-             "one standard error from the spread over the seeds.", "",
+             f"{a['duration']:g} s of discharge per run; fill seeds {a['seeds']}. Errors: "
+             "the level's mean over the seeds relative to the reference level's (paper's "
+             "stiffness, dt at 50 % of the limit) over the same seeds, signed; ± is one "
+             "standard error, the seeds paired. An error whose standard error exceeds a "
+             "third of it is marked *unresolved*: these runs cannot tell it from zero "
+             "(or from twice its value).", "",
              "| level | dt [s] | wall s per simulated s | " + " | ".join(DEM_OBSERVABLES) + " |",
              "|---|---|---|" + "---|" * len(DEM_OBSERVABLES)]
     for r in df.itertuples():
-        cells = [f"{getattr(r, f'err_{k}'):.3g} ± {getattr(r, f'se_{k}'):.2g}"
+        cells = ["0 (the reference)" if r.level == "reference" else
+                 f"{getattr(r, f'err_{k}'):+.3g} ± {getattr(r, f'se_{k}'):.2g}"
+                 + ("" if getattr(r, f"resolved_{k}") else " *unresolved*")
                  for k in DEM_OBSERVABLES]
         lines.append(f"| {r.level} | {r.dt:.3g} | {r.wall_per_sim_s:.3g} | " + " | ".join(cells)
                      + " |")
