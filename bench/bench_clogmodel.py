@@ -8,7 +8,12 @@ Figures (all measured in this run, on this machine):
   kernel_passages_per_s_1t / _2t / _4t_oversubscribed
                           grain passages per second in the discharge kernel, full
                           model (all ingredients on), 1 thread / 2 / 4 concurrent threads
-                          (4 on a 2-core machine is oversubscribed); wall clock
+                          (4 on a 2-core machine is oversubscribed), each thread running
+                          6 discharges of 2e6 grains on buffers allocated once; wall
+                          clock, the best of 2 tries
+  kernel_passages_per_s_1t_one_huge / _2t_one_huge
+                          the same with one discharge of 10x the grains per thread (2e7:
+                          the measurement of issue 18's first table; memory-bound)
   kernel_passages_per_cpu_s_1t, kernel_bare_passages_per_cpu_s_1t
                           the same per second of the thread's own CPU time (what a
                           core gives when other work shares the machine)
@@ -72,8 +77,10 @@ def _best(f, repeats=3):
     return best
 
 
-def kernel_rate(scene, params, threads: int) -> float:
-    """Passages per second of the kernel alone, `threads` discharges at once."""
+def kernel_rate(scene, params, threads: int, repeats: int = 1) -> tuple:
+    """(passages per wall second, per CPU second, CPU seconds per wall second) of the
+    kernel alone, ``threads`` threads at once, each running ``repeats`` discharges on
+    buffers it allocated once (as the batch path does)."""
     from clogmodel import model as M
     from clogmodel import kernel as K
     from clogmodel.rng import seed_state
@@ -84,17 +91,20 @@ def kernel_rate(scene, params, threads: int) -> float:
         prep = preps[i]
         k = prep.kparams
         N = k.n_grains
-        state = K.new_state(seed_state(i), prep.reservoir_size)
         cap = prep.clog_capacity
         out = K.Buffers(np.empty(N), np.empty(N, np.int64), np.empty(N, np.int8),
                         np.empty(N, np.int16), np.empty((cap, 2)),
                         np.empty((cap, K.N_CLOG_INT), np.int64),
                         np.empty((cap, K.MAX_ARCH), np.int8),
                         np.empty((N // k.series_stride + 2, 2)))
+        states = [K.new_state(seed_state(1000 * i + j), prep.reservoir_size)
+                  for j in range(repeats)]
         t = time.perf_counter()
         c = time.thread_time()
-        K.discharge(k, prep.tables, state, out)
-        box[i] = (time.perf_counter() - t, int(state.ints[K.I_OUT] + state.ints[K.I_CLOGS]),
+        for state in states:
+            K.discharge(k, prep.tables, state, out)
+        box[i] = (time.perf_counter() - t,
+                  sum(int(s.ints[K.I_OUT] + s.ints[K.I_CLOGS]) for s in states),
                   time.thread_time() - c)
 
     run(0, {})  # warm
@@ -145,7 +155,11 @@ def main():
     args = ap.parse_args()
     from clogmodel import Scene, Silo, default_params, simulate, simulate_many
 
-    n_kernel = 2_000_000 if args.quick else 20_000_000
+    # discharges of 2e6 grains, 6 a thread: 20e6 grains in one discharge write 380 MB
+    # of exits per thread, and two such threads share the memory bus rather than cores
+    # (1.0-1.6x on 2 threads, against 1.9x here), which a batch of normal discharges
+    # on buffers allocated once never does
+    n_kernel, reps = (400_000, 3) if args.quick else (2_000_000, 6)
     n_batch = 1000 if args.quick else 10_000
     out = {"bench": "clogmodel", "cores": os.cpu_count()}
 
@@ -157,11 +171,16 @@ def main():
     # a scene that clogs rarely, so that passages dominate (the rate counts passages
     # and clogs alike)
     big = Scene(silo=Silo(orifice=0.013), grains=n_kernel)
-    r1 = max((kernel_rate(big, full, 1) for _ in range(2)), key=lambda r: r[0])
-    r2 = kernel_rate(big, full, 2)
+    r1 = max((kernel_rate(big, full, 1, reps) for _ in range(2)), key=lambda r: r[0])
+    r2 = max((kernel_rate(big, full, 2, reps) for _ in range(2)), key=lambda r: r[0])
     out["kernel_passages_per_s_1t"] = r1[0]
     out["kernel_passages_per_s_2t"] = r2[0]
-    out["kernel_passages_per_s_4t_oversubscribed"] = kernel_rate(big, full, 4)[0]
+    out["kernel_passages_per_s_4t_oversubscribed"] = kernel_rate(big, full, 4, reps)[0]
+    # the issue's first measurement, kept for continuity: one 2e7-grain discharge a thread
+    huge = Scene(silo=Silo(orifice=0.013), grains=10 * n_kernel)
+    h1, h2 = kernel_rate(huge, full, 1), kernel_rate(huge, full, 2)
+    out["kernel_passages_per_s_1t_one_huge"] = h1[0]
+    out["kernel_passages_per_s_2t_one_huge"] = h2[0]
     out["kernel_passages_per_cpu_s_1t"] = r1[1]
     out["kernel_2t_speedup"] = r2[0] / r1[0]
     out["kernel_2t_cpu_per_wall"] = r2[2]
@@ -170,7 +189,7 @@ def main():
                               "blocking": {"pressure_dependence": False},
                               "reservoir": {"enabled": False}, "arch": {"enabled": False},
                               "release": {"enabled": False}})
-    rb = max((kernel_rate(big, bare, 1) for _ in range(2)), key=lambda r: r[0])
+    rb = max((kernel_rate(big, bare, 1, reps) for _ in range(2)), key=lambda r: r[0])
     out["kernel_bare_passages_per_s_1t"] = rb[0]
     out["kernel_bare_passages_per_cpu_s_1t"] = rb[1]
     out["ratio_kernel_to_peer"] = out["kernel_passages_per_s_1t"] / out["peer_bernoulli_per_s"]
