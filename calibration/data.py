@@ -441,7 +441,8 @@ def passage_events(record: Record) -> pd.DataFrame:
     P = np.concatenate([P_pass, P_clog])
     blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
     out = pd.DataFrame({"hard": hard, "pressure": P, "orifice": scene.silo.orifice,
-                        "x_hf": scene.x_hf, "blocked": blocked})
+                        "x_hf": scene.x_hf, "xmu": physics.mixture_friction(scene),
+                        "blocked": blocked})
     out.attrs["unknown_completing"] = int((~known).sum())
     return out
 

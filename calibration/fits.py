@@ -29,6 +29,7 @@ from scipy import optimize, stats
 from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, janssen_pressure
 from clogmodel.params import Params, default_params
+from clogmodel.physics import mixture_friction
 from clogmodel.record import Record
 
 from .data import DataError, passage_events, passing_intervals
@@ -173,10 +174,15 @@ def _blocking_events(records: list[Record], res: FitResult) -> list:
 def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     """The events aggregated to blocks k of trials m per (hard, pressure P [Pa],
     orifice D [m]), with the totals and which parts of the law the data can fit."""
-    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice"], sort=False)
+    if "xmu" not in e:
+        e = e.assign(xmu=0.0)
+    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice", "xmu"],
+                                                     sort=False)
     agg = g["blocked"].agg(["sum", "count"]).reset_index()
     hard = agg["hard"].to_numpy() == 1
-    P = agg["Pr"].to_numpy(float)
+    # a DEM bar can read a few hundredths of a pascal below zero (the contacts' viscous
+    # damping pulls as they part); the law's (P/P_c)^n needs P >= 0
+    P = np.maximum(agg["Pr"].to_numpy(float), 0.0)
     D = agg["orifice"].to_numpy(float)
     k = agg["sum"].to_numpy(float)
     m = agg["count"].to_numpy(float)
@@ -189,10 +195,14 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     use_D = several_D and (use_s or use_h)
     P_span = float(np.ptp(P[~hard])) if n_s else 0.0
     use_P = use_s and P_span > 10.0 and k_s >= 10 and bp_pressure_ok(P, bp)
+    # the soft-hard friction's gain: needs blocks at two mixtures of x_hf mu at least
+    xmu = agg["xmu"].to_numpy(float)
+    use_F = (use_s or use_h) and np.unique(np.round(xmu[(xmu > 0) & (k > 0)], 9)).size >= 2
+    fF = np.exp(bp.friction_gain * xmu)
     return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
-                           use_P=use_P)
+                           use_P=use_P, xmu=xmu, use_F=use_F, fF=fF)
 
 
 def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
@@ -209,11 +219,14 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
         names.append("log_p_hf")
     if use_D:
         names.append("inv_lD_per_mm")
+    if c.use_F:
+        names.append("friction_gain")
     rows = (~hard & use_s) | (hard & use_h)
 
     def probs(th):
         kw = dict(zip(names, th))
         off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
+        off = off + (kw["friction_gain"] * c.xmu if c.use_F else np.log(c.fF))
         p = np.zeros(P.size)
         if use_s:
             ps = np.exp(kw["log_p_hyd"] + off)
@@ -241,6 +254,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
             x0.append(math.log(bp.pressure_exponent))
         elif nm == "log_p_hf":
             x0.append(math.log(c.k_h / c.n_h / np.average(fD[hard], weights=m[hard])))
+        elif nm == "friction_gain":
+            x0.append(bp.friction_gain)
         else:
             x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
     return names, probs, nll, np.array(x0)
@@ -281,7 +296,10 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
     on the log scale; stores the shown fit in ``res.data``."""
     k_s, n_s, k_h, n_h = c.k_s, c.n_s, c.k_h, c.n_h
     est: dict = {}
-    shown = True if (True in fits and fits[True][2] is not None) else chosen
+    # the estimates of the law chosen: a constant soft p when the LR test keeps it (the
+    # pressure fit's p_hyd_ref is p at zero pressure, which a constant law would apply
+    # at every pressure)
+    shown = chosen if chosen in fits else False
     names, x, cov, f, probs = fits[shown]
     res.data.update(names=names, theta=x, cov=cov, probs=probs, agg=c.agg,
                     pressure_law=chosen)
@@ -319,6 +337,11 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
             est["orifice_length"] = Estimate(math.inf, math.nan, (1e-3 / hi if hi > 0
                                              else math.inf, math.inf), k_s + k_h, "m",
                                              "blocking does not fall with D here")
+    if "friction_gain" in kw:
+        q, sq = kw["friction_gain"], skw["friction_gain"]
+        est["friction_gain"] = Estimate(q, sq, (q - Z * sq, q + Z * sq), k_s + k_h, "",
+                                        "p x exp(friction_gain x_hf mu_hyd-hf); Wald "
+                                        "interval")
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -342,7 +365,7 @@ def _blocking_bounds(est: dict, c: SimpleNamespace) -> None:
                                      f"{'1' if what == 'soft' else '0'}): not identifiable")
             continue
         ub1, ub2 = _zero_event_ub(n)
-        f = float(np.average(fD[mask], weights=m[mask]))
+        f = float(np.average((fD * c.fF)[mask], weights=m[mask]))
         if ub1 / f < 1:
             note = (f"no {what} blocking in {n} passages: p < {ub1 / f:.3g} (95 % upper "
                     "bound" + (", averaged over the fill pressure)" if what == "soft" else ")"))
@@ -381,6 +404,8 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
                                                                 20.0)
     if "orifice_length" in est and math.isfinite(est["orifice_length"].value):
         res.params[("blocking", "orifice_length")] = est["orifice_length"].value
+    if "friction_gain" in est and math.isfinite(est["friction_gain"].value):
+        res.params[("blocking", "friction_gain")] = est["friction_gain"].value
 
 
 def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
@@ -663,9 +688,10 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
             se = math.hypot(se, W * se_T / (n * mean_dt))
             rows.append((i, sc.silo.orifice, sc.diameter, sc.x_hf, sc.areal_density,
                          sc.silo.gravity, float(iv.pressure[a:b].mean()),
-                         float(iv.height[a:b].mean()), W, se, n))
+                         float(iv.height[a:b].mean()), W, se, n, W_rec,
+                         mixture_friction(sc)))
     return pd.DataFrame(rows, columns=["record", "D", "d", "x_hf", "areal", "g", "P", "h",
-                                       "W", "se", "grains"])
+                                       "W", "se", "grains", "W_rec", "xmu"])
 
 
 def _beverloo_hidden(records: list[Record], base, seed: int, res: FitResult) -> dict:
@@ -685,6 +711,9 @@ def _beverloo_hidden(records: list[Record], base, seed: int, res: FitResult) -> 
     return hidden
 
 
+LINEAR_FLOW = ("friction_slowdown",)   # flow parameters fitted on their natural scale
+
+
 def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     """The Beverloo law W [kg/s] on the points as a function of the log parameters,
     which of k, G and the hard suppression the data identify, the bounds and the start
@@ -702,8 +731,12 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     xs = np.unique(np.round(x, 9))
     fit_S = fit_G and xs.size >= 2 and float(np.ptp(P[x > 0])) > 50.0 if (x > 0).any() \
         else False
+    # the soft-hard friction's slowdown: needs two mixtures of x_hf mu at least
+    xmu = pts["xmu"].to_numpy(float) if "xmu" in pts else np.zeros(D.size)
+    fit_F = np.unique(np.round(xmu[xmu > 0], 9)).size >= 2
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
-        (["softness_gain"] if fit_G else []) + (["hard_suppression"] if fit_S else [])
+        (["softness_gain"] if fit_G else []) + (["hard_suppression"] if fit_S else []) + \
+        (["friction_slowdown"] if fit_F else [])
 
     def model_nat(_, *th):
         kw = dict(zip(names, th))
@@ -711,11 +744,14 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
         k = kw.get("beverloo_k", fp.beverloo_k)
         G = kw.get("softness_gain", fp.softness_gain)
         s = np.exp(-x / kw["hard_suppression"]) / fp.softness_pressure if fit_S else supp
-        return beverloo_rate(C * (1 + G * s * P), A, g, D, k * d)
+        F = kw.get("friction_slowdown", fp.friction_slowdown)
+        return beverloo_rate(C * (1 + G * s * P) * np.exp(-F * xmu), A, g, D, k * d)
 
     def model(_, *lth):
+        # every parameter on the log scale but the slowdown, which may take either sign
+        th = [v if nm in LINEAR_FLOW else math.exp(v) for nm, v in zip(names, lth)]
         with np.errstate(over="ignore"):
-            return model_nat(_, *np.exp(lth))
+            return model_nat(_, *th)
 
     p0 = [fp.beverloo_c] + ([fp.beverloo_k] if fit_k else []) + \
         ([max(fp.softness_gain, 0.1)] if fit_G else []) + \
@@ -726,8 +762,10 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     hi = [np.inf] + ([math.log(kmax)] if fit_k else []) + ([np.inf] if fit_G else []) + \
         ([math.log(10.0)] if fit_S else [])
     lp0 = [min(max(math.log(max(v, 1e-6)), l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
+    if fit_F:
+        lo, hi, lp0 = lo + [-np.inf], hi + [np.inf], lp0 + [fp.friction_slowdown]
     return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, fit_S=fit_S,
-                           lo=lo, hi=hi, lp0=lp0)
+                           fit_F=fit_F, lo=lo, hi=hi, lp0=lp0)
 
 
 def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -> None:
@@ -735,6 +773,13 @@ def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -
     fit ran to zero; sets the [flow] parameters."""
     for i, nm in enumerate(names):
         s = float(math.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) else math.nan
+        if nm in LINEAR_FLOW:       # a natural-scale parameter: a plain t interval
+            v = float(th[i])
+            res.estimates[nm] = Estimate(v, s, (v - tq * s, v + tq * s), n, "",
+                                         "t interval; C x exp(-friction_slowdown x_hf "
+                                         "mu_hyd-hf)")
+            res.params[("flow", nm)] = v
+            continue
         at_bound = th[i] >= hi[i] - 1e-6 or th[i] < -20
         with np.errstate(over="ignore"):
             v = float(np.exp(th[i]))
@@ -813,16 +858,28 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
     se = np.where(se > 0, se, max(float(np.median(se[se > 0])) if np.any(se > 0) else 1e-9,
                                   1e-12))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            th, cov = optimize.curve_fit(model, np.zeros(len(W)), W, p0=bm.lp0, sigma=se,
-                                         absolute_sigma=False, bounds=(bm.lo, bm.hi),
-                                         method="trf", max_nfev=20000)
-    except (RuntimeError, ValueError) as ex:
-        res.add_note(f"Beverloo fit failed: {ex}")
-        res.estimates["beverloo_c"] = _unidentified(len(pts), "", "fit failed")
-        return res
+    # a chunk's se scales with its own rate (se/W = cv of its intervals / sqrt n): the
+    # record's relative se times the law's W at the chunk, re-weighted from the fit
+    # (iteratively re-weighted least squares; the chunk's own W would weight the slow
+    # chunks up and bias W low). A record whose rate falls fourfold as it empties has
+    # its slow end, where the discharge spends its time, weighted as its fast one.
+    rel = se / pts["W_rec"].to_numpy(float)
+    th, cov, sigma = None, None, se
+    for _ in range(4):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                th, cov = optimize.curve_fit(model, np.zeros(len(W)), W,
+                                             p0=bm.lp0 if th is None else th, sigma=sigma,
+                                             absolute_sigma=False, bounds=(bm.lo, bm.hi),
+                                             method="trf", max_nfev=20000)
+        except (RuntimeError, ValueError) as ex:
+            res.add_note(f"Beverloo fit failed: {ex}")
+            res.estimates["beverloo_c"] = _unidentified(len(pts), "", "fit failed")
+            return res
+        pred = model(None, *th)
+        sigma = np.where(pred > 0, rel * pred, se)
+    se = sigma
     dof = len(W) - len(th)
     tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof)) if dof > 0 else math.nan
     _beverloo_estimates(res, bm.names, th, cov, bm.hi, tq, len(W))

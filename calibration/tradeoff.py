@@ -167,7 +167,7 @@ def _reference_runs(reference: list[Record], full: Params):
     the records' clog protocol, the levels that apply, a function (params, seed, j) ->
     the model's run on record j's span, a note); for other references, as they are."""
     from .data import protocol_changes
-    from .validate import span
+    from .validate import SPAN_TIME, span
     simulate = engine("clogmodel").simulate
     proto = protocol_changes(reference[0]) if reference else {}
     if not proto:
@@ -176,7 +176,8 @@ def _reference_runs(reference: list[Record], full: Params):
 
     def run(scene, p, s, j):
         r = reference[j % len(reference)]
-        return span(simulate(scene, p.with_changes({"run": {"max_time": float(r.t_end)}}), s), r)
+        p = p.with_changes({"run": {"max_time": SPAN_TIME * float(r.t_end)}})
+        return span(simulate(scene, p, s), r)
     return full, LEVELS[:-1], run, ("; every level runs under the records' DEM clog protocol "
                                     "(no self-release, flushed 1.5 check intervals after the "
                                     "last exit) over each record's span in turn, so the full "

@@ -78,6 +78,7 @@ ALPHA = 0.05
 REL_TOL = 0.10
 W_BIN = 0.05          # [m]
 DEFAULT_SEEDS = 20    # model runs per record
+SPAN_TIME = 4.0       # DEM records: the model may take this many times the record's duration
 
 
 # ------------------------------------------------------------------ groups and span
@@ -110,16 +111,22 @@ def span(sim: Record, ref: Record) -> Record:
 def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEEDS,
                seed: int = 0) -> list[list[Record]]:
     """The reduced model (the ``clogmodel`` engine of :mod:`clogmodel.engines`) on each
-    record's scene over the record's span: ``run.max_time`` = the record's t_end [s],
+    record's scene over the record's span: ``run.max_time`` = the record's t_end [s]
+    (SPAN_TIME times it for a DEM-protocol record, which is compared over its heights),
     cut at its grains out (:func:`span`), under the record's clog protocol
     (:func:`protocol_changes`); n_seeds runs per record, seeds
     ``derive_seeds(seed + i, n_seeds)`` for record i. Returns one list per record."""
     simulate = engine("clogmodel").simulate
     out = []
     for i, r in enumerate(records):
-        p = params.with_changes(protocol_changes(r)) if protocol_changes(r) else params
+        proto = protocol_changes(r)
+        p = params.with_changes(proto) if proto else params
         if math.isfinite(r.t_end) and r.t_end > 0:
-            p = p.with_changes({"run": {"max_time": float(r.t_end)}})
+            # a DEM record: its heights, however long the model takes to cover them (a
+            # model that clogs more or flows slower, stopped at the record's duration,
+            # would cover only the upper, faster part of the bed)
+            p = p.with_changes({"run": {"max_time": float(r.t_end) * (SPAN_TIME if proto
+                                                                      else 1.0)}})
         out.append([span(simulate(r.scene, p, seed=int(s)), r)
                     for s in derive_seeds(seed + i, n_seeds)])
     return out

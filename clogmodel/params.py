@@ -73,6 +73,7 @@ class FlowParams:
     softness_gain: relative rise of C per softness_pressure [-].
     softness_pressure: pressure scale of the soft-grain gain [Pa].
     hard_suppression: x_hf scale over which hard grains remove the gain [-].
+    friction_slowdown: C falls as exp(-friction_slowdown x_hf mu_hyd-hf) [-] (0 off).
     passing_sigma: log-normal shape of the passing times [-] (0 = regular).
     crowding: slow the flow when many hard grains are near the orifice.
     crowding_threshold: hard grains in the reservoir above which it slows [-].
@@ -84,6 +85,7 @@ class FlowParams:
     softness_gain: float
     softness_pressure: float
     hard_suppression: float
+    friction_slowdown: float
     passing_sigma: float
     crowding: bool
     crowding_threshold: float
@@ -96,6 +98,7 @@ class FlowParams:
                             "softness_gain": (0, 1e3, "", False),
                             "softness_pressure": (0, INF, "Pa", True),
                             "hard_suppression": (0, INF, "", True),
+                            "friction_slowdown": (-1e3, 1e3, "", False),
                             "passing_sigma": (0, 3, "", False),
                             "crowding_threshold": (0, 1e4, "", False),
                             "crowding_slowdown": (0, 0.99, "", False),
@@ -113,6 +116,7 @@ class BlockingParams:
     pressure_dependence: soft p falls with the orifice pressure.
     pressure_scale: pressure P_c at which p_hyd has halved [Pa].
     pressure_exponent: steepness n of the fall, p_hyd ~ 1/(1 + (P/P_c)^n) [-].
+    friction_gain: both p rise as exp(friction_gain x_hf mu_hyd-hf) [-] (0 off).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -121,6 +125,7 @@ class BlockingParams:
     pressure_dependence: bool
     pressure_scale: float
     pressure_exponent: float
+    friction_gain: float
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence")
@@ -128,7 +133,8 @@ class BlockingParams:
                                 "reference_orifice": (0, INF, "m", True),
                                 "orifice_length": (0, INF, "m", True),
                                 "pressure_scale": (0, INF, "Pa", True),
-                                "pressure_exponent": (0, 20, "", True)})
+                                "pressure_exponent": (0, 20, "", True),
+                                "friction_gain": (-1e3, 1e3, "", False)})
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, janssen_pressure,
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
-__all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate",
+__all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
            "mean_passing_time", "p_soft", "p_hard", "eq1_hard_fraction", "eq2_ratio",
            "arch_size_weights", "reservoir_size", "screening_length"]
 
@@ -41,12 +41,26 @@ def orifice_pressure(scene: Scene, pp: PressureParams, h) -> np.ndarray:
     return janssen_pressure(rho_g, screening_length(scene, pp), h)
 
 
+def mixture_friction(scene: Scene) -> float:
+    """x_hf mu_hyd-hf [-]: the hard fraction times the soft-hard friction, the measure
+    of how much the soft grains rub on hard ones (0 for a pure fill)."""
+    soft, hard = scene.soft, scene.hard
+    return scene.x_hf * scene.pair(soft.name, hard.name).friction if scene.x_hf > 0 else 0.0
+
+
+def _friction_factor(scene: Scene, gain: float) -> float:
+    """exp(gain x_hf mu_hyd-hf) [-]; exactly 1 when the ingredient is off (gain 0)."""
+    return math.exp(gain * mixture_friction(scene)) if gain else 1.0
+
+
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
     """Beverloo constant C [-] at orifice pressure P [Pa]; the soft-grain gain with
-    pressure is suppressed by hard grains."""
+    pressure is suppressed by hard grains, and soft-hard friction slows the mixture
+    (C exp(-friction_slowdown x_hf mu_hyd-hf))."""
     P = np.asarray(pressure, float)
     gain = fp.softness_gain * math.exp(-scene.x_hf / fp.hard_suppression)
-    return fp.beverloo_c * (1.0 + gain * P / fp.softness_pressure)
+    c = fp.beverloo_c * (1.0 + gain * P / fp.softness_pressure)
+    return c * _friction_factor(scene, -fp.friction_slowdown) if fp.friction_slowdown else c
 
 
 def flow_rate(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
@@ -70,11 +84,12 @@ def _orifice_factor(scene: Scene, bp: BlockingParams) -> float:
 
 def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
     """Probability that a soft grain completes a blocking arch [-], in [0, 1]:
-    p_hyd_ref * exp(-(D - D_ref)/orifice_length) / (1 + (P/P_c)^n). Under no
+    p_hyd_ref * exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_hyd-hf) /
+    (1 + (P/P_c)^n). Under no
     pressure the soft grain behaves like a slippery hard one; pressure lets it squeeze
     through."""
     P = np.asarray(pressure, float)
-    f = bp.p_hyd_ref * _orifice_factor(scene, bp)
+    f = bp.p_hyd_ref * _orifice_factor(scene, bp) * _friction_factor(scene, bp.friction_gain)
     if bp.pressure_dependence:
         with np.errstate(over="ignore"):
             return np.minimum(f / (1.0 + (P / bp.pressure_scale) ** bp.pressure_exponent), 1.0)
@@ -82,8 +97,10 @@ def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
 
 
 def p_hard(scene: Scene, bp: BlockingParams) -> float:
-    """Probability that a hard grain completes a blocking arch [-] (no pressure law)."""
-    return min(bp.p_hf_ref * _orifice_factor(scene, bp), 1.0)
+    """Probability that a hard grain completes a blocking arch [-] (no pressure law):
+    p_hf_ref exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_hyd-hf)."""
+    return min(bp.p_hf_ref * _orifice_factor(scene, bp)
+               * _friction_factor(scene, bp.friction_gain), 1.0)
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:

@@ -98,14 +98,19 @@ class ParamSet:
     meta: dict = field(default_factory=dict)
 
     @classmethod
-    def from_file(cls, path) -> "ParamSet":
+    def from_file(cls, spec) -> "ParamSet":
+        """From a parameter file or a built-in set's name (``--params dem``)."""
+        from clogmodel.params import param_set_file
         from clogmodel.scenefile import read_toml
+        path = param_set_file(spec)
         d = read_toml(path, "parameter file")
         meta = d.get("meta", {}) if isinstance(d.get("meta", {}), dict) else {}
         fitted = frozenset(meta.get("fitted", ()))
         records = tuple(str(r) for r in meta.get("records", meta.get("sources", ())))
-        return cls(name=Path(path).name, path=str(path), fitted=fitted, records=records,
-                   origin=_origin(records), meta=meta)
+        name = Path(path).name if str(spec) != meta.get("name") else str(spec)
+        origin = "DEM" if meta.get("records_engine") == "dem_reference" else _origin(records)
+        return cls(name=name, path=str(path), fitted=fitted, records=records,
+                   origin=origin, meta=meta)
 
     def provenance(self, p: Prov) -> Prov:
         """``p`` (the built-in provenance) for this parameter set."""

@@ -274,7 +274,9 @@ def register(sub) -> None:
     p.add_argument("--quick", action="store_true", help="4 seeds per condition (CI)")
     p.add_argument("--seeds", type=int, default=16, help="seeds per condition (default 16)")
     p.add_argument("--seed", type=int, default=2021, help="sweep seed")
-    p.add_argument("--params", metavar="PARAMS.toml", help="model parameters, e.g. calibrated")
+    p.add_argument("--params", metavar="NAME|PARAMS.toml",
+                   help="model parameters beside the built-in set's: a built-in set (dem: "
+                   "fitted to the DEM campaign) or a file, e.g. from `clog calibrate`")
     p.add_argument("--dem", nargs="*", metavar="RUNDIR", help="DEM record directories")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_paper)

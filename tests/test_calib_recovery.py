@@ -66,12 +66,30 @@ def test_coverage_constant_p():
 
 
 def test_coverage_pressure_law():
-    """The full pressure law, one 10,000-grain run per seed, 40 seeds."""
+    """The full pressure law, one 10,000-grain run per seed, 40 seeds. Where the LR
+    test keeps the pressure law, p_hyd_ref is p at zero pressure and must cover 0.020;
+    where it keeps a constant p (the test's power is not 1), the constant written is
+    the mean p of the record's soft trials under the true law, which it must cover,
+    not the zero-pressure value the model would then apply at every pressure."""
+    from calibration.data import passage_events
     sc = Scene()
-    cov = _coverage(lambda s: [simulate(sc, BASE, seed=s)],
-                    {"p_hyd_ref": 0.020, "p_hf_ref": 0.030}, range(1000, 1040))
-    for k, c in cov.items():
-        assert 0.85 <= c <= 1.0, (k, c)
+    hits = {"p_hyd_ref": [], "p_hf_ref": []}
+    kept = 0
+    for s in range(1000, 1040):
+        r = simulate(sc, BASE, seed=s)
+        f = fit_blocking([r], BASE)
+        if f.data["pressure_law"]:
+            kept += 1
+            truth = 0.020
+        else:
+            e = passage_events(r)
+            P = e.loc[e.hard == 0, "pressure"].to_numpy()
+            truth = float(physics.p_soft(sc, BASE.blocking, P).mean())
+        hits["p_hyd_ref"].append(f["p_hyd_ref"].covers(truth))
+        hits["p_hf_ref"].append(f["p_hf_ref"].covers(0.030))
+    assert kept >= 20                     # the pressure law is found most of the time
+    for k, v in hits.items():
+        assert 0.85 <= np.mean(v) <= 1.0, (k, np.mean(v))
 
 
 def test_beverloo_recovered():
@@ -149,3 +167,58 @@ def test_release_law_recovered():
 def test_passing_sigma_recovered(default_runs):
     f = fit_passing_sigma(default_runs)
     assert f["passing_sigma"].covers(BASE.flow.passing_sigma), f["passing_sigma"]
+
+
+def _scene_mu(D, x, mu, grains):
+    from clogmodel.scenefile import load_scene_file
+    sc, _ = load_scene_file(None, [f"silo.orifice={D}", f"mixture.x_hf={x}",
+                                   f"fill.grains={grains}", f"pairs.hyd-hf.friction={mu}"])
+    return sc
+
+
+def test_friction_ingredient_is_the_stated_factor_and_free_when_off():
+    sc = _scene_mu(0.012, 0.1, 0.3, 1000)
+    assert physics.mixture_friction(sc) == pytest.approx(0.03)
+    assert physics.mixture_friction(_scene_mu(0.012, 0.0, 0.3, 1000)) == 0.0
+    on = BASE.with_changes({"flow": {"friction_slowdown": 4.0},
+                            "blocking": {"friction_gain": 40.0}})
+    P = np.array([0.0, 800.0])
+    assert np.allclose(physics.beverloo_c(sc, on.flow, P),
+                       physics.beverloo_c(sc, BASE.flow, P) * np.exp(-4.0 * 0.03))
+    assert np.allclose(physics.p_soft(sc, on.blocking, P),
+                       physics.p_soft(sc, BASE.blocking, P) * np.exp(40.0 * 0.03))
+    assert physics.p_hard(sc, on.blocking) == pytest.approx(
+        physics.p_hard(sc, BASE.blocking) * np.exp(1.2))
+    # off (the built-in sets but dem): the same bits as before the ingredient existed
+    a, b = simulate(sc, BASE, seed=4), simulate(sc, BASE.with_changes(
+        {"flow": {"friction_slowdown": 0.0}, "blocking": {"friction_gain": 0.0}}), seed=4)
+    assert a.exits.equals(b.exits) and a.clogs.equals(b.clogs)
+
+
+def test_friction_gain_and_slowdown_recovered():
+    """Records at three x_hf mu_hyd-hf mixtures (and pure) with known friction laws:
+    the blocking and Beverloo fits find both inside their 95 % intervals, and not 0."""
+    truth = {"friction_slowdown": 4.0, "friction_gain": 40.0}
+    p = BASE.with_changes({"flow": {"friction_slowdown": 4.0, "crowding": False},
+                           "blocking": {"friction_gain": 40.0, "pressure_dependence": False},
+                           "release": {"enabled": False, "flush_wait": 1.5}})
+    base = BASE.with_changes({"flow": {"crowding": False},
+                              "blocking": {"pressure_dependence": False},
+                              "release": {"enabled": False, "flush_wait": 1.5}})
+    recs = []
+    for i, (D, x, mu) in enumerate([(0.0115, 0.0, 0.2), (0.0125, 0.0, 0.2),
+                                    (0.0115, 0.1, 0.05), (0.0125, 0.1, 0.3),
+                                    (0.0115, 0.1, 0.3), (0.0125, 0.05, 0.05),
+                                    (0.0115, 0.05, 0.3)]):
+        recs += runs([80 + i, 90 + i], _scene_mu(D, x, mu, 4000), p)
+    fb = fit_blocking(recs, base)
+    fv = fit_beverloo(recs, base)
+    assert fb["friction_gain"].covers(truth["friction_gain"]), fb["friction_gain"]
+    assert fb["friction_gain"].ci[0] > 0
+    assert fv["friction_slowdown"].covers(truth["friction_slowdown"]), fv["friction_slowdown"]
+    assert fv["friction_slowdown"].ci[0] > 0
+    # one mixture: neither is fitted (x_hf mu needs two values)
+    one = [r for r in recs if physics.mixture_friction(r.scene) in (0.0, 0.1 * 0.05)]
+    assert len(one) == 6
+    assert "friction_gain" not in fit_blocking(one, base).estimates
+    assert "friction_slowdown" not in fit_beverloo(one, base).estimates

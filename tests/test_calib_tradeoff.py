@@ -124,9 +124,11 @@ def test_against_dem_records_every_level_runs_their_protocol_over_their_spans():
     from calibration.tradeoff import _reference_runs
     full, levels, run, note = _reference_runs(ref, default_params())
     assert not full.release.enabled and full.release.flush_wait == 1.5
+    from calibration.validate import SPAN_TIME
     for j in range(2):
-        r = run(scene, full, 5, j)
-        assert r.n_out <= ref[j].n_out and r.t_end <= ref[j].t_end + 1e-9
+        r = run(scene, full, 5, j)    # the record's heights, given time enough to cover them
+        assert r.n_out <= ref[j].n_out and r.t_end <= SPAN_TIME * ref[j].t_end + 1e-9
+        assert r.n_out == ref[j].n_out or r.t_end >= SPAN_TIME * ref[j].t_end - 1e-6
 
 
 def test_default_reference_is_the_shipped_dem_centre_scene():

@@ -105,7 +105,7 @@ def main(argv=None) -> int:
         shutil.copytree(stage, fit_dir)
     cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
     meta.update({
-        "name": "dem", "provenance": "fitted",
+        "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",
         "generator": "calibration/data/dem_campaign/make_dem_set.py (clog calibrate's fits)",
         "description": f"fitted to {len(records)} DEM records of the issue-16 campaign "
                        "(campaign/ and centre/); 95 % intervals under [meta.<fit>]; release "
