@@ -734,9 +734,12 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     # the soft-hard friction's slowdown: needs two mixtures of x_hf mu at least
     xmu = pts["xmu"].to_numpy(float) if "xmu" in pts else np.zeros(D.size)
     fit_F = np.unique(np.round(xmu[xmu > 0], 9)).size >= 2
+    # the shape of the gain, (1 + G P/P0)^a: needs the gain and a pressure span of a
+    # few times P0 over which a curvature shows (a = 1 is the linear law)
+    fit_a = fit_G and float(np.ptp(P)) > 2 * fp.softness_pressure and len(pts) >= 20
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
         (["softness_gain"] if fit_G else []) + (["hard_suppression"] if fit_S else []) + \
-        (["friction_slowdown"] if fit_F else [])
+        (["softness_exponent"] if fit_a else []) + (["friction_slowdown"] if fit_F else [])
 
     def model_nat(_, *th):
         kw = dict(zip(names, th))
@@ -744,8 +747,9 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
         k = kw.get("beverloo_k", fp.beverloo_k)
         G = kw.get("softness_gain", fp.softness_gain)
         s = np.exp(-x / kw["hard_suppression"]) / fp.softness_pressure if fit_S else supp
+        a = kw.get("softness_exponent", fp.softness_exponent)
         F = kw.get("friction_slowdown", fp.friction_slowdown)
-        return beverloo_rate(C * (1 + G * s * P) * np.exp(-F * xmu), A, g, D, k * d)
+        return beverloo_rate(C * (1 + G * s * P) ** a * np.exp(-F * xmu), A, g, D, k * d)
 
     def model(_, *lth):
         # every parameter on the log scale but the slowdown, which may take either sign
@@ -762,10 +766,13 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     hi = [np.inf] + ([math.log(kmax)] if fit_k else []) + ([np.inf] if fit_G else []) + \
         ([math.log(10.0)] if fit_S else [])
     lp0 = [min(max(math.log(max(v, 1e-6)), l + 1e-6), h - 1e-6) for v, l, h in zip(p0, lo, hi)]
+    if fit_a:       # at most 3 (a steeper rise than P^3 is no soft-grain law)
+        lo, hi, lp0 = lo + [-np.inf], hi + [math.log(3.0)], lp0 + [
+            min(math.log(fp.softness_exponent), math.log(3.0) - 1e-6)]
     if fit_F:
         lo, hi, lp0 = lo + [-np.inf], hi + [np.inf], lp0 + [fp.friction_slowdown]
     return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, fit_S=fit_S,
-                           fit_F=fit_F, lo=lo, hi=hi, lp0=lp0)
+                           fit_a=fit_a, fit_F=fit_F, lo=lo, hi=hi, lp0=lp0)
 
 
 def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -> None:

@@ -30,8 +30,9 @@ soft clogs         clogs of >= analysis.stop_threshold completed by a soft grain
                    record does not tell the completing grain)
 hard clogs         the same for hard grains (mixtures only)
 X_hf in arches     hard grains among the arch grains of those clogs [-]
-W(h)               flow rate during avalanches per 5 cm fill-height bin [kg/s]: in
-                   each bin the records with flow there against their own model
+W(h)               flow rate during avalanches per 5 cm fill-height bin [kg/s], the
+                   height from the grains left (the one measure both engines share):
+                   in each bin the records with flow there against their own model
                    runs; a t test per bin, Bonferroni over the bins
 clog durations     log-rank test of the durations [s] (flushed/blocked censored),
                    records against all model runs
@@ -155,7 +156,7 @@ def observables(r: Record) -> dict:
     k_soft = int((comp == sc.soft.name).sum())
     tells = known and (k_hard + k_soft == len(c))
     h = analysis.hard_fraction_in_arches(r, threshold=thr)
-    w = analysis.flow_rate_vs_height(r, bin_width=W_BIN, threshold=thr)
+    w = analysis.flow_rate_vs_height(r, bin_width=W_BIN, threshold=thr, by_grains_left=True)
     return {"flow_rate": s["flow_rate"], "tells": tells, "n_soft": n_soft, "n_hard": n_hard,
             "k_soft": k_soft, "k_hard": k_hard, "clogs": len(c), "grains_out": len(sp),
             "arch_hard": h["hard"], "arch_grains": h["grains"],

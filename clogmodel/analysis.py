@@ -94,11 +94,22 @@ def _height_at_exits(record: Record) -> np.ndarray:
 
 
 def flow_rate_vs_height(record: Record, bin_width: float = 0.05,
-                        threshold: float | None = None, min_grains: int = 20) -> pd.DataFrame:
+                        threshold: float | None = None, min_grains: int = 20,
+                        by_grains_left: bool = False) -> pd.DataFrame:
     """Flow rate W [kg/s] during avalanches (slope of the trimmed curve) in fill-height
-    bins of ``bin_width`` [m]. Columns: h [m] (bin centre), W [kg/s], grains."""
+    bins of ``bin_width`` [m]. Columns: h [m] (bin centre), W [kg/s], grains.
+
+    The height at each exit is the record's series fill height, or with
+    ``by_grains_left`` the grains left times the scene's height per grain [m]: the one
+    measure two engines share (a DEM's measured surface stands 10-15 % above it in the
+    last 5 cm, where the bed is a heap)."""
     tr = trimmed_mass_curve(record, threshold)
-    h = _height_at_exits(record)
+    if by_grains_left:
+        n = len(record.exits)
+        h = record.scene.height_per_grain * (record.n_grains - np.arange(1, n + 1)
+                                             ).astype(float)
+    else:
+        h = _height_at_exits(record)
     if len(tr) == 0:
         return pd.DataFrame({"h": [], "W": [], "grains": []})
     b = np.floor(h / bin_width).astype(np.int64)

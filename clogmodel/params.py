@@ -72,6 +72,8 @@ class FlowParams:
     beverloo_k: k in (D - k d) [-].
     softness_gain: relative rise of C per softness_pressure [-].
     softness_pressure: pressure scale of the soft-grain gain [Pa].
+    softness_exponent: C ~ (1 + gain P/softness_pressure)^softness_exponent [-] (1:
+        linear in P; a DEM's soft grains rise as about the square root).
     hard_suppression: x_hf scale over which hard grains remove the gain [-].
     friction_slowdown: C falls as exp(-friction_slowdown x_hf mu_hyd-hf) [-] (0 off).
     passing_sigma: log-normal shape of the passing times [-] (0 = regular).
@@ -84,6 +86,7 @@ class FlowParams:
     beverloo_k: float
     softness_gain: float
     softness_pressure: float
+    softness_exponent: float
     hard_suppression: float
     friction_slowdown: float
     passing_sigma: float
@@ -97,6 +100,7 @@ class FlowParams:
         _num(self, "flow", {"beverloo_c": (0, 1e3, "", True), "beverloo_k": (0, 10, "", False),
                             "softness_gain": (0, 1e3, "", False),
                             "softness_pressure": (0, INF, "Pa", True),
+                            "softness_exponent": (0, 10, "", True),
                             "hard_suppression": (0, INF, "", True),
                             "friction_slowdown": (-1e3, 1e3, "", False),
                             "passing_sigma": (0, 3, "", False),

@@ -54,12 +54,13 @@ def _friction_factor(scene: Scene, gain: float) -> float:
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
-    """Beverloo constant C [-] at orifice pressure P [Pa]; the soft-grain gain with
-    pressure is suppressed by hard grains, and soft-hard friction slows the mixture
-    (C exp(-friction_slowdown x_hf mu_hyd-hf))."""
+    """Beverloo constant C [-] at orifice pressure P [Pa]: C (1 + G e^{-x_hf/s} P/P_0)^a,
+    the soft-grain gain with pressure suppressed by hard grains, and soft-hard friction
+    slowing the mixture (C exp(-friction_slowdown x_hf mu_hyd-hf))."""
     P = np.asarray(pressure, float)
     gain = fp.softness_gain * math.exp(-scene.x_hf / fp.hard_suppression)
-    c = fp.beverloo_c * (1.0 + gain * P / fp.softness_pressure)
+    rise = 1.0 + gain * P / fp.softness_pressure
+    c = fp.beverloo_c * (rise if fp.softness_exponent == 1.0 else rise ** fp.softness_exponent)
     return c * _friction_factor(scene, -fp.friction_slowdown) if fp.friction_slowdown else c
 
 

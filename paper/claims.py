@@ -33,8 +33,8 @@ PAPER_D = Scene().diameter          # d [m] of both species (6 mm, the paper's D
 
 # What rows wait for, by the issue that will deliver it
 WAITING = {
-    14: "the paper-scale DEM record (10,000 grains, 40 cm wide, ~80 cm fill, 4 packings)",
-    16: "the DEM-calibrated parameter set (clog calibrate on the DEM campaign)",
+    14: "more paper-scale DEM records (10,000 grains, 40 cm wide, ~80 cm fill, 4 packings "
+        "per condition: one is shipped)",
 }
 
 
@@ -605,10 +605,10 @@ class DemContext(NamedTuple):
 
 def dem_claims(t: dict, tab: Table) -> None:
     """The paper's DEM-side statements (and the experimental ones the DEM can test)
-    beside our DEM records (reduced scenes)."""
-    from .data import FLOW_BAND
+    beside our DEM records (the campaign's, or the reduced scenes')."""
+    from .data import FLOW_BAND, dem_kind
     hb = f"h {FLOW_BAND[0] * 100:g}-{FLOW_BAND[1] * 100:g} cm"
-    src = "DEM (reduced scenes)"
+    src = f"DEM ({dem_kind(t.get('dem_summary'))})"
     nod = "needs DEM records"
     s = t.get("dem_summary", pd.DataFrame())
     col = t.get("dem_columns", pd.DataFrame())

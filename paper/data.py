@@ -171,15 +171,37 @@ def paper_scale_sources() -> list[Path]:
     return [d] if (d / "record.json").exists() else []
 
 
+CAMPAIGN_PARTS = ("campaign", "centre", "holdout")
+
+
+def campaign_sources() -> list[Path]:
+    """The shipped DEM campaign of issue 16 (calibration/data/dem_campaign: 15 and 20 cm
+    cells, 45 cm beds discharged to empty, D 11-14.5 mm, x_hf 0-10 %, mu_hyd-hf
+    0.05-0.3), its records in sweep order."""
+    import calibration
+    base = Path(calibration.__file__).resolve().parent / "data" / "dem_campaign"
+    return [p.parent for part in CAMPAIGN_PARTS
+            for p in sorted((base / part / "records").glob("*/record.json"))]
+
+
 def dem_sources(settings: Settings) -> list[Path]:
     """The DEM record directories the figures read: ``settings.dem_runs`` when given,
-    else the shipped reduced-scene runs (paper/dem_data/*/) and ref3000."""
+    else the shipped DEM campaign (:func:`campaign_sources`) and ref3000, or, where the
+    campaign is not shipped, the reduced-scene runs (paper/dem_data/*/) and ref3000."""
     if settings.dem_runs:
         return [Path(d) for d in settings.dem_runs]
-    runs = sorted(p.parent for p in DEM_DATA.glob("*/record.json"))
+    runs = campaign_sources() or sorted(p.parent for p in DEM_DATA.glob("*/record.json"))
     if (_ref3000() / "record.json").exists():
         runs.append(_ref3000())
     return runs
+
+
+def dem_kind(summary: pd.DataFrame) -> str:
+    """What the main DEM records are, for titles and texts: "DEM campaign" (beds of 30
+    cm and more) or "reduced scenes" (the 18 cm beds of paper/dem_data)."""
+    if summary is None or len(summary) == 0 or "h0" not in summary:
+        return "no DEM records"
+    return "DEM campaign" if float(np.nanmedian(summary["h0"])) >= 0.30 else "reduced scenes"
 
 
 def dem_fingerprint(settings: Settings) -> str:
@@ -408,8 +430,11 @@ def _dem_tables(settings) -> dict[str, pd.DataFrame]:
     t: dict[str, list] = {k: [] for k in ("dem_summary", "dem_mass", "dem_series",
                                           "dem_flow_h", "dem_passing", "dem_clogs",
                                           "dem_exit_v", "dem_spacetime", "dem_arch_pics")}
+    from calibration.data import without_tail
     for d in dem_sources(settings):
-        r = load_record(d)
+        # each record up to the end of its discharge: a DEM silo's empty-bed stalls
+        # (dozens at 2-4 mm of fill, no arch) are not clogs
+        r = without_tail(load_record(d))
         sc = r.scene
         name = _dem_run_name(Path(d))
         tag = {"run": name, "D": sc.silo.orifice, "x_hf": sc.x_hf,

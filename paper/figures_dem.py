@@ -1,7 +1,8 @@
 """The DEM-side figures (the paper's Fig. 12-18): data in, picture out.
 
 Each ``demNN`` takes the dict of tables (the ``dem_*`` tables of :mod:`paper.data`,
-made from the shipped reduced-scene records in ``paper/dem_data/`` and
+made from the shipped DEM campaign (calibration/data/dem_campaign) or, without it, the
+reduced-scene records in ``paper/dem_data/``, and
 ``dem_reference/data/ref3000`` or from ``clog paper --dem RUNDIR ...``) and a path,
 draws and returns the path. None simulates. Every title names the scene (grains,
 width, simulated time) so that nobody takes these for the paper's 10,000-grain,
@@ -115,7 +116,8 @@ def _nodata(ax, text="no DEM data"):
 
 
 def _main_runs(t):
-    """The reduced-scene runs (the most common grain count), not ref3000."""
+    """The main runs' grain count (the most common: the campaign's 15 cm cells, or the
+    reduced scenes'), not ref3000's."""
     s = t.get("dem_summary", pd.DataFrame())
     if len(s) == 0:
         return None
@@ -208,14 +210,19 @@ def dem14(t, path):
     for ax, mu in zip(axs, MU_LEVELS):
         runs = pick(t, D=0.012, mu=mu, grains=n)
         drawn = 0
-        for r in runs.sort_values(["x_hf", "seed"]).itertuples():
+        runs = runs.sort_values(["x_hf", "seed"])
+        # the k-th fill of a composition (sweep seeds are long numbers: not in a legend)
+        k_of = runs.groupby("x_hf").cumcount().to_numpy() + 1
+        n_of = runs.groupby("x_hf")["seed"].transform("size").to_numpy()
+        for r, k, nk in zip(runs.itertuples(), k_of, n_of):
             f = fh[fh["run"] == r.run] if len(fh) else fh
             if len(f) == 0:
                 continue
             st = x_style(r.x_hf)
-            ax.plot(f["h"] * 100, f["W"] * 1e3, ls="-" if r.seed == 1 else "--",
-                    color=st["color"], marker=st["marker"], mfc="white" if r.seed > 1 else None,
-                    label=f"{x_label(r.x_hf)}, seed {r.seed} ({r.t_end:.0f} s)")
+            ax.plot(f["h"] * 100, f["W"] * 1e3, ls=("-", "--", ":", "-.")[min(k, 4) - 1],
+                    color=st["color"], marker=st["marker"], mfc="white" if k > 1 else None,
+                    label=f"{x_label(r.x_hf)}" + (f", fill {k} of {nk}" if nk > 1 else "")
+                    + f" ({r.t_end:.0f} s)")
             drawn += 1
         if not drawn:
             _nodata(ax)
@@ -335,7 +342,10 @@ def dem17(t, path):
     fig, (ax, ins) = plt.subplots(1, 2, figsize=(PAGE, 2.8))
     bins = np.logspace(-4, 0, 41)
     lin = np.arange(0, 0.0305, 0.001)
-    # pooled per scene size and composition (the paper: the peak does not depend on mu)
+    # pooled per scene size and composition (the paper: the peak does not depend on mu);
+    # the main scene size solid, each other size its own dashes with open markers
+    sizes = list(runs["grains"].value_counts().index) if len(runs) else []
+    dash = dict(zip(sizes, [("-", None), ("--", "white"), (":", "white"), ("-.", "white")]))
     for (g, x), rr in runs.groupby(["grains", "x_hf"]):
         dt = p.loc[p["run"].isin(rr["run"]), "dt"].to_numpy()
         if dt.size < 20:
@@ -345,9 +355,8 @@ def dem17(t, path):
         mus = sorted({float(m) for m in rr["mu"]}) if x > 0 else []
         lab = (x_label(x) + (f", {MU} {'/'.join(f'{m:g}' for m in mus)}" if mus else "")
                + f" ({g} grains, {count_label(len(rr), 'run')}, {dt.size} passings)")
-        ls = "--" if g > 1000 else "-"
+        ls, mfc = dash.get(g, ("-.", "white"))
         st = x_style(x)
-        mfc = "white" if g > 1000 else None
         ax.loglog(np.sqrt(e[1:] * e[:-1])[ok], h[ok], ls, color=st["color"],
                   marker=st["marker"], markevery=4, mfc=mfc, label=lab)
         hl, el = np.histogram(dt, bins=lin)
@@ -621,17 +630,17 @@ DEM_FIGURES = {
                                "m(t), h(t), W(h), orifice pressure, passing times, hard "
                                "grains in arches"),
     "fig12_dem_mass_time": (dem12, "DEM m(t), raw and trimmed, D = 11 mm, mu_hyd-hf = 0.2 "
-                            "(Fig. 12; reduced scenes)"),
+                            "(Fig. 12)"),
     "fig13_dem_height_time": (dem13, "DEM bed height h(t) on the trimmed clock, 5 %, "
-                              "D = 12 mm (Fig. 13; reduced scene)"),
+                              "D = 12 mm (Fig. 13)"),
     "fig14_dem_flow_vs_height": (dem14, "DEM flow rate vs bed height, D = 12 mm, three "
-                                 "mu_hyd-hf (Fig. 13b-14; reduced scenes)"),
+                                 "mu_hyd-hf (Fig. 13b-14)"),
     "fig15_dem_flow_vs_orifice": (dem15, "DEM flow rate vs orifice for three mu_hyd-hf "
-                                  "(Fig. 15; reduced scenes)"),
+                                  "(Fig. 15)"),
     "fig16_dem_bottom_force": (dem16, "DEM bottom force vs bed height, settled columns "
-                               "and during discharge (Fig. 16; reduced scenes)"),
+                               "and during discharge (Fig. 16; the columns: paper/dem_data)"),
     "fig17_dem_passing_times": (dem17, "DEM passing-time distribution, D = 12 mm (Fig. 17; "
-                                "reduced scenes and ref3000)"),
-    "fig18_dem_xhf_arches": (dem18, "DEM X_hf in the blocking arches (Fig. 18; reduced "
-                             "scenes, few clogs: counts on the bars)"),
+                                "and ref3000)"),
+    "fig18_dem_xhf_arches": (dem18, "DEM X_hf in the blocking arches (Fig. 18; counts on "
+                             "the bars)"),
 }

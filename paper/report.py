@@ -133,13 +133,11 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
     lines += ["", "## What is waiting", ""]
     from .claims import WAITING
     lines += [f"- Issue {k}: {v}. " + {
-        14: "The DEM-side rows and Fig. 12-18 come from reduced scenes (600 grains, 10 cm, "
-            "18 cm beds) until then; the indentation at the bottom of the full silo is a "
-            "Hertz scaling of a 65 cm column, the 14 mm regime is missing.",
-        16: "`clog paper --params FITTED.toml` then adds the built-in set's column beside "
-            "the fitted one; rows whose parameters were all fitted to DEM records become "
-            "predictions of the experiment, and the 40 cm pressure of the fitted law gets a "
-            "value."}[k] for k, v in WAITING.items()]
+        14: "The DEM-side rows and Fig. 12-18 come from the DEM campaign of issue 16 "
+            "(15 and 20 cm cells, 45 cm beds, 1-3 fill seeds per condition), not from the "
+            "paper's 40 cm, 80 cm fills with 4 packings; `clog paper --params dem` adds the "
+            "column of the set fitted to that campaign, whose rows on the experiment's "
+            "statements are then predictions."}[k] for k, v in WAITING.items()]
     lines += ["", "## Figures: experiment side (reduced model)", ""]
     for name, (path, caption) in figs.items():
         if name not in DEM_FIGURES:
@@ -154,6 +152,10 @@ def _dem_origin(settings) -> str:
     n = len(dem_sources(settings))
     if settings.dem_runs:
         return f"{n} given with --dem"
+    from .data import campaign_sources
+    if campaign_sources():
+        return (f"{n} shipped (the DEM campaign, calibration/data/dem_campaign, and "
+                "dem_reference/data/ref3000)")
     return (f"{n} shipped (paper/dem_data/, reduced scenes, and "
             "dem_reference/data/ref3000)" if n else "none found")
 
@@ -176,17 +178,26 @@ def _dem_section(tables, settings, figs) -> list[str]:
         lines += ["No DEM records found (shipped data missing and no `--dem RUNDIR`): the "
                   "DEM figures are empty and the DEM claims say \"no data\".", ""]
     else:
-        lines += ["**These are reduced scenes, not the paper's runs.** The paper's DEM has "
-                  "10,000 grains in a 40 cm silo filled to about 80 cm, four packings per "
-                  f"condition. Ours: {scene_label(s)} "
-                  f"({len(s)} records"
-                  + ("; shipped in `paper/dem_data/`, made by "
-                     "`paper/dem_data/make_dem_data.py`, plus `dem_reference/data/ref3000`"
-                     if not settings.dem_runs else ", given with --dem")
-                  + "), the paper's materials and stiffness. Bed heights, avalanche "
-                  "statistics and clog counts are therefore far from the paper's: compare "
-                  "trends, not magnitudes. Each figure's title states its grain numbers and "
-                  "durations.", ""]
+        from .data import campaign_sources, dem_kind
+        kind = dem_kind(s)
+        where = (", given with --dem" if settings.dem_runs else
+                 "; the DEM campaign shipped in `calibration/data/dem_campaign/` (its sweep "
+                 "files and README say how it was made), plus `dem_reference/data/ref3000`"
+                 if campaign_sources() else
+                 "; shipped in `paper/dem_data/`, made by `paper/dem_data/make_dem_data.py`, "
+                 "plus `dem_reference/data/ref3000`")
+        lines += [(f"**These are the {kind}'s runs, not the paper's.** " if kind ==
+                   "DEM campaign" else "**These are reduced scenes, not the paper's runs.** ")
+                  + "The paper's DEM has 10,000 grains in a 40 cm silo filled to about 80 "
+                  f"cm, four packings per condition. Ours: {scene_label(s)} "
+                  f"({len(s)} records{where}), the paper's materials and stiffness. "
+                  + ("Beds of 45 cm discharged to empty in 15 cm cells (the width study "
+                     "found 15 cm agrees with 40 cm within noise), 1-3 fill seeds per "
+                     "condition: compare trends, and magnitudes with their standard errors. "
+                     if kind == "DEM campaign" else
+                     "Bed heights, avalanche statistics and clog counts are therefore far "
+                     "from the paper's: compare trends, not magnitudes. ")
+                  + "Each figure's title states its grain numbers and durations.", ""]
         ps = tables.get("dem_paper_summary")
         if ps is not None and len(ps):
             r = ps.iloc[0]

@@ -19,7 +19,9 @@ def test_paper_quick(tmp_path, capsys):
         assert png.read_bytes()[:4] == b"\x89PNG"
         assert f"]({name}.png)" in report
     assert set(DEM_FIGURES) <= set(FIGURES)          # Fig. 12-18 are drawn too
-    assert "reduced scenes" in report                # and say what they are
+    from paper.data import campaign_sources            # and say what they are
+    assert ("DEM campaign's runs, not the paper's" if campaign_sources()
+            else "reduced scenes") in report
     claims = pd.read_csv(out / "claims.csv")
     assert set(claims.verdict) <= {"agrees", "disagrees", "inconclusive", "no data"}
     assert set(claims.kind) <= {"input", "calibrated", "prediction"}
@@ -31,7 +33,9 @@ def test_paper_quick(tmp_path, capsys):
     assert "## Headline" in report and "**Verdict.**" in report
     # the DEM claims exist, each with a finite value or an explicit "no data"
     dem = claims[claims.source.str.contains("DEM") | claims.paper.str.contains("DEM")]
-    for claim in ("maximum overlap / d, full silo", "passing-time peak (DEM), 600 grains",
+    main_peak = [c for c in claims.claim if c.startswith("passing-time peak (DEM), ")]
+    assert main_peak, "no DEM passing-time peak row"
+    for claim in ("maximum overlap / d, full silo", main_peak[0],
                   "F/W, pure hydrogel column (tallest column)", "X_hf / x_hf in DEM arches"):
         assert claim in set(dem.claim), claim
     for r in dem.itertuples():
@@ -53,8 +57,11 @@ def test_paper_quick(tmp_path, capsys):
 
 
 def test_shipped_dem_data_small_and_complete():
+    from paper.data import campaign_sources
     runs = dem_sources(Settings())
     assert _ref3000() in runs and len(runs) >= 10
+    camp = campaign_sources()                         # the default, where it is shipped
+    assert not camp or set(camp) <= set(runs)
     size = sum(f.stat().st_size for f in DEM_DATA.rglob("*") if f.is_file())
     assert size < 5e6                                   # a few MB at most
     assert (DEM_DATA / "columns.parquet").exists()

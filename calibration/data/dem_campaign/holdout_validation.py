@@ -3,7 +3,9 @@
     python calibration/data/dem_campaign/holdout_validation.py [RUNDIR ...] [--seeds 20]
 
 Default records: ``holdout/records`` beside this script (7 % hard, D = 14.5 mm, and a
-20 cm cell: a composition, an orifice and a width outside the fit of ``dem``). Each
+20 cm cell: a composition, an orifice and a width outside the fit of ``dem``) and
+``points/records`` (12 mm and 11 mm at 10 %, mu 0.05 and 0.2: inside the fit's ranges,
+not among its points). Each
 record is read as its discharge (:func:`calibration.data.without_tail`), and the model
 runs on each record's scene and span under the DEM's clog protocol
 (:func:`calibration.validate.model_runs`), for three parameter sets:
@@ -111,6 +113,43 @@ def scene_rows(recs, sims, x_hf) -> tuple[list[dict], bool]:
     return rows, all(r["ok"] is not False for r in rows)
 
 
+def _self_check() -> list[str]:
+    """How often the DEM meets the targets against itself: each centre replicate
+    (centre/, 3 fill seeds per scene) against the mean of the other two, the size of
+    the targets as tolerances."""
+    from calibration.data import load_records
+    from calibration.validate import observables
+    rows = []
+    for pat in ("00000-*", "00001-*"):
+        dirs = sorted((HERE / "centre" / "records").glob(pat))
+        if len(dirs) < 3:
+            continue
+        obs = [observables(r) for r in load_records(dirs)]
+        sc = load_records(dirs[:1])[0].scene
+        for i, a in enumerate(obs):
+            b = [o for j, o in enumerate(obs) if j != i]
+            bins = sorted(set(a["W_h"]).intersection(*[set(o["W_h"]) for o in b]))
+            w = max((a["W_h"][k] / np.mean([o["W_h"][k] for o in b]) - 1 for k in bins),
+                    key=abs)
+            f = a["flow_rate"] / np.mean([o["flow_rate"] for o in b]) - 1
+            rows.append((f"{100 * sc.x_hf:g} %, fill {i + 1}", f, w))
+    if not rows:
+        return []
+    out = ["## The DEM against itself: what the targets can resolve", "",
+           "Each centre replicate (D = 12 mm, mu 0.2, 15 cm; 3 fill seeds per composition) "
+           "against the mean of the other two, as if it were the model: the targets' size "
+           "as tolerances. The flow-rate target holds for "
+           f"{sum(abs(f) <= FLOW_TOL for _, f, _ in rows)} of {len(rows)}; the W(h) target "
+           f"(every 5 cm bin within 10 %) for {sum(abs(w) <= W_TOL for _, _, w in rows)} of "
+           f"{len(rows)}: one record's 5 cm bins scatter by 5 % (median) to 20 % (worst bin) "
+           "from fill to fill, so that target cannot be met with 2 records a scene, by the DEM "
+           "itself or any model. `clog validate`'s W(h) test, a t test per bin against the "
+           "model's own spread, Bonferroni over the bins, is the check of W(h) that keeps its "
+           "size.", "", "| replicate | flow rate error | W(h), worst bin |", "|---|---|---|"]
+    out += [f"| {n} | {100 * f:+.1f} % | {100 * w:+.1f} % |" for n, f, w in rows]
+    return out + [""]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("rundirs", nargs="*", help="held-out records (default: holdout/records)")
@@ -121,8 +160,9 @@ def main(argv=None) -> int:
     from calibration.validate import compare, group_by_scene, model_runs, passed
     from clogmodel.scenefile import load_scene_file
 
-    dirs = [Path(x) for x in a.rundirs] or sorted(
-        d for d in (HERE / "holdout" / "records").iterdir() if (d / "record.json").exists())
+    dirs = [Path(x) for x in a.rundirs] or [
+        d for part in ("holdout", "points") if (HERE / part / "records").is_dir()
+        for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
     records = load_records(dirs)
     _, dem = load_scene_file(None, (), "dem")
     _, hand = load_scene_file(None, (), "paper-magnitudes")
@@ -156,6 +196,7 @@ def main(argv=None) -> int:
                           for r in rows] + [""]
         print(f"  {name}: " + ", ".join(f"{'pass' if v else 'FAIL'}" for v in verdicts[name].values()),
               file=sys.stderr)
+    lines += _self_check()
     keys = [k for k in verdicts["dem"] if k != "validate"]
     lines += ["## Verdicts", "", "| set | " + " | ".join(keys) + " | clog validate |",
               "|---|" + "---|" * (len(keys) + 1)]
