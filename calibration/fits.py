@@ -137,9 +137,12 @@ def _mle(nll, x0):
     from statsmodels.tools.numdiff import approx_hess3
     best = None
     for method in ("Nelder-Mead", "BFGS"):
-        r = optimize.minimize(nll, x0 if best is None else best.x, method=method,
-                              options={"maxiter": 20000, "xatol": 1e-9, "fatol": 1e-10}
-                              if method == "Nelder-Mead" else {"maxiter": 2000})
+        with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
+            # BFGS's line search may step where the likelihood overflows; it backs off
+            warnings.simplefilter("ignore", RuntimeWarning)
+            r = optimize.minimize(nll, x0 if best is None else best.x, method=method,
+                                  options={"maxiter": 20000, "xatol": 1e-9, "fatol": 1e-10}
+                                  if method == "Nelder-Mead" else {"maxiter": 2000})
         if best is None or r.fun <= best.fun:
             best = r
     x = best.x

@@ -40,12 +40,17 @@ def test_unknown_name_is_one_line_with_the_sets(capsys):
         load_scene_file(None, (), "paper-magnitude")
     assert main(["run", "--params", "paper-magnitude", "--no-plot"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "built-in sets: paper-magnitudes" in err
+    from clogmodel.params import param_set_names
+    assert err.count("\n") == 1 and f"built-in sets: {', '.join(param_set_names())}" in err
+    assert "paper-magnitudes" in param_set_names() and "dem" in param_set_names()
 
 
 def test_help_lists_the_sets():
+    import re
     helps = build_parser()._subparsers._group_actions[0].choices["run"].format_help()
-    assert "paper-magnitudes" in helps and "the default" in helps
+    helps = re.sub(r"-\s+", "-", re.sub(r"\s+", " ", helps))     # undo the wrapping
+    assert "paper-magnitudes (hand-set, the default)" in helps
+    assert "dem (fitted)" in helps
 
 
 def test_a_fitted_set_by_name(tmp_path, monkeypatch, capsys):
