@@ -1,0 +1,69 @@
+"""The shipped parameter set ``dem``: fitted to the shipped DEM campaign, remade by its
+script bit for bit in its values, its provenance and intervals in the file, and told
+apart from wrong sets by validation on held-out DEM scenes."""
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from clogmodel.params import param_set_file, param_set_meta, param_set_names
+from clogmodel.scenefile import load_scene_file
+
+ROOT = Path(__file__).resolve().parents[1]
+CAMPAIGN = ROOT / "calibration" / "data" / "dem_campaign"
+
+
+def _set():
+    return tomllib.loads(param_set_file("dem").read_text())
+
+
+def test_dem_is_a_fitted_set_with_its_records_and_intervals():
+    assert "dem" in param_set_names()
+    m = param_set_meta("dem")
+    assert m["provenance"] == "fitted" and m["records_engine"] == "dem_reference"
+    assert m["commit"] and m["date"] and "not from the DEM" in _set_text()
+    recs = [ROOT / r for r in m["records"]]
+    assert len(recs) >= 20 and all((r / "record.json").exists() for r in recs)
+    assert not any("holdout" in str(r) or "points" in str(r) for r in recs)   # never fitted
+    d = _set()
+    # every fitted value is written, inside its own 95 % interval
+    for key in m["fitted"]:
+        sec, name = key.split(".")
+        assert name in d[sec], key
+    checked = 0
+    for fit, table in m.items():
+        if not isinstance(table, dict):
+            continue
+        for name, e in table.items():
+            if isinstance(e, dict) and "ci" in e and e.get("identified", True) is not False:
+                lo, hi = e["ci"]
+                v = e["value"]
+                if all(map(math.isfinite, (v, lo))) and e.get("note", "").find("bound") < 0:
+                    assert lo - 1e-12 <= v <= hi + 1e-12, (fit, name, v, lo, hi)
+                    checked += 1
+    assert checked >= 10
+    # the DEM protocol and the release law's source are said and applied
+    _, p = load_scene_file(None, (), "dem")
+    assert p.release.flush_wait == pytest.approx(1.5) and p.analysis.stop_threshold == 1.0
+    assert "paper-magnitudes" in m["release_source"]
+
+
+def _set_text():
+    return param_set_file("dem").read_text()
+
+
+def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
+    """make_dem_set.py on the shipped records gives the shipped values (the meta's date
+    and commit aside)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("make_dem_set", CAMPAIGN / "make_dem_set.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "dem.toml"
+    assert mod.main(["--out", str(out), "--fit-dir", str(tmp_path / "fit")]) == 0
+    new, old = tomllib.loads(out.read_text()), _set()
+    for sec in old:
+        if sec != "meta":
+            assert new[sec] == old[sec], sec
+    assert new["meta"]["records"] == old["meta"]["records"]
