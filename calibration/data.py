@@ -462,7 +462,8 @@ class Intervals:
 def passing_intervals(record: Record, stop_threshold: float | None = None) -> Intervals:
     """The passing intervals that contain no clog: when the record lists its clogs
     with ``n_out`` (every engine), the interval ending at the first exit after a clog
-    is dropped; a converted mass curve (``clogs_from = "stops"``) drops every
+    is dropped (for a DEM-protocol record only after a stop of at least the threshold:
+    :func:`protocol_changes`); a converted mass curve (``clogs_from = "stops"``) drops every
     interval >= stop_threshold [s] (default analysis.stop_threshold or 1 s)."""
     ex = record.exits
     n = len(ex)
@@ -473,6 +474,15 @@ def passing_intervals(record: Record, stop_threshold: float | None = None) -> In
     dt = np.diff(t)
     keep = np.ones(n - 1, bool)   # interval i ends at exit i + 1
     ac = _after_clog_index(record)
+    if protocol_changes(record):
+        # a DEM record: its stops shorter than the threshold end by themselves (arches
+        # that break), which the model under the DEM protocol (no release law) has only
+        # as slower flow: they stay in the intervals, as in the records' flow rate
+        c = record.clogs
+        thr = float(record.meta.get("params", {}).get("analysis", {}).get(
+            "stop_threshold", 1.0))
+        sig = ((c["duration"] >= thr) | (c["ended"] != "released")).to_numpy()
+        ac = ac[sig]
     ac = ac[(ac >= 1) & (ac < n)]
     keep[ac - 1] = False
     if record.meta.get("clogs_from") == "stops" or record.meta.get("engine") == "experiment":

@@ -129,3 +129,24 @@ def test_p_of_h_compares_window_means_at_their_mean_height():
     bad = _p_row("", [d], [[Record(r.exits, r.clogs, high, dict(r.meta))]])
     bias = float(bad[1].split("mean relative error ")[1].split()[0])
     assert bad[3] is False and bias > REL_TOL
+
+
+def test_dem_records_keep_the_flow_through_their_short_stops():
+    """A DEM stop shorter than the threshold ended by itself: the interval over it is
+    flow (as in the record's flow rate), which the model under the DEM protocol has no
+    release law for; a model record's short stop is the release law's, and its
+    interval is dropped."""
+    from calibration.data import passing_intervals
+    r = _record_with_stops()
+    thr = r.meta["params"]["analysis"]["stop_threshold"]
+    t = _with_low_fill(r, [], duration=None)
+    c = t.clogs.copy()
+    c.loc[1, "duration"] = 0.5 * thr
+    c["ended"] = c["ended"].astype(str)
+    c.loc[1, "ended"] = "released"
+    c["ended"] = pd.Categorical(c["ended"], categories=r.clogs["ended"].cat.categories)
+    model_rec = Record(r.exits, c, r.series, dict(r.meta))
+    dem_rec = _as_dem(model_rec)
+    n_model = passing_intervals(model_rec).dt.size
+    n_dem = passing_intervals(dem_rec).dt.size
+    assert n_dem == n_model + 1

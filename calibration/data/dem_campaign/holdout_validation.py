@@ -175,35 +175,41 @@ def main(argv=None) -> int:
              "protocol). Targets (tolerances): flow rate within 5 %, clogs per 1000 grains "
              "out and X_hf within the DEM's 95 % interval, W(h) within 10 % in every 5 cm "
              "bin. `clog validate` (statistical tests, Holm at 5 %) is the last column.", ""]
-    verdicts = {}
+    tally, failed = {}, {}
     for name, p in sets.items():
         sims = model_runs(records, p, n_seeds=a.seeds, seed=0)
-        stat_ok = passed(compare(records, sims))
-        verdicts[name] = {"validate": stat_ok}
+        rows_v = compare(records, sims)
+        failed[name] = sorted({r[0].split("] ")[-1] for r in rows_v if r[3] is False})
+        tally[name] = {}
         for gi, idx in enumerate(groups):
             recs = [records[i] for i in idx]
             sc = recs[0].scene
-            rows, ok = scene_rows(recs, [sims[i] for i in idx], sc.x_hf)
-            key = (f"D = {1e3 * sc.silo.orifice:g} mm, x_hf = {100 * sc.x_hf:g} %, width "
-                   f"{100 * sc.silo.width:g} cm, mu_hyd-hf = "
-                   f"{sc.pair(sc.soft.name, sc.hard.name).friction:g} ({len(recs)} records)")
-            verdicts[name][key] = ok
+            rows, _ = scene_rows(recs, [sims[i] for i in idx], sc.x_hf)
+            for r in rows:
+                if r["ok"] is not None:
+                    k, n = tally[name].get(r["obs"], (0, 0))
+                    tally[name][r["obs"]] = (k + bool(r["ok"]), n + 1)
             if name == "dem":
+                key = (f"D = {1e3 * sc.silo.orifice:g} mm, x_hf = {100 * sc.x_hf:g} %, width "
+                       f"{100 * sc.silo.width:g} cm, mu_hyd-hf = "
+                       f"{sc.pair(sc.soft.name, sc.hard.name).friction:g} ({len(recs)} "
+                       f"record{'s' if len(recs) > 1 else ''})")
                 lines += [f"## {key}", "", "| observable | DEM | `dem` model | error | target |"
                           " within |", "|---|---|---|---|---|---|"]
                 lines += [f"| {r['obs']} | {r['dem']} | {r['model']} | {r['error']} | "
                           f"{r['band']} | {'-' if r['ok'] is None else ('yes' if r['ok'] else '**no**')} |"
                           for r in rows] + [""]
-        print(f"  {name}: " + ", ".join(f"{'pass' if v else 'FAIL'}" for v in verdicts[name].values()),
-              file=sys.stderr)
+        print(f"  {name}: " + ", ".join(f"{o} {k}/{n}" for o, (k, n) in tally[name].items())
+              + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
     lines += _self_check()
-    keys = [k for k in verdicts["dem"] if k != "validate"]
-    lines += ["## Verdicts", "", "| set | " + " | ".join(keys) + " | clog validate |",
-              "|---|" + "---|" * (len(keys) + 1)]
-    for name, v in verdicts.items():
-        lines.append(f"| {name} | " + " | ".join("all targets" if v[k] else "**misses**"
-                                                  for k in keys)
-                     + f" | {'pass' if v['validate'] else '**FAIL**'} |")
+    obs = list(tally["dem"])
+    lines += ["## Verdicts: scenes within each target, and what `clog validate` fails", "",
+              "| set | " + " | ".join(obs) + " | `clog validate` fails on |",
+              "|---|" + "---|" * (len(obs) + 1)]
+    for name in sets:
+        lines.append(f"| {name} | " + " | ".join(
+            "{} of {}".format(*tally[name].get(o, (0, 0))) for o in obs)
+            + f" | {', '.join(failed[name]) or 'nothing'} |")
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"holdout_validation: {len(records)} records of {len(groups)} scenes -> {a.out}")
     return 0
