@@ -907,16 +907,16 @@ def _dem_stops(t: dict, tab: Table, ctx: DemContext) -> None:
     mixd = s[(s["x_hf"] > 0) & (s["grains"] == (int(s["grains"].mode().iloc[0]) if len(s)
                                                  else 0))] if len(s) else s
     per = {D: stops_per_grain(mixd[np.isclose(mixd["D"], D)]) if len(mixd) else
-           (math.nan, math.nan) for D in (0.011, 0.012, 0.013)}
-    for (Da, Db) in ((0.011, 0.012), (0.012, 0.013)):
+           (math.nan, math.nan) for D in (0.011, 0.012, 0.013, 0.014)}
+    for (Da, Db) in ((0.011, 0.012), (0.012, 0.013), (0.013, 0.014)):
         r, e = _ratio(*per[Da], *per[Db])
         tab.add(f"regime_{Da * 1e3:.0f}_{Db * 1e3:.0f}",
                 f"stops per grain out, {Da * 1e3:g} mm / {Db * 1e3:g} mm",
                 "clogging, intermittent and continuous regimes across 11-14 mm (DEM)",
                 (1.0, math.inf), "", r, e,
-                f"mixtures, all mu; {per[Da][0]:.2f} vs {per[Db][0]:.2f} per 100 grains; "
-                "14 mm waits for the campaign (issue 14)", P, "Sec. 5.1",
-                src if np.isfinite(r) else nod)
+                f"mixtures, all mu; {per[Da][0]:.2f} vs {per[Db][0]:.2f} per 100 grains", P,
+                "Sec. 5.1", src if np.isfinite(r) else
+                (nod if not np.isfinite(per[Da][0]) else "no stops at the larger orifice"))
 
 
 def _dem_release_delays(t: dict, tab: Table, ctx: DemContext) -> None:
