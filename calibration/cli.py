@@ -233,6 +233,7 @@ def cmd_tradeoff(args) -> int:
     check_tradeoff_out(args)
     df = tradeoff(scene, reference, runs=args.runs, seed=args.seed, full=params,
                   progress=not args.quiet)
+    df.attrs["params"] = str(args.params or "paper-magnitudes")
     command = "clog tradeoff " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     out = _write_tradeoff(args, lambda p: write_table(df, p, command), df)
     print(out.read_text())

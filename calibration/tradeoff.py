@@ -162,6 +162,16 @@ def _nz(x):
     return 0.0 if not np.isfinite(x) else x
 
 
+def _records_note(reference: list[Record]) -> str:
+    """'3 dem_reference records of one scene (D = 12 mm, x_hf = 10 %, ...)'."""
+    sc = reference[0].scene
+    mu = sc.pair(sc.soft.name, sc.hard.name).friction
+    eng = ", ".join(sorted({r.engine or "?" for r in reference}))
+    return (f"{len(reference)} {eng} record(s) of one scene (D = {sc.silo.orifice * 1e3:g} mm, "
+            f"x_hf = {sc.x_hf * 100:g} %, mu_hyd-hf = {mu:g}, {sc.silo.width * 100:g} cm, "
+            f"{sc.grains} grains)")
+
+
 def _reference_runs(reference: list[Record], full: Params):
     """How the levels are run against DEM-protocol records: (the full parameters under
     the records' clog protocol, the levels that apply, a function (params, seed, j) ->
@@ -196,7 +206,7 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     full = full or default_params()
     check_one_scene(reference)
     ref_seeds = derive_seeds(seed, runs)
-    ref_note = "records given"
+    ref_note = _records_note(reference) if reference else ""
     if not reference:
         reference = [simulate(scene, full, s) for s in ref_seeds]
         ref_note = f"full reduced model, {runs} runs, seeds derive_seeds({seed}, {runs})"
@@ -286,7 +296,9 @@ def write_table(df: pd.DataFrame, path: Path, command: str) -> Path:
     """Markdown table of the trade with the command and the statistics stated."""
     lines = [f"# Speed/accuracy trade of the reduced model", "",
              f"Made by `{command}`.", "",
-             f"Reference: {df.attrs.get('reference', '')}. Each level: {int(df.runs.iloc[0])} "
+             f"Reference: {df.attrs.get('reference', '')}. Model parameters: "
+             f"{df.attrs.get('params', 'as given')} (each level switches its ingredients "
+             f"off from them). Each level: {int(df.runs.iloc[0])} "
              f"runs, seeds {df.attrs.get('seeds', '')}. Errors are against the reference means; "
              "+- is one standard error from the spread over runs. Wall time: the median of "
              f"{int(df.timed_runs.min()) if 'timed_runs' in df else int(df.runs.iloc[0])} timed "
