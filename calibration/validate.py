@@ -5,7 +5,8 @@ What is compared, and how the size of the test is kept:
 * The records are grouped by scene (the scene of each record's ``record.json``,
   exactly); each group is compared on its own, never pooled across scenes.
 * Each record gets ``n_seeds`` model runs on its scene, over its own span: the model
-  runs for the record's duration (``run.max_time`` = its ``t_end``) and is cut at the
+  runs for the record's duration (``run.max_time`` = its ``t_end``; SPAN_TIME times it
+  for a DEM record, so that a slower model still covers its heights) and is cut at the
   record's grains out (the heights it covered). A replicate of a group is one such
   run per record of the group. The command line reads each record up to the end of
   its discharge (``calibration.data.without_tail``: a DEM silo's empty-bed stalls are
@@ -44,9 +45,10 @@ P(h)               orifice pressure against fill height [Pa], the mean of the se
                    test: the reduced model's pressure law is deterministic). Not each
                    window: a DEM record's 5 cm windows of bar pressure scatter by 15-25 %
                    from fill seed to fill seed (measured on the width study's 3 seeds),
-                   so a per-window tolerance would fail the DEM against itself; a wrong
-                   screening length (paper-magnitudes' 2 m against the DEM's 0.27 m)
-                   is off by 50-80 % on average
+                   so a per-window tolerance would fail the DEM against itself; on the
+                   held-out DEM scenes the fitted law is off by -5 to +6 % on average,
+                   paper-magnitudes' by -11 to -15 % (its hard screening length, 4 cm
+                   against the DEM's 20 cm, at 7-10 % hard)
 
 Size and power, measured (``python calibration/validate_power.py``: 100 trials, each
 16 model-made records of the paper's 10,000-grain scene at the built-in parameters and
