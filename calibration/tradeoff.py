@@ -174,8 +174,8 @@ def _records_note(reference: list[Record]) -> str:
 
 def _reference_runs(reference: list[Record], full: Params):
     """How the levels are run against DEM-protocol records: (the full parameters under
-    the records' clog protocol, the levels that apply, a function (scene, params, seed, j) ->
-    the model's run on record j's span, a note); for other references, as they are."""
+    the records' clog protocol, the levels that apply, a function (scene, params, seed,
+    j) -> the model's run on record j's span, a note); other references as they are."""
     from .data import protocol_changes
     from .validate import SPAN_TIME, span
     simulate = engine("clogmodel").simulate
