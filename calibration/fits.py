@@ -840,7 +840,10 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     phi gap sqrt(g) (D - k d)^1.5, with softness_pressure [Pa] from the base, and
     hard_suppression [-] from it too unless the points hold two compositions, a mixture
     among them with a pressure span (then fitted, at most 10: beyond, hard grains
-    suppress nothing). C, k, G and hard_suppression are positive constants: they are fitted as logarithms
+    suppress nothing); the gain's shape, W ~ (1 + G P/P0)^a, where the pressures span
+    more than 2 P0 (a at most 3), and the soft-hard friction's slowdown exp(-f x_hf mu)
+    where the points hold two mixtures of x_hf mu (f on its natural scale, a t
+    interval). C, k, G, a and hard_suppression are positive constants: they are fitted as logarithms
     and their intervals (Student t on the log scale) transformed back, so they never
     cross zero. k needs two orifices at least, G a pressure span. With crowding on in
     the base, crowded intervals are left out (see :func:`_flow_points`).
