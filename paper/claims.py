@@ -925,6 +925,11 @@ def _dem_release_delays(t: dict, tab: Table, ctx: DemContext) -> None:
     # Fig. 7: the material above keeps moving after a stop (from snapshots)
     st = t.get("dem_spacetime", pd.DataFrame())
     dc = t.get("dem_clogs", pd.DataFrame())
+    where_from = "of the records"
+    if not len(st):      # the campaign ran without snapshots: the paper-scale run has them
+        st = t.get("dem_paper_spacetime", pd.DataFrame())
+        dc = t.get("dem_paper_clogs", pd.DataFrame())
+        where_from = "of the paper-scale run, dem_reference/data/paper_D12"
     delays = []
     if len(st) and len(dc):
         for r in dc[dc["significant"] & dc["run"].isin(set(st["run"]))].itertuples():
@@ -934,8 +939,9 @@ def _dem_release_delays(t: dict, tab: Table, ctx: DemContext) -> None:
     tab.add("dem_delay", "motion above the orifice after a stop began (largest over the "
             "stops)", "delay of up to several seconds", (1.0, 10.0), "s",
             max(delays) if delays else math.nan, math.nan,
-            f"{len(delays)} stops >= 1 s with snapshots; grains higher than 3 d in the strip "
-            "above the orifice, at rest when their median speed < 1 mm/s" if delays else
+            f"{len(delays)} stops >= 1 s with snapshots ({where_from}); grains higher than "
+            "3 d in the strip above the orifice, at rest when their median speed < 1 mm/s"
+            if delays else
             "needs DEM runs with snapshots (clog dem run --snapshot-every 0.05; the campaign "
             "of issue 14)", P, "Fig. 7", src if delays else "needs DEM snapshots")
 
