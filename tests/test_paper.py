@@ -46,7 +46,7 @@ def test_paper_quick(tmp_path, capsys):
     assert ov.unit == "% of d"
     # Fig. 7's delay: the campaign has no snapshots, the shipped paper-scale run has
     dl = claims.loc[claims.key == "dem_delay"].iloc[0]
-    assert math.isfinite(dl.ours) and "paper_D12" in dl.where and dl.unit == "s"
+    assert math.isfinite(dl["ours"]) and "paper_D12" in dl["where"] and dl["unit"] == "s"
     # the exit speed comes from records with exit velocities (v_exit); without any it is
     # said, not invented
     ev = claims.loc[claims.claim.str.contains("exit speed")].iloc[0]
