@@ -167,7 +167,11 @@ def register(sub) -> None:
                        "by completing species and X_hf (prediction t tests against the model's "
                        "replicate spread), W(h) per 5 cm bin, clog durations (log-rank) and "
                        "avalanche sizes (KS), all Holm-corrected at 5 %; P(h) within 10 % "
-                       "where the records have it. Measured on model-made records (16 per "
+                       "on average where the records have it. Records are read up to the end "
+                       "of their discharge (a DEM silo's empty-bed stalls are cut); against "
+                       "DEM records the model runs their clog protocol (no self-release, a "
+                       "flush 1.5 check intervals after the last exit) over their heights. "
+                       "Measured on model-made records (16 per "
                        "trial, 20 runs each): see calibration/validate_power.py. Exit 0: all "
                        "pass, 1: a failure, 2: bad input.")
     v.add_argument("params", metavar="PARAMS", help="parameter file or set name")
