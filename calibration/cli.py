@@ -18,7 +18,10 @@ examples:
 inputs: RUNDIR is a record directory (clog run, or the DEM). mass.csv has columns
 t [s], m [kg]; clogs.csv has start [s], end [s] (empty: still blocked), arch_size,
 arch_hard, shell_hard (-1 unknown), flushed (0/1). --scene gives the experiment's
-silo and mixture (default: the paper's).
+silo and mixture (default: the paper's). Each record is read up to the end of its
+discharge (stops below 2 grain diameters of fill, a DEM silo's empty-bed stalls, are
+cut); a DEM record's bar pressure is read on the bar's solid part. The set fitted to
+the shipped DEM campaign is `--params dem` (calibration/data/dem_campaign/make_dem_set.py).
 
 output: the parameter TOML (the layout of the built-in set, clogmodel/data/
 paper-magnitudes.toml, with the provenance (records, commit, date) and the 95 %
