@@ -258,11 +258,12 @@ def dem15(t, path):
             drawn += 1
         big = pick(t, mu=mu)
         big = big[big["grains"] != n] if n is not None else big
-        for r in big.itertuples():
-            ax.errorbar(r.D * 1e3, r.flow_rate * 1e3, yerr=2 * r.flow_rate_se * 1e3, fmt="*",
-                        ms=8, color=x_style(r.x_hf)["color"],
-                        label=f"{r.grains} grains, {r.width * 100:g} cm wide, "
-                              f"$h$ {r.h1 * 100:.0f}-{r.h0 * 100:.0f} cm")
+        # one legend entry per scene size (several runs of it share the star)
+        for (gr, w, x), rr in big.groupby(["grains", "width", "x_hf"]):
+            ax.errorbar(rr["D"] * 1e3, rr["flow_rate"] * 1e3,
+                        yerr=2 * rr["flow_rate_se"] * 1e3, fmt="*", ms=8,
+                        color=x_style(x)["color"],
+                        label=f"{gr} grains, {w * 100:g} cm ({count_label(len(rr), 'run')})")
         if not drawn:
             _nodata(ax)
         else:
