@@ -52,7 +52,8 @@ P(h)               orifice pressure against fill height [Pa], the mean of the se
 
 Size and power, measured (``python calibration/validate_power.py``: 100 trials, each
 16 model-made records of the paper's 10,000-grain scene at the built-in parameters and
-20 model runs per record; 30 min on 2 busy cores): the true parameters pass 96 of 100
+20 model runs per record; 30 min on 2 busy cores, 14 min on 2 quiet ones; remeasured
+after the DEM-protocol changes of issue 16, same result): the true parameters pass 96 of 100
 times (95 % Wilson interval 0.90-0.98; the 4 failures: clog durations 2, W(h) 1, flow
 rate 1), and a +20 % change fails 100/100 times for p_hyd_ref, 98/100 for p_hf_ref
 (0.93-0.99) and 100/100 for beverloo_c. With fewer records the power against p_hf_ref
