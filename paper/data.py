@@ -171,7 +171,7 @@ def paper_scale_sources() -> list[Path]:
     return [d] if (d / "record.json").exists() else []
 
 
-CAMPAIGN_PARTS = ("campaign", "centre", "holdout", "points")
+CAMPAIGN_PARTS = ("campaign", "centre", "holdout", "points", "replicates")
 
 
 def campaign_sources() -> list[Path]:

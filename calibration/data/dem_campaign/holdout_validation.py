@@ -5,7 +5,8 @@
 Default records: ``holdout/records`` beside this script (7 % hard, D = 14.5 mm, and a
 20 cm cell: a composition, an orifice and a width outside the fit of ``dem``) and
 ``points/records`` (12 mm and 11 mm at 10 %, mu 0.05 and 0.2: inside the fit's ranges,
-not among its points). Each
+not among its points) and ``replicates/records`` (more fills of two of those scenes);
+records of one scene are pooled. Each
 record is read as its discharge (:func:`calibration.data.without_tail`), and the model
 runs on each record's scene and span under the DEM's clog protocol
 (:func:`calibration.validate.model_runs`), for three parameter sets:
@@ -161,7 +162,7 @@ def main(argv=None) -> int:
     from clogmodel.scenefile import load_scene_file
 
     dirs = [Path(x) for x in a.rundirs] or [
-        d for part in ("holdout", "points") if (HERE / part / "records").is_dir()
+        d for part in ("holdout", "points", "replicates") if (HERE / part / "records").is_dir()
         for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
     records = load_records(dirs)
     _, dem = load_scene_file(None, (), "dem")
