@@ -40,7 +40,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 
-from clogmodel import physics
+from clogmodel import analysis, physics
 from clogmodel.params import Params, default_params
 from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
@@ -119,9 +119,8 @@ def without_tail(r: Record) -> Record:
     c = r.clogs
     if not len(c):
         return r
-    thr = float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold", 1.0))
     d = r.scene.soft.diameter
-    sig = ((c["duration"] >= thr) | (c["ended"] != "released")).to_numpy()
+    sig = c.index.isin(analysis.significant_clogs(r).index)
     low = (c["fill_height"].to_numpy(float) < TAIL_HEIGHT * d) & sig
     if not low.any():
         return r
@@ -130,7 +129,8 @@ def without_tail(r: Record) -> Record:
     ex = r.exits[r.exits["t"] <= t_cut]
     se = r.series[r.series["t"] <= t_cut]
     cut = {"t": t_cut, "grains_left": int(r.n_grains - len(ex)), "stops": int(len(c) - k),
-           "rule": f"first stop >= {thr:g} s below {TAIL_HEIGHT:g} soft diameters of fill"}
+           "rule": f"first stop of at least the stop threshold below {TAIL_HEIGHT:g} soft "
+                   "diameters of fill"}
     meta = dict(r.meta, n_out=int(len(ex)), n_clogs=k, t_end=t_cut, tail_cut=cut)
     return Record(ex.reset_index(drop=True), c.iloc[:k].reset_index(drop=True),
                   se.reset_index(drop=True), meta)
@@ -478,11 +478,7 @@ def passing_intervals(record: Record, stop_threshold: float | None = None) -> In
         # a DEM record: its stops shorter than the threshold end by themselves (arches
         # that break), which the model under the DEM protocol (no release law) has only
         # as slower flow: they stay in the intervals, as in the records' flow rate
-        c = record.clogs
-        thr = float(record.meta.get("params", {}).get("analysis", {}).get(
-            "stop_threshold", 1.0))
-        sig = ((c["duration"] >= thr) | (c["ended"] != "released")).to_numpy()
-        ac = ac[sig]
+        ac = ac[record.clogs.index.isin(analysis.significant_clogs(record).index)]
     ac = ac[(ac >= 1) & (ac < n)]
     keep[ac - 1] = False
     if record.meta.get("clogs_from") == "stops" or record.meta.get("engine") == "experiment":

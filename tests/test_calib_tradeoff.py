@@ -134,8 +134,7 @@ def test_against_dem_records_every_level_runs_their_protocol_over_their_spans():
 def test_default_reference_is_the_shipped_dem_centre_scene():
     from calibration.cli import shipped_reference
     dirs = shipped_reference()
-    if not dirs:
-        pytest.skip("the DEM campaign's centre records are not shipped in this checkout")
+    assert dirs, "calibration/data/dem_campaign/centre/records: the shipped reference is missing"
     from calibration.data import load_records
     from calibration.tradeoff import check_one_scene
     recs = load_records(dirs)

@@ -42,6 +42,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from clogmodel.analysis import binomial_ci
+
 HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 
@@ -51,11 +53,6 @@ def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
     lo = stats.chi2.ppf(0.025, 2 * k) / 2 if k > 0 else 0.0
     hi = stats.chi2.ppf(0.975, 2 * k + 2) / 2
     return per * lo / n, per * hi / n
-
-
-def wilson(k: int, n: int) -> tuple[float, float]:
-    from clogmodel.analysis import binomial_ci
-    return binomial_ci(k, n)
 
 
 def _pooled(obs: list[dict]) -> dict:
@@ -92,7 +89,7 @@ def scene_rows(recs, sims, x_hf) -> tuple[list[dict], bool]:
         h, g = d["arch"]
         xm = [r["arch"][0] / r["arch"][1] for r in reps if r["arch"][1] > 0]
         if g > 0 and xm:
-            lo, hi = wilson(h, g)
+            lo, hi = binomial_ci(h, g)      # Wilson
             x = float(np.mean(xm))
             rows.append({"obs": "X_hf in arches", "dem": f"{h / g:.3f} ({h}/{g})",
                          "model": f"{x:.3f}", "error": f"{x - h / g:+.3f}",
@@ -125,8 +122,9 @@ def _self_check() -> list[str]:
         dirs = sorted((HERE / "centre" / "records").glob(pat))
         if len(dirs) < 3:
             continue
-        obs = [observables(r) for r in load_records(dirs)]
-        sc = load_records(dirs[:1])[0].scene
+        recs = load_records(dirs)
+        obs = [observables(r) for r in recs]
+        sc = recs[0].scene
         for i, a in enumerate(obs):
             b = [o for j, o in enumerate(obs) if j != i]
             bins = sorted(set(a["W_h"]).intersection(*[set(o["W_h"]) for o in b]))
