@@ -118,7 +118,7 @@ def cmd_calibrate(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = stage_dir(out)
     try:
-        write_toml(stage / out.name, fits, base, sources)
+        write_toml(stage / out.name, fits, base, sources, [r.scene for r in records])
         write_report(stage / "report.md", fits, out, sources, plots=not args.no_plot)
         check_calibrate_out(out, args.force)      # nothing appeared meanwhile
         _commit_files(stage, out.parent)

@@ -172,8 +172,11 @@ def _meta(fits: dict, sources: list[str], changes: dict, skipped: dict | None = 
     return m
 
 
-def write_toml(path, fits: dict, base: Params, sources: list[str]) -> Params:
-    """Write the fitted parameter file; returns the Params it holds. A key that a fit
+def write_toml(path, fits: dict, base: Params, sources: list[str], scenes=None) -> Params:
+    """Write the fitted parameter file; returns the Params it holds. ``scenes``: the
+    fitted records' scenes, whose span is written as [meta.range]
+    (:func:`clogmodel.validity.scene_span`: the commands warn on a scene outside it).
+    A key that a fit
     set out to determine but could not (``FitResult.kept``) is not written as if it
     were an estimate: when the base holds the built-in value it is left out (the
     loader takes the built-in value) with a comment saying why; a base value that
@@ -195,6 +198,9 @@ def write_toml(path, fits: dict, base: Params, sources: list[str]) -> Params:
             comments.setdefault(sec, []).append(
                 f"# {key}: not estimated ({why}); the base value {_val(v)} is written")
     d["meta"] = _meta(fits, sources, changes, skipped, name=Path(path).stem)
+    if scenes:
+        from clogmodel.validity import scene_span
+        d["meta"]["range"] = scene_span(scenes)
     body = toml_dumps(d)
     for sec, lines in comments.items():
         body = body.replace(f"[{sec}]\n", f"[{sec}]\n" + "\n".join(lines) + "\n", 1)

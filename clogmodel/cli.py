@@ -102,12 +102,35 @@ def add_scene_args(p: argparse.ArgumentParser, params: bool = True) -> None:
                        "`clog calibrate`")
 
 
+def range_warning(prog: str, scenes: list, params_spec) -> str | None:
+    """One line when scenes lie outside the range the parameter set ``params_spec`` was
+    fitted on (its [meta.range], :mod:`clogmodel.validity`), else None."""
+    from .scenefile import fitted_range
+    from .validity import outside_range
+    span = fitted_range(params_spec)
+    bad = [(i, outside_range(sc, span)) for i, sc in enumerate(scenes)]
+    bad = [(i, o) for i, o in bad if o]
+    if not bad:
+        return None
+    what = f"--params {params_spec}"
+    if len(scenes) == 1:
+        return (f"{prog}: warning: the scene lies outside the range {what} was fitted on: "
+                f"{'; '.join(bad[0][1])}; the model extrapolates there")
+    i, o = bad[0]
+    return (f"{prog}: warning: {len(bad)} of {len(scenes)} points lie outside the range "
+            f"{what} was fitted on (point {i}: {'; '.join(o)}); the model extrapolates "
+            "there")
+
+
 def cmd_run(args) -> int:
     from .analysis import summary
     from .scenefile import load_scene_file
     from .model import simulate
     from .outdir import check_out_dir, unique_dir
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
+    note = range_warning("clog run", [scene], args.params)
+    if note:
+        print(note, file=sys.stderr)
     if args.out:
         out = check_out_dir(args.out, force=args.force)   # refuse now, not after the run
     t0 = time.perf_counter()
@@ -167,6 +190,12 @@ def cmd_sweep(args) -> int:
     sweep = load_sweep(args.sweep, params=args.params)
     if args.out is None:
         raise SceneError("--out DIR is required (the results directory)")
+    if sweep.engine == "clogmodel":
+        from .sweep import point_scenes, sweep_params_spec
+        spec = args.params if args.params is not None else sweep_params_spec(args.sweep)
+        note = range_warning("clog sweep", point_scenes(sweep), spec) if spec else None
+        if note:
+            print(note, file=sys.stderr)
     t0 = time.perf_counter()
     try:
         res = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,

@@ -16,7 +16,7 @@ from .scene import (SCENE_SECTIONS, Scene, SceneError, check_feasible, did_you_m
                     scene_from_dict)
 
 __all__ = ["load_scene_file", "split_sections", "apply_overrides", "parse_override",
-           "build", "read_toml", "read_params_file"]
+           "build", "read_toml", "read_params_file", "fitted_range"]
 
 
 def split_sections(d: Mapping) -> tuple[dict, dict]:
@@ -117,6 +117,18 @@ def read_params_file(path) -> dict:
         raise SceneError(f"{path}: an empty parameter file (no model section: "
                          f"{', '.join(PARAM_SECTIONS)})")
     return split_sections(d)[1]
+
+
+def fitted_range(params_file) -> dict | None:
+    """The [meta.range] table of a parameter file or built-in set (the span of the
+    scenes it was fitted on, :mod:`clogmodel.validity`), or None: no file, or a set
+    placed by hand."""
+    if params_file is None:
+        return None
+    from .params import param_set_file
+    meta = read_toml(param_set_file(params_file), "parameter file").get("meta", {})
+    rng = meta.get("range") if isinstance(meta, dict) else None
+    return dict(rng) if isinstance(rng, dict) and rng else None
 
 
 def load_scene_file(path=None, overrides: Iterable[str] = (), params_file=None

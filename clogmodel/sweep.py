@@ -222,6 +222,22 @@ def load_sweep(path, params=None) -> Sweep:
     return sweep
 
 
+def point_scenes(sweep: Sweep) -> list:
+    """The Scene of each point of the sweep, in order."""
+    return [_build(sweep.base, p)[0] for p in sweep.points]
+
+
+def sweep_params_spec(path):
+    """The parameter set a sweep file names in ``sweep.params`` (a built-in set's name,
+    or its file relative to the sweep file), or None."""
+    from .params import param_set_names
+    from .scenefile import read_toml
+    spec = read_toml(path, "sweep file").get("sweep", {}).get("params")
+    if not isinstance(spec, str) or not spec:
+        return None
+    return spec if spec in param_set_names() else str(Path(path).parent / spec)
+
+
 def _build(base: dict, point: dict):
     from .scenefile import build
     return build(_merge(base, _dotted_to_nested(point)))

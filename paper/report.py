@@ -88,7 +88,7 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
              f"{settings.seed}, parameters: "
              f"{settings.params_file or 'built-in (clogmodel/data/paper-magnitudes.toml)'}"
              + (" beside the built-in ones" if settings.params_file else "") +
-             f". DEM records: {_dem_origin(settings)}.", "",
+             f". DEM records: {_dem_origin(settings)}.", ""] + _range_lines(settings) + [
              "## Headline", ""]
     for label, c in sets:
         h = headline_counts(c)
@@ -146,6 +146,21 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
     lines += ["", f"Made in {time.perf_counter() - t0:.1f} s."]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return out / "report.md"
+
+
+def _range_lines(settings) -> list[str]:
+    """A paragraph when the paper's scene lies outside the range the ``--params`` set
+    was fitted on ([meta.range], :mod:`clogmodel.validity`): its rows extrapolate."""
+    if not settings.params_file:
+        return []
+    from clogmodel.scene import Scene
+    from clogmodel.scenefile import fitted_range
+    from clogmodel.validity import outside_range
+    out = outside_range(Scene(), fitted_range(settings.params_file))
+    if not out:
+        return []
+    return [f"The set `{settings.params_file}` was fitted on scenes the paper's lies outside "
+            f"of ({'; '.join(out)}): its rows extrapolate there.", ""]
 
 
 def _dem_origin(settings) -> str:

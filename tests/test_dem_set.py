@@ -25,7 +25,8 @@ def test_dem_is_a_fitted_set_with_its_records_and_intervals():
     assert m["commit"] and m["date"] and "not from the DEM" in _set_text()
     recs = [ROOT / r for r in m["records"]]
     assert len(recs) >= 20 and all((r / "record.json").exists() for r in recs)
-    assert not any(p in str(r) for r in recs for p in ("holdout", "points", "replicates"))
+    held_out = ("holdout", "points", "replicates", "width_discharge")
+    assert not any(p in str(r) for r in recs for p in held_out)
     d = _set()
     # every fitted value is written, inside its own 95 % interval
     for key in m["fitted"]:
@@ -67,3 +68,40 @@ def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
         if sec != "meta":
             assert new[sec] == old[sec], sec
     assert new["meta"]["records"] == old["meta"]["records"]
+
+
+def _holdout_module():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("holdout_validation",
+                                                  CAMPAIGN / "holdout_validation.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_holdout_verdicts_tell_a_miss_from_the_dem_noise():
+    """A target met is met; a miss is 'unresolved' only where the DEM's own 95 %
+    half-width reaches the tolerance, else a failure."""
+    v = _holdout_module()._verdict
+    assert v(0.04, 0.05, 0.10) is True and v(-0.05, 0.05, 0.0) is True
+    assert v(0.07, 0.05, 0.06) == "unresolved"
+    assert v(0.07, 0.05, 0.03) is False and v(-0.30, 0.10, 0.05) is False
+
+
+def test_dem_noise_is_the_fill_to_fill_spread():
+    """dem_noise: the relative spread of one record's flow rate, by hand, and none for
+    three copies of one record."""
+    import numpy as np
+    from calibration.validate import observables
+    mod = _holdout_module()
+    groups = mod._centre_groups()
+    assert len(groups) == 2 and all(len(g) >= 3 for g in groups)
+    rel = []
+    for g in groups:
+        fr = np.array([observables(r)["flow_rate"] for r in g])
+        rel.append(np.std(fr, ddof=1) / np.mean(fr))
+    n = mod.dem_noise(groups)
+    assert n["flow"] == pytest.approx(math.sqrt(np.mean(np.square(rel))), rel=1e-12)
+    assert 0.0 < n["W"] < 0.5 and n["fills"] == sum(map(len, groups))
+    same = mod.dem_noise([[groups[0][0]] * 3])
+    assert same["flow"] == 0.0 and same["W"] == 0.0

@@ -43,9 +43,12 @@ import numpy as np
 from scipy import stats
 
 from clogmodel.analysis import binomial_ci
+from clogmodel.stats import Z95
 
 HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
+Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
+HELD_OUT = ("holdout", "points", "replicates", "width_discharge")
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
@@ -66,19 +69,35 @@ def _pooled(obs: list[dict]) -> dict:
     return out
 
 
-def scene_rows(recs, sims, x_hf) -> tuple[list[dict], bool]:
-    """Rows (observable, DEM, model, error, interval, ok) of one scene, and its verdict."""
+def _verdict(err: float, tol: float, half: float):
+    """A target's verdict: True within the tolerance; else "unresolved" when the DEM's
+    own 95 % half-width (``half``, relative) reaches the tolerance (its mean is not
+    known to the tolerance, so the miss may be its noise), else False."""
+    if abs(err) <= tol:
+        return True
+    return "unresolved" if half >= tol else False
+
+
+def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
+    """Rows (observable, DEM, model, error, interval, ok) of one scene, and its verdict.
+    ``noise``: the DEM's relative fill-to-fill spread of one record's flow rate and
+    5 cm W(h) bin (:func:`dem_noise`); the flow and W(h) rows are "unresolved" where
+    the DEM's 95 % half-width over these records reaches the target."""
     from calibration.validate import W_BIN, observables
     d = _pooled([observables(r) for r in recs])
     n_rep = min(len(s) for s in sims)
     reps = [_pooled([observables(s[j]) for s in sims]) for j in range(n_rep)]
     rows = []
+    n = len(recs)
+    hf = Z95 * noise["flow"] / math.sqrt(n) if noise else 0.0
+    hw = Z_BINS * noise["W"] / math.sqrt(n) if noise else 0.0
     fm = float(np.nanmean([r["flow"][0] for r in reps]))
     err = fm / d["flow"][0] - 1
     rows.append({"obs": "flow rate [g/s]", "dem": f"{1e3 * d['flow'][0]:.2f} ± "
                  f"{1e3 * d['flow'][1]:.2f}", "model": f"{1e3 * fm:.2f}",
-                 "error": f"{100 * err:+.1f} %", "band": f"± {100 * FLOW_TOL:g} %",
-                 "ok": abs(err) <= FLOW_TOL})
+                 "error": f"{100 * err:+.1f} %", "band": f"± {100 * FLOW_TOL:g} %"
+                 + (f" (DEM ± {100 * hf:.1f} %)" if noise else ""),
+                 "ok": _verdict(err, FLOW_TOL, hf) if noise else abs(err) <= FLOW_TOL})
     k, n = d["clogs"]
     cm = float(np.mean([1e3 * r["clogs"][0] / r["clogs"][1] for r in reps]))
     lo, hi = poisson_ci(k, n)
@@ -107,107 +126,180 @@ def scene_rows(recs, sims, x_hf) -> tuple[list[dict], bool]:
                 worst, wb = e, b
     rows.append({"obs": "W(h), worst 5 cm bin", "dem": f"{nb} bins", "model": "-" if wb is None
                  else f"h = {(wb + 0.5) * W_BIN:.3f} m", "error": f"{100 * worst:+.1f} %",
-                 "band": f"± {100 * W_TOL:g} %", "ok": abs(worst) <= W_TOL if nb else None})
-    return rows, all(r["ok"] is not False for r in rows)
+                 "band": f"± {100 * W_TOL:g} %" + (f" (DEM ± {100 * hw:.0f} %)" if noise else ""),
+                 "ok": (_verdict(worst, W_TOL, hw) if noise else abs(worst) <= W_TOL)
+                 if nb else None})
+    return rows, all(r["ok"] is True or r["ok"] is None for r in rows)
 
 
-def _self_check() -> list[str]:
-    """How often the DEM meets the targets against itself: each centre replicate
-    (centre/, 3 fill seeds per scene) against the mean of the other two, the size of
-    the targets as tolerances."""
+def _centre_groups() -> list[list]:
+    """The records of the centre scenes (D = 12 mm, mu 0.2, 15 cm; 5 and 10 %): the
+    fills of centre/ and the 15 cm fills of width_discharge/, one list per scene."""
     from calibration.data import load_records
+    from calibration.validate import group_by_scene
+    dirs = [d for part in ("centre", "width_discharge") if (HERE / part / "records").is_dir()
+            for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
+    recs = [r for r in load_records(dirs) if abs(r.scene.silo.width - 0.15) < 1e-9]
+    return [[recs[i] for i in g] for g in group_by_scene(recs) if len(g) >= 3]
+
+
+def dem_noise(groups: list[list]) -> dict:
+    """The DEM's fill-to-fill spread of one record, relative: of its flow rate and of
+    a 5 cm W(h) bin (the median over the bins all fills share), pooled (root mean
+    square) over the scenes of ``groups`` (lists of records of one scene, >= 3 each)."""
+    from calibration.validate import observables
+    f2, w2, n = [], [], 0
+    for g in groups:
+        obs = [observables(r) for r in g]
+        fr = np.array([o["flow_rate"] for o in obs])
+        f2.append(np.var(fr, ddof=1) / fr.mean() ** 2)
+        bins = sorted(set.intersection(*[set(o["W_h"]) for o in obs]))
+        rel = [np.std([o["W_h"][b] for o in obs], ddof=1) / np.mean([o["W_h"][b] for o in obs])
+               for b in bins]
+        w2.append(float(np.median(rel)) ** 2)
+        n += len(g)
+    return {"flow": math.sqrt(np.mean(f2)), "W": math.sqrt(np.mean(w2)), "fills": n,
+            "scenes": len(groups)}
+
+
+def _self_check(groups: list[list], noise: dict) -> list[str]:
+    """How often the DEM meets the targets against itself: each fill of a centre scene
+    against the mean of the others, as if it were the model (the targets' size as
+    tolerances), and the noise the verdicts use."""
     from calibration.validate import observables
     rows = []
-    for pat in ("00000-*", "00001-*"):
-        dirs = sorted((HERE / "centre" / "records").glob(pat))
-        if len(dirs) < 3:
-            continue
-        recs = load_records(dirs)
-        obs = [observables(r) for r in recs]
-        sc = recs[0].scene
+    for g in groups:
+        obs = [observables(r) for r in g]
+        sc = g[0].scene
         for i, a in enumerate(obs):
             b = [o for j, o in enumerate(obs) if j != i]
             bins = sorted(set(a["W_h"]).intersection(*[set(o["W_h"]) for o in b]))
             w = max((a["W_h"][k] / np.mean([o["W_h"][k] for o in b]) - 1 for k in bins),
                     key=abs)
             f = a["flow_rate"] / np.mean([o["flow_rate"] for o in b]) - 1
-            rows.append((f"{100 * sc.x_hf:g} %, fill {i + 1}", f, w))
+            rows.append((f"{100 * sc.x_hf:g} %, fill {i + 1} of {len(g)}", f, w))
     if not rows:
         return []
     out = ["## The DEM against itself: what the targets can resolve", "",
-           "Each centre replicate (D = 12 mm, mu 0.2, 15 cm; 3 fill seeds per composition) "
-           "against the mean of the other two, as if it were the model: the targets' size "
-           "as tolerances. The flow-rate target holds for "
+           f"Each fill of a centre scene (D = 12 mm, mu 0.2, 15 cm; {noise['fills']} fills of "
+           f"{noise['scenes']} scenes, centre/ and width_discharge/) against the mean of the "
+           "others, as if it were the model. The flow-rate target holds for "
            f"{sum(abs(f) <= FLOW_TOL for _, f, _ in rows)} of {len(rows)}; the W(h) target "
            f"(every 5 cm bin within 10 %) for {sum(abs(w) <= W_TOL for _, _, w in rows)} of "
-           f"{len(rows)}: one record's 5 cm bins scatter by 5 % (median) to 20 % (worst bin) "
-           "from fill to fill, so that target cannot be met with 2 records a scene, by the DEM "
-           "itself or any model. `clog validate`'s W(h) test, a t test per bin against the "
-           "model's own spread, Bonferroni over the bins, is the check of W(h) that keeps its "
-           "size.", "", "| replicate | flow rate error | W(h), worst bin |", "|---|---|---|"]
+           f"{len(rows)}. One record's flow rate scatters by {100 * noise['flow']:.1f} % "
+           f"from fill to fill, a 5 cm bin of its W(h) by {100 * noise['W']:.1f} % (median "
+           "over the bins; pooled over the scenes): mostly the short self-ending stops "
+           "(0.15-1 s, 2-14 % of a record's flowing time) that fall in one bin or another. "
+           "A scene of n records knows its mean flow rate to 1.96 x "
+           f"{100 * noise['flow']:.1f} % / sqrt(n) and its worst W(h) bin to 2.81 x "
+           f"{100 * noise['W']:.1f} % / sqrt(n) (95 %, Bonferroni over 10 bins); a miss "
+           "of a target that this half-width reaches is *unresolved*, not a pass and not a "
+           "failure. `clog validate`'s W(h) test (a t test per bin against the model's "
+           "own spread, Bonferroni over the bins) keeps its size at any n.", "",
+           "| fill | flow rate error | W(h), worst bin |", "|---|---|---|"]
     out += [f"| {n} | {100 * f:+.1f} % | {100 * w:+.1f} % |" for n, f, w in rows]
     return out + [""]
 
 
+def _tag(scene, key, span, fit_keys) -> str:
+    """"outside: ..." (the set's range, :mod:`clogmodel.validity`), "fitted scene, new
+    fills", or "held out"."""
+    from clogmodel.validity import outside_range
+    out = outside_range(scene, span)
+    if out:
+        return "outside the set's range: " + "; ".join(out)
+    return "a fitted scene, new fills" if key in fit_keys else "held out"
+
+
+def _scene_title(sc, n: int, tag: str) -> str:
+    return (f"D = {1e3 * sc.silo.orifice:g} mm, x_hf = {100 * sc.x_hf:g} %, width "
+            f"{100 * sc.silo.width:g} cm, mu_hyd-hf = "
+            f"{sc.pair(sc.soft.name, sc.hard.name).friction:g} ({n} record"
+            f"{'s' if n > 1 else ''}; {tag})")
+
+
+def _cell(ok) -> str:
+    return {None: "-", True: "yes", False: "**no**"}.get(ok, str(ok))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("rundirs", nargs="*", help="held-out records (default: holdout/records)")
+    ap.add_argument("rundirs", nargs="*", help="held-out records (default: "
+                    + ", ".join(f"{p}/records" for p in HELD_OUT) + ")")
     ap.add_argument("--seeds", type=int, default=20, help="model runs per record (default 20)")
     ap.add_argument("--out", default=str(HERE / "holdout_validation.md"))
     a = ap.parse_args(argv)
     from calibration.data import load_records
-    from calibration.validate import compare, group_by_scene, model_runs, passed
-    from clogmodel.scenefile import load_scene_file
+    from calibration.validate import compare, group_by_scene, model_runs, scene_key
+    from clogmodel.scenefile import fitted_range, load_scene_file
+    sys.path.insert(0, str(HERE))
+    from make_dem_set import records_dirs
 
     dirs = [Path(x) for x in a.rundirs] or [
-        d for part in ("holdout", "points", "replicates") if (HERE / part / "records").is_dir()
+        d for part in HELD_OUT if (HERE / part / "records").is_dir()
         for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
     records = load_records(dirs)
+    fit_keys = {scene_key(r) for r in load_records(records_dirs([]))}
+    span = fitted_range("dem")
     _, dem = load_scene_file(None, (), "dem")
     _, hand = load_scene_file(None, (), "paper-magnitudes")
     wrong = dem.with_changes({"blocking": {"p_hyd_ref": 3 * dem.blocking.p_hyd_ref}})
     sets = {"dem": dem, "paper-magnitudes": hand, "dem, p_hyd x 3": wrong}
     groups = group_by_scene(records)
+    tags = [_tag(records[g[0]].scene, scene_key(records[g[0]]), span, fit_keys)
+            for g in groups]
+    judged = [i for g, t in zip(groups, tags) if t == "held out" for i in g]
+    centre = _centre_groups()
+    noise = dem_noise(centre)
     lines = ["# Held-out validation of the `dem` set on DEM scenes it never saw", "",
              f"Made by `python calibration/data/dem_campaign/holdout_validation.py` "
              f"({a.seeds} model runs per record over its own span, under the DEM's clog "
              "protocol). Targets (tolerances): flow rate within 5 %, clogs per 1000 grains "
              "out and X_hf within the DEM's 95 % interval, W(h) within 10 % in every 5 cm "
-             "bin. `clog validate` (statistical tests, Holm at 5 %) is the last column.", ""]
+             "bin; a flow or W(h) miss the DEM's own 95 % half-width reaches (given in "
+             "brackets, from its fill-to-fill noise: see *The DEM against itself*) is "
+             "*unresolved*. `clog validate` (statistical tests, Holm at 5 %) is the last "
+             "column. The verdicts count the held-out scenes inside the set's range "
+             "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
+             "fills of fitted scenes are shown, not counted.", ""]
     tally, failed = {}, {}
     for name, p in sets.items():
         sims = model_runs(records, p, n_seeds=a.seeds, seed=0)
-        rows_v = compare(records, sims)
+        rows_v = compare([records[i] for i in judged], [sims[i] for i in judged])
         failed[name] = sorted({r[0].split("] ")[-1] for r in rows_v if r[3] is False})
         tally[name] = {}
-        for gi, idx in enumerate(groups):
+        for idx, tag in zip(groups, tags):
             recs = [records[i] for i in idx]
             sc = recs[0].scene
-            rows, _ = scene_rows(recs, [sims[i] for i in idx], sc.x_hf)
-            for r in rows:
-                if r["ok"] is not None:
-                    k, n = tally[name].get(r["obs"], (0, 0))
-                    tally[name][r["obs"]] = (k + bool(r["ok"]), n + 1)
+            rows, _ = scene_rows(recs, [sims[i] for i in idx], sc.x_hf, noise)
+            if tag == "held out":
+                for r in rows:
+                    if r["ok"] is not None:
+                        c = tally[name].setdefault(r["obs"], [0, 0, 0])
+                        c[0] += r["ok"] is True
+                        c[1] += r["ok"] == "unresolved"
+                        c[2] += 1
             if name == "dem":
-                key = (f"D = {1e3 * sc.silo.orifice:g} mm, x_hf = {100 * sc.x_hf:g} %, width "
-                       f"{100 * sc.silo.width:g} cm, mu_hyd-hf = "
-                       f"{sc.pair(sc.soft.name, sc.hard.name).friction:g} ({len(recs)} "
-                       f"record{'s' if len(recs) > 1 else ''})")
-                lines += [f"## {key}", "", "| observable | DEM | `dem` model | error | target |"
-                          " within |", "|---|---|---|---|---|---|"]
+                lines += [f"## {_scene_title(sc, len(recs), tag)}", "",
+                          "| observable | DEM | `dem` model | error | target | within |",
+                          "|---|---|---|---|---|---|"]
                 lines += [f"| {r['obs']} | {r['dem']} | {r['model']} | {r['error']} | "
-                          f"{r['band']} | {'-' if r['ok'] is None else ('yes' if r['ok'] else '**no**')} |"
-                          for r in rows] + [""]
-        print(f"  {name}: " + ", ".join(f"{o} {k}/{n}" for o, (k, n) in tally[name].items())
+                          f"{r['band']} | {_cell(r['ok'])} |" for r in rows] + [""]
+        print(f"  {name}: " + ", ".join(f"{o} {k}+{u}?/{n}" for o, (k, u, n) in
+                                        tally[name].items())
               + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
-    lines += _self_check()
+    lines += _self_check(centre, noise)
     obs = list(tally["dem"])
-    lines += ["## Verdicts: scenes within each target, and what `clog validate` fails", "",
+    n_judged = sum(t == "held out" for t in tags)
+    lines += ["## Verdicts on the held-out scenes inside the set's range", "",
+              f"{n_judged} scenes; each cell: scenes within the target (and unresolved), of "
+              "the scenes with the observable. `clog validate` runs on their records.", "",
               "| set | " + " | ".join(obs) + " | `clog validate` fails on |",
               "|---|" + "---|" * (len(obs) + 1)]
     for name in sets:
         lines.append(f"| {name} | " + " | ".join(
-            "{} of {}".format(*tally[name].get(o, (0, 0))) for o in obs)
+            (lambda k, u, n: f"{k} of {n}" + (f" ({u} unresolved)" if u else ""))(
+                *tally[name].get(o, (0, 0, 0))) for o in obs)
             + f" | {', '.join(failed[name]) or 'nothing'} |")
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"holdout_validation: {len(records)} records of {len(groups)} scenes -> {a.out}")

@@ -3,8 +3,9 @@
     python calibration/data/dem_campaign/make_dem_set.py            # the shipped records
     python calibration/data/dem_campaign/make_dem_set.py RUNDIR...  # other fit records
 
-Fits `clog calibrate`'s laws to the records of ``campaign/`` and ``centre/`` beside this
-script (never ``holdout/``: those are kept for validation), each read as its discharge
+Fits `clog calibrate`'s laws to the records of ``campaign/``, ``centre/`` and ``corner/``
+beside this script (never ``holdout/``, ``points/``, ``replicates/`` or
+``width_discharge/``: those are kept for validation), each read as its discharge
 (the empty-bed stalls cut, :func:`calibration.data.without_tail`), and writes
 
 - ``clogmodel/data/dem.toml``: the set ``--params dem``, every value written out, with
@@ -37,7 +38,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
-FIT_DIRS = ("campaign", "centre")
+FIT_DIRS = ("campaign", "centre", "corner")
 OUT = ROOT / "clogmodel" / "data" / "dem.toml"
 FLUSH_WAIT = 1.5      # [s]: 1.5 check intervals of the DEM protocol (check_interval 1 s)
 
@@ -73,7 +74,8 @@ def records_dirs(args: list[str]) -> list[Path]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("rundirs", nargs="*", help="fit records (default: campaign/ and centre/)")
+    ap.add_argument("rundirs", nargs="*", help="fit records (default: "
+                    + ", ".join(f"{p}/" for p in FIT_DIRS) + ")")
     ap.add_argument("--out", default=str(OUT), help="the set's file (default: %(default)s)")
     ap.add_argument("--fit-dir", default=str(HERE / "fit"),
                     help="where clog calibrate's own output goes (default: %(default)s)")
@@ -97,7 +99,8 @@ def main(argv=None) -> int:
     fit_dir = Path(a.fit_dir)
     with tempfile.TemporaryDirectory() as tmp:
         stage = Path(tmp)
-        params = write_toml(stage / "params.toml", fits, base, sources)
+        params = write_toml(stage / "params.toml", fits, base, sources,
+                            [r.scene for r in records])
         write_report(stage / "report.md", fits, stage / "params.toml", sources, plots=True)
         meta = tomllib.loads((stage / "params.toml").read_text())["meta"]
         if fit_dir.exists():
@@ -108,7 +111,7 @@ def main(argv=None) -> int:
         "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",
         "generator": "calibration/data/dem_campaign/make_dem_set.py (clog calibrate's fits)",
         "description": f"fitted to {len(records)} DEM records of the issue-16 campaign "
-                       "(campaign/ and centre/); 95 % intervals under [meta.<fit>]; release "
+                       "(" + ", ".join(f"{p}/" for p in FIT_DIRS) + "); 95 % intervals under [meta.<fit>]; release "
                        "law and clog protocol not from the DEM (see the file's header)",
         "base": "paper-magnitudes, with flush_wait 1.5 s and stop_threshold 1 s",
         "release_source": "paper-magnitudes (placed at the paper's Fig. 8 statements): "
