@@ -293,14 +293,17 @@ def _write_tradeoff(args, write_md, df) -> Path:
     return out
 
 
-SHIPPED_REFERENCE = "centre/records/00001-*"   # D = 12 mm, 10 % hard, mu 0.2: 3 seeds
+# D = 12 mm, 10 % hard, mu 0.2, 15 cm: 3 fills in centre/ and 3 in width_discharge/
+SHIPPED_REFERENCE = ("centre/records/00001-*", "width_discharge/records/00000-*")
 
 
 def shipped_reference() -> list[str]:
     """The default reference of ``clog tradeoff``: the DEM campaign's centre scene at
-    10 % hard (calibration/data/dem_campaign/centre; 3 fill seeds); [] when absent."""
+    10 % hard (calibration/data/dem_campaign: 3 fills in centre/, 3 in width_discharge/);
+    [] when absent."""
     base = Path(__file__).resolve().parent / "data" / "dem_campaign"
-    return [str(p) for p in sorted(base.glob(SHIPPED_REFERENCE)) if (p / "record.json").exists()]
+    return [str(p) for pat in SHIPPED_REFERENCE for p in sorted(base.glob(pat))
+            if (p / "record.json").exists()]
 
 
 def register_tradeoff(sub) -> None:
@@ -310,7 +313,7 @@ def register_tradeoff(sub) -> None:
                        "per discharge and the error of each observable against a reference, "
                        "with standard errors; wall time the median of >= 20 timed runs. The "
                        "reference: DEM records (--reference; by default the shipped DEM "
-                       "campaign's centre scene, D = 12 mm, 10 %% hard, 3 seeds, with --params "
+                       "campaign's centre scene, D = 12 mm, 10 %% hard, 6 fills, with --params "
                        "dem), or the full model on SCENE when a scene is given without "
                        "--reference. Against DEM records every level runs under the DEM's clog "
                        "protocol over each record's span (no self-release: the full level does "

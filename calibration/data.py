@@ -45,7 +45,7 @@ from clogmodel.params import Params, default_params
 from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
 
-__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "TAIL_HEIGHT", "protocol_changes", "read_mass_csv", "read_clogs_csv",
+__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "series_height", "TAIL_HEIGHT", "protocol_changes", "read_mass_csv", "read_clogs_csv",
            "experiment_record", "as_experiment", "passage_events", "passing_intervals", "MASS_COLUMNS",
            "CLOG_CSV_COLUMNS"]
 
@@ -75,6 +75,18 @@ def load_records(dirs: Iterable, *, tail: bool = False) -> list[Record]:
     if not out:
         raise DataError("no records given")
     return out
+
+
+def series_height(r: Record) -> np.ndarray:
+    """The fill height [m] of each sample of a record's series as the reduced model
+    knows it: the grains left times the scene's height per grain. A DEM's measured
+    surface is another height (its bed packs otherwise, and near the end its surface is
+    a heap), so a law fitted on it, or a comparison made on it, would use heights the
+    model never sees. The series' fill_height where it has no grain count."""
+    s = r.series
+    if "grains_left" in s:
+        return r.scene.height_per_grain * s["grains_left"].to_numpy(float)
+    return s["fill_height"].to_numpy(float)
 
 
 def solid_bar_pressure(r: Record) -> Record:

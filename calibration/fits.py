@@ -32,7 +32,7 @@ from clogmodel.params import Params, default_params
 from clogmodel.physics import mixture_friction
 from clogmodel.record import Record
 
-from .data import DataError, passage_events, passing_intervals
+from .data import DataError, passage_events, passing_intervals, series_height
 
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
            "fit_beverloo", "fit_pressure", "fit_arch_sizes", "fit_lateral_weight",
@@ -907,14 +907,15 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
 # ----------------------------------------------------------------------- pressure
 def _pressure_rows(records: list[Record]) -> list:
     """Per record (x_hf, L [m], se of L [m], kind): the Janssen screening length by
-    least squares of P(h) [Pa] on h [m], or "none" (zero pressure) or "hydrostatic"
-    (L = inf); records without a measured series, or whose fit fails, give none."""
+    least squares of P(h) [Pa] on h [m] (:func:`calibration.data.series_height`), or "none" (zero
+    pressure) or "hydrostatic" (L = inf); records without a measured series, or whose
+    fit fails, give none."""
     rows = []
     for r in records:
         if r.meta.get("pressure_measured", True) is False or len(r.series) < 3:
             continue
         s, sc = r.series, r.scene
-        h, P = s["fill_height"].to_numpy(float), s["pressure"].to_numpy(float)
+        h, P = series_height(r), s["pressure"].to_numpy(float)
         rho_g = sc.areal_density / sc.silo.gap * sc.silo.gravity
         if np.all(np.abs(P) < 1e-9):
             rows.append((sc.x_hf, 0.0, 0.0, "none"))

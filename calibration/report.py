@@ -15,6 +15,7 @@ import numpy as np
 
 from clogmodel.params import Params, params_from_dict
 
+from .data import series_height
 from .fits import FitResult
 
 __all__ = ["fitted_params", "write_toml", "write_report", "toml_dumps", "present_estimate",
@@ -271,9 +272,9 @@ def _plot_pressure(pr, plt):
         return None
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for r in pr.data["records"][:8]:
-        s = r.series
-        ax.plot(s["fill_height"], s["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
-    ax.set_xlabel("fill height h [m]")
+        ax.plot(series_height(r), r.series["pressure"], ".", ms=2,
+                label=f"x_hf={r.scene.x_hf:g}")
+    ax.set_xlabel("fill height of the grains left h [m]")
     ax.set_ylabel("orifice pressure P [Pa]")
     ax.legend(fontsize=7)
     return fig

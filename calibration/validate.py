@@ -73,7 +73,7 @@ from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.seeds import derive_seeds
 
-from .data import protocol_changes
+from .data import protocol_changes, series_height
 
 __all__ = ["validate", "model_runs", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
            "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
@@ -238,7 +238,7 @@ def _p_of_h(r: Record) -> dict:
     s = r.series
     if len(s) < 2 or not np.isfinite(s["pressure"]).all() or (s["pressure"] == 0).all():
         return {}
-    h = s["fill_height"].to_numpy(float)
+    h = series_height(r)
     P = s["pressure"].to_numpy(float)
     keep = ~((s["t"].to_numpy(float) == 0) & (P == 0))
     h, P = h[keep], P[keep]
@@ -257,7 +257,7 @@ def _p_at(r: Record, h: float) -> float:
     """The record's series pressure [Pa] interpolated at fill height h [m] (nan outside
     the heights it covers): for the model's smooth law."""
     s = r.series
-    x, y = s["fill_height"].to_numpy(float), s["pressure"].to_numpy(float)
+    x, y = series_height(r), s["pressure"].to_numpy(float)
     if x.size < 2 or not x.min() - 1e-9 <= h <= x.max() + 1e-9:
         return math.nan
     o = np.argsort(x)

@@ -150,3 +150,26 @@ def test_dem_records_keep_the_flow_through_their_short_stops():
     n_model = passing_intervals(model_rec).dt.size
     n_dem = passing_intervals(dem_rec).dt.size
     assert n_dem == n_model + 1
+
+
+def test_pressure_is_fitted_and_compared_at_the_grains_left_height():
+    """A DEM's series carries its measured surface as fill_height, which is not the
+    height the model knows (grains left x height per grain). A DEM-like record whose
+    surface stands 15 % above the grains' height: the pressure fit recovers the law's
+    screening length on the grains' height, and validate's P(h) passes the model that
+    made the pressure; read on the surface height, both would be off."""
+    from calibration.fits import fit_pressure
+    from calibration.validate import _p_row
+    base = default_params().with_changes({"pressure": {"screening_length_soft": 0.5}})
+    sc = Scene(grains=2000, x_hf=0.0)
+    r = simulate(sc, base, seed=3)
+    se = r.series.copy()
+    se["fill_height"] = 1.15 * se["fill_height"]          # the measured surface
+    d = Record(r.exits, r.clogs, se, dict(r.meta))
+    L = fit_pressure([d], base).estimates["screening_length_soft"].value
+    assert L == pytest.approx(0.5, rel=1e-3)
+    assert _p_row("", [d], [[r]])[3] is True
+    # on the surface height the same series reads as a longer screening length
+    from calibration.data import series_height
+    assert np.allclose(series_height(d), series_height(r))
+    assert not np.allclose(series_height(d), d.series["fill_height"])

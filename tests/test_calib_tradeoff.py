@@ -140,4 +140,5 @@ def test_default_reference_is_the_shipped_dem_centre_scene():
     recs = load_records(dirs)
     check_one_scene(recs)
     sc = recs[0].scene
-    assert len(recs) >= 3 and sc.x_hf == pytest.approx(0.1) and sc.silo.orifice == 0.012
+    assert len(recs) >= 6 and sc.x_hf == pytest.approx(0.1) and sc.silo.orifice == 0.012
+    assert sc.silo.width == pytest.approx(0.15)

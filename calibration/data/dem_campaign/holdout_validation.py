@@ -48,7 +48,7 @@ from clogmodel.stats import Z95
 HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
-HELD_OUT = ("holdout", "points", "replicates", "width_discharge")
+HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills")
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
@@ -88,9 +88,9 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
     n_rep = min(len(s) for s in sims)
     reps = [_pooled([observables(s[j]) for s in sims]) for j in range(n_rep)]
     rows = []
-    n = len(recs)
-    hf = Z95 * noise["flow"] / math.sqrt(n) if noise else 0.0
-    hw = Z_BINS * noise["W"] / math.sqrt(n) if noise else 0.0
+    n_rec = len(recs)
+    hf = Z95 * noise["flow"] / math.sqrt(n_rec) if noise else 0.0
+    hw = Z_BINS * noise["W"] / math.sqrt(n_rec) if noise else 0.0
     fm = float(np.nanmean([r["flow"][0] for r in reps]))
     err = fm / d["flow"][0] - 1
     rows.append({"obs": "flow rate [g/s]", "dem": f"{1e3 * d['flow'][0]:.2f} ± "
