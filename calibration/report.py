@@ -109,13 +109,25 @@ def fitted_params(fits: dict, base: Params) -> tuple[Params, dict]:
     changes: dict = {}
     params = base
     for fr in fits.values():
+        by_sec: dict = {}
         for (sec, key), v in fr.params.items():
+            by_sec.setdefault(sec, {})[key] = v
+        for sec, kv in by_sec.items():
+            # a fit's keys of one section together first: some only hold as a set
+            # (arch.size_nodes and arch.size_weights, one row per node)
             try:
-                params = params_from_dict({sec: {key: v}}, base=params)
-            except SceneError as e:
-                fr.add_note(f"{sec}.{key} = {v!r} not applied ({e}).")
+                params = params_from_dict({sec: kv}, base=params)
+                changes.setdefault(sec, {}).update(kv)
                 continue
-            changes.setdefault(sec, {})[key] = v
+            except SceneError:
+                pass
+            for key, v in kv.items():
+                try:
+                    params = params_from_dict({sec: {key: v}}, base=params)
+                except SceneError as e:
+                    fr.add_note(f"{sec}.{key} = {v!r} not applied ({e}).")
+                    continue
+                changes.setdefault(sec, {})[key] = v
     return params, changes
 
 

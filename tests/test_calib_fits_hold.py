@@ -95,3 +95,27 @@ def test_release_refuses_dem_records():
                                                     "scale", "hard_factor", "tail_exponent")}
     mixed = fit_release([rec] + [simulate(Scene(), BASE, seed=s) for s in (1, 2)], BASE)
     assert "1 DEM record(s)" in mixed.note and mixed.params
+
+
+def test_keys_that_hold_only_together_are_applied_together():
+    """arch.size_nodes and arch.size_weights (one row per node) from one fit: a fit that
+    adds a node changes both; applied one at a time each is refused against the other's
+    old length, and the measured arch sizes were silently dropped."""
+    from calibration.fits import FitResult
+    from calibration.report import fitted_params
+    fr = FitResult("arch_sizes")
+    nodes = list(BASE.arch.size_nodes) + [2.9]
+    nodes.sort()
+    weights = [[0.0, 0.1, 0.8, 0.1, 0.0]] * len(nodes)
+    fr.params[("arch", "size_nodes")] = nodes
+    fr.params[("arch", "size_weights")] = weights
+    p, changes = fitted_params({"arch_sizes": fr}, BASE)
+    assert list(p.arch.size_nodes) == nodes and len(p.arch.size_weights) == len(nodes)
+    assert set(changes["arch"]) == {"size_nodes", "size_weights"} and not fr.note
+    # a bad value of one key still leaves the others applied, with a note
+    fr2 = FitResult("mixed")
+    fr2.params[("flow", "beverloo_c")] = 0.5
+    fr2.params[("flow", "beverloo_k")] = -1.0
+    p2, ch2 = fitted_params({"mixed": fr2}, BASE)
+    assert p2.flow.beverloo_c == 0.5 and "beverloo_k" not in ch2["flow"]
+    assert "beverloo_k" in fr2.note and "not applied" in fr2.note
