@@ -27,7 +27,7 @@ import pandas as pd
 from scipy import optimize, stats
 
 from clogmodel import analysis
-from clogmodel.laws import beverloo_rate, janssen_pressure
+from clogmodel.laws import beverloo_rate, janssen_pressure, saturated_friction
 from clogmodel.params import Params, default_params
 from clogmodel.physics import mixture_friction
 from clogmodel.record import Record
@@ -35,6 +35,7 @@ from clogmodel.record import Record
 from .data import DataError, passage_events, passing_intervals, series_height
 
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
+           "fit_arch_sites",
            "fit_beverloo", "fit_pressure", "fit_arch_sizes", "fit_lateral_weight",
            "fit_release", "fit_passing_sigma", "calibrate", "LEVEL"]
 
@@ -179,7 +180,9 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     orifice D [m]), with the totals and which parts of the law the data can fit."""
     if "xmu" not in e:
         e = e.assign(xmu=0.0)
-    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice", "xmu"],
+    if "x_hf" not in e:
+        e = e.assign(x_hf=0.0)
+    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice", "xmu", "x_hf"],
                                                      sort=False)
     agg = g["blocked"].agg(["sum", "count"]).reset_index()
     hard = agg["hard"].to_numpy() == 1
@@ -200,17 +203,23 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     use_P = use_s and P_span > 10.0 and k_s >= 10 and bp_pressure_ok(P, bp)
     # the soft-hard friction's gain: needs blocks at two mixtures of x_hf mu at least
     xmu = agg["xmu"].to_numpy(float)
+    x = agg["x_hf"].to_numpy(float)
+    mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
     use_F = (use_s or use_h) and np.unique(np.round(xmu[(xmu > 0) & (k > 0)], 9)).size >= 2
-    fF = np.exp(bp.friction_gain * xmu)
+    # its saturation: needs blocks at three frictions at least
+    use_sat = use_F and np.unique(np.round(mu[(x > 0) & (k > 0)], 9)).size >= 3
+    fF = np.exp(bp.friction_gain * x * saturated_friction(mu, bp.friction_saturation))
     return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
-                           use_P=use_P, xmu=xmu, use_F=use_F, fF=fF)
+                           use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
+                           use_sat=use_sat, fF=fF)
 
 
-def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
+def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False):
     """The blocking law's parameter names, probabilities p(theta) per aggregate row,
-    negative log-likelihood and start point (with or without the pressure law)."""
+    negative log-likelihood and start point (with or without the pressure law; with
+    ``sat`` the friction's effect saturating at a fitted mu*)."""
     hard, P, k, m, dD, fD = c.hard, c.P, c.k, c.m, c.dD, c.fD
     use_s, use_h, use_D = c.use_s, c.use_h, c.use_D
     names = []
@@ -223,13 +232,20 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
     if use_D:
         names.append("inv_lD_per_mm")
     if c.use_F:
-        names.append("friction_gain")
+        # saturating: A = gain mu* (the largest log-gain per unit x_hf) and log mu*, so
+        # that every parameter stays of order one where gain and mu* trade
+        names += ["friction_A", "log_mu_sat"] if sat else ["friction_gain"]
     rows = (~hard & use_s) | (hard & use_h)
 
     def probs(th):
         kw = dict(zip(names, th))
         off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
-        off = off + (kw["friction_gain"] * c.xmu if c.use_F else np.log(c.fF))
+        if c.use_F and sat:
+            off = off + kw["friction_A"] * c.x * -np.expm1(-c.mu / math.exp(kw["log_mu_sat"]))
+        elif c.use_F:
+            off = off + kw["friction_gain"] * c.xmu
+        else:
+            off = off + np.log(c.fF)
         p = np.zeros(P.size)
         if use_s:
             ps = np.exp(kw["log_p_hyd"] + off)
@@ -259,6 +275,10 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool):
             x0.append(math.log(c.k_h / c.n_h / np.average(fD[hard], weights=m[hard])))
         elif nm == "friction_gain":
             x0.append(bp.friction_gain)
+        elif nm == "log_mu_sat":
+            x0.append(math.log(min(bp.friction_saturation, 0.2)))
+        elif nm == "friction_A":
+            x0.append(bp.friction_gain * min(bp.friction_saturation, 0.2))
         else:
             x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
     return names, probs, nll, np.array(x0)
@@ -291,6 +311,57 @@ def _blocking_choose(res: FitResult, fits: dict) -> bool:
     res.add_note(f"no significant pressure dependence (LR test p = {pval:.2g}): "
                  "constant soft p, pressure_dependence = false.")
     return False
+
+
+def _blocking_saturation(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace,
+                         bp) -> None:
+    """Where blocks span three frictions: refit the chosen law with the friction's effect
+    saturating at mu* (blocking.friction_saturation) and keep it (in ``fits[chosen]``)
+    only if a likelihood-ratio test against the linear law rejects it at 5 %."""
+    if not c.use_sat or chosen not in fits:
+        return
+    names, probs, nll, x0 = _blocking_model(c, bp, chosen, sat=True)
+    base = fits[chosen]
+    sat = None
+    g0 = base[1][-1]            # the linear law's friction_gain (its last parameter)
+    x0[:-2] = base[1][:-1]
+    for mu_s in (0.1, 0.3):     # two starts: mu* is a scale
+        # A such that the linear law's effect at mu = 0.2 is kept (gain and mu* trade)
+        x0[-2] = g0 * 0.2 / -math.expm1(-0.2 / mu_s)
+        x0[-1] = math.log(mu_s)
+        x, cov, f = _mle(nll, x0)
+        if sat is None or f < sat[3]:
+            sat = (names, x, cov, f, probs)
+    lr = 2 * (base[3] - sat[3])
+    pval = float(stats.chi2.sf(max(lr, 0.0), 1))
+    res.data["lr_saturation"] = (lr, pval)
+    if pval < 0.05:
+        fits[chosen] = sat
+    else:
+        res.add_note(f"no significant saturation of the friction's effect (LR test p = "
+                     f"{pval:.2g}): linear in mu_hyd-hf, friction_saturation = inf.")
+
+
+def _saturation_estimates(res: FitResult, est: dict, names, x, cov, n: int) -> None:
+    """friction_saturation mu* [-] and friction_gain = A / mu* [-] of the saturating
+    law, Wald intervals (mu* on the log scale, the gain by the delta method)."""
+    i, j = names.index("friction_A"), names.index("log_mu_sat")
+    A, lm = x[i], x[j]
+    ms = math.exp(lm)
+    if cov is not None:
+        sA, sl, cAl = math.sqrt(cov[i, i]), math.sqrt(cov[j, j]), cov[i, j]
+        # g = A e^{-l}: dg/dA = e^{-l}, dg/dl = -g
+        g = A / ms
+        sg = math.sqrt(max(cov[i, i] / ms ** 2 + g ** 2 * sl ** 2 - 2 * g * cAl / ms, 0.0))
+    else:
+        g, sg, sl = A / ms, math.nan, math.nan
+    lr, pv = res.data.get("lr_saturation", (math.nan, math.nan))
+    est["friction_gain"] = Estimate(g, sg, (g - Z * sg, g + Z * sg), n, "",
+                                    "p x exp(friction_gain x_hf mu_eff); delta-method "
+                                    "Wald interval")
+    est["friction_saturation"] = Estimate(
+        ms, ms * sl, _log_ci(lm, sl), n, "", f"mu_eff = mu* (1 - exp(-mu/mu*)); LR test "
+        f"against linear p = {pv:.2g}; log-scale Wald interval")
 
 
 def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace) -> dict:
@@ -343,8 +414,11 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
     if "friction_gain" in kw:
         q, sq = kw["friction_gain"], skw["friction_gain"]
         est["friction_gain"] = Estimate(q, sq, (q - Z * sq, q + Z * sq), k_s + k_h, "",
-                                        "p x exp(friction_gain x_hf mu_hyd-hf); Wald "
+                                        "p x exp(friction_gain x_hf mu_eff); Wald "
                                         "interval")
+
+    if "friction_A" in kw:
+        _saturation_estimates(res, est, names, x, cov, k_s + k_h)
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -409,6 +483,9 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         res.params[("blocking", "orifice_length")] = est["orifice_length"].value
     if "friction_gain" in est and math.isfinite(est["friction_gain"].value):
         res.params[("blocking", "friction_gain")] = est["friction_gain"].value
+        # the gain was fitted on the linear law unless the saturation was kept
+        res.params[("blocking", "friction_saturation")] = (
+            est["friction_saturation"].value if "friction_saturation" in est else math.inf)
 
 
 def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
@@ -464,6 +541,7 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     est: dict = {}
     if fits:
         chosen = _blocking_choose(res, fits)
+        _blocking_saturation(res, fits, chosen, c, bp)
         est = _blocking_fitted(res, fits, chosen, c)
     _blocking_bounds(est, c)
     res.estimates = est
@@ -521,6 +599,14 @@ def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
         g[0] += h["hard"]
         g[1] += h["grains"]
         g[2] += 1
+    return _eq2_combine(res, groups, "X(1-x)/(x(1-X)); arch grains besides the completing "
+                        "one follow Eq. 1 only approximately")
+
+
+def _eq2_combine(res: FitResult, groups: dict, note: str) -> FitResult:
+    """Eq. 2 per composition of ``groups`` ({x_hf: [hard, grains, records]}) and the
+    ratio combined over the compositions on the log scale, into ``res``."""
+    from clogmodel.laws import eq2_ratio
     skipped = sum(g[2] for x, g in groups.items() if not 0 < x < 1)
     if skipped:
         res.add_note(f"{skipped} record(s) at x_hf = 0 or 1 skipped (Eq. 2 undefined there).")
@@ -554,8 +640,6 @@ def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
     w = np.asarray(ws)
     lm = float(np.dot(w, logs) / w.sum())
     sl = float(1 / math.sqrt(w.sum()))
-    note = ("X(1-x)/(x(1-X)); arch grains besides the completing one follow Eq. 1 only "
-            "approximately")
     if len(logs) > 1:
         q = float(np.dot(w, (np.asarray(logs) - lm) ** 2))
         pq = float(stats.chi2.sf(q, len(logs) - 1))
@@ -567,6 +651,34 @@ def fit_eq2(records: list[Record], threshold: float | None = None) -> FitResult:
         res.estimates["X_hf"] = res.estimates[x1]
     res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
                                       res.n, "", note)
+    return res
+
+
+def fit_arch_sites(records: list[Record], threshold: float | None = None) -> FitResult:
+    """p_hf/p_hyd of the arch's sites besides the completing grain (``arch.site_ratio``)
+    by Eq. 2 on their composition: per record the hard grains among the arch grains of
+    each significant clog with a known completing grain, that grain left out; records
+    of one composition pooled, compositions combined on the log scale as in
+    :func:`fit_eq2`. A DEM's completing grains are enriched more than the rest of
+    their arch (ratios about 4.7 and 3), which one ratio for every site cannot hold."""
+    res = FitResult("arch_sites")
+    groups: dict = {}
+    for r in records:
+        thr = analysis._threshold(r, threshold)
+        c = analysis.significant_clogs(r, thr)
+        sc = r.scene
+        comp = c["completing"].astype(str).to_numpy()
+        size = c["arch_size"].to_numpy(np.int64)
+        ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (size >= 2)
+        hard = c["arch_hard"].to_numpy(np.int64)[ok] - (comp[ok] == sc.hard.name)
+        g = groups.setdefault(round(float(sc.x_hf), 9), [0, 0, 0])
+        g[0] += int(hard.sum())
+        g[1] += int((size[ok] - 1).sum())
+        g[2] += 1
+    _eq2_combine(res, groups, "X(1-x)/(x(1-X)) of the arch grains besides the completing one")
+    e = res.estimates.get("ratio")
+    if e is not None and e.identified and math.isfinite(e.value) and e.value > 0:
+        res.params[("arch", "site_ratio")] = e.value
     return res
 
 
@@ -1453,8 +1565,8 @@ def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
 
 
 # ------------------------------------------------------------------------- all
-FITS = ("blocking", "thomas_durian", "eq2", "beverloo", "pressure", "arch_sizes",
-        "lateral_weight", "release", "passing_sigma")
+FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "beverloo", "pressure",
+        "arch_sizes", "lateral_weight", "release", "passing_sigma")
 
 
 def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) -> dict:
@@ -1466,6 +1578,7 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
     calls = {"blocking": lambda: fit_blocking(records, base),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
+             "arch_sites": lambda: fit_arch_sites(records),
              "beverloo": lambda: fit_beverloo(records, base, seed=seed),
              "pressure": lambda: fit_pressure(records, base),
              "arch_sizes": lambda: fit_arch_sizes(records, base),

@@ -56,6 +56,7 @@ class KParams(NamedTuple):
     stride: int            # grains per table bin
     p_hf: float            # blocking probability of a hard grain [-]
     lateral_weight: float  # lateral-site weight of a hard arch grain [-]
+    site_ratio: float      # p_hf/p_hyd of the other arch sites [-], 0: p_hf/p_soft
     perm_soft: float       # permanence of an arch without hard grains [-]
     perm_per_hard: float   # added permanence per hard arch grain [-]
     rel_scale: float       # Lomax scale [s]
@@ -160,11 +161,16 @@ def _bulk_species(s0, s1, s2, s3, n_bulk, bulk_hard, N, n_hard):
 def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, arch):
     """Arch of a new clog into arch[:] (species by site, -1 empty) and row[] counts.
     The completing grain takes a site; each other site is hard with the weight of
-    Eq. 1 at the local hard fraction; hard grains prefer the two lateral sites."""
+    Eq. 1 at the local hard fraction (with the ratio site_ratio, or p_hf/p_soft when it
+    is 0); hard grains prefer the two lateral sites."""
     for j in range(MAX_ARCH):
         arch[j] = -1
-    num = x_local * k.p_hf
-    den = num + (1.0 - x_local) * p_soft
+    if k.site_ratio > 0.0:
+        num = x_local * k.site_ratio
+        den = num + (1.0 - x_local)
+    else:
+        num = x_local * k.p_hf
+        den = num + (1.0 - x_local) * p_soft
     big_x = num / den if den > 0.0 else x_local
     u = uniform(rng)
     size = 2

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length",
+__all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
            "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
 
 
@@ -35,6 +35,14 @@ def mixture_screening_length(x_hf, L_soft, L_hard):
     """Screening length of a mixture with hard fraction x_hf [-]:
     1/L = (1 - x)/L_soft + x/L_hard [m]."""
     return 1.0 / ((1.0 - x_hf) / L_soft + x_hf / L_hard)
+
+
+def saturated_friction(mu, mu_sat):
+    """The friction coefficient an arch feels, mu_eff = mu* (1 - exp(-mu/mu*)) [-]:
+    mu for mu << mu*, at most mu* (its contacts stop sliding); mu itself for mu* = inf."""
+    if math.isinf(mu_sat):
+        return np.asarray(mu, float) if np.ndim(mu) else float(mu)
+    return mu_sat * -np.expm1(-np.asarray(mu, float) / mu_sat)
 
 
 def eq1_hard_fraction(x_hf, p_hf, p_hyd):

@@ -120,7 +120,10 @@ class BlockingParams:
     pressure_dependence: soft p falls with the orifice pressure.
     pressure_scale: pressure P_c at which p_hyd has halved [Pa].
     pressure_exponent: steepness n of the fall, p_hyd ~ 1/(1 + (P/P_c)^n) [-].
-    friction_gain: both p rise as exp(friction_gain x_hf mu_hyd-hf) [-] (0 off).
+    friction_gain: both p rise as exp(friction_gain x_hf mu_eff) [-] (0 off).
+    friction_saturation: mu* of the friction's effect on arches, mu_eff = mu* (1 -
+        exp(-mu_hyd-hf/mu*)) [-]: an arch's contacts stop sliding above about mu*, so
+        more friction steadies it no further (inf: mu_eff = mu_hyd-hf, linear).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -130,6 +133,7 @@ class BlockingParams:
     pressure_scale: float
     pressure_exponent: float
     friction_gain: float
+    friction_saturation: float
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence")
@@ -138,7 +142,8 @@ class BlockingParams:
                                 "orifice_length": (0, INF, "m", True),
                                 "pressure_scale": (0, INF, "Pa", True),
                                 "pressure_exponent": (0, 20, "", True),
-                                "friction_gain": (-1e3, 1e3, "", False)})
+                                "friction_gain": (-1e3, 1e3, "", False),
+                                "friction_saturation": (0, INF, "", True)})
 
 
 @dataclass(frozen=True)
@@ -164,11 +169,16 @@ class ArchParams:
     size_nodes: rho = D/d nodes of the size table [-], increasing.
     size_weights: weights of sizes 2..6 at each node (rows of 5, >= 0).
     lateral_weight: weight of a lateral site for a hard grain, central = 1 [-].
+    site_ratio: p_hf/p_hyd of the arch's sites besides the completing grain [-]: each
+        is hard with the weight x r / (x r + 1 - x) at the local hard fraction x (a
+        DEM's arches: about 3, against the completing grain's 4.7); 0: the completing
+        grain's own ratio p_hf/p_soft(P), as Eq. 1 has it.
     """
     enabled: bool
     size_nodes: tuple
     size_weights: tuple
     lateral_weight: float
+    site_ratio: float
 
     def __post_init__(self):
         _flag(self, "arch", "enabled")
@@ -189,7 +199,8 @@ class ArchParams:
             rows.append(r)
         object.__setattr__(self, "size_nodes", nodes)
         object.__setattr__(self, "size_weights", tuple(rows))
-        _num(self, "arch", {"lateral_weight": (0, 1e6, "", True)})
+        _num(self, "arch", {"lateral_weight": (0, 1e6, "", True),
+                            "site_ratio": (0, 1e6, "", False)})
 
 
 @dataclass(frozen=True)

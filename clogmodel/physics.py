@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, janssen_pressure, \
-    mixture_screening_length
+    mixture_screening_length, saturated_friction
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
@@ -41,16 +41,20 @@ def orifice_pressure(scene: Scene, pp: PressureParams, h) -> np.ndarray:
     return janssen_pressure(rho_g, screening_length(scene, pp), h)
 
 
-def mixture_friction(scene: Scene) -> float:
-    """x_hf mu_hyd-hf [-]: the hard fraction times the soft-hard friction, the measure
-    of how much the soft grains rub on hard ones (0 for a pure fill)."""
+def mixture_friction(scene: Scene, mu_sat: float = math.inf) -> float:
+    """x_hf mu_eff [-]: the hard fraction times the soft-hard friction, the measure of
+    how much the soft grains rub on hard ones (0 for a pure fill); mu_eff is mu_hyd-hf
+    saturated at mu_sat (:func:`clogmodel.laws.saturated_friction`; inf: mu_hyd-hf)."""
     soft, hard = scene.soft, scene.hard
-    return scene.x_hf * scene.pair(soft.name, hard.name).friction if scene.x_hf > 0 else 0.0
+    if scene.x_hf <= 0:
+        return 0.0
+    return scene.x_hf * float(saturated_friction(scene.pair(soft.name, hard.name).friction,
+                                                 mu_sat))
 
 
-def _friction_factor(scene: Scene, gain: float) -> float:
-    """exp(gain x_hf mu_hyd-hf) [-]; exactly 1 when the ingredient is off (gain 0)."""
-    return math.exp(gain * mixture_friction(scene)) if gain else 1.0
+def _friction_factor(scene: Scene, gain: float, mu_sat: float = math.inf) -> float:
+    """exp(gain x_hf mu_eff) [-]; exactly 1 when the ingredient is off (gain 0)."""
+    return math.exp(gain * mixture_friction(scene, mu_sat)) if gain else 1.0
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
@@ -85,12 +89,13 @@ def _orifice_factor(scene: Scene, bp: BlockingParams) -> float:
 
 def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
     """Probability that a soft grain completes a blocking arch [-], in [0, 1]:
-    p_hyd_ref * exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_hyd-hf) /
+    p_hyd_ref * exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_eff) /
     (1 + (P/P_c)^n). Under no
     pressure the soft grain behaves like a slippery hard one; pressure lets it squeeze
     through."""
     P = np.asarray(pressure, float)
-    f = bp.p_hyd_ref * _orifice_factor(scene, bp) * _friction_factor(scene, bp.friction_gain)
+    f = bp.p_hyd_ref * _orifice_factor(scene, bp) * _friction_factor(
+        scene, bp.friction_gain, bp.friction_saturation)
     if bp.pressure_dependence:
         with np.errstate(over="ignore"):
             return np.minimum(f / (1.0 + (P / bp.pressure_scale) ** bp.pressure_exponent), 1.0)
@@ -99,9 +104,10 @@ def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
 
 def p_hard(scene: Scene, bp: BlockingParams) -> float:
     """Probability that a hard grain completes a blocking arch [-] (no pressure law):
-    p_hf_ref exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_hyd-hf)."""
+    p_hf_ref exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_eff), mu_eff
+    the soft-hard friction saturated at friction_saturation."""
     return min(bp.p_hf_ref * _orifice_factor(scene, bp)
-               * _friction_factor(scene, bp.friction_gain), 1.0)
+               * _friction_factor(scene, bp.friction_gain, bp.friction_saturation), 1.0)
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 Each fit must put the truth inside its 95 % interval; the coverage tests check
 that those intervals are honest over repeated seeds. Seeds are explicit."""
+import math
+
 import numpy as np
 import pytest
 
@@ -215,6 +217,9 @@ def test_friction_gain_and_slowdown_recovered():
     fv = fit_beverloo(recs, base)
     assert fb["friction_gain"].covers(truth["friction_gain"]), fb["friction_gain"]
     assert fb["friction_gain"].ci[0] > 0
+    # two frictions among the mixtures: no saturation can be told, the gain is linear
+    assert "lr_saturation" not in fb.data
+    assert fb.params[("blocking", "friction_saturation")] == math.inf
     assert fv["friction_slowdown"].covers(truth["friction_slowdown"]), fv["friction_slowdown"]
     assert fv["friction_slowdown"].ci[0] > 0
     # one mixture: neither is fitted (x_hf mu needs two values)
@@ -222,3 +227,69 @@ def test_friction_gain_and_slowdown_recovered():
     assert len(one) == 6
     assert "friction_gain" not in fit_blocking(one, base).estimates
     assert "friction_slowdown" not in fit_beverloo(one, base).estimates
+
+
+def test_friction_saturation_is_the_stated_law():
+    """mu_eff = mu* (1 - exp(-mu/mu*)): p x exp(gain x_hf mu_eff); mu* = inf is the
+    linear law exactly (the flow's slowdown stays linear)."""
+    sc = _scene_mu(0.012, 0.1, 0.3, 1000)
+    lin = BASE.with_changes({"blocking": {"friction_gain": 40.0}})
+    sat = BASE.with_changes({"blocking": {"friction_gain": 40.0, "friction_saturation": 0.1}})
+    P = np.array([0.0, 800.0])
+    mu_eff = 0.1 * (1 - math.exp(-0.3 / 0.1))
+    assert np.allclose(physics.p_soft(sc, sat.blocking, P),
+                       physics.p_soft(sc, BASE.blocking, P) * np.exp(40.0 * 0.1 * mu_eff))
+    assert physics.p_hard(sc, sat.blocking) == pytest.approx(
+        physics.p_hard(sc, BASE.blocking) * math.exp(40.0 * 0.1 * mu_eff))
+    assert np.array_equal(physics.p_soft(sc, lin.blocking, P), physics.p_soft(
+        sc, lin.with_changes({"blocking": {"friction_saturation": math.inf}}).blocking, P))
+    assert physics.mixture_friction(sc, 0.1) == pytest.approx(0.1 * mu_eff)
+
+
+def test_friction_saturation_recovered_and_kept_only_when_there():
+    """Records at four frictions whose arches saturate at mu* = 0.1: the blocking fit
+    keeps the saturating law (LR test) and covers mu* and the gain; the same records
+    made with the linear law keep it linear."""
+    truth = {"friction_gain": 100.0, "friction_saturation": 0.1}
+    common = {"flow": {"crowding": False}, "release": {"enabled": False, "flush_wait": 1.5}}
+    p = BASE.with_changes({**common, "blocking": {**truth, "pressure_dependence": False}})
+    base = BASE.with_changes({**common, "blocking": {"pressure_dependence": False}})
+    recs = []
+    for i, (D, x, mu) in enumerate([(0.0112, 0.0, 0.2), (0.0118, 0.0, 0.2),
+                                    (0.0112, 0.1, 0.03), (0.0112, 0.1, 0.1),
+                                    (0.0112, 0.1, 0.2), (0.0112, 0.1, 0.4)]):
+        recs += runs([120 + i, 130 + i], _scene_mu(D, x, mu, 3000), p)
+    fb = fit_blocking(recs, base)
+    assert fb.data["lr_saturation"][1] < 0.05, fb.data["lr_saturation"]
+    for k, v in truth.items():
+        assert fb[k].covers(v), (k, fb[k])
+    assert fb.params[("blocking", "friction_saturation")] == fb["friction_saturation"].value
+    lin = BASE.with_changes({**common, "blocking": {"friction_gain": 25.0,
+                                                    "pressure_dependence": False}})
+    recs = []
+    for i, (D, x, mu) in enumerate([(0.0112, 0.0, 0.2), (0.0118, 0.0, 0.2),
+                                    (0.0112, 0.1, 0.03), (0.0112, 0.1, 0.1),
+                                    (0.0112, 0.1, 0.2), (0.0112, 0.1, 0.4)]):
+        recs += runs([120 + i, 130 + i], _scene_mu(D, x, mu, 3000), lin)
+    fl = fit_blocking(recs, base)
+    assert fl.data["lr_saturation"][1] >= 0.05, fl.data["lr_saturation"]
+    assert fl.params[("blocking", "friction_saturation")] == math.inf
+    assert fl["friction_gain"].covers(25.0) and "friction_saturation" not in fl.estimates
+
+
+def test_arch_site_ratio_is_drawn_and_recovered():
+    """The arch's sites besides the completing grain are hard with Eq. 1's weight at
+    arch.site_ratio: fit_arch_sites recovers 3.0 from model-made records; with
+    site_ratio 0 they follow the completing grain's p_hf/p_soft (1.5 here: no
+    pressure law) and the fit finds that instead."""
+    from calibration.fits import fit_arch_sites
+    common = {"flow": {"crowding": False}, "release": {"enabled": False, "flush_wait": 1.5},
+              "blocking": {"pressure_dependence": False}}
+    sc = _scene_mu(0.0112, 0.1, 0.2, 3000)
+    for r_s, seeds in ((3.0, range(140, 146)), (0.0, range(150, 156))):
+        p = BASE.with_changes({**common, "arch": {"site_ratio": r_s}})
+        f = fit_arch_sites(runs(seeds, sc, p))
+        truth = r_s or BASE.blocking.p_hf_ref / BASE.blocking.p_hyd_ref
+        assert f["ratio"].covers(truth), (r_s, f["ratio"])
+        assert f.params[("arch", "site_ratio")] == f["ratio"].value
+    assert f["ratio"].ci[1] < 3.0          # the two are told apart

@@ -89,19 +89,21 @@ def test_holdout_verdicts_tell_a_miss_from_the_dem_noise():
 
 
 def test_dem_noise_is_the_fill_to_fill_spread():
-    """dem_noise: the relative spread of one record's flow rate, by hand, and none for
-    three copies of one record."""
+    """dem_noise: the relative spread of one record's flow rate pooled by degrees of
+    freedom, by hand, and none for copies of one record."""
     import numpy as np
     from calibration.validate import observables
     mod = _holdout_module()
-    groups = mod._centre_groups()
-    assert len(groups) == 2 and all(len(g) >= 3 for g in groups)
-    rel = []
+    groups = mod._noise_groups()
+    assert len(groups) >= 5 and all(len(g) >= 2 for g in groups)
+    num = den = 0.0
     for g in groups:
         fr = np.array([observables(r)["flow_rate"] for r in g])
-        rel.append(np.std(fr, ddof=1) / np.mean(fr))
+        num += (len(g) - 1) * (np.std(fr, ddof=1) / np.mean(fr)) ** 2
+        den += len(g) - 1
     n = mod.dem_noise(groups)
-    assert n["flow"] == pytest.approx(math.sqrt(np.mean(np.square(rel))), rel=1e-12)
+    assert n["flow"] == pytest.approx(math.sqrt(num / den), rel=1e-12)
     assert 0.0 < n["W"] < 0.5 and n["fills"] == sum(map(len, groups))
     same = mod.dem_noise([[groups[0][0]] * 3])
     assert same["flow"] == 0.0 and same["W"] == 0.0
+    assert len(mod._centre_groups()) == 2

@@ -49,6 +49,7 @@ HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
 HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills")
+ALL_PARTS = ("campaign", "centre", "corner") + HELD_OUT
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
@@ -143,22 +144,36 @@ def _centre_groups() -> list[list]:
     return [[recs[i] for i in g] for g in group_by_scene(recs) if len(g) >= 3]
 
 
+def _noise_groups() -> list[list]:
+    """Every shipped scene with two fills or more (fitted and held out alike: the
+    noise is the DEM's own), one list of records per scene."""
+    from calibration.data import load_records
+    from calibration.validate import group_by_scene
+    dirs = [d for part in ALL_PARTS if (HERE / part / "records").is_dir()
+            for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
+    recs = load_records(dirs)
+    return [[recs[i] for i in g] for g in group_by_scene(recs) if len(g) >= 2]
+
+
 def dem_noise(groups: list[list]) -> dict:
     """The DEM's fill-to-fill spread of one record, relative: of its flow rate and of
-    a 5 cm W(h) bin (the median over the bins all fills share), pooled (root mean
-    square) over the scenes of ``groups`` (lists of records of one scene, >= 3 each)."""
+    a 5 cm W(h) bin (the median over the bins all fills share), pooled over the scenes
+    of ``groups`` (lists of records of one scene, >= 2 each) as variances weighted by
+    their degrees of freedom."""
     from calibration.validate import observables
-    f2, w2, n = [], [], 0
+    f2, w2, dof, n = 0.0, 0.0, 0, 0
     for g in groups:
         obs = [observables(r) for r in g]
         fr = np.array([o["flow_rate"] for o in obs])
-        f2.append(np.var(fr, ddof=1) / fr.mean() ** 2)
+        k = len(g) - 1
+        f2 += k * np.var(fr, ddof=1) / fr.mean() ** 2
         bins = sorted(set.intersection(*[set(o["W_h"]) for o in obs]))
         rel = [np.std([o["W_h"][b] for o in obs], ddof=1) / np.mean([o["W_h"][b] for o in obs])
                for b in bins]
-        w2.append(float(np.median(rel)) ** 2)
+        w2 += k * float(np.median(rel)) ** 2
+        dof += k
         n += len(g)
-    return {"flow": math.sqrt(np.mean(f2)), "W": math.sqrt(np.mean(w2)), "fills": n,
+    return {"flow": math.sqrt(f2 / dof), "W": math.sqrt(w2 / dof), "fills": n,
             "scenes": len(groups)}
 
 
@@ -181,14 +196,16 @@ def _self_check(groups: list[list], noise: dict) -> list[str]:
     if not rows:
         return []
     out = ["## The DEM against itself: what the targets can resolve", "",
-           f"Each fill of a centre scene (D = 12 mm, mu 0.2, 15 cm; {noise['fills']} fills of "
-           f"{noise['scenes']} scenes, centre/ and width_discharge/) against the mean of the "
-           "others, as if it were the model. The flow-rate target holds for "
+           "Each fill of a centre scene (D = 12 mm, mu 0.2, 15 cm; centre/ and "
+           "width_discharge/) against the mean of the others, as if it were the model. "
+           "The flow-rate target holds for "
            f"{sum(abs(f) <= FLOW_TOL for _, f, _ in rows)} of {len(rows)}; the W(h) target "
            f"(every 5 cm bin within 10 %) for {sum(abs(w) <= W_TOL for _, _, w in rows)} of "
-           f"{len(rows)}. One record's flow rate scatters by {100 * noise['flow']:.1f} % "
-           f"from fill to fill, a 5 cm bin of its W(h) by {100 * noise['W']:.1f} % (median "
-           "over the bins; pooled over the scenes): mostly the short self-ending stops "
+           f"{len(rows)}. Over every shipped scene with two fills or more ({noise['scenes']} "
+           f"scenes, {noise['fills']} fills, pooled by degrees of freedom) one record's flow "
+           f"rate scatters by {100 * noise['flow']:.1f} % from fill to fill, a 5 cm bin of "
+           f"its W(h) by {100 * noise['W']:.1f} % (median over the bins): mostly the short "
+           "self-ending stops "
            "(0.15-1 s, 2-14 % of a record's flowing time) that fall in one bin or another. "
            "A scene of n records knows its mean flow rate to 1.96 x "
            f"{100 * noise['flow']:.1f} % / sqrt(n) and its worst W(h) bin to 2.81 x "
@@ -250,7 +267,7 @@ def main(argv=None) -> int:
             for g in groups]
     judged = [i for g, t in zip(groups, tags) if t == "held out" for i in g]
     centre = _centre_groups()
-    noise = dem_noise(centre)
+    noise = dem_noise(_noise_groups())
     lines = ["# Held-out validation of the `dem` set on DEM scenes it never saw", "",
              f"Made by `python calibration/data/dem_campaign/holdout_validation.py` "
              f"({a.seeds} model runs per record over its own span, under the DEM's clog "
