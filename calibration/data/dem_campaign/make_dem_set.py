@@ -46,7 +46,10 @@ HEADER = """\
 # Parameter set "dem": the reduced model FITTED to the DEM campaign of issue 16
 # (calibration/data/dem_campaign: 15 cm cell, 45 cm beds discharged to empty, D = 11-14 mm,
 # x_hf = 0-10 %, mu_hyd-hf = 0.05-0.3), by calibration/data/dem_campaign/make_dem_set.py.
-# [meta] holds the records, commit, date and the 95 % interval of every fitted value.
+# [meta] holds the records, commit, date and the 95 % interval of every fitted value, and
+# [meta.range] the span of the scenes it was fitted on: `clog run` and `clog sweep` warn on a
+# scene outside it (the model has no width term, and the DEM's 20 cm cell flows 5 % slower
+# than its 15 cm cell over a whole discharge: dem_campaign/width_study.md).
 #
 # Not from the DEM:
 # - [release] (the law by which clogs dissolve by themselves): Hertz-Mindlin grains have no
