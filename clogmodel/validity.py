@@ -12,7 +12,8 @@ key                    unit   what
 ``silo.width``         [m]    cell width (the model has no width term)
 ``mixture.x_hf``       [-]    hard-grain fraction x_hf
 ``mu_soft_hard``       [-]    soft-hard friction coefficient (its pair's)
-``fill.height``        [m]    initial fill height
+``fill.height``        [m]    initial fill height (spanned from 0: a discharge
+                              passes through every height below its fill)
 =====================  =====  =================================================
 """
 from __future__ import annotations
@@ -48,12 +49,12 @@ def scene_span(scenes: Iterable[Scene]) -> dict[str, list[float]]:
     for k in RANGE_KEYS:
         v = [c[k] for c in cs if k != "mu_soft_hard" or c["mixture.x_hf"] > 0]
         if v:
-            out[k] = [float(min(v)), float(max(v))]
+            out[k] = [0.0 if k == "fill.height" else float(min(v)), float(max(v))]
     return out
 
 
 def _fmt(v: float, unit: str) -> str:
-    return f"{v:g} {unit}".rstrip() if unit else f"{v:g}"
+    return f"{v:.3g} {unit}".rstrip() if unit else f"{v:.3g}"
 
 
 def outside_range(scene: Scene, span: Mapping[str, list] | None) -> list[str]:
@@ -72,6 +73,6 @@ def outside_range(scene: Scene, span: Mapping[str, list] | None) -> list[str]:
         v = c[k]
         tol = max(REL_TOL * max(abs(lo), abs(hi)), ABS_TOL)
         if v < lo - tol or v > hi + tol or not math.isfinite(v):
-            fitted = _fmt(lo, unit) if lo == hi else f"{lo:g}-{_fmt(hi, unit)}"
+            fitted = _fmt(lo, unit) if lo == hi else f"{lo:.3g}-{_fmt(hi, unit)}"
             out.append(f"{k} = {_fmt(v, unit)} (fitted {fitted})")
     return out

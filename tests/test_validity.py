@@ -23,6 +23,15 @@ def test_span_and_outside():
     span = scene_span([a, b])
     assert span["silo.orifice"] == [0.011, 0.014] and span["silo.width"] == [0.15, 0.15]
     assert span["mixture.x_hf"] == [0.1, 0.1]
+    # a lower fill is inside (the fitted discharges passed its heights), a taller not
+    assert span["fill.height"] == [0.0, pytest.approx(a.initial_fill_height)]
+    from clogmodel.scenefile import build
+    low = build({"silo": {"orifice": 0.012, "width": 0.15}, "mixture": {"x_hf": 0.1},
+                 "fill": {"height": 0.1}})[0]
+    tall = build({"silo": {"orifice": 0.012, "width": 0.15}, "mixture": {"x_hf": 0.1},
+                  "fill": {"height": 0.4}})[0]
+    assert outside_range(low, span) == []
+    assert outside_range(tall, span) == ["fill.height = 0.4 m (fitted 0-0.2 m)"]
     assert outside_range(_scene(orifice=0.012, width=0.15), span) == []
     out = outside_range(_scene(orifice=0.016, width=0.20), span)
     assert out == ["silo.orifice = 0.016 m (fitted 0.011-0.014 m)",
