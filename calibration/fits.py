@@ -654,15 +654,21 @@ def _eq2_combine(res: FitResult, groups: dict, note: str) -> FitResult:
     return res
 
 
-def fit_arch_sites(records: list[Record], threshold: float | None = None) -> FitResult:
-    """p_hf/p_hyd of the arch's sites besides the completing grain (``arch.site_ratio``)
-    by Eq. 2 on their composition: per record the hard grains among the arch grains of
-    each significant clog with a known completing grain, that grain left out; records
-    of one composition pooled, compositions combined on the log scale as in
-    :func:`fit_eq2`. A DEM's completing grains are enriched more than the rest of
-    their arch (ratios about 4.7 and 3), which one ratio for every site cannot hold."""
+def fit_arch_sites(records: list[Record], base: Params | None = None,
+                   threshold: float | None = None) -> FitResult:
+    """p_hf/p_hyd of the arch's sites besides the completing grain (``arch.site_ratio``
+    [-] at blocking.reference_orifice, and its rise with D, ``arch.site_ratio_length``
+    [m]) by Eq. 2 on their composition: the hard grains among the arch grains of each
+    significant clog with a known completing grain, that grain left out, pooled per
+    composition (``ratio``, as :func:`fit_eq2`) and per (composition, orifice); log
+    ratio against D by weighted least squares, the slope kept when a z test rejects
+    none at 5 %. A DEM's completing grains are enriched more than the rest of their
+    arch (ratios about 4.7 and 3), which one ratio for every site cannot hold, and its
+    wider arches hold more hard grains."""
+    D_ref = _base(base).blocking.reference_orifice
     res = FitResult("arch_sites")
     groups: dict = {}
+    by_D: dict = {}
     for r in records:
         thr = analysis._threshold(r, threshold)
         c = analysis.significant_clogs(r, thr)
@@ -671,15 +677,56 @@ def fit_arch_sites(records: list[Record], threshold: float | None = None) -> Fit
         size = c["arch_size"].to_numpy(np.int64)
         ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (size >= 2)
         hard = c["arch_hard"].to_numpy(np.int64)[ok] - (comp[ok] == sc.hard.name)
-        g = groups.setdefault(round(float(sc.x_hf), 9), [0, 0, 0])
-        g[0] += int(hard.sum())
-        g[1] += int((size[ok] - 1).sum())
-        g[2] += 1
+        x = round(float(sc.x_hf), 9)
+        for g in (groups.setdefault(x, [0, 0, 0]),
+                  by_D.setdefault((x, round(float(sc.silo.orifice), 9)), [0, 0, 0])):
+            g[0] += int(hard.sum())
+            g[1] += int((size[ok] - 1).sum())
+            g[2] += 1
     _eq2_combine(res, groups, "X(1-x)/(x(1-X)) of the arch grains besides the completing one")
     e = res.estimates.get("ratio")
-    if e is not None and e.identified and math.isfinite(e.value) and e.value > 0:
-        res.params[("arch", "site_ratio")] = e.value
+    if e is None or not e.identified or not (math.isfinite(e.value) and e.value > 0):
+        return res
+    res.params[("arch", "site_ratio")] = e.value
+    res.params[("arch", "site_ratio_length")] = math.inf
+    _arch_sites_vs_D(res, by_D, D_ref)
     return res
+
+
+def _arch_sites_vs_D(res: FitResult, by_D: dict, D_ref: float) -> None:
+    """log ratio = a + b (D - D_ref) [mm] over the (x_hf, D) groups with hard and soft
+    among their sites, weights 1/se^2 (se of the logit); b kept (site_ratio = e^a at
+    D_ref, site_ratio_length = 1 mm / b) when its z test gives p < 0.05 and b > 0."""
+    rows = []
+    for (x, D), (k, n, _) in by_D.items():
+        if 0 < x < 1 and 0 < k < n:
+            X = k / n
+            rows.append((D, math.log(X / (1 - X)) - math.log(x / (1 - x)),
+                         1 / math.sqrt(n * X * (1 - X))))
+    if len({r[0] for r in rows}) < 2:
+        return
+    D, y, se = (np.array(v) for v in zip(*rows))
+    M = np.column_stack([np.ones_like(D), (D - D_ref) * 1e3])
+    W = 1 / se ** 2
+    cov = np.linalg.inv(M.T @ (M * W[:, None]))
+    a, b = cov @ (M.T @ (W * y))
+    sb = math.sqrt(cov[1, 1])
+    pval = float(2 * stats.norm.sf(abs(b) / sb))
+    res.data["site_ratio_vs_D"] = (a, b, cov, pval)
+    note = f"log ratio vs D: slope {b:.3g} +- {sb:.2g} per mm, z test p = {pval:.2g}"
+    if pval < 0.05 and b > 0:
+        sa = math.sqrt(cov[0, 0])
+        res.estimates["site_ratio_at_reference"] = Estimate(
+            math.exp(a), math.exp(a) * sa, _log_ci(a, sa), res.n, "",
+            f"at D = {D_ref:g} m; {note}")
+        lo, hi = b - Z * sb, b + Z * sb
+        res.estimates["site_ratio_length"] = Estimate(
+            1e-3 / b, 1e-3 * sb / b ** 2, (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
+            res.n, "m", "r(D) = site_ratio exp((D - D_ref)/site_ratio_length)")
+        res.params[("arch", "site_ratio")] = math.exp(a)
+        res.params[("arch", "site_ratio_length")] = 1e-3 / b
+    else:
+        res.add_note(note + ": no D dependence kept (site_ratio_length = inf).")
 
 
 # ------------------------------------------------------------------------ flow rate
@@ -1578,7 +1625,7 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
     calls = {"blocking": lambda: fit_blocking(records, base),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
-             "arch_sites": lambda: fit_arch_sites(records),
+             "arch_sites": lambda: fit_arch_sites(records, base),
              "beverloo": lambda: fit_beverloo(records, base, seed=seed),
              "pressure": lambda: fit_pressure(records, base),
              "arch_sizes": lambda: fit_arch_sizes(records, base),

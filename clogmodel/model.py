@@ -92,7 +92,8 @@ class Prepared:
         crowd_left = int(math.ceil(fp.crowding_min_height / scene.height_per_grain))
         self.kparams = K.KParams(
             n_grains=N, n_hard=scene.n_hard, stride=stride, p_hf=self.p_hf,
-            lateral_weight=ap.lateral_weight, site_ratio=ap.site_ratio,
+            lateral_weight=ap.lateral_weight,
+            site_ratio=physics.site_ratio(scene, ap, params.blocking),
             perm_soft=lp.permanent_soft,
             perm_per_hard=lp.permanent_per_hard, rel_scale=lp.scale,
             rel_hard_factor=lp.hard_factor, rel_alpha=lp.tail_exponent,

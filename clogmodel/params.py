@@ -172,13 +172,17 @@ class ArchParams:
     site_ratio: p_hf/p_hyd of the arch's sites besides the completing grain [-]: each
         is hard with the weight x r / (x r + 1 - x) at the local hard fraction x (a
         DEM's arches: about 3, against the completing grain's 4.7); 0: the completing
-        grain's own ratio p_hf/p_soft(P), as Eq. 1 has it.
+        grain's own ratio p_hf/p_soft(P), as Eq. 1 has it. At blocking.reference_orifice.
+    site_ratio_length: e-folding orifice length of the site ratio's rise with D [m]:
+        r(D) = site_ratio exp((D - D_ref)/site_ratio_length) (wider arches stand only
+        with more hard grains; inf: no D dependence).
     """
     enabled: bool
     size_nodes: tuple
     size_weights: tuple
     lateral_weight: float
     site_ratio: float
+    site_ratio_length: float
 
     def __post_init__(self):
         _flag(self, "arch", "enabled")
@@ -200,7 +204,8 @@ class ArchParams:
         object.__setattr__(self, "size_nodes", nodes)
         object.__setattr__(self, "size_weights", tuple(rows))
         _num(self, "arch", {"lateral_weight": (0, 1e6, "", True),
-                            "site_ratio": (0, 1e6, "", False)})
+                            "site_ratio": (0, 1e6, "", False),
+                            "site_ratio_length": (0, INF, "m", True)})
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
            "mean_passing_time", "p_soft", "p_hard", "eq1_hard_fraction", "eq2_ratio",
-           "arch_size_weights", "reservoir_size", "screening_length"]
+           "arch_size_weights", "site_ratio", "reservoir_size", "screening_length"]
 
 
 def fill_height(scene: Scene, grains_left) -> np.ndarray:
@@ -108,6 +108,16 @@ def p_hard(scene: Scene, bp: BlockingParams) -> float:
     the soft-hard friction saturated at friction_saturation."""
     return min(bp.p_hf_ref * _orifice_factor(scene, bp)
                * _friction_factor(scene, bp.friction_gain, bp.friction_saturation), 1.0)
+
+
+def site_ratio(scene: Scene, ap: ArchParams, bp: BlockingParams) -> float:
+    """p_hf/p_hyd of an arch's sites besides the completing grain at the scene's orifice
+    [-]: site_ratio exp((D - D_ref)/site_ratio_length), D_ref the blocking law's
+    reference orifice; 0 (the completing grain's ratio) when site_ratio is 0."""
+    if ap.site_ratio == 0 or math.isinf(ap.site_ratio_length):
+        return ap.site_ratio
+    return ap.site_ratio * math.exp((scene.silo.orifice - bp.reference_orifice)
+                                    / ap.site_ratio_length)
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:

@@ -288,8 +288,35 @@ def test_arch_site_ratio_is_drawn_and_recovered():
     sc = _scene_mu(0.0112, 0.1, 0.2, 3000)
     for r_s, seeds in ((3.0, range(140, 146)), (0.0, range(150, 156))):
         p = BASE.with_changes({**common, "arch": {"site_ratio": r_s}})
-        f = fit_arch_sites(runs(seeds, sc, p))
+        f = fit_arch_sites(runs(seeds, sc, p), p)
         truth = r_s or BASE.blocking.p_hf_ref / BASE.blocking.p_hyd_ref
         assert f["ratio"].covers(truth), (r_s, f["ratio"])
         assert f.params[("arch", "site_ratio")] == f["ratio"].value
     assert f["ratio"].ci[1] < 3.0          # the two are told apart
+
+
+def test_arch_site_ratio_rises_with_the_orifice_and_is_recovered():
+    """site_ratio_length: r(D) = site_ratio exp((D - D_ref)/L) (physics.site_ratio);
+    records at three orifices made with L = 3 mm: the fit keeps the slope (z test) and
+    covers both values; inf is the constant ratio exactly."""
+    from calibration.fits import fit_arch_sites
+    ap = BASE.arch
+    sc = _scene_mu(0.0124, 0.1, 0.2, 1000)
+    on = BASE.with_changes({"arch": {"site_ratio": 2.5, "site_ratio_length": 0.003}})
+    assert physics.site_ratio(sc, on.arch, on.blocking) == pytest.approx(
+        2.5 * math.exp((0.0124 - BASE.blocking.reference_orifice) / 0.003))
+    assert physics.site_ratio(sc, ap, BASE.blocking) == ap.site_ratio == 0.0
+    truth = {"site_ratio": 2.5, "site_ratio_length": 0.003}
+    p = BASE.with_changes({"flow": {"crowding": False},
+                           "release": {"enabled": False, "flush_wait": 1.5},
+                           "blocking": {"pressure_dependence": False,
+                                        "orifice_length": 0.002},
+                           "arch": truth})
+    recs = []
+    for i, D in enumerate((0.0110, 0.0120, 0.0130)):
+        recs += runs(range(160 + 10 * i, 166 + 10 * i), _scene_mu(D, 0.1, 0.2, 3000), p)
+    f = fit_arch_sites(recs, p)
+    assert f.data["site_ratio_vs_D"][3] < 0.05
+    assert f["site_ratio_at_reference"].covers(truth["site_ratio"]), f["site_ratio_at_reference"]
+    assert f["site_ratio_length"].covers(truth["site_ratio_length"]), f["site_ratio_length"]
+    assert f.params[("arch", "site_ratio_length")] == f["site_ratio_length"].value

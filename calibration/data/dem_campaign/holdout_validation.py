@@ -76,7 +76,7 @@ def _verdict(err: float, tol: float, half: float):
     known to the tolerance, so the miss may be its noise), else False."""
     if abs(err) <= tol:
         return True
-    return "unresolved" if half >= tol else False
+    return "unresolved" if half >= tol else False   # plain bools: the tally counts "is True"
 
 
 def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
@@ -98,13 +98,13 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
                  f"{1e3 * d['flow'][1]:.2f}", "model": f"{1e3 * fm:.2f}",
                  "error": f"{100 * err:+.1f} %", "band": f"± {100 * FLOW_TOL:g} %"
                  + (f" (DEM ± {100 * hf:.1f} %)" if noise else ""),
-                 "ok": _verdict(err, FLOW_TOL, hf) if noise else abs(err) <= FLOW_TOL})
+                 "ok": _verdict(err, FLOW_TOL, hf) if noise else bool(abs(err) <= FLOW_TOL)})
     k, n = d["clogs"]
     cm = float(np.mean([1e3 * r["clogs"][0] / r["clogs"][1] for r in reps]))
     lo, hi = poisson_ci(k, n)
     rows.append({"obs": "clogs per 1000 out", "dem": f"{1e3 * k / n:.2f} ({k} clogs)",
                  "model": f"{cm:.2f}", "error": f"{cm - 1e3 * k / n:+.2f}",
-                 "band": f"[{lo:.2f}, {hi:.2f}]", "ok": lo <= cm <= hi})
+                 "band": f"[{lo:.2f}, {hi:.2f}]", "ok": bool(lo <= cm <= hi)})
     if x_hf > 0:
         h, g = d["arch"]
         xm = [r["arch"][0] / r["arch"][1] for r in reps if r["arch"][1] > 0]
@@ -113,7 +113,7 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
             x = float(np.mean(xm))
             rows.append({"obs": "X_hf in arches", "dem": f"{h / g:.3f} ({h}/{g})",
                          "model": f"{x:.3f}", "error": f"{x - h / g:+.3f}",
-                         "band": f"[{lo:.3f}, {hi:.3f}]", "ok": lo <= x <= hi})
+                         "band": f"[{lo:.3f}, {hi:.3f}]", "ok": bool(lo <= x <= hi)})
         else:
             rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
                          "model": "-", "error": "-", "band": "-", "ok": None})
@@ -128,7 +128,7 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
     rows.append({"obs": "W(h), worst 5 cm bin", "dem": f"{nb} bins", "model": "-" if wb is None
                  else f"h = {(wb + 0.5) * W_BIN:.3f} m", "error": f"{100 * worst:+.1f} %",
                  "band": f"± {100 * W_TOL:g} %" + (f" (DEM ± {100 * hw:.0f} %)" if noise else ""),
-                 "ok": (_verdict(worst, W_TOL, hw) if noise else abs(worst) <= W_TOL)
+                 "ok": (_verdict(worst, W_TOL, hw) if noise else bool(abs(worst) <= W_TOL))
                  if nb else None})
     return rows, all(r["ok"] is True or r["ok"] is None for r in rows)
 
