@@ -35,7 +35,7 @@ from clogmodel.record import Record
 from .data import DataError, passage_events, passing_intervals, series_height
 
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
-           "fit_arch_sites",
+           "fit_arch_sites", "fit_crowding",
            "fit_beverloo", "fit_pressure", "fit_arch_sizes", "fit_lateral_weight",
            "fit_release", "fit_passing_sigma", "calibrate", "LEVEL"]
 
@@ -727,6 +727,93 @@ def _arch_sites_vs_D(res: FitResult, by_D: dict, D_ref: float) -> None:
         res.params[("arch", "site_ratio_length")] = 1e-3 / b
     else:
         res.add_note(note + ": no D dependence kept (site_ratio_length = inf).")
+
+
+# ------------------------------------------------------------------------ crowding
+CROWD_BIN = 0.05        # [m] height bins of the crowding fit
+CROWD_MIN_N = 50        # intervals of each class a bin needs
+
+
+def _crowding_bins(records: list[Record], thr: float) -> list:
+    """Per 5 cm bin of fill height [m] with both classes: (lower edge [m], log of the
+    crowded/uncrowded mean passing time, its se), over the records' clean intervals
+    (hard grains near the orifice > thr: crowded)."""
+    acc: dict = {}
+    for r in records:
+        if r.scene.x_hf <= 0:
+            continue
+        iv = passing_intervals(r)
+        if iv.dt.size == 0 or (iv.near < 0).all():
+            continue
+        b = np.floor(iv.height / CROWD_BIN).astype(np.int64)
+        for k in np.unique(b):
+            m = b == k
+            a = acc.setdefault(int(k), ([], []))
+            a[0].append(iv.dt[m & (iv.near > thr)])
+            a[1].append(iv.dt[m & (iv.near <= thr)])
+    out = []
+    for k in sorted(acc):
+        c, u = (np.concatenate(v) for v in acc[k])
+        if c.size < CROWD_MIN_N or u.size < CROWD_MIN_N:
+            continue
+        lr = math.log(c.mean() / u.mean())
+        se = math.sqrt(c.var(ddof=1) / (c.size * c.mean() ** 2)
+                       + u.var(ddof=1) / (u.size * u.mean() ** 2))
+        out.append((k * CROWD_BIN, lr, se))
+    return out
+
+
+def fit_crowding(records: list[Record], base: Params | None = None) -> FitResult:
+    """The slowing of the flow by hard grains crowding the orifice (flow.crowding_*)
+    from the records' exits with their hard grains near the orifice: per 5 cm height
+    bin the crowded (more than crowding_threshold near, the base's) over the uncrowded
+    mean passing time, so that the pressure is the same on both sides. crowding_min_height
+    [m] is the lowest bin edge above which every bin is slowed (ratio > 1);
+    crowding_slowdown = 1 - 1/ratio from the inverse-variance mean of the log ratios
+    above it. Crowding is kept (flow.crowding = true) only when that ratio's 95 %
+    interval lies above 1. Records without per-exit hard counts (hard_near) or pure
+    fills say nothing."""
+    fp = _base(base).flow
+    res = FitResult("crowding")
+    bins = _crowding_bins(records, fp.crowding_threshold)
+    res.data["bins"] = bins
+    if not bins:
+        res.add_note("no exits with hard grains near the orifice counted: crowding kept.")
+        for key in ("crowding_slowdown", "crowding_min_height"):
+            res.kept[("flow", key)] = "no per-exit hard counts in the records"
+        return res
+    start = 0
+    for i, (_, lr, _) in enumerate(bins):
+        if lr <= 0:
+            start = i + 1
+    above = bins[start:]
+    if not above:
+        res.add_note("crowded passages are not slower at any height: crowding off.")
+        res.params[("flow", "crowding")] = False
+        return res
+    w = np.array([1 / se ** 2 for *_, se in above])
+    lr = float(np.dot(w, [b[1] for b in above]) / w.sum())
+    sl = float(1 / math.sqrt(w.sum()))
+    res.n = len(above)
+    h0 = float(above[0][0])
+    ratio, lo, hi = math.exp(lr), math.exp(lr - Z * sl), math.exp(lr + Z * sl)
+    res.estimates["crowded_time_ratio"] = Estimate(
+        ratio, ratio * sl, (lo, hi), len(above), "",
+        f"mean passing time with > {fp.crowding_threshold:g} hard grains near over "
+        f"without, {len(above)} bins of {CROWD_BIN:g} m from {h0:g} m up")
+    res.estimates["crowding_slowdown"] = Estimate(1 - 1 / ratio, sl / ratio, (1 - 1 / lo,
+                                                  1 - 1 / hi), len(above), "")
+    res.estimates["crowding_min_height"] = Estimate(h0, math.nan, (h0, h0), len(bins), "m",
+                                                    "the lowest bin edge above which "
+                                                    "every bin is slowed")
+    if lo > 1:
+        res.params[("flow", "crowding")] = True
+        res.params[("flow", "crowding_slowdown")] = min(1 - 1 / ratio, 0.99)
+        res.params[("flow", "crowding_min_height")] = h0
+    else:
+        res.add_note("crowded passages not significantly slower: crowding off.")
+        res.params[("flow", "crowding")] = False
+    return res
 
 
 # ------------------------------------------------------------------------ flow rate
@@ -1612,8 +1699,19 @@ def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
 
 
 # ------------------------------------------------------------------------- all
-FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "beverloo", "pressure",
-        "arch_sizes", "lateral_weight", "release", "passing_sigma")
+FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "beverloo",
+        "pressure", "arch_sizes", "lateral_weight", "release", "passing_sigma")
+
+
+def _with_fit(base: Params, fr: FitResult | None) -> Params:
+    """``base`` with a fit's parameters applied (the Beverloo fit leaves out the
+    crowded intervals the fitted crowding law slows)."""
+    if fr is None or not fr.params:
+        return base
+    d: dict = {}
+    for (sec, key), v in fr.params.items():
+        d.setdefault(sec, {})[key] = v
+    return base.with_changes(d)
 
 
 def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) -> dict:
@@ -1626,7 +1724,9 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
              "arch_sites": lambda: fit_arch_sites(records, base),
-             "beverloo": lambda: fit_beverloo(records, base, seed=seed),
+             "beverloo": lambda: fit_beverloo(records, _with_fit(base, out.get("crowding")),
+                                              seed=seed),
+             "crowding": lambda: fit_crowding(records, base),
              "pressure": lambda: fit_pressure(records, base),
              "arch_sizes": lambda: fit_arch_sizes(records, base),
              "lateral_weight": lambda: fit_lateral_weight(records, base),

@@ -320,3 +320,24 @@ def test_arch_site_ratio_rises_with_the_orifice_and_is_recovered():
     assert f["site_ratio_at_reference"].covers(truth["site_ratio"]), f["site_ratio_at_reference"]
     assert f["site_ratio_length"].covers(truth["site_ratio_length"]), f["site_ratio_length"]
     assert f.params[("arch", "site_ratio_length")] == f["site_ratio_length"].value
+
+
+def test_crowding_recovered_and_off_when_absent():
+    """fit_crowding on model-made records: crowding_slowdown 0.2 from 0.15 m up is
+    found (the slowdown inside its interval, the onset at the bin edge of 0.15 m), and
+    records made without crowding switch it off."""
+    from calibration.fits import fit_crowding
+    sc = _scene_mu(0.012, 0.1, 0.2, 3000)
+    common = {"release": {"enabled": False, "flush_wait": 1.5}}
+    on = BASE.with_changes({**common, "flow": {"crowding": True, "crowding_slowdown": 0.2,
+                                               "crowding_min_height": 0.15,
+                                               "crowding_threshold": 3.0}})
+    f = fit_crowding(runs(range(180, 186), sc, on), on)
+    assert f["crowding_slowdown"].covers(0.2), f["crowding_slowdown"]
+    assert f["crowding_min_height"].value == pytest.approx(0.15)
+    assert f.params[("flow", "crowding")] is True
+    off = on.with_changes({"flow": {"crowding": False}})
+    g = fit_crowding(runs(range(190, 196), sc, off), on)
+    assert g.params[("flow", "crowding")] is False, g["crowded_time_ratio"]
+    # a pure fill says nothing
+    assert not fit_crowding(runs([1], _scene_mu(0.012, 0.0, 0.2, 1000), on), on).params
