@@ -78,10 +78,18 @@ def _pressure_table(settings):
     return pd.DataFrame(rows)
 
 
+def params_fingerprint(settings: Settings) -> str:
+    """A digest of the model parameters the runs use (the values, not the --params
+    name: a set refitted under its old name must not reuse the old set's tables)."""
+    d = _params(settings).to_dict()
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
 def cache_key(settings: Settings) -> str:
-    """The key of the cached tables in DIR/data/manifest.json: the settings, the DEM
-    records' fingerprint and the table version."""
-    return f"{settings.key()}-{dem_fingerprint(settings)}-v{TABLES_VERSION}"
+    """The key of the cached tables in DIR/data/manifest.json: the settings, the model
+    parameters' values, the DEM records' fingerprint and the table version."""
+    return (f"{settings.key()}-{params_fingerprint(settings)}-{dem_fingerprint(settings)}"
+            f"-v{TABLES_VERSION}")
 
 
 def cached_key(out_dir) -> str | None:

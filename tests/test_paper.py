@@ -84,3 +84,20 @@ def test_dem_figures_from_given_runs(tmp_path):
     vals = dict(zip(tab.frame()["claim"], tab.frame()["ours"]))
     assert np.isfinite(vals["passing-time peak (DEM), 3000 grains"])
     assert not np.isfinite(vals["W(mu 0.3) / W(mu 0.05), 10 %"])   # one mu only: no data
+
+
+def test_the_cache_key_follows_the_parameter_values(tmp_path):
+    """A set refitted under its old name (or a file edited in place) must not reuse the
+    tables made with its old values: the key digests the values, not the name."""
+    from pathlib import Path
+
+    import clogmodel.params as P
+    from paper.data import Settings, cache_key
+    f = tmp_path / "p.toml"
+    text = (Path(P.__file__).parent / "data" / "paper-magnitudes.toml").read_text()
+    f.write_text(text)
+    s = Settings(params_file=str(f))
+    k1 = cache_key(s)
+    assert cache_key(Settings(params_file=str(f))) == k1
+    f.write_text(text.replace("p_hyd_ref = 0.020", "p_hyd_ref = 0.021"))
+    assert cache_key(s) != k1
