@@ -179,7 +179,8 @@ def paper_scale_sources() -> list[Path]:
     return [d] if (d / "record.json").exists() else []
 
 
-CAMPAIGN_PARTS = ("campaign", "centre", "holdout", "points", "replicates")
+CAMPAIGN_PARTS = ("campaign", "centre", "corner", "holdout", "points", "replicates",
+                  "width_discharge", "fills")
 
 
 def campaign_sources() -> list[Path]:
