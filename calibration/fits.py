@@ -241,7 +241,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False):
         kw = dict(zip(names, th))
         off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
         if c.use_F and sat:
-            off = off + kw["friction_A"] * c.x * -np.expm1(-c.mu / math.exp(kw["log_mu_sat"]))
+            ms = math.exp(kw["log_mu_sat"])      # A x (1 - e^{-mu/mu*}) = gain x mu_eff
+            off = off + kw["friction_A"] / ms * c.x * saturated_friction(c.mu, ms)
         elif c.use_F:
             off = off + kw["friction_gain"] * c.xmu
         else:
@@ -327,7 +328,7 @@ def _blocking_saturation(res: FitResult, fits: dict, chosen: bool, c: SimpleName
     x0[:-2] = base[1][:-1]
     for mu_s in (0.1, 0.3):     # two starts: mu* is a scale
         # A such that the linear law's effect at mu = 0.2 is kept (gain and mu* trade)
-        x0[-2] = g0 * 0.2 / -math.expm1(-0.2 / mu_s)
+        x0[-2] = g0 * 0.2 * mu_s / float(saturated_friction(0.2, mu_s))
         x0[-1] = math.log(mu_s)
         x, cov, f = _mle(nll, x0)
         if sat is None or f < sat[3]:

@@ -218,9 +218,13 @@ def dem14(t, path):
             f = fh[fh["run"] == r.run] if len(fh) else fh
             if len(f) == 0:
                 continue
+            if k > 8:        # eight fills a composition have a style each: enough to read
+                continue
             st = x_style(r.x_hf)
-            ax.plot(f["h"] * 100, f["W"] * 1e3, ls=("-", "--", ":", "-.")[min(k, 4) - 1],
-                    color=st["color"], marker=st["marker"], mfc="white" if k > 1 else None,
+            # fills 1-8: four line styles, hollow markers for fills 2-5
+            ax.plot(f["h"] * 100, f["W"] * 1e3, ls=("-", "--", ":", "-.")[(k - 1) % 4],
+                    color=st["color"], marker=st["marker"],
+                    mfc="white" if 2 <= k <= 5 else None,
                     label=f"{x_label(r.x_hf)}" + (f", fill {k} of {nk}" if nk > 1 else "")
                     + f" ({r.t_end:.0f} s)")
             drawn += 1
