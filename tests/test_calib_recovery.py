@@ -246,6 +246,17 @@ def test_friction_saturation_is_the_stated_law():
     assert physics.mixture_friction(sc, 0.1) == pytest.approx(0.1 * mu_eff)
 
 
+def _four_frictions(p):
+    """Two pure fills (two orifices) and 10 % mixtures at mu 0.03, 0.1, 0.2 and 0.4, two
+    seeds each, made with ``p``."""
+    recs = []
+    for i, (D, x, mu) in enumerate([(0.0112, 0.0, 0.2), (0.0118, 0.0, 0.2),
+                                    (0.0112, 0.1, 0.03), (0.0112, 0.1, 0.1),
+                                    (0.0112, 0.1, 0.2), (0.0112, 0.1, 0.4)]):
+        recs += runs([120 + i, 130 + i], _scene_mu(D, x, mu, 3000), p)
+    return recs
+
+
 def test_friction_saturation_recovered_and_kept_only_when_there():
     """Records at four frictions whose arches saturate at mu* = 0.1: the blocking fit
     keeps the saturating law (LR test) and covers mu* and the gain; the same records
@@ -254,24 +265,14 @@ def test_friction_saturation_recovered_and_kept_only_when_there():
     common = {"flow": {"crowding": False}, "release": {"enabled": False, "flush_wait": 1.5}}
     p = BASE.with_changes({**common, "blocking": {**truth, "pressure_dependence": False}})
     base = BASE.with_changes({**common, "blocking": {"pressure_dependence": False}})
-    recs = []
-    for i, (D, x, mu) in enumerate([(0.0112, 0.0, 0.2), (0.0118, 0.0, 0.2),
-                                    (0.0112, 0.1, 0.03), (0.0112, 0.1, 0.1),
-                                    (0.0112, 0.1, 0.2), (0.0112, 0.1, 0.4)]):
-        recs += runs([120 + i, 130 + i], _scene_mu(D, x, mu, 3000), p)
-    fb = fit_blocking(recs, base)
+    fb = fit_blocking(_four_frictions(p), base)
     assert fb.data["lr_saturation"][1] < 0.05, fb.data["lr_saturation"]
     for k, v in truth.items():
         assert fb[k].covers(v), (k, fb[k])
     assert fb.params[("blocking", "friction_saturation")] == fb["friction_saturation"].value
     lin = BASE.with_changes({**common, "blocking": {"friction_gain": 25.0,
                                                     "pressure_dependence": False}})
-    recs = []
-    for i, (D, x, mu) in enumerate([(0.0112, 0.0, 0.2), (0.0118, 0.0, 0.2),
-                                    (0.0112, 0.1, 0.03), (0.0112, 0.1, 0.1),
-                                    (0.0112, 0.1, 0.2), (0.0112, 0.1, 0.4)]):
-        recs += runs([120 + i, 130 + i], _scene_mu(D, x, mu, 3000), lin)
-    fl = fit_blocking(recs, base)
+    fl = fit_blocking(_four_frictions(lin), base)
     assert fl.data["lr_saturation"][1] >= 0.05, fl.data["lr_saturation"]
     assert fl.params[("blocking", "friction_saturation")] == math.inf
     assert fl["friction_gain"].covers(25.0) and "friction_saturation" not in fl.estimates
