@@ -56,8 +56,10 @@ def _set_text():
 
 def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     """make_dem_set.py on the shipped records gives the shipped values (the meta's date
-    and commit aside)."""
+    and commit aside; floats to 1e-6)."""
     import importlib.util
+
+    import numpy as np
     spec = importlib.util.spec_from_file_location("make_dem_set", CAMPAIGN / "make_dem_set.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -66,7 +68,17 @@ def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     new, old = tomllib.loads(out.read_text()), _set()
     for sec in old:
         if sec != "meta":
-            assert new[sec] == old[sec], sec
+            # the likelihood fits' optimiser stops within ~1e-8 of the optimum; where it
+            # stops may differ in the last digits from one process to the next
+            assert set(new[sec]) == set(old[sec]), sec
+            for k, v in old[sec].items():
+                if isinstance(v, (float, list)) and not isinstance(v, bool):
+                    a = np.asarray(new[sec][k], float)
+                    b = np.asarray(v, float)
+                    assert a.shape == b.shape and np.allclose(a, b, rtol=1e-6, atol=0), \
+                        (sec, k)
+                else:
+                    assert new[sec][k] == v, (sec, k)
     assert new["meta"]["records"] == old["meta"]["records"]
 
 
