@@ -732,13 +732,16 @@ def _arch_sites_vs_D(res: FitResult, by_D: dict, D_ref: float) -> None:
 
 # ------------------------------------------------------------------------ crowding
 CROWD_BIN = 0.05        # [m] height bins of the crowding fit
-CROWD_MIN_N = 50        # intervals of each class a bin needs
+CROWD_MIN_N = 20        # intervals of each class a record's bin needs
 
 
 def _crowding_bins(records: list[Record], thr: float) -> list:
-    """Per 5 cm bin of fill height [m] with both classes: (lower edge [m], log of the
-    crowded/uncrowded mean passing time, its se), over the records' clean intervals
-    (hard grains near the orifice > thr: crowded)."""
+    """Per 5 cm bin of fill height [m]: (lower edge [m], log of the crowded/uncrowded
+    mean passing time, its se), the log ratios of each record's bin (crowded: more
+    than thr hard grains near the orifice) pooled over the records by inverse
+    variance, so that composition, friction and pressure are the same on both sides
+    of every ratio (pooled passages of several compositions would read the slower
+    flow of the richer mixtures as crowding)."""
     acc: dict = {}
     for r in records:
         if r.scene.x_hf <= 0:
@@ -749,27 +752,41 @@ def _crowding_bins(records: list[Record], thr: float) -> list:
         b = np.floor(iv.height / CROWD_BIN).astype(np.int64)
         for k in np.unique(b):
             m = b == k
-            a = acc.setdefault(int(k), ([], []))
-            a[0].append(iv.dt[m & (iv.near > thr)])
-            a[1].append(iv.dt[m & (iv.near <= thr)])
+            c, u = iv.dt[m & (iv.near > thr)], iv.dt[m & (iv.near <= thr)]
+            if c.size < CROWD_MIN_N or u.size < CROWD_MIN_N:
+                continue
+            se2 = (c.var(ddof=1) / (c.size * c.mean() ** 2)
+                   + u.var(ddof=1) / (u.size * u.mean() ** 2))
+            acc.setdefault(int(k), []).append((math.log(c.mean() / u.mean()), se2))
     out = []
     for k in sorted(acc):
-        c, u = (np.concatenate(v) for v in acc[k])
-        if c.size < CROWD_MIN_N or u.size < CROWD_MIN_N:
-            continue
-        lr = math.log(c.mean() / u.mean())
-        se = math.sqrt(c.var(ddof=1) / (c.size * c.mean() ** 2)
-                       + u.var(ddof=1) / (u.size * u.mean() ** 2))
-        out.append((k * CROWD_BIN, lr, se))
+        w = np.array([1 / v for _, v in acc[k]])
+        lr = float(np.dot(w, [x for x, _ in acc[k]]) / w.sum())
+        out.append((k * CROWD_BIN, lr, float(1 / math.sqrt(w.sum()))))
     return out
+
+
+def _crowding_onset(bins: list) -> int:
+    """The index of the bin where crowding sets in: the change point that fits the log
+    ratios best (weighted least squares) as 0 below it and one constant from it up."""
+    lr = np.array([b[1] for b in bins])
+    w = np.array([1 / b[2] ** 2 for b in bins])
+    best, start = math.inf, 0
+    for i in range(len(bins)):
+        L = np.dot(w[i:], lr[i:]) / w[i:].sum()
+        sse = float(np.dot(w[:i], lr[:i] ** 2) + np.dot(w[i:], (lr[i:] - L) ** 2))
+        if sse < best:
+            best, start = sse, i
+    return start
 
 
 def fit_crowding(records: list[Record], base: Params | None = None) -> FitResult:
     """The slowing of the flow by hard grains crowding the orifice (flow.crowding_*)
     from the records' exits with their hard grains near the orifice: per 5 cm height
     bin the crowded (more than crowding_threshold near, the base's) over the uncrowded
-    mean passing time, so that the pressure is the same on both sides. crowding_min_height
-    [m] is the lowest bin edge above which every bin is slowed (ratio > 1);
+    mean passing time within each record (:func:`_crowding_bins`). crowding_min_height
+    [m] is the change point of the log ratios (0 below, one constant above:
+    :func:`_crowding_onset`);
     crowding_slowdown = 1 - 1/ratio from the inverse-variance mean of the log ratios
     above it. Crowding is kept (flow.crowding = true) only when that ratio's 95 %
     interval lies above 1. Records without per-exit hard counts (hard_near) or pure
@@ -783,15 +800,8 @@ def fit_crowding(records: list[Record], base: Params | None = None) -> FitResult
         for key in ("crowding_slowdown", "crowding_min_height"):
             res.kept[("flow", key)] = "no per-exit hard counts in the records"
         return res
-    start = 0
-    for i, (_, lr, _) in enumerate(bins):
-        if lr <= 0:
-            start = i + 1
+    start = _crowding_onset(bins)
     above = bins[start:]
-    if not above:
-        res.add_note("crowded passages are not slower at any height: crowding off.")
-        res.params[("flow", "crowding")] = False
-        return res
     w = np.array([1 / se ** 2 for *_, se in above])
     lr = float(np.dot(w, [b[1] for b in above]) / w.sum())
     sl = float(1 / math.sqrt(w.sum()))
@@ -805,8 +815,8 @@ def fit_crowding(records: list[Record], base: Params | None = None) -> FitResult
     res.estimates["crowding_slowdown"] = Estimate(1 - 1 / ratio, sl / ratio, (1 - 1 / lo,
                                                   1 - 1 / hi), len(above), "")
     res.estimates["crowding_min_height"] = Estimate(h0, math.nan, (h0, h0), len(bins), "m",
-                                                    "the lowest bin edge above which "
-                                                    "every bin is slowed")
+                                                    "the change point of the log ratios "
+                                                    "over the height bins")
     if lo > 1:
         res.params[("flow", "crowding")] = True
         res.params[("flow", "crowding_slowdown")] = min(1 - 1 / ratio, 0.99)
@@ -894,18 +904,23 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
     """Flow-rate points from chunks of clean passing intervals (:func:`_chunks`). W is
     the chunk's mass over its time (a ratio estimator); its se comes from the spread
     of the record's intervals about the record's rate (the same for every chunk of a
-    record of its length, so that the weights do not follow the noise). With ``fp.crowding``, the crowded
-    intervals (more than crowding_threshold hard grains near the orifice above
-    crowding_min_height) are left out: the model applies crowding on top of the fitted
-    law, so the law is fitted to the uncrowded flow. ``hidden`` ({record index:
+    record of its length, so that the weights do not follow the noise). With
+    ``fp.crowding``, the crowded intervals (more than crowding_threshold hard grains
+    near the orifice above crowding_min_height) count with their time times (1 -
+    crowding_slowdown): the model applies crowding on top of the fitted law, so the law
+    is fitted to the uncrowded flow, of every passage. ``hidden`` ({record index:
     :func:`hidden_stop_time`}) removes the stops a mass curve cannot see from its
     intervals' time (their se added in quadrature)."""
     rows = []
     for i, r in enumerate(records):
         iv = passing_intervals(r)
         if fp is not None and fp.crowding:
-            ok = ~((iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height))
-            iv = type(iv)(iv.dt[ok], iv.mass[ok], iv.pressure[ok], iv.height[ok], iv.near[ok])
+            # the crowded intervals as the uncrowded flow would pass them (the model
+            # multiplies their time by 1/(1 - crowding_slowdown)); left out, they would
+            # leave a mixture's fit only its moments with few hard grains near
+            crowded = (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
+            dt = np.where(crowded, iv.dt * (1.0 - fp.crowding_slowdown), iv.dt)
+            iv = type(iv)(dt, iv.mass, iv.pressure, iv.height, iv.near)
         sc = r.scene
         hs = (hidden or {}).get(i)
         N = iv.dt.size

@@ -342,3 +342,17 @@ def test_crowding_recovered_and_off_when_absent():
     assert g.params[("flow", "crowding")] is False, g["crowded_time_ratio"]
     # a pure fill says nothing
     assert not fit_crowding(runs([1], _scene_mu(0.012, 0.0, 0.2, 1000), on), on).params
+
+
+def test_crowding_is_not_read_from_a_slower_composition():
+    """Two compositions, the richer one slower (friction_slowdown), no crowding within
+    either: pooled over both the crowded passages would be the richer mixture's and
+    read as crowding; compared within each record they are not."""
+    from calibration.fits import fit_crowding
+    p = BASE.with_changes({"release": {"enabled": False, "flush_wait": 1.5},
+                           "flow": {"crowding": False, "friction_slowdown": 60.0,
+                                    "crowding_threshold": 3.0}})
+    recs = (runs(range(200, 204), _scene_mu(0.012, 0.03, 0.2, 3000), p)
+            + runs(range(210, 214), _scene_mu(0.012, 0.15, 0.2, 3000), p))
+    f = fit_crowding(recs, p)
+    assert f.params[("flow", "crowding")] is False, f["crowded_time_ratio"]
