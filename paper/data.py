@@ -180,7 +180,7 @@ def paper_scale_sources() -> list[Path]:
 
 
 CAMPAIGN_PARTS = ("campaign", "centre", "corner", "holdout", "points", "replicates",
-                  "width_discharge", "fills")
+                  "width_discharge", "fills", "fills2")
 
 
 def campaign_sources() -> list[Path]:

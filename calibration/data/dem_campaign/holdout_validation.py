@@ -48,7 +48,7 @@ from clogmodel.stats import Z95
 HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
-HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills")
+HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2")
 ALL_PARTS = ("campaign", "centre", "corner") + HELD_OUT
 
 
