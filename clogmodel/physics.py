@@ -116,8 +116,9 @@ def site_ratio(scene: Scene, ap: ArchParams, bp: BlockingParams) -> float:
     reference orifice; 0 (the completing grain's ratio) when site_ratio is 0."""
     if ap.site_ratio == 0 or math.isinf(ap.site_ratio_length):
         return ap.site_ratio
-    return ap.site_ratio * math.exp((scene.silo.orifice - bp.reference_orifice)
-                                    / ap.site_ratio_length)
+    e = (scene.silo.orifice - bp.reference_orifice) / ap.site_ratio_length
+    # capped (at params' bound 1e6): a very wide orifice must not make inf/inf in Eq. 1
+    return min(ap.site_ratio * math.exp(min(e, 50.0)), 1e6)
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:

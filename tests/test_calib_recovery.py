@@ -356,3 +356,14 @@ def test_crowding_is_not_read_from_a_slower_composition():
             + runs(range(210, 214), _scene_mu(0.012, 0.15, 0.2, 3000), p))
     f = fit_crowding(recs, p)
     assert f.params[("flow", "crowding")] is False, f["crowded_time_ratio"]
+
+
+def test_site_ratio_stays_finite_at_a_very_wide_orifice():
+    """A 1 m orifice with a rising site ratio: capped, never inf (Eq. 1 would read
+    inf/inf), and the run stays sane."""
+    on = BASE.with_changes({"arch": {"site_ratio": 2.5, "site_ratio_length": 0.003}})
+    sc = _scene_mu(0.012, 0.1, 0.2, 1000).replace(silo=Silo(orifice=1.0, width=2.0))
+    r = physics.site_ratio(sc, on.arch, on.blocking)
+    assert math.isfinite(r) and r == 1e6
+    rec = simulate(sc, on, seed=1)
+    assert rec.n_out == sc.grains
