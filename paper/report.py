@@ -134,7 +134,7 @@ def make_report(out_dir, settings: Settings = Settings(), progress: bool = True)
     from .claims import WAITING
     lines += [f"- Issue {k}: {v}. " + {
         14: "The DEM-side rows and Fig. 12-18 come from the DEM campaign of issue 16 "
-            "(15 and 20 cm cells, 45 cm beds, 1-3 fill seeds per condition), not from the "
+            "(15 and 20 cm cells, 45 cm beds, 1-10 fill seeds per condition), not from the "
             "paper's 40 cm, 80 cm fills with 4 packings; `clog paper --params dem` adds the "
             "column of the set fitted to that campaign, whose rows on the experiment's "
             "statements are then predictions."}[k] for k, v in WAITING.items()]
@@ -206,8 +206,9 @@ def _dem_section(tables, settings, figs) -> list[str]:
                   + "The paper's DEM has 10,000 grains in a 40 cm silo filled to about 80 "
                   f"cm, four packings per condition. Ours: {scene_label(s)} "
                   f"({len(s)} records{where}), the paper's materials and stiffness. "
-                  + ("Beds of 45 cm discharged to empty in 15 cm cells (the width study "
-                     "found 15 cm agrees with 40 cm within noise), 1-3 fill seeds per "
+                  + ("Beds of 45 cm discharged to empty in 15 cm cells (in the first 20 s "
+                     "15 cm agrees with 40 cm within noise; over whole discharges 20 cm "
+                     "flows 5 % slower), 1-10 fill seeds per "
                      "condition: compare trends, and magnitudes with their standard errors. "
                      if kind == "DEM campaign" else
                      "Bed heights, avalanche statistics and clog counts are therefore far "
