@@ -350,7 +350,7 @@ def _saturation_estimates(res: FitResult, est: dict, names, x, cov, n: int) -> N
     A, lm = x[i], x[j]
     ms = math.exp(lm)
     if cov is not None:
-        sA, sl, cAl = math.sqrt(cov[i, i]), math.sqrt(cov[j, j]), cov[i, j]
+        sl, cAl = math.sqrt(cov[j, j]), cov[i, j]
         # g = A e^{-l}: dg/dA = e^{-l}, dg/dl = -g
         g = A / ms
         sg = math.sqrt(max(cov[i, i] / ms ** 2 + g ** 2 * sl ** 2 - 2 * g * cAl / ms, 0.0))
@@ -662,8 +662,8 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     [m]) by Eq. 2 on their composition: the hard grains among the arch grains of each
     significant clog with a known completing grain, that grain left out, pooled per
     composition (``ratio``, as :func:`fit_eq2`) and per (composition, orifice); log
-    ratio against D by weighted least squares, the slope kept when a z test rejects
-    none at 5 %. A DEM's completing grains are enriched more than the rest of their
+    ratio against D by weighted least squares, the slope kept when a z test rejects a
+    zero slope at 5 %. A DEM's completing grains are enriched more than the rest of their
     arch (ratios about 4.7 and 3), which one ratio for every site cannot hold, and its
     wider arches hold more hard grains."""
     D_ref = _base(base).blocking.reference_orifice
@@ -673,6 +673,8 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     for r in records:
         thr = analysis._threshold(r, threshold)
         c = analysis.significant_clogs(r, thr)
+        if not {"completing", "arch_size", "arch_hard"} <= set(c.columns):
+            continue        # a record without arch compositions (a mass curve)
         sc = r.scene
         comp = c["completing"].astype(str).to_numpy()
         size = c["arch_size"].to_numpy(np.int64)
