@@ -97,8 +97,10 @@ def level_params(level: str, scene: Scene, reference: list[Record],
         w_ref = np.nanmean([A.summary(r)["flow_rate"] for r in reference])
         w0 = float(flow_rate(scene, full.flow, 0.0))
         ch["pressure"] = {"model": "none"}
+        # the reference's own rates at its scene: no orifice, pressure or friction
+        # factor on top (they are in the rates already)
         ch["blocking"] = {"pressure_dependence": False, "p_hyd_ref": ps, "p_hf_ref": ph,
-                          "reference_orifice": scene.silo.orifice}
+                          "reference_orifice": scene.silo.orifice, "friction_gain": 0.0}
         ch["flow"] = {"beverloo_c": full.flow.beverloo_c * (w_ref / w0 if w0 > 0 else 1.0)}
     if i < 2:
         ch["reservoir"] = {"enabled": False}

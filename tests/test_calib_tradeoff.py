@@ -142,3 +142,19 @@ def test_default_reference_is_the_shipped_dem_centre_scene():
     sc = recs[0].scene
     assert len(recs) >= 6 and sc.x_hf == pytest.approx(0.1) and sc.silo.orifice == 0.012
     assert sc.silo.width == pytest.approx(0.15)
+
+
+def test_constant_p_is_the_references_own_rate_whatever_the_full_laws():
+    """constant_p blocks at the reference's per-passage rates: the full set's orifice,
+    pressure and friction factors (a fitted friction gain of 132 multiplied them 3.8
+    times at mu 0.2) are not put on top."""
+    from calibration.tradeoff import _rates
+    from clogmodel import default_params, physics
+    scene = Scene(grains=2000, x_hf=0.1)
+    ref = [simulate(scene, seed=s) for s in range(2)]
+    full = default_params().with_changes({"blocking": {"friction_gain": 132.0,
+                                                       "friction_saturation": 0.13}})
+    p0 = level_params("constant_p", scene, ref, full)
+    ps, ph = _rates(ref)
+    assert float(physics.p_soft(scene, p0.blocking, 500.0)) == pytest.approx(ps, rel=1e-12)
+    assert physics.p_hard(scene, p0.blocking) == pytest.approx(ph, rel=1e-12)
