@@ -1722,8 +1722,8 @@ FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "beverloo"
 
 
 def _with_fit(base: Params, fr: FitResult | None) -> Params:
-    """``base`` with a fit's parameters applied (the Beverloo fit leaves out the
-    crowded intervals the fitted crowding law slows)."""
+    """``base`` with a fit's parameters applied (the Beverloo fit counts the crowded
+    intervals as the uncrowded flow would pass them, by the fitted crowding law)."""
     if fr is None or not fr.params:
         return base
     d: dict = {}

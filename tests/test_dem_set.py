@@ -119,3 +119,14 @@ def test_dem_noise_is_the_fill_to_fill_spread():
     same = mod.dem_noise([[groups[0][0]] * 3])
     assert same["flow"] == 0.0 and same["W"] == 0.0
     assert len(mod._centre_groups()) == 2
+
+
+def test_holdout_knows_what_dem_was_fitted_on():
+    """holdout_validation's fitted parts are make_dem_set's (a scene of them is a
+    'fitted scene', not held out)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("make_dem_set", CAMPAIGN / "make_dem_set.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    h = _holdout_module()
+    assert h.FIT_PARTS == mod.FIT_DIRS and not set(h.FIT_PARTS) & set(h.HELD_OUT)

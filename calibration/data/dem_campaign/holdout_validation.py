@@ -35,6 +35,7 @@ this script.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 from pathlib import Path
@@ -49,7 +50,8 @@ HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
 HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2")
-ALL_PARTS = ("campaign", "centre", "corner") + HELD_OUT
+FIT_PARTS = ("campaign", "centre", "corner")   # make_dem_set.FIT_DIRS: what `dem` saw
+ALL_PARTS = FIT_PARTS + HELD_OUT
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
@@ -133,25 +135,35 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
     return rows, all(r["ok"] is True or r["ok"] is None for r in rows)
 
 
+@functools.cache
+def _part_records(part: str) -> tuple:
+    """The shipped records of one campaign part (``HERE/part/records``), each read as
+    its discharge; read once however many tables use them."""
+    from calibration.data import load_records
+    rec = HERE / part / "records"
+    dirs = sorted(d for d in rec.iterdir() if (d / "record.json").exists()) \
+        if rec.is_dir() else []
+    return tuple(load_records(dirs)) if dirs else ()
+
+
+def _records(parts) -> list:
+    return [r for part in parts for r in _part_records(part)]
+
+
 def _centre_groups() -> list[list]:
     """The records of the centre scenes (D = 12 mm, mu 0.2, 15 cm; 5 and 10 %): the
     fills of centre/ and the 15 cm fills of width_discharge/, one list per scene."""
-    from calibration.data import load_records
     from calibration.validate import group_by_scene
-    dirs = [d for part in ("centre", "width_discharge") if (HERE / part / "records").is_dir()
-            for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
-    recs = [r for r in load_records(dirs) if abs(r.scene.silo.width - 0.15) < 1e-9]
+    recs = [r for r in _records(("centre", "width_discharge"))
+            if abs(r.scene.silo.width - 0.15) < 1e-9]
     return [[recs[i] for i in g] for g in group_by_scene(recs) if len(g) >= 3]
 
 
 def _noise_groups() -> list[list]:
     """Every shipped scene with two fills or more (fitted and held out alike: the
     noise is the DEM's own), one list of records per scene."""
-    from calibration.data import load_records
     from calibration.validate import group_by_scene
-    dirs = [d for part in ALL_PARTS if (HERE / part / "records").is_dir()
-            for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
-    recs = load_records(dirs)
+    recs = _records(ALL_PARTS)
     return [[recs[i] for i in g] for g in group_by_scene(recs) if len(g) >= 2]
 
 
@@ -249,14 +261,9 @@ def main(argv=None) -> int:
     from calibration.data import load_records
     from calibration.validate import compare, group_by_scene, model_runs, scene_key
     from clogmodel.scenefile import fitted_range, load_scene_file
-    sys.path.insert(0, str(HERE))
-    from make_dem_set import records_dirs
 
-    dirs = [Path(x) for x in a.rundirs] or [
-        d for part in HELD_OUT if (HERE / part / "records").is_dir()
-        for d in sorted((HERE / part / "records").iterdir()) if (d / "record.json").exists()]
-    records = load_records(dirs)
-    fit_keys = {scene_key(r) for r in load_records(records_dirs([]))}
+    records = load_records([Path(x) for x in a.rundirs]) if a.rundirs else _records(HELD_OUT)
+    fit_keys = {scene_key(r) for r in _records(FIT_PARTS)}
     span = fitted_range("dem")
     _, dem = load_scene_file(None, (), "dem")
     _, hand = load_scene_file(None, (), "paper-magnitudes")
