@@ -29,7 +29,7 @@ from scipy import optimize, stats
 from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, janssen_pressure, saturated_friction
 from clogmodel.params import Params, default_params
-from clogmodel.physics import mixture_friction
+from clogmodel.physics import mixture_friction, orifice_pressure
 from clogmodel.record import Record
 
 from .data import DataError, passage_events, passing_intervals, series_height
@@ -196,30 +196,48 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     k_s, k_h = int(k[~hard].sum()), int(k[hard].sum())
     several_D = np.unique(D).size > 1
     dD = (D - bp.reference_orifice) * 1e3  # [mm]
-    fD = np.exp(-(D - bp.reference_orifice) / bp.orifice_length)
+    x = agg["x_hf"].to_numpy(float)
+    xmu = agg["xmu"].to_numpy(float)
+    mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
+    # the base law's orifice length at each mixture (physics.orifice_length)
+    l_mix = bp.orifice_length * (1 + bp.orifice_length_friction * x
+                                 * saturated_friction(mu, bp.friction_saturation))
+    fD = np.exp(-(D - bp.reference_orifice) / l_mix)
     use_s, use_h = k_s > 0, k_h > 0
     use_D = several_D and (use_s or use_h)
     P_span = float(np.ptp(P[~hard])) if n_s else 0.0
     use_P = use_s and P_span > 10.0 and k_s >= 10 and bp_pressure_ok(P, bp)
     # the soft-hard friction's gain: needs blocks at two mixtures of x_hf mu at least
-    xmu = agg["xmu"].to_numpy(float)
-    x = agg["x_hf"].to_numpy(float)
-    mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
     use_F = (use_s or use_h) and np.unique(np.round(xmu[(xmu > 0) & (k > 0)], 9)).size >= 2
     # its saturation: needs blocks at three frictions at least
     use_sat = use_F and np.unique(np.round(mu[(x > 0) & (k > 0)], 9)).size >= 3
+    # friction's stretch of the orifice length: needs the friction's gain and blocks of
+    # mixtures at two orifices at least
+    use_L = use_F and use_D and np.unique(D[(x > 0) & (k > 0)]).size >= 2
     fF = np.exp(bp.friction_gain * x * saturated_friction(mu, bp.friction_saturation))
     return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
                            use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
-                           use_sat=use_sat, fF=fF)
+                           use_sat=use_sat, use_L=use_L, fF=fF)
 
 
-def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False):
+def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
+    """mu_eff [-] per aggregate row: saturated at the fitted mu* (``sat``), the raw
+    mu_hyd-hf of the linear law being fitted, or the base's saturation."""
+    if c.use_F and sat:
+        return saturated_friction(c.mu, math.exp(kw["log_mu_sat"]))
+    if c.use_F:
+        return c.mu
+    return saturated_friction(c.mu, bp.friction_saturation)
+
+
+def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
+                    stretch: bool = False):
     """The blocking law's parameter names, probabilities p(theta) per aggregate row,
     negative log-likelihood and start point (with or without the pressure law; with
-    ``sat`` the friction's effect saturating at a fitted mu*)."""
+    ``sat`` the friction's effect saturating at a fitted mu*; with ``stretch`` the
+    orifice length stretched by friction, l (1 + beta x_hf mu_eff), beta fitted)."""
     hard, P, k, m, dD, fD = c.hard, c.P, c.k, c.m, c.dD, c.fD
     use_s, use_h, use_D = c.use_s, c.use_h, c.use_D
     names = []
@@ -235,11 +253,18 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False):
         # saturating: A = gain mu* (the largest log-gain per unit x_hf) and log mu*, so
         # that every parameter stays of order one where gain and mu* trade
         names += ["friction_A", "log_mu_sat"] if sat else ["friction_gain"]
+    if stretch:
+        names.append("log_beta")
     rows = (~hard & use_s) | (hard & use_h)
 
     def probs(th):
         kw = dict(zip(names, th))
-        off = -kw["inv_lD_per_mm"] * dD if use_D else np.log(fD)
+        if use_D:
+            beta = math.exp(kw["log_beta"]) if stretch else bp.orifice_length_friction
+            stretched = 1.0 + beta * c.x * _mu_eff(c, kw, bp, sat) if beta else 1.0
+            off = -kw["inv_lD_per_mm"] * dD / stretched
+        else:
+            off = np.log(fD)
         if c.use_F and sat:
             ms = math.exp(kw["log_mu_sat"])      # A x (1 - e^{-mu/mu*}) = gain x mu_eff
             off = off + kw["friction_A"] / ms * c.x * saturated_friction(c.mu, ms)
@@ -280,6 +305,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False):
             x0.append(math.log(min(bp.friction_saturation, 0.2)))
         elif nm == "friction_A":
             x0.append(bp.friction_gain * min(bp.friction_saturation, 0.2))
+        elif nm == "log_beta":
+            x0.append(math.log(max(bp.orifice_length_friction, 10.0)))
         else:
             x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
     return names, probs, nll, np.array(x0)
@@ -341,6 +368,34 @@ def _blocking_saturation(res: FitResult, fits: dict, chosen: bool, c: SimpleName
     else:
         res.add_note(f"no significant saturation of the friction's effect (LR test p = "
                      f"{pval:.2g}): linear in mu_hyd-hf, friction_saturation = inf.")
+
+
+def _blocking_stretch(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace,
+                      bp) -> None:
+    """Where mixtures block at two orifices or more: refit the chosen law with the
+    orifice length stretched by friction, l (1 + beta x_hf mu_eff)
+    (blocking.orifice_length_friction), and keep it (in ``fits[chosen]``) only if a
+    likelihood-ratio test against the unstretched law rejects that at 5 %."""
+    if not c.use_L or chosen not in fits:
+        return
+    base = fits[chosen]
+    sat = "log_mu_sat" in base[0]
+    names, probs, nll, x0 = _blocking_model(c, bp, chosen, sat=sat, stretch=True)
+    best = None
+    for lb in (math.log(10.0), math.log(100.0)):     # two starts: beta is a scale
+        x0[:-1] = base[1]
+        x0[-1] = lb
+        x, cov, f = _mle(nll, x0)
+        if best is None or f < best[3]:
+            best = (names, x, cov, f, probs)
+    lr = 2 * (base[3] - best[3])
+    pval = float(stats.chi2.sf(max(lr, 0.0), 1))
+    res.data["lr_stretch"] = (lr, pval)
+    if pval < 0.05:
+        fits[chosen] = best
+    else:
+        res.add_note(f"no significant stretch of the orifice length by friction (LR test "
+                     f"p = {pval:.2g}): orifice_length_friction = 0.")
 
 
 def _saturation_estimates(res: FitResult, est: dict, names, x, cov, n: int) -> None:
@@ -420,6 +475,13 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
 
     if "friction_A" in kw:
         _saturation_estimates(res, est, names, x, cov, k_s + k_h)
+    if "log_beta" in kw:
+        v, sv = kw["log_beta"], skw["log_beta"]
+        lr, pv = res.data.get("lr_stretch", (math.nan, math.nan))
+        est["orifice_length_friction"] = Estimate(
+            math.exp(v), math.exp(v) * sv, _log_ci(v, sv), k_s + k_h, "",
+            f"orifice_length (1 + beta x_hf mu_eff), orifice_length the pure fill's; LR "
+            f"test against no stretch p = {pv:.2g}; log-scale Wald interval")
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -487,6 +549,10 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         # the gain was fitted on the linear law unless the saturation was kept
         res.params[("blocking", "friction_saturation")] = (
             est["friction_saturation"].value if "friction_saturation" in est else math.inf)
+    if c.use_L and "orifice_length" in est:
+        # tested (kept or not): the stretch fitted, else none
+        res.params[("blocking", "orifice_length_friction")] = (
+            est["orifice_length_friction"].value if "orifice_length_friction" in est else 0.0)
 
 
 def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
@@ -543,6 +609,7 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     if fits:
         chosen = _blocking_choose(res, fits)
         _blocking_saturation(res, fits, chosen, c, bp)
+        _blocking_stretch(res, fits, chosen, c, bp)
         est = _blocking_fitted(res, fits, chosen, c)
     _blocking_bounds(est, c)
     res.estimates = est
@@ -902,7 +969,7 @@ def _chunks(n: int, chunk: int, min_chunk: int = MIN_CHUNK) -> list[tuple[int, i
     return list(zip(cuts[:-1], cuts[1:]))
 
 
-def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
+def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=None):
     """Flow-rate points from chunks of clean passing intervals (:func:`_chunks`). W is
     the chunk's mass over its time (a ratio estimator); its se comes from the spread
     of the record's intervals about the record's rate (the same for every chunk of a
@@ -912,7 +979,9 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
     crowding_slowdown): the model applies crowding on top of the fitted law, so the law
     is fitted to the uncrowded flow, of every passage. ``hidden`` ({record index:
     :func:`hidden_stop_time`}) removes the stops a mass curve cannot see from its
-    intervals' time (their se added in quadrature)."""
+    intervals' time (their se added in quadrature). ``pp`` (PressureParams): each
+    interval's pressure [Pa] is the law's at its fill height, as the model applies it,
+    instead of the record's measured one."""
     rows = []
     for i, r in enumerate(records):
         iv = passing_intervals(r)
@@ -924,6 +993,9 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None):
             dt = np.where(crowded, iv.dt * (1.0 - fp.crowding_slowdown), iv.dt)
             iv = type(iv)(dt, iv.mass, iv.pressure, iv.height, iv.near)
         sc = r.scene
+        if pp is not None:
+            iv = type(iv)(iv.dt, iv.mass, orifice_pressure(sc, pp, iv.height), iv.height,
+                          iv.near)
         hs = (hidden or {}).get(i)
         N = iv.dt.size
         if N < MIN_CHUNK:
@@ -1003,7 +1075,7 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     fit_F = np.unique(np.round(xmu[xmu > 0], 9)).size >= 2
     # the shape of the gain, (1 + G P/P0)^a: needs the gain and a pressure span of a
     # few times P0 over which a curvature shows (a = 1 is the linear law)
-    fit_a = fit_G and float(np.ptp(P)) > 2 * fp.softness_pressure and len(pts) >= 20
+    fit_a = fit_G and float(np.ptp(P)) > 1.5 * fp.softness_pressure and len(pts) >= 20
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
         (["softness_gain"] if fit_G else []) + (["hard_suppression"] if fit_S else []) + \
         (["softness_exponent"] if fit_a else []) + (["friction_slowdown"] if fit_F else [])
@@ -1091,7 +1163,7 @@ def _beverloo_notes(res: FitResult, fp, fit_k: bool, fit_G: bool, chi2: float,
 
 
 def fit_beverloo(records: list[Record], base: Params | None = None,
-                 chunk: int = 500, seed: int = 0) -> FitResult:
+                 chunk: int = 500, seed: int = 0, law_pressure: bool = False) -> FitResult:
     """Beverloo C, k and the soft-grain pressure gain from the flow rates.
 
     The flow rate W [kg/s] is measured in chunks of consecutive clean passing
@@ -1115,11 +1187,19 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     A converted mass curve (:func:`hides_short_stops`) hides the stops shorter than
     its threshold inside its intervals, which would bias C low; their mean time per
     interval is taken out, from model runs at the base's blocking and release laws
-    (:func:`hidden_stop_time`, seeds from ``seed``), and the note says so."""
+    (:func:`hidden_stop_time`, seeds from ``seed``), and the note says so.
+
+    ``law_pressure``: the gain is fitted on the base pressure law's P(h) [Pa] at each
+    interval's fill height, the pressure the model applies, rather than on the record's
+    measured pressure (:func:`calibrate` does so with the fitted law: where the law
+    misses the measured P(h), as a Janssen law misses a DEM's bottom 15 cm by 50-100
+    Pa, the flow law fitted on the measured P would then be applied at another P, and
+    W(h) would follow the law's error)."""
     fp = _base(base).flow
     res = FitResult("beverloo")
     hidden = _beverloo_hidden(records, base, seed, res)
-    pts = _flow_points(records, chunk, fp, hidden)
+    pts = _flow_points(records, chunk, fp, hidden, _base(base).pressure if law_pressure
+                       else None)
     starved = [i for i, r in enumerate(records) if i not in set(pts["record"])]
     if starved:
         res.add_note(f"{len(starved)} record(s) with fewer than {MIN_CHUNK} clean passing "
@@ -1165,6 +1245,106 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
     res.data["reduced_chi2"] = chi2
     _beverloo_notes(res, fp, bm.fit_k, bm.fit_G, chi2, bm.fit_S)
+    return res
+
+
+# ------------------------------------------------------------------------ opening
+OPEN_WINDOW = 150         # grains out: the opening transient is fitted on the first ones
+OPEN_STEADY = (150, 500)  # grains out: each record's own steady level, against the law
+OPEN_OUTLIER = 10.0       # an interval this many times the law's is a short stop, not flow
+
+
+def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray]:
+    """(n, ratio): for every clean passing interval of the first OPEN_WINDOW grains out
+    of each record, the grains out before it and its time over the fitted law's mean
+    passing time at its fill height [-] (crowded intervals by the crowding law too),
+    divided by the record's own ratio over OPEN_STEADY grains out, so that what the
+    law misses in a record's level does not read as a transient. Intervals over
+    OPEN_OUTLIER times the law's (the DEM's short stops) are left out."""
+    from clogmodel.physics import mean_passing_time
+    ns, rs = [], []
+    for r in records:
+        iv = passing_intervals(r)
+        sc = r.scene
+        if iv.dt.size < OPEN_STEADY[1] // 2 or not sc.height_per_grain > 0:
+            continue
+        n = r.n_grains - np.round(iv.height / sc.height_per_grain).astype(np.int64)
+        law = mean_passing_time(sc, fp, orifice_pressure(sc, pp, iv.height))
+        if fp.crowding:
+            crowded = (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
+            law = np.where(crowded, law / (1.0 - fp.crowding_slowdown), law)
+        ok = np.isfinite(law) & (law > 0)
+        ratio = np.where(ok, iv.dt / np.where(ok, law, 1.0), np.nan)
+        ok &= ratio < OPEN_OUTLIER
+        st = ok & (n >= OPEN_STEADY[0]) & (n < OPEN_STEADY[1])
+        if st.sum() < 50:
+            continue
+        level = float(iv.dt[st].sum() / law[st].sum())
+        w = ok & (n >= 1) & (n < OPEN_WINDOW)
+        ns.append(n[w])
+        rs.append(ratio[w] / level)
+    if not ns:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(ns).astype(float), np.concatenate(rs)
+
+
+def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
+    """The opening transient: the n-th grain out passes in the law's time divided by
+    1 + opening_boost exp(-n/opening_grains) (flow.opening_boost A [-],
+    flow.opening_grains n0 [-]).
+
+    Least squares of each early interval's time over the law's (``base``: the fitted
+    flow, crowding and pressure laws; :func:`_opening_rows`) on 1/(1 + A e^{-n/n0}),
+    A and n0 on the log scale; kept only if an F test against no transient (A = 0)
+    rejects it at 5 %, else opening_boost = 0 is written. Fitted on the opening only:
+    a restart after a clog is not one (its arch leaves a loosened bed above it)."""
+    fp, pp = _base(base).flow, _base(base).pressure
+    res = FitResult("opening")
+    n, y = _opening_rows(records, fp, pp)
+    res.n = int(n.size)
+    if n.size < 30:
+        res.add_note(f"{n.size} early passing intervals: opening transient not fitted.")
+        return res
+
+    def f(nn, la, ln0):
+        return 1.0 / (1.0 + math.exp(la) * np.exp(-nn / math.exp(ln0)))
+
+    best = None
+    for ln0 in (math.log(5.0), math.log(30.0)):    # two starts: n0 is a scale
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                th, cov = optimize.curve_fit(f, n, y, p0=[math.log(0.2), ln0],
+                                             bounds=([-12, math.log(0.5)], [math.log(100),
+                                                     math.log(OPEN_WINDOW)]), method="trf")
+        except (RuntimeError, ValueError):
+            continue
+        rss = float(np.sum((y - f(n, *th)) ** 2))
+        if best is None or rss < best[2]:
+            best = (th, cov, rss)
+    rss0 = float(np.sum((y - 1.0) ** 2))
+    if best is None:
+        res.add_note("opening transient: fit failed; not fitted.")
+        return res
+    th, cov, rss = best
+    dof = n.size - 2
+    F = (rss0 - rss) / 2 / (rss / dof)
+    pval = float(stats.f.sf(max(F, 0.0), 2, dof))
+    res.data.update(n=n, ratio=y, theta=th, pval=pval)
+    if not pval < 0.05:
+        res.add_note(f"no significant opening transient (F test p = {pval:.2g}): "
+                     "opening_boost = 0.")
+        res.params[("flow", "opening_boost")] = 0.0
+        return res
+    tq = float(stats.t.ppf(0.5 + LEVEL / 2, dof))
+    for i, (key, note) in enumerate((("opening_boost", f"F test against none p = "
+                                      f"{pval:.2g}; log-scale t interval"),
+                                     ("opening_grains", "e-folding in grains out"))):
+        v, sv = float(th[i]), float(math.sqrt(cov[i, i]))
+        res.estimates[key] = Estimate(math.exp(v), math.exp(v) * sv,
+                                      (math.exp(v - tq * sv), math.exp(v + tq * sv)),
+                                      int(n.size), "", note)
+        res.params[("flow", key)] = math.exp(v)
     return res
 
 
@@ -1717,8 +1897,8 @@ def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
 
 
 # ------------------------------------------------------------------------- all
-FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "beverloo",
-        "pressure", "arch_sizes", "lateral_weight", "release", "passing_sigma")
+FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "pressure",
+        "beverloo", "opening", "arch_sizes", "lateral_weight", "release", "passing_sigma")
 
 
 def _with_fit(base: Params, fr: FitResult | None) -> Params:
@@ -1742,9 +1922,12 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
              "arch_sites": lambda: fit_arch_sites(records, base),
-             "beverloo": lambda: fit_beverloo(records, _with_fit(base, out.get("crowding")),
-                                              seed=seed),
+             "beverloo": lambda: fit_beverloo(
+                 records, _with_fit(_with_fit(base, out.get("crowding")), out.get("pressure")),
+                 seed=seed, law_pressure=True),
              "crowding": lambda: fit_crowding(records, base),
+             "opening": lambda: fit_opening(records, _with_fit(_with_fit(_with_fit(
+                 base, out.get("crowding")), out.get("pressure")), out.get("beverloo"))),
              "pressure": lambda: fit_pressure(records, base),
              "arch_sizes": lambda: fit_arch_sizes(records, base),
              "lateral_weight": lambda: fit_lateral_weight(records, base),

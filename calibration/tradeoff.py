@@ -13,7 +13,7 @@ constant_p     one constant p per species (the reference's per-passage rates of
                blocking events that last >= 1 s), constant Beverloo C matched to the
                reference's flow rate, no pressure, i.i.d. arrivals, no arch
                composition, every clog flushed
-+ pressure     Janssen orifice pressure, p_hyd(P), C(P)
++ pressure     Janssen orifice pressure, p_hyd(P), C(P), the opening transient
 + reservoir    the grains near the orifice are state; crowding slows the flow
 + arch         arch size, species and sites; hard grains in the next shell
 full           + the release law (clogs dissolve by themselves)
@@ -101,7 +101,8 @@ def level_params(level: str, scene: Scene, reference: list[Record],
         # factor on top (they are in the rates already)
         ch["blocking"] = {"pressure_dependence": False, "p_hyd_ref": ps, "p_hf_ref": ph,
                           "reference_orifice": scene.silo.orifice, "friction_gain": 0.0}
-        ch["flow"] = {"beverloo_c": full.flow.beverloo_c * (w_ref / w0 if w0 > 0 else 1.0)}
+        ch["flow"] = {"beverloo_c": full.flow.beverloo_c * (w_ref / w0 if w0 > 0 else 1.0),
+                      "opening_boost": 0.0}
     if i < 2:
         ch["reservoir"] = {"enabled": False}
         ch.setdefault("flow", {})["crowding"] = False

@@ -79,10 +79,13 @@ class KParams(NamedTuple):
 class Tables(NamedTuple):
     """fill: float64[2, nbins] rows (mean passing time [s], p_soft [-]) by
     grains-left // stride; quantiles: float64[nq] passing-time factors (mean 1) at
-    equally spaced probabilities; size_cdf: float64[5] CDF of arch sizes 2..6."""
+    equally spaced probabilities; size_cdf: float64[5] CDF of arch sizes 2..6;
+    opening: float64[n] passing-time factors of the first n grains out (the opening
+    transient; empty: none)."""
     fill: np.ndarray
     quantiles: np.ndarray
     size_cdf: np.ndarray
+    opening: np.ndarray
 
 
 class State(NamedTuple):
@@ -278,6 +281,8 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
     tau_b = fill[0]
     psoft_b = fill[1]
     q = tables.quantiles
+    opening = tables.opening
+    n_open = opening.shape[0]
     nq1 = q.shape[0] - 1
     nq1f = float(nq1)
     # -- load the state into locals
@@ -379,6 +384,8 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
             dt *= q[j] * (1.0 - f) + q[j + 1] * f
         if use_crowding and near > crowd_threshold and n_left >= crowd_min_left:
             dt *= crowd_factor
+        if n_out < n_open:
+            dt *= opening[n_out]
         if t + dt > max_time:
             # the grain would pass after the end of the run: it stays
             if use_reservoir:

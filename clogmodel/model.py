@@ -83,7 +83,8 @@ class Prepared:
         sizes = physics.arch_size_weights(scene, ap)
         cdf = np.cumsum(sizes)
         cdf[-1] = 1.0
-        self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf)
+        self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf,
+                               physics.opening_factors(fp, N))
         R = physics.reservoir_size(scene, rp.radius) if rp.enabled else 0
         if R > 32767:
             raise SceneError(f"reservoir.radius = {rp.radius!r}: holds {R} grains, at most "

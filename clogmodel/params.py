@@ -81,6 +81,10 @@ class FlowParams:
     crowding_threshold: hard grains in the reservoir above which it slows [-].
     crowding_slowdown: relative reduction of the flow rate then [-], in [0, 1).
     crowding_min_height: only above this fill height [m].
+    opening_boost: A [-], the first grains after the orifice opens pass faster, their
+        passing time divided by 1 + A exp(-n/opening_grains) for the n-th grain out
+        (a packing at rest leaves denser than it flows; 0 off).
+    opening_grains: n0, the grains over which the opening's boost decays [-].
     """
     beverloo_c: float
     beverloo_k: float
@@ -94,6 +98,8 @@ class FlowParams:
     crowding_threshold: float
     crowding_slowdown: float
     crowding_min_height: float
+    opening_boost: float
+    opening_grains: float
 
     def __post_init__(self):
         _flag(self, "flow", "crowding")
@@ -106,7 +112,9 @@ class FlowParams:
                             "passing_sigma": (0, 3, "", False),
                             "crowding_threshold": (0, 1e4, "", False),
                             "crowding_slowdown": (0, 0.99, "", False),
-                            "crowding_min_height": (0, INF, "m", False)})
+                            "crowding_min_height": (0, INF, "m", False),
+                            "opening_boost": (0, 100, "", False),
+                            "opening_grains": (0, 1e6, "", True)})
 
 
 @dataclass(frozen=True)
@@ -124,6 +132,10 @@ class BlockingParams:
     friction_saturation: mu* of the friction's effect on arches, mu_eff = mu* (1 -
         exp(-mu_hyd-hf/mu*)) [-]: an arch's contacts stop sliding above about mu*, so
         more friction steadies it no further (inf: mu_eff = mu_hyd-hf, linear).
+    orifice_length_friction: beta [-], the orifice length grows with the soft-hard
+        friction, orifice_length (1 + beta x_hf mu_eff): a wider arch stands only
+        where friction holds it, so blocking falls more slowly with D in a frictional
+        mixture (0 off).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -134,6 +146,7 @@ class BlockingParams:
     pressure_exponent: float
     friction_gain: float
     friction_saturation: float
+    orifice_length_friction: float
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence")
@@ -143,7 +156,8 @@ class BlockingParams:
                                 "pressure_scale": (0, INF, "Pa", True),
                                 "pressure_exponent": (0, 20, "", True),
                                 "friction_gain": (-1e3, 1e3, "", False),
-                                "friction_saturation": (0, INF, "", True)})
+                                "friction_saturation": (0, INF, "", True),
+                                "orifice_length_friction": (0, 1e6, "", False)})
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,9 @@ from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
-           "mean_passing_time", "p_soft", "p_hard", "eq1_hard_fraction", "eq2_ratio",
-           "arch_size_weights", "site_ratio", "reservoir_size", "screening_length"]
+           "mean_passing_time", "opening_factors", "orifice_length", "p_soft", "p_hard", "eq1_hard_fraction",
+           "eq2_ratio", "arch_size_weights", "site_ratio", "reservoir_size",
+           "screening_length"]
 
 
 def fill_height(scene: Scene, grains_left) -> np.ndarray:
@@ -76,6 +77,20 @@ def flow_rate(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
                          s.orifice, fp.beverloo_k * scene.diameter)
 
 
+OPENING_CUTOFF = 1e-6   # the opening's boost is tabulated until it falls below this
+
+
+def opening_factors(fp: FlowParams, n_grains: int) -> np.ndarray:
+    """Passing-time factors [-] of the first grains out after the orifice opens,
+    1 / (1 + opening_boost exp(-n/opening_grains)) for the n-th grain (n = 0, 1, ...),
+    until the boost falls below OPENING_CUTOFF (at most n_grains); empty when off."""
+    A, n0 = fp.opening_boost, fp.opening_grains
+    if A <= OPENING_CUTOFF:
+        return np.zeros(0)
+    n = int(min(math.ceil(n0 * math.log(A / OPENING_CUTOFF)), n_grains))
+    return 1.0 / (1.0 + A * np.exp(-np.arange(n) / n0))
+
+
 def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
     """Mean time between two grains leaving [s]: grain mass / W (inf without flow)."""
     w = flow_rate(scene, fp, pressure)
@@ -83,14 +98,24 @@ def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
         return np.where(w > 0, scene.grain_mass / np.where(w > 0, w, 1.0), np.inf)
 
 
+def orifice_length(scene: Scene, bp: BlockingParams) -> float:
+    """The e-folding orifice length of blocking at the scene's mixture [m]:
+    orifice_length (1 + orifice_length_friction x_hf mu_eff), mu_eff the soft-hard
+    friction saturated at friction_saturation; orifice_length itself when that is 0."""
+    if not bp.orifice_length_friction:
+        return bp.orifice_length
+    return bp.orifice_length * (1.0 + bp.orifice_length_friction
+                                * mixture_friction(scene, bp.friction_saturation))
+
+
 def _orifice_factor(scene: Scene, bp: BlockingParams) -> float:
-    return math.exp(-(scene.silo.orifice - bp.reference_orifice) / bp.orifice_length)
+    return math.exp(-(scene.silo.orifice - bp.reference_orifice) / orifice_length(scene, bp))
 
 
 def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
     """Probability that a soft grain completes a blocking arch [-], in [0, 1]:
-    p_hyd_ref * exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_eff) /
-    (1 + (P/P_c)^n). Under no
+    p_hyd_ref * exp(-(D - D_ref)/l) exp(friction_gain x_hf mu_eff) / (1 + (P/P_c)^n),
+    l the mixture's orifice length (:func:`orifice_length`). Under no
     pressure the soft grain behaves like a slippery hard one; pressure lets it squeeze
     through."""
     P = np.asarray(pressure, float)
@@ -104,8 +129,9 @@ def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
 
 def p_hard(scene: Scene, bp: BlockingParams) -> float:
     """Probability that a hard grain completes a blocking arch [-] (no pressure law):
-    p_hf_ref exp(-(D - D_ref)/orifice_length) exp(friction_gain x_hf mu_eff), mu_eff
-    the soft-hard friction saturated at friction_saturation."""
+    p_hf_ref exp(-(D - D_ref)/l) exp(friction_gain x_hf mu_eff), mu_eff the soft-hard
+    friction saturated at friction_saturation, l the mixture's orifice length
+    (:func:`orifice_length`)."""
     return min(bp.p_hf_ref * _orifice_factor(scene, bp)
                * _friction_factor(scene, bp.friction_gain, bp.friction_saturation), 1.0)
 

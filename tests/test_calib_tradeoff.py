@@ -153,8 +153,14 @@ def test_constant_p_is_the_references_own_rate_whatever_the_full_laws():
     scene = Scene(grains=2000, x_hf=0.1)
     ref = [simulate(scene, seed=s) for s in range(2)]
     full = default_params().with_changes({"blocking": {"friction_gain": 132.0,
-                                                       "friction_saturation": 0.13}})
+                                                       "friction_saturation": 0.13,
+                                                       "orifice_length_friction": 100.0},
+                                          "flow": {"opening_boost": 0.4}})
     p0 = level_params("constant_p", scene, ref, full)
     ps, ph = _rates(ref)
     assert float(physics.p_soft(scene, p0.blocking, 500.0)) == pytest.approx(ps, rel=1e-12)
     assert physics.p_hard(scene, p0.blocking) == pytest.approx(ph, rel=1e-12)
+    # and flows at one constant rate: no opening transient
+    assert physics.opening_factors(p0.flow, 2000).size == 0
+    assert physics.opening_factors(level_params("+pressure", scene, ref, full).flow,
+                                   2000).size > 0
