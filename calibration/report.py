@@ -348,9 +348,40 @@ def _plot_passing_sigma(ps_, plt):
     return fig
 
 
+def _plot_opening(op, plt):
+    """The early passing times over the law's [-] against the grains out, binned with
+    95 % error bars, and the fitted 1/(1 + A e^{-n/n0}); None when there is nothing
+    to plot."""
+    if "theta" not in op.data:
+        return None
+    n, y = op.data["n"], op.data["ratio"]
+    edges = np.unique(np.round(np.geomspace(1, max(n.max(), 2) + 1, 12)))
+    mid, mean, err = [], [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = (n >= a) & (n < b)
+        if sel.sum() >= 5:
+            mid.append(float(n[sel].mean()))
+            mean.append(float(y[sel].mean()))
+            err.append(1.96 * float(y[sel].std(ddof=1)) / math.sqrt(sel.sum()))
+    la, ln0 = op.data["theta"]
+    nn = np.linspace(1, n.max(), 200)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.errorbar(mid, mean, err, fmt="o", ms=3, label="records (binned)")
+    ax.plot(nn, 1 / (1 + math.exp(la) * np.exp(-nn / math.exp(ln0))), "k--",
+            label=f"fit, A = {math.exp(la):.2g}, n0 = {math.exp(ln0):.2g}"
+            + ("" if op.data.get("pval", 1) < 0.05 else " (not kept)"))
+    ax.axhline(1.0, color="0.6", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("grains out since the opening n [-]")
+    ax.set_ylabel("passing time / the law's [-]")
+    ax.legend(fontsize=8)
+    return fig
+
+
 _PLOTS = (("blocking", _plot_blocking, "fit_blocking.png",
             "Blocking probability vs pressure (MLE)"),
            ("beverloo", _plot_beverloo, "fit_beverloo.png", "Flow rate (Beverloo)"),
+           ("opening", _plot_opening, "fit_opening.png", "The opening transient"),
            ("pressure", _plot_pressure, "fit_pressure.png", "Orifice pressure P(h)"),
            ("arch_sizes", _plot_arch_sizes, "fit_arch_sizes.png", "Arch size distribution"),
            ("release", _plot_release, "fit_release.png",

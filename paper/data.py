@@ -179,8 +179,8 @@ def paper_scale_sources() -> list[Path]:
     return [d] if (d / "record.json").exists() else []
 
 
-CAMPAIGN_PARTS = ("campaign", "centre", "corner", "holdout", "points", "replicates",
-                  "width_discharge", "fills", "fills2")
+CAMPAIGN_PARTS = ("campaign", "centre", "corner", "friction", "holdout", "points",
+                  "replicates", "width_discharge", "fills", "fills2")
 
 
 def campaign_sources() -> list[Path]:

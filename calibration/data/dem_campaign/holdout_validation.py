@@ -50,7 +50,7 @@ HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
 HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2")
-FIT_PARTS = ("campaign", "centre", "corner")   # make_dem_set.FIT_DIRS: what `dem` saw
+FIT_PARTS = ("campaign", "centre", "corner", "friction")   # make_dem_set.FIT_DIRS
 ALL_PARTS = FIT_PARTS + HELD_OUT
 
 
