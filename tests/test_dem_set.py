@@ -100,6 +100,20 @@ def test_holdout_verdicts_tell_a_miss_from_the_dem_noise():
     assert v(0.07, 0.05, 0.03) is False and v(-0.30, 0.10, 0.05) is False
 
 
+def test_interval_verdicts_know_the_models_own_noise():
+    """A clog or X_hf verdict is resolved only where the interval's nearest bound lies
+    beyond 1.96 of the model's Monte Carlo standard errors, inside or outside alike;
+    the replicate values' standard error is the plain one."""
+    mod = _holdout_module()
+    f = mod._in_interval
+    assert f(25.0, 0.1, 22.5, 30.5) is True and f(21.0, 0.1, 22.5, 30.5) is False
+    assert f(22.6, 0.17, 22.5, 30.5) == "unresolved"      # the 11 mm scene's edge
+    assert f(22.4, 0.17, 22.5, 30.5) == "unresolved"
+    assert f(22.4, 0.0, 22.5, 30.5) is False and f(30.4, 0.01, 22.5, 30.5) is True
+    assert mod._mc_se([1.0, 2.0, 3.0]) == pytest.approx(1.0 / math.sqrt(3))
+    assert math.isnan(mod._mc_se([1.0]))
+
+
 def test_dem_noise_is_the_fill_to_fill_spread():
     """dem_noise: the relative spread of one record's flow rate pooled by degrees of
     freedom, by hand, and none for copies of one record."""

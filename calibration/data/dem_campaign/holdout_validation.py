@@ -1,6 +1,6 @@
 """Validation on DEM scenes the fit never saw (issue 16, step 3).
 
-    python calibration/data/dem_campaign/holdout_validation.py [RUNDIR ...] [--seeds 20]
+    python calibration/data/dem_campaign/holdout_validation.py [RUNDIR ...] [--seeds 100]
 
 Default records: ``holdout/records`` beside this script (7 % hard, D = 14.5 mm, and a
 20 cm cell: a composition, an orifice and a width outside the fit of ``dem``) and
@@ -81,6 +81,23 @@ def _verdict(err: float, tol: float, half: float):
     return "unresolved" if half >= tol else False   # plain bools: the tally counts "is True"
 
 
+def _in_interval(v: float, se: float, lo: float, hi: float):
+    """A model value ``v`` (its Monte Carlo standard error ``se``) against the DEM's
+    interval [lo, hi]: True inside, False outside, each only when the nearest bound lies
+    more than 1.96 se away; else "unresolved" (the model's own sampling reaches the
+    bound: more model runs, ``--seeds``, decide it)."""
+    inside = lo <= v <= hi
+    if min(abs(v - lo), abs(v - hi)) <= Z95 * se:
+        return "unresolved"
+    return bool(inside)
+
+
+def _mc_se(vals) -> float:
+    """The standard error [same unit] of the mean of the replicate values ``vals``."""
+    v = np.asarray([x for x in vals if np.isfinite(x)], float)
+    return float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
+
+
 def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
     """Rows (observable, DEM, model, error, interval, ok) of one scene, and its verdict.
     ``noise``: the DEM's relative fill-to-fill spread of one record's flow rate and
@@ -102,20 +119,21 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
                  + (f" (DEM ± {100 * hf:.1f} %)" if noise else ""),
                  "ok": _verdict(err, FLOW_TOL, hf) if noise else bool(abs(err) <= FLOW_TOL)})
     k, n = d["clogs"]
-    cm = float(np.mean([1e3 * r["clogs"][0] / r["clogs"][1] for r in reps]))
+    cv = [1e3 * r["clogs"][0] / r["clogs"][1] for r in reps]
+    cm, cs = float(np.mean(cv)), _mc_se(cv)
     lo, hi = poisson_ci(k, n)
     rows.append({"obs": "clogs per 1000 out", "dem": f"{1e3 * k / n:.2f} ({k} clogs)",
-                 "model": f"{cm:.2f}", "error": f"{cm - 1e3 * k / n:+.2f}",
-                 "band": f"[{lo:.2f}, {hi:.2f}]", "ok": bool(lo <= cm <= hi)})
+                 "model": f"{cm:.2f} ± {cs:.2f}", "error": f"{cm - 1e3 * k / n:+.2f}",
+                 "band": f"[{lo:.2f}, {hi:.2f}]", "ok": _in_interval(cm, cs, lo, hi)})
     if x_hf > 0:
         h, g = d["arch"]
         xm = [r["arch"][0] / r["arch"][1] for r in reps if r["arch"][1] > 0]
         if g > 0 and xm:
             lo, hi = binomial_ci(h, g)      # Wilson
-            x = float(np.mean(xm))
+            x, xs = float(np.mean(xm)), _mc_se(xm)
             rows.append({"obs": "X_hf in arches", "dem": f"{h / g:.3f} ({h}/{g})",
-                         "model": f"{x:.3f}", "error": f"{x - h / g:+.3f}",
-                         "band": f"[{lo:.3f}, {hi:.3f}]", "ok": bool(lo <= x <= hi)})
+                         "model": f"{x:.3f} ± {xs:.3f}", "error": f"{x - h / g:+.3f}",
+                         "band": f"[{lo:.3f}, {hi:.3f}]", "ok": _in_interval(x, xs, lo, hi)})
         else:
             rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
                          "model": "-", "error": "-", "band": "-", "ok": None})
@@ -255,7 +273,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("rundirs", nargs="*", help="held-out records (default: "
                     + ", ".join(f"{p}/records" for p in HELD_OUT) + ")")
-    ap.add_argument("--seeds", type=int, default=20, help="model runs per record (default 20)")
+    ap.add_argument("--seeds", type=int, default=100,
+                    help="model runs per record (default 100: the model's own standard "
+                         "error on clogs and X_hf about 1 %%)")
     ap.add_argument("--out", default=str(HERE / "holdout_validation.md"))
     a = ap.parse_args(argv)
     from calibration.data import load_records
@@ -282,7 +302,9 @@ def main(argv=None) -> int:
              "out and X_hf within the DEM's 95 % interval, W(h) within 10 % in every 5 cm "
              "bin; a flow or W(h) miss the DEM's own 95 % half-width reaches (given in "
              "brackets, from its fill-to-fill noise: see *The DEM against itself*) is "
-             "*unresolved*. `clog validate` (statistical tests, Holm at 5 %) is the last "
+             "*unresolved*; so is a clog or X_hf verdict whose nearest bound lies within "
+             "1.96 of the model's own Monte Carlo standard errors (given as ±). "
+             "`clog validate` (statistical tests, Holm at 5 %) is the last "
              "column. The verdicts count the held-out scenes inside the set's range "
              "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
              "fills of fitted scenes are shown, not counted.", ""]
