@@ -29,7 +29,7 @@ from scipy import optimize, stats
 from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, janssen_pressure, saturated_friction
 from clogmodel.params import Params, default_params
-from clogmodel.physics import mixture_friction, orifice_pressure
+from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure
 from clogmodel.record import Record
 
 from .data import DataError, passage_events, passing_intervals, series_height
@@ -348,26 +348,43 @@ def _blocking_saturation(res: FitResult, fits: dict, chosen: bool, c: SimpleName
     only if a likelihood-ratio test against the linear law rejects it at 5 %."""
     if not c.use_sat or chosen not in fits:
         return
-    names, probs, nll, x0 = _blocking_model(c, bp, chosen, sat=True)
+    names, probs, nll, _ = _blocking_model(c, bp, chosen, sat=True)
     base = fits[chosen]
-    sat = None
     g0 = base[1][-1]            # the linear law's friction_gain (its last parameter)
-    x0[:-2] = base[1][:-1]
+    starts = []
     for mu_s in (0.1, 0.3):     # two starts: mu* is a scale
         # A such that the linear law's effect at mu = 0.2 is kept (gain and mu* trade)
-        x0[-2] = g0 * 0.2 * mu_s / float(saturated_friction(0.2, mu_s))
-        x0[-1] = math.log(mu_s)
-        x, cov, f = _mle(nll, x0)
-        if sat is None or f < sat[3]:
-            sat = (names, x, cov, f, probs)
-    lr = 2 * (base[3] - sat[3])
+        A = g0 * 0.2 * mu_s / float(saturated_friction(0.2, mu_s))
+        starts.append(np.r_[base[1][:-1], A, math.log(mu_s)])
+    sat = _best_start(names, probs, nll, starts)
+    _lr_keep(res, fits, chosen, sat, "lr_saturation",
+             "no significant saturation of the friction's effect (LR test p = {p}): linear "
+             "in mu_hyd-hf, friction_saturation = inf.")
+
+
+def _best_start(names, probs, nll, starts) -> tuple:
+    """(names, theta, cov, nll, probs) of the best maximum-likelihood fit over the start
+    points ``starts``."""
+    best = None
+    for x0 in starts:
+        x, cov, f = _mle(nll, np.asarray(x0, float))
+        if best is None or f < best[3]:
+            best = (names, x, cov, f, probs)
+    return best
+
+
+def _lr_keep(res: FitResult, fits: dict, chosen: bool, alt: tuple, key: str,
+             note: str) -> None:
+    """Keep the fit ``alt`` (one parameter more than ``fits[chosen]``) in its place
+    only if a likelihood-ratio test (1 degree of freedom) rejects the simpler law at
+    5 %; (LR, p) in ``res.data[key]``, else ``note`` (its {p} filled) added."""
+    lr = 2 * (fits[chosen][3] - alt[3])
     pval = float(stats.chi2.sf(max(lr, 0.0), 1))
-    res.data["lr_saturation"] = (lr, pval)
+    res.data[key] = (lr, pval)
     if pval < 0.05:
-        fits[chosen] = sat
+        fits[chosen] = alt
     else:
-        res.add_note(f"no significant saturation of the friction's effect (LR test p = "
-                     f"{pval:.2g}): linear in mu_hyd-hf, friction_saturation = inf.")
+        res.add_note(note.format(p=f"{pval:.2g}"))
 
 
 def _blocking_stretch(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace,
@@ -380,22 +397,13 @@ def _blocking_stretch(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespa
         return
     base = fits[chosen]
     sat = "log_mu_sat" in base[0]
-    names, probs, nll, x0 = _blocking_model(c, bp, chosen, sat=sat, stretch=True)
-    best = None
-    for lb in (math.log(10.0), math.log(100.0)):     # two starts: beta is a scale
-        x0[:-1] = base[1]
-        x0[-1] = lb
-        x, cov, f = _mle(nll, x0)
-        if best is None or f < best[3]:
-            best = (names, x, cov, f, probs)
-    lr = 2 * (base[3] - best[3])
-    pval = float(stats.chi2.sf(max(lr, 0.0), 1))
-    res.data["lr_stretch"] = (lr, pval)
-    if pval < 0.05:
-        fits[chosen] = best
-    else:
-        res.add_note(f"no significant stretch of the orifice length by friction (LR test "
-                     f"p = {pval:.2g}): orifice_length_friction = 0.")
+    names, probs, nll, _ = _blocking_model(c, bp, chosen, sat=sat, stretch=True)
+    # two starts: beta is a scale
+    best = _best_start(names, probs, nll, [np.r_[base[1], lb] for lb in (math.log(10.0),
+                                                                         math.log(100.0))])
+    _lr_keep(res, fits, chosen, best, "lr_stretch",
+             "no significant stretch of the orifice length by friction (LR test p = {p}): "
+             "orifice_length_friction = 0.")
 
 
 def _saturation_estimates(res: FitResult, est: dict, names, x, cov, n: int) -> None:
@@ -1261,7 +1269,6 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
     divided by the record's own ratio over OPEN_STEADY grains out, so that what the
     law misses in a record's level does not read as a transient. Intervals over
     OPEN_OUTLIER times the law's (the DEM's short stops) are left out."""
-    from clogmodel.physics import mean_passing_time
     ns, rs = [], []
     for r in records:
         iv = passing_intervals(r)
@@ -1288,6 +1295,30 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
     return np.concatenate(ns).astype(float), np.concatenate(rs)
 
 
+def _opening_curve(n, la, ln0):
+    """1/(1 + A e^{-n/n0}) [-] at grains out n, A = e^la, n0 = e^ln0."""
+    return 1.0 / (1.0 + math.exp(la) * np.exp(-n / math.exp(ln0)))
+
+
+def _opening_lsq(n: np.ndarray, y: np.ndarray):
+    """(theta, cov, rss) of the least-squares fit of :func:`_opening_curve` to the
+    ratios ``y`` at grains out ``n`` from two starts of n0 (a scale), or None."""
+    best = None
+    for ln0 in (math.log(5.0), math.log(30.0)):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                th, cov = optimize.curve_fit(_opening_curve, n, y, p0=[math.log(0.2), ln0],
+                                             bounds=([-12, math.log(0.5)], [math.log(100),
+                                                     math.log(OPEN_WINDOW)]), method="trf")
+        except (RuntimeError, ValueError):
+            continue
+        rss = float(np.sum((y - _opening_curve(n, *th)) ** 2))
+        if best is None or rss < best[2]:
+            best = (th, cov, rss)
+    return best
+
+
 def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
     """The opening transient: the n-th grain out passes in the law's time divided by
     1 + opening_boost exp(-n/opening_grains) (flow.opening_boost A [-],
@@ -1305,28 +1336,12 @@ def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
     if n.size < 30:
         res.add_note(f"{n.size} early passing intervals: opening transient not fitted.")
         return res
-
-    def f(nn, la, ln0):
-        return 1.0 / (1.0 + math.exp(la) * np.exp(-nn / math.exp(ln0)))
-
-    best = None
-    for ln0 in (math.log(5.0), math.log(30.0)):    # two starts: n0 is a scale
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                th, cov = optimize.curve_fit(f, n, y, p0=[math.log(0.2), ln0],
-                                             bounds=([-12, math.log(0.5)], [math.log(100),
-                                                     math.log(OPEN_WINDOW)]), method="trf")
-        except (RuntimeError, ValueError):
-            continue
-        rss = float(np.sum((y - f(n, *th)) ** 2))
-        if best is None or rss < best[2]:
-            best = (th, cov, rss)
-    rss0 = float(np.sum((y - 1.0) ** 2))
+    best = _opening_lsq(n, y)
     if best is None:
         res.add_note("opening transient: fit failed; not fitted.")
         return res
     th, cov, rss = best
+    rss0 = float(np.sum((y - 1.0) ** 2))
     dof = n.size - 2
     F = (rss0 - rss) / 2 / (rss / dof)
     pval = float(stats.f.sf(max(F, 0.0), 2, dof))

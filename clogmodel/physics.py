@@ -14,9 +14,9 @@ from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
-           "mean_passing_time", "opening_factors", "orifice_length", "p_soft", "p_hard", "eq1_hard_fraction",
-           "eq2_ratio", "arch_size_weights", "site_ratio", "reservoir_size",
-           "screening_length"]
+           "mean_passing_time", "opening_factors", "orifice_length", "p_soft", "p_hard",
+           "eq1_hard_fraction", "eq2_ratio", "arch_size_weights", "site_ratio",
+           "reservoir_size", "screening_length"]
 
 
 def fill_height(scene: Scene, grains_left) -> np.ndarray:

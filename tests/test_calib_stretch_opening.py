@@ -19,9 +19,9 @@ QUIET = {"flow": {"crowding": False}, "release": {"enabled": False, "flush_wait"
 
 
 def _scene(D, x, mu, grains):
-    sc, _ = load_scene_file(None, [f"silo.orifice={D}", f"mixture.x_hf={x}",
-                                   f"fill.grains={grains}", f"pairs.hyd-hf.friction={mu}"])
-    return sc
+    """A scene of orifice D [m], hard fraction x [-], soft-hard friction mu [-]."""
+    return load_scene_file(None, [f"silo.orifice={D}", f"mixture.x_hf={x}",
+                                  f"fill.grains={grains}", f"pairs.hyd-hf.friction={mu}"])[0]
 
 
 # ------------------------------------------------------------------ the stretch
