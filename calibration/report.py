@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from clogmodel.laws import janssen_pressure, mixture_screening_length
 from clogmodel.params import Params, params_from_dict
 
 from .data import series_height
@@ -282,10 +283,18 @@ def _plot_pressure(pr, plt):
     there is nothing to plot."""
     if not pr.data.get("records"):
         return None
+    Ls = pr.params.get(("pressure", "screening_length_soft"))
+    Lh = pr.params.get(("pressure", "screening_length_hard"), math.inf)
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for r in pr.data["records"][:8]:
-        ax.plot(series_height(r), r.series["pressure"], ".", ms=2,
-                label=f"x_hf={r.scene.x_hf:g}")
+        h = series_height(r)
+        pts = ax.plot(h, r.series["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
+        if Ls is not None and pr.params.get(("pressure", "model")) == "janssen":
+            sc = r.scene     # the fitted law at the record's mixture, as the model has it
+            hh = np.linspace(0.0, float(h.max()), 100)
+            rho_g = sc.areal_density / sc.silo.gap * sc.silo.gravity
+            ax.plot(hh, janssen_pressure(rho_g, mixture_screening_length(sc.x_hf, Ls, Lh), hh),
+                    "-", lw=0.8, color=pts[0].get_color())
     ax.set_xlabel("fill height of the grains left h [m]")
     ax.set_ylabel("orifice pressure P [Pa]")
     ax.legend(fontsize=7)

@@ -180,7 +180,7 @@ def paper_scale_sources() -> list[Path]:
 
 
 CAMPAIGN_PARTS = ("campaign", "centre", "corner", "friction", "holdout", "points",
-                  "replicates", "width_discharge", "fills", "fills2")
+                  "replicates", "width_discharge", "fills", "fills2", "fills3")
 
 
 def campaign_sources() -> list[Path]:

@@ -25,8 +25,9 @@ def test_dem_is_a_fitted_set_with_its_records_and_intervals():
     assert m["commit"] and m["date"] and "not from the DEM" in _set_text()
     recs = [ROOT / r for r in m["records"]]
     assert len(recs) >= 20 and all((r / "record.json").exists() for r in recs)
-    held_out = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2")
-    assert not any(p in str(r) for r in recs for p in held_out)
+    held_out = _holdout_module().HELD_OUT
+    assert "fills3" in held_out
+    assert not any(p in r.parts for r in recs for p in held_out)
     d = _set()
     # every fitted value is written, inside its own 95 % interval
     for key in m["fitted"]:

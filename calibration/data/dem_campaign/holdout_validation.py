@@ -5,13 +5,15 @@
 Default records: ``holdout/records`` beside this script (7 % hard, D = 14.5 mm, and a
 20 cm cell: a composition, an orifice and a width outside the fit of ``dem``) and
 ``points/records`` (12 mm and 11 mm at 10 %, mu 0.05 and 0.2: inside the fit's ranges,
-not among its points) and ``replicates/records`` (more fills of two of those scenes);
+not among its points), ``replicates/``, ``fills/``, ``fills2/`` and ``fills3/`` (more
+fills of those scenes) and ``width_discharge/`` (whole discharges at 15 and 20 cm);
 records of one scene are pooled. Each
 record is read as its discharge (:func:`calibration.data.without_tail`), and the model
 runs on each record's scene and span under the DEM's clog protocol
 (:func:`calibration.validate.model_runs`), for three parameter sets:
 
-- ``dem``: fitted to the campaign (campaign/ and centre/), the set on trial;
+- ``dem``: fitted to the campaign (campaign/, centre/, corner/, friction/), the set on
+  trial;
 - ``paper-magnitudes``: placed by hand at the paper's experimental magnitudes;
 - ``dem, p_hyd x 3``: the fitted set with a soft blocking probability three times too
   large, a wrong model that must fail.
@@ -49,7 +51,8 @@ from clogmodel.stats import Z95
 HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
-HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2")
+HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2",
+            "fills3")
 FIT_PARTS = ("campaign", "centre", "corner", "friction")   # make_dem_set.FIT_DIRS
 ALL_PARTS = FIT_PARTS + HELD_OUT
 
