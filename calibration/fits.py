@@ -27,7 +27,7 @@ import pandas as pd
 from scipy import optimize, stats
 
 from clogmodel import analysis
-from clogmodel.laws import beverloo_rate, janssen_pressure, saturated_friction
+from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction
 from clogmodel.params import Params, default_params
 from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure
 from clogmodel.record import Record
@@ -1296,8 +1296,9 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
 
 
 def _opening_curve(n, la, ln0):
-    """1/(1 + A e^{-n/n0}) [-] at grains out n, A = e^la, n0 = e^ln0."""
-    return 1.0 / (1.0 + math.exp(la) * np.exp(-n / math.exp(ln0)))
+    """The opening's factor (:func:`clogmodel.laws.opening_factor`) [-] at grains out n,
+    on the log scale of its parameters: A = e^la, n0 = e^ln0."""
+    return opening_factor(n, math.exp(la), math.exp(ln0))
 
 
 def _opening_lsq(n: np.ndarray, y: np.ndarray):

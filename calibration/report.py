@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clogmodel.laws import janssen_pressure, mixture_screening_length
+from clogmodel.laws import janssen_pressure, mixture_screening_length, opening_factor
 from clogmodel.params import Params, params_from_dict
 
 from .data import series_height
@@ -376,7 +376,7 @@ def _plot_opening(op, plt):
     nn = np.linspace(1, n.max(), 200)
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.errorbar(mid, mean, err, fmt="o", ms=3, label="records (binned)")
-    ax.plot(nn, 1 / (1 + math.exp(la) * np.exp(-nn / math.exp(ln0))), "k--",
+    ax.plot(nn, opening_factor(nn, math.exp(la), math.exp(ln0)), "k--",
             label=f"fit, A = {math.exp(la):.2g}, n0 = {math.exp(ln0):.2g}"
             + ("" if op.data.get("pval", 1) < 0.05 else " (not kept)"))
     ax.axhline(1.0, color="0.6", lw=0.8)

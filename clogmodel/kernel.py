@@ -13,7 +13,8 @@ The generative process, per arriving grain:
   2. unless it is the first grain of an avalanche, it completes a blocking arch with
      probability p_soft(fill) or p_hf;
   3. if it passes, the clock advances by a passing time (mean from Beverloo, shape
-     from the quantile table) and it is recorded as an exit;
+     from the quantile table, slower when crowded, faster for the first grains after
+     the opening) and it is recorded as an exit;
   4. if it blocks, an arch is drawn (size, species and sites of its grains, hard
      grains in the next shell), and the clog is released after a Lomax time, flushed
      after the flush wait, or blocks for good.

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
-           "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
+           "opening_factor", "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
 
 
 def beverloo_rate(C, areal_density, gravity, orifice, k_d):
@@ -43,6 +43,13 @@ def saturated_friction(mu, mu_sat):
     if math.isinf(mu_sat):
         return np.asarray(mu, float) if np.ndim(mu) else float(mu)
     return mu_sat * -np.expm1(-np.asarray(mu, float) / mu_sat)
+
+
+def opening_factor(n, boost, n0):
+    """Passing-time factor of the n-th grain out after the orifice opens,
+    1 / (1 + boost exp(-n/n0)) [-]: a packing at rest leaves faster than it flows, the
+    boost [-] decaying over n0 grains [-]."""
+    return 1.0 / (1.0 + boost * np.exp(-np.asarray(n, float) / n0))
 
 
 def eq1_hard_fraction(x_hf, p_hf, p_hyd):

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, janssen_pressure, \
-    mixture_screening_length, saturated_friction
+    mixture_screening_length, opening_factor, saturated_friction
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
@@ -88,7 +88,7 @@ def opening_factors(fp: FlowParams, n_grains: int) -> np.ndarray:
     if A <= OPENING_CUTOFF:
         return np.zeros(0)
     n = int(min(math.ceil(n0 * math.log(A / OPENING_CUTOFF)), n_grains))
-    return 1.0 / (1.0 + A * np.exp(-np.arange(n) / n0))
+    return opening_factor(np.arange(n), A, n0)
 
 
 def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
