@@ -485,7 +485,7 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
         _saturation_estimates(res, est, names, x, cov, k_s + k_h)
     if "log_beta" in kw:
         v, sv = kw["log_beta"], skw["log_beta"]
-        lr, pv = res.data.get("lr_stretch", (math.nan, math.nan))
+        _, pv = res.data.get("lr_stretch", (math.nan, math.nan))
         est["orifice_length_friction"] = Estimate(
             math.exp(v), math.exp(v) * sv, _log_ci(v, sv), k_s + k_h, "",
             f"orifice_length (1 + beta x_hf mu_eff), orifice_length the pure fill's; LR "
