@@ -1508,10 +1508,16 @@ def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult
 
 
 # ------------------------------------------------------------------------ arches
+ARCH_NODE_MIN = 30   # arches a measured node of the size table needs
+
+
 def fit_arch_sizes(records: list[Record], base: Params | None = None) -> FitResult:
     """Arch size distribution (sizes 2..6) against rho = D/d [-]: shares with 95 %
     Wilson intervals per rho. ``params`` merges the measured rows into the base
-    table (a base node within 0.05 of a measured rho is replaced)."""
+    table: an orifice with at least ARCH_NODE_MIN arches is a node (a node of 3 or 10
+    arches is noise, not a distribution: the sparser ones give none, and the note says
+    so), the base nodes within the measured span (or within 0.05 of a measured rho)
+    are dropped, and the outermost nodes' distributions hold to the span's ends."""
     ap = _base(base).arch
     res = FitResult("arch_sizes")
     tab = {}
@@ -1537,10 +1543,21 @@ def fit_arch_sizes(records: list[Record], base: Params | None = None) -> FitResu
             res.estimates[f"rho={rho:g},size={j + 2}"] = Estimate(
                 float(p), math.sqrt(p * (1 - p) / n), (lo, hi), n)
     nodes = {float(v): list(map(float, w)) for v, w in zip(ap.size_nodes, ap.size_weights)}
-    for rho, cnt in tab.items():
-        for v in [v for v in nodes if abs(v - rho) <= 0.05]:
+    dense = {rho: cnt for rho, cnt in tab.items() if cnt.sum() >= ARCH_NODE_MIN}
+    sparse = sorted(set(tab) - set(dense))
+    if sparse:
+        res.add_note(f"orifices with fewer than {ARCH_NODE_MIN} arches give no node of the "
+                     "size table: " + ", ".join(f"rho {r:g} ({int(tab[r].sum())})"
+                                               for r in sparse) + ".")
+    if dense:
+        lo_all, hi_all = min(tab), max(tab)
+        for v in [v for v in nodes if lo_all - 0.05 <= v <= hi_all + 0.05]:
             del nodes[v]
-        nodes[float(rho)] = [float(c) / float(cnt.sum()) for c in cnt]
+        for rho, cnt in dense.items():
+            nodes[float(rho)] = [float(c) / float(cnt.sum()) for c in cnt]
+        # the outermost dense distributions hold to the ends of the measured span
+        nodes.setdefault(float(lo_all), nodes[float(min(dense))])
+        nodes.setdefault(float(hi_all), nodes[float(max(dense))])
     keys = sorted(nodes)
     res.params[("arch", "size_nodes")] = keys
     res.params[("arch", "size_weights")] = [nodes[k] for k in keys]

@@ -3,7 +3,8 @@ recovered from model-made records with known truth (seeds explicit):
 
 - blocking.orifice_length_friction: friction stretches the orifice length of blocking;
 - flow.opening_boost / opening_grains: the first grains after the opening pass faster;
-- the Beverloo fit on the pressure law's P(h), the pressure the model applies.
+- the Beverloo fit on the pressure law's P(h), the pressure the model applies;
+- the arch-size table's nodes need enough arches.
 """
 import math
 
@@ -161,3 +162,28 @@ def test_beverloo_fitted_on_the_pressure_the_model_applies():
         return physics.flow_rate(sc, fp, P) / physics.flow_rate(sc, BASE.flow, P) - 1
     assert np.abs(W_at_law(law)).max() < 0.03           # 1.5 % seen
     assert np.abs(W_at_law(measured)).max() > 0.08      # 14 % seen
+
+
+# ------------------------------------------------------------ the arch-size table
+def test_arch_size_nodes_need_enough_arches():
+    """An orifice with fewer than ARCH_NODE_MIN arches gives no node of the size table
+    (said in the note); the base nodes within the measured span are dropped and the
+    outermost dense distribution holds to the span's end."""
+    from calibration.fits import ARCH_NODE_MIN, fit_arch_sizes
+    p = BASE.with_changes(QUIET)
+    dense = [simulate(Scene(silo=Silo(orifice=0.011), grains=4000), p, seed=s)
+             for s in (500, 501)]
+    sparse = simulate(Scene(silo=Silo(orifice=0.0125), grains=8000), p, seed=502)
+    n_sparse = int(((sparse.clogs["arch_size"] >= 2) & (sparse.clogs["arch_size"] <= 6)).sum())
+    assert 0 < n_sparse < ARCH_NODE_MIN
+    f = fit_arch_sizes(dense + [sparse], BASE)
+    rho_d = round(0.011 / dense[0].scene.diameter, 4)
+    rho_s = round(0.0125 / sparse.scene.diameter, 4)
+    nodes = f.params[("arch", "size_nodes")]
+    w = dict(zip(nodes, f.params[("arch", "size_weights")]))
+    assert rho_d in w and rho_s in w and w[rho_s] == w[rho_d]      # held to the span's end
+    assert any(rho_d < v < rho_s for v in BASE.arch.size_nodes)
+    assert not any(rho_d < v < rho_s for v in nodes)               # base nodes dropped
+    assert "give no node" in f.note and f"rho {rho_s:g} ({n_sparse})" in f.note
+    cnt = f.data["table"][rho_d]
+    assert w[rho_d] == pytest.approx(list(cnt / cnt.sum()))
