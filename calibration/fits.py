@@ -27,7 +27,8 @@ import pandas as pd
 from scipy import optimize, stats
 
 from clogmodel import analysis
-from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction
+from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction, \
+    stretched_orifice_length
 from clogmodel.params import Params, default_params
 from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure
 from clogmodel.record import Record
@@ -200,8 +201,8 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     xmu = agg["xmu"].to_numpy(float)
     mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
     # the base law's orifice length at each mixture (physics.orifice_length)
-    l_mix = bp.orifice_length * (1 + bp.orifice_length_friction * x
-                                 * saturated_friction(mu, bp.friction_saturation))
+    l_mix = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
+                                     x * saturated_friction(mu, bp.friction_saturation))
     fD = np.exp(-(D - bp.reference_orifice) / l_mix)
     use_s, use_h = k_s > 0, k_h > 0
     use_D = several_D and (use_s or use_h)
@@ -261,8 +262,9 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
         kw = dict(zip(names, th))
         if use_D:
             beta = math.exp(kw["log_beta"]) if stretch else bp.orifice_length_friction
-            stretched = 1.0 + beta * c.x * _mu_eff(c, kw, bp, sat) if beta else 1.0
-            off = -kw["inv_lD_per_mm"] * dD / stretched
+            # the pure fill's 1/l [1/mm] over the mixture's stretch (the law at l = 1)
+            off = -kw["inv_lD_per_mm"] * dD / stretched_orifice_length(
+                1.0, beta, c.x * _mu_eff(c, kw, bp, sat))
         else:
             off = np.log(fD)
         if c.use_F and sat:
@@ -977,6 +979,13 @@ def _chunks(n: int, chunk: int, min_chunk: int = MIN_CHUNK) -> list[tuple[int, i
     return list(zip(cuts[:-1], cuts[1:]))
 
 
+def _crowded(iv, fp) -> np.ndarray:
+    """Which passing intervals the model would slow by crowding: more than
+    crowding_threshold hard grains near the orifice, at least crowding_min_height [m]
+    of fill."""
+    return (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
+
+
 def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=None):
     """Flow-rate points from chunks of clean passing intervals (:func:`_chunks`). W is
     the chunk's mass over its time (a ratio estimator); its se comes from the spread
@@ -997,8 +1006,7 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=No
             # the crowded intervals as the uncrowded flow would pass them (the model
             # multiplies their time by 1/(1 - crowding_slowdown)); left out, they would
             # leave a mixture's fit only its moments with few hard grains near
-            crowded = (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
-            dt = np.where(crowded, iv.dt * (1.0 - fp.crowding_slowdown), iv.dt)
+            dt = np.where(_crowded(iv, fp), iv.dt * (1.0 - fp.crowding_slowdown), iv.dt)
             iv = type(iv)(dt, iv.mass, iv.pressure, iv.height, iv.near)
         sc = r.scene
         if pp is not None:
@@ -1278,8 +1286,7 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
         n = r.n_grains - np.round(iv.height / sc.height_per_grain).astype(np.int64)
         law = mean_passing_time(sc, fp, orifice_pressure(sc, pp, iv.height))
         if fp.crowding:
-            crowded = (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
-            law = np.where(crowded, law / (1.0 - fp.crowding_slowdown), law)
+            law = np.where(_crowded(iv, fp), law / (1.0 - fp.crowding_slowdown), law)
         ok = np.isfinite(law) & (law > 0)
         ratio = np.where(ok, iv.dt / np.where(ok, law, 1.0), np.nan)
         ok &= ratio < OPEN_OUTLIER

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
-           "opening_factor", "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
+           "opening_factor", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
 
 
 def beverloo_rate(C, areal_density, gravity, orifice, k_d):
@@ -43,6 +43,13 @@ def saturated_friction(mu, mu_sat):
     if math.isinf(mu_sat):
         return np.asarray(mu, float) if np.ndim(mu) else float(mu)
     return mu_sat * -np.expm1(-np.asarray(mu, float) / mu_sat)
+
+
+def stretched_orifice_length(length, beta, x_mu_eff):
+    """The e-folding orifice length of blocking in a frictional mixture,
+    length (1 + beta x_hf mu_eff) [m]: length [m] the pure fill's, beta [-], x_mu_eff
+    the hard fraction times the effective soft-hard friction [-]."""
+    return length * (1.0 + beta * np.asarray(x_mu_eff, float)) if beta else length
 
 
 def opening_factor(n, boost, n0):

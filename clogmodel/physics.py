@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, janssen_pressure, \
-    mixture_screening_length, opening_factor, saturated_friction
+    mixture_screening_length, opening_factor, saturated_friction, stretched_orifice_length
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
@@ -104,8 +104,8 @@ def orifice_length(scene: Scene, bp: BlockingParams) -> float:
     friction saturated at friction_saturation; orifice_length itself when that is 0."""
     if not bp.orifice_length_friction:
         return bp.orifice_length
-    return bp.orifice_length * (1.0 + bp.orifice_length_friction
-                                * mixture_friction(scene, bp.friction_saturation))
+    return float(stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
+                                          mixture_friction(scene, bp.friction_saturation)))
 
 
 def _orifice_factor(scene: Scene, bp: BlockingParams) -> float:
