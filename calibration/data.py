@@ -418,13 +418,34 @@ def _after_clog_index(record: Record) -> np.ndarray:
     return record.clogs["n_out"].to_numpy(np.int64)
 
 
+def arrival_near(record: Record) -> tuple[np.ndarray, np.ndarray]:
+    """Hard grains near the orifice as each trial's grain arrived: (per exit, per clog),
+    -1 where unknown. The reduced model counts its reservoir as the grain arrives (the
+    grain itself included), so an exit's and a clog's own ``hard_near`` are that count.
+    A DEM counts the hard grains above the orifice when a grain leaves (and a clog's
+    after the arch has settled, when the packing has closed up), so the count as a
+    grain arrives is the previous exit's: for the first exit -1, for a clog the count
+    at the last exit before it (-1 before any)."""
+    ex, c = record.exits, record.clogs
+    hn = ex["hard_near"].to_numpy(np.int64) if "hard_near" in ex else np.full(len(ex), -1)
+    if record.engine == "clogmodel":
+        cn = c["hard_near"].to_numpy(np.int64) if "hard_near" in c else np.full(len(c), -1)
+        return hn, cn
+    prev = np.concatenate([[-1], hn[:-1]])
+    n_out = c["n_out"].to_numpy(np.int64)
+    cn = np.where((n_out >= 1) & (n_out <= len(hn)), hn[np.clip(n_out - 1, 0, None)]
+                  if len(hn) else -1, -1)
+    return prev, cn
+
+
 def passage_events(record: Record) -> pd.DataFrame:
     """Per-passage blocking trials of one record (the data of the blocking GLM).
 
     Every exit except the first of the record and the first after each clog is a
     passed trial; every clog is a blocking trial of its completing grain. Columns:
     ``hard`` (0/1), ``pressure`` [Pa] (orifice pressure at the trial), ``orifice``
-    [m], ``x_hf`` [-], ``blocked`` (0/1). Raises DataError when the species of the
+    [m], ``x_hf`` [-], ``xmu`` (x_hf mu_hyd-hf) [-], ``near`` (hard grains near the
+    orifice as the grain arrived, :func:`arrival_near`; -1 unknown), ``blocked`` (0/1). Raises DataError when the species of the
     exits are unknown (a converted mass curve). A clog whose completing grain the engine
     could not tell (no arch found) is no trial of either species: it is left out and
     counted in ``attrs["unknown_completing"]``."""
@@ -449,12 +470,14 @@ def passage_events(record: Record) -> pd.DataFrame:
     known = (comp == hard_name) | (comp == scene.soft.name)
     c, comp = c[known], comp[known]
     P_clog = c["pressure"].to_numpy(float)
+    near_x, near_c = arrival_near(record)
+    near = np.concatenate([near_x[idx], near_c[known]])
     hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)
     P = np.concatenate([P_pass, P_clog])
     blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
     out = pd.DataFrame({"hard": hard, "pressure": P, "orifice": scene.silo.orifice,
                         "x_hf": scene.x_hf, "xmu": physics.mixture_friction(scene),
-                        "blocked": blocked})
+                        "near": near, "blocked": blocked})
     out.attrs["unknown_completing"] = int((~known).sum())
     return out
 

@@ -30,7 +30,8 @@ from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction, \
     stretched_orifice_length
 from clogmodel.params import Params, default_params
-from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure
+from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure, \
+    reservoir_size
 from clogmodel.record import Record
 
 from .data import DataError, passage_events, passing_intervals, series_height
@@ -158,13 +159,15 @@ def _mle(nll, x0):
     return x, cov, float(best.fun)
 
 
-def _blocking_events(records: list[Record], res: FitResult) -> list:
-    """The per-passage event tables of the records that have them; notes on the
-    records skipped and the clogs left out."""
+def _blocking_events(records: list[Record], res: FitResult, radius: float) -> list:
+    """The per-passage event tables of the records that have them, each with the
+    grains the reservoir of ``radius`` [m] holds at its scene (``near_capacity``, of
+    which ``near`` are hard); notes on the records skipped and the clogs left out."""
     ev, skipped = [], 0
     for r in records:
         try:
-            ev.append(passage_events(r))
+            ev.append(passage_events(r).assign(
+                near_capacity=reservoir_size(r.scene, radius)))
         except DataError:
             skipped += 1
     if skipped:
@@ -183,8 +186,14 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
         e = e.assign(xmu=0.0)
     if "x_hf" not in e:
         e = e.assign(x_hf=0.0)
-    g = e.assign(Pr=e["pressure"].round(3)).groupby(["hard", "Pr", "orifice", "xmu", "x_hf"],
-                                                     sort=False)
+    # the hard share of the grains near the orifice as the grain arrived (the fill's
+    # x_hf where the record does not say)
+    known = (e["near"] >= 0) if "near" in e and "near_capacity" in e else np.zeros(len(e), bool)
+    xn = np.where(known, e["near"].to_numpy(float) / (
+        e["near_capacity"].to_numpy(float) if "near_capacity" in e else 1.0),
+        e["x_hf"].to_numpy(float))
+    g = e.assign(Pr=e["pressure"].round(3), xn=np.round(xn, 9)).groupby(
+        ["hard", "Pr", "orifice", "xmu", "x_hf", "xn"], sort=False)
     agg = g["blocked"].agg(["sum", "count"]).reset_index()
     hard = agg["hard"].to_numpy() == 1
     # a DEM bar can read a few hundredths of a pascal below zero (the contacts' viscous
@@ -215,12 +224,17 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     # friction's stretch of the orifice length: needs the friction's gain and blocks of
     # mixtures at two orifices at least
     use_L = use_F and use_D and np.unique(D[(x > 0) & (k > 0)]).size >= 2
-    fF = np.exp(bp.friction_gain * x * saturated_friction(mu, bp.friction_saturation))
+    xn = agg["xn"].to_numpy(float)
+    # the friction acting locally: needs mixture trials whose near count is known
+    use_local = use_F and bool(np.any(known & (e["x_hf"] > 0)))
+    fF = np.exp(bp.friction_gain * (xn if bp.friction_local else x)
+                * saturated_friction(mu, bp.friction_saturation))
     return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
                            use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
-                           use_sat=use_sat, use_L=use_L, fF=fF)
+                           use_sat=use_sat, use_L=use_L, fF=fF, xn=xn, use_local=use_local,
+                           local=None)
 
 
 def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
@@ -233,12 +247,27 @@ def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
     return saturated_friction(c.mu, bp.friction_saturation)
 
 
+def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
+    """The hard fraction [-] the friction's gain acts on per aggregate row: the fill's
+    x_hf (``local`` None), the hard share near the orifice as the grain arrived
+    ("local"), or between them, x_hf + w (x_near - x_hf) with w = ``local_weight``
+    fitted ("mix")."""
+    if local == "local":
+        return c.xn
+    if local == "mix":
+        return c.x + kw["local_weight"] * (c.xn - c.x)
+    return c.x
+
+
 def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
-                    stretch: bool = False):
+                    stretch: bool = False, local: str | None = None):
     """The blocking law's parameter names, probabilities p(theta) per aggregate row,
     negative log-likelihood and start point (with or without the pressure law; with
     ``sat`` the friction's effect saturating at a fitted mu*; with ``stretch`` the
-    orifice length stretched by friction, l (1 + beta x_hf mu_eff), beta fitted)."""
+    orifice length stretched by friction, l (1 + beta x_hf mu_eff), beta fitted; the
+    friction's gain on the hard fraction :func:`_gain_x` says by ``local``, by default
+    the law's form the counts carry, ``c.local``)."""
+    local = c.local if local is None else local
     hard, P, k, m, dD, fD = c.hard, c.P, c.k, c.m, c.dD, c.fD
     use_s, use_h, use_D = c.use_s, c.use_h, c.use_D
     names = []
@@ -256,6 +285,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
         names += ["friction_A", "log_mu_sat"] if sat else ["friction_gain"]
     if stretch:
         names.append("log_beta")
+    if local == "mix":
+        names.append("local_weight")
     rows = (~hard & use_s) | (hard & use_h)
 
     def probs(th):
@@ -269,9 +300,11 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             off = np.log(fD)
         if c.use_F and sat:
             ms = math.exp(kw["log_mu_sat"])      # A x (1 - e^{-mu/mu*}) = gain x mu_eff
-            off = off + kw["friction_A"] / ms * c.x * saturated_friction(c.mu, ms)
+            off = off + kw["friction_A"] / ms * _gain_x(c, kw, local) * saturated_friction(
+                c.mu, ms)
         elif c.use_F:
-            off = off + kw["friction_gain"] * c.xmu
+            off = off + kw["friction_gain"] * (c.xmu if local is None
+                                               else _gain_x(c, kw, local) * c.mu)
         else:
             off = off + np.log(c.fF)
         p = np.zeros(P.size)
@@ -285,8 +318,13 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             p = np.where(hard, np.exp(kw["log_p_hf"] + off), p)
         return p
 
+    # the guard against overflow: |theta| <= 50 on the log scales, the linear gains
+    # (friction_gain, friction_A) up to the params' own bound
+    bound = np.array([1e3 if nm in ("friction_gain", "friction_A") else 50.0
+                      for nm in names])
+
     def nll(th):
-        if not np.all(np.isfinite(th)) or np.any(np.abs(th) > 50):
+        if not np.all(np.isfinite(th)) or np.any(np.abs(th) > bound):
             return 1e300
         p = probs(th)
         return -_binom_ll(k[rows], m[rows], p[rows])
@@ -309,6 +347,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             x0.append(bp.friction_gain * min(bp.friction_saturation, 0.2))
         elif nm == "log_beta":
             x0.append(math.log(max(bp.orifice_length_friction, 10.0)))
+        elif nm == "local_weight":
+            x0.append(0.5)
         else:
             x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
     return names, probs, nll, np.array(x0)
@@ -321,10 +361,19 @@ def _blocking_mle(c: SimpleNamespace, bp) -> dict:
     if c.use_s or c.use_h:
         for with_P in ((False, True) if c.use_P else (False,)):
             names, probs, nll, x0 = _blocking_model(c, bp, with_P)
-            if with_P:  # start the soft level from the constant fit, raised a little
-                x0[0] = fits[False][1][0] + 0.3
-            x, cov, f = _mle(nll, x0)
-            fits[with_P] = (names, x, cov, f, probs)
+            if not with_P:
+                x, cov, f = _mle(nll, x0)
+                fits[with_P] = (names, x, cov, f, probs)
+                continue
+            # from the constant fit (its soft level raised a little), the pressure law at
+            # the base's and at a gentle, kPa-scale fall: the likelihood can have a
+            # second valley
+            const = dict(zip(*fits[False][:2]))
+            x0 = np.array([const.get(nm, v) for nm, v in zip(names, x0)])
+            x0[0] += 0.3
+            gentle = x0.copy()
+            gentle[names.index("log_pc")], gentle[names.index("log_n")] = math.log(1e3), 0.0
+            fits[with_P] = _best_start(names, probs, nll, [x0, gentle])
     return fits
 
 
@@ -406,6 +455,61 @@ def _blocking_stretch(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespa
     _lr_keep(res, fits, chosen, best, "lr_stretch",
              "no significant stretch of the orifice length by friction (LR test p = {p}): "
              "orifice_length_friction = 0.")
+
+
+def _blocking_laws(res: FitResult, c: SimpleNamespace, bp) -> tuple:
+    """The blocking law's parts chosen in turn on the counts' form (``c.local``): the
+    pressure law, the friction's saturation, the orifice length's stretch; (fits, the
+    pressure law chosen or None)."""
+    fits = _blocking_mle(c, bp)
+    if not fits:
+        return fits, None
+    chosen = _blocking_choose(res, fits)
+    _blocking_saturation(res, fits, chosen, c, bp)
+    _blocking_stretch(res, fits, chosen, c, bp)
+    return fits, chosen
+
+
+def _fill_pass_note(tests: dict) -> str:
+    """The note of the first pass (the gain on the fill's x_hf) in one sentence."""
+    parts = [f"{k[3:]} LR p = {v[1]:.2g}" for k, v in tests.items()]
+    return ("the friction's gain acts on the hard grains near the orifice "
+            "(friction_local); the law's parts retested on that form (on the fill's x_hf: "
+            + ", ".join(parts) + ").")
+
+
+def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace,
+                    bp) -> None:
+    """Where mixture trials know the hard grains near the orifice: does the friction's
+    gain act on them (blocking.friction_local) or on the fill's x_hf? The chosen law is
+    refitted with the gain on x_hf + w (x_near - x_hf), w fitted (``local_weight``),
+    and on x_near itself (w = 1, as many parameters as the fill's law); the local law
+    takes the fill's place (``fits[chosen]``) only if likelihood-ratio tests against
+    the free w reject w = 0 at 5 % and do not reject w = 1. (LR, p) of both, w and its
+    standard error in ``res.data["lr_local"]``."""
+    if not c.use_local or chosen not in fits or c.local:
+        return
+    base = fits[chosen]
+    sat, stretch = "log_mu_sat" in base[0], "log_beta" in base[0]
+    names, probs, nll, _ = _blocking_model(c, bp, chosen, sat=sat, stretch=stretch,
+                                           local="local")
+    loc = _best_start(names, probs, nll, [base[1]])
+    names, probs, nll, _ = _blocking_model(c, bp, chosen, sat=sat, stretch=stretch,
+                                           local="mix")
+    mix = _best_start(names, probs, nll, [np.r_[base[1], 0.0], np.r_[loc[1], 1.0]])
+    lr0, lr1 = 2 * (base[3] - mix[3]), 2 * (loc[3] - mix[3])
+    p0, p1 = (float(stats.chi2.sf(max(v, 0.0), 1)) for v in (lr0, lr1))
+    w = float(mix[1][-1])
+    sw = math.sqrt(mix[2][-1, -1]) if mix[2] is not None else math.nan
+    res.data["lr_local"] = (lr0, p0, lr1, p1, w, sw)
+    res.data["local_fit"] = mix
+    res.data["friction_local"] = p0 < 0.05 and p1 >= 0.05
+    if res.data["friction_local"]:
+        fits[chosen] = loc
+    else:
+        res.add_note(f"the friction's gain kept on the fill's x_hf: on the hard grains near "
+                     f"the orifice w = {w:.2g} +- {sw:.2g} (LR tests: w = 0 p = {p0:.2g}, "
+                     f"w = 1 p = {p1:.2g}).")
 
 
 def _saturation_estimates(res: FitResult, est: dict, names, x, cov, n: int) -> None:
@@ -492,6 +596,13 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
             math.exp(v), math.exp(v) * sv, _log_ci(v, sv), k_s + k_h, "",
             f"orifice_length (1 + beta x_hf mu_eff), orifice_length the pure fill's; LR "
             f"test against no stretch p = {pv:.2g}; log-scale Wald interval")
+    if "lr_local" in res.data:
+        lr0, p0, lr1, p1, w, sw = res.data["lr_local"]
+        est["local_weight"] = Estimate(
+            w, sw, (w - Z * sw, w + Z * sw), k_s + k_h, "",
+            f"the friction's gain on x_hf + w (x_near - x_hf), x_near the hard share near "
+            f"the orifice; LR tests w = 0 p = {p0:.2g}, w = 1 p = {p1:.2g}: "
+            + ("local (friction_local)" if res.data["friction_local"] else "the fill's x_hf"))
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -559,6 +670,9 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         # the gain was fitted on the linear law unless the saturation was kept
         res.params[("blocking", "friction_saturation")] = (
             est["friction_saturation"].value if "friction_saturation" in est else math.inf)
+    if "lr_local" in res.data:
+        # tested (kept or not): the local law where the tests choose it
+        res.params[("blocking", "friction_local")] = bool(res.data["friction_local"])
     if c.use_L and "orifice_length" in est:
         # tested (kept or not): the stretch fitted, else none
         res.params[("blocking", "orifice_length_friction")] = (
@@ -603,7 +717,7 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     log p on species and P as a model-free cross-check (``data["glm"]``)."""
     bp = _base(base).blocking
     res = FitResult("blocking")
-    ev = _blocking_events(records, res)
+    ev = _blocking_events(records, res, _base(base).reservoir.radius)
     if not ev:
         res.add_note("no record with per-passage species: p_hyd and p_hf not identified.")
         for k in ("p_hyd_ref", "p_hf_ref"):
@@ -613,13 +727,20 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     res.n = len(e)
     res.data["events"] = e
     c = _blocking_counts(e, bp)
-    fits = _blocking_mle(c, bp)
-    chosen = None
+    pre = res.note
+    fits, chosen = _blocking_laws(res, c, bp)
     est: dict = {}
     if fits:
-        chosen = _blocking_choose(res, fits)
-        _blocking_saturation(res, fits, chosen, c, bp)
-        _blocking_stretch(res, fits, chosen, c, bp)
+        _blocking_local(res, fits, chosen, c, bp)
+        if res.data.get("friction_local"):
+            # the law's parts tested again on the local form (the fill's form may have
+            # leant on them to mimic it): its notes replace the first pass's
+            c.local = "local"
+            tests = ("lr_pressure", "lr_saturation", "lr_stretch")
+            res.data["fill_form"] = {k: res.data.pop(k) for k in tests if k in res.data}
+            res.note = pre
+            fits, chosen = _blocking_laws(res, c, bp)
+            res.add_note(_fill_pass_note(res.data["fill_form"]))
         est = _blocking_fitted(res, fits, chosen, c)
     _blocking_bounds(est, c)
     res.estimates = est
@@ -736,17 +857,24 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
                    threshold: float | None = None) -> FitResult:
     """p_hf/p_hyd of the arch's sites besides the completing grain (``arch.site_ratio``
     [-] at blocking.reference_orifice, and its rise with D, ``arch.site_ratio_length``
-    [m]) by Eq. 2 on their composition: the hard grains among the arch grains of each
-    significant clog with a known completing grain, that grain left out, pooled per
-    composition (``ratio``, as :func:`fit_eq2`) and per (composition, orifice); log
-    ratio against D by weighted least squares, the slope kept when a z test rejects a
-    zero slope at 5 %. A DEM's completing grains are enriched more than the rest of their
-    arch (ratios about 4.7 and 3), which one ratio for every site cannot hold, and its
-    wider arches hold more hard grains."""
-    D_ref = _base(base).blocking.reference_orifice
+    [m]) on their composition: the hard grains among the arch grains of each
+    significant clog with a known completing grain, that grain left out. Each site is
+    hard with the weight x r / (x r + 1 - x), x the hard share of the grains near the
+    orifice as the completing grain arrived (the model draws the sites there:
+    :func:`calibration.data.arrival_near` over the reservoir the base's radius holds),
+    the fill's x_hf where a record does not say. Where every x is the fill's, r is Eq.
+    2 per composition, combined (``ratio``, as :func:`fit_eq2`); else the maximum-
+    likelihood r over all clogs (a logistic fit with offset logit x). Per (composition,
+    orifice) the same; log r against D by weighted least squares, the slope kept when a
+    z test rejects a zero slope at 5 %. A DEM's completing grains are enriched more
+    than the rest of their arch (ratios about 4.7 and 3), which one ratio for every
+    site cannot hold, and its wider arches hold more hard grains."""
+    bb = _base(base)
+    D_ref = bb.blocking.reference_orifice
     res = FitResult("arch_sites")
     groups: dict = {}
-    by_D: dict = {}
+    sites: dict = {}          # (x_hf, D): [hard sites, sites, local x] per clog
+    local = False
     for r in records:
         thr = analysis._threshold(r, threshold)
         c = analysis.significant_clogs(r, thr)
@@ -758,31 +886,105 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
         ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (size >= 2)
         hard = c["arch_hard"].to_numpy(np.int64)[ok] - (comp[ok] == sc.hard.name)
         x = round(float(sc.x_hf), 9)
-        for g in (groups.setdefault(x, [0, 0, 0]),
-                  by_D.setdefault((x, round(float(sc.silo.orifice), 9)), [0, 0, 0])):
-            g[0] += int(hard.sum())
-            g[1] += int((size[ok] - 1).sum())
-            g[2] += 1
-    _eq2_combine(res, groups, "X(1-x)/(x(1-X)) of the arch grains besides the completing one")
+        xl = _clog_near_share(r, c.index[ok], bb.reservoir.radius)
+        local |= bool(np.any(np.isfinite(xl)))
+        g = groups.setdefault(x, [0, 0, 0])
+        g[0] += int(hard.sum())
+        g[1] += int((size[ok] - 1).sum())
+        g[2] += 1
+        d = sites.setdefault((x, round(float(sc.silo.orifice), 9)), [[], [], []])
+        d[0].append(hard)
+        d[1].append(size[ok] - 1)
+        d[2].append(np.where(np.isfinite(xl), xl, x))
+    if not local:
+        _eq2_combine(res, groups, "X(1-x)/(x(1-X)) of the arch grains besides the "
+                     "completing one")
+    else:
+        _sites_local(res, sites, groups)
     e = res.estimates.get("ratio")
     if e is None or not e.identified or not (math.isfinite(e.value) and e.value > 0):
         return res
     res.params[("arch", "site_ratio")] = e.value
     res.params[("arch", "site_ratio_length")] = math.inf
-    _arch_sites_vs_D(res, by_D, D_ref)
+    rows = []
+    for (x, D), (h, n, xl) in sites.items():
+        if 0 < x < 1:
+            fit = _site_mle(np.concatenate(h), np.concatenate(n), np.concatenate(xl))
+            if fit is not None:
+                rows.append((D,) + fit)
+    _arch_sites_vs_D(res, rows, D_ref)
     return res
 
 
-def _arch_sites_vs_D(res: FitResult, by_D: dict, D_ref: float) -> None:
-    """log ratio = a + b (D - D_ref) [mm] over the (x_hf, D) groups with hard and soft
-    among their sites, weights 1/se^2 (se of the logit); b kept (site_ratio = e^a at
-    D_ref, site_ratio_length = 1 mm / b) when its z test gives p < 0.05 and b > 0."""
-    rows = []
-    for (x, D), (k, n, _) in by_D.items():
-        if 0 < x < 1 and 0 < k < n:
-            X = k / n
-            rows.append((D, math.log(X / (1 - X)) - math.log(x / (1 - x)),
-                         1 / math.sqrt(n * X * (1 - X))))
+def _clog_near_share(r: Record, rows, radius: float) -> np.ndarray:
+    """The hard share [-] of the grains near the orifice as each clog's completing grain
+    arrived (:func:`calibration.data.arrival_near` over the grains a reservoir of
+    ``radius`` [m] holds), for the clogs at index ``rows``; nan where unknown."""
+    from .data import arrival_near
+    try:
+        _, cn = arrival_near(r)
+    except (KeyError, ValueError):
+        return np.full(len(rows), math.nan)
+    pos = r.clogs.index.get_indexer(rows)
+    n = cn[pos].astype(float)
+    return np.where(n >= 0, n / reservoir_size(r.scene, radius), math.nan)
+
+
+def _site_mle(h: np.ndarray, n: np.ndarray, x: np.ndarray):
+    """(log r, its se) of arch sites each hard with q = r x / (r x + 1 - x): ``h`` hard
+    of ``n`` sites per clog at hard share ``x`` [-] (clipped to (0, 1): a share of 0 or
+    1 leaves the site's species to the ratio alone). Newton on the logistic likelihood
+    with offset logit x; None when the sites are all soft or all hard."""
+    h, n = np.asarray(h, float), np.asarray(n, float)
+    if h.sum() <= 0 or h.sum() >= n.sum():
+        return None
+    x = np.clip(np.asarray(x, float), 1e-3, 1 - 1e-3)
+    off = np.log(x / (1 - x))
+    th = math.log(h.sum() / (n.sum() - h.sum())) - float(np.average(off, weights=n))
+    for _ in range(100):
+        q = 1 / (1 + np.exp(-(th + off)))
+        info = float(np.sum(n * q * (1 - q)))
+        step = float(np.sum(h - n * q)) / info
+        th += step
+        if abs(step) < 1e-12:
+            break
+    q = 1 / (1 + np.exp(-(th + off)))
+    return th, 1 / math.sqrt(float(np.sum(n * q * (1 - q))))
+
+
+def _sites_local(res: FitResult, sites: dict, groups: dict) -> None:
+    """The site ratio over all clogs of mixtures at their local hard shares (the
+    maximum-likelihood r, :func:`_site_mle`), and the hard share of the sites per
+    composition, into ``res``."""
+    h, n, x = ([], [], [])
+    for (xf, _), (hh, nn, xx) in sites.items():
+        if 0 < xf < 1:
+            h += hh
+            n += nn
+            x += xx
+    for xf, (hard, grains, nrec) in sorted(groups.items()):
+        if 0 < xf < 1 and grains:
+            X = hard / grains
+            res.estimates[f"X_hf_x={xf:g}"] = Estimate(
+                X, math.sqrt(X * (1 - X) / grains), analysis.binomial_ci(hard, grains),
+                grains, "", f"{nrec} record(s)")
+            res.n += grains
+    res.data["groups"] = groups
+    fit = _site_mle(np.concatenate(h), np.concatenate(n), np.concatenate(x)) if h else None
+    if fit is None:
+        res.estimates["ratio"] = _unidentified(res.n, "", "needs 0 < x_hf < 1 and arches "
+                                               "with hard and soft sites")
+        return
+    lm, sl = fit
+    res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
+                                      res.n, "", "maximum likelihood at each clog's hard "
+                                      "share near the orifice")
+
+
+def _arch_sites_vs_D(res: FitResult, rows: list, D_ref: float) -> None:
+    """log ratio = a + b (D - D_ref) [mm] over the (x_hf, D) groups' (D [m], log r, se)
+    ``rows``, weights 1/se^2; b kept (site_ratio = e^a at D_ref, site_ratio_length =
+    1 mm / b) when its z test gives p < 0.05 and b > 0."""
     if len({r[0] for r in rows}) < 2:
         return
     D, y, se = (np.array(v) for v in zip(*rows))

@@ -14,7 +14,8 @@ constant_p     one constant p per species (the reference's per-passage rates of
                reference's flow rate, no pressure, i.i.d. arrivals, no arch
                composition, every clog flushed
 + pressure     Janssen orifice pressure, p_hyd(P), C(P), the opening transient
-+ reservoir    the grains near the orifice are state; crowding slows the flow
++ reservoir    the grains near the orifice are state; crowding slows the flow; the
+               friction steadies arches by the hard grains there (friction_local)
 + arch         arch size, species and sites; hard grains in the next shell
 full           + the release law (clogs dissolve by themselves)
 =============  ==================================================================
@@ -106,6 +107,8 @@ def level_params(level: str, scene: Scene, reference: list[Record],
     if i < 2:
         ch["reservoir"] = {"enabled": False}
         ch.setdefault("flow", {})["crowding"] = False
+        # without the reservoir the friction acts on the fill's x_hf
+        ch.setdefault("blocking", {})["friction_local"] = False
     if i < 3:
         ch["arch"] = {"enabled": False}
     if i < 4:
@@ -113,8 +116,8 @@ def level_params(level: str, scene: Scene, reference: list[Record],
         if i >= 1:
             # without the release law only the blocking events that last are clogs
             fs, fh = _significant_share(reference)
-            ch["blocking"] = {"p_hyd_ref": full.blocking.p_hyd_ref * fs,
-                              "p_hf_ref": full.blocking.p_hf_ref * fh}
+            ch.setdefault("blocking", {}).update({"p_hyd_ref": full.blocking.p_hyd_ref * fs,
+                                                  "p_hf_ref": full.blocking.p_hf_ref * fh})
     return full.with_changes(ch)
 
 

@@ -11,7 +11,8 @@ The generative process, per arriving grain:
   1. the arriving grain is drawn from the reservoir near the orifice (or is the next
      grain of the bulk sequence);
   2. unless it is the first grain of an avalanche, it completes a blocking arch with
-     probability p_soft(fill) or p_hf;
+     probability p_soft(fill) or p_hf (times the local friction factor of the hard
+     grains in the reservoir, where the friction acts locally);
   3. if it passes, the clock advances by a passing time (mean from Beverloo, shape
      from the quantile table, slower when crowded, faster for the first grains after
      the opening) and it is recorded as an exit;
@@ -82,11 +83,13 @@ class Tables(NamedTuple):
     grains-left // stride; quantiles: float64[nq] passing-time factors (mean 1) at
     equally spaced probabilities; size_cdf: float64[5] CDF of arch sizes 2..6;
     opening: float64[n] passing-time factors of the first n grains out (the opening
-    transient; empty: none)."""
+    transient; empty: none); local: float64[R + 1] blocking factors by the hard grains
+    in the reservoir (the friction acting locally; empty: none)."""
     fill: np.ndarray
     quantiles: np.ndarray
     size_cdf: np.ndarray
     opening: np.ndarray
+    local: np.ndarray
 
 
 class State(NamedTuple):
@@ -284,6 +287,8 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
     q = tables.quantiles
     opening = tables.opening
     n_open = opening.shape[0]
+    local = tables.local
+    use_local = use_reservoir and local.shape[0] > 0
     nq1 = q.shape[0] - 1
     nq1f = float(nq1)
     # -- load the state into locals
@@ -349,6 +354,8 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
         if first == 0:
             p_soft = psoft_b[b]
             p = p_soft if sp == 0 else p_hf  # a select, not a branch
+            if use_local:
+                p *= local[near]
             u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
             if u < p:
                 # a clog (rare): hand the stream to the array form for the cold path

@@ -52,6 +52,16 @@ def stretched_orifice_length(length, beta, x_mu_eff):
     return length * (1.0 + beta * np.asarray(x_mu_eff, float)) if beta else length
 
 
+def friction_factor(gain, x, mu_eff):
+    """The soft-hard friction's steadying of arches, exp(gain x mu_eff) [-]: gain [-],
+    x the hard fraction it acts on [-] (the fill's x_hf, or the hard share of the grains
+    near the orifice), mu_eff the effective soft-hard friction [-]; exactly 1 when
+    gain = 0 (the ingredient off)."""
+    if not gain:
+        return np.ones(np.shape(x)) if np.ndim(x) else 1.0
+    return np.exp(gain * np.asarray(x, float) * mu_eff)
+
+
 def opening_factor(n, boost, n0):
     """Passing-time factor of the n-th grain out after the orifice opens,
     1 / (1 + boost exp(-n/n0)) [-]: a packing at rest leaves faster than it flows, the

@@ -67,6 +67,9 @@ class Prepared:
         if fp.crowding and not rp.enabled:
             raise SceneError("flow.crowding = true needs reservoir.enabled = true "
                              "(the hard grains near the orifice are reservoir state)")
+        if bp.friction_local and bp.friction_gain and not rp.enabled:
+            raise SceneError("blocking.friction_local = true needs reservoir.enabled = true "
+                             "(the hard grains near the orifice are reservoir state)")
         self.scene, self.params = scene, params
         N = scene.grains
         self.no_flow = scene.silo.orifice <= fp.beverloo_k * scene.diameter
@@ -83,12 +86,13 @@ class Prepared:
         sizes = physics.arch_size_weights(scene, ap)
         cdf = np.cumsum(sizes)
         cdf[-1] = 1.0
-        self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf,
-                               physics.opening_factors(fp, N))
         R = physics.reservoir_size(scene, rp.radius) if rp.enabled else 0
         if R > 32767:
             raise SceneError(f"reservoir.radius = {rp.radius!r}: holds {R} grains, at most "
                              "32767 are supported [m]")
+        self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf,
+                               physics.opening_factors(fp, N),
+                               physics.local_friction_factors(scene, bp, R))
         self.reservoir_size = R
         crowd_left = int(math.ceil(fp.crowding_min_height / scene.height_per_grain))
         self.kparams = K.KParams(

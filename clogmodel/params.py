@@ -136,6 +136,11 @@ class BlockingParams:
         friction, orifice_length (1 + beta x_hf mu_eff): a wider arch stands only
         where friction holds it, so blocking falls more slowly with D in a frictional
         mixture (0 off).
+    friction_local: the friction's gain acts on the hard grains near the orifice as
+        each grain arrives, exp(friction_gain mu_eff n/R) with n the reservoir's hard
+        grains (the arriving one included) and R the grains it holds, instead of the
+        fill's x_hf: an arch is steadied by the hard grains that are there (needs
+        reservoir.enabled; false: the fill's x_hf).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -147,9 +152,10 @@ class BlockingParams:
     friction_gain: float
     friction_saturation: float
     orifice_length_friction: float
+    friction_local: bool
 
     def __post_init__(self):
-        _flag(self, "blocking", "pressure_dependence")
+        _flag(self, "blocking", "pressure_dependence", "friction_local")
         _num(self, "blocking", {"p_hyd_ref": (0, 1, "", False), "p_hf_ref": (0, 1, "", False),
                                 "reference_orifice": (0, INF, "m", True),
                                 "orifice_length": (0, INF, "m", True),

@@ -8,15 +8,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, janssen_pressure, \
-    mixture_screening_length, opening_factor, saturated_friction, stretched_orifice_length
+from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, friction_factor, \
+    janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
+    stretched_orifice_length
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
            "mean_passing_time", "opening_factors", "orifice_length", "p_soft", "p_hard",
            "eq1_hard_fraction", "eq2_ratio", "arch_size_weights", "site_ratio",
-           "reservoir_size", "screening_length"]
+           "reservoir_size", "screening_length", "local_friction_factors"]
 
 
 def fill_height(scene: Scene, grains_left) -> np.ndarray:
@@ -55,7 +56,21 @@ def mixture_friction(scene: Scene, mu_sat: float = math.inf) -> float:
 
 def _friction_factor(scene: Scene, gain: float, mu_sat: float = math.inf) -> float:
     """exp(gain x_hf mu_eff) [-]; exactly 1 when the ingredient is off (gain 0)."""
-    return math.exp(gain * mixture_friction(scene, mu_sat)) if gain else 1.0
+    return float(friction_factor(gain, mixture_friction(scene, mu_sat), 1.0))
+
+
+def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> np.ndarray:
+    """Blocking factors [-] by the hard grains n = 0..R near the orifice (R =
+    ``reservoir`` grains) when the friction acts locally (blocking.friction_local):
+    exp(friction_gain mu_eff (n/R - x_hf)), the local gain over the fill's, which
+    :func:`p_soft` and :func:`p_hard` already hold; empty when off (not local, no gain,
+    no reservoir or no soft-hard pair in the fill)."""
+    mu_x = mixture_friction(scene, bp.friction_saturation)
+    if not (bp.friction_local and bp.friction_gain and reservoir > 0 and mu_x > 0):
+        return np.zeros(0)
+    mu_eff = mu_x / scene.x_hf
+    n = np.arange(reservoir + 1, dtype=float)
+    return friction_factor(bp.friction_gain, n / reservoir - scene.x_hf, mu_eff)
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
