@@ -209,9 +209,11 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     x = agg["x_hf"].to_numpy(float)
     xmu = agg["xmu"].to_numpy(float)
     mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
+    xn = agg["xn"].to_numpy(float)
+    xb = xn if bp.friction_local else x      # the base law's hard share of the friction
     # the base law's orifice length at each mixture (physics.orifice_length)
     l_mix = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
-                                     x * saturated_friction(mu, bp.friction_saturation))
+                                     xb * saturated_friction(mu, bp.friction_saturation))
     fD = np.exp(-(D - bp.reference_orifice) / l_mix)
     use_s, use_h = k_s > 0, k_h > 0
     use_D = several_D and (use_s or use_h)
@@ -224,11 +226,9 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     # friction's stretch of the orifice length: needs the friction's gain and blocks of
     # mixtures at two orifices at least
     use_L = use_F and use_D and np.unique(D[(x > 0) & (k > 0)]).size >= 2
-    xn = agg["xn"].to_numpy(float)
     # the friction acting locally: needs mixture trials whose near count is known
     use_local = use_F and bool(np.any(known & (e["x_hf"] > 0)))
-    fF = np.exp(bp.friction_gain * (xn if bp.friction_local else x)
-                * saturated_friction(mu, bp.friction_saturation))
+    fF = np.exp(bp.friction_gain * xb * saturated_friction(mu, bp.friction_saturation))
     return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
@@ -248,7 +248,7 @@ def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
 
 
 def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
-    """The hard fraction [-] the friction's gain acts on per aggregate row: the fill's
+    """The hard fraction [-] the friction's gain and stretch act on per aggregate row: the fill's
     x_hf (``local`` None), the hard share near the orifice as the grain arrived
     ("local"), or between them, x_hf + w (x_near - x_hf) with w = ``local_weight``
     fitted ("mix")."""
@@ -295,7 +295,7 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             beta = math.exp(kw["log_beta"]) if stretch else bp.orifice_length_friction
             # the pure fill's 1/l [1/mm] over the mixture's stretch (the law at l = 1)
             off = -kw["inv_lD_per_mm"] * dD / stretched_orifice_length(
-                1.0, beta, c.x * _mu_eff(c, kw, bp, sat))
+                1.0, beta, _gain_x(c, kw, local) * _mu_eff(c, kw, bp, sat))
         else:
             off = np.log(fD)
         if c.use_F and sat:
@@ -473,16 +473,16 @@ def _blocking_laws(res: FitResult, c: SimpleNamespace, bp) -> tuple:
 def _fill_pass_note(tests: dict) -> str:
     """The note of the first pass (the gain on the fill's x_hf) in one sentence."""
     parts = [f"{k[3:]} LR p = {v[1]:.2g}" for k, v in tests.items()]
-    return ("the friction's gain acts on the hard grains near the orifice "
+    return ("the friction's gain and stretch act on the hard grains near the orifice "
             "(friction_local); the law's parts retested on that form (on the fill's x_hf: "
             + ", ".join(parts) + ").")
 
 
 def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace,
                     bp) -> None:
-    """Where mixture trials know the hard grains near the orifice: does the friction's
-    gain act on them (blocking.friction_local) or on the fill's x_hf? The chosen law is
-    refitted with the gain on x_hf + w (x_near - x_hf), w fitted (``local_weight``),
+    """Where mixture trials know the hard grains near the orifice: do the friction's
+    gain and stretch act on them (blocking.friction_local) or on the fill's x_hf? The
+    chosen law is refitted with both on x_hf + w (x_near - x_hf), w fitted (``local_weight``),
     and on x_near itself (w = 1, as many parameters as the fill's law); the local law
     takes the fill's place (``fits[chosen]``) only if likelihood-ratio tests against
     the free w reject w = 0 at 5 % and do not reject w = 1. (LR, p) of both, w and its

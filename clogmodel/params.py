@@ -136,9 +136,9 @@ class BlockingParams:
         friction, orifice_length (1 + beta x_hf mu_eff): a wider arch stands only
         where friction holds it, so blocking falls more slowly with D in a frictional
         mixture (0 off).
-    friction_local: the friction's gain acts on the hard grains near the orifice as
-        each grain arrives, exp(friction_gain mu_eff n/R) with n the reservoir's hard
-        grains (the arriving one included) and R the grains it holds, instead of the
+    friction_local: the friction's gain and its stretch of the orifice length act on
+        the hard share n/R near the orifice as each grain arrives (n the reservoir's
+        hard grains, the arriving one included, R the grains it holds) instead of the
         fill's x_hf: an arch is steadied by the hard grains that are there (needs
         reservoir.enabled; false: the fill's x_hf).
     """

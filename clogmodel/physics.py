@@ -61,16 +61,25 @@ def _friction_factor(scene: Scene, gain: float, mu_sat: float = math.inf) -> flo
 
 def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> np.ndarray:
     """Blocking factors [-] by the hard grains n = 0..R near the orifice (R =
-    ``reservoir`` grains) when the friction acts locally (blocking.friction_local):
-    exp(friction_gain mu_eff (n/R - x_hf)), the local gain over the fill's, which
-    :func:`p_soft` and :func:`p_hard` already hold; empty when off (not local, no gain,
-    no reservoir or no soft-hard pair in the fill)."""
+    ``reservoir`` grains) when the friction acts locally (blocking.friction_local): the
+    friction's gain and its stretch of the orifice length at the hard share n/R,
+    exp(friction_gain mu_eff n/R) exp(-(D - D_ref)/l(n/R)), over the same at the fill's
+    x_hf, which :func:`p_soft` and :func:`p_hard` already hold (l as
+    :func:`orifice_length` at that share); empty when off (not local, neither gain nor
+    stretch, no reservoir or no soft-hard pair in the fill)."""
     mu_x = mixture_friction(scene, bp.friction_saturation)
-    if not (bp.friction_local and bp.friction_gain and reservoir > 0 and mu_x > 0):
+    if not (bp.friction_local and (bp.friction_gain or bp.orifice_length_friction)
+            and reservoir > 0 and mu_x > 0):
         return np.zeros(0)
     mu_eff = mu_x / scene.x_hf
-    n = np.arange(reservoir + 1, dtype=float)
-    return friction_factor(bp.friction_gain, n / reservoir - scene.x_hf, mu_eff)
+    share = np.arange(reservoir + 1, dtype=float) / reservoir
+    f = friction_factor(bp.friction_gain, share - scene.x_hf, mu_eff)
+    if bp.orifice_length_friction:
+        dD = scene.silo.orifice - bp.reference_orifice
+        ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
+                                      share * mu_eff)
+        f = f * np.exp(-dD / ln + dD / orifice_length(scene, bp))
+    return f
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:

@@ -44,6 +44,15 @@ def test_local_factors_are_the_stated_law_and_free_when_off():
     assert f.shape == (R + 1,)
     assert np.allclose(f, np.exp(50.0 * mu_eff * (n / R - 0.1)))
     assert np.all(np.diff(f) > 0)                  # more hard grains near: more blocking
+    # with the stretch: the orifice length at the local share too
+    bs = bp.__class__(**{**bp.__dict__, "orifice_length_friction": 80.0})
+    dD = sc.silo.orifice - bs.reference_orifice
+    l_n = bs.orifice_length * (1 + 80.0 * n / R * mu_eff)
+    l_x = bs.orifice_length * (1 + 80.0 * 0.1 * mu_eff)
+    assert np.allclose(physics.local_friction_factors(sc, bs, R),
+                       f * np.exp(-dD / l_n + dD / l_x))
+    assert physics.local_friction_factors(sc, bs.__class__(**{**bs.__dict__,
+                                                           "friction_gain": 0.0}), R).size
     # off: no table (not local, no gain, no reservoir, a pure fill)
     for b, s, r in ((bp.__class__(**{**bp.__dict__, "friction_local": False}), sc, R),
                     (bp.__class__(**{**bp.__dict__, "friction_gain": 0.0}), sc, R),
