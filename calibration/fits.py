@@ -596,11 +596,16 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
             math.exp(v), math.exp(v) * sv, _log_ci(v, sv), k_s + k_h, "",
             f"orifice_length (1 + beta x_hf mu_eff), orifice_length the pure fill's; LR "
             f"test against no stretch p = {pv:.2g}; log-scale Wald interval")
+    if c.local:
+        for key in ("friction_gain", "orifice_length_friction"):
+            if key in est:
+                est[key].note = est[key].note.replace(
+                    "x_hf mu_eff", "x mu_eff, x the hard share near the orifice,")
     if "lr_local" in res.data:
         lr0, p0, lr1, p1, w, sw = res.data["lr_local"]
         est["local_weight"] = Estimate(
             w, sw, (w - Z * sw, w + Z * sw), k_s + k_h, "",
-            f"the friction's gain on x_hf + w (x_near - x_hf), x_near the hard share near "
+            f"the friction's gain and stretch on x_hf + w (x_near - x_hf), x_near the hard share near "
             f"the orifice; LR tests w = 0 p = {p0:.2g}, w = 1 p = {p1:.2g}: "
             + ("local (friction_local)" if res.data["friction_local"] else "the fill's x_hf"))
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
