@@ -27,7 +27,10 @@ X_hf             hard grains among the arch grains within the DEM's 95 % Wilson 
 W(h)             avalanche flow rate per 5 cm fill-height bin within 10 % in every bin
                  with flow in all the scene's records
 
-and `clog validate`'s statistical tests (prediction t tests against the model's own
+beside them, shown and not counted, the hard grains near the orifice as each clog's
+completing grain arrived (a DEM's clogs come where hard grains crowd the orifice, which
+the friction's local law, blocking.friction_local, is to reproduce), and `clog
+validate`'s statistical tests (prediction t tests against the model's own
 replicate spread, Holm-corrected at 5 %), whose size and power are stated in
 :mod:`calibration.validate`. The targets are tolerances, not tests: with 2 records a
 scene the DEM's own noise is of the order of the 5 % and 10 % bands (stated per row as
@@ -101,6 +104,41 @@ def _mc_se(vals) -> float:
     return float(np.std(v, ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
 
 
+def near_before_clogs(recs) -> np.ndarray:
+    """The hard grains near the orifice as each significant clog's completing grain
+    arrived (:func:`calibration.data.arrival_near`: a DEM's count at the last exit
+    before the clog, the model's reservoir), over the records ``recs``; unknown ones
+    left out."""
+    from calibration.data import arrival_near
+    from clogmodel import analysis
+    out = []
+    for r in recs:
+        c = analysis.significant_clogs(r, analysis._threshold(r, None))
+        _, cn = arrival_near(r)
+        n = cn[r.clogs.index.get_indexer(c.index)]
+        out.append(n[n >= 0])
+    return np.concatenate(out).astype(float) if out else np.zeros(0)
+
+
+def _near_row(recs, sims) -> dict:
+    """The row of the hard grains near the orifice before a clog: shown beside the
+    targets, not one of them (a check of the friction's local law: clogs come where hard
+    grains crowd the orifice)."""
+    d = near_before_clogs(recs)
+    n_rep = min(len(s) for s in sims)
+    mv = [v.mean() for v in (near_before_clogs([s[j] for s in sims]) for j in range(n_rep))
+          if v.size]
+    if d.size < 2 or not mv:
+        return {"obs": "hard grains near the orifice before a clog", "dem": "-",
+                "model": "-", "error": "-", "band": "-", "ok": None}
+    half = Z95 * d.std(ddof=1) / math.sqrt(d.size)
+    m, ms = float(np.mean(mv)), _mc_se(mv)
+    return {"obs": "hard grains near the orifice before a clog (shown, not a target)",
+            "dem": f"{d.mean():.2f} ({d.size} clogs)", "model": f"{m:.2f} ± {ms:.2f}",
+            "error": f"{m - d.mean():+.2f}", "band": f"[{d.mean() - half:.2f}, "
+            f"{d.mean() + half:.2f}]", "ok": None}
+
+
 def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
     """Rows (observable, DEM, model, error, interval, ok) of one scene, and its verdict.
     ``noise``: the DEM's relative fill-to-fill spread of one record's flow rate and
@@ -140,6 +178,7 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
         else:
             rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
                          "model": "-", "error": "-", "band": "-", "ok": None})
+        rows.append(_near_row(recs, sims))
     worst, wb, nb = 0.0, None, 0
     for b, w in d["W"].items():
         vals = [r["W"].get(b, math.nan) for r in reps]
