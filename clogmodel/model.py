@@ -66,10 +66,13 @@ class Prepared:
             params.release
         if fp.crowding and not rp.enabled:
             raise SceneError("flow.crowding = true needs reservoir.enabled = true "
-                             "(the hard grains near the orifice are reservoir state)")
+                             "(the hard grains near the orifice are reservoir state): "
+                             "switch it off with the reservoir, --set flow.crowding=false")
         if bp.friction_local and bp.friction_gain and not rp.enabled:
             raise SceneError("blocking.friction_local = true needs reservoir.enabled = true "
-                             "(the hard grains near the orifice are reservoir state)")
+                             "(the hard grains near the orifice are reservoir state): "
+                             "switch it off with the reservoir, "
+                             "--set blocking.friction_local=false")
         self.scene, self.params = scene, params
         N = scene.grains
         self.no_flow = scene.silo.orifice <= fp.beverloo_k * scene.diameter
