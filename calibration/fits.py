@@ -28,7 +28,7 @@ from scipy import optimize, stats
 
 from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction, \
-    stretched_orifice_length
+    soft_pressure_factor, stretched_orifice_length
 from clogmodel.params import Params, default_params
 from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure, \
     reservoir_size
@@ -312,7 +312,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             ps = np.exp(kw["log_p_hyd"] + off)
             if with_P:
                 with np.errstate(over="ignore"):
-                    ps = ps / (1 + (P / math.exp(kw["log_pc"])) ** math.exp(kw["log_n"]))
+                    ps = ps / soft_pressure_factor(P, math.exp(kw["log_pc"]),
+                                                   math.exp(kw["log_n"]))
             p = np.where(~hard, ps, p)
         if use_h:
             p = np.where(hard, np.exp(kw["log_p_hf"] + off), p)
@@ -861,24 +862,26 @@ def _eq2_combine(res: FitResult, groups: dict, note: str) -> FitResult:
 def fit_arch_sites(records: list[Record], base: Params | None = None,
                    threshold: float | None = None) -> FitResult:
     """p_hf/p_hyd of the arch's sites besides the completing grain (``arch.site_ratio``
-    [-] at blocking.reference_orifice, and its rise with D, ``arch.site_ratio_length``
-    [m]) on their composition: the hard grains among the arch grains of each
-    significant clog with a known completing grain, that grain left out. Each site is
-    hard with the weight x r / (x r + 1 - x), x the hard share of the grains near the
-    orifice as the completing grain arrived (the model draws the sites there:
-    :func:`calibration.data.arrival_near` over the reservoir the base's radius holds),
-    the fill's x_hf where a record does not say. Where every x is the fill's, r is Eq.
-    2 per composition, combined (``ratio``, as :func:`fit_eq2`); else the maximum-
-    likelihood r over all clogs (a logistic fit with offset logit x). Per (composition,
-    orifice) the same; log r against D by weighted least squares, the slope kept when a
-    z test rejects a zero slope at 5 %. A DEM's completing grains are enriched more
-    than the rest of their arch (ratios about 4.7 and 3), which one ratio for every
-    site cannot hold, and its wider arches hold more hard grains."""
+    [-] at blocking.reference_orifice, its rise with D, ``arch.site_ratio_length`` [m],
+    and with pressure, ``arch.site_pressure``) on their composition: the hard grains
+    among the arch grains of each significant clog with a known completing grain, that
+    grain left out. Each site is hard with the weight x r / (x r + 1 - x), x the hard
+    share of the grains near the orifice as the completing grain arrived (the model
+    draws the sites there: :func:`calibration.data.arrival_near` over the reservoir the
+    base's radius holds), the fill's x_hf where a record does not say. Where every x is
+    the fill's, r is Eq. 2 per composition, combined (``ratio``, as :func:`fit_eq2`);
+    else the maximum-likelihood r over all clogs (a logistic fit with offset logit x).
+    Where the base's soft blocking falls with pressure, r times its factor (1 +
+    (P/P_c)^n)^w is tested (:func:`_sites_pressure`). Per (composition, orifice) the
+    same; log r against D by weighted least squares, the slope kept when a z test
+    rejects a zero slope at 5 %. A DEM's completing grains are enriched more than the
+    rest of their arch (ratios about 4.7 and 3), which one ratio for every site cannot
+    hold, and its wider arches hold more hard grains."""
     bb = _base(base)
     D_ref = bb.blocking.reference_orifice
     res = FitResult("arch_sites")
     groups: dict = {}
-    sites: dict = {}          # (x_hf, D): [hard sites, sites, local x] per clog
+    sites: dict = {}          # (x_hf, D): [hard sites, sites, local x, P [Pa]] per clog
     local = False
     for r in records:
         thr = analysis._threshold(r, threshold)
@@ -897,26 +900,28 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
         g[0] += int(hard.sum())
         g[1] += int((size[ok] - 1).sum())
         g[2] += 1
-        d = sites.setdefault((x, round(float(sc.silo.orifice), 9)), [[], [], []])
-        d[0].append(hard)
-        d[1].append(size[ok] - 1)
-        d[2].append(np.where(np.isfinite(xl), xl, x))
+        P = c["pressure"].to_numpy(float)[ok] if "pressure" in c else np.zeros(ok.sum())
+        d = sites.setdefault((x, round(float(sc.silo.orifice), 9)), [[], [], [], []])
+        for v, a in zip(d, (hard, size[ok] - 1, np.where(np.isfinite(xl), xl, x),
+                            np.maximum(np.nan_to_num(P), 0.0))):
+            v.append(a)
+    mix = {key: [np.concatenate(a) for a in v] for key, v in sites.items() if 0 < key[0] < 1}
+    lp = _sites_pressure(res, mix, bb.blocking) if local else None
     if not local:
         _eq2_combine(res, groups, "X(1-x)/(x(1-X)) of the arch grains besides the "
                      "completing one")
     else:
-        _sites_local(res, sites, groups)
+        _sites_local(res, mix, groups, lp)
     e = res.estimates.get("ratio")
     if e is None or not e.identified or not (math.isfinite(e.value) and e.value > 0):
         return res
     res.params[("arch", "site_ratio")] = e.value
     res.params[("arch", "site_ratio_length")] = math.inf
     rows = []
-    for (x, D), (h, n, xl) in sites.items():
-        if 0 < x < 1:
-            fit = _site_mle(np.concatenate(h), np.concatenate(n), np.concatenate(xl))
-            if fit is not None:
-                rows.append((D,) + fit)
+    for (x, D), (h, n, xl, P) in mix.items():
+        fit = _site_mle(h, n, xl, None if lp is None else lp(P))
+        if fit is not None:
+            rows.append((D,) + fit)
     _arch_sites_vs_D(res, rows, D_ref)
     return res
 
@@ -935,38 +940,88 @@ def _clog_near_share(r: Record, rows, radius: float) -> np.ndarray:
     return np.where(n >= 0, n / reservoir_size(r.scene, radius), math.nan)
 
 
-def _site_mle(h: np.ndarray, n: np.ndarray, x: np.ndarray):
-    """(log r, its se) of arch sites each hard with q = r x / (r x + 1 - x): ``h`` hard
-    of ``n`` sites per clog at hard share ``x`` [-] (clipped to (0, 1): a share of 0 or
-    1 leaves the site's species to the ratio alone). Newton on the logistic likelihood
-    with offset logit x; None when the sites are all soft or all hard."""
+def _logit_offset(x: np.ndarray) -> np.ndarray:
+    """logit x of hard shares [-] clipped to (0, 1): a share of 0 or 1 leaves the
+    site's species to the ratio alone."""
+    x = np.clip(np.asarray(x, float), 1e-3, 1 - 1e-3)
+    return np.log(x / (1 - x))
+
+
+def _site_logistic(h, n, off, z=None):
+    """Maximum likelihood of sites each hard with q = sigmoid(a + b z + off): ``h`` hard
+    of ``n`` sites per clog (Newton; b only with covariate ``z``). Returns (theta,
+    cov, log-likelihood) or None when the sites are all soft or all hard."""
     h, n = np.asarray(h, float), np.asarray(n, float)
     if h.sum() <= 0 or h.sum() >= n.sum():
         return None
-    x = np.clip(np.asarray(x, float), 1e-3, 1 - 1e-3)
-    off = np.log(x / (1 - x))
-    th = math.log(h.sum() / (n.sum() - h.sum())) - float(np.average(off, weights=n))
+    M = np.ones((h.size, 1)) if z is None else np.column_stack([np.ones(h.size), z])
+    th = np.zeros(M.shape[1])
+    th[0] = math.log(h.sum() / (n.sum() - h.sum())) - float(np.average(off, weights=n))
     for _ in range(100):
-        q = 1 / (1 + np.exp(-(th + off)))
-        info = float(np.sum(n * q * (1 - q)))
-        step = float(np.sum(h - n * q)) / info
-        th += step
-        if abs(step) < 1e-12:
+        q = 1 / (1 + np.exp(-(M @ th + off)))
+        info = M.T @ (M * (n * q * (1 - q))[:, None])
+        step = np.linalg.solve(info, M.T @ (h - n * q))
+        th = th + step
+        if np.max(np.abs(step)) < 1e-12:
             break
-    q = 1 / (1 + np.exp(-(th + off)))
-    return th, 1 / math.sqrt(float(np.sum(n * q * (1 - q))))
+    q = np.clip(1 / (1 + np.exp(-(M @ th + off))), 1e-300, 1 - 1e-16)
+    info = M.T @ (M * (n * q * (1 - q))[:, None])
+    ll = float(np.sum(h * np.log(q) + (n - h) * np.log1p(-q)))
+    return th, np.linalg.inv(info), ll
 
 
-def _sites_local(res: FitResult, sites: dict, groups: dict) -> None:
+def _site_mle(h, n, x, lp=None):
+    """(log r, its se) of arch sites each hard with q = r x / (r x + 1 - x) at hard
+    share ``x`` [-] (times the pressure factor e^lp on r where given); None when the
+    sites are all soft or all hard."""
+    off = _logit_offset(x) + (0.0 if lp is None else lp)
+    fit = _site_logistic(h, n, off)
+    if fit is None:
+        return None
+    return float(fit[0][0]), math.sqrt(fit[1][0, 0])
+
+
+def _sites_pressure(res: FitResult, mix: dict, bp):
+    """Where the base's soft blocking falls with pressure: does the site ratio rise with
+    it as the soft blocking law's factor, r (1 + (P/P_c)^n)^w? w fitted against w = 0
+    and w = 1 (likelihood-ratio tests at 5 %); kept (arch.site_pressure, w = 1: the
+    arch's other soft grains squeezed through as the completing one is) only if w = 0
+    is rejected and w = 1 is not. Returns the kept factor's log as a function of P
+    [Pa], or None; (LR, p) of both, w and its se in ``res.data["lr_site_pressure"]``."""
+    if not bp.pressure_dependence or not mix:
+        return None
+
+    def lp(P):
+        with np.errstate(over="ignore"):
+            return np.log(np.minimum(soft_pressure_factor(P, bp.pressure_scale,
+                                                          bp.pressure_exponent), 1e12))
+    h, n, x, P = (np.concatenate([v[i] for v in mix.values()]) for i in range(4))
+    off, z = _logit_offset(x), lp(P)
+    if np.ptp(z) <= 0:
+        return None
+    f0, f1, fw = (_site_logistic(h, n, off), _site_logistic(h, n, off + z),
+                  _site_logistic(h, n, off, z))
+    if f0 is None or f1 is None or fw is None:
+        return None
+    lr0, lr1 = 2 * (fw[2] - f0[2]), 2 * (fw[2] - f1[2])
+    p0, p1 = (float(stats.chi2.sf(max(v, 0.0), 1)) for v in (lr0, lr1))
+    w, sw = float(fw[0][1]), math.sqrt(fw[1][1, 1])
+    res.data["lr_site_pressure"] = (lr0, p0, lr1, p1, w, sw)
+    keep = p0 < 0.05 and p1 >= 0.05
+    res.estimates["site_pressure_weight"] = Estimate(
+        w, sw, (w - Z * sw, w + Z * sw), int(n.sum()), "",
+        f"r (1 + (P/P_c)^n)^w, the soft blocking law's P_c and n; LR tests w = 0 p = "
+        f"{p0:.2g}, w = 1 p = {p1:.2g}: " + ("kept, w = 1 (site_pressure)" if keep else
+                                             "no pressure dependence"))
+    res.params[("arch", "site_pressure")] = keep
+    return lp if keep else None
+
+
+def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
     """The site ratio over all clogs of mixtures at their local hard shares (the
-    maximum-likelihood r, :func:`_site_mle`), and the hard share of the sites per
-    composition, into ``res``."""
-    h, n, x = ([], [], [])
-    for (xf, _), (hh, nn, xx) in sites.items():
-        if 0 < xf < 1:
-            h += hh
-            n += nn
-            x += xx
+    maximum-likelihood r, :func:`_site_mle`; at zero pressure where ``lp`` gives the
+    pressure factor's log), and the hard share of the sites per composition, into
+    ``res``."""
     for xf, (hard, grains, nrec) in sorted(groups.items()):
         if 0 < xf < 1 and grains:
             X = hard / grains
@@ -975,7 +1030,9 @@ def _sites_local(res: FitResult, sites: dict, groups: dict) -> None:
                 grains, "", f"{nrec} record(s)")
             res.n += grains
     res.data["groups"] = groups
-    fit = _site_mle(np.concatenate(h), np.concatenate(n), np.concatenate(x)) if h else None
+    h, n, x, P = ([v[i] for v in mix.values()] for i in range(4))
+    fit = _site_mle(np.concatenate(h), np.concatenate(n), np.concatenate(x),
+                    None if lp is None else lp(np.concatenate(P))) if h else None
     if fit is None:
         res.estimates["ratio"] = _unidentified(res.n, "", "needs 0 < x_hf < 1 and arches "
                                                "with hard and soft sites")
@@ -983,7 +1040,8 @@ def _sites_local(res: FitResult, sites: dict, groups: dict) -> None:
     lm, sl = fit
     res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
                                       res.n, "", "maximum likelihood at each clog's hard "
-                                      "share near the orifice")
+                                      "share near the orifice"
+                                      + ("; at zero pressure" if lp is not None else ""))
 
 
 def _arch_sites_vs_D(res: FitResult, rows: list, D_ref: float) -> None:

@@ -84,12 +84,15 @@ class Tables(NamedTuple):
     equally spaced probabilities; size_cdf: float64[5] CDF of arch sizes 2..6;
     opening: float64[n] passing-time factors of the first n grains out (the opening
     transient; empty: none); local: float64[R + 1] blocking factors by the hard grains
-    in the reservoir (the friction acting locally; empty: none)."""
+    in the reservoir (the friction acting locally; empty: none); site_pressure:
+    float64[nbins] factors of the arch sites' ratio by grains-left // stride (empty:
+    none)."""
     fill: np.ndarray
     quantiles: np.ndarray
     size_cdf: np.ndarray
     opening: np.ndarray
     local: np.ndarray
+    site_pressure: np.ndarray
 
 
 class State(NamedTuple):
@@ -165,15 +168,16 @@ def _bulk_species(s0, s1, s2, s3, n_bulk, bulk_hard, N, n_hard):
 
 
 @njit(cache=True)
-def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, arch):
+def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, ratio, arch):
     """Arch of a new clog into arch[:] (species by site, -1 empty) and row[] counts.
     The completing grain takes a site; each other site is hard with the weight of
-    Eq. 1 at the local hard fraction (with the ratio site_ratio, or p_hf/p_soft when it
-    is 0); hard grains prefer the two lateral sites."""
+    Eq. 1 at the local hard fraction (with the ratio ``ratio``, the site ratio at the
+    clog's pressure, or p_hf/p_soft when site_ratio is 0); hard grains prefer the two
+    lateral sites."""
     for j in range(MAX_ARCH):
         arch[j] = -1
     if k.site_ratio > 0.0:
-        num = x_local * k.site_ratio
+        num = x_local * ratio
         den = num + (1.0 - x_local)
     else:
         num = x_local * k.p_hf
@@ -480,7 +484,10 @@ def _clog(k, tables, rng, out, i, start, n_out, sp, near, n_left, b, res_hard, r
         x_local = (k.n_hard - bulk_hard + sp) / (N - n_bulk + 1)
     p_soft = tables.fill[1, b]
     if k.use_arch:
-        _draw_arch(k, tables, rng, row, sp, x_local, p_soft, out.clog_arch[i])
+        ratio = k.site_ratio
+        if tables.site_pressure.shape[0] > 0:
+            ratio *= tables.site_pressure[b]
+        _draw_arch(k, tables, rng, row, sp, x_local, p_soft, ratio, out.clog_arch[i])
         near_hard = row[C_ARCH_HARD] + row[C_SHELL_HARD]
     else:
         for j in range(MAX_ARCH):

@@ -62,6 +62,13 @@ def friction_factor(gain, x, mu_eff):
     return np.exp(gain * np.asarray(x, float) * mu_eff)
 
 
+def soft_pressure_factor(P, pc, n):
+    """The factor by which the orifice pressure P [Pa] lowers a soft grain's share in an
+    arch, 1 + (P/P_c)^n [-] (P_c [Pa], n [-]): pressure lets soft grains squeeze
+    through."""
+    return 1.0 + (np.asarray(P, float) / pc) ** n
+
+
 def opening_factor(n, boost, n0):
     """Passing-time factor of the n-th grain out after the orifice opens,
     1 / (1 + boost exp(-n/n0)) [-]: a packing at rest leaves faster than it flows, the

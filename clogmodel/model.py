@@ -95,7 +95,8 @@ class Prepared:
                              "32767 are supported [m]")
         self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf,
                                physics.opening_factors(fp, N),
-                               physics.local_friction_factors(scene, bp, R))
+                               physics.local_friction_factors(scene, bp, R),
+                               physics.site_pressure_factors(ap, bp, self.P))
         self.reservoir_size = R
         crowd_left = int(math.ceil(fp.crowding_min_height / scene.height_per_grain))
         self.kparams = K.KParams(

@@ -196,6 +196,10 @@ class ArchParams:
     site_ratio_length: e-folding orifice length of the site ratio's rise with D [m]:
         r(D) = site_ratio exp((D - D_ref)/site_ratio_length) (wider arches stand only
         with more hard grains; inf: no D dependence).
+    site_pressure: the site ratio rises with the orifice pressure as the soft blocking
+        law's factor 1 + (P/P_c)^n (blocking.pressure_scale, pressure_exponent): the
+        arch's other soft grains are squeezed through by pressure as the completing soft
+        grain is (needs blocking.pressure_dependence; false: no pressure dependence).
     """
     enabled: bool
     size_nodes: tuple
@@ -203,9 +207,10 @@ class ArchParams:
     lateral_weight: float
     site_ratio: float
     site_ratio_length: float
+    site_pressure: bool
 
     def __post_init__(self):
-        _flag(self, "arch", "enabled")
+        _flag(self, "arch", "enabled", "site_pressure")
         nodes = tuple(float(check_value(f"arch.size_nodes[{i}]", v, 0, 100))
                       for i, v in enumerate(self.size_nodes))
         if len(nodes) < 1 or any(b <= a for a, b in zip(nodes, nodes[1:])):

@@ -10,14 +10,15 @@ import math
 import numpy as np
 from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, friction_factor, \
     janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
-    stretched_orifice_length
+    soft_pressure_factor, stretched_orifice_length
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
            "mean_passing_time", "opening_factors", "orifice_length", "p_soft", "p_hard",
            "eq1_hard_fraction", "eq2_ratio", "arch_size_weights", "site_ratio",
-           "reservoir_size", "screening_length", "local_friction_factors"]
+           "reservoir_size", "screening_length", "local_friction_factors",
+           "site_pressure_factors"]
 
 
 def fill_height(scene: Scene, grains_left) -> np.ndarray:
@@ -147,7 +148,8 @@ def p_soft(scene: Scene, bp: BlockingParams, pressure) -> np.ndarray:
         scene, bp.friction_gain, bp.friction_saturation)
     if bp.pressure_dependence:
         with np.errstate(over="ignore"):
-            return np.minimum(f / (1.0 + (P / bp.pressure_scale) ** bp.pressure_exponent), 1.0)
+            return np.minimum(f / soft_pressure_factor(P, bp.pressure_scale,
+                                                       bp.pressure_exponent), 1.0)
     return np.full_like(P, min(f, 1.0))
 
 
@@ -169,6 +171,19 @@ def site_ratio(scene: Scene, ap: ArchParams, bp: BlockingParams) -> float:
     e = (scene.silo.orifice - bp.reference_orifice) / ap.site_ratio_length
     # capped (at params' bound 1e6): a very wide orifice must not make inf/inf in Eq. 1
     return min(ap.site_ratio * math.exp(min(e, 50.0)), 1e6)
+
+
+def site_pressure_factors(ap: ArchParams, bp: BlockingParams, pressure) -> np.ndarray:
+    """The rise [-] of the arch sites' ratio with the orifice pressure P [Pa] where the
+    soft sites follow the soft blocking law's pressure (arch.site_pressure): 1 +
+    (P/P_c)^n, the factor by which pressure lowers soft blocking; empty when off (no
+    site_pressure, no pressure law, or site_ratio 0, which takes p_hf/p_soft(P) with its
+    pressure already)."""
+    if not (ap.site_pressure and bp.pressure_dependence and ap.site_ratio > 0):
+        return np.zeros(0)
+    with np.errstate(over="ignore"):
+        return np.minimum(soft_pressure_factor(pressure, bp.pressure_scale,
+                                               bp.pressure_exponent), 1e12)
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:
