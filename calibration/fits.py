@@ -2226,7 +2226,8 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
     calls = {"blocking": lambda: fit_blocking(records, base),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
-             "arch_sites": lambda: fit_arch_sites(records, base),
+             # the sites' pressure factor is the fitted soft blocking law's
+             "arch_sites": lambda: fit_arch_sites(records, _with_fit(base, out.get("blocking"))),
              "beverloo": lambda: fit_beverloo(
                  records, _with_fit(_with_fit(base, out.get("crowding")), out.get("pressure")),
                  seed=seed, law_pressure=True),
