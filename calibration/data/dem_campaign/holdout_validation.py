@@ -29,7 +29,9 @@ W(h)             avalanche flow rate per 5 cm fill-height bin within 10 % in eve
 
 beside them, shown and not counted, the hard grains near the orifice as each clog's
 completing grain arrived (a DEM's clogs come where hard grains crowd the orifice, which
-the friction's local law, blocking.friction_local, is to reproduce), and `clog
+the friction's local law, blocking.friction_local, is to reproduce) and the hard share
+of the other arch sites in the lower and upper half of the bed (pressure lets soft
+grains through: arch.site_pressure), and `clog
 validate`'s statistical tests (prediction t tests against the model's own
 replicate spread, Holm-corrected at 5 %), whose size and power are stated in
 :mod:`calibration.validate`. The targets are tolerances, not tests: with 2 records a
@@ -120,6 +122,46 @@ def near_before_clogs(recs) -> np.ndarray:
     return np.concatenate(out).astype(float) if out else np.zeros(0)
 
 
+def arch_sites_by_height(recs) -> tuple:
+    """(hard, sites) of the arch grains besides the completing one, of the significant
+    clogs in the lower and in the upper half of each record's initial bed: two pairs."""
+    from clogmodel import analysis
+    lo, hi = [0, 0], [0, 0]
+    for r in recs:
+        sc = r.scene
+        c = analysis.significant_clogs(r, analysis._threshold(r, None))
+        if not {"completing", "arch_size", "arch_hard", "fill_height"} <= set(c.columns):
+            continue
+        comp = c["completing"].astype(str).to_numpy()
+        ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (c["arch_size"] >= 2)
+        hard = c["arch_hard"].to_numpy()[ok] - (comp[ok] == sc.hard.name)
+        n = c["arch_size"].to_numpy()[ok] - 1
+        up = c["fill_height"].to_numpy()[ok] >= 0.5 * sc.initial_fill_height
+        for part, m in ((lo, ~up), (hi, up)):
+            part[0] += int(hard[m].sum())
+            part[1] += int(n[m].sum())
+    return tuple(lo), tuple(hi)
+
+
+def _sites_row(recs, sims) -> dict:
+    """The hard share of the arch sites besides the completing grain in the lower and
+    the upper half of the bed: shown beside the targets, not one of them (a check of
+    the sites' pressure law, arch.site_pressure: pressure lets soft grains through)."""
+    (k0, n0), (k1, n1) = arch_sites_by_height(recs)
+    n_rep = min(len(s) for s in sims)
+    reps = [arch_sites_by_height([s[j] for s in sims]) for j in range(n_rep)]
+    obs = "hard share of the other arch sites, lower / upper half of the bed (shown)"
+    if not (n0 and n1):
+        return {"obs": obs, "dem": "-", "model": "-", "error": "-", "band": "-", "ok": None}
+    m = [[r[i][0] / r[i][1] for r in reps if r[i][1]] for i in (0, 1)]
+    ci = [binomial_ci(k, n) for k, n in ((k0, n0), (k1, n1))]
+    return {"obs": obs, "dem": f"{k0 / n0:.3f} / {k1 / n1:.3f}",
+            "model": f"{np.mean(m[0]):.3f} / {np.mean(m[1]):.3f}",
+            "error": f"{np.mean(m[0]) - k0 / n0:+.3f} / {np.mean(m[1]) - k1 / n1:+.3f}",
+            "band": f"[{ci[0][0]:.3f}, {ci[0][1]:.3f}] / [{ci[1][0]:.3f}, {ci[1][1]:.3f}]",
+            "ok": None}
+
+
 def _near_row(recs, sims) -> dict:
     """The row of the hard grains near the orifice before a clog: shown beside the
     targets, not one of them (a check of the friction's local law: clogs come where hard
@@ -179,6 +221,7 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
             rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
                          "model": "-", "error": "-", "band": "-", "ok": None})
         rows.append(_near_row(recs, sims))
+        rows.append(_sites_row(recs, sims))
     worst, wb, nb = 0.0, None, 0
     for b, w in d["W"].items():
         vals = [r["W"].get(b, math.nan) for r in reps]
