@@ -60,6 +60,9 @@ def _friction_factor(scene: Scene, gain: float, mu_sat: float = math.inf) -> flo
     return float(friction_factor(gain, mixture_friction(scene, mu_sat), 1.0))
 
 
+LOCAL_CAP = 1e12   # the local factor's cap [-]: above it every grain blocks anyway
+
+
 def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> np.ndarray:
     """Blocking factors [-] by the hard grains n = 0..R near the orifice (R =
     ``reservoir`` grains) when the friction acts locally (blocking.friction_local): the
@@ -74,13 +77,15 @@ def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> 
         return np.zeros(0)
     mu_eff = mu_x / scene.x_hf
     share = np.arange(reservoir + 1, dtype=float) / reservoir
-    f = friction_factor(bp.friction_gain, share - scene.x_hf, mu_eff)
-    if bp.orifice_length_friction:
-        dD = scene.silo.orifice - bp.reference_orifice
-        ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
-                                      share * mu_eff)
-        f = f * np.exp(-dD / ln + dD / orifice_length(scene, bp))
-    return f
+    with np.errstate(over="ignore"):
+        f = friction_factor(bp.friction_gain, share - scene.x_hf, mu_eff)
+        if bp.orifice_length_friction:
+            dD = scene.silo.orifice - bp.reference_orifice
+            ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
+                                          share * mu_eff)
+            f = f * np.exp(-dD / ln + dD / orifice_length(scene, bp))
+    # capped where it would overflow: p times the cap is 1 or more (the grain blocks)
+    return np.minimum(f, LOCAL_CAP)
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:

@@ -58,6 +58,14 @@ def test_local_factors_are_the_stated_law_and_free_when_off():
                     (bp.__class__(**{**bp.__dict__, "friction_gain": 0.0}), sc, R),
                     (bp, sc, 0), (bp, _scene(0.012, 0.0, 0.3, 1000), R)):
         assert physics.local_friction_factors(s, b, r).size == 0
+    # an extreme gain: finite factors, capped, no overflow warning
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        big = physics.local_friction_factors(sc, bp.__class__(**{**bp.__dict__,
+                                             "friction_gain": 1e3,
+                                             "friction_saturation": math.inf}), R)
+    assert np.all(np.isfinite(big)) and big.max() == physics.LOCAL_CAP
     # a pure hard fill: every grain near is hard, the factor at n = R is 1
     hard = _scene(0.012, 1.0, 0.3, 1000)
     assert physics.local_friction_factors(hard, bp, R)[-1] == pytest.approx(1.0)
