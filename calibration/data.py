@@ -445,8 +445,9 @@ def passage_events(record: Record) -> pd.DataFrame:
     passed trial; every clog is a blocking trial of its completing grain. Columns:
     ``hard`` (0/1), ``pressure`` [Pa] (orifice pressure at the trial), ``orifice``
     [m], ``x_hf`` [-], ``xmu`` (x_hf mu_hyd-hf) [-], ``near`` (hard grains near the
-    orifice as the grain arrived, :func:`arrival_near`; -1 unknown), ``blocked`` (0/1). Raises DataError when the species of the
-    exits are unknown (a converted mass curve). A clog whose completing grain the engine
+    orifice as the grain arrived, :func:`arrival_near`; -1 unknown), ``blocked`` (0/1).
+    Raises DataError when the species of the exits are unknown (a converted mass
+    curve). A clog whose completing grain the engine
     could not tell (no arch found) is no trial of either species: it is left out and
     counted in ``attrs["unknown_completing"]``."""
     if record.meta.get("species_known", True) is False:

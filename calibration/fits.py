@@ -248,10 +248,10 @@ def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
 
 
 def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
-    """The hard fraction [-] the friction's gain and stretch act on per aggregate row: the fill's
-    x_hf (``local`` None), the hard share near the orifice as the grain arrived
-    ("local"), or between them, x_hf + w (x_near - x_hf) with w = ``local_weight``
-    fitted ("mix")."""
+    """The hard fraction [-] the friction's gain and stretch act on per aggregate row:
+    the fill's x_hf (``local`` None), the hard share near the orifice as the grain
+    arrived ("local"), or between them, x_hf + w (x_near - x_hf) with w =
+    ``local_weight`` fitted ("mix")."""
     if local == "local":
         return c.xn
     if local == "mix":
@@ -606,7 +606,8 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
         lr0, p0, lr1, p1, w, sw = res.data["lr_local"]
         est["local_weight"] = Estimate(
             w, sw, (w - Z * sw, w + Z * sw), k_s + k_h, "",
-            f"the friction's gain and stretch on x_hf + w (x_near - x_hf), x_near the hard share near "
+            f"the friction's gain and stretch on x_hf + w (x_near - x_hf), x_near the hard "
+            f"share near "
             f"the orifice; LR tests w = 0 p = {p0:.2g}, w = 1 p = {p1:.2g}: "
             + ("local (friction_local)" if res.data["friction_local"] else "the fill's x_hf"))
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
@@ -2227,7 +2228,8 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
              # the sites' pressure factor is the fitted soft blocking law's
-             "arch_sites": lambda: fit_arch_sites(records, _with_fit(base, out.get("blocking"))),
+             "arch_sites": lambda: fit_arch_sites(records,
+                                                  _with_fit(base, out.get("blocking"))),
              "beverloo": lambda: fit_beverloo(
                  records, _with_fit(_with_fit(base, out.get("crowding")), out.get("pressure")),
                  seed=seed, law_pressure=True),

@@ -68,7 +68,8 @@ class Prepared:
             raise SceneError("flow.crowding = true needs reservoir.enabled = true "
                              "(the hard grains near the orifice are reservoir state): "
                              "switch it off with the reservoir, --set flow.crowding=false")
-        if bp.friction_local and bp.friction_gain and not rp.enabled:
+        if bp.friction_local and (bp.friction_gain or bp.orifice_length_friction) \
+                and not rp.enabled:
             raise SceneError("blocking.friction_local = true needs reservoir.enabled = true "
                              "(the hard grains near the orifice are reservoir state): "
                              "switch it off with the reservoir, "

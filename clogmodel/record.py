@@ -5,8 +5,9 @@ A :class:`Record` has three tables and a provenance dict:
 exits   one row per grain that left: ``t`` [s], ``grain`` (id), ``species`` (name),
         ``hard_near`` (hard grains near the orifice, -1 if the engine does not model
         it: the reduced model's reservoir as the grain arrived, itself included; the
-        DEM's above the orifice within its near radius as the grain left); the DEM adds ``v_exit``, the vertical
-        velocity [m/s] (< 0 downwards) as the centre fell below y = -d.
+        DEM's above the orifice within its near radius as the grain left); the DEM
+        adds ``v_exit``, the vertical velocity [m/s] (< 0 downwards) as the centre fell
+        below y = -d.
 clogs   one row per blocking event: ``start``, ``end``, ``duration`` [s], ``ended``
         ("released" by itself, "flushed" by air, "blocked" still at the end),
         ``n_out`` (grains out before it), ``completing`` (species of the grain that
