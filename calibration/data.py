@@ -433,8 +433,9 @@ def arrival_near(record: Record) -> tuple[np.ndarray, np.ndarray]:
         return hn, cn
     prev = np.concatenate([[-1], hn[:-1]])
     n_out = c["n_out"].to_numpy(np.int64)
-    cn = np.where((n_out >= 1) & (n_out <= len(hn)), hn[np.clip(n_out - 1, 0, None)]
-                  if len(hn) else -1, -1)
+    ok = (n_out >= 1) & (n_out <= len(hn))
+    cn = np.full(len(c), -1, np.int64)
+    cn[ok] = hn[n_out[ok] - 1]
     return prev, cn
 
 

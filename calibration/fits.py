@@ -233,8 +233,8 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
                            use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
-                           use_sat=use_sat, use_L=use_L, fF=fF, xn=xn, use_local=use_local,
-                           local=None)
+                           use_sat=use_sat, use_L=use_L, fF=fF, xn=xn, xb=xb,
+                           use_local=use_local, local=None)
 
 
 def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
@@ -294,8 +294,11 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
         if use_D:
             beta = math.exp(kw["log_beta"]) if stretch else bp.orifice_length_friction
             # the pure fill's 1/l [1/mm] over the mixture's stretch (the law at l = 1)
+            # a fixed (base) stretch acts at the base law's share, a fitted one at the
+            # share the law being fitted says
+            xs = _gain_x(c, kw, local) if stretch or local is not None else c.xb
             off = -kw["inv_lD_per_mm"] * dD / stretched_orifice_length(
-                1.0, beta, _gain_x(c, kw, local) * _mu_eff(c, kw, bp, sat))
+                1.0, beta, xs * _mu_eff(c, kw, bp, sat))
         else:
             off = np.log(fD)
         if c.use_F and sat:
@@ -601,7 +604,7 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
         for key in ("friction_gain", "orifice_length_friction"):
             if key in est:
                 est[key].note = est[key].note.replace(
-                    "x_hf mu_eff", "x mu_eff, x the hard share near the orifice,")
+                    "x_hf mu_eff", "x mu_eff (x the hard share near the orifice)")
     if "lr_local" in res.data:
         lr0, p0, lr1, p1, w, sw = res.data["lr_local"]
         est["local_weight"] = Estimate(
@@ -677,9 +680,10 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         # the gain was fitted on the linear law unless the saturation was kept
         res.params[("blocking", "friction_saturation")] = (
             est["friction_saturation"].value if "friction_saturation" in est else math.inf)
-    if "lr_local" in res.data:
-        # tested (kept or not): the local law where the tests choose it
-        res.params[("blocking", "friction_local")] = bool(res.data["friction_local"])
+    if "friction_gain" in est:
+        # the gain fitted: on the local form where the tests chose it, else on the
+        # fill's x_hf (untested too: the records hold no near counts)
+        res.params[("blocking", "friction_local")] = bool(res.data.get("friction_local"))
     if c.use_L and "orifice_length" in est:
         # tested (kept or not): the stretch fitted, else none
         res.params[("blocking", "orifice_length_friction")] = (
@@ -918,6 +922,8 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
         return res
     res.params[("arch", "site_ratio")] = e.value
     res.params[("arch", "site_ratio_length")] = math.inf
+    # the ratio fitted without the pressure factor unless its test kept it
+    res.params[("arch", "site_pressure")] = lp is not None
     rows = []
     for (x, D), (h, n, xl, P) in mix.items():
         fit = _site_mle(h, n, xl, None if lp is None else lp(P))
@@ -1014,7 +1020,6 @@ def _sites_pressure(res: FitResult, mix: dict, bp):
         f"r (1 + (P/P_c)^n)^w, the soft blocking law's P_c and n; LR tests w = 0 p = "
         f"{p0:.2g}, w = 1 p = {p1:.2g}: " + ("kept, w = 1 (site_pressure)" if keep else
                                              "no pressure dependence"))
-    res.params[("arch", "site_pressure")] = keep
     return lp if keep else None
 
 
@@ -1023,6 +1028,9 @@ def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
     maximum-likelihood r, :func:`_site_mle`; at zero pressure where ``lp`` gives the
     pressure factor's log), and the hard share of the sites per composition, into
     ``res``."""
+    skipped = sum(g[2] for x, g in groups.items() if not 0 < x < 1)
+    if skipped:
+        res.add_note(f"{skipped} record(s) at x_hf = 0 or 1 skipped (no site ratio there).")
     for xf, (hard, grains, nrec) in sorted(groups.items()):
         if 0 < xf < 1 and grains:
             X = hard / grains

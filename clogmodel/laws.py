@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
-           "opening_factor", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio", "eq2_ratio_scalar"]
+           "opening_factor", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
+           "eq2_ratio_scalar", "friction_factor", "soft_pressure_factor"]
 
 
 def beverloo_rate(C, areal_density, gravity, orifice, k_d):
@@ -59,6 +60,10 @@ def friction_factor(gain, x, mu_eff):
     gain = 0 (the ingredient off)."""
     if not gain:
         return np.ones(np.shape(x)) if np.ndim(x) else 1.0
+    if np.ndim(x) == 0 and np.ndim(mu_eff) == 0:
+        # math.exp for a scalar: np.exp may differ from it in the last bit, and the
+        # model's bits must not depend on which
+        return math.exp(gain * float(x) * float(mu_eff))
     return np.exp(gain * np.asarray(x, float) * mu_eff)
 
 

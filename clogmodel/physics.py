@@ -77,15 +77,16 @@ def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> 
         return np.zeros(0)
     mu_eff = mu_x / scene.x_hf
     share = np.arange(reservoir + 1, dtype=float) / reservoir
-    with np.errstate(over="ignore"):
-        f = friction_factor(bp.friction_gain, share - scene.x_hf, mu_eff)
-        if bp.orifice_length_friction:
-            dD = scene.silo.orifice - bp.reference_orifice
-            ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
-                                          share * mu_eff)
-            f = f * np.exp(-dD / ln + dD / orifice_length(scene, bp))
-    # capped where it would overflow: p times the cap is 1 or more (the grain blocks)
-    return np.minimum(f, LOCAL_CAP)
+    # on the log scale (no inf * 0 at extreme gains), capped where it would overflow:
+    # p times the cap is 1 or more, the grain blocks anyway
+    # the log of laws.friction_factor at the local share over the fill's
+    log_f = bp.friction_gain * (share - scene.x_hf) * mu_eff
+    if bp.orifice_length_friction:
+        dD = scene.silo.orifice - bp.reference_orifice
+        ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
+                                      share * mu_eff)
+        log_f = log_f - dD / ln + dD / orifice_length(scene, bp)
+    return np.exp(np.minimum(log_f, math.log(LOCAL_CAP)))
 
 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:

@@ -8,6 +8,7 @@ against the stated factor; the fit's choice between the local and the fill's for
 model-made records with known truth (seeds explicit); the arrival counts of both
 engines' records; the arch sites at the local hard share.
 """
+import hashlib
 import math
 
 import numpy as np
@@ -65,19 +66,51 @@ def test_local_factors_are_the_stated_law_and_free_when_off():
         big = physics.local_friction_factors(sc, bp.__class__(**{**bp.__dict__,
                                              "friction_gain": 1e3,
                                              "friction_saturation": math.inf}), R)
-    assert np.all(np.isfinite(big)) and big.max() == physics.LOCAL_CAP
+    assert np.all(np.isfinite(big)) and big.max() == pytest.approx(physics.LOCAL_CAP)
+    # ... and a negative one with the stretch: no inf * 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        neg = physics.local_friction_factors(sc, bp.__class__(**{
+            **bp.__dict__, "friction_gain": -1e3, "friction_saturation": math.inf,
+            "orifice_length_friction": 1e6}), R)
+    assert np.all(np.isfinite(neg)) and np.all(neg >= 0)
     # a pure hard fill: every grain near is hard, the factor at n = R is 1
     hard = _scene(0.012, 1.0, 0.3, 1000)
     assert physics.local_friction_factors(hard, bp, R)[-1] == pytest.approx(1.0)
-    # off: the same bits as before the law existed
-    p = BASE.with_changes({"blocking": {"friction_gain": 50.0}})
-    a = simulate(sc, p, seed=4)
-    b = simulate(sc, p.with_changes({"blocking": {"friction_local": False}}), seed=4)
-    c = simulate(sc, p.with_changes({"blocking": {"friction_local": True,
-                                                  "friction_gain": 0.0}}), seed=4)
-    d = simulate(sc, p.with_changes({"blocking": {"friction_gain": 0.0}}), seed=4)
-    assert a.exits.equals(b.exits) and a.clogs.equals(b.clogs)
+    # local with neither gain nor stretch: no table, the fill law's bits
+    p = BASE.with_changes({"blocking": {"friction_gain": 0.0}})
+    c = simulate(sc, p.with_changes({"blocking": {"friction_local": True}}), seed=4)
+    d = simulate(sc, p, seed=4)
     assert c.exits.equals(d.exits) and c.clogs.equals(d.clogs)
+
+
+def _digest(r) -> str:
+    """sha256 (16 hex digits) of a record's exits and clogs, values and index."""
+    h = hashlib.sha256()
+    for df in (r.exits, r.clogs):
+        h.update(pd.util.hash_pandas_object(df, index=True).to_numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+# Digests of the runs below made at commit 2f70d40, before friction_local and
+# site_pressure existed (the same function, run there on these parameters, which both
+# versions accept): with both laws off the model must give those bits.
+BEFORE = {"gain": "cb9bbbacb839d919", "sites": "0d4508f85c508a31"}
+
+
+def test_off_is_the_bits_from_before_these_laws():
+    sc = _scene(0.012, 0.1, 0.3, 2000)
+    cases = {
+        "gain": BASE.with_changes({"blocking": {"friction_gain": 81.35,
+                                                "friction_saturation": 0.16,
+                                                "orifice_length_friction": 110.0},
+                                   "flow": {"friction_slowdown": 0.5}}),
+        "sites": BASE.with_changes({"blocking": {"friction_gain": 40.0,
+                                                 "pressure_scale": 900.0,
+                                                 "pressure_exponent": 0.8},
+                                    "arch": {"site_ratio": 1.7, "site_ratio_length": 0.004}}),
+    }
+    assert {k: _digest(simulate(sc, p, seed=3)) for k, p in cases.items()} == BEFORE
 
 
 def test_local_law_needs_the_reservoir():
@@ -151,14 +184,15 @@ def test_arrival_counts_of_both_engines():
     it left, and a clog's own count after the arch settled (not used)."""
     ex = pd.DataFrame({"t": [1.0, 2.0, 3.0], "grain": [0, 1, 2],
                        "species": ["hyd", "hf", "hyd"], "hard_near": [4, 5, 6]})
-    cl = pd.DataFrame({"start": [2.5], "end": [2.9], "duration": [0.4], "ended": [1],
-                       "n_out": [2], "completing": ["hyd"], "hard_near": [9]})
+    cl = pd.DataFrame({"start": [2.5, 3.5], "end": [2.9, 3.9], "duration": [0.4, 0.4],
+                       "ended": [1, 1], "n_out": [2, 7], "completing": ["hyd", "hyd"],
+                       "hard_near": [9, 8]})     # the second after exits a record lacks
     dem = Record(ex, cl, pd.DataFrame(), {"engine": "dem_reference"})
     model = Record(ex, cl, pd.DataFrame(), {"engine": "clogmodel"})
     x, c = arrival_near(dem)
-    assert x.tolist() == [-1, 4, 5] and c.tolist() == [5]
+    assert x.tolist() == [-1, 4, 5] and c.tolist() == [5, -1]
     x, c = arrival_near(model)
-    assert x.tolist() == [4, 5, 6] and c.tolist() == [9]
+    assert x.tolist() == [4, 5, 6] and c.tolist() == [9, 8]
 
 
 def test_site_ratio_at_the_local_share():

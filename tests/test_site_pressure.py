@@ -36,12 +36,9 @@ def test_site_pressure_factors_are_the_stated_law_and_free_when_off():
                {"arch": {"site_ratio": 0.0}}):
         q = p.with_changes(ch)
         assert physics.site_pressure_factors(q.arch, q.blocking, P).size == 0
-    # off: the same bits as before the law existed
+    # off, the bits from before the law: tests/test_friction_local.py; on, it acts
     sc = _scene(800)
     a = simulate(sc, p.with_changes({"arch": {"site_pressure": False}}), seed=5)
-    b = simulate(sc, BASE.with_changes({**LAW, "arch": {**LAW["arch"],
-                                                         "site_pressure": False}}), seed=5)
-    assert a.clogs.equals(b.clogs)
     c = simulate(sc, p, seed=5)
     assert not c.clogs["arch_hard"].equals(a.clogs["arch_hard"])     # on: it acts
 
