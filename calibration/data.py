@@ -439,6 +439,29 @@ def arrival_near(record: Record) -> tuple[np.ndarray, np.ndarray]:
     return prev, cn
 
 
+def clogs_arrival_near(record: Record, clogs: pd.DataFrame) -> np.ndarray:
+    """:func:`arrival_near` of the clogs ``clogs`` (rows of ``record.clogs``, e.g. its
+    significant ones): the hard grains near the orifice as each completing grain
+    arrived, -1 where unknown."""
+    _, cn = arrival_near(record)
+    return cn[record.clogs.index.get_indexer(clogs.index)]
+
+
+def other_arch_sites(record: Record, clogs: pd.DataFrame):
+    """The arch sites besides the completing grain of the clogs ``clogs`` (rows of
+    ``record.clogs``) whose completing grain is known and whose arch holds 2 grains or
+    more: (mask of those clogs, hard grains among their other sites, their other
+    sites); None when the clogs have no arch compositions (a mass curve)."""
+    if not {"completing", "arch_size", "arch_hard"} <= set(clogs.columns):
+        return None
+    sc = record.scene
+    comp = clogs["completing"].astype(str).to_numpy()
+    size = clogs["arch_size"].to_numpy(np.int64)
+    ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (size >= 2)
+    hard = clogs["arch_hard"].to_numpy(np.int64)[ok] - (comp[ok] == sc.hard.name)
+    return ok, hard, size[ok] - 1
+
+
 def passage_events(record: Record) -> pd.DataFrame:
     """Per-passage blocking trials of one record (the data of the blocking GLM).
 

@@ -34,7 +34,8 @@ from clogmodel.physics import mean_passing_time, mixture_friction, orifice_press
     reservoir_size
 from clogmodel.record import Record
 
-from .data import DataError, passage_events, passing_intervals, series_height
+from .data import DataError, clogs_arrival_near, other_arch_sites, passage_events, \
+    passing_intervals, series_height
 
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
            "fit_arch_sites", "fit_crowding",
@@ -891,23 +892,21 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     for r in records:
         thr = analysis._threshold(r, threshold)
         c = analysis.significant_clogs(r, thr)
-        if not {"completing", "arch_size", "arch_hard"} <= set(c.columns):
+        other = other_arch_sites(r, c)
+        if other is None:
             continue        # a record without arch compositions (a mass curve)
+        ok, hard, n_sites = other
         sc = r.scene
-        comp = c["completing"].astype(str).to_numpy()
-        size = c["arch_size"].to_numpy(np.int64)
-        ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (size >= 2)
-        hard = c["arch_hard"].to_numpy(np.int64)[ok] - (comp[ok] == sc.hard.name)
         x = round(float(sc.x_hf), 9)
-        xl = _clog_near_share(r, c.index[ok], bb.reservoir.radius)
+        xl = _clog_near_share(r, c[ok], bb.reservoir.radius)
         local |= bool(np.any(np.isfinite(xl)))
         g = groups.setdefault(x, [0, 0, 0])
         g[0] += int(hard.sum())
-        g[1] += int((size[ok] - 1).sum())
+        g[1] += int(n_sites.sum())
         g[2] += 1
         P = c["pressure"].to_numpy(float)[ok] if "pressure" in c else np.zeros(ok.sum())
         d = sites.setdefault((x, round(float(sc.silo.orifice), 9)), [[], [], [], []])
-        for v, a in zip(d, (hard, size[ok] - 1, np.where(np.isfinite(xl), xl, x),
+        for v, a in zip(d, (hard, n_sites, np.where(np.isfinite(xl), xl, x),
                             np.maximum(np.nan_to_num(P), 0.0))):
             v.append(a)
     mix = {key: [np.concatenate(a) for a in v] for key, v in sites.items() if 0 < key[0] < 1}
@@ -933,17 +932,14 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     return res
 
 
-def _clog_near_share(r: Record, rows, radius: float) -> np.ndarray:
-    """The hard share [-] of the grains near the orifice as each clog's completing grain
-    arrived (:func:`calibration.data.arrival_near` over the grains a reservoir of
-    ``radius`` [m] holds), for the clogs at index ``rows``; nan where unknown."""
-    from .data import arrival_near
+def _clog_near_share(r: Record, clogs: pd.DataFrame, radius: float) -> np.ndarray:
+    """The hard share [-] of the grains near the orifice as each of the clogs ``clogs``
+    saw its completing grain arrive (:func:`calibration.data.clogs_arrival_near` over
+    the grains a reservoir of ``radius`` [m] holds); nan where unknown."""
     try:
-        _, cn = arrival_near(r)
+        n = clogs_arrival_near(r, clogs).astype(float)
     except (KeyError, ValueError):
-        return np.full(len(rows), math.nan)
-    pos = r.clogs.index.get_indexer(rows)
-    n = cn[pos].astype(float)
+        return np.full(len(clogs), math.nan)
     return np.where(n >= 0, n / reservoir_size(r.scene, radius), math.nan)
 
 

@@ -111,13 +111,11 @@ def near_before_clogs(recs) -> np.ndarray:
     arrived (:func:`calibration.data.arrival_near`: a DEM's count at the last exit
     before the clog, the model's reservoir), over the records ``recs``; unknown ones
     left out."""
-    from calibration.data import arrival_near
+    from calibration.data import clogs_arrival_near
     from clogmodel import analysis
     out = []
     for r in recs:
-        c = analysis.significant_clogs(r, analysis._threshold(r, None))
-        _, cn = arrival_near(r)
-        n = cn[r.clogs.index.get_indexer(c.index)]
+        n = clogs_arrival_near(r, analysis.significant_clogs(r, analysis._threshold(r, None)))
         out.append(n[n >= 0])
     return np.concatenate(out).astype(float) if out else np.zeros(0)
 
@@ -125,18 +123,16 @@ def near_before_clogs(recs) -> np.ndarray:
 def arch_sites_by_height(recs) -> tuple:
     """(hard, sites) of the arch grains besides the completing one, of the significant
     clogs in the lower and in the upper half of each record's initial bed: two pairs."""
+    from calibration.data import other_arch_sites
     from clogmodel import analysis
     lo, hi = [0, 0], [0, 0]
     for r in recs:
-        sc = r.scene
         c = analysis.significant_clogs(r, analysis._threshold(r, None))
-        if not {"completing", "arch_size", "arch_hard", "fill_height"} <= set(c.columns):
+        other = other_arch_sites(r, c)
+        if other is None or "fill_height" not in c:
             continue
-        comp = c["completing"].astype(str).to_numpy()
-        ok = ((comp == sc.hard.name) | (comp == sc.soft.name)) & (c["arch_size"] >= 2)
-        hard = c["arch_hard"].to_numpy()[ok] - (comp[ok] == sc.hard.name)
-        n = c["arch_size"].to_numpy()[ok] - 1
-        up = c["fill_height"].to_numpy()[ok] >= 0.5 * sc.initial_fill_height
+        ok, hard, n = other
+        up = c["fill_height"].to_numpy()[ok] >= 0.5 * r.scene.initial_fill_height
         for part, m in ((lo, ~up), (hi, up)):
             part[0] += int(hard[m].sum())
             part[1] += int(n[m].sum())
