@@ -45,7 +45,7 @@ from clogmodel.params import Params, default_params
 from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
 
-__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "series_height", "TAIL_HEIGHT", "protocol_changes", "read_mass_csv", "read_clogs_csv",
+__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "series_height", "flowing_series", "clogs_flowing_pressure", "TAIL_HEIGHT", "protocol_changes", "read_mass_csv", "read_clogs_csv",
            "experiment_record", "as_experiment", "passage_events", "passing_intervals", "MASS_COLUMNS",
            "CLOG_CSV_COLUMNS"]
 
@@ -77,13 +77,14 @@ def load_records(dirs: Iterable, *, tail: bool = False) -> list[Record]:
     return out
 
 
-def series_height(r: Record) -> np.ndarray:
-    """The fill height [m] of each sample of a record's series as the reduced model
-    knows it: the grains left times the scene's height per grain. A DEM's measured
-    surface is another height (its bed packs otherwise, and near the end its surface is
-    a heap), so a law fitted on it, or a comparison made on it, would use heights the
-    model never sees. The series' fill_height where it has no grain count."""
-    s = r.series
+def series_height(r: Record, s: pd.DataFrame | None = None) -> np.ndarray:
+    """The fill height [m] of each sample of a record's series (or of ``s``, rows of
+    it) as the reduced model knows it: the grains left times the scene's height per
+    grain. A DEM's measured surface is another height (its bed packs otherwise, and
+    near the end its surface is a heap), so a law fitted on it, or a comparison made on
+    it, would use heights the model never sees. The series' fill_height where it has
+    no grain count."""
+    s = r.series if s is None else s
     if "grains_left" in s:
         return r.scene.height_per_grain * s["grains_left"].to_numpy(float)
     return s["fill_height"].to_numpy(float)
@@ -402,9 +403,50 @@ def as_experiment(record: Record, sample_dt: float = 0.1,
 
 
 # ----------------------------------------------------------------------- per-passage events
-def _series_pressure(record: Record, left: np.ndarray) -> np.ndarray:
-    """Orifice pressure [Pa] at ``left`` grains left, interpolated in the series."""
+def flowing_series(record: Record) -> pd.DataFrame:
+    """The record's series samples taken while its bed flowed: those inside a stop
+    (start < t < start + duration of any row of ``record.clogs``) left out.
+
+    A stopped DEM bed presses harder on the floor than a flowing one at the same fill
+    height: over the 63 shipped DEM records the series' orifice pressure within stops
+    is 1.30 times that of the flowing bed at the same height (medians over 32390 and
+    40238 samples of the ratio to one Janssen law). An arch forms while
+    the bed flows, and the reduced model's orifice pressure P(h) is the flowing bed's,
+    so every law that reads a pressure (blocking, arch sites, flow, the Janssen fit)
+    is fitted on this. A model's own series has no such rise (its pressure is its law
+    at every sample), so for it this only drops the samples within stops."""
     s = record.series
+    c = record.clogs
+    if len(s) == 0 or len(c) == 0:
+        return s
+    t = s["t"].to_numpy(float)
+    a = c["start"].to_numpy(float)
+    e = a + np.nan_to_num(c["duration"].to_numpy(float), nan=np.inf)
+    order = np.argsort(a, kind="stable")
+    a, e = a[order], np.maximum.accumulate(e[order])
+    j = np.searchsorted(a, t, side="left") - 1     # the last stop starting before t
+    inside = (j >= 0) & (t < e[np.maximum(j, 0)])
+    return s[~inside]
+
+
+def clogs_flowing_pressure(record: Record, clogs: pd.DataFrame) -> np.ndarray:
+    """The flowing orifice pressure [Pa] at each clog of ``clogs`` (rows of
+    ``record.clogs``): the flowing series at its grains left (:func:`flowing_series`),
+    the pressure under which its arch formed. A clog's own ``pressure`` is the stopped
+    bed's as the arch has settled (1.19 times this, median over the 983 clogs of the
+    shipped DEM records), which no law of the model sees."""
+    if "n_out" not in clogs:
+        return clogs["pressure"].to_numpy(float)
+    left = (record.n_grains - clogs["n_out"].to_numpy(np.int64)).astype(float)
+    return _series_pressure(record, left)
+
+
+def _series_pressure(record: Record, left: np.ndarray) -> np.ndarray:
+    """Flowing orifice pressure [Pa] at ``left`` grains left, interpolated in the
+    series' flowing samples (:func:`flowing_series`)."""
+    s = flowing_series(record)
+    if len(s) == 0:
+        s = record.series       # no sample while it flowed: the stopped bed's, or none
     if len(s) == 0:
         return np.zeros(left.size)
     gl = s["grains_left"].to_numpy(float)
@@ -494,7 +536,7 @@ def passage_events(record: Record) -> pd.DataFrame:
     comp = c["completing"].astype(str).to_numpy()
     known = (comp == hard_name) | (comp == scene.soft.name)
     c, comp = c[known], comp[known]
-    P_clog = c["pressure"].to_numpy(float)
+    P_clog = clogs_flowing_pressure(record, c)   # the bed's as the arch formed
     near_x, near_c = arrival_near(record)
     near = np.concatenate([near_x[idx], near_c[known]])
     hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)

@@ -34,8 +34,8 @@ from clogmodel.physics import mean_passing_time, mixture_friction, orifice_press
     reservoir_size
 from clogmodel.record import Record
 
-from .data import DataError, clogs_arrival_near, other_arch_sites, passage_events, \
-    passing_intervals, series_height
+from .data import DataError, clogs_arrival_near, clogs_flowing_pressure, flowing_series, \
+    other_arch_sites, passage_events, passing_intervals, series_height
 
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
            "fit_arch_sites", "fit_crowding",
@@ -904,7 +904,7 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
         g[0] += int(hard.sum())
         g[1] += int(n_sites.sum())
         g[2] += 1
-        P = c["pressure"].to_numpy(float)[ok] if "pressure" in c else np.zeros(ok.sum())
+        P = clogs_flowing_pressure(r, c)[ok] if "pressure" in c else np.zeros(ok.sum())
         d = sites.setdefault((x, round(float(sc.silo.orifice), 9)), [[], [], [], []])
         for v, a in zip(d, (hard, n_sites, np.where(np.isfinite(xl), xl, x),
                             np.maximum(np.nan_to_num(P), 0.0))):
@@ -1644,15 +1644,18 @@ def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
 # ----------------------------------------------------------------------- pressure
 def _pressure_rows(records: list[Record]) -> list:
     """Per record (x_hf, L [m], se of L [m], kind): the Janssen screening length by
-    least squares of P(h) [Pa] on h [m] (:func:`calibration.data.series_height`), or "none" (zero
-    pressure) or "hydrostatic" (L = inf); records without a measured series, or whose
+    least squares of the flowing bed's P(h) [Pa] on h [m]
+    (:func:`calibration.data.flowing_series`, :func:`calibration.data.series_height`),
+    or "none" (zero pressure) or "hydrostatic" (L = inf); records without a measured series, or whose
     fit fails, give none."""
     rows = []
     for r in records:
         if r.meta.get("pressure_measured", True) is False or len(r.series) < 3:
             continue
-        s, sc = r.series, r.scene
-        h, P = series_height(r), s["pressure"].to_numpy(float)
+        s, sc = flowing_series(r), r.scene   # the model's P(h) is the flowing bed's
+        if len(s) < 3:
+            continue
+        h, P = series_height(r, s), s["pressure"].to_numpy(float)
         rho_g = sc.areal_density / sc.silo.gap * sc.silo.gravity
         if np.all(np.abs(P) < 1e-9):
             rows.append((sc.x_hf, 0.0, 0.0, "none"))

@@ -73,7 +73,7 @@ from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.seeds import derive_seeds
 
-from .data import protocol_changes, series_height
+from .data import flowing_series, protocol_changes, series_height
 
 __all__ = ["validate", "model_runs", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
            "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
@@ -233,12 +233,14 @@ def _p_of_h(r: Record) -> dict:
     (mean fill height [m], mean pressure [Pa]) of the series samples within 2.5 cm of
     it}, only where the series has samples (a DEM's bar pressure fluctuates from
     sample to sample; the mean height, not the centre, is where the mean holds, as the
-    samples crowd where the flow is slow). The unmeasured zero at t = 0 of a DEM
-    series is left out."""
-    s = r.series
+    samples crowd where the flow is slow). Only samples of the flowing bed
+    (:func:`calibration.data.flowing_series`): the model's P(h) is the flowing bed's,
+    and a stopped DEM bed presses 1.3 times harder. The unmeasured zero at t = 0 of a
+    DEM series is left out."""
+    s = flowing_series(r)
     if len(s) < 2 or not np.isfinite(s["pressure"]).all() or (s["pressure"] == 0).all():
         return {}
-    h = series_height(r)
+    h = series_height(r, s)
     P = s["pressure"].to_numpy(float)
     keep = ~((s["t"].to_numpy(float) == 0) & (P == 0))
     h, P = h[keep], P[keep]
@@ -255,9 +257,9 @@ def _p_of_h(r: Record) -> dict:
 
 def _p_at(r: Record, h: float) -> float:
     """The record's series pressure [Pa] interpolated at fill height h [m] (nan outside
-    the heights it covers): for the model's smooth law."""
-    s = r.series
-    x, y = series_height(r), s["pressure"].to_numpy(float)
+    the heights it covers): for the model's smooth law (its flowing samples)."""
+    s = flowing_series(r)
+    x, y = series_height(r, s), s["pressure"].to_numpy(float)
     if x.size < 2 or not x.min() - 1e-9 <= h <= x.max() + 1e-9:
         return math.nan
     o = np.argsort(x)

@@ -1,0 +1,87 @@
+"""The fits read the flowing bed's orifice pressure (issue 16).
+
+A stopped DEM bed presses about 1.3 times harder on the floor than a flowing one at
+the same fill height, and a DEM clog's own ``pressure`` is the settled bed's. An arch
+forms in flow and the reduced model's P(h) is the flowing bed's law, so every law
+fitted on a pressure (Janssen, blocking, arch sites, flow) must read the series'
+flowing samples (:func:`calibration.data.flowing_series`). Checked on a model-made
+record given such a rise by hand: the fits must not see it.
+"""
+import dataclasses
+
+import numpy as np
+import pandas as pd
+
+from clogmodel import default_params, physics, simulate
+from clogmodel.scenefile import load_scene_file
+from calibration.data import clogs_flowing_pressure, flowing_series, passage_events
+from calibration.fits import fit_pressure
+
+RISE = 1.3
+PARAMS = default_params().with_changes({
+    "release": {"enabled": False, "flush_wait": 1.5},
+    "pressure": {"model": "janssen", "screening_length_soft": 0.3,
+                 "screening_length_hard": 0.1}})
+
+
+def _record(seed=2):
+    sc = load_scene_file(None, ["silo.orifice=0.011", "mixture.x_hf=0.1",
+                                "fill.grains=1500"])[0]
+    return sc, simulate(sc, PARAMS, seed=seed)
+
+
+def _with_stopped_rise(sc, rec, factor=RISE):
+    """``rec`` as a DEM would record it: three series samples within each stop at
+    ``factor`` times the law's pressure, and each clog's own pressure times it."""
+    c = rec.clogs
+    left = (rec.n_grains - c["n_out"].to_numpy()).astype(float)
+    h = physics.fill_height(sc, left)
+    P = factor * physics.orifice_pressure(sc, PARAMS.pressure, h)
+    rows = [{"t": a + f * d, "grains_left": n, "fill_height": hh, "pressure": p}
+            for a, d, n, hh, p in zip(c["start"], c["duration"], left, h, P)
+            for f in (0.25, 0.5, 0.75)]
+    s = pd.concat([rec.series, pd.DataFrame(rows).astype(rec.series.dtypes)])
+    s = s.sort_values("t", kind="stable").reset_index(drop=True)
+    c2 = c.assign(pressure=c["pressure"] * factor)
+    return dataclasses.replace(rec, series=s, clogs=c2)
+
+
+def _inside_any_stop(t, clogs):
+    """The slow, obvious form: is each time strictly inside some stop?"""
+    return np.array([any(a < x < a + d for a, d in zip(clogs["start"], clogs["duration"]))
+                     for x in t])
+
+
+def test_flowing_series_drops_exactly_the_samples_within_stops():
+    sc, rec = _record()
+    assert len(rec.clogs) >= 5                       # stops to drop samples from
+    raised = _with_stopped_rise(sc, rec)
+    f = flowing_series(raised)
+    inside = _inside_any_stop(raised.series["t"].to_numpy(), raised.clogs)
+    assert inside.sum() == 3 * len(rec.clogs)
+    pd.testing.assert_frame_equal(f.reset_index(drop=True),
+                                  raised.series[~inside].reset_index(drop=True))
+    # overlapping and never-ending stops: the obvious form again
+    c = pd.DataFrame({"start": [1.0, 1.5, 4.0, 9.0], "duration": [2.0, 0.2, 1.0, np.inf]})
+    t = np.array([0.5, 1.0, 1.2, 1.6, 2.9, 3.0, 3.5, 4.5, 5.0, 8.9, 9.5, 100.0])
+    s = pd.DataFrame({"t": t, "grains_left": np.arange(12.0)[::-1],
+                      "fill_height": np.zeros(12), "pressure": np.ones(12)})
+    r = dataclasses.replace(rec, series=s, clogs=c)
+    want = s[~(_inside_any_stop(t, c) | (t > 9.0))]
+    pd.testing.assert_frame_equal(flowing_series(r), want)
+
+
+def test_the_fits_do_not_see_the_stopped_beds_rise():
+    sc, rec = _record()
+    raised = _with_stopped_rise(sc, rec)
+    # the Janssen fit: the same screening length as without the rise
+    a, b = fit_pressure([rec]), fit_pressure([raised])
+    key = ("pressure", "screening_length_soft")
+    assert np.isclose(b.params[key], a.params[key], rtol=1e-9)
+    # every blocking trial, the clogs' too, at the flowing pressure at its grains left
+    pa, pb = passage_events(rec)["pressure"], passage_events(raised)["pressure"]
+    assert np.allclose(pb, pa, rtol=1e-12)
+    law = physics.orifice_pressure(sc, PARAMS.pressure, physics.fill_height(
+        sc, (rec.n_grains - raised.clogs["n_out"].to_numpy()).astype(float)))
+    assert np.allclose(clogs_flowing_pressure(raised, raised.clogs), law, rtol=1e-9)
+    assert np.allclose(raised.clogs["pressure"], RISE * rec.clogs["pressure"])
