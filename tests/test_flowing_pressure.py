@@ -15,7 +15,7 @@ import pandas as pd
 from clogmodel import default_params, physics, simulate
 from clogmodel.scenefile import load_scene_file
 from calibration.data import clogs_flowing_pressure, flowing_series, passage_events
-from calibration.fits import fit_pressure
+from calibration.fits import fit_arch_sites, fit_pressure
 
 RISE = 1.3
 PARAMS = default_params().with_changes({
@@ -85,3 +85,10 @@ def test_the_fits_do_not_see_the_stopped_beds_rise():
         sc, (rec.n_grains - raised.clogs["n_out"].to_numpy()).astype(float)))
     assert np.allclose(clogs_flowing_pressure(raised, raised.clogs), law, rtol=1e-9)
     assert np.allclose(raised.clogs["pressure"], RISE * rec.clogs["pressure"])
+    # the arch sites' pressure law at the pressure under which each arch formed
+    base = PARAMS.with_changes({"blocking": {"pressure_dependence": True,
+                                             "pressure_scale": 300.0}})
+    recs = [simulate(sc, base, seed=s) for s in range(3, 9)]
+    fa = fit_arch_sites(recs, base)
+    fb = fit_arch_sites([_with_stopped_rise(sc, r) for r in recs], base)
+    assert fa.params and fa.params == fb.params
