@@ -403,25 +403,42 @@ def as_experiment(record: Record, sample_dt: float = 0.1,
 
 
 # ----------------------------------------------------------------------- per-passage events
+FLUSH_SETTLE = 0.25   # [s] after a flushed stop's end: the flush and the bed's fall back
+
+
 def flowing_series(record: Record) -> pd.DataFrame:
     """The record's series samples taken while its bed flowed: those inside a stop
-    (start < t < start + duration of any row of ``record.clogs``) left out.
+    (start < t < start + duration of any row of ``record.clogs``), and for a flushed
+    stop the FLUSH_SETTLE after it, left out.
 
     A stopped DEM bed presses harder on the floor than a flowing one at the same fill
     height: over the 63 shipped DEM records the series' orifice pressure within stops
-    is 1.30 times that of the flowing bed at the same height (medians over 32390 and
-    40238 samples of the ratio to one Janssen law). An arch forms while
+    is 1.28 times that of the flowing bed at the same height (medians over 32390 and
+    35125 samples of the ratio to one Janssen law). An arch forms while
     the bed flows, and the reduced model's orifice pressure P(h) is the flowing bed's,
     so every law that reads a pressure (blocking, arch sites, flow, the Janssen fit)
     is fitted on this. A model's own series has no such rise (its pressure is its law
-    at every sample), so for it this only drops the samples within stops."""
+    at every sample), so for it this only drops the samples within stops.
+
+    A DEM flush blows the bed up off the bar: in the 0.05-0.15 s after a flushed
+    stop's end the bar pressure is 0.00-0.03 of the flowing law's, in the next two
+    0.05 s samples 0.77 and 1.27 (the bed falls back), then 1.0 (medians over the
+    shipped records, about 1000 samples each), so FLUSH_SETTLE = 0.25 s. A DEM
+    series' first sample (t = 0, pressure 0, not measured) is left out too."""
     s = record.series
     c = record.clogs
-    if len(s) == 0 or len(c) == 0:
+    if len(s) == 0:
         return s
     t = s["t"].to_numpy(float)
+    unmeasured = (t == 0) & (s["pressure"].to_numpy(float) == 0)   # a DEM's first sample
+    if unmeasured.any():
+        s, t = s[~unmeasured], t[~unmeasured]
+    if len(c) == 0:
+        return s
     a = c["start"].to_numpy(float)
     e = a + np.nan_to_num(c["duration"].to_numpy(float), nan=np.inf)
+    if "ended" in c:
+        e = e + FLUSH_SETTLE * (c["ended"].astype(str).to_numpy() == "flushed")
     order = np.argsort(a, kind="stable")
     a, e = a[order], np.maximum.accumulate(e[order])
     j = np.searchsorted(a, t, side="left") - 1     # the last stop starting before t
@@ -433,7 +450,7 @@ def clogs_flowing_pressure(record: Record, clogs: pd.DataFrame) -> np.ndarray:
     """The flowing orifice pressure [Pa] at each clog of ``clogs`` (rows of
     ``record.clogs``): the flowing series at its grains left (:func:`flowing_series`),
     the pressure under which its arch formed. A clog's own ``pressure`` is the stopped
-    bed's as the arch has settled (1.19 times this, median over the 983 clogs of the
+    bed's as the arch has settled (1.18 times this, median over the 1089 stops of the
     shipped DEM records), which no law of the model sees."""
     if "n_out" not in clogs:
         return clogs["pressure"].to_numpy(float)
@@ -441,9 +458,18 @@ def clogs_flowing_pressure(record: Record, clogs: pd.DataFrame) -> np.ndarray:
     return _series_pressure(record, left)
 
 
+PRESSURE_WINDOW = 0.01   # [m] of fill height either side of a trial: see _series_pressure
+
+
 def _series_pressure(record: Record, left: np.ndarray) -> np.ndarray:
-    """Flowing orifice pressure [Pa] at ``left`` grains left, interpolated in the
-    series' flowing samples (:func:`flowing_series`)."""
+    """The flowing bed's orifice pressure [Pa] at ``left`` grains left: a local linear
+    fit in the grains left of the series' flowing samples (:func:`flowing_series`)
+    within PRESSURE_WINDOW of fill height either side. A DEM's bar pressure scatters
+    from sample to sample and dips as a flow restarts; one sample per trial would put
+    that noise into the pressure of every law fitted on it (and draw a clog towards its
+    own restart), while the model's P(h) is a smooth law. A line through a smooth law
+    returns it (to its curvature over 2 cm). Interpolated where a window holds fewer
+    than 2 distinct samples."""
     s = flowing_series(record)
     if len(s) == 0:
         s = record.series       # no sample while it flowed: the stopped bed's, or none
@@ -452,7 +478,23 @@ def _series_pressure(record: Record, left: np.ndarray) -> np.ndarray:
     gl = s["grains_left"].to_numpy(float)
     P = s["pressure"].to_numpy(float)
     o = np.argsort(gl, kind="stable")
-    return np.interp(left, gl[o], P[o])
+    gl, P = gl[o], P[o]
+    q = np.asarray(left, float)
+    out = np.interp(q, gl, P)
+    w = PRESSURE_WINDOW / record.scene.height_per_grain
+    lo = np.searchsorted(gl, q - w, side="left")
+    hi = np.searchsorted(gl, q + w, side="right")
+    n = (hi - lo).astype(float)
+    cs = [np.concatenate([[0.0], np.cumsum(v)]) for v in (gl, gl * gl, P, gl * P)]
+    sx, sxx, sy, sxy = ((c[hi] - c[lo]) for c in cs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mx, my = sx / n, sy / n
+        vxx = sxx / n - mx * mx
+        slope = (sxy / n - mx * my) / vxx
+        fit = my + slope * (q - mx)
+    ok = (n >= 2) & (vxx > 1e-12 * np.maximum(w * w, 1.0))
+    out[ok] = fit[ok]
+    return out
 
 
 def _after_clog_index(record: Record) -> np.ndarray:

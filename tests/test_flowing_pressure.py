@@ -14,7 +14,8 @@ import pandas as pd
 
 from clogmodel import default_params, physics, simulate
 from clogmodel.scenefile import load_scene_file
-from calibration.data import clogs_flowing_pressure, flowing_series, passage_events
+from calibration.data import FLUSH_SETTLE, clogs_flowing_pressure, flowing_series, \
+    passage_events
 from calibration.fits import fit_arch_sites, fit_pressure
 
 RISE = 1.3
@@ -32,7 +33,8 @@ def _record(seed=2):
 
 def _with_stopped_rise(sc, rec, factor=RISE):
     """``rec`` as a DEM would record it: three series samples within each stop at
-    ``factor`` times the law's pressure, and each clog's own pressure times it."""
+    ``factor`` times the law's pressure, two at zero as the flush after a flushed stop
+    blows the bed off the bar, and each clog's own pressure times ``factor``."""
     c = rec.clogs
     left = (rec.n_grains - c["n_out"].to_numpy()).astype(float)
     h = physics.fill_height(sc, left)
@@ -40,6 +42,11 @@ def _with_stopped_rise(sc, rec, factor=RISE):
     rows = [{"t": a + f * d, "grains_left": n, "fill_height": hh, "pressure": p}
             for a, d, n, hh, p in zip(c["start"], c["duration"], left, h, P)
             for f in (0.25, 0.5, 0.75)]
+    # and the flush blowing the bed off the bar after a flushed stop
+    rows += [{"t": a + d + dt, "grains_left": n, "fill_height": hh, "pressure": 0.0}
+             for a, d, n, hh, e in zip(c["start"], c["duration"], left, h,
+                                       c["ended"].astype(str)) if e == "flushed"
+             for dt in (0.05, 0.1)]
     s = pd.concat([rec.series, pd.DataFrame(rows).astype(rec.series.dtypes)])
     s = s.sort_values("t", kind="stable").reset_index(drop=True)
     c2 = c.assign(pressure=c["pressure"] * factor)
@@ -47,9 +54,12 @@ def _with_stopped_rise(sc, rec, factor=RISE):
 
 
 def _inside_any_stop(t, clogs):
-    """The slow, obvious form: is each time strictly inside some stop?"""
-    return np.array([any(a < x < a + d for a, d in zip(clogs["start"], clogs["duration"]))
-                     for x in t])
+    """The slow, obvious form: is each time strictly inside some stop, or within
+    FLUSH_SETTLE after a flushed one (the flush blows the bed off the bar)?"""
+    ended = clogs["ended"].astype(str) if "ended" in clogs else [""] * len(clogs)
+    ends = [a + d + (FLUSH_SETTLE if e == "flushed" else 0.0)
+            for a, d, e in zip(clogs["start"], clogs["duration"], ended)]
+    return np.array([any(a < x < e for a, e in zip(clogs["start"], ends)) for x in t])
 
 
 def test_flowing_series_drops_exactly_the_samples_within_stops():
@@ -58,14 +68,18 @@ def test_flowing_series_drops_exactly_the_samples_within_stops():
     raised = _with_stopped_rise(sc, rec)
     f = flowing_series(raised)
     inside = _inside_any_stop(raised.series["t"].to_numpy(), raised.clogs)
-    assert inside.sum() == 3 * len(rec.clogs)
+    added = ~raised.series["t"].isin(rec.series["t"]).to_numpy()
+    n_flushed = int((rec.clogs["ended"] == "flushed").sum())
+    assert added.sum() == 3 * len(rec.clogs) + 2 * n_flushed and inside[added].all()
+    assert (rec.clogs["ended"] == "flushed").any() and inside[~added].any()
     pd.testing.assert_frame_equal(f.reset_index(drop=True),
                                   raised.series[~inside].reset_index(drop=True))
     # overlapping and never-ending stops: the obvious form again
-    c = pd.DataFrame({"start": [1.0, 1.5, 4.0, 9.0], "duration": [2.0, 0.2, 1.0, np.inf]})
-    t = np.array([0.5, 1.0, 1.2, 1.6, 2.9, 3.0, 3.5, 4.5, 5.0, 8.9, 9.5, 100.0])
-    s = pd.DataFrame({"t": t, "grains_left": np.arange(12.0)[::-1],
-                      "fill_height": np.zeros(12), "pressure": np.ones(12)})
+    c = pd.DataFrame({"start": [1.0, 1.5, 4.0, 9.0], "duration": [2.0, 0.2, 1.0, np.inf],
+                      "ended": ["released", "released", "flushed", "blocked"]})
+    t = np.array([0.5, 1.0, 1.2, 1.6, 2.9, 3.0, 3.5, 4.5, 5.0, 5.2, 5.3, 9.5, 100.0])
+    s = pd.DataFrame({"t": t, "grains_left": np.arange(13.0)[::-1],
+                      "fill_height": np.zeros(13), "pressure": np.ones(13)})
     r = dataclasses.replace(rec, series=s, clogs=c)
     want = s[~(_inside_any_stop(t, c) | (t > 9.0))]
     pd.testing.assert_frame_equal(flowing_series(r), want)
@@ -83,7 +97,8 @@ def test_the_fits_do_not_see_the_stopped_beds_rise():
     assert np.allclose(pb, pa, rtol=1e-12)
     law = physics.orifice_pressure(sc, PARAMS.pressure, physics.fill_height(
         sc, (rec.n_grains - raised.clogs["n_out"].to_numpy()).astype(float)))
-    assert np.allclose(clogs_flowing_pressure(raised, raised.clogs), law, rtol=1e-9)
+    # (a line through the concave Janssen law over +-1 cm: rho g w^2 / (6 L) = 0.4 Pa)
+    assert np.allclose(clogs_flowing_pressure(raised, raised.clogs), law, rtol=0, atol=1.0)
     assert np.allclose(raised.clogs["pressure"], RISE * rec.clogs["pressure"])
     # the arch sites' pressure law at the pressure under which each arch formed
     base = PARAMS.with_changes({"blocking": {"pressure_dependence": True,
