@@ -107,3 +107,18 @@ def test_the_fits_do_not_see_the_stopped_beds_rise():
     fa = fit_arch_sites(recs, base)
     fb = fit_arch_sites([_with_stopped_rise(sc, r) for r in recs], base)
     assert fa.params and fa.params == fb.params
+
+
+def test_a_trials_pressure_averages_the_bars_scatter_out():
+    """A DEM bar's pressure scatters from sample to sample; a trial's pressure is a
+    line through the flowing samples within 1 cm of fill height, not one sample."""
+    sc, rec = _record()
+    rng = np.random.default_rng(11)
+    s = rec.series.assign(pressure=rec.series["pressure"] + rng.normal(0, 50.0, len(rec.series)))
+    noisy = dataclasses.replace(rec, series=s)
+    ev = passage_events(noisy)
+    law = passage_events(rec)["pressure"].to_numpy()
+    err = ev["pressure"].to_numpy() - law
+    per_window = len(flowing_series(rec)) * 0.02 / sc.initial_fill_height
+    assert per_window > 50                 # samples a window: the scatter / 7 or less
+    assert np.sqrt(np.mean(err ** 2)) < 50.0 / 4
