@@ -923,6 +923,7 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     res.params[("arch", "site_ratio_length")] = math.inf
     # the ratio fitted without the pressure factor unless its test kept it
     res.params[("arch", "site_pressure")] = lp is not None
+    res.params[("arch", "site_pressure_exponent")] = res.data.get("site_pressure_w", 1.0)
     rows = []
     for (x, D), (h, n, xl, P) in mix.items():
         fit = _site_mle(h, n, xl, None if lp is None else lp(P))
@@ -987,10 +988,12 @@ def _site_mle(h, n, x, lp=None):
 def _sites_pressure(res: FitResult, mix: dict, bp):
     """Where the base's soft blocking falls with pressure: does the site ratio rise with
     it as the soft blocking law's factor, r (1 + (P/P_c)^n)^w? w fitted against w = 0
-    and w = 1 (likelihood-ratio tests at 5 %); kept (arch.site_pressure, w = 1: the
-    arch's other soft grains squeezed through as the completing one is) only if w = 0
-    is rejected and w = 1 is not. Returns the kept factor's log as a function of P
-    [Pa], or None; (LR, p) of both, w and its se in ``res.data["lr_site_pressure"]``."""
+    and w = 1 (likelihood-ratio tests at 5 %); kept (arch.site_pressure: the arch's
+    other soft grains squeezed through as the completing one is) if w = 0 is
+    rejected, at w = 1 (the soft law's own factor) where that is not rejected, else at
+    the fitted w (arch.site_pressure_exponent). Returns the kept factor's log as a
+    function of P [Pa], or None; (LR, p) of both, w and its se in
+    ``res.data["lr_site_pressure"]``, the kept w in ``res.data["site_pressure_w"]``."""
     if not bp.pressure_dependence or not mix:
         return None
 
@@ -1010,13 +1013,19 @@ def _sites_pressure(res: FitResult, mix: dict, bp):
     p0, p1 = (float(stats.chi2.sf(max(v, 0.0), 1)) for v in (lr0, lr1))
     w, sw = float(fw[0][1]), math.sqrt(fw[1][1, 1])
     res.data["lr_site_pressure"] = (lr0, p0, lr1, p1, w, sw)
-    keep = p0 < 0.05 and p1 >= 0.05
+    keep = p0 < 0.05 and w > 0
+    wk = 1.0 if p1 >= 0.05 else w
     res.estimates["site_pressure_weight"] = Estimate(
         w, sw, (w - Z * sw, w + Z * sw), int(n.sum()), "",
         f"r (1 + (P/P_c)^n)^w, the soft blocking law's P_c and n; LR tests w = 0 p = "
-        f"{p0:.2g}, w = 1 p = {p1:.2g}: " + ("kept, w = 1 (site_pressure)" if keep else
-                                             "no pressure dependence"))
-    return lp if keep else None
+        f"{p0:.2g}, w = 1 p = {p1:.2g}: " + (f"kept, w = {wk:.3g} (site_pressure)" if keep
+                                             else "no pressure dependence"))
+    if not keep:
+        return None
+    res.data["site_pressure_w"] = wk
+    if wk != 1.0:   # w estimated with r: r's interval is the joint fit's, not r's at w
+        res.data["site_ratio_joint_se"] = math.sqrt(fw[1][0, 0])
+    return lambda P: wk * lp(P)
 
 
 def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
@@ -1043,10 +1052,14 @@ def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
                                                "with hard and soft sites")
         return
     lm, sl = fit
+    joint = res.data.get("site_ratio_joint_se")
+    sl = sl if joint is None else max(sl, joint)
     res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
                                       res.n, "", "maximum likelihood at each clog's hard "
                                       "share near the orifice"
-                                      + ("; at zero pressure" if lp is not None else ""))
+                                      + ("; at zero pressure" if lp is not None else "")
+                                      + ("; interval of the joint fit with the pressure "
+                                         "factor's exponent" if joint is not None else ""))
 
 
 def _arch_sites_vs_D(res: FitResult, rows: list, D_ref: float) -> None:

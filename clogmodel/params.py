@@ -200,6 +200,8 @@ class ArchParams:
         law's factor 1 + (P/P_c)^n (blocking.pressure_scale, pressure_exponent): the
         arch's other soft grains are squeezed through by pressure as the completing soft
         grain is (needs blocking.pressure_dependence; false: no pressure dependence).
+    site_pressure_exponent: w of that factor, (1 + (P/P_c)^n)^w [-] (1: the soft law's
+        own factor; a DEM's arches take a part of it).
     """
     enabled: bool
     size_nodes: tuple
@@ -208,6 +210,7 @@ class ArchParams:
     site_ratio: float
     site_ratio_length: float
     site_pressure: bool
+    site_pressure_exponent: float
 
     def __post_init__(self):
         _flag(self, "arch", "enabled", "site_pressure")
@@ -230,7 +233,8 @@ class ArchParams:
         object.__setattr__(self, "size_weights", tuple(rows))
         _num(self, "arch", {"lateral_weight": (0, 1e6, "", True),
                             "site_ratio": (0, 1e6, "", False),
-                            "site_ratio_length": (0, INF, "m", True)})
+                            "site_ratio_length": (0, INF, "m", True),
+                            "site_pressure_exponent": (0, 10, "", False)})
 
 
 @dataclass(frozen=True)

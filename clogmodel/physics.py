@@ -181,15 +181,16 @@ def site_ratio(scene: Scene, ap: ArchParams, bp: BlockingParams) -> float:
 
 def site_pressure_factors(ap: ArchParams, bp: BlockingParams, pressure) -> np.ndarray:
     """The rise [-] of the arch sites' ratio with the orifice pressure P [Pa] where the
-    soft sites follow the soft blocking law's pressure (arch.site_pressure): 1 +
-    (P/P_c)^n, the factor by which pressure lowers soft blocking; empty when off (no
-    site_pressure, no pressure law, or site_ratio 0, which takes p_hf/p_soft(P) with its
-    pressure already)."""
-    if not (ap.site_pressure and bp.pressure_dependence and ap.site_ratio > 0):
+    soft sites follow the soft blocking law's pressure (arch.site_pressure): (1 +
+    (P/P_c)^n)^w, the factor by which pressure lowers soft blocking to the power w =
+    arch.site_pressure_exponent; empty when off (no site_pressure, w = 0, no pressure
+    law, or site_ratio 0, which takes p_hf/p_soft(P) with its pressure already)."""
+    w = ap.site_pressure_exponent
+    if not (ap.site_pressure and w > 0 and bp.pressure_dependence and ap.site_ratio > 0):
         return np.zeros(0)
     with np.errstate(over="ignore"):
-        return np.minimum(soft_pressure_factor(pressure, bp.pressure_scale,
-                                               bp.pressure_exponent), 1e12)
+        f = soft_pressure_factor(pressure, bp.pressure_scale, bp.pressure_exponent)
+        return np.minimum(f if w == 1 else f ** w, 1e12)
 
 
 def arch_size_weights(scene: Scene, ap: ArchParams) -> np.ndarray:

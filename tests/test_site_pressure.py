@@ -1,7 +1,7 @@
 """The arch's other soft grains squeezed through by pressure as the completing soft grain
 is (arch.site_pressure, issue 16): the site ratio times the soft blocking law's factor
-1 + (P/P_c)^n. In the DEM's fit records a free exponent w on that factor gives
-1.3 +- 0.3 (LR tests: w = 0 p 5e-5, w = 1 p 0.33).
+(1 + (P/P_c)^n)^w, w = arch.site_pressure_exponent (1 where the LR test does not
+reject it, else fitted).
 
 The law stated and free when off; the kernel's arch sites against it; the fit's choice
 with known truth (seeds explicit)."""
@@ -81,3 +81,38 @@ def test_the_fit_keeps_the_pressure_only_when_it_is_there():
     g = fit_arch_sites([simulate(sc, off, seed=90 + s) for s in range(8)], on)
     assert g.params[("arch", "site_pressure")] is False, g.data["lr_site_pressure"]
     assert g["site_pressure_weight"].covers(0.0) and g["ratio"].covers(1.5)
+
+
+def test_the_factors_exponent_is_the_stated_law():
+    p = BASE.with_changes(LAW)
+    P = np.array([0.0, 150.0, 300.0, 900.0])
+    for w in (0.5, 2.0):
+        q = p.with_changes({"arch": {"site_pressure_exponent": w}})
+        assert np.allclose(physics.site_pressure_factors(q.arch, q.blocking, P),
+                           (1 + P / 300.0) ** w)
+    q = p.with_changes({"arch": {"site_pressure_exponent": 0.0}})
+    assert physics.site_pressure_factors(q.arch, q.blocking, P).size == 0     # off
+    assert np.array_equal(physics.site_pressure_factors(p.arch, p.blocking, P),
+                          1 + P / 300.0)                       # w = 1: the law's own bits
+
+
+def test_the_fit_keeps_a_part_of_the_factor_where_the_truth_has_a_part():
+    """Truth w = 0.5 (P_c 100 Pa), 6 independent sets of 12 records (seeds explicit):
+    the 95 % interval of w covers the truth in at least 4 (P >= 0.998 for an honest
+    interval); both w = 0 and w = 1 rejected, and the fitted w written, in at least 3;
+    where w is fitted, the ratio's interval (the joint fit's) covers its truth."""
+    sc = _scene()
+    part = BASE.with_changes(LAW).with_changes({"arch": {"site_pressure_exponent": 0.5},
+                                                "blocking": {"pressure_scale": 100.0}})
+    covers = fitted = 0
+    for k in range(6):
+        f = fit_arch_sites([simulate(sc, part, seed=190 + 1000 * k + s) for s in range(12)],
+                           part)
+        lr0, p0, lr1, p1, w, sw = f.data["lr_site_pressure"]
+        covers += f["site_pressure_weight"].covers(0.5)
+        if p0 < 0.05 and p1 < 0.05:
+            fitted += 1
+            assert f.params[("arch", "site_pressure")] is True
+            assert f.params[("arch", "site_pressure_exponent")] == pytest.approx(w)
+            assert f["ratio"].covers(1.5), (k, f["ratio"])
+    assert covers >= 4 and fitted >= 3, (covers, fitted)
