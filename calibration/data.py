@@ -551,7 +551,8 @@ def passage_events(record: Record) -> pd.DataFrame:
 
     Every exit except the first of the record and the first after each clog is a
     passed trial; every clog is a blocking trial of its completing grain. Columns:
-    ``hard`` (0/1), ``pressure`` [Pa] (orifice pressure at the trial), ``orifice``
+    ``hard`` (0/1), ``pressure`` [Pa] (the flowing bed's orifice pressure at the
+    trial), ``fill_height`` [m] (the model's, from the grains left), ``orifice``
     [m], ``x_hf`` [-], ``xmu`` (x_hf mu_hyd-hf) [-], ``near`` (hard grains near the
     orifice as the grain arrived, :func:`arrival_near`; -1 unknown), ``blocked`` (0/1).
     Raises DataError when the species of the exits are unknown (a converted mass
@@ -584,7 +585,10 @@ def passage_events(record: Record) -> pd.DataFrame:
     hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)
     P = np.concatenate([P_pass, P_clog])
     blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
-    out = pd.DataFrame({"hard": hard, "pressure": P, "orifice": scene.silo.orifice,
+    left = np.concatenate([N - idx, N - c["n_out"].to_numpy(np.int64)]).astype(float)
+    out = pd.DataFrame({"hard": hard, "pressure": P,
+                        "fill_height": physics.fill_height(scene, left),
+                        "orifice": scene.silo.orifice,
                         "x_hf": scene.x_hf, "xmu": physics.mixture_friction(scene),
                         "near": near, "blocked": blocked})
     out.attrs["unknown_completing"] = int((~known).sum())

@@ -30,6 +30,7 @@ from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction, \
     soft_pressure_factor, stretched_orifice_length
 from clogmodel.params import Params, default_params
+from clogmodel.physics import fill_height as physics_fill_height
 from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure, \
     reservoir_size
 from clogmodel.record import Record
@@ -160,17 +161,23 @@ def _mle(nll, x0):
     return x, cov, float(best.fun)
 
 
-def _blocking_events(records: list[Record], res: FitResult, radius: float) -> list:
+def _blocking_events(records: list[Record], res: FitResult, radius: float,
+                     law=None) -> list:
     """The per-passage event tables of the records that have them, each with the
     grains the reservoir of ``radius`` [m] holds at its scene (``near_capacity``, of
-    which ``near`` are hard); notes on the records skipped and the clogs left out."""
+    which ``near`` are hard); notes on the records skipped and the clogs left out.
+    ``law`` (PressureParams): each trial's pressure [Pa] is that law's P(h) at its
+    fill height, the pressure the model applies, instead of the record's."""
     ev, skipped = [], 0
     for r in records:
         try:
-            ev.append(passage_events(r).assign(
-                near_capacity=reservoir_size(r.scene, radius)))
+            e = passage_events(r).assign(near_capacity=reservoir_size(r.scene, radius))
         except DataError:
             skipped += 1
+            continue
+        if law is not None:
+            e["pressure"] = orifice_pressure(r.scene, law, e["fill_height"].to_numpy())
+        ev.append(e)
     if skipped:
         res.add_note(f"{skipped} record(s) without passage species skipped (mass curves).")
     unknown = sum(e.attrs.get("unknown_completing", 0) for e in ev)
@@ -384,12 +391,21 @@ def _blocking_mle(c: SimpleNamespace, bp) -> dict:
 
 def _blocking_choose(res: FitResult, fits: dict) -> bool:
     """Keep the pressure law (True) only if a likelihood-ratio test against a
-    constant soft p rejects the constant at 5 %."""
+    constant soft p rejects the constant at 5 % and the law's fit is no degenerate
+    step (an exponent beyond 20, the law's cap: a drop at one pressure that a few
+    blocks of a short bed can make, not a law they identify)."""
     if True not in fits:
         return False
     lr = 2 * (fits[False][3] - fits[True][3])
     pval = float(stats.chi2.sf(max(lr, 0.0), 2))
     res.data["lr_pressure"] = (lr, pval)
+    names, x, cov = fits[True][:3]
+    n = math.exp(x[names.index("log_n")]) if "log_n" in names else 1.0
+    if pval < 0.05 and n > 20.0:
+        res.add_note(f"the pressure law's fit is a step (exponent {n:.3g}, LR test p = "
+                     f"{pval:.2g}{', singular information' if cov is None else ''}): not "
+                     "identified, constant soft p, pressure_dependence = false.")
+        return False
     if pval < 0.05:
         return True
     res.add_note(f"no significant pressure dependence (LR test p = {pval:.2g}): "
@@ -712,7 +728,8 @@ def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
         pass
 
 
-def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult:
+def fit_blocking(records: list[Record], base: Params | None = None,
+                 law_pressure: bool = False) -> FitResult:
     """p_hyd(P) and p_hf by maximum likelihood on the per-passage events.
 
     Each trial (see :func:`calibration.data.passage_events`) is Bernoulli with the
@@ -726,10 +743,18 @@ def fit_blocking(records: list[Record], base: Params | None = None) -> FitResult
     from the numerical Hessian. A species with trials but no block gets an upper
     bound; a species without trials is not identified. Also gives the ratio
     p_hf_ref/p_hyd_ref and a log-linear binomial GLM (statsmodels, log link) of
-    log p on species and P as a model-free cross-check (``data["glm"]``)."""
+    log p on species and P as a model-free cross-check (``data["glm"]``).
+
+    ``law_pressure``: each trial at the base pressure law's P(h) [Pa] at its fill
+    height, the pressure the model applies, rather than at the record's flowing
+    pressure (:func:`calibrate` does so with the fitted law: a Janssen law misses a
+    DEM's flowing P(h) by up to 20 % at some heights (x 1.2 at 2-10 cm, x 0.92 at
+    20-30 cm), and a p(P) fitted on the measured P, applied at the law's, would move
+    the clogs by that error)."""
     bp = _base(base).blocking
     res = FitResult("blocking")
-    ev = _blocking_events(records, res, _base(base).reservoir.radius)
+    ev = _blocking_events(records, res, _base(base).reservoir.radius,
+                          _base(base).pressure if law_pressure else None)
     if not ev:
         res.add_note("no record with per-passage species: p_hyd and p_hf not identified.")
         for k in ("p_hyd_ref", "p_hf_ref"):
@@ -866,7 +891,7 @@ def _eq2_combine(res: FitResult, groups: dict, note: str) -> FitResult:
 
 
 def fit_arch_sites(records: list[Record], base: Params | None = None,
-                   threshold: float | None = None) -> FitResult:
+                   threshold: float | None = None, law_pressure: bool = False) -> FitResult:
     """p_hf/p_hyd of the arch's sites besides the completing grain (``arch.site_ratio``
     [-] at blocking.reference_orifice, its rise with D, ``arch.site_ratio_length`` [m],
     and with pressure, ``arch.site_pressure``) on their composition: the hard grains
@@ -882,7 +907,9 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     same; log r against D by weighted least squares, the slope kept when a z test
     rejects a zero slope at 5 %. A DEM's completing grains are enriched more than the
     rest of their arch (ratios about 4.7 and 3), which one ratio for every site cannot
-    hold, and its wider arches hold more hard grains."""
+    hold, and its wider arches hold more hard grains. ``law_pressure``: each clog's
+    pressure [Pa] the base pressure law's P(h) at its fill height (as
+    :func:`fit_blocking`'s), else the record's flowing pressure."""
     bb = _base(base)
     D_ref = bb.blocking.reference_orifice
     res = FitResult("arch_sites")
@@ -904,7 +931,11 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
         g[0] += int(hard.sum())
         g[1] += int(n_sites.sum())
         g[2] += 1
-        P = clogs_flowing_pressure(r, c)[ok] if "pressure" in c else np.zeros(ok.sum())
+        if law_pressure:      # the base law's P(h) at each clog: the model's pressure
+            P = orifice_pressure(sc, bb.pressure, physics_fill_height(
+                sc, (r.n_grains - c["n_out"].to_numpy(np.int64)[ok]).astype(float)))
+        else:
+            P = clogs_flowing_pressure(r, c)[ok] if "pressure" in c else np.zeros(ok.sum())
         d = sites.setdefault((x, round(float(sc.silo.orifice), 9)), [[], [], [], []])
         for v, a in zip(d, (hard, n_sites, np.where(np.isfinite(xl), xl, x),
                             np.maximum(np.nan_to_num(P), 0.0))):
@@ -2244,12 +2275,13 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
     model runs of the hidden-stop correction of mass curves (:func:`fit_beverloo`)."""
     base = _base(base)
     out = {}
-    calls = {"blocking": lambda: fit_blocking(records, base),
+    calls = {"blocking": lambda: fit_blocking(records, _with_fit(base, out.get("pressure")),
+                                              law_pressure=True),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
              # the sites' pressure factor is the fitted soft blocking law's
-             "arch_sites": lambda: fit_arch_sites(records,
-                                                  _with_fit(base, out.get("blocking"))),
+             "arch_sites": lambda: fit_arch_sites(records, _with_fit(_with_fit(
+                 base, out.get("pressure")), out.get("blocking")), law_pressure=True),
              "beverloo": lambda: fit_beverloo(
                  records, _with_fit(_with_fit(base, out.get("crowding")), out.get("pressure")),
                  seed=seed, law_pressure=True),
@@ -2261,11 +2293,11 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
              "lateral_weight": lambda: fit_lateral_weight(records, base),
              "release": lambda: fit_release(records, base),
              "passing_sigma": lambda: fit_passing_sigma(records)}
-    for name in FITS:
+    for name in ("pressure",) + tuple(f for f in FITS if f != "pressure"):  # P(h) first
         try:
             out[name] = calls[name]()
         except DataError as e:
             fr = FitResult(name)
             fr.add_note(f"not fitted: {e}")
             out[name] = fr
-    return out
+    return {name: out[name] for name in FITS}
