@@ -122,3 +122,24 @@ def test_a_trials_pressure_averages_the_bars_scatter_out():
     per_window = len(flowing_series(rec)) * 0.02 / sc.initial_fill_height
     assert per_window > 50                 # samples a window: the scatter / 7 or less
     assert np.sqrt(np.mean(err ** 2)) < 50.0 / 4
+
+
+def test_law_pressure_fits_at_the_pressure_the_model_applies():
+    """law_pressure: the blocking fit reads each trial's pressure off the base law's
+    P(h), not the record's: a record whose bar reads 20 % high gives the same law;
+    read off the record, P_c scales with the bar (the law the model would then apply
+    at its own, lower, P)."""
+    from calibration.fits import fit_blocking
+    sc = load_scene_file(None, ["silo.orifice=0.011", "mixture.x_hf=0.0",
+                                "fill.grains=3000"])[0]
+    law = PARAMS.with_changes({"blocking": {"pressure_dependence": True,
+                                            "pressure_scale": 150.0}})
+    recs = [simulate(sc, law, seed=40 + s) for s in range(6)]
+    high = [dataclasses.replace(r, series=r.series.assign(pressure=1.2 * r.series["pressure"]))
+            for r in recs]
+    key = ("blocking", "pressure_scale")
+    a = fit_blocking(recs, law, law_pressure=True).params
+    b = fit_blocking(high, law, law_pressure=True).params
+    c = fit_blocking(high, law).params
+    assert a[("blocking", "pressure_dependence")] is True and a == b
+    assert np.isclose(c[key], 1.2 * fit_blocking(recs, law).params[key], rtol=1e-3)
