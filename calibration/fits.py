@@ -41,7 +41,7 @@ from .data import DataError, clogs_arrival_near, clogs_flowing_pressure, flowing
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
            "fit_arch_sites", "fit_crowding",
            "fit_beverloo", "fit_pressure", "fit_arch_sizes", "fit_lateral_weight",
-           "fit_release", "fit_passing_sigma", "calibrate", "LEVEL"]
+           "fit_release", "fit_passing_sigma", "fit_reservoir", "calibrate", "LEVEL"]
 
 LEVEL = 0.95
 Z = float(stats.norm.ppf(0.5 + LEVEL / 2))
@@ -1786,6 +1786,55 @@ def _pressure_one_mixture(res: FitResult, x0: float, L: np.ndarray, sL: np.ndarr
                      "neither screening length estimated (not written).")
 
 
+def fit_reservoir(records: list[Record], base: Params | None = None) -> FitResult:
+    """The reservoir's radius [m] (reservoir.radius) from the records' counts of the
+    hard grains near the orifice as each grain arrived (:func:`calibration.data.
+    arrival_near`), over the first half of each discharge: the bed still covers the
+    half circle and has not segregated there (a DEM's exits then carry the fill's hard
+    share, 0.095-0.100 at 10 %), so the half circle holds R = mean count / x_hf grains.
+    R is turned into the radius of a half circle at the scene's packing (as
+    :func:`clogmodel.physics.reservoir_size` counts it) and pooled over the records as
+    a ratio, sum(count / packing) / sum(x_hf), its standard error from the records'
+    scatter about it. A DEM counts its grains within 5 d: its half circle holds about
+    50 grains where the fill's nominal packing puts 46, and the blocking and arch-site
+    fits, which divide its counts by the reservoir's grains, must divide by the
+    grains it holds. Records without counts or without hard grains give none; the
+    base's radius is kept."""
+    from .data import arrival_near
+    res = FitResult("reservoir")
+    num, den = [], []
+    for r in records:
+        sc = r.scene
+        near = arrival_near(r)[0]
+        near = near[: len(near) // 2]
+        near = near[near >= 0]
+        if not (0 < sc.x_hf < 1) or near.size < 20:
+            continue
+        per_area = sc.areal_density / sc.grain_mass       # grains per m^2 of face
+        num.append(float(near.sum()) / per_area)
+        den.append(sc.x_hf * near.size)
+    if not num:
+        res.add_note("no counts of hard grains near the orifice: the base's radius kept.")
+        res.kept[("reservoir", "radius")] = "no counts near the orifice"
+        return res
+    num, den = np.array(num), np.array(den)
+    area = float(num.sum() / den.sum())              # the half circle's area [m^2]
+    k = num.size
+    se_a = (float(np.sqrt(np.sum((num - area * den) ** 2) * k / (k - 1))) / den.sum()
+            if k > 1 else math.nan)
+    radius = math.sqrt(2 * area / math.pi)
+    se_r = radius * se_a / (2 * area)
+    res.n = int(round(den.sum() / np.mean([r.scene.x_hf for r in records
+                                           if 0 < r.scene.x_hf < 1])))
+    res.estimates["radius"] = Estimate(
+        radius, se_r, (radius - Z * se_r, radius + Z * se_r) if k > 1 else (math.nan,
+                                                                             math.nan),
+        k, "m", f"the half circle's grains over {k} record(s) with hard grains, the first "
+        "half of each discharge; ratio estimator, se from the records' scatter")
+    res.params[("reservoir", "radius")] = radius
+    return res
+
+
 def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult:
     """Janssen screening lengths from the pressure series P(h) [Pa] vs [m].
 
@@ -2254,7 +2303,7 @@ def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
 
 
 # ------------------------------------------------------------------------- all
-FITS = ("blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "pressure",
+FITS = ("reservoir", "blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "pressure",
         "beverloo", "opening", "arch_sizes", "lateral_weight", "release", "passing_sigma")
 
 
@@ -2275,13 +2324,16 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
     model runs of the hidden-stop correction of mass curves (:func:`fit_beverloo`)."""
     base = _base(base)
     out = {}
-    calls = {"blocking": lambda: fit_blocking(records, _with_fit(base, out.get("pressure")),
-                                              law_pressure=True),
+    # the reservoir's grains divide the near counts of the blocking and arch-site fits
+    calls = {"reservoir": lambda: fit_reservoir(records, base),
+             "blocking": lambda: fit_blocking(records, _with_fit(_with_fit(
+                 base, out.get("pressure")), out.get("reservoir")), law_pressure=True),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
              # the sites' pressure factor is the fitted soft blocking law's
-             "arch_sites": lambda: fit_arch_sites(records, _with_fit(_with_fit(
-                 base, out.get("pressure")), out.get("blocking")), law_pressure=True),
+             "arch_sites": lambda: fit_arch_sites(records, _with_fit(_with_fit(_with_fit(
+                 base, out.get("pressure")), out.get("reservoir")), out.get("blocking")),
+                 law_pressure=True),
              "beverloo": lambda: fit_beverloo(
                  records, _with_fit(_with_fit(base, out.get("crowding")), out.get("pressure")),
                  seed=seed, law_pressure=True),
@@ -2293,7 +2345,8 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
              "lateral_weight": lambda: fit_lateral_weight(records, base),
              "release": lambda: fit_release(records, base),
              "passing_sigma": lambda: fit_passing_sigma(records)}
-    for name in ("pressure",) + tuple(f for f in FITS if f != "pressure"):  # P(h) first
+    first = ("pressure", "reservoir")      # the others read P(h) and the reservoir
+    for name in first + tuple(f for f in FITS if f not in first):
         try:
             out[name] = calls[name]()
         except DataError as e:
