@@ -134,6 +134,33 @@ def test_dem_noise_is_the_fill_to_fill_spread():
     same = mod.dem_noise([[groups[0][0]] * 3])
     assert same["flow"] == 0.0 and same["W"] == 0.0
     assert len(mod._centre_groups()) == 2
+    # the clog counts' dispersion: Pearson chi2 / df by hand, 1 for copies of a record
+    c2 = df = 0.0
+    for g in groups:
+        k = np.array([observables(r)["clogs"] for r in g], float)
+        m = np.array([observables(r)["grains_out"] for r in g], float)
+        if k.sum() >= 5:
+            e = k.sum() / m.sum() * m
+            c2 += np.sum((k - e) ** 2 / e)
+            df += len(g) - 1
+    assert n["clogs"] == pytest.approx(max(1.0, c2 / df), rel=1e-12)
+    assert n["clogs_test"][1] == df and same["clogs"] == 1.0
+
+
+def test_the_clog_interval_over_a_dispersion():
+    """poisson_ci: the Garwood interval (k = 0 and k = 10 against the chi2 tables:
+    [0, 3.689] and [4.795, 18.39] per 1) and, over a dispersion phi, the Garwood
+    interval of k / phi scaled by phi: wider, about the same centre, phi = 1 the same."""
+    mod = _holdout_module()
+    assert mod.poisson_ci(0, 1, per=1) == pytest.approx((0.0, 3.689), abs=1e-3)
+    assert mod.poisson_ci(10, 1, per=1) == pytest.approx((4.795, 18.39), abs=1e-2)
+    assert mod.poisson_ci(40, 1000, phi=1.0) == mod.poisson_ci(40, 1000)
+    lo1, hi1 = mod.poisson_ci(40, 1000)
+    lo2, hi2 = mod.poisson_ci(40, 1000, phi=1.6)
+    assert lo2 < lo1 and hi2 > hi1
+    assert (hi2 - lo2) / (hi1 - lo1) == pytest.approx(math.sqrt(1.6), rel=0.05)
+    assert mod.poisson_ci(40, 1000, phi=2.0) == pytest.approx(
+        tuple(2 * v for v in mod.poisson_ci(20, 1000)))
 
 
 def test_holdout_knows_what_dem_was_fitted_on():

@@ -22,7 +22,8 @@ Per scene (records of one scene pooled; never across scenes), the issue's target
 
 flow rate        mean avalanche flow rate [g/s] within 5 % of the DEM's mean
 clogs / 1000     significant clogs per 1000 grains out within the DEM's 95 % interval
-                 (exact Poisson interval of the pooled count)
+                 (exact Poisson interval of the pooled count, over the fills' measured
+                 dispersion: :func:`dem_noise`)
 X_hf             hard grains among the arch grains within the DEM's 95 % Wilson interval
 W(h)             avalanche flow rate per 5 cm fill-height bin within 10 % in every bin
                  with flow in all the scene's records
@@ -62,11 +63,14 @@ FIT_PARTS = ("campaign", "centre", "corner", "friction")   # make_dem_set.FIT_DI
 ALL_PARTS = FIT_PARTS + HELD_OUT
 
 
-def poisson_ci(k: int, n: int, per: float = 1e3) -> tuple[float, float]:
-    """Exact (Garwood) 95 % interval of a rate k / n, times ``per``."""
-    lo = stats.chi2.ppf(0.025, 2 * k) / 2 if k > 0 else 0.0
-    hi = stats.chi2.ppf(0.975, 2 * k + 2) / 2
-    return per * lo / n, per * hi / n
+def poisson_ci(k: int, n: int, per: float = 1e3, phi: float = 1.0) -> tuple[float, float]:
+    """Exact (Garwood) 95 % interval of a rate k / n, times ``per``; with dispersion
+    ``phi`` >= 1 (counts that scatter phi times a Poisson count's variance) the
+    Garwood interval of the k / phi effective counts, scaled back."""
+    ke = k / phi
+    lo = stats.chi2.ppf(0.025, 2 * ke) / 2 if k > 0 else 0.0
+    hi = stats.chi2.ppf(0.975, 2 * ke + 2) / 2
+    return per * lo * phi / n, per * hi * phi / n
 
 
 def _pooled(obs: list[dict]) -> dict:
@@ -200,7 +204,7 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
     k, n = d["clogs"]
     cv = [1e3 * r["clogs"][0] / r["clogs"][1] for r in reps]
     cm, cs = float(np.mean(cv)), _mc_se(cv)
-    lo, hi = poisson_ci(k, n)
+    lo, hi = poisson_ci(k, n, phi=noise["clogs"] if noise else 1.0)
     rows.append({"obs": "clogs per 1000 out", "dem": f"{1e3 * k / n:.2f} ({k} clogs)",
                  "model": f"{cm:.2f} ± {cs:.2f}", "error": f"{cm - 1e3 * k / n:+.2f}",
                  "band": f"[{lo:.2f}, {hi:.2f}]", "ok": _in_interval(cm, cs, lo, hi)})
@@ -270,11 +274,20 @@ def dem_noise(groups: list[list]) -> dict:
     """The DEM's fill-to-fill spread of one record, relative: of its flow rate and of
     a 5 cm W(h) bin (the median over the bins all fills share), pooled over the scenes
     of ``groups`` (lists of records of one scene, >= 2 each) as variances weighted by
-    their degrees of freedom."""
+    their degrees of freedom; and the dispersion of its clog counts (``clogs``: Pearson
+    chi2 / df of each record's count against the scene's rate, pooled over the scenes
+    with 5 clogs or more; 1 where that is below 1), with its chi2, df and p."""
     from calibration.validate import observables
     f2, w2, dof, n = 0.0, 0.0, 0, 0
+    c2, cdf = 0.0, 0
     for g in groups:
         obs = [observables(r) for r in g]
+        k_c = np.array([o["clogs"] for o in obs], float)
+        n_c = np.array([o["grains_out"] for o in obs], float)
+        if k_c.sum() >= 5:
+            e = k_c.sum() / n_c.sum() * n_c
+            c2 += float(np.sum((k_c - e) ** 2 / e))
+            cdf += len(g) - 1
         fr = np.array([o["flow_rate"] for o in obs])
         k = len(g) - 1
         f2 += k * np.var(fr, ddof=1) / fr.mean() ** 2
@@ -285,7 +298,8 @@ def dem_noise(groups: list[list]) -> dict:
         dof += k
         n += len(g)
     return {"flow": math.sqrt(f2 / dof), "W": math.sqrt(w2 / dof), "fills": n,
-            "scenes": len(groups)}
+            "scenes": len(groups), "clogs": max(1.0, c2 / cdf) if cdf else 1.0,
+            "clogs_test": (c2, cdf, float(stats.chi2.sf(c2, cdf)) if cdf else math.nan)}
 
 
 def _self_check(groups: list[list], noise: dict) -> list[str]:
@@ -323,7 +337,13 @@ def _self_check(groups: list[list], noise: dict) -> list[str]:
            f"{100 * noise['W']:.1f} % / sqrt(n) (95 %, Bonferroni over 10 bins); a miss "
            "of a target that this half-width reaches is *unresolved*, not a pass and not a "
            "failure. `clog validate`'s W(h) test (a t test per bin against the model's "
-           "own spread, Bonferroni over the bins) keeps its size at any n.", "",
+           "own spread, Bonferroni over the bins) keeps its size at any n. The clog "
+           "counts of the fills of one scene scatter more than Poisson counts: Pearson "
+           f"chi2 {noise['clogs_test'][0]:.1f} on {noise['clogs_test'][1]} df (p = "
+           f"{noise['clogs_test'][2]:.2g}), a dispersion of {noise['clogs']:.2f}, so a "
+           "scene's clog interval is the Garwood interval of its count over that "
+           "dispersion (the arch sites scatter as binomial counts: X_hf keeps the "
+           "Wilson interval).", "",
            "| fill | flow rate error | W(h), worst bin |", "|---|---|---|"]
     out += [f"| {n} | {100 * f:+.1f} % | {100 * w:+.1f} % |" for n, f, w in rows]
     return out + [""]
