@@ -956,10 +956,13 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     res.params[("arch", "site_pressure")] = lp is not None
     res.params[("arch", "site_pressure_exponent")] = res.data.get("site_pressure_w", 1.0)
     rows = []
+    # with w fitted, each orifice's ratio at that w is as uncertain as the pooled one
+    # relative to its conditional interval (the joint fit's over the conditional se)
+    infl = res.data.get("site_ratio_se_inflation", 1.0)
     for (x, D), (h, n, xl, P) in mix.items():
         fit = _site_mle(h, n, xl, None if lp is None else lp(P))
         if fit is not None:
-            rows.append((D,) + fit)
+            rows.append((D, fit[0], fit[1] * infl))
     _arch_sites_vs_D(res, rows, D_ref)
     return res
 
@@ -1021,8 +1024,11 @@ def _sites_pressure(res: FitResult, mix: dict, bp):
     it as the soft blocking law's factor, r (1 + (P/P_c)^n)^w? w fitted against w = 0
     and w = 1 (likelihood-ratio tests at 5 %); kept (arch.site_pressure: the arch's
     other soft grains squeezed through as the completing one is) if w = 0 is
-    rejected, at w = 1 (the soft law's own factor) where that is not rejected, else at
-    the fitted w (arch.site_pressure_exponent). Returns the kept factor's log as a
+    rejected and 0 < w <= 10 (the exponent's bound; a negative w, sites softer under
+    pressure, is no law of this form), at w = 1 (the soft law's own factor) where that
+    is not rejected, else at the fitted w (arch.site_pressure_exponent); the ratio's
+    interval is then the joint fit's (``res.data["site_ratio_joint_se"]``), and the
+    per-orifice ratios' are widened by the same factor. Returns the kept factor's log as a
     function of P [Pa], or None; (LR, p) of both, w and its se in
     ``res.data["lr_site_pressure"]``, the kept w in ``res.data["site_pressure_w"]``."""
     if not bp.pressure_dependence or not mix:
@@ -1044,7 +1050,7 @@ def _sites_pressure(res: FitResult, mix: dict, bp):
     p0, p1 = (float(stats.chi2.sf(max(v, 0.0), 1)) for v in (lr0, lr1))
     w, sw = float(fw[0][1]), math.sqrt(fw[1][1, 1])
     res.data["lr_site_pressure"] = (lr0, p0, lr1, p1, w, sw)
-    keep = p0 < 0.05 and w > 0
+    keep = p0 < 0.05 and 0 < w <= 10    # a falling or a runaway w: no law kept
     wk = 1.0 if p1 >= 0.05 else w
     res.estimates["site_pressure_weight"] = Estimate(
         w, sw, (w - Z * sw, w + Z * sw), int(n.sum()), "",
@@ -1084,6 +1090,8 @@ def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
         return
     lm, sl = fit
     joint = res.data.get("site_ratio_joint_se")
+    if joint is not None and joint > sl > 0:
+        res.data["site_ratio_se_inflation"] = joint / sl
     sl = sl if joint is None else max(sl, joint)
     res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
                                       res.n, "", "maximum likelihood at each clog's hard "
@@ -1798,11 +1806,14 @@ def fit_reservoir(records: list[Record], base: Params | None = None) -> FitResul
     scatter about it. A DEM counts its grains within 5 d: its half circle holds about
     50 grains where the fill's nominal packing puts 46, and the blocking and arch-site
     fits, which divide its counts by the reservoir's grains, must divide by the
-    grains it holds. Records without counts or without hard grains give none; the
-    base's radius is kept."""
+    grains it holds. The share is the fill's x_hf, not the exits' (0.095-0.100 at 10 %
+    in a DEM's first half: hard grains linger a little): the model's reservoir holds
+    the fill's share on average, so the DEM's counts are shares of the grains that make
+    its mean share the fill's. Records without counts or without hard grains give none;
+    the base's radius is kept."""
     from .data import arrival_near
     res = FitResult("reservoir")
-    num, den = [], []
+    num, den, n_ex = [], [], 0
     for r in records:
         sc = r.scene
         near = arrival_near(r)[0]
@@ -1813,19 +1824,23 @@ def fit_reservoir(records: list[Record], base: Params | None = None) -> FitResul
         per_area = sc.areal_density / sc.grain_mass       # grains per m^2 of face
         num.append(float(near.sum()) / per_area)
         den.append(sc.x_hf * near.size)
+        n_ex += near.size
     if not num:
         res.add_note("no counts of hard grains near the orifice: the base's radius kept.")
         res.kept[("reservoir", "radius")] = "no counts near the orifice"
         return res
     num, den = np.array(num), np.array(den)
+    if num.sum() <= 0:
+        res.add_note("no hard grain ever counted near the orifice: the base's radius kept.")
+        res.kept[("reservoir", "radius")] = "no hard grain counted near the orifice"
+        return res
     area = float(num.sum() / den.sum())              # the half circle's area [m^2]
     k = num.size
     se_a = (float(np.sqrt(np.sum((num - area * den) ** 2) * k / (k - 1))) / den.sum()
             if k > 1 else math.nan)
     radius = math.sqrt(2 * area / math.pi)
     se_r = radius * se_a / (2 * area)
-    res.n = int(round(den.sum() / np.mean([r.scene.x_hf for r in records
-                                           if 0 < r.scene.x_hf < 1])))
+    res.n = n_ex
     res.estimates["radius"] = Estimate(
         radius, se_r, (radius - Z * se_r, radius + Z * se_r) if k > 1 else (math.nan,
                                                                              math.nan),

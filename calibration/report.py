@@ -16,7 +16,7 @@ import numpy as np
 from clogmodel.laws import janssen_pressure, mixture_screening_length, opening_factor
 from clogmodel.params import Params, params_from_dict
 
-from .data import series_height
+from .data import flowing_series, series_height
 from .fits import FitResult
 
 __all__ = ["fitted_params", "write_toml", "write_report", "toml_dumps", "present_estimate",
@@ -279,16 +279,19 @@ def _plot_beverloo(bv, plt):
 
 
 def _plot_pressure(pr, plt):
-    """Orifice pressure P [Pa] vs fill height h [m] of up to 8 records; None when
-    there is nothing to plot."""
+    """Orifice pressure P [Pa] of the flowing bed vs fill height h [m] of up to 8
+    records, with the fitted law; None when there is nothing to plot."""
     if not pr.data.get("records"):
         return None
     Ls = pr.params.get(("pressure", "screening_length_soft"))
     Lh = pr.params.get(("pressure", "screening_length_hard"), math.inf)
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for r in pr.data["records"][:8]:
-        h = series_height(r)
-        pts = ax.plot(h, r.series["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
+        s = flowing_series(r)       # the samples the law is fitted on
+        h = series_height(r, s)
+        if h.size == 0:
+            continue
+        pts = ax.plot(h, s["pressure"], ".", ms=2, label=f"x_hf={r.scene.x_hf:g}")
         if Ls is not None and pr.params.get(("pressure", "model")) == "janssen":
             sc = r.scene     # the fitted law at the record's mixture, as the model has it
             hh = np.linspace(0.0, float(h.max()), 100)

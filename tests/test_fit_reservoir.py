@@ -44,6 +44,14 @@ def test_calibrate_divides_the_counts_by_the_fitted_reservoir():
     assert abs(r - 0.045) < 0.002
     ev = out["blocking"].data["events"]
     assert (ev["near_capacity"] == physics.reservoir_size(sc, r)).all()
+    # the arch sites too: the same fit as at the fitted radius, not the base's 3 cm
+    from calibration.fits import _with_fit, fit_arch_sites
+    b = _with_fit(_with_fit(_with_fit(default_params().with_changes(QUIET),
+                                      out["pressure"]), out["reservoir"]), out["blocking"])
+    at_fit = fit_arch_sites(recs, b, law_pressure=True).estimates["ratio"].value
+    at_base = fit_arch_sites(recs, b.with_changes({"reservoir": {"radius": 0.03}}),
+                             law_pressure=True).estimates["ratio"].value
+    assert out["arch_sites"].estimates["ratio"].value == at_fit != at_base
 
 
 def test_no_counts_or_no_hard_grains_keep_the_base():
@@ -55,3 +63,16 @@ def test_no_counts_or_no_hard_grains_keep_the_base():
     rec.exits["hard_near"] = -1
     f = fit_reservoir([rec], p)
     assert not f.params and "no counts" in f.note
+
+
+def test_one_record_and_no_hard_grain_counted():
+    """One record: the radius with no interval (no scatter to take it from); counts
+    that never saw a hard grain: the base's radius kept, no division by zero."""
+    sc = _scene()
+    p = default_params().with_changes(QUIET)
+    f = fit_reservoir([simulate(sc, p, seed=7)], p)
+    assert math.isfinite(f["radius"].value) and np.isnan(f["radius"].ci[0])
+    rec = simulate(sc, p, seed=8)
+    rec.exits["hard_near"] = 0
+    g = fit_reservoir([rec], p)
+    assert not g.params and "no hard grain" in g.note

@@ -9,6 +9,8 @@ record given such a rise by hand: the fits must not see it.
 """
 import dataclasses
 
+import pytest
+
 import numpy as np
 import pandas as pd
 
@@ -143,3 +145,46 @@ def test_law_pressure_fits_at_the_pressure_the_model_applies():
     c = fit_blocking(high, law).params
     assert a[("blocking", "pressure_dependence")] is True and a == b
     assert np.isclose(c[key], 1.2 * fit_blocking(recs, law).params[key], rtol=1e-3)
+
+
+def test_the_edges_of_the_flowing_series():
+    """A DEM series' unmeasured first sample (t = 0, 0 Pa) is left out, a model's first
+    sample kept; a stop whose duration is unknown (nan) never ends; a window with fewer
+    than 2 distinct samples interpolates."""
+    from calibration.data import _series_pressure
+    sc, rec = _record()
+    calm = rec.clogs.iloc[:0]
+    assert len(flowing_series(dataclasses.replace(rec, clogs=calm))) == len(rec.series)
+    first = pd.DataFrame({"t": [0.0], "grains_left": [rec.n_grains], "fill_height":
+                          [sc.initial_fill_height], "pressure": [0.0]})
+    s = pd.concat([first.astype(rec.series.dtypes), rec.series], ignore_index=True)
+    f = flowing_series(dataclasses.replace(rec, series=s, clogs=calm))
+    pd.testing.assert_frame_equal(f.reset_index(drop=True), rec.series.reset_index(drop=True))
+    c = pd.DataFrame({"start": [1.0, 4.0], "duration": [1.0, np.nan],
+                      "ended": ["released", "blocked"]})
+    t = np.array([0.5, 1.5, 2.5, 3.9, 4.5, 50.0])
+    s = pd.DataFrame({"t": t, "grains_left": np.arange(6.0)[::-1],
+                      "fill_height": np.zeros(6), "pressure": np.ones(6)})
+    got = flowing_series(dataclasses.replace(rec, series=s, clogs=c))
+    assert got["t"].tolist() == [0.5, 2.5, 3.9]
+    # two samples 10 cm apart: no window holds two, the line between them
+    hpg = sc.height_per_grain
+    far = pd.DataFrame({"t": [1.0, 2.0], "grains_left": [0.0, 0.1 / hpg],
+                        "fill_height": [0.0, 0.1], "pressure": [0.0, 800.0]})
+    r = dataclasses.replace(rec, series=far, clogs=rec.clogs.iloc[:0])
+    assert _series_pressure(r, np.array([0.05 / hpg]))[0] == pytest.approx(400.0)
+
+
+def test_a_step_is_no_pressure_law():
+    """_blocking_choose: a significant pressure law with its exponent past the cap 20 (a
+    drop at one pressure) is not kept, and the note says why; one at 2 is."""
+    import math
+    from calibration.fits import FitResult, _blocking_choose
+    names = ["log_p_soft", "log_pc", "log_n"]
+    for n, kept in ((50.0, False), (2.0, True)):
+        fits = {False: (["log_p_soft"], np.zeros(1), None, 100.0, None),
+                True: (names, np.array([0.0, math.log(500.0), math.log(n)]), None, 90.0,
+                       None)}
+        res = FitResult("blocking")
+        assert _blocking_choose(res, fits) is kept
+        assert ("a step" in res.note) is (not kept)

@@ -284,10 +284,12 @@ def dem_noise(groups: list[list]) -> dict:
         obs = [observables(r) for r in g]
         k_c = np.array([o["clogs"] for o in obs], float)
         n_c = np.array([o["grains_out"] for o in obs], float)
-        if k_c.sum() >= 5:
+        out_c = n_c > 0                 # a record with no grain out says nothing
+        k_c, n_c = k_c[out_c], n_c[out_c]
+        if k_c.sum() >= 5 and k_c.size >= 2:
             e = k_c.sum() / n_c.sum() * n_c
             c2 += float(np.sum((k_c - e) ** 2 / e))
-            cdf += len(g) - 1
+            cdf += k_c.size - 1
         fr = np.array([o["flow_rate"] for o in obs])
         k = len(g) - 1
         f2 += k * np.var(fr, ddof=1) / fr.mean() ** 2
