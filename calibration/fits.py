@@ -955,15 +955,15 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     # the ratio fitted without the pressure factor unless its test kept it
     res.params[("arch", "site_pressure")] = lp is not None
     res.params[("arch", "site_pressure_exponent")] = res.data.get("site_pressure_w", 1.0)
-    rows = []
-    # with w fitted, each orifice's ratio at that w is as uncertain as the pooled one
-    # relative to its conditional interval (the joint fit's over the conditional se)
-    infl = res.data.get("site_ratio_se_inflation", 1.0)
-    for (x, D), (h, n, xl, P) in mix.items():
-        fit = _site_mle(h, n, xl, None if lp is None else lp(P))
-        if fit is not None:
-            rows.append((D, fit[0], fit[1] * infl))
-    _arch_sites_vs_D(res, rows, D_ref)
+    if lp is not None or local:
+        _sites_vs_D_joint(res, mix, bb.blocking, D_ref, lp is not None)
+    else:
+        rows = []
+        for (x, D), (h, n, xl, P) in mix.items():
+            fit = _site_mle(h, n, xl)
+            if fit is not None:
+                rows.append((D,) + fit)
+        _arch_sites_vs_D(res, rows, D_ref)
     return res
 
 
@@ -987,7 +987,8 @@ def _logit_offset(x: np.ndarray) -> np.ndarray:
 
 def _site_logistic(h, n, off, z=None):
     """Maximum likelihood of sites each hard with q = sigmoid(a + b z + off): ``h`` hard
-    of ``n`` sites per clog (Newton; b only with covariate ``z``). Returns (theta,
+    of ``n`` sites per clog (Newton; b only with covariate ``z``, one column or several:
+    then b is a vector). Returns (theta,
     cov, log-likelihood) or None when the sites are all soft or all hard."""
     h, n = np.asarray(h, float), np.asarray(n, float)
     if h.sum() <= 0 or h.sum() >= n.sum():
@@ -1090,8 +1091,6 @@ def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
         return
     lm, sl = fit
     joint = res.data.get("site_ratio_joint_se")
-    if joint is not None and joint > sl > 0:
-        res.data["site_ratio_se_inflation"] = joint / sl
     sl = sl if joint is None else max(sl, joint)
     res.estimates["ratio"] = Estimate(math.exp(lm), math.exp(lm) * sl, _log_ci(lm, sl),
                                       res.n, "", "maximum likelihood at each clog's hard "
@@ -1099,6 +1098,59 @@ def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
                                       + ("; at zero pressure" if lp is not None else "")
                                       + ("; interval of the joint fit with the pressure "
                                          "factor's exponent" if joint is not None else ""))
+
+
+def _sites_vs_D_joint(res: FitResult, mix: dict, bp, D_ref: float, pressure: bool) -> None:
+    """The sites' rise with D fitted with everything else at once, over every clog of
+    ``mix``: sites hard with q = sigmoid(a + b (D - D_ref)[mm] + w z + logit x), z the
+    log of the soft blocking law's pressure factor (with w free where
+    :func:`_sites_pressure` fitted it, at 1 where it kept the law's own factor, absent
+    where it kept none). One fit, so the intervals of a and b hold w's uncertainty
+    (per-orifice ratios at a fixed w would not, and widening them all by w's share
+    would take the slope's precision away too). b kept (site_ratio = e^a,
+    site_ratio_length = 1 mm / b, and the joint w) when its z test gives p < 0.05 and
+    b > 0."""
+    if len({key[1] for key in mix}) < 2:
+        return
+    h, n, x, P, D = (np.concatenate(v) for v in zip(*[
+        (hh, nn, xx, PP, np.full(len(hh), key[1])) for key, (hh, nn, xx, PP) in mix.items()]))
+    off = _logit_offset(x)
+    cols = [(D - D_ref) * 1e3]
+    w = res.data.get("site_pressure_w") if pressure else None
+    if w is not None:
+        with np.errstate(over="ignore"):
+            z = np.log(np.minimum(soft_pressure_factor(P, bp.pressure_scale,
+                                                       bp.pressure_exponent), 1e12))
+        if w == 1.0:
+            off = off + z
+        else:
+            cols.append(z)
+    fit = _site_logistic(h, n, off, np.column_stack(cols))
+    if fit is None:
+        return
+    th, cov, _ = fit
+    a, b, sa, sb = th[0], th[1], math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
+    pval = float(2 * stats.norm.sf(abs(b) / sb))
+    res.data["site_ratio_vs_D"] = (a, b, cov, pval)
+    note = (f"log ratio vs D (one fit over every clog{', with w' if len(cols) > 1 else ''}):"
+            f" slope {b:.3g} +- {sb:.2g} per mm, z test p = {pval:.2g}")
+    if not (pval < 0.05 and b > 0):
+        res.add_note(note + ": no D dependence kept (site_ratio_length = inf).")
+        return
+    res.estimates["site_ratio_at_reference"] = Estimate(
+        math.exp(a), math.exp(a) * sa, _log_ci(a, sa), res.n, "", f"at D = {D_ref:g} m; {note}")
+    lo, hi = b - Z * sb, b + Z * sb
+    res.estimates["site_ratio_length"] = Estimate(
+        1e-3 / b, 1e-3 * sb / b ** 2, (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
+        res.n, "m", "r(D) = site_ratio exp((D - D_ref)/site_ratio_length)")
+    res.params[("arch", "site_ratio")] = math.exp(a)
+    res.params[("arch", "site_ratio_length")] = 1e-3 / b
+    if len(cols) > 1 and 0 < th[2] <= 10:
+        sw = math.sqrt(cov[2, 2])
+        res.estimates["site_pressure_weight_with_D"] = Estimate(
+            th[2], sw, (th[2] - Z * sw, th[2] + Z * sw), res.n, "",
+            "w fitted with the D slope (written)")
+        res.params[("arch", "site_pressure_exponent")] = float(th[2])
 
 
 def _arch_sites_vs_D(res: FitResult, rows: list, D_ref: float) -> None:
