@@ -116,3 +116,27 @@ def test_the_fit_keeps_a_part_of_the_factor_where_the_truth_has_a_part():
             assert f.params[("arch", "site_pressure_exponent")] == pytest.approx(w)
             assert f["ratio"].covers(1.5), (k, f["ratio"])
     assert covers >= 4 and fitted >= 3, (covers, fitted)
+
+
+def test_the_rise_with_D_and_w_are_fitted_together():
+    """Two orifices (11 and 11.5 mm: wider ones hardly clog), a site ratio rising e-fold
+    per 1 mm and w = 0.5, 32 records each (seeds explicit; 5 such sets gave the D slope
+    at p < 1e-4 and every interval below covering its truth): one fit over every clog
+    recovers the ratio at D_ref, its length and w within their 95 % intervals, and
+    writes them."""
+    part = BASE.with_changes(LAW).with_changes({
+        "arch": {"site_pressure_exponent": 0.5, "site_ratio_length": 0.001},
+        "blocking": {"pressure_scale": 100.0}})
+    recs = []
+    for D in (0.011, 0.0115):
+        sc = load_scene_file(None, [f"silo.orifice={D}", "mixture.x_hf=0.1",
+                                    "fill.grains=3000"])[0]
+        recs += [simulate(sc, part, seed=int(7e5 * D) + s) for s in range(32)]
+    f = fit_arch_sites(recs, part)
+    assert f.data["site_ratio_vs_D"][3] < 0.05
+    assert f["site_ratio_at_reference"].covers(1.5), f["site_ratio_at_reference"]
+    assert f["site_ratio_length"].covers(0.001), f["site_ratio_length"]
+    assert f["site_pressure_weight_with_D"].covers(0.5), f["site_pressure_weight_with_D"]
+    assert f.params[("arch", "site_ratio_length")] == f["site_ratio_length"].value
+    assert f.params[("arch", "site_pressure_exponent")] == \
+        f["site_pressure_weight_with_D"].value
