@@ -1100,6 +1100,20 @@ def _sites_local(res: FitResult, mix: dict, groups: dict, lp=None) -> None:
                                          "factor's exponent" if joint is not None else ""))
 
 
+def _write_sites_vs_D(res: FitResult, a: float, sa: float, b: float, sb: float,
+                      D_ref: float, note: str) -> None:
+    """The kept rise of the site ratio with D: log r = a + b (D - D_ref) [mm] (se sa,
+    sb) as site_ratio = e^a at D_ref [m] and site_ratio_length = 1 mm / b [m]."""
+    res.estimates["site_ratio_at_reference"] = Estimate(
+        math.exp(a), math.exp(a) * sa, _log_ci(a, sa), res.n, "", f"at D = {D_ref:g} m; {note}")
+    lo, hi = b - Z * sb, b + Z * sb
+    res.estimates["site_ratio_length"] = Estimate(
+        1e-3 / b, 1e-3 * sb / b ** 2, (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
+        res.n, "m", "r(D) = site_ratio exp((D - D_ref)/site_ratio_length)")
+    res.params[("arch", "site_ratio")] = math.exp(a)
+    res.params[("arch", "site_ratio_length")] = 1e-3 / b
+
+
 def _sites_vs_D_joint(res: FitResult, mix: dict, bp, D_ref: float, pressure: bool) -> None:
     """The sites' rise with D fitted with everything else at once, over every clog of
     ``mix``: sites hard with q = sigmoid(a + b (D - D_ref)[mm] + w z + logit x), z the
@@ -1137,14 +1151,7 @@ def _sites_vs_D_joint(res: FitResult, mix: dict, bp, D_ref: float, pressure: boo
     if not (pval < 0.05 and b > 0):
         res.add_note(note + ": no D dependence kept (site_ratio_length = inf).")
         return
-    res.estimates["site_ratio_at_reference"] = Estimate(
-        math.exp(a), math.exp(a) * sa, _log_ci(a, sa), res.n, "", f"at D = {D_ref:g} m; {note}")
-    lo, hi = b - Z * sb, b + Z * sb
-    res.estimates["site_ratio_length"] = Estimate(
-        1e-3 / b, 1e-3 * sb / b ** 2, (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
-        res.n, "m", "r(D) = site_ratio exp((D - D_ref)/site_ratio_length)")
-    res.params[("arch", "site_ratio")] = math.exp(a)
-    res.params[("arch", "site_ratio_length")] = 1e-3 / b
+    _write_sites_vs_D(res, a, sa, b, sb, D_ref, note)
     if len(cols) > 1 and 0 < th[2] <= 10:
         sw = math.sqrt(cov[2, 2])
         res.estimates["site_pressure_weight_with_D"] = Estimate(
@@ -1169,16 +1176,7 @@ def _arch_sites_vs_D(res: FitResult, rows: list, D_ref: float) -> None:
     res.data["site_ratio_vs_D"] = (a, b, cov, pval)
     note = f"log ratio vs D: slope {b:.3g} +- {sb:.2g} per mm, z test p = {pval:.2g}"
     if pval < 0.05 and b > 0:
-        sa = math.sqrt(cov[0, 0])
-        res.estimates["site_ratio_at_reference"] = Estimate(
-            math.exp(a), math.exp(a) * sa, _log_ci(a, sa), res.n, "",
-            f"at D = {D_ref:g} m; {note}")
-        lo, hi = b - Z * sb, b + Z * sb
-        res.estimates["site_ratio_length"] = Estimate(
-            1e-3 / b, 1e-3 * sb / b ** 2, (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
-            res.n, "m", "r(D) = site_ratio exp((D - D_ref)/site_ratio_length)")
-        res.params[("arch", "site_ratio")] = math.exp(a)
-        res.params[("arch", "site_ratio_length")] = 1e-3 / b
+        _write_sites_vs_D(res, a, math.sqrt(cov[0, 0]), b, sb, D_ref, note)
     else:
         res.add_note(note + ": no D dependence kept (site_ratio_length = inf).")
 
