@@ -574,19 +574,17 @@ def passage_events(record: Record) -> pd.DataFrame:
     ac = _after_clog_index(record)
     trial[ac[ac < n]] = False
     idx = np.flatnonzero(trial)
-    P_pass = _series_pressure(record, (N - idx).astype(float))
     c = record.clogs
     comp = c["completing"].astype(str).to_numpy()
     known = (comp == hard_name) | (comp == scene.soft.name)
     c, comp = c[known], comp[known]
-    P_clog = clogs_flowing_pressure(record, c)   # the bed's as the arch formed
     near_x, near_c = arrival_near(record)
     near = np.concatenate([near_x[idx], near_c[known]])
     hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)
-    P = np.concatenate([P_pass, P_clog])
     blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
     left = np.concatenate([N - idx, N - c["n_out"].to_numpy(np.int64)]).astype(float)
-    out = pd.DataFrame({"hard": hard, "pressure": P,
+    # passes and clogs alike at the flowing bed's pressure (a clog's: as its arch formed)
+    out = pd.DataFrame({"hard": hard, "pressure": _series_pressure(record, left),
                         "fill_height": physics.fill_height(scene, left),
                         "orifice": scene.silo.orifice,
                         "x_hf": scene.x_hf, "xmu": physics.mixture_friction(scene),
