@@ -27,12 +27,12 @@ import pandas as pd
 from scipy import optimize, stats
 
 from clogmodel import analysis
-from clogmodel.laws import beverloo_rate, janssen_pressure, opening_factor, saturated_friction, \
-    soft_pressure_factor, stretched_orifice_length
+from clogmodel.laws import beverloo_rate, emptying_factor, janssen_pressure, opening_factor, \
+    saturated_friction, soft_pressure_factor, stretched_orifice_length
 from clogmodel.params import Params, default_params
 from clogmodel.physics import fill_height as physics_fill_height
-from clogmodel.physics import mean_passing_time, mixture_friction, orifice_pressure, \
-    reservoir_size
+from clogmodel.physics import emptying_factors, mean_passing_time, mixture_friction, \
+    orifice_pressure, reservoir_size
 from clogmodel.record import Record
 
 from .data import DataError, clogs_arrival_near, clogs_flowing_pressure, flowing_series, \
@@ -1358,6 +1358,16 @@ def _crowded(iv, fp) -> np.ndarray:
     return (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
 
 
+def _without_emptying(iv, fp):
+    """The intervals as a full bed would pass them: each time divided by the emptying
+    factor of ``fp`` at its fill height (the model multiplies the law's time by it);
+    ``iv`` itself when the emptying is off (or fp is None)."""
+    slow = None if fp is None else emptying_factors(fp, iv.height)
+    if slow is None:
+        return iv
+    return type(iv)(iv.dt / slow, iv.mass, iv.pressure, iv.height, iv.near)
+
+
 def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=None):
     """Flow-rate points from chunks of clean passing intervals (:func:`_chunks`). W is
     the chunk's mass over its time (a ratio estimator); its se comes from the spread
@@ -1370,7 +1380,8 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=No
     :func:`hidden_stop_time`}) removes the stops a mass curve cannot see from its
     intervals' time (their se added in quadrature). ``pp`` (PressureParams): each
     interval's pressure [Pa] is the law's at its fill height, as the model applies it,
-    instead of the record's measured one."""
+    instead of the record's measured one. The emptying (``fp.emptying_boost``) is
+    taken out of the intervals' times as the crowding is (:func:`_without_emptying`)."""
     rows = []
     for i, r in enumerate(records):
         iv = passing_intervals(r)
@@ -1380,6 +1391,7 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=No
             # leave a mixture's fit only its moments with few hard grains near
             dt = np.where(_crowded(iv, fp), iv.dt * (1.0 - fp.crowding_slowdown), iv.dt)
             iv = type(iv)(dt, iv.mass, iv.pressure, iv.height, iv.near)
+        iv = _without_emptying(iv, fp)
         sc = r.scene
         if pp is not None:
             iv = type(iv)(iv.dt, iv.mass, orifice_pressure(sc, pp, iv.height), iv.height,
@@ -1651,14 +1663,16 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
     OPEN_OUTLIER times the law's (the DEM's short stops) are left out."""
     ns, rs = [], []
     for r in records:
-        iv = passing_intervals(r)
         sc = r.scene
-        if iv.dt.size < OPEN_STEADY[1] // 2 or not sc.height_per_grain > 0:
+        if not sc.height_per_grain > 0:
+            continue
+        iv, law = _law_intervals(r, fp, pp)
+        if iv.dt.size < OPEN_STEADY[1] // 2:
             continue
         n = r.n_grains - np.round(iv.height / sc.height_per_grain).astype(np.int64)
-        law = mean_passing_time(sc, fp, orifice_pressure(sc, pp, iv.height))
-        if fp.crowding:
-            law = np.where(_crowded(iv, fp), law / (1.0 - fp.crowding_slowdown), law)
+        slow = emptying_factors(fp, iv.height)
+        if slow is not None:
+            law = law * slow
         ok = np.isfinite(law) & (law > 0)
         ratio = np.where(ok, iv.dt / np.where(ok, law, 1.0), np.nan)
         ok &= ratio < OPEN_OUTLIER
@@ -1741,6 +1755,153 @@ def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
                                       int(n.size), "", note)
         res.params[("flow", key)] = math.exp(v)
     return res
+
+
+# ----------------------------------------------------------------------- emptying
+EMPTY_WINDOW = 150           # grains left: the emptying is fitted on the last ones
+EMPTY_STEADY = (150, 500)    # grains left: each record's own level, against the law
+EMPTY_BOOT = 200             # record-cluster bootstrap resamples of its interval
+
+
+def _law_intervals(record: Record, fp, pp):
+    """(iv, law): the record's clean passing intervals and the law's mean passing time
+    [s] at each one's fill height (the base pressure law's P(h); crowded intervals by
+    the crowding law), without the emptying factor."""
+    iv = passing_intervals(record)
+    sc = record.scene
+    law = mean_passing_time(sc, fp, orifice_pressure(sc, pp, iv.height))
+    if fp.crowding:
+        law = np.where(_crowded(iv, fp), law / (1.0 - fp.crowding_slowdown), law)
+    return iv, law
+
+
+def _emptying_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray,
+                                                            np.ndarray]:
+    """(h, ratio, record): for every clean passing interval with fewer than
+    EMPTY_WINDOW grains left, the fill height [m] before it and its time over the law's
+    mean passing time there [-], divided by the record's own ratio over EMPTY_STEADY
+    grains left, so that what the law misses in a record's level near the end does not
+    read as the emptying; and the record's index. Every interval is kept, the short
+    stops too: the last grains' slowdown is what the factor stands for."""
+    hs, rs, ks = [], [], []
+    for i, r in enumerate(records):
+        sc = r.scene
+        if not sc.height_per_grain > 0 or len(r.exits) < EMPTY_STEADY[1]:
+            continue
+        iv, law = _law_intervals(r, fp, pp)
+        left = np.round(iv.height / sc.height_per_grain)
+        ok = np.isfinite(law) & (law > 0)
+        st = ok & (left >= EMPTY_STEADY[0]) & (left < EMPTY_STEADY[1])
+        w = ok & (left < EMPTY_WINDOW)
+        if st.sum() < 50 or w.sum() < 10:
+            continue
+        level = float(iv.dt[st].sum() / law[st].sum())
+        hs.append(iv.height[w])
+        rs.append(iv.dt[w] / law[w] / level)
+        ks.append(np.full(int(w.sum()), i))
+    if not hs:
+        z = np.zeros(0)
+        return z, z, np.zeros(0, np.int64)
+    return np.concatenate(hs), np.concatenate(rs), np.concatenate(ks)
+
+
+def _emptying_curve(h, lb, lhe):
+    """The emptying's factor (:func:`clogmodel.laws.emptying_factor`) [-] at fill
+    height h [m], on the log scale of its parameters: B = e^lb, h_e = e^lhe [m]."""
+    return emptying_factor(h, math.exp(lb), math.exp(lhe))
+
+
+def _emptying_lsq(h: np.ndarray, y: np.ndarray, hpg: float):
+    """(theta, cov, sigma) of the weighted least-squares fit of :func:`_emptying_curve`
+    to the ratios y at heights h [m], or None. An interval's spread grows with its mean
+    (the passing times are log-normal about it): sigma is the fitted curve, re-weighted
+    three times. Two starts of h_e (in units of the height a grain takes, hpg [m])."""
+    best = None
+    lo = [math.log(1e-3), math.log(0.5 * hpg)]
+    hi = [math.log(1e4), math.log(EMPTY_WINDOW * hpg)]
+    for he0 in (3.0, 20.0):
+        th, cov, sigma = [math.log(1.0), math.log(he0 * hpg)], None, np.ones(h.size)
+        try:
+            for _ in range(4):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    th, cov = optimize.curve_fit(_emptying_curve, h, y, p0=th, sigma=sigma,
+                                                 bounds=(lo, hi), method="trf")
+                sigma = _emptying_curve(h, *th)
+        except (RuntimeError, ValueError):
+            continue
+        rss = float(np.sum(((y - sigma) / sigma) ** 2))
+        if best is None or rss < best[3]:
+            best = (th, cov, sigma, rss)
+    return None if best is None else best[:3]
+
+
+def fit_emptying(records: list[Record], base: Params | None = None,
+                 seed: int = 0) -> FitResult:
+    """The emptying: at fill height h [m] a grain passes in the law's time times
+    1 + emptying_boost exp(-h/emptying_height) (flow.emptying_boost B [-],
+    flow.emptying_height h_e [m]).
+
+    Weighted least squares of each late interval's time over the law's (``base``: the
+    fitted flow, crowding and pressure laws; :func:`_emptying_rows`) on 1 + B e^{-h/h_e},
+    B and h_e on the log scale; kept only if an F test against no slowdown (B = 0)
+    rejects it at 5 %, else emptying_boost = 0 is written. The intervals of one
+    record's end share its heap, so the 95 % intervals are percentiles of a
+    record-cluster bootstrap (EMPTY_BOOT resamples, seeded by ``seed``)."""
+    fp, pp = _base(base).flow, _base(base).pressure
+    res = FitResult("emptying")
+    h, y, rec = _emptying_rows(records, fp, pp)
+    res.n = int(h.size)
+    if h.size < 30:
+        res.add_note(f"{h.size} late passing intervals: emptying not fitted.")
+        return res
+    hpg = float(np.median([r.scene.height_per_grain for r in records
+                           if r.scene.height_per_grain > 0]))
+    best = _emptying_lsq(h, y, hpg)
+    if best is None:
+        res.add_note("emptying: fit failed; not fitted.")
+        return res
+    th, cov, sigma = best
+    rss = float(np.sum(((y - sigma) / sigma) ** 2))
+    rss0 = float(np.sum(((y - 1.0) / sigma) ** 2))
+    dof = h.size - 2
+    F = (rss0 - rss) / 2 / (rss / dof)
+    pval = float(stats.f.sf(max(F, 0.0), 2, dof))
+    res.data.update(h=h, ratio=y, theta=th, pval=pval)
+    if not pval < 0.05:
+        res.add_note(f"no significant slowdown as the silo empties (F test p = {pval:.2g}): "
+                     "emptying_boost = 0.")
+        res.params[("flow", "emptying_boost")] = 0.0
+        return res
+    boot = _emptying_boot(h, y, rec, hpg, seed)
+    for i, (key, unit, note) in enumerate((
+            ("emptying_boost", "", f"F test against none p = {pval:.2g}"),
+            ("emptying_height", "m", "e-folding fill height"))):
+        v = float(th[i])
+        ci = (math.exp(float(np.quantile(boot[:, i], 0.5 - LEVEL / 2))),
+              math.exp(float(np.quantile(boot[:, i], 0.5 + LEVEL / 2)))) if len(boot) \
+            else _log_ci(v, float(math.sqrt(cov[i, i])))
+        se = math.exp(v) * (float(np.std(boot[:, i], ddof=1)) if len(boot) > 1
+                            else float(math.sqrt(cov[i, i])))
+        res.estimates[key] = Estimate(math.exp(v), se, ci, int(h.size), unit,
+                                      f"{note}; {len(np.unique(rec))} records' ends, "
+                                      "record-cluster bootstrap interval")
+        res.params[("flow", key)] = math.exp(v)
+    return res
+
+
+def _emptying_boot(h, y, rec, hpg: float, seed: int) -> np.ndarray:
+    """Log-scale (B, h_e) of EMPTY_BOOT fits to records drawn with replacement (rows)."""
+    rng = np.random.default_rng(seed)
+    ids = np.unique(rec)
+    rows_of = {k: np.nonzero(rec == k)[0] for k in ids}
+    out = []
+    for _ in range(EMPTY_BOOT):
+        pick = np.concatenate([rows_of[k] for k in rng.choice(ids, ids.size)])
+        b = _emptying_lsq(h[pick], y[pick], hpg)
+        if b is not None:
+            out.append(b[0])
+    return np.array(out).reshape(-1, 2)
 
 
 # ----------------------------------------------------------------------- pressure
@@ -2331,16 +2492,19 @@ def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
 
 
 # ------------------------------------------------------------------- passing times
-def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
+def fit_passing_sigma(records: list[Record], chunk: int = 200,
+                      base: Params | None = None) -> FitResult:
     """Log-normal shape sigma [-] of the passing times: the spread of log dt about
     its mean over chunks of ``chunk`` consecutive clean intervals (the mean passing
     time drifts with the fill); chi-square 95 % interval. Crowding by hard grains or
-    measurement noise inflate it."""
+    measurement noise inflate it. The base's emptying factor is taken out of the times
+    first (it drifts tenfold over a record's last chunk)."""
     res = FitResult("passing_sigma")
+    fp = None if base is None else base.flow
     ss, dof, n = 0.0, 0, 0
     allres = []
     for r in records:
-        iv = passing_intervals(r)
+        iv = _without_emptying(passing_intervals(r), fp)
         z = np.log(iv.dt[iv.dt > 0])
         for a in range(0, z.size, chunk):
             seg = z[a:a + chunk]
@@ -2369,7 +2533,8 @@ def fit_passing_sigma(records: list[Record], chunk: int = 200) -> FitResult:
 
 # ------------------------------------------------------------------------- all
 FITS = ("reservoir", "blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "pressure",
-        "beverloo", "opening", "arch_sizes", "lateral_weight", "release", "passing_sigma")
+        "beverloo", "emptying", "opening", "arch_sizes", "lateral_weight", "release",
+        "passing_sigma")
 
 
 def _with_fit(base: Params, fr: FitResult | None) -> Params:
@@ -2400,22 +2565,36 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
                  base, out.get("pressure")), out.get("reservoir")), out.get("blocking")),
                  law_pressure=True),
              "beverloo": lambda: fit_beverloo(
-                 records, _with_fit(_with_fit(base, out.get("crowding")), out.get("pressure")),
+                 records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
+                                              out.get("pressure")), out.get("emptying")),
                  seed=seed, law_pressure=True),
+             "emptying": lambda: fit_emptying(records, _with_fit(_with_fit(_with_fit(
+                 base, out.get("crowding")), out.get("pressure")), out.get("beverloo")),
+                 seed=seed),
              "crowding": lambda: fit_crowding(records, base),
-             "opening": lambda: fit_opening(records, _with_fit(_with_fit(_with_fit(
-                 base, out.get("crowding")), out.get("pressure")), out.get("beverloo"))),
+             "opening": lambda: fit_opening(records, _with_fit(_with_fit(_with_fit(_with_fit(
+                 base, out.get("crowding")), out.get("pressure")), out.get("beverloo")),
+                 out.get("emptying"))),
              "pressure": lambda: fit_pressure(records, base),
              "arch_sizes": lambda: fit_arch_sizes(records, base),
              "lateral_weight": lambda: fit_lateral_weight(records, base),
              "release": lambda: fit_release(records, base),
-             "passing_sigma": lambda: fit_passing_sigma(records)}
+             "passing_sigma": lambda: fit_passing_sigma(
+                 records, base=_with_fit(base, out.get("emptying")))}
     first = ("pressure", "reservoir")      # the others read P(h) and the reservoir
-    for name in first + tuple(f for f in FITS if f not in first):
+    order = first + tuple(f for f in FITS if f not in first)
+    # the Beverloo law and the emptying each read the other: a first Beverloo fit with
+    # the base's emptying, the emptying on it, both again on each other's (the
+    # emptying's per-record level makes it all but blind to the first law's bias)
+    i = order.index("emptying") + 1
+    order = order[:i] + ("beverloo", "emptying") + order[i:]
+    for name in order:
         try:
             out[name] = calls[name]()
         except DataError as e:
             fr = FitResult(name)
             fr.add_note(f"not fitted: {e}")
             out[name] = fr
+    out["beverloo"].add_note("fitted with the emptying's factor taken out of the last "
+                             "grains' times (a second pass, after the emptying's fit)")
     return {name: out[name] for name in FITS}

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from clogmodel.laws import janssen_pressure, mixture_screening_length, opening_factor
+from clogmodel.laws import emptying_factor, janssen_pressure, mixture_screening_length, \
+    opening_factor
 from clogmodel.params import Params, params_from_dict
 
 from .data import flowing_series, series_height
@@ -390,10 +391,43 @@ def _plot_opening(op, plt):
     return fig
 
 
+def _plot_emptying(em, plt):
+    """The last grains' passing times over the law's [-] against the fill height [m],
+    binned with 95 % error bars, and the fitted 1 + B e^{-h/h_e}; None when there is
+    nothing to plot."""
+    if "theta" not in em.data:
+        return None
+    h, y = em.data["h"], em.data["ratio"]
+    edges = np.unique(np.geomspace(max(float(h.min()), 1e-6), float(h.max()) * 1.001, 14))
+    mid, mean, err = [], [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = (h >= a) & (h < b)
+        if sel.sum() >= 5:
+            mid.append(float(h[sel].mean()))
+            mean.append(float(y[sel].mean()))
+            err.append(1.96 * float(y[sel].std(ddof=1)) / math.sqrt(sel.sum()))
+    lb, lhe = em.data["theta"]
+    hh = np.geomspace(max(float(h.min()), 1e-6), float(h.max()), 200)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.errorbar(np.array(mid) * 1e3, mean, err, fmt="o", ms=3, label="records (binned)")
+    ax.plot(hh * 1e3, emptying_factor(hh, math.exp(lb), math.exp(lhe)), "k--",
+            label=f"fit, B = {math.exp(lb):.3g}, h_e = {1e3 * math.exp(lhe):.2g} mm"
+            + ("" if em.data.get("pval", 1) < 0.05 else " (not kept)"))
+    ax.axhline(1.0, color="0.6", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("fill height h [mm]")
+    ax.set_ylabel("passing time / the law's [-]")
+    ax.legend(fontsize=8)
+    return fig
+
+
 _PLOTS = (("blocking", _plot_blocking, "fit_blocking.png",
             "Blocking probability vs pressure (MLE)"),
            ("beverloo", _plot_beverloo, "fit_beverloo.png", "Flow rate (Beverloo)"),
            ("opening", _plot_opening, "fit_opening.png", "The opening transient"),
+           ("emptying", _plot_emptying, "fit_emptying.png",
+            "The emptying: the last grains' slowdown"),
            ("pressure", _plot_pressure, "fit_pressure.png", "Orifice pressure P(h)"),
            ("arch_sizes", _plot_arch_sizes, "fit_arch_sizes.png", "Arch size distribution"),
            ("release", _plot_release, "fit_release.png",

@@ -13,7 +13,8 @@ constant_p     one constant p per species (the reference's per-passage rates of
                blocking events that last >= 1 s), constant Beverloo C matched to the
                reference's flow rate, no pressure, i.i.d. arrivals, no arch
                composition, every clog flushed
-+ pressure     Janssen orifice pressure, p_hyd(P), C(P), the opening transient
++ pressure     Janssen orifice pressure, p_hyd(P), C(P), the opening transient,
+               the emptying's slowdown of the last grains
 + reservoir    the grains near the orifice are state; crowding slows the flow; the
                friction steadies arches by the hard grains there (friction_local)
 + arch         arch size, species and sites; hard grains in the next shell
@@ -103,7 +104,7 @@ def level_params(level: str, scene: Scene, reference: list[Record],
         ch["blocking"] = {"pressure_dependence": False, "p_hyd_ref": ps, "p_hf_ref": ph,
                           "reference_orifice": scene.silo.orifice, "friction_gain": 0.0}
         ch["flow"] = {"beverloo_c": full.flow.beverloo_c * (w_ref / w0 if w0 > 0 else 1.0),
-                      "opening_boost": 0.0}
+                      "opening_boost": 0.0, "emptying_boost": 0.0}
     if i < 2:
         ch["reservoir"] = {"enabled": False}
         ch.setdefault("flow", {})["crowding"] = False

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
-           "opening_factor", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
+           "opening_factor", "emptying_factor", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
            "eq2_ratio_scalar", "friction_factor", "soft_pressure_factor"]
 
 
@@ -79,6 +79,14 @@ def opening_factor(n, boost, n0):
     1 / (1 + boost exp(-n/n0)) [-]: a packing at rest leaves faster than it flows, the
     boost [-] decaying over n0 grains [-]."""
     return 1.0 / (1.0 + boost * np.exp(-np.asarray(n, float) / n0))
+
+
+def emptying_factor(h, boost, height):
+    """Passing-time factor at fill height h [m] as the silo empties,
+    1 + boost exp(-h/height) [-]: the last grains do not fall through a bed but run down
+    the slopes of the heap left on the floor, slower the thinner it is (boost [-], the
+    factor's rise at an empty bed; height [m], its e-folding fill height)."""
+    return 1.0 + boost * np.exp(-np.asarray(h, float) / height)
 
 
 def eq1_hard_fraction(x_hf, p_hf, p_hyd):

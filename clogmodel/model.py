@@ -84,6 +84,9 @@ class Prepared:
         self.h = physics.fill_height(scene, np.minimum(left, N))
         self.P = physics.orifice_pressure(scene, params.pressure, self.h)
         tau = physics.mean_passing_time(scene, fp, self.P)
+        slow = physics.emptying_factors(fp, self.h)
+        if slow is not None:
+            tau = tau * slow
         ps = physics.p_soft(scene, bp, self.P)
         self.p_hf = physics.p_hard(scene, bp)
         fill = np.ascontiguousarray(np.vstack([tau, ps]))

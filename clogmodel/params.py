@@ -85,6 +85,10 @@ class FlowParams:
         passing time divided by 1 + A exp(-n/opening_grains) for the n-th grain out
         (a packing at rest leaves denser than it flows; 0 off).
     opening_grains: n0, the grains over which the opening's boost decays [-].
+    emptying_boost: B [-], the last grains pass slower, their passing time times
+        1 + B exp(-h/emptying_height) at fill height h (they run down the heap left on
+        the floor; 0 off).
+    emptying_height: h_e, the fill height over which the emptying's slowdown decays [m].
     """
     beverloo_c: float
     beverloo_k: float
@@ -100,6 +104,8 @@ class FlowParams:
     crowding_min_height: float
     opening_boost: float
     opening_grains: float
+    emptying_boost: float
+    emptying_height: float
 
     def __post_init__(self):
         _flag(self, "flow", "crowding")
@@ -114,7 +120,9 @@ class FlowParams:
                             "crowding_slowdown": (0, 0.99, "", False),
                             "crowding_min_height": (0, INF, "m", False),
                             "opening_boost": (0, 100, "", False),
-                            "opening_grains": (0, 1e6, "", True)})
+                            "opening_grains": (0, 1e6, "", True),
+                            "emptying_boost": (0, 1e4, "", False),
+                            "emptying_height": (0, 10, "m", True)})
 
 
 @dataclass(frozen=True)

@@ -8,14 +8,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .laws import beverloo_rate, eq1_hard_fraction, eq2_ratio, friction_factor, \
-    janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
+from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, \
+    friction_factor, janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
     soft_pressure_factor, stretched_orifice_length
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
-           "mean_passing_time", "opening_factors", "orifice_length", "p_soft", "p_hard",
+           "mean_passing_time", "opening_factors", "emptying_factors", "orifice_length", "p_soft", "p_hard",
            "eq1_hard_fraction", "eq2_ratio", "arch_size_weights", "site_ratio",
            "reservoir_size", "screening_length", "local_friction_factors",
            "site_pressure_factors"]
@@ -120,6 +120,15 @@ def opening_factors(fp: FlowParams, n_grains: int) -> np.ndarray:
         return np.zeros(0)
     n = int(min(math.ceil(n0 * math.log(A / OPENING_CUTOFF)), n_grains))
     return opening_factor(np.arange(n), A, n0)
+
+
+def emptying_factors(fp: FlowParams, h) -> np.ndarray | None:
+    """Passing-time factors [-] at fill heights h [m] as the silo empties,
+    1 + emptying_boost exp(-h/emptying_height) (:func:`clogmodel.laws.emptying_factor`);
+    None when off (emptying_boost 0), so that the model's tables keep their bits."""
+    if not fp.emptying_boost:
+        return None
+    return emptying_factor(h, fp.emptying_boost, fp.emptying_height)
 
 
 def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:

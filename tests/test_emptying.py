@@ -1,0 +1,93 @@
+"""The emptying (flow.emptying_boost, flow.emptying_height): the last grains pass
+slower, their time times 1 + B exp(-h/h_e) at fill height h [m]. The DEM's last 30
+grains pass 1.5-12 times slower than its Beverloo law (they run down the heap left on
+the floor; issue 16). Stated, free when off, exact in the kernel, and recovered from
+model-made records with known truth (seeds explicit)."""
+import math
+
+import numpy as np
+import pytest
+
+from clogmodel import Scene, default_params, physics, simulate
+from clogmodel.laws import emptying_factor
+from clogmodel.model import Prepared
+from calibration.fits import fit_beverloo, fit_emptying, fit_passing_sigma
+
+BASE = default_params()
+QUIET = {"release": {"enabled": False, "flush_wait": 1.5},
+         "blocking": {"p_hyd_ref": 1e-9, "p_hf_ref": 1e-9}}
+TRUTH = {"emptying_boost": 12.0, "emptying_height": 0.0015}
+
+
+def _params(flow: dict, **sections) -> object:
+    return BASE.with_changes({**QUIET, **sections, "flow": {"crowding": False, **flow}})
+
+
+def test_the_law_and_its_limits():
+    h = np.array([0.0, 0.0015, 0.003, 1.0])
+    f = emptying_factor(h, 12.0, 0.0015)
+    assert f == pytest.approx([13.0, 1 + 12 / math.e, 1 + 12 / math.e ** 2, 1.0])
+    fp = _params(TRUTH).flow
+    assert physics.emptying_factors(fp, h) == pytest.approx(f)
+    assert physics.emptying_factors(BASE.flow, h) is None        # off: no factor at all
+
+
+def test_off_keeps_the_tables_bits_and_on_multiplies_them():
+    sc = Scene(x_hf=0.0, grains=500)
+    off = Prepared(sc, _params({}), False)
+    # off: the passing times are the law's own array, bit for bit
+    assert np.array_equal(off.tables.fill[0], physics.mean_passing_time(
+        sc, off.params.flow, off.P))
+    # the off switch ignores the height: the same bits at any emptying_height
+    other = Prepared(sc, _params({"emptying_height": 0.05}), False)
+    assert np.array_equal(off.tables.fill, other.tables.fill)
+    on = Prepared(sc, _params(TRUTH), False)
+    assert np.allclose(on.tables.fill[0] / off.tables.fill[0],
+                       emptying_factor(off.h, 12.0, 0.0015), rtol=1e-14)
+    assert np.array_equal(on.tables.fill[1], off.tables.fill[1])  # blocking untouched
+
+
+def test_the_last_grains_pass_slower_by_the_stated_factor_exactly():
+    """Regular passing (passing_sigma 0), no clog: the interval before the grain with
+    n grains left is the law's time at h = n hpg times 1 + B e^{-h/h_e}, to rounding."""
+    sc = Scene(x_hf=0.0, grains=400)
+    reg = {"passing_sigma": 0.0}
+    t_on = simulate(sc, _params({**reg, **TRUTH}), seed=1).exits["t"].to_numpy()
+    t_off = simulate(sc, _params(reg), seed=1).exits["t"].to_numpy()
+    dt_on, dt_off = np.diff(t_on), np.diff(t_off)
+    left = sc.grains - np.arange(1, sc.grains)          # before the later exit
+    expect = emptying_factor(left * sc.height_per_grain, 12.0, 0.0015)
+    assert np.allclose(dt_on / dt_off, expect, rtol=1e-9)
+    assert expect[-1] > 10 and expect[0] == pytest.approx(1.0)
+
+
+def _records(p, seeds):
+    return [simulate(Scene(x_hf=0.0, grains=900), p, seed=s) for s in seeds]
+
+
+def test_emptying_recovered_and_off_when_absent():
+    """Known truth B = 12, h_e = 1.5 mm (passing_sigma 0.8 noise, 30 discharges of 900
+    grains): both 95 % intervals cover it; without the slowdown the F test keeps none."""
+    recs = _records(_params(TRUTH), range(500, 530))
+    f = fit_emptying(recs, _params({}), seed=1)
+    for k, v in TRUTH.items():
+        assert f[k].covers(v), (k, f[k])
+    assert f.data["pval"] < 1e-6
+    g = fit_emptying(_records(_params({}), range(600, 630)), _params({}), seed=1)
+    assert g.params[("flow", "emptying_boost")] == 0.0 and "emptying_boost" not in g.estimates
+
+
+def test_flow_and_spread_fits_take_the_emptying_out():
+    """On records with the slowdown, the Beverloo and passing-sigma fits on a base that
+    holds it recover the truth; on a base without it C reads low, sigma high."""
+    p = _params(TRUTH)
+    recs = _records(p, range(700, 712))
+    with_e = fit_beverloo(recs, p, law_pressure=True)
+    without = fit_beverloo(recs, _params({}), law_pressure=True)
+    C = BASE.flow.beverloo_c
+    assert with_e["beverloo_c"].covers(C), with_e["beverloo_c"]
+    assert without["beverloo_c"].value < with_e["beverloo_c"].value
+    s_with = fit_passing_sigma(recs, base=p)["passing_sigma"]
+    s_without = fit_passing_sigma(recs)["passing_sigma"]
+    assert s_with.covers(BASE.flow.passing_sigma), s_with
+    assert s_without.value > s_with.value
