@@ -45,7 +45,7 @@ from clogmodel.params import Params, default_params
 from clogmodel.record import ENDED, Record, RecordError, load_record
 from clogmodel.scene import Scene
 
-__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "series_height", "flowing_series", "clogs_flowing_pressure", "TAIL_HEIGHT", "protocol_changes", "read_mass_csv", "read_clogs_csv",
+__all__ = ["DataError", "load_records", "without_tail", "solid_bar_pressure", "series_height", "flowing_series", "clogs_flowing_pressure", "TAIL_HEIGHT", "end_height", "protocol_changes", "read_mass_csv", "read_clogs_csv",
            "experiment_record", "as_experiment", "passage_events", "passing_intervals", "MASS_COLUMNS",
            "CLOG_CSV_COLUMNS"]
 
@@ -147,6 +147,17 @@ def without_tail(r: Record) -> Record:
     meta = dict(r.meta, n_out=int(len(ex)), n_clogs=k, t_end=t_cut, tail_cut=cut)
     return Record(ex.reset_index(drop=True), c.iloc[:k].reset_index(drop=True),
                   se.reset_index(drop=True), meta)
+
+
+def end_height(r: Record) -> float:
+    """The fill height [m] at which a DEM discharge ended by itself: the grains left at
+    the record's end (the heap a stall leaves, or the bed at the first lasting stop of
+    a thin bed where :func:`without_tail` cut it) times the height a grain takes. 0 for
+    a record that ran to an empty bed or ended otherwise (a time limit, a model run cut
+    at a span or blocked for good), whose emptying is measured from an empty bed."""
+    if "tail_cut" not in r.meta and r.meta.get("end_reason") != "stalled":
+        return 0.0
+    return max(r.n_grains - len(r.exits), 0) * r.scene.height_per_grain
 
 
 def protocol_changes(r: Record) -> dict:

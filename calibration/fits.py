@@ -17,6 +17,7 @@ Units: [m], [s], [Pa], [kg/s]; probabilities and ratios [-].
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -35,8 +36,8 @@ from clogmodel.physics import emptying_factors, mean_passing_time, mixture_frict
     orifice_pressure, reservoir_size
 from clogmodel.record import Record
 
-from .data import DataError, clogs_arrival_near, clogs_flowing_pressure, flowing_series, \
-    other_arch_sites, passage_events, passing_intervals, series_height
+from .data import DataError, clogs_arrival_near, clogs_flowing_pressure, end_height, \
+    flowing_series, other_arch_sites, passage_events, passing_intervals, series_height
 
 __all__ = ["Estimate", "FitResult", "fit_blocking", "fit_thomas_durian", "fit_eq2",
            "fit_arch_sites", "fit_crowding",
@@ -1358,11 +1359,21 @@ def _crowded(iv, fp) -> np.ndarray:
     return (iv.near > fp.crowding_threshold) & (iv.height >= fp.crowding_min_height)
 
 
-def _without_emptying(iv, fp):
+def _record_flow(fp, record: Record):
+    """``fp`` with the emptying measured from the record's own end
+    (:func:`calibration.data.end_height`), as the model runs when compared with it."""
+    end = end_height(record)
+    if fp is None or not fp.emptying_boost or end == fp.emptying_end:
+        return fp
+    return dataclasses.replace(fp, emptying_end=end)
+
+
+def _without_emptying(iv, fp, record: Record):
     """The intervals as a full bed would pass them: each time divided by the emptying
-    factor of ``fp`` at its fill height (the model multiplies the law's time by it);
-    ``iv`` itself when the emptying is off (or fp is None)."""
-    slow = None if fp is None else emptying_factors(fp, iv.height)
+    factor of ``fp`` at its fill height, measured from the record's end (the model
+    multiplies the law's time by it); ``iv`` itself when the emptying is off (or fp is
+    None)."""
+    slow = None if fp is None else emptying_factors(_record_flow(fp, record), iv.height)
     if slow is None:
         return iv
     return type(iv)(iv.dt / slow, iv.mass, iv.pressure, iv.height, iv.near)
@@ -1391,7 +1402,7 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=No
             # leave a mixture's fit only its moments with few hard grains near
             dt = np.where(_crowded(iv, fp), iv.dt * (1.0 - fp.crowding_slowdown), iv.dt)
             iv = type(iv)(dt, iv.mass, iv.pressure, iv.height, iv.near)
-        iv = _without_emptying(iv, fp)
+        iv = _without_emptying(iv, fp, r)
         sc = r.scene
         if pp is not None:
             iv = type(iv)(iv.dt, iv.mass, orifice_pressure(sc, pp, iv.height), iv.height,
@@ -1670,7 +1681,7 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
         if iv.dt.size < OPEN_STEADY[1] // 2:
             continue
         n = r.n_grains - np.round(iv.height / sc.height_per_grain).astype(np.int64)
-        slow = emptying_factors(fp, iv.height)
+        slow = emptying_factors(_record_flow(fp, r), iv.height)
         if slow is not None:
             law = law * slow
         ok = np.isfinite(law) & (law > 0)
@@ -1778,17 +1789,21 @@ def _law_intervals(record: Record, fp, pp):
 def _emptying_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray,
                                                             np.ndarray]:
     """(h, ratio, record): for every clean passing interval with fewer than
-    EMPTY_WINDOW grains left, the fill height [m] before it and its time over the law's
-    mean passing time there [-], divided by the record's own ratio over EMPTY_STEADY
-    grains left, so that what the law misses in a record's level near the end does not
-    read as the emptying; and the record's index. Every interval is kept, the short
-    stops too: the last grains' slowdown is what the factor stands for."""
+    EMPTY_WINDOW grains left above the record's end, the fill height [m] before it
+    above that end (:func:`calibration.data.end_height`: a DEM bed stalls, or is cut,
+    with 2-60 grains left, and slows as it nears that end, not an empty bed), its time
+    over the law's mean passing time there [-], divided by the record's own ratio over
+    EMPTY_STEADY grains left, so that what the law misses in a record's level near the
+    end does not read as the emptying; and the record's index. Every interval is kept,
+    the short stops too: the last grains' slowdown is what the factor stands for."""
     hs, rs, ks = [], [], []
     for i, r in enumerate(records):
         sc = r.scene
         if not sc.height_per_grain > 0 or len(r.exits) < EMPTY_STEADY[1]:
             continue
         iv, law = _law_intervals(r, fp, pp)
+        iv = type(iv)(iv.dt, iv.mass, iv.pressure,
+                      np.maximum(iv.height - end_height(r), 0.0), iv.near)
         left = np.round(iv.height / sc.height_per_grain)
         ok = np.isfinite(law) & (law > 0)
         st = ok & (left >= EMPTY_STEADY[0]) & (left < EMPTY_STEADY[1])
@@ -1838,9 +1853,9 @@ def _emptying_lsq(h: np.ndarray, y: np.ndarray, hpg: float):
 
 def fit_emptying(records: list[Record], base: Params | None = None,
                  seed: int = 0) -> FitResult:
-    """The emptying: at fill height h [m] a grain passes in the law's time times
-    1 + emptying_boost exp(-h/emptying_height) (flow.emptying_boost B [-],
-    flow.emptying_height h_e [m]).
+    """The emptying: at fill height h [m] above the discharge's end a grain passes in
+    the law's time times 1 + emptying_boost exp(-h/emptying_height) (flow.emptying_boost
+    B [-], flow.emptying_height h_e [m]; the end: flow.emptying_end, a record's own).
 
     Weighted least squares of each late interval's time over the law's (``base``: the
     fitted flow, crowding and pressure laws; :func:`_emptying_rows`) on 1 + B e^{-h/h_e},
@@ -2504,7 +2519,7 @@ def fit_passing_sigma(records: list[Record], chunk: int = 200,
     ss, dof, n = 0.0, 0, 0
     allres = []
     for r in records:
-        iv = _without_emptying(passing_intervals(r), fp)
+        iv = _without_emptying(passing_intervals(r), fp, r)
         z = np.log(iv.dt[iv.dt > 0])
         for a in range(0, z.size, chunk):
             seg = z[a:a + chunk]

@@ -416,7 +416,7 @@ def _plot_emptying(em, plt):
     ax.axhline(1.0, color="0.6", lw=0.8)
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("fill height h [mm]")
+    ax.set_xlabel("fill height above the discharge's end h [mm]")
     ax.set_ylabel("passing time / the law's [-]")
     ax.legend(fontsize=8)
     return fig

@@ -73,7 +73,7 @@ from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.seeds import derive_seeds
 
-from .data import flowing_series, protocol_changes, series_height
+from .data import end_height, flowing_series, protocol_changes, series_height
 
 __all__ = ["validate", "model_runs", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
            "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
@@ -125,6 +125,10 @@ def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEE
     for i, r in enumerate(records):
         proto = protocol_changes(r)
         p = params.with_changes(proto) if proto else params
+        end = end_height(r)
+        if end > 0 and p.flow.emptying_boost:
+            # the record's own end: its bed slows as it nears the heap it leaves
+            p = p.with_changes({"flow": {"emptying_end": end}})
         if math.isfinite(r.t_end) and r.t_end > 0:
             # a DEM record: its heights, however long the model takes to cover them (a
             # model that clogs more or flows slower, stopped at the record's duration,

@@ -89,6 +89,11 @@ class FlowParams:
         1 + B exp(-h/emptying_height) at fill height h (they run down the heap left on
         the floor; 0 off).
     emptying_height: h_e, the fill height over which the emptying's slowdown decays [m].
+    emptying_end: the fill height at which the discharge ends [m], from which the
+        emptying's h is measured: 0 for the model's own discharge (it runs until the
+        bed is empty); a DEM record's own end (the heap it left, its final jam) when the
+        model is compared over that record's span (calibration.validate). Grains below
+        it would pass at the full slowdown 1 + B.
     """
     beverloo_c: float
     beverloo_k: float
@@ -106,6 +111,7 @@ class FlowParams:
     opening_grains: float
     emptying_boost: float
     emptying_height: float
+    emptying_end: float
 
     def __post_init__(self):
         _flag(self, "flow", "crowding")
@@ -122,7 +128,8 @@ class FlowParams:
                             "opening_boost": (0, 100, "", False),
                             "opening_grains": (0, 1e6, "", True),
                             "emptying_boost": (0, 1e4, "", False),
-                            "emptying_height": (0, 10, "m", True)})
+                            "emptying_height": (0, 10, "m", True),
+                            "emptying_end": (0, 1e3, "m", False)})
 
 
 @dataclass(frozen=True)

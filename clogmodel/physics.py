@@ -124,11 +124,14 @@ def opening_factors(fp: FlowParams, n_grains: int) -> np.ndarray:
 
 def emptying_factors(fp: FlowParams, h) -> np.ndarray | None:
     """Passing-time factors [-] at fill heights h [m] as the silo empties,
-    1 + emptying_boost exp(-h/emptying_height) (:func:`clogmodel.laws.emptying_factor`);
-    None when off (emptying_boost 0), so that the model's tables keep their bits."""
+    1 + emptying_boost exp(-(h - emptying_end)/emptying_height) above emptying_end, the
+    height at which the discharge ends (:func:`clogmodel.laws.emptying_factor`), 1 +
+    emptying_boost below it; None when off (emptying_boost 0), so that the model's
+    tables keep their bits."""
     if not fp.emptying_boost:
         return None
-    return emptying_factor(h, fp.emptying_boost, fp.emptying_height)
+    above = np.maximum(np.asarray(h, float) - fp.emptying_end, 0.0)
+    return emptying_factor(above, fp.emptying_boost, fp.emptying_height)
 
 
 def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:

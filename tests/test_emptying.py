@@ -91,3 +91,55 @@ def test_flow_and_spread_fits_take_the_emptying_out():
     s_without = fit_passing_sigma(recs)["passing_sigma"]
     assert s_with.covers(BASE.flow.passing_sigma), s_with
     assert s_without.value > s_with.value
+
+
+# ------------------------------------------------------------------ the end
+def test_the_slowdown_is_measured_from_the_discharge_s_end():
+    fp = _params({**TRUTH, "emptying_end": 0.004}).flow
+    h = np.array([0.0, 0.004, 0.0055, 0.1])
+    assert physics.emptying_factors(fp, h) == pytest.approx(
+        [13.0, 13.0, 1 + 12 / math.e, 1.0])
+
+
+def _stalled(r, left: int):
+    """Record r cut with ``left`` grains still in the silo, as a DEM run that stalls."""
+    from clogmodel.record import Record
+    ex = r.exits.iloc[:r.n_grains - left].reset_index(drop=True)
+    t_end = float(ex["t"].iloc[-1])
+    c = r.clogs[r.clogs["start"] < t_end].reset_index(drop=True)
+    se = r.series[r.series["t"] <= t_end].reset_index(drop=True)
+    return Record(ex, c, se, dict(r.meta, n_out=len(ex), n_clogs=len(c), t_end=t_end,
+                                  end_reason="stalled"))
+
+
+def test_end_height_is_a_stalled_record_s_heap_only():
+    from calibration.data import end_height
+    r = simulate(Scene(x_hf=0.0, grains=300), _params({}), seed=3)
+    assert end_height(r) == 0.0                                   # empty: no heap
+    s = _stalled(r, 25)
+    assert end_height(s) == pytest.approx(25 * r.scene.height_per_grain)
+    timed = _stalled(r, 25)
+    timed.meta["end_reason"] = "time_limit"                      # not an end by itself
+    assert end_height(timed) == 0.0
+
+
+def test_emptying_recovered_from_records_that_stall_above_empty():
+    """Records that slow towards a heap of 20-60 grains they leave (the model run with
+    that end, then cut there, as the DEM stalls): fitted from each record's own end the
+    truth is covered; read from an empty bed (end ignored) h_e comes out long."""
+    import calibration.fits as F
+    sc = Scene(x_hf=0.0, grains=900)
+    recs = []
+    for s, left in zip(range(800, 830), np.tile([20, 40, 60], 10)):
+        p = _params({**TRUTH, "emptying_end": float(left * sc.height_per_grain)})
+        recs.append(_stalled(simulate(sc, p, seed=s), int(left)))
+    f = fit_emptying(recs, _params({}), seed=2)
+    for k, v in TRUTH.items():
+        assert f[k].covers(v), (k, f[k])
+    blind = F.end_height
+    try:
+        F.end_height = lambda r: 0.0
+        g = fit_emptying(recs, _params({}), seed=2)
+    finally:
+        F.end_height = blind
+    assert not g["emptying_height"].covers(TRUTH["emptying_height"])
