@@ -143,3 +143,18 @@ def test_emptying_recovered_from_records_that_stall_above_empty():
     finally:
         F.end_height = blind
     assert not g["emptying_height"].covers(TRUTH["emptying_height"])
+
+
+def test_the_model_compared_with_a_stalled_record_runs_to_its_end():
+    """calibration.validate.model_runs gives the model a stalled record's end (and only
+    a stalled record's, and only when the emptying is on)."""
+    from calibration.validate import model_runs
+    sc = Scene(x_hf=0.0, grains=300)
+    r = simulate(sc, _params({}), seed=4)
+    stalled = _stalled(r, 30)
+    on = _params(TRUTH)
+    end = [s.meta["params"]["flow"]["emptying_end"]
+           for s in model_runs([stalled, r], on, n_seeds=1)[0] + model_runs([r], on, 1)[0]]
+    assert end == pytest.approx([30 * sc.height_per_grain, 0.0])
+    off = model_runs([stalled], _params({}), n_seeds=1)[0][0]
+    assert off.meta["params"]["flow"]["emptying_end"] == 0.0
