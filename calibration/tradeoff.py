@@ -184,17 +184,20 @@ def _reference_runs(reference: list[Record], full: Params):
     the records' clog protocol, the levels that apply, a function (scene, params, seed,
     j) -> the model's run on record j's span, a note); other references as they are."""
     from .data import protocol_changes
-    from .validate import SPAN_TIME, span
+    from .validate import record_params, span
     simulate = engine("clogmodel").simulate
     proto = protocol_changes(reference[0]) if reference else {}
     if not proto:
         return full, LEVELS, lambda scene, p, s, j: simulate(scene, p, s), ""
     full = full.with_changes(proto)
 
+    on_span: dict = {}   # (level params, record) -> its params on the record's span
+
     def run(scene, p, s, j):
-        r = reference[j % len(reference)]
-        p = p.with_changes({"run": {"max_time": SPAN_TIME * float(r.t_end)}})
-        return span(simulate(scene, p, s), r)
+        k = j % len(reference)
+        if (p, k) not in on_span:     # built once, outside the timed runs that follow
+            on_span[p, k] = record_params(reference[k], p)
+        return span(simulate(scene, on_span[p, k], s), reference[k])
     return full, LEVELS[:-1], run, ("; every level runs under the records' DEM clog protocol "
                                     "(no self-release, flushed 1.5 check intervals after the "
                                     "last exit) over each record's span in turn, so the full "

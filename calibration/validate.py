@@ -75,7 +75,7 @@ from clogmodel.seeds import derive_seeds
 
 from .data import end_height, flowing_series, protocol_changes, series_height
 
-__all__ = ["validate", "model_runs", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
+__all__ = ["validate", "model_runs", "record_params", "protocol_changes", "compare", "plot_overlays", "group_by_scene", "span",
            "holm", "ALPHA", "REL_TOL", "W_BIN", "DEFAULT_SEEDS"]
 
 ALPHA = 0.05
@@ -123,21 +123,30 @@ def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEE
     simulate = engine("clogmodel").simulate
     out = []
     for i, r in enumerate(records):
-        proto = protocol_changes(r)
-        p = params.with_changes(proto) if proto else params
-        end = end_height(r)
-        if end > 0 and p.flow.emptying_boost:
-            # the record's own end: its bed slows as it nears the heap it leaves
-            p = p.with_changes({"flow": {"emptying_end": end}})
-        if math.isfinite(r.t_end) and r.t_end > 0:
-            # a DEM record: its heights, however long the model takes to cover them (a
-            # model that clogs more or flows slower, stopped at the record's duration,
-            # would cover only the upper, faster part of the bed)
-            p = p.with_changes({"run": {"max_time": float(r.t_end) * (SPAN_TIME if proto
-                                                                      else 1.0)}})
+        p = record_params(r, params)
         out.append([span(simulate(r.scene, p, seed=int(s)), r)
                     for s in derive_seeds(seed + i, n_seeds)])
     return out
+
+
+def record_params(r: Record, params: Params) -> Params:
+    """``params`` as the model runs on record r's span: under its clog protocol
+    (:func:`protocol_changes`), for its duration (``run.max_time`` = t_end [s], SPAN_TIME
+    times it for a DEM-protocol record, compared over its heights), with the emptying
+    measured from its end (:func:`calibration.data.end_height`: a DEM bed slows as it
+    nears the heap it leaves)."""
+    proto = protocol_changes(r)
+    p = params.with_changes(proto) if proto else params
+    end = end_height(r)
+    if end > 0 and p.flow.emptying_boost:
+        p = p.with_changes({"flow": {"emptying_end": end}})
+    if math.isfinite(r.t_end) and r.t_end > 0:
+        # a DEM record: its heights, however long the model takes to cover them (a
+        # model that clogs more or flows slower, stopped at the record's duration, would
+        # cover only the upper, faster part of the bed)
+        p = p.with_changes({"run": {"max_time": float(r.t_end) * (SPAN_TIME if proto
+                                                                  else 1.0)}})
+    return p
 
 
 # -------------------------------------------------------------------- observables
