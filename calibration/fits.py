@@ -28,8 +28,9 @@ import pandas as pd
 from scipy import optimize, stats
 
 from clogmodel import analysis
-from clogmodel.laws import beverloo_rate, emptying_factor, janssen_pressure, opening_factor, \
-    saturated_friction, soft_pressure_factor, stretched_orifice_length
+from clogmodel.laws import beverloo_rate, emptying_factor, half_disc_fraction, \
+    janssen_pressure, opening_factor, saturated_friction, soft_pressure_factor, \
+    stretched_orifice_length
 from clogmodel.params import Params, default_params
 from clogmodel.physics import fill_height as physics_fill_height
 from clogmodel.physics import emptying_factors, mean_passing_time, mixture_friction, \
@@ -162,17 +163,36 @@ def _mle(nll, x0):
     return x, cov, float(best.fun)
 
 
+def near_capacity(record: Record, radius: float, h) -> np.ndarray:
+    """The grains [-] among which ``record`` counted its hard grains near the orifice,
+    at fill heights h [m]: a particle engine's (a DEM's) half circle of ``radius`` [m]
+    above the orifice holds the reservoir's grains (:func:`clogmodel.physics.
+    reservoir_size`) times the share of it below h (:func:`clogmodel.laws.
+    half_disc_fraction`), at least 1: under a bed thinner than its radius it holds
+    fewer (the DEM's count over x_hf falls to 0.6 at 1.5-2 cm of fill and 0.15 at 0.5-1
+    cm, as the share does; its share of the grains there is what the model's reservoir
+    holds). The reduced model's own records count their reservoir, always full."""
+    R = reservoir_size(record.scene, radius)
+    h = np.asarray(h, float)
+    if record.engine == "clogmodel":
+        return np.full(h.shape, float(R))
+    return np.maximum(R * half_disc_fraction(h, radius), 1.0)
+
+
 def _blocking_events(records: list[Record], res: FitResult, radius: float,
                      law=None) -> list:
     """The per-passage event tables of the records that have them, each with the
-    grains the reservoir of ``radius`` [m] holds at its scene (``near_capacity``, of
-    which ``near`` are hard); notes on the records skipped and the clogs left out.
-    ``law`` (PressureParams): each trial's pressure [Pa] is that law's P(h) at its
-    fill height, the pressure the model applies, instead of the record's."""
+    grains the half circle of ``radius`` [m] holds at each trial's fill height
+    (``near_capacity``, :func:`near_capacity`, of which ``near`` are hard); notes on
+    the records skipped and the clogs left out. ``law`` (PressureParams): each trial's
+    pressure [Pa] is that law's P(h) at its fill height, the pressure the model
+    applies, instead of the record's."""
     ev, skipped = [], 0
     for r in records:
         try:
-            e = passage_events(r).assign(near_capacity=reservoir_size(r.scene, radius))
+            e = passage_events(r)
+            e = e.assign(near_capacity=near_capacity(r, radius,
+                                                     e["fill_height"].to_numpy(float)))
         except DataError:
             skipped += 1
             continue
@@ -198,8 +218,8 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     # the hard share of the grains near the orifice as the grain arrived (the fill's
     # x_hf where the record does not say)
     known = (e["near"] >= 0) if "near" in e and "near_capacity" in e else np.zeros(len(e), bool)
-    xn = np.where(known, e["near"].to_numpy(float) / (
-        e["near_capacity"].to_numpy(float) if "near_capacity" in e else 1.0),
+    xn = np.where(known, np.minimum(e["near"].to_numpy(float) / (
+        e["near_capacity"].to_numpy(float) if "near_capacity" in e else 1.0), 1.0),
         e["x_hf"].to_numpy(float))
     g = e.assign(Pr=e["pressure"].round(3), xn=np.round(xn, 9)).groupby(
         ["hard", "Pr", "orifice", "xmu", "x_hf", "xn"], sort=False)
@@ -971,12 +991,14 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
 def _clog_near_share(r: Record, clogs: pd.DataFrame, radius: float) -> np.ndarray:
     """The hard share [-] of the grains near the orifice as each of the clogs ``clogs``
     saw its completing grain arrive (:func:`calibration.data.clogs_arrival_near` over
-    the grains a reservoir of ``radius`` [m] holds); nan where unknown."""
+    the grains the half circle of ``radius`` [m] holds at the clog's fill height,
+    :func:`near_capacity`); nan where unknown."""
     try:
         n = clogs_arrival_near(r, clogs).astype(float)
     except (KeyError, ValueError):
         return np.full(len(clogs), math.nan)
-    return np.where(n >= 0, n / reservoir_size(r.scene, radius), math.nan)
+    h = physics_fill_height(r.scene, r.n_grains - clogs["n_out"].to_numpy(float))
+    return np.where(n >= 0, np.minimum(n / near_capacity(r, radius, h), 1.0), math.nan)
 
 
 def _logit_offset(x: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
-           "opening_factor", "emptying_factor", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
+           "opening_factor", "emptying_factor", "half_disc_fraction", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
            "eq2_ratio_scalar", "friction_factor", "soft_pressure_factor"]
 
 
@@ -87,6 +87,15 @@ def emptying_factor(h, boost, height):
     the slopes of the heap left on the floor, slower the thinner it is (boost [-], the
     factor's rise at an empty bed; height [m], its e-folding fill height)."""
     return 1.0 + boost * np.exp(-np.asarray(h, float) / height)
+
+
+def half_disc_fraction(h, radius):
+    """The share [-] of a half disc of radius R [m] standing on the floor (centred on
+    the orifice) that lies below the height h [m]: (h sqrt(R^2 - h^2) + R^2 asin(h/R))
+    / (pi R^2 / 2) for 0 <= h <= R, 0 below the floor, 1 above R. A bed thinner than
+    the half circle of the grains counted near the orifice fills only that share."""
+    y = np.clip(np.asarray(h, float) / radius, 0.0, 1.0)
+    return (y * np.sqrt(1.0 - y * y) + np.arcsin(y)) / (0.5 * math.pi)
 
 
 def eq1_hard_fraction(x_hf, p_hf, p_hyd):
