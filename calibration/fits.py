@@ -239,7 +239,9 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     xmu = agg["xmu"].to_numpy(float)
     mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
     xn = agg["xn"].to_numpy(float)
-    xb = xn if bp.friction_local else x      # the base law's hard share of the friction
+    # the base law's hard share of the friction (physics.local_friction_factors)
+    xb = (xn if bp.local_weight == 1.0 else x + bp.local_weight * (xn - x)) \
+        if bp.friction_local else x
     # the base law's orifice length at each mixture (physics.orifice_length)
     l_mix = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
                                      xb * saturated_friction(mu, bp.friction_saturation))
@@ -280,11 +282,13 @@ def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
     """The hard fraction [-] the friction's gain and stretch act on per aggregate row:
     the fill's x_hf (``local`` None), the hard share near the orifice as the grain
     arrived ("local"), or between them, x_hf + w (x_near - x_hf) with w =
-    ``local_weight`` fitted ("mix")."""
+    ``local_weight`` fitted ("mix") or the kept one, ``c.w`` ("weighted")."""
     if local == "local":
         return c.xn
     if local == "mix":
         return c.x + kw["local_weight"] * (c.xn - c.x)
+    if local == "weighted":
+        return c.x + c.w * (c.xn - c.x)
     return c.x
 
 
@@ -527,8 +531,9 @@ def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace
     chosen law is refitted with both on x_hf + w (x_near - x_hf), w fitted (``local_weight``),
     and on x_near itself (w = 1, as many parameters as the fill's law); the local law
     takes the fill's place (``fits[chosen]``) only if likelihood-ratio tests against
-    the free w reject w = 0 at 5 % and do not reject w = 1. (LR, p) of both, w and its
-    standard error in ``res.data["lr_local"]``."""
+    the free w reject w = 0 at 5 %: at w = 1 if they do not reject w = 1, else at the
+    fitted w where 0 < w < 1 (``res.data["local_weight"]``, blocking.local_weight).
+    (LR, p) of both, w and its standard error in ``res.data["lr_local"]``."""
     if not c.use_local or chosen not in fits or c.local:
         return
     base = fits[chosen]
@@ -545,9 +550,11 @@ def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace
     sw = math.sqrt(mix[2][-1, -1]) if mix[2] is not None else math.nan
     res.data["lr_local"] = (lr0, p0, lr1, p1, w, sw)
     res.data["local_fit"] = mix
-    res.data["friction_local"] = p0 < 0.05 and p1 >= 0.05
+    weighted = p1 < 0.05 and 0.0 < w < 1.0
+    res.data["friction_local"] = p0 < 0.05 and (p1 >= 0.05 or weighted)
+    res.data["local_weight"] = w if weighted else 1.0
     if res.data["friction_local"]:
-        fits[chosen] = loc
+        fits[chosen] = mix if weighted else loc
     else:
         res.add_note(f"the friction's gain kept on the fill's x_hf: on the hard grains near "
                      f"the orifice w = {w:.2g} +- {sw:.2g} (LR tests: w = 0 p = {p0:.2g}, "
@@ -650,7 +657,9 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
             f"the friction's gain and stretch on x_hf + w (x_near - x_hf), x_near the hard "
             f"share near "
             f"the orifice; LR tests w = 0 p = {p0:.2g}, w = 1 p = {p1:.2g}: "
-            + ("local (friction_local)" if res.data["friction_local"] else "the fill's x_hf"))
+            + (("local (friction_local)" if res.data.get("local_weight", 1.0) == 1.0
+                else "local at the fitted w (friction_local, local_weight)")
+               if res.data["friction_local"] else "the fill's x_hf"))
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -722,6 +731,8 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         # the gain fitted: on the local form where the tests chose it, else on the
         # fill's x_hf (untested too: the records hold no near counts)
         res.params[("blocking", "friction_local")] = bool(res.data.get("friction_local"))
+        if res.data.get("friction_local"):
+            res.params[("blocking", "local_weight")] = float(res.data["local_weight"])
     if c.use_L and "orifice_length" in est:
         # tested (kept or not): the stretch fitted, else none
         res.params[("blocking", "orifice_length_friction")] = (
@@ -793,7 +804,8 @@ def fit_blocking(records: list[Record], base: Params | None = None,
         if res.data.get("friction_local"):
             # the law's parts tested again on the local form (the fill's form may have
             # leant on them to mimic it): its notes replace the first pass's
-            c.local = "local"
+            c.w = res.data["local_weight"]
+            c.local = "local" if c.w == 1.0 else "weighted"
             tests = ("lr_pressure", "lr_saturation", "lr_stretch")
             res.data["fill_form"] = {k: res.data.pop(k) for k in tests if k in res.data}
             res.note = pre

@@ -156,6 +156,9 @@ class BlockingParams:
         hard grains, the arriving one included, R the grains it holds) instead of the
         fill's x_hf: an arch is steadied by the hard grains that are there (needs
         reservoir.enabled; false: the fill's x_hf).
+    local_weight: w [-], with friction_local the share they act on is
+        x_hf + w (n/R - x_hf): 1 the local share itself, between 0 and 1 a share pulled
+        towards the fill's (the hard grains a little farther out count too).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -168,6 +171,7 @@ class BlockingParams:
     friction_saturation: float
     orifice_length_friction: float
     friction_local: bool
+    local_weight: float
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence", "friction_local")
@@ -178,7 +182,8 @@ class BlockingParams:
                                 "pressure_exponent": (0, 20, "", True),
                                 "friction_gain": (-1e3, 1e3, "", False),
                                 "friction_saturation": (0, INF, "", True),
-                                "orifice_length_friction": (0, 1e6, "", False)})
+                                "orifice_length_friction": (0, 1e6, "", False),
+                                "local_weight": (0, 10, "", True)})
 
 
 @dataclass(frozen=True)

@@ -66,8 +66,9 @@ LOCAL_CAP = 1e12   # the local factor's cap [-]: above it every grain blocks any
 def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> np.ndarray:
     """Blocking factors [-] by the hard grains n = 0..R near the orifice (R =
     ``reservoir`` grains) when the friction acts locally (blocking.friction_local): the
-    friction's gain and its stretch of the orifice length at the hard share n/R,
-    exp(friction_gain mu_eff n/R) exp(-(D - D_ref)/l(n/R)), over the same at the fill's
+    friction's gain and its stretch of the orifice length at the hard share s = x_hf +
+    w (n/R - x_hf) (w = blocking.local_weight; s = n/R at w = 1),
+    exp(friction_gain mu_eff s) exp(-(D - D_ref)/l(s)), over the same at the fill's
     x_hf, which :func:`p_soft` and :func:`p_hard` already hold (l as
     :func:`orifice_length` at that share); empty when off (not local, neither gain nor
     stretch, no reservoir or no soft-hard pair in the fill)."""
@@ -77,6 +78,9 @@ def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> 
         return np.zeros(0)
     mu_eff = mu_x / scene.x_hf
     share = np.arange(reservoir + 1, dtype=float) / reservoir
+    w = bp.local_weight
+    if w != 1.0:   # pulled towards the fill's share (w = 1: the local share, its bits)
+        share = np.clip(scene.x_hf + w * (share - scene.x_hf), 0.0, 1.0)
     # on the log scale (no inf * 0 at extreme gains), capped where it would overflow:
     # p times the cap is 1 or more, the grain blocks anyway
     # the log of laws.friction_factor at the local share over the fill's
