@@ -59,6 +59,9 @@ HEADER = """\
 # - flush_wait = 1.5 s and stop_threshold = 1 s follow the DEM protocol (exits counted every
 #   1 s, a flush at the first empty second: 1-2 s after the last exit).
 # - keys listed in [meta] not_estimated keep the paper-magnitudes value.
+# - flow.emptying_end = 0: the model's own discharge runs to an empty bed. The emptying was
+#   fitted from each DEM record's own end (its stall or cut, 2-60 grains left), and the
+#   model compared with a record runs to that end (calibration.validate.record_params).
 # SI units: [m], [s], [Pa].
 
 """
