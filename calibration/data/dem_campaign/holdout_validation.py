@@ -111,17 +111,32 @@ def _mc_se(vals) -> float:
 
 
 def near_before_clogs(recs) -> np.ndarray:
-    """The hard grains near the orifice as each significant clog's completing grain
-    arrived (:func:`calibration.data.arrival_near`: a DEM's count at the last exit
-    before the clog, the model's reservoir), over the records ``recs``; unknown ones
-    left out."""
+    """The hard share [-] of the grains near the orifice as each significant clog's
+    completing grain arrived (:func:`calibration.data.arrival_near`: a DEM's count at
+    the last exit before the clog over the grains its half circle holds there,
+    :func:`calibration.fits.near_capacity` at the ``dem`` set's radius: under a bed
+    thinner than it the circle holds fewer; a model run's reservoir count over its
+    size), over the records ``recs``; unknown ones left out."""
     from calibration.data import clogs_arrival_near
-    from clogmodel import analysis
+    from calibration.fits import near_capacity
+    from clogmodel import analysis, physics
+    radius = _dem_params().reservoir.radius
     out = []
     for r in recs:
-        n = clogs_arrival_near(r, analysis.significant_clogs(r, analysis._threshold(r, None)))
-        out.append(n[n >= 0])
-    return np.concatenate(out).astype(float) if out else np.zeros(0)
+        c = analysis.significant_clogs(r, analysis._threshold(r, None))
+        n = clogs_arrival_near(r, c).astype(float)
+        h = physics.fill_height(r.scene, r.n_grains - c["n_out"].to_numpy(float))
+        # a model run: its own reservoir, whatever the set's radius
+        cap = float(r.meta["reservoir_size"]) if "reservoir_size" in r.meta \
+            else near_capacity(r, radius, h)
+        out.append((np.minimum(n / cap, 1.0))[n >= 0])
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+@functools.lru_cache(maxsize=1)
+def _dem_params():
+    from clogmodel.scenefile import load_scene_file
+    return load_scene_file(None, (), "dem")[1]
 
 
 def arch_sites_by_height(recs) -> tuple:
@@ -163,7 +178,7 @@ def _sites_row(recs, sims) -> dict:
 
 
 def _near_row(recs, sims) -> dict:
-    """The row of the hard grains near the orifice before a clog: shown beside the
+    """The row of the hard share near the orifice before a clog: shown beside the
     targets, not one of them (a check of the friction's local law: clogs come where hard
     grains crowd the orifice)."""
     d = near_before_clogs(recs)
@@ -171,14 +186,14 @@ def _near_row(recs, sims) -> dict:
     mv = [v.mean() for v in (near_before_clogs([s[j] for s in sims]) for j in range(n_rep))
           if v.size]
     if d.size < 2 or not mv:
-        return {"obs": "hard grains near the orifice before a clog", "dem": "-",
+        return {"obs": "hard share near the orifice before a clog", "dem": "-",
                 "model": "-", "error": "-", "band": "-", "ok": None}
     half = Z95 * d.std(ddof=1) / math.sqrt(d.size)
     m, ms = float(np.mean(mv)), _mc_se(mv)
-    return {"obs": "hard grains near the orifice before a clog (shown, not a target)",
-            "dem": f"{d.mean():.2f} ({d.size} clogs)", "model": f"{m:.2f} ± {ms:.2f}",
-            "error": f"{m - d.mean():+.2f}", "band": f"[{d.mean() - half:.2f}, "
-            f"{d.mean() + half:.2f}]", "ok": None}
+    return {"obs": "hard share near the orifice before a clog (shown, not a target)",
+            "dem": f"{d.mean():.3f} ({d.size} clogs)", "model": f"{m:.3f} ± {ms:.3f}",
+            "error": f"{m - d.mean():+.3f}", "band": f"[{d.mean() - half:.3f}, "
+            f"{d.mean() + half:.3f}]", "ok": None}
 
 
 def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
