@@ -154,7 +154,11 @@ def end_height(r: Record) -> float:
     the record's end (the heap a stall leaves, or the bed at the first lasting stop of
     a thin bed where :func:`without_tail` cut it) times the height a grain takes. 0 for
     a record that ran to an empty bed or ended otherwise (a time limit, a model run cut
-    at a span or blocked for good), whose emptying is measured from an empty bed."""
+    at a span or blocked for good), whose emptying is measured from an empty bed. A
+    reduced-model record's end is its parameters' (flow.emptying_end, 0 if unset),
+    whatever :func:`without_tail` cut from it."""
+    if r.engine == "clogmodel":
+        return float(r.meta.get("params", {}).get("flow", {}).get("emptying_end", 0.0))
     if "tail_cut" not in r.meta and r.meta.get("end_reason") != "stalled":
         return 0.0
     return max(r.n_grains - len(r.exits), 0) * r.scene.height_per_grain

@@ -30,7 +30,7 @@ from scipy import optimize, stats
 from clogmodel import analysis
 from clogmodel.laws import beverloo_rate, emptying_factor, half_disc_fraction, \
     janssen_pressure, opening_factor, saturated_friction, soft_pressure_factor, \
-    stretched_orifice_length
+    stretched_orifice_length, weighted_share
 from clogmodel.params import Params, default_params
 from clogmodel.physics import fill_height as physics_fill_height
 from clogmodel.physics import emptying_factors, mean_passing_time, mixture_friction, \
@@ -240,8 +240,7 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     mu = np.where(x > 0, xmu / np.where(x > 0, x, 1.0), 0.0)
     xn = agg["xn"].to_numpy(float)
     # the base law's hard share of the friction (physics.local_friction_factors)
-    xb = (xn if bp.local_weight == 1.0 else x + bp.local_weight * (xn - x)) \
-        if bp.friction_local else x
+    xb = weighted_share(x, xn, bp.local_weight) if bp.friction_local else x
     # the base law's orifice length at each mixture (physics.orifice_length)
     l_mix = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
                                      xb * saturated_friction(mu, bp.friction_saturation))
@@ -286,9 +285,9 @@ def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
     if local == "local":
         return c.xn
     if local == "mix":
-        return c.x + kw["local_weight"] * (c.xn - c.x)
+        return weighted_share(c.x, c.xn, kw["local_weight"])
     if local == "weighted":
-        return c.x + c.w * (c.xn - c.x)
+        return weighted_share(c.x, c.xn, c.w)
     return c.x
 
 
@@ -550,8 +549,10 @@ def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace
     sw = math.sqrt(mix[2][-1, -1]) if mix[2] is not None else math.nan
     res.data["lr_local"] = (lr0, p0, lr1, p1, w, sw)
     res.data["local_fit"] = mix
+    # w = 1 rejected: the fitted w where it lies between the fill's share and the
+    # local one, else (past 1: the local share counts more than itself) the local law
     weighted = p1 < 0.05 and 0.0 < w < 1.0
-    res.data["friction_local"] = p0 < 0.05 and (p1 >= 0.05 or weighted)
+    res.data["friction_local"] = p0 < 0.05 and w > 0.0
     res.data["local_weight"] = w if weighted else 1.0
     if res.data["friction_local"]:
         fits[chosen] = mix if weighted else loc
@@ -1924,7 +1925,9 @@ def fit_emptying(records: list[Record], base: Params | None = None,
         return res
     boot = _emptying_boot(h, y, rec, hpg, seed)
     for i, (key, unit, note) in enumerate((
-            ("emptying_boost", "", f"F test against none p = {pval:.2g}"),
+            ("emptying_boost", "", f"F test against none p = {pval:.2g} (the intervals "
+                                   "taken as independent: a record's end shares its "
+                                   "heap, so p is optimistic)"),
             ("emptying_height", "m", "e-folding fill height"))):
         v = float(th[i])
         ci = (math.exp(float(np.quantile(boot[:, i], 0.5 - LEVEL / 2))),
@@ -2597,6 +2600,49 @@ def _with_fit(base: Params, fr: FitResult | None) -> Params:
     return base.with_changes(d)
 
 
+EMPTY_PASSES = 8        # Beverloo and emptying fits in turn, at most
+EMPTY_TOL = 0.002       # ... until C, B and h_e change by less than this, relatively
+
+
+def _run_fit(out: dict, name: str, call) -> None:
+    """out[name] = call(), or a FitResult with the DataError's note."""
+    try:
+        out[name] = call()
+    except DataError as e:
+        fr = FitResult(name)
+        fr.add_note(f"not fitted: {e}")
+        out[name] = fr
+
+
+def _beverloo_emptying(out: dict, calls: dict) -> None:
+    """The Beverloo law and the emptying each read the other (the law's zero-pressure
+    end is set by the thin bed's chunks, where the emptying acts): the emptying on the
+    law, the law with the emptying taken out, in turn until C, B and h_e move by less
+    than EMPTY_TOL (at most EMPTY_PASSES); the passes taken go into both notes."""
+    keys = (("flow", "beverloo_c"), ("flow", "emptying_boost"), ("flow", "emptying_height"))
+
+    def values():
+        got = {**out["beverloo"].params, **out.get("emptying", FitResult("")).params}
+        return np.array([float(got.get(k, math.nan)) for k in keys])
+    last = values()
+    for n in range(1, EMPTY_PASSES + 1):
+        _run_fit(out, "emptying", calls["emptying"])
+        if not out["emptying"].params.get(("flow", "emptying_boost")):
+            return                       # no emptying: the first Beverloo fit stands
+        _run_fit(out, "beverloo", calls["beverloo"])
+        now = values()
+        if not np.all(np.isfinite(now)):
+            return                       # a fit gave no value: nothing to iterate on
+        done = np.all(np.abs(now - last) <= EMPTY_TOL * np.abs(now))
+        last = now
+        if done:
+            break
+    note = (f"the Beverloo law and the emptying fitted in turn: {n} pass(es)"
+            + ("" if done else f", not converged to {EMPTY_TOL:g} (the last kept)"))
+    out["emptying"].add_note(note + ".")
+    out["beverloo"].add_note(note + ".")
+
+
 def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) -> dict:
     """Run every fit; returns {name: FitResult}. A fit that cannot use the data
     returns a FitResult with a note (never raises for thin data). ``seed`` seeds the
@@ -2632,18 +2678,10 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
                  records, base=_with_fit(base, out.get("emptying")))}
     first = ("pressure", "reservoir")      # the others read P(h) and the reservoir
     order = first + tuple(f for f in FITS if f not in first)
-    # the Beverloo law and the emptying each read the other: a first Beverloo fit with
-    # the base's emptying, the emptying on it, both again on each other's (the
-    # emptying's per-record level makes it all but blind to the first law's bias)
-    i = order.index("emptying") + 1
-    order = order[:i] + ("beverloo", "emptying") + order[i:]
     for name in order:
-        try:
-            out[name] = calls[name]()
-        except DataError as e:
-            fr = FitResult(name)
-            fr.add_note(f"not fitted: {e}")
-            out[name] = fr
-    out["beverloo"].add_note("fitted with the emptying's factor taken out of the last "
-                             "grains' times (a second pass, after the emptying's fit)")
+        if name == "emptying":
+            continue                     # fitted with the Beverloo law, in turn
+        _run_fit(out, name, calls[name])
+        if name == "beverloo":
+            _beverloo_emptying(out, calls)
     return {name: out[name] for name in FITS}

@@ -138,7 +138,7 @@ def record_params(r: Record, params: Params) -> Params:
     proto = protocol_changes(r)
     p = params.with_changes(proto) if proto else params
     end = end_height(r)
-    if end > 0 and p.flow.emptying_boost:
+    if p.flow.emptying_boost and end != p.flow.emptying_end:
         p = p.with_changes({"flow": {"emptying_end": end}})
     if math.isfinite(r.t_end) and r.t_end > 0:
         # a DEM record: its heights, however long the model takes to cover them (a

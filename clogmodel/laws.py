@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
-           "opening_factor", "emptying_factor", "half_disc_fraction", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
+           "opening_factor", "emptying_factor", "half_disc_fraction", "weighted_share", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
            "eq2_ratio_scalar", "friction_factor", "soft_pressure_factor"]
 
 
@@ -96,6 +96,15 @@ def half_disc_fraction(h, radius):
     the half circle of the grains counted near the orifice fills only that share."""
     y = np.clip(np.asarray(h, float) / radius, 0.0, 1.0)
     return (y * np.sqrt(1.0 - y * y) + np.arcsin(y)) / (0.5 * math.pi)
+
+
+def weighted_share(x_fill, x_local, w):
+    """The hard share [-] the soft-hard friction acts on, x_fill + w (x_local - x_fill):
+    the fill's x_hf at w = 0, the local share near the orifice at w = 1 (returned as
+    it is, bit for bit), between them for 0 < w < 1."""
+    if w == 1.0:
+        return x_local
+    return np.asarray(x_fill, float) + w * (np.asarray(x_local, float) - x_fill)
 
 
 def eq1_hard_fraction(x_hf, p_hf, p_hyd):

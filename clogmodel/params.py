@@ -156,9 +156,9 @@ class BlockingParams:
         hard grains, the arriving one included, R the grains it holds) instead of the
         fill's x_hf: an arch is steadied by the hard grains that are there (needs
         reservoir.enabled; false: the fill's x_hf).
-    local_weight: w [-], with friction_local the share they act on is
-        x_hf + w (n/R - x_hf): 1 the local share itself, between 0 and 1 a share pulled
-        towards the fill's (the hard grains a little farther out count too).
+    local_weight: w [-] in [0, 1], with friction_local the share they act on is
+        x_hf + w (n/R - x_hf): 1 the local share itself, 0 the fill's, between them a
+        share pulled towards the fill's (the hard grains a little farther out count too).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -183,7 +183,7 @@ class BlockingParams:
                                 "friction_gain": (-1e3, 1e3, "", False),
                                 "friction_saturation": (0, INF, "", True),
                                 "orifice_length_friction": (0, 1e6, "", False),
-                                "local_weight": (0, 10, "", True)})
+                                "local_weight": (0, 1, "", False)})
 
 
 @dataclass(frozen=True)

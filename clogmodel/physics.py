@@ -10,7 +10,7 @@ import math
 import numpy as np
 from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, \
     friction_factor, janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
-    soft_pressure_factor, stretched_orifice_length
+    soft_pressure_factor, stretched_orifice_length, weighted_share
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
@@ -78,9 +78,7 @@ def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> 
         return np.zeros(0)
     mu_eff = mu_x / scene.x_hf
     share = np.arange(reservoir + 1, dtype=float) / reservoir
-    w = bp.local_weight
-    if w != 1.0:   # pulled towards the fill's share (w = 1: the local share, its bits)
-        share = np.clip(scene.x_hf + w * (share - scene.x_hf), 0.0, 1.0)
+    share = weighted_share(scene.x_hf, share, bp.local_weight)   # w = 1: its bits
     # on the log scale (no inf * 0 at extreme gains), capped where it would overflow:
     # p times the cap is 1 or more, the grain blocks anyway
     # the log of laws.friction_factor at the local share over the fill's
@@ -131,7 +129,9 @@ def emptying_factors(fp: FlowParams, h) -> np.ndarray | None:
     1 + emptying_boost exp(-(h - emptying_end)/emptying_height) above emptying_end, the
     height at which the discharge ends (:func:`clogmodel.laws.emptying_factor`), 1 +
     emptying_boost below it; None when off (emptying_boost 0), so that the model's
-    tables keep their bits."""
+    tables keep their bits. The model takes it at each fill-table bin's height: one
+    grain a bin up to 65536 grains (model.MAX_TABLE_BINS); above, a bin spans several
+    grains and a slowdown over a few grains is resolved only as well as the bins are."""
     if not fp.emptying_boost:
         return None
     above = np.maximum(np.asarray(h, float) - fp.emptying_end, 0.0)

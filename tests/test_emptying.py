@@ -112,15 +112,24 @@ def _stalled(r, left: int):
                                   end_reason="stalled"))
 
 
-def test_end_height_is_a_stalled_record_s_heap_only():
-    from calibration.data import end_height
+def test_end_height_is_a_stalled_dem_record_s_heap_or_the_model_s_own():
+    from calibration.data import end_height, without_tail
     r = simulate(Scene(x_hf=0.0, grains=300), _params({}), seed=3)
     assert end_height(r) == 0.0                                   # empty: no heap
     s = _stalled(r, 25)
+    s.meta["engine"] = "dem_reference"
     assert end_height(s) == pytest.approx(25 * r.scene.height_per_grain)
-    timed = _stalled(r, 25)
-    timed.meta["end_reason"] = "time_limit"                      # not an end by itself
-    assert end_height(timed) == 0.0
+    s.meta["end_reason"] = "time_limit"                          # not an end by itself
+    assert end_height(s) == 0.0
+    s.meta["tail_cut"] = {"grains_left": 25}                     # cut at a thin bed's stop
+    assert end_height(s) == pytest.approx(25 * r.scene.height_per_grain)
+    # a model record's end is its own parameters', whatever was cut from it
+    assert end_height(_stalled(r, 25)) == 0.0
+    e = 0.004
+    m = simulate(Scene(x_hf=0.1, grains=3000), _params({"emptying_end": e},
+                 blocking={"p_hyd_ref": 0.05, "p_hf_ref": 0.05}), seed=5)
+    cut = without_tail(m)
+    assert "tail_cut" in cut.meta and end_height(cut) == e
 
 
 def test_emptying_recovered_from_records_that_stall_above_empty():
@@ -152,9 +161,51 @@ def test_the_model_compared_with_a_stalled_record_runs_to_its_end():
     sc = Scene(x_hf=0.0, grains=300)
     r = simulate(sc, _params({}), seed=4)
     stalled = _stalled(r, 30)
+    stalled.meta["engine"] = "dem_reference"      # a DEM's stall (a model's end is its own)
     on = _params(TRUTH)
     end = [s.meta["params"]["flow"]["emptying_end"]
            for s in model_runs([stalled, r], on, n_seeds=1)[0] + model_runs([r], on, 1)[0]]
     assert end == pytest.approx([30 * sc.height_per_grain, 0.0])
     off = model_runs([stalled], _params({}), n_seeds=1)[0][0]
     assert off.meta["params"]["flow"]["emptying_end"] == 0.0
+
+
+def test_fits_on_stalled_records_take_each_record_s_end():
+    """Records that stall 20-60 grains above empty (the model run with that end): the
+    Beverloo fit on a base holding the truth recovers C only measured from each
+    record's end; read from an empty bed it does not."""
+    import calibration.fits as F
+    sc = Scene(x_hf=0.0, grains=900)
+    recs = []
+    for s, left in zip(range(900, 912), np.tile([20, 40, 60], 4)):
+        p = _params({**TRUTH, "emptying_end": float(left * sc.height_per_grain)})
+        r = _stalled(simulate(sc, p, seed=s), int(left))
+        r.meta["engine"] = "dem_reference"
+        recs.append(r)
+    p = _params(TRUTH)
+    C = BASE.flow.beverloo_c
+    assert fit_beverloo(recs, p, law_pressure=True)["beverloo_c"].covers(C)
+    blind = F.end_height
+    try:
+        F.end_height = lambda r: 0.0
+        off = fit_beverloo(recs, p, law_pressure=True)["beverloo_c"]
+    finally:
+        F.end_height = blind
+    assert not off.covers(C), off
+
+
+def test_calibrate_fits_the_flow_law_and_the_emptying_to_convergence():
+    """calibrate runs the Beverloo and emptying fits in turn until they agree: one
+    more pass of each, on the other's result, moves C, B and h_e by < 0.2 %."""
+    from calibration.fits import EMPTY_TOL, calibrate, fit_emptying
+    recs = _records(_params(TRUTH), range(1000, 1012))
+    out = calibrate(recs, _params({}))
+    assert "pass(es)" in out["emptying"].note and "not converged" not in out["emptying"].note
+    got = {**out["beverloo"].params, **out["emptying"].params}
+    fitted = _params({}).with_changes({"flow": {k: v for (sec, k), v in got.items()
+                                                if sec == "flow"}})
+    again = fit_emptying(recs, fitted.with_changes(
+        {"flow": {"emptying_boost": 0.0}}), seed=0)
+    assert again["emptying_boost"].value == pytest.approx(got[("flow", "emptying_boost")],
+                                                          rel=5 * EMPTY_TOL)
+    assert out["emptying"]["emptying_boost"].covers(TRUTH["emptying_boost"])

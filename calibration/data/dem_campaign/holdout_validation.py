@@ -127,7 +127,7 @@ def near_before_clogs(recs) -> np.ndarray:
         n = clogs_arrival_near(r, c).astype(float)
         h = physics.fill_height(r.scene, r.n_grains - c["n_out"].to_numpy(float))
         # a model run: its own reservoir, whatever the set's radius
-        cap = float(r.meta["reservoir_size"]) if "reservoir_size" in r.meta \
+        cap = float(max(r.meta["reservoir_size"], 1)) if "reservoir_size" in r.meta \
             else near_capacity(r, radius, h)
         out.append((np.minimum(n / cap, 1.0))[n >= 0])
     return np.concatenate(out) if out else np.zeros(0)
