@@ -1734,6 +1734,14 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
     return np.concatenate(ns).astype(float), np.concatenate(rs)
 
 
+def _against_none(rss0: float, rss: float, dof: int) -> float:
+    """p of the F test of a two-parameter factor against none (the factor 1): residual
+    sums of squares without it ``rss0`` and with it ``rss``, ``dof`` residual degrees
+    of freedom of the fit with it."""
+    F = (rss0 - rss) / 2 / (rss / dof)
+    return float(stats.f.sf(max(F, 0.0), 2, dof))
+
+
 def _opening_curve(n, la, ln0):
     """The opening's factor (:func:`clogmodel.laws.opening_factor`) [-] at grains out n,
     on the log scale of its parameters: A = e^la, n0 = e^ln0."""
@@ -1781,10 +1789,8 @@ def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
         res.add_note("opening transient: fit failed; not fitted.")
         return res
     th, cov, rss = best
-    rss0 = float(np.sum((y - 1.0) ** 2))
     dof = n.size - 2
-    F = (rss0 - rss) / 2 / (rss / dof)
-    pval = float(stats.f.sf(max(F, 0.0), 2, dof))
+    pval = _against_none(float(np.sum((y - 1.0) ** 2)), rss, dof)
     res.data.update(n=n, ratio=y, theta=th, pval=pval)
     if not pval < 0.05:
         res.add_note(f"no significant opening transient (F test p = {pval:.2g}): "
@@ -1912,11 +1918,8 @@ def fit_emptying(records: list[Record], base: Params | None = None,
         res.add_note("emptying: fit failed; not fitted.")
         return res
     th, cov, sigma = best
-    rss = float(np.sum(((y - sigma) / sigma) ** 2))
-    rss0 = float(np.sum(((y - 1.0) / sigma) ** 2))
-    dof = h.size - 2
-    F = (rss0 - rss) / 2 / (rss / dof)
-    pval = float(stats.f.sf(max(F, 0.0), 2, dof))
+    pval = _against_none(float(np.sum(((y - 1.0) / sigma) ** 2)),
+                         float(np.sum(((y - sigma) / sigma) ** 2)), h.size - 2)
     res.data.update(h=h, ratio=y, theta=th, pval=pval)
     if not pval < 0.05:
         res.add_note(f"no significant slowdown as the silo empties (F test p = {pval:.2g}): "
