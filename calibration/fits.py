@@ -1893,7 +1893,7 @@ def _emptying_lsq(h: np.ndarray, y: np.ndarray, hpg: float):
 
 
 def fit_emptying(records: list[Record], base: Params | None = None,
-                 seed: int = 0) -> FitResult:
+                 seed: int = 0, intervals: bool = True) -> FitResult:
     """The emptying: at fill height h [m] above the discharge's end a grain passes in
     the law's time times 1 + emptying_boost exp(-h/emptying_height) (flow.emptying_boost
     B [-], flow.emptying_height h_e [m]; the end: flow.emptying_end, a record's own).
@@ -1903,7 +1903,9 @@ def fit_emptying(records: list[Record], base: Params | None = None,
     B and h_e on the log scale; kept only if an F test against no slowdown (B = 0)
     rejects it at 5 %, else emptying_boost = 0 is written. The intervals of one
     record's end share its heap, so the 95 % intervals are percentiles of a
-    record-cluster bootstrap (EMPTY_BOOT resamples, seeded by ``seed``)."""
+    record-cluster bootstrap (EMPTY_BOOT resamples, seeded by ``seed``; with
+    ``intervals`` False the fit's own log-scale Wald intervals, for point estimates
+    only)."""
     fp, pp = _base(base).flow, _base(base).pressure
     res = FitResult("emptying")
     h, y, rec = _emptying_rows(records, fp, pp)
@@ -1926,7 +1928,8 @@ def fit_emptying(records: list[Record], base: Params | None = None,
                      "emptying_boost = 0.")
         res.params[("flow", "emptying_boost")] = 0.0
         return res
-    boot = _emptying_boot(h, y, rec, hpg, seed)
+    # intervals=False (calibrate's passes): the fit's own Wald intervals, no bootstrap
+    boot = _emptying_boot(h, y, rec, hpg, seed) if intervals else np.zeros((0, 2))
     for i, (key, unit, note) in enumerate((
             ("emptying_boost", "", f"F test against none p = {pval:.2g} (the intervals "
                                    "taken as independent: a record's end shares its "
@@ -1940,7 +1943,8 @@ def fit_emptying(records: list[Record], base: Params | None = None,
                             else float(math.sqrt(cov[i, i])))
         res.estimates[key] = Estimate(math.exp(v), se, ci, int(h.size), unit,
                                       f"{note}; {len(np.unique(rec))} records' ends, "
-                                      "record-cluster bootstrap interval")
+                                      + ("record-cluster bootstrap interval" if len(boot)
+                                         else "log-scale Wald interval"))
         res.params[("flow", key)] = math.exp(v)
     return res
 
@@ -2627,19 +2631,20 @@ def _beverloo_emptying(out: dict, calls: dict) -> None:
     def values():
         got = {**out["beverloo"].params, **out.get("emptying", FitResult("")).params}
         return np.array([float(got.get(k, math.nan)) for k in keys])
-    last = values()
+    last, done = values(), False
     for n in range(1, EMPTY_PASSES + 1):
-        _run_fit(out, "emptying", calls["emptying"])
+        bev = out["beverloo"]            # the law the emptying is fitted on
+        # point estimates while iterating: the bootstrap's intervals once, at the end
+        _run_fit(out, "emptying", lambda: calls["emptying"](intervals=False))
         if not out["emptying"].params.get(("flow", "emptying_boost")):
             return                       # no emptying: the first Beverloo fit stands
         _run_fit(out, "beverloo", calls["beverloo"])
         now = values()
-        if not np.all(np.isfinite(now)):
-            return                       # a fit gave no value: nothing to iterate on
-        done = np.all(np.abs(now - last) <= EMPTY_TOL * np.abs(now))
+        done = bool(np.all(np.abs(now - last) <= EMPTY_TOL * np.abs(now)))
         last = now
-        if done:
+        if done or not np.all(np.isfinite(now)):   # converged, or nothing to iterate on
             break
+    _run_fit(out, "emptying", lambda: calls["emptying"](bev, intervals=True))
     note = (f"the Beverloo law and the emptying fitted in turn: {n} pass(es)"
             + ("" if done else f", not converged to {EMPTY_TOL:g} (the last kept)"))
     out["emptying"].add_note(note + ".")
@@ -2666,9 +2671,11 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
                  records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
                                               out.get("pressure")), out.get("emptying")),
                  seed=seed, law_pressure=True),
-             "emptying": lambda: fit_emptying(records, _with_fit(_with_fit(_with_fit(
-                 base, out.get("crowding")), out.get("pressure")), out.get("beverloo")),
-                 seed=seed),
+             "emptying": lambda bev=None, intervals=True: fit_emptying(
+                 records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
+                                              out.get("pressure")),
+                                    out.get("beverloo") if bev is None else bev),
+                 seed=seed, intervals=intervals),
              "crowding": lambda: fit_crowding(records, base),
              "opening": lambda: fit_opening(records, _with_fit(_with_fit(_with_fit(_with_fit(
                  base, out.get("crowding")), out.get("pressure")), out.get("beverloo")),

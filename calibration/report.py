@@ -361,6 +361,19 @@ def _plot_passing_sigma(ps_, plt):
     return fig
 
 
+def _binned(x: np.ndarray, y: np.ndarray, edges: np.ndarray) -> tuple[list, list, list]:
+    """(mean x, mean y, 95 % half-width of mean y) in each bin [a, b) of ``edges`` with
+    5 points or more."""
+    mid, mean, err = [], [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = (x >= a) & (x < b)
+        if sel.sum() >= 5:
+            mid.append(float(x[sel].mean()))
+            mean.append(float(y[sel].mean()))
+            err.append(1.96 * float(y[sel].std(ddof=1)) / math.sqrt(sel.sum()))
+    return mid, mean, err
+
+
 def _plot_opening(op, plt):
     """The early passing times over the law's [-] against the grains out, binned with
     95 % error bars, and the fitted 1/(1 + A e^{-n/n0}); None when there is nothing
@@ -368,14 +381,8 @@ def _plot_opening(op, plt):
     if "theta" not in op.data:
         return None
     n, y = op.data["n"], op.data["ratio"]
-    edges = np.unique(np.round(np.geomspace(1, max(n.max(), 2) + 1, 12)))
-    mid, mean, err = [], [], []
-    for a, b in zip(edges[:-1], edges[1:]):
-        sel = (n >= a) & (n < b)
-        if sel.sum() >= 5:
-            mid.append(float(n[sel].mean()))
-            mean.append(float(y[sel].mean()))
-            err.append(1.96 * float(y[sel].std(ddof=1)) / math.sqrt(sel.sum()))
+    mid, mean, err = _binned(n, y, np.unique(np.round(np.geomspace(1, max(n.max(), 2) + 1,
+                                                                   12))))
     la, ln0 = op.data["theta"]
     nn = np.linspace(1, n.max(), 200)
     fig, ax = plt.subplots(figsize=(5, 3.5))
@@ -398,14 +405,8 @@ def _plot_emptying(em, plt):
     if "theta" not in em.data:
         return None
     h, y = em.data["h"], em.data["ratio"]
-    edges = np.unique(np.geomspace(max(float(h.min()), 1e-6), float(h.max()) * 1.001, 14))
-    mid, mean, err = [], [], []
-    for a, b in zip(edges[:-1], edges[1:]):
-        sel = (h >= a) & (h < b)
-        if sel.sum() >= 5:
-            mid.append(float(h[sel].mean()))
-            mean.append(float(y[sel].mean()))
-            err.append(1.96 * float(y[sel].std(ddof=1)) / math.sqrt(sel.sum()))
+    mid, mean, err = _binned(h, y, np.unique(np.geomspace(max(float(h.min()), 1e-6),
+                                                          float(h.max()) * 1.001, 14)))
     lb, lhe = em.data["theta"]
     hh = np.geomspace(max(float(h.min()), 1e-6), float(h.max()), 200)
     fig, ax = plt.subplots(figsize=(5, 3.5))
