@@ -209,3 +209,5 @@ def test_calibrate_fits_the_flow_law_and_the_emptying_to_convergence():
     assert again["emptying_boost"].value == pytest.approx(got[("flow", "emptying_boost")],
                                                           rel=5 * EMPTY_TOL)
     assert out["emptying"]["emptying_boost"].covers(TRUTH["emptying_boost"])
+    # the passes fit points; the shipped intervals are the bootstrap's, made once
+    assert "bootstrap" in out["emptying"]["emptying_height"].note
