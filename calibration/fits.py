@@ -1830,13 +1830,14 @@ def _law_intervals(record: Record, fp, pp):
 def _emptying_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray,
                                                             np.ndarray]:
     """(h, ratio, record): for every clean passing interval with fewer than
-    EMPTY_WINDOW grains left above the record's end, the fill height [m] before it
+    EMPTY_STEADY[1] grains left above the record's end, the fill height [m] before it
     above that end (:func:`calibration.data.end_height`: a DEM bed stalls, or is cut,
     with 2-60 grains left, and slows as it nears that end, not an empty bed), its time
-    over the law's mean passing time there [-], divided by the record's own ratio over
-    EMPTY_STEADY grains left, so that what the law misses in a record's level near the
-    end does not read as the emptying; and the record's index. Every interval is kept,
-    the short stops too: the last grains' slowdown is what the factor stands for."""
+    over the law's mean passing time there [-], and the record's index. Every interval
+    is kept, the short stops too: the last grains' slowdown is what the factor stands
+    for. A record with fewer than 50 intervals between EMPTY_WINDOW and EMPTY_STEADY[1]
+    grains left (where it sets its own level, :func:`_emptying_levels`) or fewer than 10
+    within EMPTY_WINDOW is left out."""
     hs, rs, ks = [], [], []
     for i, r in enumerate(records):
         sc = r.scene
@@ -1851,116 +1852,237 @@ def _emptying_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarra
         w = ok & (left < EMPTY_WINDOW)
         if st.sum() < 50 or w.sum() < 10:
             continue
-        level = float(iv.dt[st].sum() / law[st].sum())
-        hs.append(iv.height[w])
-        rs.append(iv.dt[w] / law[w] / level)
-        ks.append(np.full(int(w.sum()), i))
+        use = w | st
+        hs.append(iv.height[use])
+        rs.append(iv.dt[use] / law[use])
+        ks.append(np.full(int(use.sum()), i))
     if not hs:
         z = np.zeros(0)
         return z, z, np.zeros(0, np.int64)
     return np.concatenate(hs), np.concatenate(rs), np.concatenate(ks)
 
 
-def _emptying_curve(h, lb, lhe):
+def _emptying_levels(y: np.ndarray, f: np.ndarray, grp: np.ndarray) -> np.ndarray:
+    """Each record's own level [-] at the factors f: the mean of its ratios y over f
+    (the quasi-likelihood's profile of a level per record, grp its rows' indices 0..K-1),
+    so that what the law misses in a record's level does not read as the emptying, nor
+    the emptying's own tail, which still acts 150-500 grains above the end, as a level;
+    at every row."""
+    n = np.bincount(grp)
+    return (np.bincount(grp, y / f) / np.maximum(n, 1))[grp]
+
+
+EMPTY_TAIL = (0.3, 100.0)    # the tail's exponent a is fitted within these bounds
+
+
+def _emptying_curve(h, theta):
     """The emptying's factor (:func:`clogmodel.laws.emptying_factor`) [-] at fill
-    height h [m], on the log scale of its parameters: B = e^lb, h_e = e^lhe [m]."""
-    return emptying_factor(h, math.exp(lb), math.exp(lhe))
+    height h [m], on the log scale of its parameters theta = (log B, log h_e [m]) (the
+    exponential) or (log B, log h_e, log a) (the power-law tail)."""
+    a = math.exp(theta[2]) if len(theta) > 2 else math.inf
+    return emptying_factor(h, math.exp(theta[0]), math.exp(theta[1]), a)
 
 
-def _emptying_lsq(h: np.ndarray, y: np.ndarray, hpg: float):
-    """(theta, cov, sigma) of the weighted least-squares fit of :func:`_emptying_curve`
-    to the ratios y at heights h [m], or None. An interval's spread grows with its mean
-    (the passing times are log-normal about it): sigma is the fitted curve, re-weighted
-    three times. Two starts of h_e (in units of the height a grain takes, hpg [m])."""
+def _gamma_deviance(y: np.ndarray, mu: np.ndarray) -> float:
+    """The gamma deviance 2 sum((y - mu)/mu - log(y/mu)) of positive ratios y about
+    the means mu: the quasi-likelihood of times whose spread grows with their mean
+    (log-normal passing times), whose minimum is where the score sum (y - mu)/mu^2
+    dmu/dtheta vanishes."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        d = 2.0 * np.sum((y - mu) / mu - np.log(y / mu))
+    return float(d) if np.isfinite(d) else math.inf
+
+
+def _emptying_bounds(hpg: float, tail: bool) -> list:
+    """Bounds of theta (:func:`_emptying_curve`): B in [1e-3, 1e4], h_e from a fifth of
+    the height a grain takes (hpg [m]) to the window's, a within EMPTY_TAIL."""
+    b = [(math.log(1e-3), math.log(1e4)),
+         (math.log(0.2 * hpg), math.log(EMPTY_WINDOW * hpg))]
+    return b + [tuple(math.log(v) for v in EMPTY_TAIL)] if tail else b
+
+
+def _emptying_lsq(h: np.ndarray, y: np.ndarray, grp: np.ndarray, hpg: float,
+                  tail: bool = False, starts=None):
+    """(theta, cov, deviance) of the quasi-likelihood fit of a level per record times
+    :func:`_emptying_curve` to the ratios y at heights h [m] of the records' rows
+    ``grp`` (indices 0..K-1; the levels profiled, :func:`_emptying_levels`), the gamma
+    deviance minimised (an interval's spread grows with its mean), or None; cov from
+    the expected information at the levels times the Pearson dispersion. ``tail``: with
+    the power-law tail's exponent. Starts: ``starts`` (a list of theta), else B = 5 and
+    h_e at 1, 3 and 20 grain heights (a at 1 and 3)."""
+    bounds = _emptying_bounds(hpg, tail)
+    if starts is None:
+        starts = [[math.log(5.0), math.log(k * hpg)] + ([math.log(a)] if tail else [])
+                  for k in (1.0, 3.0, 20.0) for a in ((1.0, 3.0) if tail else (0,))]
+
+    def mean(t):
+        f = _emptying_curve(h, t)
+        return _emptying_levels(y, f, grp) * f
+
     best = None
-    lo = [math.log(1e-3), math.log(0.5 * hpg)]
-    hi = [math.log(1e4), math.log(EMPTY_WINDOW * hpg)]
-    for he0 in (3.0, 20.0):
-        th, cov, sigma = [math.log(1.0), math.log(he0 * hpg)], None, np.ones(h.size)
-        try:
-            for _ in range(4):
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    th, cov = optimize.curve_fit(_emptying_curve, h, y, p0=th, sigma=sigma,
-                                                 bounds=(lo, hi), method="trf")
-                sigma = _emptying_curve(h, *th)
-        except (RuntimeError, ValueError):
-            continue
-        rss = float(np.sum(((y - sigma) / sigma) ** 2))
-        if best is None or rss < best[3]:
-            best = (th, cov, sigma, rss)
-    return None if best is None else best[:3]
+    for t0 in starts:
+        t0 = np.clip(np.asarray(t0, float)[:len(bounds)], [b[0] for b in bounds],
+                     [b[1] for b in bounds])
+        o = optimize.minimize(lambda t: _gamma_deviance(y, mean(t)), t0,
+                              method="L-BFGS-B", bounds=bounds)
+        if np.isfinite(o.fun) and (best is None or o.fun < best.fun):
+            best = o
+    if best is None:
+        return None
+    th = best.x
+    f = _emptying_curve(h, th)
+    lev = _emptying_levels(y, f, grp)
+    mu = lev * f
+    J = np.empty((h.size, th.size))
+    for i in range(th.size):        # d mu / d theta by central differences, levels held
+        e = np.zeros(th.size)
+        e[i] = 1e-6
+        J[:, i] = lev * (_emptying_curve(h, th + e) - _emptying_curve(h, th - e)) / 2e-6
+    phi = float(np.sum(((y - mu) / mu) ** 2)) / max(h.size - th.size - grp.max() - 1, 1)
+    try:
+        cov = phi * np.linalg.inv((J / mu[:, None] ** 2).T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((th.size, th.size), math.nan)
+    return th, cov, float(best.fun)
+
+
+def _quasi_f(dev0: float, dev1: float, k: int, dof: int) -> float:
+    """p of the quasi-likelihood F test of a fit with ``k`` more parameters (gamma
+    deviance dev1, ``dof`` residual degrees of freedom) against the simpler one
+    (dev0)."""
+    F = (dev0 - dev1) / k / (dev1 / dof)
+    return float(stats.f.sf(max(F, 0.0), k, dof))
 
 
 def fit_emptying(records: list[Record], base: Params | None = None,
                  seed: int = 0, intervals: bool = True) -> FitResult:
     """The emptying: at fill height h [m] above the discharge's end a grain passes in
-    the law's time times 1 + emptying_boost exp(-h/emptying_height) (flow.emptying_boost
-    B [-], flow.emptying_height h_e [m]; the end: flow.emptying_end, a record's own).
+    the law's time times 1 + B (1 + h/(a h_e))^(-a) (flow.emptying_boost B [-],
+    flow.emptying_height h_e [m], flow.emptying_exponent a [-], the exponential 1 + B
+    e^{-h/h_e} at a = inf; the end: flow.emptying_end, a record's own).
 
-    Weighted least squares of each late interval's time over the law's (``base``: the
-    fitted flow, crowding and pressure laws; :func:`_emptying_rows`) on 1 + B e^{-h/h_e},
-    B and h_e on the log scale; kept only if an F test against no slowdown (B = 0)
-    rejects it at 5 %, else emptying_boost = 0 is written. The intervals of one
-    record's end share its heap, so the 95 % intervals are percentiles of a
-    record-cluster bootstrap (EMPTY_BOOT resamples, seeded by ``seed``; with
-    ``intervals`` False the fit's own log-scale Wald intervals, for point estimates
-    only)."""
+    Quasi-likelihood (gamma deviance) fit of each late interval's time over the law's
+    (``base``: the fitted flow, crowding and pressure laws; :func:`_emptying_rows`),
+    B, h_e and a on the log scale. The exponential is kept only if a quasi-F test
+    against no slowdown (B = 0) rejects none at 5 %, else emptying_boost = 0 is
+    written; the power-law tail (a fitted in EMPTY_TAIL) only if its own F test against
+    the exponential rejects the exponential at 5 % and a is inside its bounds, else a =
+    inf. The intervals of one record's end share its heap, so the 95 % intervals are
+    percentiles of a record-cluster bootstrap (EMPTY_BOOT resamples, seeded by
+    ``seed``; with ``intervals`` False the fit's own log-scale Wald intervals, for point
+    estimates only)."""
     fp, pp = _base(base).flow, _base(base).pressure
     res = FitResult("emptying")
     h, y, rec = _emptying_rows(records, fp, pp)
-    res.n = int(h.size)
-    if h.size < 30:
-        res.add_note(f"{h.size} late passing intervals: emptying not fitted.")
-        return res
     hpg = float(np.median([r.scene.height_per_grain for r in records
-                           if r.scene.height_per_grain > 0]))
-    best = _emptying_lsq(h, y, hpg)
+                           if r.scene.height_per_grain > 0] or [math.nan]))
+    ids, grp = np.unique(rec, return_inverse=True)
+    n_win = int(np.sum(h < EMPTY_WINDOW * hpg)) if h.size else 0
+    res.n = n_win
+    if n_win < 30:
+        res.add_note(f"{n_win} late passing intervals: emptying not fitted.")
+        return res
+    best = _emptying_lsq(h, y, grp, hpg)
     if best is None:
         res.add_note("emptying: fit failed; not fitted.")
         return res
-    th, cov, sigma = best
-    pval = _against_none(float(np.sum(((y - 1.0) / sigma) ** 2)),
-                         float(np.sum(((y - sigma) / sigma) ** 2)), h.size - 2)
-    res.data.update(h=h, ratio=y, theta=th, pval=pval)
+    dof = h.size - ids.size - 2
+    pval = _quasi_f(_gamma_deviance(y, _emptying_levels(y, np.ones(h.size), grp)),
+                    best[2], 2, dof)
+    res.data.update(h=h, ratio=y / _emptying_levels(y, _emptying_curve(h, best[0]), grp),
+                    theta=best[0], pval=pval)
     if not pval < 0.05:
         res.add_note(f"no significant slowdown as the silo empties (F test p = {pval:.2g}): "
                      "emptying_boost = 0.")
         res.params[("flow", "emptying_boost")] = 0.0
         return res
-    # intervals=False (calibrate's passes): the fit's own Wald intervals, no bootstrap
-    boot = _emptying_boot(h, y, rec, hpg, seed) if intervals else np.zeros((0, 2))
-    for i, (key, unit, note) in enumerate((
-            ("emptying_boost", "", f"F test against none p = {pval:.2g} (the intervals "
+    expo = best
+    best, p_tail = _emptying_tail(h, y, grp, hpg, best, res)
+    th, cov, _ = best
+    boot = _emptying_boot(h, y, grp, hpg, seed, th) if intervals else np.zeros((0, th.size))
+    if th.size > 2 and not _tail_fixed(th, cov, boot):
+        # the F test takes the intervals as independent; the tail is kept only where
+        # its interval (the bootstrap's over the records' ends) stays off the bound
+        res.add_note("the tail's 95 % interval reaches a = "
+                     f"{EMPTY_TAIL[1]:g} (the data do not fix it): the exponential kept.")
+        th, cov = expo[0], expo[1]
+        boot = _emptying_boot(h, y, grp, hpg, seed, th) if intervals \
+            else np.zeros((0, th.size))
+    res.data["theta"] = th
+    res.data["ratio"] = y / _emptying_levels(y, _emptying_curve(h, th), grp)
+    keys = [("emptying_boost", "", f"F test against none p = {pval:.2g} (the intervals "
                                    "taken as independent: a record's end shares its "
                                    "heap, so p is optimistic)"),
-            ("emptying_height", "m", "e-folding fill height"))):
+            ("emptying_height", "m", "the fill height over which it first falls by e")]
+    if th.size > 2:
+        keys.append(("emptying_exponent", "", f"the tail's power; F test against the "
+                                              f"exponential p = {p_tail:.2g}"))
+    for i, (key, unit, note) in enumerate(keys):
         v = float(th[i])
         ci = (math.exp(float(np.quantile(boot[:, i], 0.5 - LEVEL / 2))),
               math.exp(float(np.quantile(boot[:, i], 0.5 + LEVEL / 2)))) if len(boot) \
             else _log_ci(v, float(math.sqrt(cov[i, i])))
         se = math.exp(v) * (float(np.std(boot[:, i], ddof=1)) if len(boot) > 1
                             else float(math.sqrt(cov[i, i])))
-        res.estimates[key] = Estimate(math.exp(v), se, ci, int(h.size), unit,
-                                      f"{note}; {len(np.unique(rec))} records' ends, "
+        res.estimates[key] = Estimate(math.exp(v), se, ci, n_win, unit,
+                                      f"{note}; {ids.size} records' ends, "
                                       + ("record-cluster bootstrap interval" if len(boot)
                                          else "log-scale Wald interval"))
         res.params[("flow", key)] = math.exp(v)
+    res.params.setdefault(("flow", "emptying_exponent"), math.inf)
     return res
 
 
-def _emptying_boot(h, y, rec, hpg: float, seed: int) -> np.ndarray:
-    """Log-scale (B, h_e) of EMPTY_BOOT fits to records drawn with replacement (rows)."""
+def _emptying_tail(h, y, grp, hpg: float, expo: tuple, res: FitResult) -> tuple:
+    """The power-law tail against the exponential fit ``expo`` (theta, cov, deviance):
+    (the kept fit, the F test's p); kept where the test rejects the exponential at 5 %
+    and the fitted a lies inside EMPTY_TAIL (at a bound the data do not fix it), with
+    a note either way."""
+    starts = [list(expo[0]) + [math.log(a)] for a in (1.0, 3.0, 10.0)]
+    starts += [[math.log(5.0), math.log(k * hpg), math.log(a)]
+               for k in (1.0, 3.0, 20.0) for a in (1.0, 3.0)]
+    tail = _emptying_lsq(h, y, grp, hpg, tail=True, starts=starts)
+    if tail is None:
+        return expo, math.nan
+    p = _quasi_f(expo[2], tail[2], 1, h.size - grp.max() - 4)
+    a = math.exp(float(tail[0][2]))
+    inside = EMPTY_TAIL[0] * 1.001 < a < EMPTY_TAIL[1] / 1.001
+    keep = p < 0.05 and inside
+    res.data["tail"] = (a, p)
+    res.add_note(f"the slowdown's tail: a = {a:.3g}, F test against the exponential p = "
+                 f"{p:.2g}: " + ("the test keeps a power-law tail" if keep else
+                                 "the exponential kept (emptying_exponent = inf)"
+                                 + ("" if inside else "; a at its bound")) + ".")
+    return (tail, p) if keep else (expo, p)
+
+
+def _tail_fixed(theta, cov, boot) -> bool:
+    """Whether the upper end of the tail exponent's 95 % interval (the bootstrap's
+    percentile where ``boot`` has rows, else the log-scale Wald interval) lies below
+    EMPTY_TAIL's bound."""
+    if len(boot):
+        hi = float(np.quantile(boot[:, 2], 0.5 + LEVEL / 2))
+    else:
+        hi = float(theta[2] + Z * math.sqrt(max(float(cov[2, 2]), 0.0)))
+    return bool(np.isfinite(hi) and math.exp(hi) < EMPTY_TAIL[1] / 1.001)
+
+
+def _emptying_boot(h, y, grp, hpg: float, seed: int, theta) -> np.ndarray:
+    """Log-scale theta of EMPTY_BOOT fits (from ``theta``) to records drawn with
+    replacement (their rows; ``grp`` the rows' record indices 0..K-1, a record drawn
+    twice counted twice under one level), in the form of ``theta`` (the exponential or
+    the tail's)."""
     rng = np.random.default_rng(seed)
-    ids = np.unique(rec)
-    rows_of = {k: np.nonzero(rec == k)[0] for k in ids}
+    K = int(grp.max()) + 1
+    rows_of = [np.nonzero(grp == k)[0] for k in range(K)]
     out = []
     for _ in range(EMPTY_BOOT):
-        pick = np.concatenate([rows_of[k] for k in rng.choice(ids, ids.size)])
-        b = _emptying_lsq(h[pick], y[pick], hpg)
+        pick = np.concatenate([rows_of[k] for k in rng.choice(K, K)])
+        _, g = np.unique(grp[pick], return_inverse=True)
+        b = _emptying_lsq(h[pick], y[pick], g, hpg, tail=len(theta) > 2, starts=[theta])
         if b is not None:
             out.append(b[0])
-    return np.array(out).reshape(-1, 2)
+    return np.array(out).reshape(-1, len(theta))
 
 
 # ----------------------------------------------------------------------- pressure
@@ -2628,9 +2750,10 @@ def _beverloo_emptying(out: dict, calls: dict) -> None:
     than EMPTY_TOL (at most EMPTY_PASSES); the passes taken go into both notes."""
     keys = (("flow", "beverloo_c"), ("flow", "emptying_boost"), ("flow", "emptying_height"))
 
-    def values():
+    def values():     # C, B, h_e and 1/a (0 for the exponential's a = inf)
         got = {**out["beverloo"].params, **out.get("emptying", FitResult("")).params}
-        return np.array([float(got.get(k, math.nan)) for k in keys])
+        a = float(got.get(("flow", "emptying_exponent"), math.inf))
+        return np.array([float(got.get(k, math.nan)) for k in keys] + [1.0 / a])
     last, done = values(), False
     for n in range(1, EMPTY_PASSES + 1):
         bev = out["beverloo"]            # the law the emptying is fitted on

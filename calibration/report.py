@@ -400,19 +400,22 @@ def _plot_opening(op, plt):
 
 def _plot_emptying(em, plt):
     """The last grains' passing times over the law's [-] against the fill height [m],
-    binned with 95 % error bars, and the fitted 1 + B e^{-h/h_e}; None when there is
-    nothing to plot."""
+    binned with 95 % error bars, and the fitted 1 + B (1 + h/(a h_e))^(-a) (the
+    exponential where a = inf); None when there is nothing to plot."""
     if "theta" not in em.data:
         return None
     h, y = em.data["h"], em.data["ratio"]
     mid, mean, err = _binned(h, y, np.unique(np.geomspace(max(float(h.min()), 1e-6),
                                                           float(h.max()) * 1.001, 14)))
-    lb, lhe = em.data["theta"]
+    th = em.data["theta"]
+    B, he = math.exp(th[0]), math.exp(th[1])
+    a = math.exp(th[2]) if len(th) > 2 else math.inf
     hh = np.geomspace(max(float(h.min()), 1e-6), float(h.max()), 200)
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.errorbar(np.array(mid) * 1e3, mean, err, fmt="o", ms=3, label="records (binned)")
-    ax.plot(hh * 1e3, emptying_factor(hh, math.exp(lb), math.exp(lhe)), "k--",
-            label=f"fit, B = {math.exp(lb):.3g}, h_e = {1e3 * math.exp(lhe):.2g} mm"
+    ax.plot(hh * 1e3, emptying_factor(hh, B, he, a), "k--",
+            label=f"fit, B = {B:.3g}, h_e = {1e3 * he:.2g} mm"
+            + ("" if math.isinf(a) else f", a = {a:.3g}")
             + ("" if em.data.get("pval", 1) < 0.05 else " (not kept)"))
     ax.axhline(1.0, color="0.6", lw=0.8)
     ax.set_xscale("log")

@@ -81,12 +81,18 @@ def opening_factor(n, boost, n0):
     return 1.0 / (1.0 + boost * np.exp(-np.asarray(n, float) / n0))
 
 
-def emptying_factor(h, boost, height):
+def emptying_factor(h, boost, height, exponent=math.inf):
     """Passing-time factor at fill height h [m] as the silo empties,
-    1 + boost exp(-h/height) [-]: the last grains do not fall through a bed but run down
-    the slopes of the heap left on the floor, slower the thinner it is (boost [-], the
-    factor's rise at an empty bed; height [m], its e-folding fill height)."""
-    return 1.0 + boost * np.exp(-np.asarray(h, float) / height)
+    1 + boost (1 + h/(exponent height))^(-exponent) [-], and 1 + boost exp(-h/height)
+    for exponent = inf (its limit, the default): the last grains do not fall through a
+    bed but run down the slopes of the heap left on the floor, slower the thinner it is
+    (boost [-], the factor's rise at an empty bed; height [m], the fill height over
+    which it first falls by e; exponent [-], the power with which its excess falls far
+    above, a slower tail than the exponential's)."""
+    x = np.asarray(h, float) / height
+    if math.isinf(exponent):
+        return 1.0 + boost * np.exp(-x)
+    return 1.0 + boost * (1.0 + x / exponent) ** -exponent
 
 
 def half_disc_fraction(h, radius):

@@ -86,9 +86,12 @@ class FlowParams:
         (a packing at rest leaves denser than it flows; 0 off).
     opening_grains: n0, the grains over which the opening's boost decays [-].
     emptying_boost: B [-], the last grains pass slower, their passing time times
-        1 + B exp(-h/emptying_height) at fill height h (they run down the heap left on
-        the floor; 0 off).
-    emptying_height: h_e, the fill height over which the emptying's slowdown decays [m].
+        1 + B (1 + h/(a h_e))^(-a) at fill height h, a = emptying_exponent (they run
+        down the heap left on the floor; 0 off; clogmodel.laws.emptying_factor).
+    emptying_height: h_e, the fill height over which the emptying's slowdown first
+        falls by e [m].
+    emptying_exponent: a [-], the power with which the slowdown's excess falls far
+        above the end (its tail); inf: 1 + B exp(-h/h_e), the exponential.
     emptying_end: the fill height at which the discharge ends [m], from which the
         emptying's h is measured: 0 for the model's own discharge (it runs until the
         bed is empty); a DEM record's own end (the heap it left, its final jam) when the
@@ -111,6 +114,7 @@ class FlowParams:
     opening_grains: float
     emptying_boost: float
     emptying_height: float
+    emptying_exponent: float
     emptying_end: float
 
     def __post_init__(self):
@@ -129,6 +133,7 @@ class FlowParams:
                             "opening_grains": (0, 1e6, "", True),
                             "emptying_boost": (0, 1e4, "", False),
                             "emptying_height": (0, 10, "m", True),
+                            "emptying_exponent": (0, INF, "", True),
                             "emptying_end": (0, 1e3, "m", False)})
 
 

@@ -126,8 +126,9 @@ def opening_factors(fp: FlowParams, n_grains: int) -> np.ndarray:
 
 def emptying_factors(fp: FlowParams, h) -> np.ndarray | None:
     """Passing-time factors [-] at fill heights h [m] as the silo empties,
-    1 + emptying_boost exp(-(h - emptying_end)/emptying_height) above emptying_end, the
-    height at which the discharge ends (:func:`clogmodel.laws.emptying_factor`), 1 +
+    1 + emptying_boost (1 + (h - emptying_end)/(a emptying_height))^(-a) above
+    emptying_end, the height at which the discharge ends, a = emptying_exponent (the
+    exponential at a = inf: :func:`clogmodel.laws.emptying_factor`), 1 +
     emptying_boost below it; None when off (emptying_boost 0), so that the model's
     tables keep their bits. The model takes it at each fill-table bin's height: one
     grain a bin up to 65536 grains (model.MAX_TABLE_BINS); above, a bin spans several
@@ -135,7 +136,8 @@ def emptying_factors(fp: FlowParams, h) -> np.ndarray | None:
     if not fp.emptying_boost:
         return None
     above = np.maximum(np.asarray(h, float) - fp.emptying_end, 0.0)
-    return emptying_factor(above, fp.emptying_boost, fp.emptying_height)
+    return emptying_factor(above, fp.emptying_boost, fp.emptying_height,
+                           fp.emptying_exponent)
 
 
 def mean_passing_time(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:

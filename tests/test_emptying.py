@@ -1,8 +1,9 @@
-"""The emptying (flow.emptying_boost, flow.emptying_height): the last grains pass
-slower, their time times 1 + B exp(-h/h_e) at fill height h [m]. The DEM's last 30
-grains pass 1.5-12 times slower than its Beverloo law (they run down the heap left on
-the floor; issue 16). Stated, free when off, exact in the kernel, and recovered from
-model-made records with known truth (seeds explicit)."""
+"""The emptying (flow.emptying_boost, flow.emptying_height, flow.emptying_exponent):
+the last grains pass slower, their time times 1 + B (1 + h/(a h_e))^(-a) at fill
+height h [m] (1 + B exp(-h/h_e) at a = inf). The DEM's last 30 grains pass 1.5-16
+times slower than its Beverloo law (they run down the heap left on the floor; issue
+16), with a tail slower than an exponential's. Stated, free when off, exact in the
+kernel, and recovered from model-made records with known truth (seeds explicit)."""
 import math
 
 import numpy as np
@@ -17,6 +18,7 @@ BASE = default_params()
 QUIET = {"release": {"enabled": False, "flush_wait": 1.5},
          "blocking": {"p_hyd_ref": 1e-9, "p_hf_ref": 1e-9}}
 TRUTH = {"emptying_boost": 12.0, "emptying_height": 0.0015}
+TAIL = {"emptying_boost": 30.0, "emptying_height": 0.0003, "emptying_exponent": 1.5}
 
 
 def _params(flow: dict, **sections) -> object:
@@ -30,6 +32,25 @@ def test_the_law_and_its_limits():
     fp = _params(TRUTH).flow
     assert physics.emptying_factors(fp, h) == pytest.approx(f)
     assert physics.emptying_factors(BASE.flow, h) is None        # off: no factor at all
+
+
+def test_the_tail_and_its_exponential_limit():
+    """1 + B (1 + h/(a h_e))^(-a): at a = 1 the hyperbola 1 + B h_e/(h_e + h); as a
+    grows, the exponential; the same first fall (slope -B/h_e at h = 0) at any a; far
+    above the end the excess falls as h^-a."""
+    h = np.array([0.0, 0.001, 0.002, 0.01])
+    assert emptying_factor(h, 12.0, 0.001, 1.0) == pytest.approx(1 + 12 * 0.001 / (0.001 + h))
+    assert emptying_factor(h, 12.0, 0.001, 1e7) == pytest.approx(
+        emptying_factor(h, 12.0, 0.001), rel=1e-6)
+    for a in (0.5, 1.5, 40.0):
+        d = 1e-9
+        slope = (emptying_factor(d, 12.0, 0.001, a) - emptying_factor(0.0, 12.0, 0.001, a)) / d
+        assert slope == pytest.approx(-12.0 / 0.001, rel=1e-5)
+    far = emptying_factor(np.array([1.0, 10.0]), 12.0, 0.001, 1.5) - 1.0
+    assert far[0] / far[1] == pytest.approx(10 ** 1.5, rel=1e-2)
+    fp = _params(TAIL).flow
+    assert physics.emptying_factors(fp, h) == pytest.approx(
+        emptying_factor(h, 30.0, 0.0003, 1.5))
 
 
 def test_off_keeps_the_tables_bits_and_on_multiplies_them():
@@ -59,6 +80,10 @@ def test_the_last_grains_pass_slower_by_the_stated_factor_exactly():
     expect = emptying_factor(left * sc.height_per_grain, 12.0, 0.0015)
     assert np.allclose(dt_on / dt_off, expect, rtol=1e-9)
     assert expect[-1] > 10 and expect[0] == pytest.approx(1.0)
+    t_tail = simulate(sc, _params({**reg, **TAIL}), seed=1).exits["t"].to_numpy()
+    assert np.allclose(np.diff(t_tail) / dt_off,
+                       emptying_factor(left * sc.height_per_grain, 30.0, 0.0003, 1.5),
+                       rtol=1e-9)
 
 
 def _records(p, seeds):
@@ -73,8 +98,30 @@ def test_emptying_recovered_and_off_when_absent():
     for k, v in TRUTH.items():
         assert f[k].covers(v), (k, f[k])
     assert f.data["pval"] < 1e-6
+    assert f.params[("flow", "emptying_exponent")] == math.inf   # no tail where none is
     g = fit_emptying(_records(_params({}), range(600, 630)), _params({}), seed=1)
     assert g.params[("flow", "emptying_boost")] == 0.0 and "emptying_boost" not in g.estimates
+
+
+def test_a_power_law_tail_is_recovered_and_kept():
+    """Known truth B = 30, h_e = 0.3 mm, a = 1.5 (30 discharges of 900 grains): the
+    tail is kept, every 95 % interval covers its truth, and the exponential's fit to
+    the same records does not (the tail it misses is the slowdown of 10-100 grains)."""
+    recs = _records(_params(TAIL), range(1500, 1530))
+    f = fit_emptying(recs, _params({}), seed=3)
+    assert math.isfinite(f.params[("flow", "emptying_exponent")]), f.note
+    for k, v in TAIL.items():
+        assert f[k].covers(v), (k, f[k])
+    assert f.data["tail"][1] < 1e-3
+    import calibration.fits as F
+    keep = F.EMPTY_TAIL
+    try:
+        F.EMPTY_TAIL = (1e6, 1e7)      # no room for a tail: the exponential alone
+        g = fit_emptying(recs, _params({}), seed=3)
+    finally:
+        F.EMPTY_TAIL = keep
+    assert g.params[("flow", "emptying_exponent")] == math.inf
+    assert not g["emptying_boost"].covers(TAIL["emptying_boost"])
 
 
 def test_flow_and_spread_fits_take_the_emptying_out():
@@ -209,5 +256,6 @@ def test_calibrate_fits_the_flow_law_and_the_emptying_to_convergence():
     assert again["emptying_boost"].value == pytest.approx(got[("flow", "emptying_boost")],
                                                           rel=5 * EMPTY_TOL)
     assert out["emptying"]["emptying_boost"].covers(TRUTH["emptying_boost"])
+    assert out["emptying"].params[("flow", "emptying_exponent")] == math.inf
     # the passes fit points; the shipped intervals are the bootstrap's, made once
     assert "bootstrap" in out["emptying"]["emptying_height"].note
