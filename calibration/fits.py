@@ -2729,7 +2729,8 @@ def _with_fit(base: Params, fr: FitResult | None) -> Params:
     return base.with_changes(d)
 
 
-EMPTY_PASSES = 8        # Beverloo and emptying fits in turn, at most
+EMPTY_PASSES = 16       # Beverloo and emptying fits in turn, at most (they converge
+#                         geometrically, the step halving each pass: 12 on the DEM)
 EMPTY_TOL = 0.002       # ... until C, B and h_e change by less than this, relatively
 
 
