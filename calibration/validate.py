@@ -64,7 +64,10 @@ after the DEM-protocol changes of issue 16, same result): the true parameters pa
 times (95 % Wilson interval 0.90-0.98; the 4 failures: clog durations 2, W(h) 1, flow
 rate 1), and a +20 % change fails 100/100 times for p_hyd_ref, 98/100 for p_hf_ref
 (0.93-0.99) and 100/100 for beverloo_c. With fewer records the power against p_hf_ref
-falls (about 30 significant hard-completed clogs per record).
+falls (about 30 significant hard-completed clogs per record). After a mean's test took
+the records' own spread (issue 16), 30 trials (11 min): the truth passes 29 of 30
+(0.83-0.99; the failure: clog durations), a +20 % change fails 30/30 for p_hyd_ref,
+28/30 for p_hf_ref (0.79-0.98) and 30/30 for beverloo_c.
 """
 from __future__ import annotations
 
