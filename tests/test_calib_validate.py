@@ -2,6 +2,7 @@
 over the records' own span, includes the model's sampling noise, and never pools
 records of different scenes. Size and power: tests/test_validate_power.py."""
 import numpy as np
+import pytest
 
 from clogmodel import Scene, Silo, default_params, simulate
 from clogmodel.cli import main
@@ -79,3 +80,30 @@ def test_cli_validate(tmp_path, capsys):
     assert (tmp_path / "validate_overlays.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["validate", str(p), str(tmp_path / "missing")]) == 2
     assert main(["validate", str(p), str(d), "--seeds", "2"]) == 2
+
+
+def test_a_mean_is_tested_against_the_records_own_spread_where_it_is_wider():
+    """The prediction t of a mean over the records: the replicates' spread where it is
+    the wider (the data one more replicate, R - 1 dof), the records' own s/sqrt(n) where
+    that is (n - 1 dof); fewer than 3 records: the replicates' alone. Checked against
+    the t computed by hand, and a shift of 3 of the records' own standard errors still
+    fails at 5 %."""
+    import math
+    from scipy import stats
+    from calibration.validate import _pred_t
+    rng = np.random.default_rng(11)
+    reps = 10.0 + 0.05 * rng.standard_normal(40)          # the model: narrow
+    vals = np.array([9.8, 10.7, 10.1, 10.6, 9.9, 10.4, 10.3])   # the records: wide, 2.6 % off
+    own = vals.std(ddof=1) / math.sqrt(vals.size)
+    d = float(vals.mean())
+    t, p, dof = _pred_t(d, reps, vals)
+    t_hand = (d - reps.mean()) / math.sqrt(own ** 2 + reps.std(ddof=1) ** 2 / reps.size)
+    assert dof == vals.size - 1 and t == pytest.approx(t_hand)
+    assert p == pytest.approx(2 * stats.t.sf(abs(t_hand), vals.size - 1))
+    t0, p0, dof0 = _pred_t(d, reps)                      # the replicates' spread alone
+    assert dof0 == reps.size - 1 and abs(t0) > 2 * abs(t) and p0 < 0.05 < p
+    assert _pred_t(d + 3 * own, reps, vals)[1] < 0.05     # a real shift still fails
+    # the replicates' spread wins where it is the wider; 2 records: it alone
+    wide = 10.0 + 1.0 * rng.standard_normal(40)
+    assert _pred_t(d, wide, vals) == pytest.approx(_pred_t(d, wide))
+    assert _pred_t(d, reps, vals[:2]) == pytest.approx(_pred_t(d, reps))
