@@ -105,14 +105,20 @@ def test_emptying_recovered_and_off_when_absent():
 
 def test_a_power_law_tail_is_recovered_and_kept():
     """Known truth B = 30, h_e = 0.3 mm, a = 1.5 (30 discharges of 900 grains): the
-    tail is kept, every 95 % interval covers its truth, and the exponential's fit to
-    the same records does not (the tail it misses is the slowdown of 10-100 grains)."""
+    tail is kept, every 95 % interval covers its truth, a base law off by a constant
+    factor changes nothing (each record's level is profiled), and the exponential's fit
+    to the same records does not cover B (the tail it misses is the slowdown of 10-100
+    grains)."""
     recs = _records(_params(TAIL), range(1500, 1530))
     f = fit_emptying(recs, _params({}), seed=3)
     assert math.isfinite(f.params[("flow", "emptying_exponent")]), f.note
     for k, v in TAIL.items():
         assert f[k].covers(v), (k, f[k])
     assert f.data["tail"][1] < 1e-3
+    # each record's level is its own: a law 10 % off in C leaves the fit unmoved
+    off = fit_emptying(recs, _params({"beverloo_c": 0.9 * BASE.flow.beverloo_c}), seed=3)
+    for k in TAIL:
+        assert off.params[("flow", k)] == pytest.approx(f.params[("flow", k)], rel=1e-3)
     import calibration.fits as F
     keep = F.EMPTY_TAIL
     try:
