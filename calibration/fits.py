@@ -1966,11 +1966,13 @@ def fit_emptying(records: list[Record], base: Params | None = None,
     B, h_e and a on the log scale. The exponential is kept only if a quasi-F test
     against no slowdown (B = 0) rejects none at 5 %, else emptying_boost = 0 is
     written; the power-law tail (a fitted in EMPTY_TAIL) only if its own F test against
-    the exponential rejects the exponential at 5 % and a is inside its bounds, else a =
-    inf. The intervals of one record's end share its heap, so the 95 % intervals are
-    percentiles of a record-cluster bootstrap (EMPTY_BOOT resamples, seeded by
-    ``seed``; with ``intervals`` False the fit's own log-scale Wald intervals, for point
-    estimates only)."""
+    the exponential rejects the exponential at 5 %, a is inside its bounds and its 95 %
+    interval stays below the upper one (:func:`_tail_fixed`), else a = inf. Each
+    record's level over its last EMPTY_STEADY[1] grains is profiled out
+    (:func:`_emptying_levels`). The intervals of one record's end share its heap, so
+    the 95 % intervals are percentiles of a record-cluster bootstrap (EMPTY_BOOT
+    resamples, seeded by ``seed``; with ``intervals`` False the fit's own log-scale
+    Wald intervals, for point estimates only)."""
     fp, pp = _base(base).flow, _base(base).pressure
     res = FitResult("emptying")
     h, y, rec = _emptying_rows(records, fp, pp)
