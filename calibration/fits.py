@@ -1738,8 +1738,7 @@ def _against_none(rss0: float, rss: float, dof: int) -> float:
     """p of the F test of a two-parameter factor against none (the factor 1): residual
     sums of squares without it ``rss0`` and with it ``rss``, ``dof`` residual degrees
     of freedom of the fit with it."""
-    F = (rss0 - rss) / 2 / (rss / dof)
-    return float(stats.f.sf(max(F, 0.0), 2, dof))
+    return _quasi_f(rss0, rss, 2, dof)
 
 
 def _opening_curve(n, la, ln0):
