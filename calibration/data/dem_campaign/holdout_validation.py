@@ -60,6 +60,9 @@ Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferr
 HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2",
             "fills3")
 FIT_PARTS = ("campaign", "centre", "corner", "friction")   # make_dem_set.FIT_DIRS
+DRAWS = 30          # record-bootstrap refits of the arch composition's laws (--draws)
+DRAW_RUNS = 40      # model runs per scene on each draw, at least (its Monte Carlo noise
+#                     about a third of the fit's spread)
 ALL_PARTS = FIT_PARTS + HELD_OUT
 
 
@@ -177,6 +180,67 @@ def _sites_row(recs, sims) -> dict:
             "ok": None}
 
 
+def arch_clusters(recs) -> tuple[float, float]:
+    """(X_hf, its standard error) [-] of the arch grains of the significant clogs of
+    ``recs``, the clog the sampling unit (a ratio estimator's se: the grains of one arch
+    share the hard grains near the orifice as it formed, so they scatter a little more
+    than independent grains do, 1.12 times a binomial's variance over the campaign's
+    clogs). (nan, nan) without arches."""
+    from clogmodel import analysis
+    h, n = [], []
+    for r in recs:
+        c = analysis.significant_clogs(r, analysis._threshold(r, None))
+        c = c[c["arch_size"] > 0]
+        h.append(c["arch_hard"].to_numpy(float))
+        n.append(c["arch_size"].to_numpy(float))
+    h, n = np.concatenate(h), np.concatenate(n)
+    if h.size < 2:
+        return math.nan, math.nan
+    x = h.sum() / n.sum()
+    return float(x), float(math.sqrt(h.size / (h.size - 1) * np.sum((h - x * n) ** 2))
+                           / n.sum())
+
+
+def xhf_draws(recs, params, draws: list[dict], seed: int) -> np.ndarray:
+    """The model's X_hf [-] on the records ``recs`` under each of the parameter changes
+    ``draws`` (:func:`calibration.uncertainty.arch_composition_draws`) to ``params``:
+    hard arch grains over arch grains of DRAW_RUNS runs or more (a share of them per
+    record), pooled."""
+    from calibration.validate import model_runs, observables
+    out = []
+    seeds = max(2, math.ceil(DRAW_RUNS / len(recs)))
+    for b, change in enumerate(draws):
+        sims = model_runs(recs, params.with_changes(change), n_seeds=seeds,
+                          seed=seed + 10_000 * (b + 1))
+        obs = [observables(s) for runs in sims for s in runs]
+        g = sum(o["arch_grains"] for o in obs)
+        out.append(sum(o["arch_hard"] for o in obs) / g if g else math.nan)
+    return np.asarray(out, float)
+
+
+def _prediction_row(recs, x_model: float, xd: np.ndarray) -> dict:
+    """The row of the DEM's X_hf against the model's 95 % prediction interval: the
+    model's X_hf +- 1.96 sqrt(s_fit^2 + s_DEM^2), s_fit the spread of its X_hf over the
+    record-bootstrap refits of the arch composition's laws (``xd``, which holds the
+    draws' own Monte Carlo noise too: a little wide), s_DEM the DEM's clustered
+    standard error (:func:`arch_clusters`). Shown beside the issue's target, which
+    holds the model's value exact: it says whether a miss is more than the fit records
+    can pin down."""
+    obs = "X_hf against the model's 95 % prediction interval (shown)"
+    x, s_dem = arch_clusters(recs)
+    xd = xd[np.isfinite(xd)]
+    if not (np.isfinite(x) and np.isfinite(x_model)) or xd.size < 2:
+        return {"obs": obs, "dem": "-", "model": "-", "error": "-", "band": "-",
+                "ok": None}
+    s_fit = float(np.std(xd, ddof=1))
+    half = Z95 * math.hypot(s_fit, s_dem)
+    lo, hi = x_model - half, x_model + half
+    return {"obs": obs, "dem": f"{x:.3f} ± {s_dem:.3f}",
+            "model": f"{x_model:.3f} ± {s_fit:.3f} (fit)", "error": f"{x_model - x:+.3f}",
+            "band": f"[{lo:.3f}, {hi:.3f}]", "ok": None,
+            "shown": "yes" if lo <= x <= hi else "**no**"}
+
+
 def _near_row(recs, sims) -> dict:
     """The row of the hard share near the orifice before a clog: shown beside the
     targets, not one of them (a check of the friction's local law: clogs come where hard
@@ -196,11 +260,13 @@ def _near_row(recs, sims) -> dict:
             f"{d.mean() + half:.3f}]", "ok": None}
 
 
-def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
+def scene_rows(recs, sims, x_hf, noise=None, xd=None) -> tuple[list[dict], bool]:
     """Rows (observable, DEM, model, error, interval, ok) of one scene, and its verdict.
     ``noise``: the DEM's relative fill-to-fill spread of one record's flow rate and
     5 cm W(h) bin (:func:`dem_noise`); the flow and W(h) rows are "unresolved" where
-    the DEM's 95 % half-width over these records reaches the target."""
+    the DEM's 95 % half-width over these records reaches the target. ``xd``: the
+    model's X_hf over the fit's record-bootstrap draws (:func:`xhf_draws`), for the
+    prediction-interval row (shown)."""
     from calibration.validate import W_BIN, observables
     d = _pooled([observables(r) for r in recs])
     n_rep = min(len(s) for s in sims)
@@ -232,6 +298,8 @@ def scene_rows(recs, sims, x_hf, noise=None) -> tuple[list[dict], bool]:
             rows.append({"obs": "X_hf in arches", "dem": f"{h / g:.3f} ({h}/{g})",
                          "model": f"{x:.3f} ± {xs:.3f}", "error": f"{x - h / g:+.3f}",
                          "band": f"[{lo:.3f}, {hi:.3f}]", "ok": _in_interval(x, xs, lo, hi)})
+            if xd is not None:
+                rows.append(_prediction_row(recs, x, xd))
         else:
             rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
                          "model": "-", "error": "-", "band": "-", "ok": None})
@@ -383,8 +451,11 @@ def _scene_title(sc, n: int, tag: str) -> str:
             f"{'s' if n > 1 else ''}; {tag})")
 
 
-def _cell(ok) -> str:
-    return {None: "-", True: "yes", False: "**no**"}.get(ok, str(ok))
+def _cell(row: dict) -> str:
+    ok = row["ok"]
+    if ok is None:
+        return row.get("shown", "-")
+    return {True: "yes", False: "**no**"}.get(ok, str(ok))
 
 
 def main(argv=None) -> int:
@@ -394,8 +465,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=100,
                     help="model runs per record (default 100: the model's own standard "
                          "error on clogs and X_hf about 1 %%)")
+    ap.add_argument("--draws", type=int, default=DRAWS,
+                    help="record-bootstrap refits of the arch composition for X_hf's "
+                         "prediction interval (default %(default)s; 0: none)")
     ap.add_argument("--out", default=str(HERE / "holdout_validation.md"))
     a = ap.parse_args(argv)
+    if a.seeds < 2 or a.draws < 0 or a.draws == 1:
+        ap.error("--seeds needs 2 or more, --draws 0 or 2 or more")
     from calibration.data import load_records
     from calibration.validate import compare, group_by_scene, model_runs, scene_key
     from clogmodel.scenefile import fitted_range, load_scene_file
@@ -426,6 +502,10 @@ def main(argv=None) -> int:
              "column. The verdicts count the held-out scenes inside the set's range "
              "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
              "fills of fitted scenes are shown, not counted.", ""]
+    from calibration.uncertainty import arch_composition_draws
+    draws = arch_composition_draws(list(_records(FIT_PARTS)), dem, a.draws, seed=1) \
+        if a.draws else []
+    pred = [0, 0]       # held-out scenes within X_hf's prediction interval, of those with it
     tally, failed = {}, {}
     for name, p in sets.items():
         sims = model_runs(records, p, n_seeds=a.seeds, seed=0)
@@ -435,7 +515,16 @@ def main(argv=None) -> int:
         for idx, tag in zip(groups, tags):
             recs = [records[i] for i in idx]
             sc = recs[0].scene
-            rows, _ = scene_rows(recs, [sims[i] for i in idx], sc.x_hf, noise)
+            xd = None
+            if name == "dem" and draws and 0 < sc.x_hf < 1 and np.isfinite(
+                    arch_clusters(recs)[0]):
+                xd = xhf_draws(recs, p, draws, seed=int(idx[0]))
+            rows, _ = scene_rows(recs, [sims[i] for i in idx], sc.x_hf, noise, xd)
+            if tag == "held out" and name == "dem":
+                for r in rows:
+                    if "shown" in r:
+                        pred[0] += r["shown"] == "yes"
+                        pred[1] += 1
             if tag == "held out":
                 for r in rows:
                     if r["ok"] is not None:
@@ -448,7 +537,7 @@ def main(argv=None) -> int:
                           "| observable | DEM | `dem` model | error | target | within |",
                           "|---|---|---|---|---|---|"]
                 lines += [f"| {r['obs']} | {r['dem']} | {r['model']} | {r['error']} | "
-                          f"{r['band']} | {_cell(r['ok'])} |" for r in rows] + [""]
+                          f"{r['band']} | {_cell(r)} |" for r in rows] + [""]
         print(f"  {name}: " + ", ".join(f"{o} {k}+{u}?/{n}" for o, (k, u, n) in
                                         tally[name].items())
               + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
@@ -465,6 +554,14 @@ def main(argv=None) -> int:
             (lambda k, u, n: f"{k} of {n}" + (f" ({u} unresolved)" if u else ""))(
                 *tally[name].get(o, (0, 0, 0))) for o in obs)
             + f" | {', '.join(failed[name]) or 'nothing'} |")
+    if pred[1]:
+        lines += ["", f"Shown, not one of the issue's targets: the DEM's X_hf lies within "
+                  f"the `dem` model's 95 % prediction interval in {pred[0]} of {pred[1]} "
+                  f"held-out scenes: the interval holds the fit's own uncertainty "
+                  f"({len(draws)} record-bootstrap refits of the arch sites' law and of "
+                  "p_hyd_ref and p_hf_ref, the rest of the set held: "
+                  "calibration.uncertainty) and the DEM's sampling, clustered by clog. "
+                  "The target holds the model's value exact."]
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"holdout_validation: {len(records)} records of {len(groups)} scenes -> {a.out}")
     return 0

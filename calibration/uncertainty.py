@@ -1,0 +1,103 @@
+"""How well the fit knows what a prediction leans on: record-bootstrap refits.
+
+A held-out scene's prediction carries the fit's own uncertainty besides the model's
+Monte Carlo noise. :func:`arch_composition_draws` gives it for the hard share of the
+arches (X_hf): the fit records are drawn with replacement (a record, one fill, is the
+independent unit: the clogs of one fill share its packing), and on each draw the two
+laws that set an arch's composition are refitted:
+
+- the arch sites besides the completing grain (:func:`calibration.fits.fit_arch_sites`:
+  site_ratio, its rise with D and with pressure);
+- the completing grain's species, through the levels p_hyd_ref and p_hf_ref of the
+  blocking law, every other part of the base's law held (its orifice length, pressure
+  law, friction gain and local weight): :func:`blocking_levels`. The hard share of the
+  completing grains is set by their ratio; the law's shape moves the clogs' number far
+  more than their composition, and a full blocking refit per draw costs a minute.
+
+Each draw is a dict of parameter changes for ``Params.with_changes``; the model run on
+each gives the spread of its X_hf that the fit records allow. Reads records and
+parameters only (no engine).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import optimize
+
+from clogmodel.laws import soft_pressure_factor
+from clogmodel.params import Params
+from clogmodel.record import Record
+
+from .fits import FitResult, _binom_ll, _blocking_counts, _blocking_events, fit_arch_sites
+
+__all__ = ["arch_composition_draws", "blocking_levels"]
+
+
+def blocking_levels(events: list, base: Params) -> tuple[float, float] | None:
+    """(p_hyd_ref, p_hf_ref) [-] by maximum likelihood on the per-passage ``events``
+    (:func:`calibration.fits._blocking_events` tables), every other part of the base's
+    blocking law held: its orifice factor, friction factor (at the law's local share)
+    and the soft pressure law at each trial's pressure [Pa]. None when either species
+    has no block or no trial."""
+    import pandas as pd
+    if not events:
+        return None
+    bp = base.blocking
+    c = _blocking_counts(pd.concat(events, ignore_index=True), bp)
+    if not (c.use_s and c.use_h):
+        return None
+    with np.errstate(over="ignore"):
+        lfp = (np.log(soft_pressure_factor(c.P, bp.pressure_scale, bp.pressure_exponent))
+               if bp.pressure_dependence else np.zeros(c.P.size))
+    off = np.log(c.fD) + np.log(c.fF) - np.where(c.hard, 0.0, lfp)
+
+    def nll(th):
+        lp = np.where(c.hard, th[1], th[0]) + off
+        return -_binom_ll(c.k, c.m, np.exp(np.minimum(lp, 0.0)))
+    x0 = np.log([bp.p_hyd_ref, bp.p_hf_ref])
+    r = optimize.minimize(nll, x0, method="Nelder-Mead",
+                          options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 4000})
+    return float(math.exp(r.x[0])), float(math.exp(r.x[1]))
+
+
+def _site_changes(records: list[Record], base: Params) -> dict | None:
+    fr = fit_arch_sites(records, base, law_pressure=True)
+    if ("arch", "site_ratio") not in fr.params:
+        return None
+    return {k: (float(v) if not isinstance(v, bool) else v)
+            for (sec, k), v in fr.params.items() if sec == "arch"}
+
+
+def arch_composition_draws(records: list[Record], base: Params, n: int,
+                           seed: int) -> list[dict]:
+    """``n`` record-bootstrap refits of the arch composition's laws (see the module):
+    each a dict {"arch": {...}, "blocking": {"p_hyd_ref", "p_hf_ref"}} of changes to
+    ``base``, the set being tried (its other values held). Draws on which a law cannot
+    be fitted (no hard block, sites all of one species) keep the base's values of that
+    law. ``seed`` seeds the resampling (numpy's default generator): the same seed gives
+    the same draws."""
+    if n < 1:
+        raise ValueError(f"n = {n}: needs at least one draw")
+    if not records:
+        raise ValueError("no records to draw from")
+    res = FitResult("draws")
+    law, radius = base.pressure, base.reservoir.radius
+    # each record's blocking trials once (None: a mass curve, no passages)
+    events = []
+    for r in records:
+        e = _blocking_events([r], res, radius, law)
+        events.append(e[0] if e else None)
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(n):
+        idx = rng.integers(0, len(records), len(records))
+        change: dict = {}
+        sites = _site_changes([records[i] for i in idx], base)
+        if sites is not None:
+            change["arch"] = sites
+        lev = blocking_levels([events[i] for i in idx if events[i] is not None], base)
+        if lev is not None:
+            change["blocking"] = {"p_hyd_ref": lev[0], "p_hf_ref": lev[1]}
+        draws.append(change)
+    return draws
