@@ -179,17 +179,19 @@ def paper_scale_sources() -> list[Path]:
     return [d] if (d / "record.json").exists() else []
 
 
-CAMPAIGN_PARTS = ("campaign", "centre", "corner", "friction", "holdout", "points",
-                  "replicates", "width_discharge", "fills", "fills2", "fills3")
-
-
 def campaign_sources() -> list[Path]:
     """The shipped DEM campaign of issue 16 (calibration/data/dem_campaign: 15 and 20 cm
     cells, 45 cm beds discharged to empty, D 11-14.5 mm, x_hf 0-10 %, mu_hyd-hf
-    0.05-0.3), its records in sweep order."""
+    0.05-0.3), its records in sweep order: the fitted parts, then the held-out ones
+    (the campaign's parts.toml); none where it is not shipped."""
+    import tomllib
+
     import calibration
     base = Path(calibration.__file__).resolve().parent / "data" / "dem_campaign"
-    return [p.parent for part in CAMPAIGN_PARTS
+    if not (base / "parts.toml").is_file():
+        return []
+    parts = tomllib.loads((base / "parts.toml").read_text())
+    return [p.parent for part in parts["fit"] + parts["held_out"]
             for p in sorted((base / part / "records").glob("*/record.json"))]
 
 

@@ -46,6 +46,7 @@ import argparse
 import functools
 import math
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -57,9 +58,9 @@ from clogmodel.stats import Z95
 HERE = Path(__file__).resolve().parent
 FLOW_TOL, W_TOL = 0.05, 0.10
 Z_BINS = float(stats.norm.isf(0.05 / 20))   # 95 % over 10 bins at once (Bonferroni)
-HELD_OUT = ("holdout", "points", "replicates", "width_discharge", "fills", "fills2",
-            "fills3")
-FIT_PARTS = ("campaign", "centre", "corner", "friction")   # make_dem_set.FIT_DIRS
+_PARTS = tomllib.loads((HERE / "parts.toml").read_text())     # the campaign's parts
+HELD_OUT = tuple(_PARTS["held_out"])
+FIT_PARTS = tuple(_PARTS["fit"])       # make_dem_set.FIT_DIRS
 DRAWS = 30          # record-bootstrap refits of the arch composition's laws (--draws)
 DRAW_RUNS = 40      # model runs per scene on each draw, at least (its Monte Carlo noise
 #                     about a third of the fit's spread)

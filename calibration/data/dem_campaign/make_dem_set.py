@@ -38,7 +38,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
-FIT_DIRS = ("campaign", "centre", "corner", "friction")
+FIT_DIRS = tuple(tomllib.loads((HERE / "parts.toml").read_text())["fit"])   # the fitted parts
 OUT = ROOT / "clogmodel" / "data" / "dem.toml"
 FLUSH_WAIT = 1.5      # [s]: 1.5 check intervals of the DEM protocol (check_interval 1 s)
 
