@@ -12,8 +12,8 @@ record is read as its discharge (:func:`calibration.data.without_tail`), and the
 runs on each record's scene and span under the DEM's clog protocol
 (:func:`calibration.validate.model_runs`), for three parameter sets:
 
-- ``dem``: fitted to the campaign (campaign/, centre/, corner/, friction/), the set on
-  trial;
+- ``dem``: fitted to the campaign (parts.toml's fitted parts: campaign/, campaign2/,
+  centre/, corner/, friction/), the set on trial;
 - ``paper-magnitudes``: placed by hand at the paper's experimental magnitudes;
 - ``dem, p_hyd x 3``: the fitted set with a soft blocking probability three times too
   large, a wrong model that must fail.
@@ -32,7 +32,11 @@ beside them, shown and not counted, the hard grains near the orifice as each clo
 completing grain arrived (a DEM's clogs come where hard grains crowd the orifice, which
 the friction's local law, blocking.friction_local, is to reproduce) and the hard share
 of the other arch sites in the lower and upper half of the bed (pressure lets soft
-grains through: arch.site_pressure), and `clog
+grains through: arch.site_pressure), the DEM's X_hf against the model's 95 %
+prediction interval (the target holds the model's value exact; the interval adds the
+fit's own uncertainty, the spread of the model's X_hf over ``--draws`` record-bootstrap
+refits of the arch composition's laws, :mod:`calibration.uncertainty`, to the DEM's
+sampling, clustered by clog), and `clog
 validate`'s statistical tests (prediction t tests against the model's own
 replicate spread, Holm-corrected at 5 %), whose size and power are stated in
 :mod:`calibration.validate`. The targets are tolerances, not tests: with 2 records a

@@ -3,9 +3,9 @@
     python calibration/data/dem_campaign/make_dem_set.py            # the shipped records
     python calibration/data/dem_campaign/make_dem_set.py RUNDIR...  # other fit records
 
-Fits `clog calibrate`'s laws to the records of ``campaign/``, ``centre/`` and ``corner/``
-beside this script (never ``holdout/``, ``points/``, ``replicates/`` or
-``width_discharge/``: those are kept for validation), each read as its discharge
+Fits `clog calibrate`'s laws to the records of the fitted parts beside this script
+(``parts.toml``'s ``fit``: ``campaign/``, ``campaign2/``, ``centre/``, ``corner/``,
+``friction/``; never its ``held_out`` parts, kept for validation), each read as its discharge
 (the empty-bed stalls cut, :func:`calibration.data.without_tail`), and writes
 
 - ``clogmodel/data/dem.toml``: the set ``--params dem``, every value written out, with
