@@ -172,3 +172,36 @@ def test_holdout_knows_what_dem_was_fitted_on():
     spec.loader.exec_module(mod)
     h = _holdout_module()
     assert h.FIT_PARTS == mod.FIT_DIRS and not set(h.FIT_PARTS) & set(h.HELD_OUT)
+
+
+def test_the_prediction_interval_holds_the_fit_and_the_dem_sampling():
+    """arch_clusters: the pooled X_hf of the arch grains and the ratio estimator's se
+    with the clog the unit, by hand, on the shipped 11 mm fills; _prediction_row: the
+    model's X_hf +- 1.96 sqrt(s_fit^2 + s_DEM^2), the DEM's value judged against it."""
+    import numpy as np
+    from clogmodel import analysis
+    mod = _holdout_module()
+    recs = list(mod._part_records("fills3"))[:4]
+    h, n = [], []
+    for r in recs:
+        c = analysis.significant_clogs(r, analysis._threshold(r, None))
+        c = c[c["arch_size"] > 0]
+        h += list(c["arch_hard"])
+        n += list(c["arch_size"])
+    h, n = np.array(h, float), np.array(n, float)
+    x, se = mod.arch_clusters(recs)
+    assert x == pytest.approx(h.sum() / n.sum(), rel=1e-12)
+    N = h.size
+    assert se == pytest.approx(math.sqrt(N / (N - 1) * np.sum((h - x * n) ** 2)) / n.sum(),
+                               rel=1e-12)
+    binomial = math.sqrt(x * (1 - x) / n.sum())
+    assert 0.8 * binomial < se < 1.5 * binomial        # arches: near-binomial grains
+    draws = np.array([0.20, 0.22, 0.24, 0.26])
+    s_fit = float(np.std(draws, ddof=1))
+    row = mod._prediction_row(recs, 0.23, draws)
+    half = mod.Z95 * math.hypot(s_fit, se)
+    assert row["band"] == f"[{0.23 - half:.3f}, {0.23 + half:.3f}]" and row["ok"] is None
+    assert row["shown"] == ("yes" if abs(x - 0.23) <= half else "**no**")
+    far = mod._prediction_row(recs, x + 3 * half, draws)
+    assert far["shown"] == "**no**" and mod._cell(far) == "**no**"
+    assert mod._prediction_row(recs, 0.23, np.array([0.2]))["band"] == "-"
