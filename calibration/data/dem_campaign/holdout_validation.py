@@ -12,8 +12,8 @@ record is read as its discharge (:func:`calibration.data.without_tail`), and the
 runs on each record's scene and span under the DEM's clog protocol
 (:func:`calibration.validate.model_runs`), for three parameter sets:
 
-- ``dem``: fitted to the campaign (parts.toml's fitted parts: campaign/, campaign2/,
-  centre/, corner/, friction/), the set on trial;
+- ``dem``: fitted to the campaign (parts.toml's fitted parts: campaign/, centre/,
+  corner/, friction/, campaign2/, wide/), the set on trial;
 - ``paper-magnitudes``: placed by hand at the paper's experimental magnitudes;
 - ``dem, p_hyd x 3``: the fitted set with a soft blocking probability three times too
   large, a wrong model that must fail.
@@ -189,7 +189,7 @@ def arch_clusters(recs) -> tuple[float, float]:
     """(X_hf, its standard error) [-] of the arch grains of the significant clogs of
     ``recs``, the clog the sampling unit (a ratio estimator's se: the grains of one arch
     share the hard grains near the orifice as it formed, so they scatter a little more
-    than independent grains do, 1.12 times a binomial's variance over the campaign's
+    than independent grains do, 1.13 times a binomial's variance over the campaign's
     clogs). (nan, nan) without arches."""
     from clogmodel import analysis
     h, n = [], []

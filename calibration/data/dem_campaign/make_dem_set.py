@@ -4,8 +4,8 @@
     python calibration/data/dem_campaign/make_dem_set.py RUNDIR...  # other fit records
 
 Fits `clog calibrate`'s laws to the records of the fitted parts beside this script
-(``parts.toml``'s ``fit``: ``campaign/``, ``campaign2/``, ``centre/``, ``corner/``,
-``friction/``; never its ``held_out`` parts, kept for validation), each read as its discharge
+(``parts.toml``'s ``fit``: ``campaign/``, ``centre/``, ``corner/``, ``friction/``,
+``campaign2/``, ``wide/``; never its ``held_out`` parts, kept for validation), each read as its discharge
 (the empty-bed stalls cut, :func:`calibration.data.without_tail`), and writes
 
 - ``clogmodel/data/dem.toml``: the set ``--params dem``, every value written out, with
