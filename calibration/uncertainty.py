@@ -31,7 +31,7 @@ from clogmodel.record import Record
 
 from .fits import FitResult, _binom_ll, _blocking_counts, _blocking_events, fit_arch_sites
 
-__all__ = ["arch_composition_draws", "blocking_levels"]
+__all__ = ["arch_composition_draws", "arch_composition_fit", "blocking_levels"]
 
 
 def blocking_levels(events: list, base: Params) -> tuple[float, float] | None:
@@ -69,6 +69,34 @@ def _site_changes(records: list[Record], base: Params) -> dict | None:
             for (sec, k), v in fr.params.items() if sec == "arch"}
 
 
+def arch_composition_fit(records: list[Record], base: Params) -> dict:
+    """The arch composition's laws refitted on all of ``records`` (the point estimate
+    the draws of :func:`arch_composition_draws` scatter around): a dict of changes to
+    ``base`` as one draw is, a law that cannot be fitted keeping the base's values."""
+    return _refit(records, _events(records, base), list(range(len(records))), base)
+
+
+def _events(records: list[Record], base: Params) -> list:
+    """Each record's blocking trials once (None: a mass curve, no passages)."""
+    res = FitResult("draws")
+    out = []
+    for r in records:
+        e = _blocking_events([r], res, base.reservoir.radius, base.pressure)
+        out.append(e[0] if e else None)
+    return out
+
+
+def _refit(records: list[Record], events: list, idx, base: Params) -> dict:
+    change: dict = {}
+    sites = _site_changes([records[i] for i in idx], base)
+    if sites is not None:
+        change["arch"] = sites
+    lev = blocking_levels([events[i] for i in idx if events[i] is not None], base)
+    if lev is not None:
+        change["blocking"] = {"p_hyd_ref": lev[0], "p_hf_ref": lev[1]}
+    return change
+
+
 def arch_composition_draws(records: list[Record], base: Params, n: int,
                            seed: int) -> list[dict]:
     """``n`` record-bootstrap refits of the arch composition's laws (see the module):
@@ -81,23 +109,7 @@ def arch_composition_draws(records: list[Record], base: Params, n: int,
         raise ValueError(f"n = {n}: needs at least one draw")
     if not records:
         raise ValueError("no records to draw from")
-    res = FitResult("draws")
-    law, radius = base.pressure, base.reservoir.radius
-    # each record's blocking trials once (None: a mass curve, no passages)
-    events = []
-    for r in records:
-        e = _blocking_events([r], res, radius, law)
-        events.append(e[0] if e else None)
+    events = _events(records, base)
     rng = np.random.default_rng(seed)
-    draws = []
-    for _ in range(n):
-        idx = rng.integers(0, len(records), len(records))
-        change: dict = {}
-        sites = _site_changes([records[i] for i in idx], base)
-        if sites is not None:
-            change["arch"] = sites
-        lev = blocking_levels([events[i] for i in idx if events[i] is not None], base)
-        if lev is not None:
-            change["blocking"] = {"p_hyd_ref": lev[0], "p_hf_ref": lev[1]}
-        draws.append(change)
-    return draws
+    return [_refit(records, events, rng.integers(0, len(records), len(records)), base)
+            for _ in range(n)]
