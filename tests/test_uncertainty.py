@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from calibration.fits import FitResult, _blocking_events, fit_arch_sites
-from calibration.uncertainty import arch_composition_draws, blocking_levels
+from calibration.uncertainty import arch_composition_draws, arch_composition_fit, \
+    blocking_levels
 from clogmodel import default_params, simulate
 from clogmodel.scenefile import load_scene_file
 
@@ -89,3 +90,18 @@ def test_bad_requests_are_refused(records):
         arch_composition_draws(records, TRUTH, 0, seed=1)
     with pytest.raises(ValueError, match="no records"):
         arch_composition_draws([], TRUTH, 3, seed=1)
+
+
+def test_the_point_fit_is_the_fits_on_every_record(flat):
+    """arch_composition_fit: the site law of fit_arch_sites and the levels of
+    blocking_levels on all the records, the values the draws scatter around."""
+    fit = arch_composition_fit(flat, FLAT)
+    assert fit["arch"]["site_ratio"] == pytest.approx(
+        fit_arch_sites(flat, FLAT, law_pressure=True)["ratio"].value, rel=1e-12)
+    assert (fit["blocking"]["p_hyd_ref"], fit["blocking"]["p_hf_ref"]) == pytest.approx(
+        blocking_levels(_events(flat), FLAT), rel=1e-12)
+    draws = arch_composition_draws(flat, FLAT, 24, seed=3)
+    logs = [math.log(d["arch"]["site_ratio"]) for d in draws]
+    sd = float(np.std(logs, ddof=1))
+    # the draws scatter around it: their mean within one of their spreads
+    assert abs(float(np.mean(logs)) - math.log(fit["arch"]["site_ratio"])) < sd
