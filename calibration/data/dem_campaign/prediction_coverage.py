@@ -1,7 +1,7 @@
 """How often the X_hf checks of holdout_validation.py pass a right model and fail a
 wrong one: their size and power on model-made records (issue 16).
 
-    python calibration/data/dem_campaign/prediction_coverage.py [--trials 20] [--draws 30]
+    python calibration/data/dem_campaign/prediction_coverage.py [--trials 60] [--draws 30]
 
 Each trial makes a campaign with known truth, the `dem` set: one model record on the
 scene and span of each fit record of the shipped campaign (parts.toml's fitted parts,
@@ -88,7 +88,7 @@ def trial(k: int, truth, fit_recs, held_recs, n_draws: int) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--trials", type=int, default=20)
+    ap.add_argument("--trials", type=int, default=60)
     ap.add_argument("--draws", type=int, default=hv.DRAWS)
     ap.add_argument("--out", default=str(HERE / "prediction_coverage.md"))
     a = ap.parse_args(argv)
