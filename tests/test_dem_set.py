@@ -205,3 +205,24 @@ def test_the_prediction_interval_holds_the_fit_and_the_dem_sampling():
     far = mod._prediction_row(recs, x + 3 * half, draws)
     assert far["shown"] == "**no**" and mod._cell(far) == "**no**"
     assert mod._prediction_row(recs, 0.23, np.array([0.2]))["band"] == "-"
+
+
+def test_prediction_coverage_trials_are_seeded_and_see_the_wrong_scene():
+    """prediction_coverage.trial: the same trial gives the same verdicts; the held-out
+    records made with the site ratio x 1.5 hold more hard grains in their arches than
+    those made by the truth, and the prediction sits near the truth's own."""
+    import importlib.util
+    import sys
+    sys.path.insert(0, str(CAMPAIGN))
+    spec = importlib.util.spec_from_file_location("prediction_coverage",
+                                                  CAMPAIGN / "prediction_coverage.py")
+    pc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pc)
+    _, truth = load_scene_file(None, (), "dem")
+    fit_recs = list(pc.hv._records(pc.hv.FIT_PARTS))
+    held = pc._held_records()
+    assert len(held) == 14
+    a = pc.trial(1, truth, fit_recs, held, 3)
+    assert a == pc.trial(1, truth, fit_recs, held, 3)
+    assert a["wrong"]["x"] > a["truth"]["x"]
+    assert abs(a["x_pred"] - a["truth"]["x"]) < 0.1 and a["s_fit"] > 0
