@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 from scipy import optimize
 
 from clogmodel.laws import soft_pressure_factor
@@ -40,7 +41,6 @@ def blocking_levels(events: list, base: Params) -> tuple[float, float] | None:
     blocking law held: its orifice factor, friction factor (at the law's local share)
     and the soft pressure law at each trial's pressure [Pa]. None when either species
     has no block or no trial."""
-    import pandas as pd
     if not events:
         return None
     bp = base.blocking

@@ -81,12 +81,25 @@ def poisson_ci(k: int, n: int, per: float = 1e3, phi: float = 1.0) -> tuple[floa
     return per * lo * phi / n, per * hi * phi / n
 
 
+def arch_counts(obs: list[dict]) -> tuple[int, int]:
+    """(hard arch grains, arch grains) pooled over records' observables
+    (:func:`calibration.validate.observables`)."""
+    return sum(o["arch_hard"] for o in obs), sum(o["arch_grains"] for o in obs)
+
+
+def pooled_xhf(obs: list[dict]) -> float:
+    """X_hf [-] pooled over records' observables: hard arch grains over arch grains
+    (nan without arches)."""
+    h, g = arch_counts(obs)
+    return h / g if g else math.nan
+
+
 def _pooled(obs: list[dict]) -> dict:
     fr = [o["flow_rate"] for o in obs if np.isfinite(o["flow_rate"])]
     out = {"flow": (float(np.mean(fr)) if fr else math.nan,
                     float(np.std(fr, ddof=1) / math.sqrt(len(fr))) if len(fr) > 1 else math.nan),
            "clogs": (sum(o["clogs"] for o in obs), sum(o["grains_out"] for o in obs)),
-           "arch": (sum(o["arch_hard"] for o in obs), sum(o["arch_grains"] for o in obs))}
+           "arch": arch_counts(obs)}
     bins = set.intersection(*[set(o["W_h"]) for o in obs]) if obs else set()
     out["W"] = {b: float(np.mean([o["W_h"][b] for o in obs])) for b in sorted(bins)}
     return out
@@ -217,9 +230,7 @@ def xhf_draws(recs, params, draws: list[dict], seed: int) -> np.ndarray:
     for b, change in enumerate(draws):
         sims = model_runs(recs, params.with_changes(change), n_seeds=seeds,
                           seed=seed + 10_000 * (b + 1))
-        obs = [observables(s) for runs in sims for s in runs]
-        g = sum(o["arch_grains"] for o in obs)
-        out.append(sum(o["arch_hard"] for o in obs) / g if g else math.nan)
+        out.append(pooled_xhf([observables(s) for runs in sims for s in runs]))
     return np.asarray(out, float)
 
 

@@ -39,13 +39,6 @@ HELD_SCENE = ("fills", "fills3")      # the 7 % scene at 12.5 mm: its records' s
 WRONG_SITES = 1.5                     # the wrong held-out scene's site ratio factor
 
 
-def _pooled_x(recs) -> float:
-    from calibration.validate import observables
-    obs = [observables(r) for r in recs]
-    g = sum(o["arch_grains"] for o in obs)
-    return sum(o["arch_hard"] for o in obs) / g if g else math.nan
-
-
 def _held_records():
     from clogmodel.scene import pair_key
     out = []
@@ -69,16 +62,14 @@ def trial(k: int, truth, fit_recs, held_recs, n_draws: int) -> dict:
     draws = arch_composition_draws(made_fit, truth, n_draws, seed=k)
     xd = hv.xhf_draws(held_recs, truth, draws, seed=5000 * k)
     n = max(2, math.ceil(100 / len(held_recs)))
-    x_pred = _pooled_x([s for runs in model_runs(held_recs, point, n_seeds=n,
-                                                  seed=7000 * k) for s in runs])
+    x_pred = hv.pooled_xhf([observables(s) for runs in model_runs(
+        held_recs, point, n_seeds=n, seed=7000 * k) for s in runs])
     wrong = truth.with_changes({"arch": {"site_ratio": WRONG_SITES * truth.arch.site_ratio}})
     out = {}
     for name, params in (("truth", truth), ("wrong", wrong)):
         made = [s[0] for s in model_runs(held_recs, params, n_seeds=1, seed=9000 * k)]
         x, _ = hv.arch_clusters(made)
-        h = sum(observables(r)["arch_hard"] for r in made)
-        g = sum(observables(r)["arch_grains"] for r in made)
-        lo, hi = binomial_ci(h, g)
+        lo, hi = binomial_ci(*hv.arch_counts([observables(r) for r in made]))
         row = hv._prediction_row(made, x_pred, xd)
         out[name] = {"x": x, "target": bool(lo <= x_pred <= hi),
                      "interval": row.get("shown") == "yes"}
