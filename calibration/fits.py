@@ -1734,13 +1734,6 @@ def _opening_rows(records: list[Record], fp, pp) -> tuple[np.ndarray, np.ndarray
     return np.concatenate(ns).astype(float), np.concatenate(rs)
 
 
-def _against_none(rss0: float, rss: float, dof: int) -> float:
-    """p of the F test of a two-parameter factor against none (the factor 1): residual
-    sums of squares without it ``rss0`` and with it ``rss``, ``dof`` residual degrees
-    of freedom of the fit with it."""
-    return _quasi_f(rss0, rss, 2, dof)
-
-
 def _opening_curve(n, la, ln0):
     """The opening's factor (:func:`clogmodel.laws.opening_factor`) [-] at grains out n,
     on the log scale of its parameters: A = e^la, n0 = e^ln0."""
@@ -1789,7 +1782,8 @@ def fit_opening(records: list[Record], base: Params | None = None) -> FitResult:
         return res
     th, cov, rss = best
     dof = n.size - 2
-    pval = _against_none(float(np.sum((y - 1.0) ** 2)), rss, dof)
+    # the F test of the two-parameter factor against none (the factor 1)
+    pval = _quasi_f(float(np.sum((y - 1.0) ** 2)), rss, 2, dof)
     res.data.update(n=n, ratio=y, theta=th, pval=pval)
     if not pval < 0.05:
         res.add_note(f"no significant opening transient (F test p = {pval:.2g}): "
