@@ -30,6 +30,7 @@ from clogmodel.laws import soft_pressure_factor
 from clogmodel.params import Params
 from clogmodel.record import Record
 
+from .closure import closed_sites
 from .fits import FitResult, _binom_ll, _blocking_counts, _blocking_events, fit_arch_sites
 
 __all__ = ["arch_composition_draws", "arch_composition_fit", "blocking_levels"]
@@ -61,19 +62,29 @@ def blocking_levels(events: list, base: Params) -> tuple[float, float] | None:
     return float(math.exp(r.x[0])), float(math.exp(r.x[1]))
 
 
-def _site_changes(records: list[Record], base: Params) -> dict | None:
+def _site_changes(records: list[Record], base: Params, shift) -> dict | None:
     fr = fit_arch_sites(records, base, law_pressure=True)
     if ("arch", "site_ratio") not in fr.params:
         return None
-    return {k: (float(v) if not isinstance(v, bool) else v)
-            for (sec, k), v in fr.params.items() if sec == "arch"}
+    sites = {k: (float(v) if not isinstance(v, bool) else v)
+             for (sec, k), v in fr.params.items() if sec == "arch"}
+    if shift is None:
+        return sites
+    try:
+        ap = closed_sites(base.with_changes({"arch": sites}), *shift).arch
+    except ValueError:      # a draw's law would fall with D: its level shifted, flat
+        ap = closed_sites(base.with_changes({"arch": sites | {
+            "site_ratio_length": math.inf}}), shift[0], 0.0).arch
+    return sites | {"site_ratio": ap.site_ratio, "site_ratio_length": ap.site_ratio_length}
 
 
-def arch_composition_fit(records: list[Record], base: Params) -> dict:
+def arch_composition_fit(records: list[Record], base: Params, shift=None) -> dict:
     """The arch composition's laws refitted on all of ``records`` (the point estimate
     the draws of :func:`arch_composition_draws` scatter around): a dict of changes to
-    ``base`` as one draw is, a law that cannot be fitted keeping the base's values."""
-    return _refit(records, _events(records, base), list(range(len(records))), base)
+    ``base`` as one draw is, a law that cannot be fitted keeping the base's values.
+    ``shift``: (a, b) of :func:`calibration.closure.site_closure`, applied to the
+    refitted sites' law (None: the law as fitted)."""
+    return _refit(records, _events(records, base), list(range(len(records))), base, shift)
 
 
 def _events(records: list[Record], base: Params) -> list:
@@ -86,9 +97,9 @@ def _events(records: list[Record], base: Params) -> list:
     return out
 
 
-def _refit(records: list[Record], events: list, idx, base: Params) -> dict:
+def _refit(records: list[Record], events: list, idx, base: Params, shift=None) -> dict:
     change: dict = {}
-    sites = _site_changes([records[i] for i in idx], base)
+    sites = _site_changes([records[i] for i in idx], base, shift)
     if sites is not None:
         change["arch"] = sites
     lev = blocking_levels([events[i] for i in idx if events[i] is not None], base)
@@ -98,7 +109,7 @@ def _refit(records: list[Record], events: list, idx, base: Params) -> dict:
 
 
 def arch_composition_draws(records: list[Record], base: Params, n: int,
-                           seed: int) -> list[dict]:
+                           seed: int, shift=None) -> list[dict]:
     """``n`` record-bootstrap refits of the arch composition's laws (see the module):
     each a dict {"arch": {...}, "blocking": {"p_hyd_ref", "p_hf_ref"}} of changes to
     ``base``, the set being tried (its other values held). Draws on which a law cannot
@@ -111,5 +122,5 @@ def arch_composition_draws(records: list[Record], base: Params, n: int,
         raise ValueError("no records to draw from")
     events = _events(records, base)
     rng = np.random.default_rng(seed)
-    return [_refit(records, events, rng.integers(0, len(records), len(records)), base)
-            for _ in range(n)]
+    return [_refit(records, events, rng.integers(0, len(records), len(records)), base,
+                   shift) for _ in range(n)]

@@ -518,8 +518,11 @@ def main(argv=None) -> int:
              "column. The verdicts count the held-out scenes inside the set's range "
              "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
              "fills of fitted scenes are shown, not counted.", ""]
+    from calibration.closure import closure_shift
     from calibration.uncertainty import arch_composition_draws
-    draws = arch_composition_draws(list(_records(FIT_PARTS)), dem, a.draws, seed=1) \
+    from clogmodel.params import param_set_meta
+    draws = arch_composition_draws(list(_records(FIT_PARTS)), dem, a.draws, seed=1,
+                                   shift=closure_shift(param_set_meta("dem"))) \
         if a.draws else []
     pred = [0, 0]       # held-out scenes within X_hf's prediction interval, of those with it
     tally, failed = {}, {}

@@ -14,6 +14,11 @@ and writes
 - ``fit/``: clog calibrate's own output beside this script (params.toml, report.md and
   the fit figures).
 
+The sites' law of the arches is then closed on the model's own arches
+(:func:`close_sites`, :mod:`calibration.closure`): fitted on the DEM's hard shares near
+the orifice, which the model's clogs do not reproduce, it put too few hard grains in
+the model's arches at 12-13 mm on the fit records themselves.
+
 What does not come from the DEM, and why (said in the file as well):
 
 - the release law: Hertz-Mindlin grains have no viscoelastic relaxation and the DEM
@@ -31,17 +36,24 @@ What does not come from the DEM, and why (said in the file as well):
 from __future__ import annotations
 
 import argparse
+import math
 import shutil
 import sys
 import tempfile
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
+from clogmodel.stats import Z95
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 FIT_DIRS = tuple(tomllib.loads((HERE / "parts.toml").read_text())["fit"])   # the fitted parts
 OUT = ROOT / "clogmodel" / "data" / "dem.toml"
 FLUSH_WAIT = 1.5      # [s]: 1.5 check intervals of the DEM protocol (check_interval 1 s)
+CLOSURE_SEEDS = 40    # model runs per fit record in the sites' closure (its noise then a
+                      # fortieth of the DEM's counts')
 
 HEADER = """\
 # Parameter set "dem": the reduced model FITTED to the DEM campaign of issue 16
@@ -60,6 +72,9 @@ HEADER = """\
 # - flush_wait = 1.5 s and stop_threshold = 1 s follow the DEM protocol (exits counted every
 #   1 s, a flush at the first empty second: 1-2 s after the last exit).
 # - keys listed in [meta] not_estimated keep the paper-magnitudes value.
+# - arch.site_ratio and site_ratio_length are the sites' law closed on the model's own arches
+#   ([meta.arch_sites_closure]: the DEM's hard arch sites per fitted scene against the model's
+#   runs on the same records); the analytic fit's values are under [meta.arch_sites].
 # - flow.emptying_end = 0: the model's own discharge runs to an empty bed. The emptying was
 #   fitted from each DEM record's own end (its stall or cut, 2-60 grains left), and the
 #   model compared with a record runs to that end (calibration.validate.record_params).
@@ -77,6 +92,51 @@ def records_dirs(args: list[str]) -> list[Path]:
         dirs += sorted(d for d in rec.iterdir() if (d / "record.json").exists()) \
             if rec.is_dir() else []
     return dirs
+
+
+def _interval(value: float, se: float, unit: str, note: str, n: int) -> dict:
+    return {"value": value, "se": se, "ci": [value - Z95 * se, value + Z95 * se],
+            "n": n, "unit": unit, "note": note}
+
+
+def close_sites(records, params):
+    """The fitted set with its sites' law closed on the model's own arches
+    (:func:`calibration.closure.site_closure`, CLOSURE_SEEDS model runs per fit record),
+    and the [meta] table that says so: the shift (a, b), the closed site_ratio and
+    site_ratio_length with their 95 % intervals, the analytic fit's values, and the
+    model's share of hard sites per fitted scene before and after."""
+    from calibration.closure import site_closure
+    from calibration.validate import group_by_scene, model_runs
+    groups = [[records[i] for i in g] for g in group_by_scene(records)]
+    c = site_closure(groups, params, model_runs, n_seeds=CLOSURE_SEEDS, seed=0)
+    sa, sb = (math.sqrt(max(v, 0.0)) for v in np.diag(c.cov))
+    ap0, ap = params.arch, c.params.arch
+    inv = 1e-3 / ap.site_ratio_length if math.isfinite(ap.site_ratio_length) else 0.0
+    lo, hi = inv - Z95 * sb, inv + Z95 * sb          # 1/length [1/mm]
+    n = sum(N for _, _, N, _, _ in c.scenes)
+    meta = {
+        "note": ("the sites' law closed on the model's own local shares "
+                 "(calibration/closure.py): log r(D) + a + b (D - D_ref)/mm, (a, b) the "
+                 "maximum-likelihood shift for the DEM's hard arch sites per fitted scene "
+                 f"on the model's own ({CLOSURE_SEEDS} runs per record, {c.iterations} "
+                 "passes); the analytic fit's values under [meta.arch_sites]"),
+        "log_shift": _interval(c.a, sa, "", "a", n),
+        "slope_shift": _interval(c.b, sb, "1/mm", "b", n),
+        "site_ratio_at_reference": {
+            "value": ap.site_ratio, "se": ap.site_ratio * sa,
+            "ci": [ap.site_ratio * math.exp(-Z95 * sa), ap.site_ratio * math.exp(Z95 * sa)],
+            "n": n, "unit": "", "note": f"analytic fit {ap0.site_ratio:.4g}"},
+        "site_ratio_length": {
+            "value": ap.site_ratio_length, "se": sb * ap.site_ratio_length ** 2 * 1e3,
+            "ci": [1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf],
+            "n": n, "unit": "m", "note": f"analytic fit {ap0.site_ratio_length:.4g} m"},
+        # per fitted mixture scene: the DEM's hard sites of its sites, and the model's
+        # share of hard sites before and after the closure
+        "scenes": {k: [row[i] for row in c.scenes if row[3] > 0] for i, k in enumerate(
+            ("orifice", "dem_hard_sites", "dem_sites", "model_share_before",
+             "model_share_after"))},
+    }
+    return c.params, meta
 
 
 def main(argv=None) -> int:
@@ -113,6 +173,7 @@ def main(argv=None) -> int:
         if fit_dir.exists():
             shutil.rmtree(fit_dir)
         shutil.copytree(stage, fit_dir)
+    params, meta["arch_sites_closure"] = close_sites(records, params)
     cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
     meta.update({
         "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",

@@ -8,7 +8,9 @@ scene and span of each fit record of the shipped campaign (parts.toml's fitted p
 under the DEM's clog protocol), and one per record of a held-out scene (12.5 mm, 7 %:
 14 records, where the sites' rise with D extrapolates). The arch composition's laws
 are refitted on the model-made fit records (:func:`calibration.uncertainty.
-arch_composition_fit`; the rest of the set held at the truth), the model predicts the
+arch_composition_fit`; the rest of the set held at the truth; the sites' law then
+closed on the model's arches, :func:`calibration.closure.site_closure`, as
+make_dem_set.py does), the model predicts the
 held-out scene's X_hf with them, and two checks judge the made held-out X_hf:
 
 - the issue's target: the prediction within the made records' 95 % Wilson interval;
@@ -37,6 +39,7 @@ import holdout_validation as hv  # noqa: E402  (the script beside this one)
 
 HELD_SCENE = ("fills", "fills3")      # the 7 % scene at 12.5 mm: its records' spans
 WRONG_SITES = 1.5                     # the wrong held-out scene's site ratio factor
+CLOSURE_SEEDS = 40                    # as make_dem_set.py's sites' closure
 
 
 def _held_records():
@@ -54,12 +57,20 @@ def _held_records():
 
 def trial(k: int, truth, fit_recs, held_recs, n_draws: int) -> dict:
     """One trial's verdicts (seeds from ``k``)."""
+    from calibration.closure import site_closure
     from calibration.uncertainty import arch_composition_draws, arch_composition_fit
-    from calibration.validate import model_runs, observables
+    from calibration.validate import group_by_scene, model_runs, observables
     from clogmodel.analysis import binomial_ci
     made_fit = [s[0] for s in model_runs(fit_recs, truth, n_seeds=1, seed=1000 * k)]
-    point = truth.with_changes(arch_composition_fit(made_fit, truth))
-    draws = arch_composition_draws(made_fit, truth, n_draws, seed=k)
+    # as make_dem_set.py: the laws fitted, then the sites' law closed on the model's arches
+    fitted = truth.with_changes(arch_composition_fit(made_fit, truth))
+    # the model runs over the DEM records' heights the made ones stand for (closure.py)
+    idx = group_by_scene(fit_recs)
+    c = site_closure([[made_fit[i] for i in g] for g in idx], fitted, model_runs,
+                     n_seeds=CLOSURE_SEEDS, seed=3000 * k,
+                     spans=[[fit_recs[i] for i in g] for g in idx])
+    point = c.params
+    draws = arch_composition_draws(made_fit, truth, n_draws, seed=k, shift=(c.a, c.b))
     xd = hv.xhf_draws(held_recs, truth, draws, seed=5000 * k)
     n = max(2, math.ceil(100 / len(held_recs)))
     x_pred = hv.pooled_xhf([observables(s) for runs in model_runs(
@@ -74,6 +85,7 @@ def trial(k: int, truth, fit_recs, held_recs, n_draws: int) -> dict:
         out[name] = {"x": x, "target": bool(lo <= x_pred <= hi),
                      "interval": row.get("shown") == "yes"}
     out["x_pred"], out["s_fit"] = x_pred, float(np.std(xd, ddof=1))
+    out["shift"] = (c.a, c.b)
     return out
 
 
@@ -104,6 +116,9 @@ def main(argv=None) -> int:
                "wrong_fails_target": a.trials - c["wrong_target"],
                "wrong_fails_interval": a.trials - c["wrong_interval"],
                "s_fit_median": float(np.median([r["s_fit"] for r in res])),
+               "shift_mean": [float(v) for v in np.mean([r["shift"] for r in res], 0)],
+               "shift_sd": [float(v) for v in np.std([r["shift"] for r in res], 0, ddof=1)]
+               if a.trials > 1 else [math.nan, math.nan],
                "seconds": round(time.perf_counter() - t0, 1)}
     lines = ["# Size and power of the held-out X_hf checks, on model-made records", "",
              f"Made by `python calibration/data/dem_campaign/prediction_coverage.py "
@@ -122,7 +137,11 @@ def main(argv=None) -> int:
              f"sampling) | {c['truth_interval']} of {a.trials} | "
              f"{a.trials - c['wrong_interval']} of {a.trials} |", "",
              f"The fit's spread s_fit: median {summary['s_fit_median']:.3f} over the "
-             "trials."]
+             "trials. The sites' closure on records the model made itself (where the "
+             "fitted law is already the model's own and should move little): a = "
+             f"{summary['shift_mean'][0]:+.3f} (sd {summary['shift_sd'][0]:.3f}), b = "
+             f"{summary['shift_mean'][1]:+.3f} /mm (sd {summary['shift_sd'][1]:.3f}) "
+             "over the trials."]
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(json.dumps(summary))
     return 0

@@ -1,0 +1,173 @@
+"""The arch sites' law closed on the model's own local shares.
+
+:func:`calibration.fits.fit_arch_sites` fits the sites' law, each other site of an arch
+hard with the weight x r(D) / (x r(D) + 1 - x), on the DEM's own hard share x of the
+grains near the orifice as each clog came. The reduced model draws the sites at *its*
+share there, and its clogs come where fewer hard grains crowd the orifice than a DEM's
+do, more so the wider the orifice (on the campaign's fit records 0.112 against the
+DEM's 0.119 at 10 % hard, 0.122 against 0.136 at 13 mm), so a law right for the DEM's
+shares is not right for the model's: its X_hf read 0.03-0.07 low at 12-13 mm on the
+very records it was fitted to.
+
+:func:`site_closure` re-estimates the law's level and rise with D so that the model's
+own arches hold the DEM's hard sites, scene by scene (indirect inference): the model
+runs on every fit record's scene and span, and the shift (a, b) of the log site ratio,
+log r(D) + a + b (D - D_ref)/mm, is the maximum-likelihood one for the DEM's hard sites
+of each scene, a binomial count on the model's site share of that scene shifted on the
+logit scale, which is exact for each site and close for a scene's mixture of shares;
+the runs are repeated at the shifted law until the shift moves by less than a tenth of
+its standard error. It adds no parameter: r and its e-folding length take other values.
+
+Reads records and parameters; the model's runs come from the ``runs`` callable it is
+given (:func:`calibration.validate.model_runs`, through the engine registry).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from clogmodel import analysis
+from clogmodel.params import Params
+from clogmodel.record import Record
+
+from .data import other_arch_sites
+
+__all__ = ["SiteClosure", "closed_sites", "closure_shift", "scene_sites", "site_closure"]
+
+MAX_ITER = 4           # model runs at most (the shift settles in 2-3)
+SETTLE = 0.1           # stop when the shift moves by less than this many se
+
+
+@dataclass(frozen=True)
+class SiteClosure:
+    """The shift of the sites' law: log r(D) + a + b (D - D_ref) [mm], ``cov`` its 2x2
+    covariance (b's row and column 0 when the law has no rise with D), the closed
+    ``params``, the model runs it took, and per scene (D [m], DEM hard sites, DEM
+    sites, the model's site share before and after)."""
+    a: float
+    b: float
+    cov: np.ndarray
+    params: Params
+    iterations: int
+    scenes: tuple
+
+
+def scene_sites(records: list[Record]) -> tuple[int, int]:
+    """(hard sites, sites) besides the completing grain over the significant clogs of
+    ``records`` (:func:`calibration.data.other_arch_sites`), pooled."""
+    h = n = 0
+    for r in records:
+        o = other_arch_sites(r, analysis.significant_clogs(r, analysis._threshold(r, None)))
+        if o is not None:
+            h += int(o[1].sum())
+            n += int(o[2].sum())
+    return h, n
+
+
+def closed_sites(params: Params, a: float, b: float) -> Params:
+    """``params`` with its sites' law shifted: site_ratio times e^a, and 1/
+    site_ratio_length [1/m] plus b [1/mm] (b = 0 keeps the length, infinite ones
+    too). A shift that would make the ratio fall with D is refused (ValueError)."""
+    ap = params.arch
+    change = {"site_ratio": ap.site_ratio * math.exp(a)}
+    if b:
+        inv = (0.0 if math.isinf(ap.site_ratio_length) else 1.0 / ap.site_ratio_length) \
+            + b * 1e3
+        if not inv > 0:
+            raise ValueError(f"the closed sites' law would fall with D (1/length = "
+                             f"{inv:.3g} /m): not a law of the model")
+        change["site_ratio_length"] = 1.0 / inv
+    return params.with_changes({"arch": change})
+
+
+def _shift(H, N, q, dD, slope: bool):
+    """Maximum-likelihood (a, b) and covariance of hard sites H of N at
+    logit(q) + a + b dD (Newton on the concave binomial log-likelihood)."""
+    off = np.log(q / (1 - q))
+    X = np.column_stack([np.ones_like(dD), dD]) if slope else np.ones((dD.size, 1))
+    th = np.zeros(X.shape[1])
+    for _ in range(50):
+        p = 1.0 / (1.0 + np.exp(-(off + X @ th)))
+        g = X.T @ (H - N * p)
+        Hm = (X * (N * p * (1 - p))[:, None]).T @ X
+        step = np.linalg.solve(Hm, g)
+        th = th + step
+        if np.max(np.abs(step)) < 1e-12:
+            break
+    cov = np.linalg.inv(Hm)
+    if not slope:
+        th, cov = np.r_[th, 0.0], np.array([[cov[0, 0], 0.0], [0.0, 0.0]])
+    return th, cov
+
+
+def site_closure(groups: list[list[Record]], params: Params,
+                 runs: Callable[..., list], n_seeds: int = 40,
+                 seed: int = 0, spans: list[list[Record]] | None = None) -> SiteClosure:
+    """Close the sites' law of ``params`` on the model's own arches (see the module).
+
+    groups: the fit records, one list per scene (records of one scene pooled);
+    runs(records, params, n_seeds=..., seed=...): the model's runs on each record's
+    scene and span, one list per record; n_seeds runs per record, seeded by ``seed``
+    (the same seed, the same closure); spans: the records the model runs on, one list
+    per scene as ``groups`` (default: the groups themselves). ``runs`` covers a DEM
+    record's heights but a model record's duration (:func:`calibration.validate.
+    record_params`), which drops the slowest runs' low bed, so records the model made
+    on a DEM record's scene and span are better run on that DEM record. The rise with D is shifted only where the law
+    has one (a finite site_ratio_length) and the scenes span two orifices. Raises
+    ValueError without two scenes of hard and soft sites."""
+    spans = groups if spans is None else spans
+    if len(spans) != len(groups):
+        raise ValueError(f"{len(spans)} span groups for {len(groups)} scenes")
+    data = [(sp, *scene_sites(g)) for g, sp in zip(groups, spans)]
+    data = [(sp, H, N) for sp, H, N in data if N > 0]
+    if len(data) < 2:
+        raise ValueError(f"{len(data)} scene(s) with arch sites: the closure needs two")
+    D_ref = params.blocking.reference_orifice
+    D = np.array([g[0].scene.silo.orifice for g, _, _ in data])
+    H = np.array([h for _, h, _ in data], float)
+    N = np.array([n for _, _, n in data], float)
+    if H.sum() <= 0 or H.sum() >= N.sum():
+        raise ValueError("the DEM's other arch sites are all of one species: nothing to close")
+    dD = (D - D_ref) * 1e3
+    slope = math.isfinite(params.arch.site_ratio_length) and np.unique(D).size > 1
+    a = b = 0.0
+    first = None
+    cov = np.zeros((2, 2))
+    for it in range(1, MAX_ITER + 1):
+        p = closed_sites(params, a, b)
+        q = np.array([_model_share(g, p, runs, n_seeds, seed + 1000 * i)
+                      for i, (g, _, _) in enumerate(data)])
+        first = q if first is None else first
+        use = (q > 0) & (q < 1)
+        th, cov = _shift(H[use], N[use], q[use], dD[use], slope)
+        a, b = a + th[0], b + th[1]
+        se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        if np.all(np.abs(th) <= SETTLE * np.where(se > 0, se, np.inf)):
+            break
+    p = closed_sites(params, a, b)
+    scenes = tuple((float(D[i]), int(H[i]), int(N[i]), float(first[i]),
+                    float(_model_share(data[i][0], p, runs, n_seeds, seed + 1000 * i)))
+                   for i in range(len(data)))
+    return SiteClosure(a=float(a), b=float(b), cov=cov, params=p, iterations=it,
+                       scenes=scenes)
+
+
+def _model_share(group: list[Record], params: Params, runs, n_seeds: int,
+                 seed: int) -> float:
+    """The model's share [-] of hard sites besides the completing grain over its runs
+    on the scene of ``group`` (nan without sites)."""
+    sims = runs(group, params, n_seeds=n_seeds, seed=seed)
+    h, n = scene_sites([s for per in sims for s in per])
+    return h / n if n else math.nan
+
+
+def closure_shift(meta: dict) -> tuple[float, float] | None:
+    """(a, b) [-, 1/mm] of a parameter set's closed sites' law from its [meta] table
+    (``arch_sites_closure``, written by make_dem_set.py); None for a set without one."""
+    c = meta.get("arch_sites_closure")
+    if not c:
+        return None
+    return float(c["log_shift"]["value"]), float(c["slope_shift"]["value"])
