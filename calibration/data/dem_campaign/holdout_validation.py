@@ -35,7 +35,8 @@ of the other arch sites in the lower and upper half of the bed (pressure lets so
 grains through: arch.site_pressure), the DEM's X_hf against the model's 95 %
 prediction interval (the target holds the model's value exact; the interval adds the
 fit's own uncertainty, the spread of the model's X_hf over ``--draws`` record-bootstrap
-refits of the arch composition's laws, :mod:`calibration.uncertainty`, to the DEM's
+refits of the arch composition's laws, :mod:`calibration.uncertainty`, each shifted by
+the set's closure of the sites' law, :mod:`calibration.closure`, to the DEM's
 sampling, clustered by clog), and `clog
 validate`'s statistical tests (prediction t tests against the model's own
 replicate spread, Holm-corrected at 5 %), whose size and power are stated in
@@ -579,7 +580,9 @@ def main(argv=None) -> int:
                   f"held-out scenes: the interval holds the fit's own uncertainty "
                   f"({len(draws)} record-bootstrap refits of the arch sites' law and of "
                   "p_hyd_ref and p_hf_ref, the rest of the set held: "
-                  "calibration.uncertainty) and the DEM's sampling, clustered by clog. "
+                  "calibration.uncertainty; the sites' law of each shifted as the set's "
+                  "own is closed on the model's arches: calibration.closure) and the "
+                  "DEM's sampling, clustered by clog. "
                   "The target holds the model's value exact."]
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"holdout_validation: {len(records)} records of {len(groups)} scenes -> {a.out}")
