@@ -115,44 +115,62 @@ def site_closure(groups: list[list[Record]], params: Params,
     per scene as ``groups`` (default: the groups themselves). ``runs`` covers a DEM
     record's heights but a model record's duration (:func:`calibration.validate.
     record_params`), which drops the slowest runs' low bed, so records the model made
-    on a DEM record's scene and span are better run on that DEM record. The rise with D is shifted only where the law
-    has one (a finite site_ratio_length) and the scenes span two orifices. Raises
-    ValueError without two scenes of hard and soft sites."""
-    spans = groups if spans is None else spans
-    if len(spans) != len(groups):
-        raise ValueError(f"{len(spans)} span groups for {len(groups)} scenes")
-    data = [(sp, *scene_sites(g)) for g, sp in zip(groups, spans)]
-    data = [(sp, H, N) for sp, H, N in data if N > 0]
-    if len(data) < 2:
-        raise ValueError(f"{len(data)} scene(s) with arch sites: the closure needs two")
-    D_ref = params.blocking.reference_orifice
-    D = np.array([g[0].scene.silo.orifice for g, _, _ in data])
-    H = np.array([h for _, h, _ in data], float)
-    N = np.array([n for _, _, n in data], float)
-    if H.sum() <= 0 or H.sum() >= N.sum():
-        raise ValueError("the DEM's other arch sites are all of one species: nothing to close")
-    dD = (D - D_ref) * 1e3
-    slope = math.isfinite(params.arch.site_ratio_length) and np.unique(D).size > 1
+    on a DEM record's scene and span are better run on that DEM record. The rise with
+    D is shifted only where the law has one (a finite site_ratio_length) and the
+    scenes span two orifices. Raises ValueError without two scenes of arch sites, with
+    the sites all of one species, or where the model's arches give no shift."""
+    spans, D, H, N = _scene_counts(groups, spans)
+    dD = (D - params.blocking.reference_orifice) * 1e3
+    slope = math.isfinite(params.arch.site_ratio_length)
     a = b = 0.0
-    first = None
-    cov = np.zeros((2, 2))
     for it in range(1, MAX_ITER + 1):
-        p = closed_sites(params, a, b)
-        q = np.array([_model_share(g, p, runs, n_seeds, seed + 1000 * i)
-                      for i, (g, _, _) in enumerate(data)])
-        first = q if first is None else first
-        use = (q > 0) & (q < 1)
-        th, cov = _shift(H[use], N[use], q[use], dD[use], slope)
+        q = _shares(spans, closed_sites(params, a, b), runs, n_seeds, seed)
+        first = q if it == 1 else first
+        use = (q > 0) & (q < 1)      # the scenes where the model holds both species
+        if use.sum() < 2:
+            raise ValueError(f"the model's arches hold both species in {use.sum()} "
+                             "scene(s): the closure needs two")
+        try:
+            th, cov = _shift(H[use], N[use], q[use], dD[use],
+                             slope and np.unique(dD[use]).size > 1)
+        except np.linalg.LinAlgError:
+            raise ValueError("the DEM's arch sites do not fix the shift (a singular "
+                             "information matrix)") from None
         a, b = a + th[0], b + th[1]
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
         if np.all(np.abs(th) <= SETTLE * np.where(se > 0, se, np.inf)):
             break
     p = closed_sites(params, a, b)
-    scenes = tuple((float(D[i]), int(H[i]), int(N[i]), float(first[i]),
-                    float(_model_share(data[i][0], p, runs, n_seeds, seed + 1000 * i)))
-                   for i in range(len(data)))
+    after = _shares(spans, p, runs, n_seeds, seed)
+    scenes = tuple((float(D[i]), int(H[i]), int(N[i]), float(first[i]), float(after[i]))
+                   for i in range(D.size))
     return SiteClosure(a=float(a), b=float(b), cov=cov, params=p, iterations=it,
                        scenes=scenes)
+
+
+def _scene_counts(groups, spans):
+    """The scenes with arch sites: (their span groups, orifice D [m], DEM hard sites,
+    DEM sites) as arrays; refuses fewer than two scenes or sites of one species."""
+    spans = groups if spans is None else spans
+    if len(spans) != len(groups):
+        raise ValueError(f"{len(spans)} span groups for {len(groups)} scenes")
+    data = [(sp, *scene_sites(g)) for g, sp in zip(groups, spans)]
+    data = [(sp, h, n) for sp, h, n in data if n > 0]
+    if len(data) < 2:
+        raise ValueError(f"{len(data)} scene(s) with arch sites: the closure needs two")
+    H = np.array([h for _, h, _ in data], float)
+    N = np.array([n for _, _, n in data], float)
+    if H.sum() <= 0 or H.sum() >= N.sum():
+        raise ValueError("the DEM's other arch sites are all of one species: nothing to close")
+    D = np.array([sp[0].scene.silo.orifice for sp, _, _ in data])
+    return [sp for sp, _, _ in data], D, H, N
+
+
+def _shares(spans, params: Params, runs, n_seeds: int, seed: int) -> np.ndarray:
+    """The model's share of hard sites per scene, scene i seeded ``seed + 1000 i``
+    (the same streams at every pass: the passes differ by the law alone)."""
+    return np.array([_model_share(g, params, runs, n_seeds, seed + 1000 * i)
+                     for i, g in enumerate(spans)])
 
 
 def _model_share(group: list[Record], params: Params, runs, n_seeds: int,
