@@ -118,7 +118,13 @@ def cmd_calibrate(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = stage_dir(out)
     try:
-        write_toml(stage / out.name, fits, base, sources, [r.scene for r in records])
+        scenes = [r.scene for r in records]
+        params = write_toml(stage / out.name, fits, base, sources, scenes)
+        if args.close_sites:
+            closure = _close_sites(records, params, args.seed)
+            if closure is None:
+                return 2
+            write_toml(stage / out.name, fits, base, sources, scenes, closure)
         write_report(stage / "report.md", fits, out, sources, plots=not args.no_plot)
         check_calibrate_out(out, args.force)      # nothing appeared meanwhile
         _commit_files(stage, out.parent)
@@ -132,6 +138,21 @@ def cmd_calibrate(args) -> int:
             print(_estimate_line(key, b[key]))
     print(f"  report           {rep}")
     return 0
+
+
+def _close_sites(records, params, seed: int):
+    """--close-sites: (closed params, meta) of :func:`calibration.closure.close_params`
+    with the model's runs on the records' scenes and spans; None (the error said) where
+    the records cannot close the law."""
+    from .closure import close_params
+    from .validate import model_runs
+    print("clog calibrate: closing the sites' law on the model's runs (40 per record)",
+          file=sys.stderr)
+    try:
+        return close_params(records, params, model_runs, n_seeds=40, seed=seed)
+    except ValueError as e:
+        print(f"clog calibrate: error: --close-sites: {e}", file=sys.stderr)
+        return None
 
 
 def cmd_validate(args) -> int:
@@ -159,6 +180,9 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true",
                    help="replace the files of an earlier `clog calibrate` there")
     p.add_argument("--no-plot", action="store_true", help="skip the PNGs")
+    p.add_argument("--close-sites", action="store_true",
+                   help="close the arch sites' law on the model's own arches (40 model "
+                        "runs per record; as the set `dem` is: calibration/closure.py)")
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the model runs that correct a mass curve for the stops it "
                    "hides below the threshold (default 0)")

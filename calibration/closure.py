@@ -32,10 +32,12 @@ import numpy as np
 from clogmodel import analysis
 from clogmodel.params import Params
 from clogmodel.record import Record
+from clogmodel.stats import Z95
 
 from .data import other_arch_sites
 
-__all__ = ["SiteClosure", "closed_sites", "closure_shift", "scene_sites", "site_closure"]
+__all__ = ["SiteClosure", "close_params", "closed_sites", "closure_meta", "closure_shift",
+           "scene_sites", "site_closure"]
 
 MAX_ITER = 4           # model runs at most (the shift settles in 2-3)
 SETTLE = 0.1           # stop when the shift moves by less than this many se
@@ -189,3 +191,58 @@ def closure_shift(meta: dict) -> tuple[float, float] | None:
     if not c:
         return None
     return float(c["log_shift"]["value"]), float(c["slope_shift"]["value"])
+
+
+def close_params(records: list[Record], params: Params, runs: Callable[..., list],
+                 n_seeds: int = 40, seed: int = 0) -> tuple[Params, dict]:
+    """``params`` with its sites' law closed on the model's runs over ``records``
+    (grouped by scene, :func:`site_closure`), and the [meta] table that says so
+    (:func:`closure_meta`). Raises ValueError where the records cannot close it."""
+    from .validate import group_by_scene
+    groups = [[records[i] for i in g] for g in group_by_scene(records)]
+    c = site_closure(groups, params, runs, n_seeds=n_seeds, seed=seed)
+    return c.params, closure_meta(c, params, n_seeds)
+
+
+def _interval(value: float, se: float, unit: str, note: str, n: int) -> dict:
+    return {"value": value, "se": se, "ci": [value - Z95 * se, value + Z95 * se],
+            "n": n, "unit": unit, "note": note}
+
+
+def closure_meta(c: SiteClosure, fitted: Params, n_seeds: int) -> dict:
+    """The [meta] table of a closure: the shift (a, b) and the closed site_ratio and
+    site_ratio_length with 95 % intervals (Wald, on the log ratio and on 1/length),
+    the analytic fit's values (``fitted``'s), and per mixture scene the DEM's sites and
+    the model's share of hard ones before and after."""
+    sa, sb = (math.sqrt(max(v, 0.0)) for v in np.diag(c.cov))
+    ap0, ap = fitted.arch, c.params.arch
+    rows = [row for row in c.scenes if row[3] > 0]      # the mixtures
+    n = sum(row[2] for row in rows)
+    L = ap.site_ratio_length
+    if math.isfinite(L) and sb > 0:
+        inv = 1e-3 / L                                  # [1/mm]
+        lo, hi = inv - Z95 * sb, inv + Z95 * sb
+        length = {"value": L, "se": sb * L * L * 1e3,
+                  "ci": [1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf]}
+    else:
+        length = {"value": L, "se": 0.0, "ci": [L, L]}
+    return {
+        "note": ("the sites' law closed on the model's own local shares "
+                 "(calibration/closure.py): log r(D) + a + b (D - D_ref)/mm, (a, b) the "
+                 "maximum-likelihood shift for the DEM's hard arch sites per fitted scene "
+                 f"on the model's own ({n_seeds} runs per record, {c.iterations} "
+                 "passes); the analytic fit's values under [meta.arch_sites]"),
+        "log_shift": _interval(c.a, sa, "", "a", n),
+        "slope_shift": _interval(c.b, sb, "1/mm", "b (0: the law has no rise with D)", n),
+        "site_ratio_at_reference": {
+            "value": ap.site_ratio, "se": ap.site_ratio * sa,
+            "ci": [ap.site_ratio * math.exp(-Z95 * sa), ap.site_ratio * math.exp(Z95 * sa)],
+            "n": n, "unit": "", "note": f"analytic fit {ap0.site_ratio:.4g}"},
+        "site_ratio_length": length | {"n": n, "unit": "m",
+                                       "note": f"analytic fit {ap0.site_ratio_length:.4g} m"},
+        # per fitted mixture scene: the DEM's hard sites of its sites, and the model's
+        # share of hard sites before and after the closure
+        "scenes": {k: [row[i] for row in rows] for i, k in enumerate(
+            ("orifice", "dem_hard_sites", "dem_sites", "model_share_before",
+             "model_share_after"))},
+    }

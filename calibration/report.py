@@ -187,10 +187,14 @@ def _meta(fits: dict, sources: list[str], changes: dict, skipped: dict | None = 
     return m
 
 
-def write_toml(path, fits: dict, base: Params, sources: list[str], scenes=None) -> Params:
+def write_toml(path, fits: dict, base: Params, sources: list[str], scenes=None,
+               closure=None) -> Params:
     """Write the fitted parameter file; returns the Params it holds. ``scenes``: the
     fitted records' scenes, whose span is written as [meta.range]
     (:func:`clogmodel.validity.scene_span`: the commands warn on a scene outside it).
+    ``closure``: (closed params, [meta] table) of :func:`calibration.closure.
+    close_params`: its arch section replaces the fitted one, and the table is written
+    as [meta.arch_sites_closure].
     A key that a fit
     set out to determine but could not (``FitResult.kept``) is not written as if it
     were an estimate: when the base holds the built-in value it is left out (the
@@ -198,6 +202,8 @@ def write_toml(path, fits: dict, base: Params, sources: list[str], scenes=None) 
     differs from the built-in one is written, with the same comment."""
     from clogmodel.params import default_params
     params, changes = fitted_params(fits, base)
+    if closure is not None:
+        params = params.with_changes({"arch": closure[0].to_dict()["arch"]})
     skipped = not_estimated(fits, changes)
     d = params.to_dict()
     builtin = default_params().to_dict()
@@ -213,6 +219,8 @@ def write_toml(path, fits: dict, base: Params, sources: list[str], scenes=None) 
             comments.setdefault(sec, []).append(
                 f"# {key}: not estimated ({why}); the base value {_val(v)} is written")
     d["meta"] = _meta(fits, sources, changes, skipped, name=Path(path).stem)
+    if closure is not None:
+        d["meta"]["arch_sites_closure"] = closure[1]
     if scenes:
         from clogmodel.validity import scene_span
         d["meta"]["range"] = scene_span(scenes)

@@ -108,3 +108,38 @@ def test_closure_refuses_what_it_cannot_close(groups):
         site_closure(groups[:1], TRUTH, runs, n_seeds=2)
     with pytest.raises(ValueError, match="span groups"):
         site_closure(groups, TRUTH, runs, n_seeds=2, spans=groups[:1])
+
+
+def test_cli_calibrate_close_sites_writes_the_closed_law(tmp_path, capsys):
+    import tomllib
+
+    from clogmodel.cli import main
+    dirs = []
+    for j, D in enumerate(ORIFICES):
+        for s in range(2):
+            d = tmp_path / f"r{j}{s}"
+            simulate(_scene(D), TRUTH, seed=900 + 10 * j + s).save(d)
+            dirs.append(str(d))
+    out = tmp_path / "fit" / "params.toml"
+    assert main(["calibrate", *dirs, "--out", str(out), "--no-plot", "--close-sites"]) == 0
+    d = tomllib.loads(out.read_text())
+    c = d["meta"]["arch_sites_closure"]
+    assert d["arch"]["site_ratio"] == c["site_ratio_at_reference"]["value"]
+    plain = tmp_path / "plain" / "params.toml"
+    assert main(["calibrate", *dirs, "--out", str(plain), "--no-plot"]) == 0
+    r0 = tomllib.loads(plain.read_text())["arch"]["site_ratio"]
+    assert d["arch"]["site_ratio"] == pytest.approx(r0 * math.exp(c["log_shift"]["value"]))
+    assert "arch_sites_closure" not in tomllib.loads(plain.read_text())["meta"]
+    lo, hi = c["site_ratio_at_reference"]["ci"]
+    assert lo < d["arch"]["site_ratio"] < hi
+    assert closure_shift(d["meta"]) == (c["log_shift"]["value"], c["slope_shift"]["value"])
+    load_scene_file(None, (), str(out))              # the model reads it back
+    # records without arch compositions: refused in one line, nothing written
+    capsys.readouterr()
+    mass = tmp_path / "mass.csv"
+    mass.write_text("t,m\n" + "".join(f"{t},{0.001 * t}\n" for t in range(60)))
+    bad = tmp_path / "bad" / "params.toml"
+    assert main(["calibrate", "--experiment", str(mass), "--out", str(bad), "--no-plot",
+                 "--close-sites"]) == 2
+    err = capsys.readouterr().err
+    assert "--close-sites" in err and "Traceback" not in err and not bad.exists()

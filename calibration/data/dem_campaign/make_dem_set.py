@@ -36,16 +36,11 @@ What does not come from the DEM, and why (said in the file as well):
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import sys
 import tempfile
 import tomllib
 from pathlib import Path
-
-import numpy as np
-
-from clogmodel.stats import Z95
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
@@ -94,49 +89,13 @@ def records_dirs(args: list[str]) -> list[Path]:
     return dirs
 
 
-def _interval(value: float, se: float, unit: str, note: str, n: int) -> dict:
-    return {"value": value, "se": se, "ci": [value - Z95 * se, value + Z95 * se],
-            "n": n, "unit": unit, "note": note}
-
-
 def close_sites(records, params):
-    """The fitted set with its sites' law closed on the model's own arches
-    (:func:`calibration.closure.site_closure`, CLOSURE_SEEDS model runs per fit record),
-    and the [meta] table that says so: the shift (a, b), the closed site_ratio and
-    site_ratio_length with their 95 % intervals, the analytic fit's values, and the
-    model's share of hard sites per fitted scene before and after."""
-    from calibration.closure import site_closure
-    from calibration.validate import group_by_scene, model_runs
-    groups = [[records[i] for i in g] for g in group_by_scene(records)]
-    c = site_closure(groups, params, model_runs, n_seeds=CLOSURE_SEEDS, seed=0)
-    sa, sb = (math.sqrt(max(v, 0.0)) for v in np.diag(c.cov))
-    ap0, ap = params.arch, c.params.arch
-    inv = 1e-3 / ap.site_ratio_length if math.isfinite(ap.site_ratio_length) else 0.0
-    lo, hi = inv - Z95 * sb, inv + Z95 * sb          # 1/length [1/mm]
-    n = sum(N for _, _, N, _, _ in c.scenes)
-    meta = {
-        "note": ("the sites' law closed on the model's own local shares "
-                 "(calibration/closure.py): log r(D) + a + b (D - D_ref)/mm, (a, b) the "
-                 "maximum-likelihood shift for the DEM's hard arch sites per fitted scene "
-                 f"on the model's own ({CLOSURE_SEEDS} runs per record, {c.iterations} "
-                 "passes); the analytic fit's values under [meta.arch_sites]"),
-        "log_shift": _interval(c.a, sa, "", "a", n),
-        "slope_shift": _interval(c.b, sb, "1/mm", "b", n),
-        "site_ratio_at_reference": {
-            "value": ap.site_ratio, "se": ap.site_ratio * sa,
-            "ci": [ap.site_ratio * math.exp(-Z95 * sa), ap.site_ratio * math.exp(Z95 * sa)],
-            "n": n, "unit": "", "note": f"analytic fit {ap0.site_ratio:.4g}"},
-        "site_ratio_length": {
-            "value": ap.site_ratio_length, "se": sb * ap.site_ratio_length ** 2 * 1e3,
-            "ci": [1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf],
-            "n": n, "unit": "m", "note": f"analytic fit {ap0.site_ratio_length:.4g} m"},
-        # per fitted mixture scene: the DEM's hard sites of its sites, and the model's
-        # share of hard sites before and after the closure
-        "scenes": {k: [row[i] for row in c.scenes if row[3] > 0] for i, k in enumerate(
-            ("orifice", "dem_hard_sites", "dem_sites", "model_share_before",
-             "model_share_after"))},
-    }
-    return c.params, meta
+    """The fitted set with its sites' law closed on the model's own arches and the
+    [meta] table that says so (:func:`calibration.closure.close_params`, CLOSURE_SEEDS
+    model runs per fit record)."""
+    from calibration.closure import close_params
+    from calibration.validate import model_runs
+    return close_params(records, params, model_runs, n_seeds=CLOSURE_SEEDS, seed=0)
 
 
 def main(argv=None) -> int:
