@@ -105,3 +105,21 @@ def test_the_point_fit_is_the_fits_on_every_record(flat):
     sd = float(np.std(logs, ddof=1))
     # the draws scatter around it: their mean within one of their spreads
     assert abs(float(np.mean(logs)) - math.log(fit["arch"]["site_ratio"])) < sd
+
+
+def test_a_closure_shift_moves_the_fit_and_every_draw_alike(flat):
+    """shift = (a, b): the sites' law of the point fit and of each draw is the
+    unshifted one closed by (a, b) (calibration.closure.closed_sites: a flat law takes
+    the slope b), the levels untouched."""
+    from calibration.closure import closed_sites
+    a, b = 0.3, 0.1
+    plain, shifted = arch_composition_fit(flat, FLAT), arch_composition_fit(flat, FLAT, (a, b))
+    assert shifted["arch"]["site_ratio"] == pytest.approx(
+        plain["arch"]["site_ratio"] * math.exp(a), rel=1e-12)
+    assert shifted["blocking"] == plain["blocking"]
+    d0 = arch_composition_draws(flat, FLAT, 3, seed=3)
+    d1 = arch_composition_draws(flat, FLAT, 3, seed=3, shift=(a, b))
+    for x, y in zip(d0, d1):
+        want = closed_sites(FLAT.with_changes({"arch": x["arch"]}), a, b).arch
+        assert y["arch"]["site_ratio"] == pytest.approx(want.site_ratio, rel=1e-12)
+        assert y["arch"]["site_ratio_length"] == want.site_ratio_length == pytest.approx(1e-2)
