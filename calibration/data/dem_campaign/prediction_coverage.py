@@ -124,7 +124,8 @@ def main(argv=None) -> int:
              f"Made by `python calibration/data/dem_campaign/prediction_coverage.py "
              f"--trials {a.trials} --draws {a.draws}` ({summary['seconds']:.0f} s). "
              "Truth: the `dem` set. Each trial: one model record per fit record's scene "
-             "and span, the arch composition's laws refitted on them, the X_hf of a "
+             "and span, the arch composition's laws refitted on them and the sites' law "
+             "closed on the model's arches (as make_dem_set.py), the X_hf of a "
              f"held-out scene (12.5 mm, 7 %, {len(held)} records) predicted and judged "
              "against records made by the truth (size) and by a site ratio "
              f"{WRONG_SITES:g} times the truth's (power).", "",
