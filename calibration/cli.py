@@ -125,7 +125,8 @@ def cmd_calibrate(args) -> int:
             if closure is None:
                 return 2
             write_toml(stage / out.name, fits, base, sources, scenes, closure)
-        write_report(stage / "report.md", fits, out, sources, plots=not args.no_plot)
+        write_report(stage / "report.md", fits, out, sources, plots=not args.no_plot,
+                     closure=closure[1] if args.close_sites else None)
         check_calibrate_out(out, args.force)      # nothing appeared meanwhile
         _commit_files(stage, out.parent)
     finally:

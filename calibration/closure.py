@@ -48,7 +48,7 @@ class SiteClosure:
     """The shift of the sites' law: log r(D) + a + b (D - D_ref) [mm], ``cov`` its 2x2
     covariance (b's row and column 0 when the law has no rise with D), the closed
     ``params``, the model runs it took, and per scene (D [m], DEM hard sites, DEM
-    sites, the model's site share before and after)."""
+    sites, the model's site share before and after, x_hf [-], mu_hyd-hf [-])."""
     a: float
     b: float
     cov: np.ndarray
@@ -144,10 +144,17 @@ def site_closure(groups: list[list[Record]], params: Params,
             break
     p = closed_sites(params, a, b)
     after = _shares(spans, p, runs, n_seeds, seed)
-    scenes = tuple((float(D[i]), int(H[i]), int(N[i]), float(first[i]), float(after[i]))
-                   for i in range(D.size))
+    scenes = tuple((float(D[i]), int(H[i]), int(N[i]), float(first[i]), float(after[i]),
+                    *_composition(spans[i][0].scene)) for i in range(D.size))
     return SiteClosure(a=float(a), b=float(b), cov=cov, params=p, iterations=it,
                        scenes=scenes)
+
+
+def _composition(scene) -> tuple[float, float]:
+    """(x_hf [-], soft-hard friction mu [-]) of a scene, the labels of its row."""
+    from clogmodel.scene import pair_key
+    pair = scene.pairs.get(pair_key(scene.soft.name, scene.hard.name))
+    return float(scene.x_hf), float(pair.friction) if pair is not None else math.nan
 
 
 def _scene_counts(groups, spans):
@@ -244,5 +251,5 @@ def closure_meta(c: SiteClosure, fitted: Params, n_seeds: int) -> dict:
         # share of hard sites before and after the closure
         "scenes": {k: [row[i] for row in rows] for i, k in enumerate(
             ("orifice", "dem_hard_sites", "dem_sites", "model_share_before",
-             "model_share_after"))},
+             "model_share_after", "x_hf", "mu_soft_hard"))},
     }

@@ -470,6 +470,61 @@ def _plots(fits: dict, out: Path) -> list[tuple[str, str]]:
     return made
 
 
+CLOSURE_PNG = "fit_arch_sites_closure.png"
+
+
+def _closure_lines(c: dict) -> list[str]:
+    """The closure's section of report.md: the shift, the closed law, and per scene the
+    DEM's share of hard sites (95 % Wilson) against the model's before and after."""
+    from clogmodel.analysis import binomial_ci
+    a, b = c["log_shift"], c["slope_shift"]
+    r, L = c["site_ratio_at_reference"], c["site_ratio_length"]
+    out = ["## arch_sites closed on the model's arches", "", clip_note(c["note"]) + ".", "",
+           f"Shift a = {a['value']:+.3g} ± {a['se']:.2g}, b = {b['value']:+.3g} ± "
+           f"{b['se']:.2g} per mm: site_ratio {r['value']:.4g} ({r['ci'][0]:.4g} .. "
+           f"{r['ci'][1]:.4g}; {r['note']}), site_ratio_length {L['value']:.4g} m "
+           f"({L['ci'][0]:.4g} .. {L['ci'][1]:.4g}; {L['note']}).", "",
+           "| D [mm] | x_hf | mu_hyd-hf | DEM hard sites / sites | DEM share (95 % CI) | "
+           "model before | model after |", "|---|---|---|---|---|---|---|"]
+    sc = c["scenes"]
+    for D, x, mu, h, n, q0, q1 in zip(sc["orifice"], sc["x_hf"], sc["mu_soft_hard"],
+                                      sc["dem_hard_sites"], sc["dem_sites"],
+                                      sc["model_share_before"], sc["model_share_after"]):
+        lo, hi = binomial_ci(h, n)
+        out.append(f"| {1e3 * D:.4g} | {x:g} | {mu:g} | {h} / {n} | {h / n:.3f} "
+                   f"({lo:.3f} .. {hi:.3f}) | {q0:.3f} | {q1:.3f} |")
+    return out + [""]
+
+
+def _plot_closure(c: dict, path: Path) -> bool:
+    """The DEM's share of hard arch sites per scene (95 % Wilson bars) against the
+    model's before and after the closure, by orifice; False when nothing to plot."""
+    from clogmodel.analysis import binomial_ci
+    sc = c["scenes"]
+    if not sc["orifice"]:
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    D = 1e3 * np.asarray(sc["orifice"], float)
+    x = D + 0.04 * (np.arange(D.size) % 5 - 2)          # scenes of one orifice side by side
+    h, n = np.asarray(sc["dem_hard_sites"]), np.asarray(sc["dem_sites"])
+    ci = np.array([binomial_ci(int(a), int(b)) for a, b in zip(h, n)])
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    ax.errorbar(x, h / n, yerr=[h / n - ci[:, 0], ci[:, 1] - h / n], fmt="ko", ms=4,
+                capsize=2, label="DEM (fit records)")
+    ax.plot(x, sc["model_share_before"], "s", mfc="none", color="tab:red",
+            label="model, analytic law")
+    ax.plot(x, sc["model_share_after"], "s", color="tab:blue", label="model, closed law")
+    ax.set_xlabel("orifice D [mm]")
+    ax.set_ylabel("hard share of the other arch sites")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return True
+
+
 def _fmt(x):
     if x is None:
         return "-"
@@ -479,8 +534,10 @@ def _fmt(x):
 
 
 def write_report(path, fits: dict, params_path: Path, sources: list[str], *,
-                 plots: bool = True) -> Path:
-    """report.md (tables of every estimate, notes) and PNGs next to it."""
+                 plots: bool = True, closure: dict | None = None) -> Path:
+    """report.md (tables of every estimate, notes) and PNGs next to it; ``closure``:
+    the [meta] table of a closure of the arch sites' law
+    (:func:`calibration.closure.closure_meta`), reported after the fits."""
     out = Path(path).parent
     lines = ["# Calibration report", "",
              f"Parameter file: `{params_path.name}`. Sources: "
@@ -507,8 +564,12 @@ def write_report(path, fits: dict, params_path: Path, sources: list[str], *,
         if fr.params:
             lines.append("Sets: " + ", ".join(f"`{s}.{k}`" for s, k in fr.params) + ".")
             lines.append("")
+    if closure is not None:
+        lines += _closure_lines(closure)
     if plots:
         made = _plots(fits, out)
+        if closure is not None and _plot_closure(closure, out / CLOSURE_PNG):
+            made.append(("The arch sites' law closed on the model's arches", CLOSURE_PNG))
         if made:
             lines += ["## Figures", ""] + [f"![{t}]({n})" for t, n in made] + [""]
     Path(path).write_text("\n".join(lines))

@@ -20,6 +20,7 @@ TRUTH = default_params().with_changes({
     "analysis": {"stop_threshold": 1.0},
     "arch": {"site_ratio": 1.5, "site_ratio_length": 0.003, "site_pressure": False}})
 ORIFICES = (0.011, 0.012)
+TRUTH_MU = 0.2            # the default scene's soft-hard friction
 FILLS = (6, 30)           # records per orifice: the wider clogs less
 
 
@@ -91,7 +92,8 @@ def test_closure_finds_the_true_law_from_a_wrong_one(groups):
     # the shift itself is that large: not the start's law
     assert c.a < -0.3 and c.b > 0.1, (c.a, c.b)
     # and the model's share after it is the records' share, scene by scene
-    for D, H, N, q0, q1 in c.scenes:
+    for D, H, N, q0, q1, x, mu in c.scenes:
+        assert x == 0.1 and mu == TRUTH_MU
         assert abs(q1 - H / N) < 3 * math.sqrt(q1 * (1 - q1) / N) + 0.01, (D, H, N, q1)
 
 

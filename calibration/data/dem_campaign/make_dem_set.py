@@ -12,7 +12,7 @@ and writes
 - ``clogmodel/data/dem.toml``: the set ``--params dem``, every value written out, with
   its provenance (records, commit, date) and 95 % intervals under [meta];
 - ``fit/``: clog calibrate's own output beside this script (params.toml, report.md and
-  the fit figures).
+  the fit figures, as ``clog calibrate --close-sites`` writes them).
 
 The sites' law of the arches is then closed on the model's own arches
 (:func:`close_sites`, :mod:`calibration.closure`): fitted on the DEM's hard shares near
@@ -125,14 +125,16 @@ def main(argv=None) -> int:
     fit_dir = Path(a.fit_dir)
     with tempfile.TemporaryDirectory() as tmp:
         stage = Path(tmp)
-        params = write_toml(stage / "params.toml", fits, base, sources,
-                            [r.scene for r in records])
-        write_report(stage / "report.md", fits, stage / "params.toml", sources, plots=True)
+        scenes = [r.scene for r in records]
+        params = write_toml(stage / "params.toml", fits, base, sources, scenes)
+        closure = close_sites(records, params)        # as clog calibrate --close-sites
+        params = write_toml(stage / "params.toml", fits, base, sources, scenes, closure)
+        write_report(stage / "report.md", fits, stage / "params.toml", sources, plots=True,
+                     closure=closure[1])
         meta = tomllib.loads((stage / "params.toml").read_text())["meta"]
         if fit_dir.exists():
             shutil.rmtree(fit_dir)
         shutil.copytree(stage, fit_dir)
-    params, meta["arch_sites_closure"] = close_sites(records, params)
     cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
     meta.update({
         "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",
