@@ -6,8 +6,8 @@ grains near the orifice as each clog came. The reduced model draws the sites at 
 share there, and its clogs come where fewer hard grains crowd the orifice than a DEM's
 do, more so the wider the orifice (on the campaign's fit records 0.112 against the
 DEM's 0.119 at 10 % hard, 0.122 against 0.136 at 13 mm), so a law right for the DEM's
-shares is not right for the model's: its X_hf read 0.03-0.07 low at 12-13 mm on the
-very records it was fitted to.
+shares is not right for the model's: its X_hf read 0.03-0.05 low at 12 mm (mu 0.3)
+and 13 mm on the very records it was fitted to.
 
 :func:`site_closure` re-estimates the law's level and rise with D so that the model's
 own arches hold the DEM's hard sites, scene by scene (indirect inference): the model
@@ -39,7 +39,7 @@ from .data import other_arch_sites
 __all__ = ["SiteClosure", "close_params", "closed_sites", "closure_meta", "closure_shift",
            "scene_sites", "site_closure"]
 
-MAX_ITER = 4           # model runs at most (the shift settles in 2-3)
+MAX_ITER = 4           # passes of model runs at most (the shift settles in 2-3)
 SETTLE = 0.1           # stop when the shift moves by less than this many se
 
 
@@ -47,7 +47,7 @@ SETTLE = 0.1           # stop when the shift moves by less than this many se
 class SiteClosure:
     """The shift of the sites' law: log r(D) + a + b (D - D_ref) [mm], ``cov`` its 2x2
     covariance (b's row and column 0 when the law has no rise with D), the closed
-    ``params``, the model runs it took, and per scene (D [m], DEM hard sites, DEM
+    ``params``, the passes of model runs it took, and per scene (D [m], DEM hard sites, DEM
     sites, the model's site share before and after, x_hf [-], mu_hyd-hf [-])."""
     a: float
     b: float
