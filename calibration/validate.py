@@ -7,7 +7,13 @@ What is compared, and how the size of the test is kept:
 * Each record gets ``n_seeds`` model runs on its scene, over its own span: the model
   runs for the record's duration (``run.max_time`` = its ``t_end``; SPAN_TIME times it
   for a DEM record, so that a slower model still covers its heights) and is cut at the
-  record's grains out (the heights it covered). A replicate of a group is one such
+  record's grains out (the heights it covered). A run slower than a record that is not
+  a DEM's stops at its duration without the record's last, low-bed grains: on 20 whole
+  discharges of the model at 11 mm with `--params dem` (its strong emptying slowdown)
+  the runs read the mean avalanche flow rate 6 % high and X_hf 0.007 high, with the
+  built-in set 0.4 % (what calibration/validate_power.py measures the size on); records
+  the model made on a DEM record's span are best compared on that DEM record (as
+  calibration/closure.py does). A replicate of a group is one such
   run per record of the group. The command line reads each record up to the end of
   its discharge (``calibration.data.without_tail``: a DEM silo's empty-bed stalls are
   not clogs), and the model follows the record's clog protocol (DEM records: no
