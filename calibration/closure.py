@@ -114,10 +114,10 @@ def site_closure(groups: list[list[Record]], params: Params,
     runs(records, params, n_seeds=..., seed=...): the model's runs on each record's
     scene and span, one list per record; n_seeds runs per record, seeded by ``seed``
     (the same seed, the same closure); spans: the records the model runs on, one list
-    per scene as ``groups`` (default: the groups themselves). ``runs`` covers a DEM
-    record's heights but a model record's duration (:func:`calibration.validate.
-    record_params`), which drops the slowest runs' low bed, so records the model made
-    on a DEM record's scene and span are better run on that DEM record. The rise with
+    per scene as ``groups`` (default: the groups themselves): records the model made on
+    a DEM record's scene and span are run on that DEM record, whose span they stand
+    for (a run over a made record's own span, to its end, covers a little less of
+    the bed than the DEM's record did). The rise with
     D is shifted only where the law has one (a finite site_ratio_length) and the
     scenes span two orifices. Raises ValueError without two scenes of arch sites, with
     the sites all of one species, or where the model's arches give no shift."""

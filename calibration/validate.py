@@ -5,15 +5,13 @@ What is compared, and how the size of the test is kept:
 * The records are grouped by scene (the scene of each record's ``record.json``,
   exactly); each group is compared on its own, never pooled across scenes.
 * Each record gets ``n_seeds`` model runs on its scene, over its own span: the model
-  runs for the record's duration (``run.max_time`` = its ``t_end``; SPAN_TIME times it
-  for a DEM record, so that a slower model still covers its heights) and is cut at the
-  record's grains out (the heights it covered). A run slower than a record that is not
-  a DEM's stops at its duration without the record's last, low-bed grains: on 20 whole
-  discharges of the model at 11 mm with `--params dem` (its strong emptying slowdown)
-  the runs read the mean avalanche flow rate 6 % high and X_hf 0.007 high, with the
-  built-in set 0.4 % (what calibration/validate_power.py measures the size on); records
-  the model made on a DEM record's span are best compared on that DEM record (as
-  calibration/closure.py does). A replicate of a group is one such
+  runs for up to SPAN_TIME times the record's duration (``run.max_time``), so that a
+  slower model still covers its heights, and is cut at the record's grains out (the
+  heights it covered). Stopped at the record's duration instead, the runs slower than
+  the record lose its last, low-bed grains: on 20 whole discharges of the model at 11
+  mm with `--params dem` (its strong emptying slowdown) they read the mean avalanche
+  flow rate 6 % high and X_hf 0.007 high (with the built-in set 0.4 %), as they did for
+  every record but a DEM's until issue 16's closure found it. A replicate of a group is one such
   run per record of the group. The command line reads each record up to the end of
   its discharge (``calibration.data.without_tail``: a DEM silo's empty-bed stalls are
   not clogs), and the model follows the record's clog protocol (DEM records: no
@@ -98,7 +96,7 @@ ALPHA = 0.05
 REL_TOL = 0.10
 W_BIN = 0.05          # [m]
 DEFAULT_SEEDS = 20    # model runs per record
-SPAN_TIME = 4.0       # DEM records: the model may take this many times the record's duration
+SPAN_TIME = 4.0       # the model may take this many times a record's duration to cover it
 
 
 # ------------------------------------------------------------------ groups and span
@@ -131,9 +129,9 @@ def span(sim: Record, ref: Record) -> Record:
 def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEEDS,
                seed: int = 0) -> list[list[Record]]:
     """The reduced model (the ``clogmodel`` engine of :mod:`clogmodel.engines`) on each
-    record's scene over the record's span: ``run.max_time`` = the record's t_end [s]
-    (SPAN_TIME times it for a DEM-protocol record, which is compared over its heights),
-    cut at its grains out (:func:`span`), under the record's clog protocol
+    record's scene over the record's span, its heights: ``run.max_time`` = SPAN_TIME
+    times the record's t_end [s], cut at its grains out (:func:`span`), under the
+    record's clog protocol
     (:func:`protocol_changes`); n_seeds runs per record, seeds
     ``derive_seeds(seed + i, n_seeds)`` for record i. Returns one list per record."""
     simulate = engine("clogmodel").simulate
@@ -147,8 +145,8 @@ def model_runs(records: list[Record], params: Params, n_seeds: int = DEFAULT_SEE
 
 def record_params(r: Record, params: Params) -> Params:
     """``params`` as the model runs on record r's span: under its clog protocol
-    (:func:`protocol_changes`), for its duration (``run.max_time`` = t_end [s], SPAN_TIME
-    times it for a DEM-protocol record, compared over its heights), with the emptying
+    (:func:`protocol_changes`), over its heights (``run.max_time`` = SPAN_TIME times its
+    t_end [s], the run then cut at its grains out by :func:`span`), with the emptying
     measured from its end (:func:`calibration.data.end_height`: a DEM bed slows as it
     nears the heap it leaves)."""
     proto = protocol_changes(r)
@@ -157,11 +155,11 @@ def record_params(r: Record, params: Params) -> Params:
     if p.flow.emptying_boost and end != p.flow.emptying_end:
         p = p.with_changes({"flow": {"emptying_end": end}})
     if math.isfinite(r.t_end) and r.t_end > 0:
-        # a DEM record: its heights, however long the model takes to cover them (a
-        # model that clogs more or flows slower, stopped at the record's duration, would
-        # cover only the upper, faster part of the bed)
-        p = p.with_changes({"run": {"max_time": float(r.t_end) * (SPAN_TIME if proto
-                                                                  else 1.0)}})
+        # the record's heights, however long the model takes to cover them (a model
+        # that clogs more or flows slower, stopped at the record's duration, would cover
+        # only the upper, faster part of the bed: a DEM's, an experiment's or the
+        # model's own record alike)
+        p = p.with_changes({"run": {"max_time": float(r.t_end) * SPAN_TIME}})
     return p
 
 

@@ -6,7 +6,8 @@ import pytest
 
 from clogmodel import Scene, Silo, default_params, simulate
 from clogmodel.cli import main
-from calibration.validate import group_by_scene, holm, model_runs, passed, span, validate
+from calibration.validate import SPAN_TIME, group_by_scene, holm, model_runs, passed, span, \
+    validate
 
 BASE = default_params()
 
@@ -30,16 +31,20 @@ def test_true_params_pass_wrong_fail():
 
 
 def test_the_records_span_not_a_run_to_empty():
-    """Records stopped after 300 s (a DEM-like duration): the model runs for 300 s and
-    is cut at the records' grains out, so the true parameters pass; P(h) is compared
-    only at the heights the records' series cover."""
+    """Records stopped after 300 s (a DEM-like duration): the model covers the records'
+    heights (cut at their grains out, given up to SPAN_TIME times their duration), so
+    the true parameters pass; P(h) is compared only at the heights the records' series
+    cover."""
     p = BASE.with_changes({"run": {"max_time": 300.0}})
     recs = [simulate(Scene(), p, seed=s) for s in (41, 42, 43)]
     assert all(r.n_out < r.n_grains for r in recs)
     sims = model_runs(recs, BASE, n_seeds=4, seed=2)
+    slower = 0
     for r, ss in zip(recs, sims):
         for s in ss:
-            assert s.t_end <= r.t_end + 1e-9 and s.n_out <= r.n_out
+            assert s.t_end <= SPAN_TIME * r.t_end + 1e-9 and s.n_out == r.n_out
+            slower += s.t_end > r.t_end
+    assert slower > 0         # some runs took longer than the record to cover it
     rows = {r[0]: r for r in validate(recs, BASE, n_seeds=10, seed=2)}
     assert passed(rows.values()), rows
     h_min = min(r.series["fill_height"].min() for r in recs)
