@@ -71,7 +71,10 @@ rate 1), and a +20 % change fails 100/100 times for p_hyd_ref, 98/100 for p_hf_r
 falls (about 30 significant hard-completed clogs per record). After a mean's test took
 the records' own spread (issue 16), 30 trials (11 min): the truth passes 29 of 30
 (0.83-0.99; the failure: clog durations), a +20 % change fails 30/30 for p_hyd_ref,
-28/30 for p_hf_ref (0.79-0.98) and 30/30 for beverloo_c.
+28/30 for p_hf_ref (0.79-0.98) and 30/30 for beverloo_c. With every record covered over
+its heights (100 trials, 25 min on 2 cores): the truth passes 97 of 100 (0.92-0.99; the
+failures: W(h), clog durations and flow rate, 1 each), a +20 % change fails 100/100 for
+p_hyd_ref, 96/100 for p_hf_ref (0.90-0.98) and 100/100 for beverloo_c.
 """
 from __future__ import annotations
 
