@@ -11,8 +11,8 @@ What is compared, and how the size of the test is kept:
   the record lose its last, low-bed grains: on 20 whole discharges of the model at 11
   mm with `--params dem` (its strong emptying slowdown) they read the mean avalanche
   flow rate 6 % high and X_hf 0.007 high (with the built-in set 0.4 %), as they did for
-  every record but a DEM's until issue 16's closure found it. A replicate of a group is one such
-  run per record of the group. The command line reads each record up to the end of
+  every record but a DEM's until issue 16's closure found it. A replicate of a group is
+  one such run per record of the group. The command line reads each record up to the end of
   its discharge (``calibration.data.without_tail``: a DEM silo's empty-bed stalls are
   not clogs), and the model follows the record's clog protocol (DEM records: no
   self-release, a flush 1-2 check intervals after the last exit;
