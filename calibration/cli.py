@@ -87,7 +87,7 @@ def cmd_calibrate(args) -> int:
     from .data import DataError, experiment_record, load_records, read_clogs_csv, \
         read_mass_csv
     from .fits import calibrate
-    from .report import write_report, write_toml
+    from .report import fitted_params, write_report, write_toml
     try:
         if not args.rundirs and not args.experiment:
             raise DataError("give at least one RUNDIR or --experiment mass.csv")
@@ -119,14 +119,14 @@ def cmd_calibrate(args) -> int:
     stage = stage_dir(out)
     try:
         scenes = [r.scene for r in records]
-        params = write_toml(stage / out.name, fits, base, sources, scenes)
+        closure = None
         if args.close_sites:
-            closure = _close_sites(records, params, args.seed)
+            closure = _close_sites(records, fitted_params(fits, base)[0], args.seed)
             if closure is None:
                 return 2
-            write_toml(stage / out.name, fits, base, sources, scenes, closure)
+        write_toml(stage / out.name, fits, base, sources, scenes, closure)
         write_report(stage / "report.md", fits, out, sources, plots=not args.no_plot,
-                     closure=closure[1] if args.close_sites else None)
+                     closure=closure[1] if closure else None)
         check_calibrate_out(out, args.force)      # nothing appeared meanwhile
         _commit_files(stage, out.parent)
     finally:

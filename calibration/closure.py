@@ -33,8 +33,10 @@ from clogmodel import analysis
 from clogmodel.params import Params
 from clogmodel.record import Record
 from clogmodel.stats import Z95
+from clogmodel.validity import coordinates
 
 from .data import other_arch_sites
+from .fits import Estimate
 
 __all__ = ["SiteClosure", "close_params", "closed_sites", "closure_meta", "closure_shift",
            "scene_sites", "site_closure"]
@@ -145,16 +147,16 @@ def site_closure(groups: list[list[Record]], params: Params,
     p = closed_sites(params, a, b)
     after = _shares(spans, p, runs, n_seeds, seed)
     scenes = tuple((float(D[i]), int(H[i]), int(N[i]), float(first[i]), float(after[i]),
-                    *_composition(spans[i][0].scene)) for i in range(D.size))
+                    *_labels(spans[i][0].scene)) for i in range(D.size))
     return SiteClosure(a=float(a), b=float(b), cov=cov, params=p, iterations=it,
                        scenes=scenes)
 
 
-def _composition(scene) -> tuple[float, float]:
-    """(x_hf [-], soft-hard friction mu [-]) of a scene, the labels of its row."""
-    from clogmodel.scene import pair_key
-    pair = scene.pairs.get(pair_key(scene.soft.name, scene.hard.name))
-    return float(scene.x_hf), float(pair.friction) if pair is not None else math.nan
+def _labels(scene) -> tuple[float, float]:
+    """(x_hf [-], soft-hard friction [-]) of a scene (:func:`clogmodel.validity.
+    coordinates`), the labels of its row."""
+    co = coordinates(scene)
+    return float(co["mixture.x_hf"]), float(co["mu_soft_hard"])
 
 
 def _scene_counts(groups, spans):
@@ -211,11 +213,6 @@ def close_params(records: list[Record], params: Params, runs: Callable[..., list
     return c.params, closure_meta(c, params, n_seeds)
 
 
-def _interval(value: float, se: float, unit: str, note: str, n: int) -> dict:
-    return {"value": value, "se": se, "ci": [value - Z95 * se, value + Z95 * se],
-            "n": n, "unit": unit, "note": note}
-
-
 def closure_meta(c: SiteClosure, fitted: Params, n_seeds: int) -> dict:
     """The [meta] table of a closure: the shift (a, b) and the closed site_ratio and
     site_ratio_length with 95 % intervals (Wald, on the log ratio and on 1/length),
@@ -225,28 +222,27 @@ def closure_meta(c: SiteClosure, fitted: Params, n_seeds: int) -> dict:
     ap0, ap = fitted.arch, c.params.arch
     rows = [row for row in c.scenes if row[3] > 0]      # the mixtures
     n = sum(row[2] for row in rows)
-    L = ap.site_ratio_length
+    r, L = ap.site_ratio, ap.site_ratio_length
     if math.isfinite(L) and sb > 0:
         inv = 1e-3 / L                                  # [1/mm]
         lo, hi = inv - Z95 * sb, inv + Z95 * sb
-        length = {"value": L, "se": sb * L * L * 1e3,
-                  "ci": [1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf]}
+        length = Estimate(L, sb * L * L * 1e3, (1e-3 / hi, 1e-3 / lo if lo > 0 else math.inf),
+                          n, "m", f"analytic fit {ap0.site_ratio_length:.4g} m")
     else:
-        length = {"value": L, "se": 0.0, "ci": [L, L]}
+        length = Estimate(L, 0.0, (L, L), n, "m", f"analytic fit {ap0.site_ratio_length:.4g} m")
     return {
         "note": ("the sites' law closed on the model's own local shares "
                  "(calibration/closure.py): log r(D) + a + b (D - D_ref)/mm, (a, b) the "
                  "maximum-likelihood shift for the DEM's hard arch sites per fitted scene "
                  f"on the model's own ({n_seeds} runs per record, {c.iterations} "
                  "passes); the analytic fit's values under [meta.arch_sites]"),
-        "log_shift": _interval(c.a, sa, "", "a", n),
-        "slope_shift": _interval(c.b, sb, "1/mm", "b (0: the law has no rise with D)", n),
-        "site_ratio_at_reference": {
-            "value": ap.site_ratio, "se": ap.site_ratio * sa,
-            "ci": [ap.site_ratio * math.exp(-Z95 * sa), ap.site_ratio * math.exp(Z95 * sa)],
-            "n": n, "unit": "", "note": f"analytic fit {ap0.site_ratio:.4g}"},
-        "site_ratio_length": length | {"n": n, "unit": "m",
-                                       "note": f"analytic fit {ap0.site_ratio_length:.4g} m"},
+        "log_shift": Estimate(c.a, sa, (c.a - Z95 * sa, c.a + Z95 * sa), n, "", "a").as_dict(),
+        "slope_shift": Estimate(c.b, sb, (c.b - Z95 * sb, c.b + Z95 * sb), n, "1/mm",
+                                "b (0: the law has no rise with D)").as_dict(),
+        "site_ratio_at_reference": Estimate(
+            r, r * sa, (r * math.exp(-Z95 * sa), r * math.exp(Z95 * sa)), n, "",
+            f"analytic fit {ap0.site_ratio:.4g}").as_dict(),
+        "site_ratio_length": length.as_dict(),
         # per fitted mixture scene: the DEM's hard sites of its sites, and the model's
         # share of hard sites before and after the closure
         "scenes": {k: [row[i] for row in rows] for i, k in enumerate(

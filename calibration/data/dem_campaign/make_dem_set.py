@@ -108,7 +108,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     from calibration.data import load_records
     from calibration.fits import calibrate
-    from calibration.report import toml_dumps, write_report, write_toml
+    from calibration.report import fitted_params, toml_dumps, write_report, write_toml
     from clogmodel.params import default_params
 
     dirs = records_dirs(a.rundirs)
@@ -126,8 +126,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         stage = Path(tmp)
         scenes = [r.scene for r in records]
-        params = write_toml(stage / "params.toml", fits, base, sources, scenes)
-        closure = close_sites(records, params)        # as clog calibrate --close-sites
+        closure = close_sites(records, fitted_params(fits, base)[0])   # as --close-sites
         params = write_toml(stage / "params.toml", fits, base, sources, scenes, closure)
         write_report(stage / "report.md", fits, stage / "params.toml", sources, plots=True,
                      closure=closure[1])
