@@ -106,7 +106,7 @@ def test_closure_leaves_the_true_law_and_is_seeded(groups):
 
 
 def test_closure_refuses_what_it_cannot_close(groups):
-    with pytest.raises(ValueError, match="scene\(s\) with arch sites: the closure needs two"):
+    with pytest.raises(ValueError, match=r"scene\(s\) with arch sites: the closure needs two"):
         site_closure(groups[:1], TRUTH, runs, n_seeds=2)
     with pytest.raises(ValueError, match="span groups"):
         site_closure(groups, TRUTH, runs, n_seeds=2, spans=groups[:1])
