@@ -25,10 +25,11 @@ def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path)
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=env)
     t0 = time.monotonic()
-    while not (out / "sweep.json").exists():   # the sweep has started
+    # wait until the sweep has written its first part (written whole, by rename), so
+    # that something is kept however slow the machine is (a fixed sleep was not)
+    while not list((out / "results").glob("part-*.parquet")):
         assert p.poll() is None and time.monotonic() - t0 < 120, p.communicate()
         time.sleep(0.05)
-    time.sleep(1.0)                              # ... and is running its chunks
     p.send_signal(signal.SIGINT)
     t_sig = time.monotonic()
     _, err = p.communicate(timeout=60)
