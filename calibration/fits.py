@@ -141,7 +141,6 @@ def _binom_ll(k, m, p):
 
 def _mle(nll, x0):
     """Minimise nll from x0; returns (x, cov from the numerical Hessian or None)."""
-    from statsmodels.tools.numdiff import approx_hess3
     best = None
     for method in ("Nelder-Mead", "BFGS"):
         with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
@@ -153,14 +152,30 @@ def _mle(nll, x0):
         if best is None or r.fun <= best.fun:
             best = r
     x = best.x
+    return x, _hessian_cov(nll, x), float(best.fun)
+
+
+def _hessian_cov(nll, x, fixed: int | None = None):
+    """The covariance of the maximum-likelihood estimate ``x`` from the numerical
+    Hessian of ``nll`` (None where it is not positive definite); with ``fixed`` (an
+    index) that parameter is held at its value and its row and column are nan: the
+    covariance of the others where that one ran to its bound (a flat direction)."""
+    from statsmodels.tools.numdiff import approx_hess3
+    keep = [i for i in range(x.size) if i != fixed]
+
+    def sub(y):
+        z = x.copy()
+        z[keep] = y
+        return nll(z)
     try:
-        H = approx_hess3(x, nll)
-        cov = np.linalg.inv(H)
-        if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) <= 0):
-            cov = None
+        c = np.linalg.inv(approx_hess3(x[keep], sub))
     except (np.linalg.LinAlgError, ValueError):
-        cov = None
-    return x, cov, float(best.fun)
+        return None
+    if not np.all(np.isfinite(c)) or np.any(np.diag(c) <= 0):
+        return None
+    cov = np.full((x.size, x.size), np.nan)
+    cov[np.ix_(keep, keep)] = c
+    return cov
 
 
 def near_capacity(record: Record, radius: float, h) -> np.ndarray:
@@ -546,7 +561,12 @@ def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace
     lr0, lr1 = 2 * (base[3] - mix[3]), 2 * (loc[3] - mix[3])
     p0, p1 = (float(stats.chi2.sf(max(v, 0.0), 1)) for v in (lr0, lr1))
     w = float(mix[1][-1])
-    sw = math.sqrt(mix[2][-1, -1]) if mix[2] is not None else math.nan
+    cov = mix[2]
+    if cov is None and stretch and mix[1][names.index("log_beta")] < math.log(1e-3):
+        # the stretch vanished on the mixed form (beta -> 0, a flat direction, and the
+        # retest on that form drops it): w's se with beta held at its bound
+        cov = _hessian_cov(nll, mix[1], fixed=names.index("log_beta"))
+    sw = math.sqrt(cov[-1, -1]) if cov is not None else math.nan
     res.data["lr_local"] = (lr0, p0, lr1, p1, w, sw)
     res.data["local_fit"] = mix
     # w = 1 rejected: the fitted w where it lies between the fill's share and the
