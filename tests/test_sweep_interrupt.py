@@ -15,7 +15,7 @@ from clogmodel.sweep import read_results
 
 def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path):
     sweep = tmp_path / "s.toml"
-    sweep.write_text('[sweep]\nseed = 5\nrepetitions = 5000\n'
+    sweep.write_text('[sweep]\nseed = 5\nrepetitions = 20000\n'
                      '[grid]\n"silo.orifice" = [0.011, 0.012, 0.013]\n'
                      '"mixture.x_hf" = [0.05, 0.1]\n')
     out = tmp_path / "out"
@@ -26,7 +26,9 @@ def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path)
                          env=env)
     t0 = time.monotonic()
     # wait until the sweep has written its first part (written whole, by rename), so
-    # that something is kept however slow the machine is (a fixed sleep was not)
+    # that something is kept however slow the machine is (a fixed sleep was not); the
+    # 120000 runs take about 10 times as long as the first part (a part each 2 s or
+    # 5000 rows), so the signal comes well before the end
     while not list((out / "results").glob("part-*.parquet")):
         assert p.poll() is None and time.monotonic() - t0 < 120, p.communicate()
         time.sleep(0.05)
@@ -39,11 +41,11 @@ def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path)
     assert len(lines) == 1 and "Traceback" not in err, err
     assert lines[0].startswith("clog sweep: interrupted:") and "to continue: clog sweep" in err
     kept = len(read_results(out))
-    assert 0 < kept < 30000
+    assert 0 < kept < 120000
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0, done.stderr
     res = read_results(out)
-    assert len(res) == 30000 and not res.duplicated(["point_key", "repetition"]).any()
+    assert len(res) == 120000 and not res.duplicated(["point_key", "repetition"]).any()
     # rows equal the model's own runs of their seeds (spot checks)
     for _, row in res.sample(3, random_state=1).iterrows():
         scene = Scene(silo=Silo(orifice=row["silo.orifice"]), x_hf=row["mixture.x_hf"])
