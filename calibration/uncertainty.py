@@ -17,8 +17,8 @@ laws that set an arch's composition are refitted:
 Each draw is a dict of parameter changes for ``Params.with_changes``; the model run on
 each gives the spread of its X_hf that the fit records allow. For a set whose sites'
 law is closed on the model's arches (:mod:`calibration.closure`), ``shift`` applies the
-set's closure to every draw's law, so that the draws scatter around the set's own law. Reads records and
-parameters only (no engine).
+set's closure to every draw's law, so that the draws scatter around the set's own law.
+Reads records and parameters only (no engine).
 """
 from __future__ import annotations
 
