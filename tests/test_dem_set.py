@@ -115,6 +115,31 @@ def test_interval_verdicts_know_the_models_own_noise():
     assert math.isnan(mod._mc_se([1.0]))
 
 
+def test_an_unresolved_model_verdict_gets_more_runs_of_the_same_streams():
+    """resolved_runs: a scene whose clog or X_hf verdict the model's own noise leaves
+    unresolved is rerun with RESOLVE times the runs, its first runs the very runs it
+    had (seeded per record as model_runs seeds them); resolved verdicts, and flow or
+    W(h) ones unresolved by the DEM's noise, keep the runs they had."""
+    from calibration.validate import model_runs
+    from clogmodel.scenefile import load_scene_file
+    mod = _holdout_module()
+    recs = list(mod._part_records("holdout"))[:2]
+    _, p = load_scene_file(None, (), "dem")
+    sims = model_runs(recs, p, n_seeds=2, seed=0)
+    for obs in ("flow rate [g/s]", "W(h), worst 5 cm bin"):
+        assert mod.resolved_runs(recs, [0, 1], p, [{"obs": obs, "ok": "unresolved"}], 2,
+                                 sims) is sims
+    assert mod.resolved_runs(recs, [0, 1], p, [{"obs": "X_hf in arches", "ok": False}], 2,
+                             sims) is sims
+    more = mod.resolved_runs(recs, [0, 1], p, [{"obs": "clogs per 1000 out",
+                                                "ok": "unresolved"}], 2, sims)
+    assert [len(m) for m in more] == [2 * mod.RESOLVE] * 2
+    for old, new in zip(sims, more):
+        for a, b in zip(old, new[:2]):
+            assert a.exits.equals(b.exits)
+        assert not new[0].exits.equals(new[2].exits)
+
+
 def test_dem_noise_is_the_fill_to_fill_spread():
     """dem_noise: the relative spread of one record's flow rate pooled by degrees of
     freedom, by hand, and none for copies of one record."""

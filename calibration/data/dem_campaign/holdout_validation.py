@@ -70,6 +70,9 @@ DRAWS = 30          # record-bootstrap refits of the arch composition's laws (--
 DRAW_RUNS = 40      # model runs per scene on each draw, at least (its Monte Carlo noise
 #                     about a third of the fit's spread)
 ALL_PARTS = FIT_PARTS + HELD_OUT
+RESOLVE = 4         # a clog or X_hf verdict the model's own sampling leaves unresolved:
+#                     the scene rerun once with this many times the runs (--seeds)
+MC_ROWS = ("clogs per 1000 out", "X_hf in arches")
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3, phi: float = 1.0) -> tuple[float, float]:
@@ -124,6 +127,21 @@ def _in_interval(v: float, se: float, lo: float, hi: float):
     if min(abs(v - lo), abs(v - hi)) <= Z95 * se:
         return "unresolved"
     return bool(inside)
+
+
+def resolved_runs(recs, idx, params, rows, n_seeds: int, sims):
+    """The model runs of one scene's records ``recs`` (their indices ``idx`` among the
+    held-out records, which seed them as :func:`calibration.validate.model_runs` did):
+    ``sims`` itself unless a clog or X_hf row of ``rows`` is unresolved by the model's
+    own Monte Carlo error, then RESOLVE times ``n_seeds`` runs a record (the first
+    ``n_seeds`` of them the same runs: child seeds are a prefix). Its noise is ours to
+    shrink, whichever side of the bound the value then falls; a verdict still
+    unresolved stays so."""
+    if not any(r["obs"] in MC_ROWS and r["ok"] == "unresolved" for r in rows):
+        return sims
+    from calibration.validate import model_runs
+    return [model_runs([r], params, n_seeds=RESOLVE * n_seeds, seed=int(i))[0]
+            for r, i in zip(recs, idx)]
 
 
 def _mc_se(vals) -> float:
@@ -514,7 +532,8 @@ def main(argv=None) -> int:
              "bin; a flow or W(h) miss the DEM's own 95 % half-width reaches (given in "
              "brackets, from its fill-to-fill noise: see *The DEM against itself*) is "
              "*unresolved*; so is a clog or X_hf verdict whose nearest bound lies within "
-             "1.96 of the model's own Monte Carlo standard errors (given as ±). "
+             "1.96 of the model's own Monte Carlo standard errors (given as ±), after "
+             f"the scene is rerun once with {RESOLVE} times the runs. "
              "`clog validate` (statistical tests, Holm at 5 %) is the last "
              "column. The verdicts count the held-out scenes inside the set's range "
              "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
@@ -539,7 +558,15 @@ def main(argv=None) -> int:
             if name == "dem" and draws and 0 < sc.x_hf < 1 and np.isfinite(
                     arch_clusters(recs)[0]):
                 xd = xhf_draws(recs, p, draws, seed=int(idx[0]))
-            rows, _ = scene_rows(recs, [sims[i] for i in idx], sc.x_hf, noise, xd)
+            sub = [sims[i] for i in idx]
+            rows, _ = scene_rows(recs, sub, sc.x_hf, noise, xd)
+            more = resolved_runs(recs, idx, p, rows, a.seeds, sub)
+            if more is not sub:
+                rows, _ = scene_rows(recs, more, sc.x_hf, noise, xd)
+                rows.append({"obs": "model runs a record (shown)", "dem": "-",
+                             "model": f"{len(more[0])}", "error": "-",
+                             "band": "rerun: the model's noise left a verdict unresolved",
+                             "ok": None})
             if tag == "held out" and name == "dem":
                 for r in rows:
                     if "shown" in r:
