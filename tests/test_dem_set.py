@@ -140,6 +140,29 @@ def test_an_unresolved_model_verdict_gets_more_runs_of_the_same_streams():
         assert not new[0].exits.equals(new[2].exits)
 
 
+def test_the_xhf_residuals_scene_by_scene():
+    """xhf_residual: the DEM against itself gives z = 0; against other records the
+    z of the two clustered ratio estimators by hand. residual_section: sum z^2 against
+    chi2 on the scenes, the mean z and the count of scenes the model reads low."""
+    import numpy as np
+    from scipy import stats
+    mod = _holdout_module()
+    recs = list(mod._part_records("fills3"))
+    a, b = recs[:4], recs[4:]
+    x, sx, m, sm, z = mod.xhf_residual(a, [[r] for r in a])
+    assert x == m and sx == sm and z == 0.0
+    xa, sa = mod.arch_clusters(a)
+    xb, sb = mod.arch_clusters(b)
+    res = mod.xhf_residual(a, [[r] for r in b])
+    assert res == pytest.approx((xa, sa, xb, sb, (xa - xb) / math.hypot(sa, sb)), rel=1e-12)
+    rows = [("one", (0.3, 0.02, 0.25, 0.01, 2.0)), ("two", (0.2, 0.02, 0.21, 0.01, -1.0))]
+    text = "\n".join(mod.residual_section(rows, rows[:1]))
+    assert f"sum z^2 = 5.0 (chi2 on 2, p = {stats.chi2.sf(5.0, 2):.2g}), mean z +0.50, " \
+        "1 of 2 with the model below" in text
+    assert "sum z^2 = 4.0 (chi2 on 1" in text and "| one (never fitted) |" in text
+    assert np.isfinite(z)
+
+
 def test_dem_noise_is_the_fill_to_fill_spread():
     """dem_noise: the relative spread of one record's flow rate pooled by degrees of
     freedom, by hand, and none for copies of one record."""

@@ -73,6 +73,7 @@ ALL_PARTS = FIT_PARTS + HELD_OUT
 RESOLVE = 4         # a clog or X_hf verdict the model's own sampling leaves unresolved:
 #                     the scene rerun once with this many times the runs (--seeds)
 MC_ROWS = ("clogs per 1000 out", "X_hf in arches")
+FIT_Z_SEEDS = 20    # model runs per fit record for the in-sample X_hf residuals
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3, phi: float = 1.0) -> tuple[float, float]:
@@ -142,6 +143,69 @@ def resolved_runs(recs, idx, params, rows, n_seeds: int, sims):
     from calibration.validate import model_runs
     return [model_runs([r], params, n_seeds=RESOLVE * n_seeds, seed=int(i))[0]
             for r, i in zip(recs, idx)]
+
+
+def xhf_residual(recs, sims) -> tuple | None:
+    """(DEM X_hf, its clustered se, the model's, its se, z) [-] of one scene's records
+    ``recs`` and the model's runs on them ``sims`` (one list per record), z = (DEM -
+    model) / sqrt(se_DEM^2 + se_model^2), both the ratio estimator with the clog the
+    unit (:func:`arch_clusters`); None without arches on either side."""
+    x, sx = arch_clusters(recs)
+    m, sm = arch_clusters([s for per in sims for s in per])
+    if not (np.isfinite(x) and np.isfinite(m)) or math.hypot(sx, sm) == 0:
+        return None
+    return x, sx, m, sm, (x - m) / math.hypot(sx, sm)
+
+
+def residual_section(fit_rows: list, out_rows: list) -> list[str]:
+    """The model's X_hf against the DEM's scene by scene on the fit scenes (in sample)
+    and on the never-fitted ones (out of sample): rows (label, residual of
+    :func:`xhf_residual`) each, with the sum of z^2 against chi2 on the scenes (the fit
+    scenes' chi2 has fewer degrees of freedom than scenes: the arch laws were fitted
+    on them, so its p is an upper bound) and the mean z."""
+    out = ["## X_hf scene by scene: in sample and out of sample", "",
+           "The DEM's X_hf in arches against the `dem` model's on every mixture scene it "
+           f"was fitted on ({FIT_Z_SEEDS} model runs a record) and on every never-fitted "
+           "one (the runs above); z = (DEM - model) / sqrt(se_DEM^2 + se_model^2), the "
+           "clog the unit of both standard errors. A right model's z scatter as N(0, 1) "
+           "out of sample, and a little less in sample.", "",
+           "| scene | DEM | `dem` model | z |", "|---|---|---|---|"]
+    for title, rows in (("fitted", fit_rows), ("never fitted", out_rows)):
+        for label, (x, sx, m, sm, z) in rows:
+            out.append(f"| {label} ({title}) | {x:.3f} ± {sx:.3f} | {m:.3f} ± {sm:.3f} | "
+                       f"{z:+.2f} |")
+    out.append("")
+    for title, rows in (("fitted", fit_rows), ("never fitted", out_rows)):
+        if rows:
+            z = np.array([r[1][4] for r in rows])
+            c2 = float(np.sum(z ** 2))
+            out.append(f"- {title}: {len(z)} scenes, sum z^2 = {c2:.1f} (chi2 on {len(z)}, "
+                       f"p = {float(stats.chi2.sf(c2, len(z))):.2g}), mean z {z.mean():+.2f}, "
+                       f"{int(np.sum(z > 0))} of {len(z)} with the model below the DEM.")
+    return out + [""]
+
+
+def fit_residuals(params, seed: int = 0) -> list:
+    """(label, :func:`xhf_residual`) of every mixture scene of the fit records (the
+    model's runs FIT_Z_SEEDS a record, seeded by ``seed``)."""
+    from calibration.validate import group_by_scene, model_runs
+    recs = _records(FIT_PARTS)
+    rows = []
+    for g in group_by_scene(recs):
+        rs = [recs[i] for i in g]
+        sc = rs[0].scene
+        if not 0 < sc.x_hf < 1 or not np.isfinite(arch_clusters(rs)[0]):
+            continue
+        res = xhf_residual(rs, model_runs(rs, params, n_seeds=FIT_Z_SEEDS, seed=seed + g[0]))
+        if res is not None:
+            rows.append((_scene_label(sc, len(rs)), res))
+    return rows
+
+
+def _scene_label(sc, n: int) -> str:
+    return (f"{1e3 * sc.silo.orifice:g} mm, {100 * sc.x_hf:g} %, mu "
+            f"{sc.pair(sc.soft.name, sc.hard.name).friction:g}, "
+            f"{100 * sc.silo.width:g} cm, {n} fill{'s' if n > 1 else ''}")
 
 
 def _mc_se(vals) -> float:
@@ -545,6 +609,7 @@ def main(argv=None) -> int:
                                    shift=closure_shift(param_set_meta("dem"))) \
         if a.draws else []
     pred = [0, 0]       # held-out scenes within X_hf's prediction interval, of those with it
+    out_res = []        # (label, X_hf residual) of every never-fitted mixture scene, dem
     tally, failed = {}, {}
     for name, p in sets.items():
         sims = model_runs(records, p, n_seeds=a.seeds, seed=0)
@@ -567,6 +632,10 @@ def main(argv=None) -> int:
                              "model": f"{len(more[0])}", "error": "-",
                              "band": "rerun: the model's noise left a verdict unresolved",
                              "ok": None})
+            if name == "dem" and 0 < sc.x_hf < 1:
+                res = xhf_residual(recs, more)
+                if res is not None:
+                    out_res.append((_scene_label(sc, len(recs)), res))
             if tag == "held out" and name == "dem":
                 for r in rows:
                     if "shown" in r:
@@ -589,6 +658,7 @@ def main(argv=None) -> int:
                                         tally[name].items())
               + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
     lines += _self_check(centre, noise)
+    lines += residual_section(fit_residuals(dem), out_res)
     obs = list(tally["dem"])
     n_judged = sum(t == "held out" for t in tags)
     lines += ["## Verdicts on the held-out scenes inside the set's range", "",
