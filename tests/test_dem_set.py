@@ -274,3 +274,21 @@ def test_prediction_coverage_trials_are_seeded_and_see_the_wrong_scene():
     assert a == pc.trial(1, truth, fit_recs, held, 3)
     assert a["wrong"]["x"] > a["truth"]["x"]
     assert abs(a["x_pred"] - a["truth"]["x"]) < 0.1 and a["s_fit"] > 0
+
+
+def test_the_term_tests_report_their_likelihood_ratios():
+    """term_tests: LR = 2 (nll without - nll with) against chi2 on 1 df (a better fit
+    without the term, by the optimiser's noise, reads LR 0), and the report names the
+    terms a 5 % test keeps."""
+    import importlib.util
+    from scipy import stats
+    spec = importlib.util.spec_from_file_location("term_tests", CAMPAIGN / "term_tests.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    r = mod.lr_row("t", "f", 0.2, 0.1, 10.0, 8.0)
+    assert r["lr"] == 4.0 and r["p"] == pytest.approx(stats.chi2.sf(4.0, 1), rel=1e-12)
+    assert mod.lr_row("t", "f", 0.0, 0.1, 10.0, 10.5)["lr"] == 0.0
+    text = "\n".join(mod.report([r, mod.lr_row("u", "g", 0.1, 0.1, 10.0, 9.9)], 47))
+    assert "Kept at 5 %: t." in text and "| u | g | +0.1 ± 0.1 | 0.20 |" in text
+    assert mod.FIT_PARTS == tuple(mod.tomllib.loads(
+        (CAMPAIGN / "parts.toml").read_text())["fit"])

@@ -42,8 +42,11 @@ validate`'s statistical tests (prediction t tests against the model's own
 replicate spread, Holm-corrected at 5 %), whose size and power are stated in
 :mod:`calibration.validate`. The targets are tolerances, not tests: with 2 records a
 scene the DEM's own noise is of the order of the 5 % and 10 % bands (stated per row as
-the DEM's standard error where it has one). Writes ``holdout_validation.md`` beside
-this script.
+the DEM's standard error where it has one). A scene whose clog or X_hf verdict the
+model's own Monte Carlo error leaves unresolved is rerun once with RESOLVE times the
+runs. Last, X_hf scene by scene on the fit scenes (in sample) and the never-fitted
+ones (out of sample), z and chi2 of each. Writes ``holdout_validation.md`` beside this
+script (about 13 minutes).
 """
 from __future__ import annotations
 
