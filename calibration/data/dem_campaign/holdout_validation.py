@@ -54,6 +54,7 @@ import argparse
 import functools
 import math
 import sys
+import time
 import tomllib
 from pathlib import Path
 
@@ -203,6 +204,17 @@ def fit_residuals(params, seed: int = 0) -> list:
         if res is not None:
             rows.append((_scene_label(sc, len(rs)), res))
     return rows
+
+
+def _progress(done: int, total: int, what: str, t0: float) -> None:
+    """One line on stderr: which part runs now, the time so far and, once a set has run,
+    the time left (the sets take about as long each; the fit scenes' runs about half a
+    set)."""
+    el = time.monotonic() - t0
+    eta = f", about {el / done * (total - done + 0.5) / 60:.0f} min left" if done else ""
+    part = f"set {done + 1} of {total}" if done < total else f"the {total} sets done"
+    print(f"holdout_validation: {what} ({part}; {el / 60:.1f} min so far{eta})",
+          file=sys.stderr, flush=True)
 
 
 def _scene_label(sc, n: int) -> str:
@@ -614,7 +626,9 @@ def main(argv=None) -> int:
     pred = [0, 0]       # held-out scenes within X_hf's prediction interval, of those with it
     out_res = []        # (label, X_hf residual) of every never-fitted mixture scene, dem
     tally, failed = {}, {}
-    for name, p in sets.items():
+    t0 = time.monotonic()
+    for k, (name, p) in enumerate(sets.items()):
+        _progress(k, len(sets), name, t0)
         sims = model_runs(records, p, n_seeds=a.seeds, seed=0)
         rows_v = compare([records[i] for i in judged], [sims[i] for i in judged])
         failed[name] = sorted({r[0].split("] ")[-1] for r in rows_v if r[3] is False})
@@ -661,6 +675,7 @@ def main(argv=None) -> int:
                                         tally[name].items())
               + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
     lines += _self_check(centre, noise)
+    _progress(len(sets), len(sets), "the fit scenes' X_hf", t0)
     lines += residual_section(fit_residuals(dem), out_res)
     obs = list(tally["dem"])
     n_judged = sum(t == "held out" for t in tags)
