@@ -159,7 +159,11 @@ def main(argv=None) -> int:
     from clogmodel.scenefile import load_scene_file
     _, params = load_scene_file(None, (), "dem")
     records = fit_records()
-    rows = blocking_tests(records, params) + site_tests(records, params)
+    print(f"term_tests: the blocking law and its three terms on {len(records)} records "
+          "(about 5 min)", file=sys.stderr, flush=True)
+    rows = blocking_tests(records, params)
+    print("term_tests: the sites' law and its friction term", file=sys.stderr, flush=True)
+    rows += site_tests(records, params)
     Path(a.out).write_text("\n".join(report(rows, len(records))))
     for r in rows:
         print(f"  {r['term']}: {r['est']:+.3g} +- {r['se']:.2g}, LR {r['lr']:.2f}, "
