@@ -149,17 +149,25 @@ def test_the_xhf_residuals_scene_by_scene():
     mod = _holdout_module()
     recs = list(mod._part_records("fills3"))
     a, b = recs[:4], recs[4:]
-    x, sx, m, sm, z = mod.xhf_residual(a, [[r] for r in a])
-    assert x == m and sx == sm and z == 0.0
+    x, sx, m, sm, z, zf = mod.xhf_residual(a, [[r] for r in a])
+    assert x == m and sx == sm and z == 0.0 and math.isnan(zf)
     xa, sa = mod.arch_clusters(a)
     xb, sb = mod.arch_clusters(b)
-    res = mod.xhf_residual(a, [[r] for r in b])
-    assert res == pytest.approx((xa, sa, xb, sb, (xa - xb) / math.hypot(sa, sb)), rel=1e-12)
-    rows = [("one", (0.3, 0.02, 0.25, 0.01, 2.0)), ("two", (0.2, 0.02, 0.21, 0.01, -1.0))]
-    text = "\n".join(mod.residual_section(rows, rows[:1]))
+    res = mod.xhf_residual(a, [[r] for r in b], s_fit=0.02)
+    assert res == pytest.approx((xa, sa, xb, sb, (xa - xb) / math.hypot(sa, sb),
+                                 (xa - xb) / math.sqrt(sa ** 2 + sb ** 2 + 0.02 ** 2)),
+                                rel=1e-12)
+    rows = [("one", (0.3, 0.02, 0.25, 0.01, 2.0, 1.5)),
+            ("two", (0.2, 0.02, 0.21, 0.01, -1.0, math.nan))]
+    text = "\n".join(mod.residual_section(rows, rows))
     assert f"sum z^2 = 5.0 (chi2 on 2, p = {stats.chi2.sf(5.0, 2):.2g}), mean z +0.50, " \
         "1 of 2 with the model below" in text
-    assert "sum z^2 = 4.0 (chi2 on 1" in text and "| one (never fitted) |" in text
+    # out of sample: no chi2 (the fit's error is shared), z_fit where known
+    assert text.count("sum z^2 =") == 1
+    assert "never fitted: 2 scenes, mean z +0.50, 1 of 2 with the model below the DEM; " \
+        "z_fit +1.50, largest |z_fit| 1.50." in text
+    assert "| one (never fitted) | 0.300 ± 0.020 | 0.250 ± 0.010 | +2.00 | +1.50 |" in text
+    assert "| two (fitted) | 0.200 ± 0.020 | 0.210 ± 0.010 | -1.00 | - |" in text
     assert np.isfinite(z)
 
 

@@ -149,43 +149,58 @@ def resolved_runs(recs, idx, params, rows, n_seeds: int, sims):
             for r, i in zip(recs, idx)]
 
 
-def xhf_residual(recs, sims) -> tuple | None:
-    """(DEM X_hf, its clustered se, the model's, its se, z) [-] of one scene's records
-    ``recs`` and the model's runs on them ``sims`` (one list per record), z = (DEM -
-    model) / sqrt(se_DEM^2 + se_model^2), both the ratio estimator with the clog the
-    unit (:func:`arch_clusters`); None without arches on either side."""
+def xhf_residual(recs, sims, s_fit: float = math.nan) -> tuple | None:
+    """(DEM X_hf, its clustered se, the model's, its se, z, z_fit) [-] of one scene's
+    records ``recs`` and the model's runs on them ``sims`` (one list per record), z =
+    (DEM - model) / sqrt(se_DEM^2 + se_model^2), both the ratio estimator with the clog
+    the unit (:func:`arch_clusters`), and z_fit the same with the fit's own spread
+    ``s_fit`` (:func:`xhf_draws`) added in quadrature (nan without it); None without
+    arches on either side."""
     x, sx = arch_clusters(recs)
     m, sm = arch_clusters([s for per in sims for s in per])
     if not (np.isfinite(x) and np.isfinite(m)) or math.hypot(sx, sm) == 0:
         return None
-    return x, sx, m, sm, (x - m) / math.hypot(sx, sm)
+    return x, sx, m, sm, (x - m) / math.hypot(sx, sm), (x - m) / math.hypot(sx, sm, s_fit)
 
 
 def residual_section(fit_rows: list, out_rows: list) -> list[str]:
     """The model's X_hf against the DEM's scene by scene on the fit scenes (in sample)
     and on the never-fitted ones (out of sample): rows (label, residual of
-    :func:`xhf_residual`) each, with the sum of z^2 against chi2 on the scenes (the fit
-    scenes' chi2 has fewer degrees of freedom than scenes: the arch laws were fitted
-    on them, so its p is an upper bound) and the mean z."""
+    :func:`xhf_residual`) each. In sample, the sum of z^2 against chi2 on the scenes
+    (fewer degrees of freedom than scenes: the arch laws were fitted on them, so its p
+    is an upper bound). Out of sample no such test: the model's value there carries the
+    fit's own error, one error for every scene, so a right model's z scatter wider than
+    N(0, 1) and together; their mean, and z_fit (the fit's spread held too)."""
     out = ["## X_hf scene by scene: in sample and out of sample", "",
            "The DEM's X_hf in arches against the `dem` model's on every mixture scene it "
            f"was fitted on ({FIT_Z_SEEDS} model runs a record) and on every never-fitted "
            "one (the runs above); z = (DEM - model) / sqrt(se_DEM^2 + se_model^2), the "
-           "clog the unit of both standard errors. A right model's z scatter as N(0, 1) "
-           "out of sample, and a little less in sample.", "",
-           "| scene | DEM | `dem` model | z |", "|---|---|---|---|"]
+           "clog the unit of both standard errors; z_fit holds the fit's own spread too "
+           "(s_fit of the prediction-interval rows). In sample a right model's z scatter "
+           "as N(0, 1) or a little less. Out of sample its value carries the fit's error, "
+           "one error shared by every scene, so its z scatter wider and together: there "
+           "z_fit is the one to read, and the sum of z^2 is no chi2 test.", "",
+           "| scene | DEM | `dem` model | z | z_fit |", "|---|---|---|---|---|"]
     for title, rows in (("fitted", fit_rows), ("never fitted", out_rows)):
-        for label, (x, sx, m, sm, z) in rows:
+        for label, (x, sx, m, sm, z, zf) in rows:
+            zf_cell = f"{zf:+.2f}" if np.isfinite(zf) else "-"
             out.append(f"| {label} ({title}) | {x:.3f} ± {sx:.3f} | {m:.3f} ± {sm:.3f} | "
-                       f"{z:+.2f} |")
+                       f"{z:+.2f} | {zf_cell} |")
     out.append("")
-    for title, rows in (("fitted", fit_rows), ("never fitted", out_rows)):
-        if rows:
-            z = np.array([r[1][4] for r in rows])
-            c2 = float(np.sum(z ** 2))
-            out.append(f"- {title}: {len(z)} scenes, sum z^2 = {c2:.1f} (chi2 on {len(z)}, "
-                       f"p = {float(stats.chi2.sf(c2, len(z))):.2g}), mean z {z.mean():+.2f}, "
-                       f"{int(np.sum(z > 0))} of {len(z)} with the model below the DEM.")
+    if fit_rows:
+        z = np.array([r[1][4] for r in fit_rows])
+        c2 = float(np.sum(z ** 2))
+        out.append(f"- fitted: {len(z)} scenes, sum z^2 = {c2:.1f} (chi2 on {len(z)}, p = "
+                   f"{float(stats.chi2.sf(c2, len(z))):.2g}), mean z {z.mean():+.2f}, "
+                   f"{int(np.sum(z > 0))} of {len(z)} with the model below the DEM.")
+    if out_rows:
+        z = np.array([r[1][4] for r in out_rows])
+        zf = np.array([r[1][5] for r in out_rows])
+        zf = zf[np.isfinite(zf)]
+        out.append(f"- never fitted: {len(z)} scenes, mean z {z.mean():+.2f}, "
+                   f"{int(np.sum(z > 0))} of {len(z)} with the model below the DEM"
+                   + (f"; z_fit {', '.join(f'{v:+.2f}' for v in zf)}, largest |z_fit| "
+                      f"{np.max(np.abs(zf)):.2f}" if zf.size else "") + ".")
     return out + [""]
 
 
@@ -650,7 +665,9 @@ def main(argv=None) -> int:
                              "band": "rerun: the model's noise left a verdict unresolved",
                              "ok": None})
             if name == "dem" and 0 < sc.x_hf < 1:
-                res = xhf_residual(recs, more)
+                fin = xd[np.isfinite(xd)] if xd is not None else np.zeros(0)
+                res = xhf_residual(recs, more, float(np.std(fin, ddof=1))
+                                   if fin.size >= 2 else math.nan)
                 if res is not None:
                     out_res.append((_scene_label(sc, len(recs)), res))
             if tag == "held out" and name == "dem":
