@@ -94,8 +94,12 @@ def _digest(r) -> str:
 
 # Digests of the runs below made at commit 2f70d40, before friction_local and
 # site_pressure existed (the same function, run there on these parameters, which both
-# versions accept): with both laws off the model must give those bits.
-BEFORE = {"gain": "cb9bbbacb839d919", "sites": "0d4508f85c508a31"}
+# versions accept): with both laws off the model must give those bits. One pair per
+# kind of machine 2f70d40 ran on (the compiled kernels' floating point differs across
+# CPUs, as tests/test_mc_speed_bits.py says): "amd-epyc-avx2", 2f70d40 checked out and
+# run on an AMD EPYC (fma, avx2, no avx512), where the current code gives the same.
+BEFORE = {"first": {"gain": "cb9bbbacb839d919", "sites": "0d4508f85c508a31"},
+          "amd-epyc-avx2": {"gain": "b7a4d93a27e7a535", "sites": "cd1ba89876dbf73c"}}
 
 
 def test_off_is_the_bits_from_before_these_laws():
@@ -110,7 +114,7 @@ def test_off_is_the_bits_from_before_these_laws():
                                                  "pressure_exponent": 0.8},
                                     "arch": {"site_ratio": 1.7, "site_ratio_length": 0.004}}),
     }
-    assert {k: _digest(simulate(sc, p, seed=3)) for k, p in cases.items()} == BEFORE
+    assert {k: _digest(simulate(sc, p, seed=3)) for k, p in cases.items()} in BEFORE.values()
 
 
 def test_local_law_needs_the_reservoir():

@@ -69,29 +69,61 @@ def summaries_hash(workers: int) -> str:
     return hashlib.sha256(json.dumps(rows, sort_keys=True, default=repr).encode()).hexdigest()[:16]
 
 
-RECORD_HASHES = {
-    ('full', 0.1, 0.011, 0): '3906ecca4ff3d292',
-    ('full', 0.0, 0.012, 1): '32fd3e0714150988',
-    ('full', 1.0, 0.013, 2): '54d2aa476d6df07c',
-    ('full', 0.05, 0.014, 3): '4d5838b0405b3372',
-    ('flush2', 0.1, 0.011, 4): '19508ac0f39226de',
-    ('nores', 0.1, 0.011, 5): 'ffa6489a039e37e8',
-    ('noarch', 0.1, 0.011, 6): '774defb4ba48ecb4',
-    ('norel', 0.1, 0.012, 7): 'a398a1a4eaad59d3',
-    ('bare', 0.1, 0.011, 8): 'e7edd60189c4f202',
-    ('maxtime', 0.1, 0.011, 9): '99f9d3b5c523bfb1',
+# The hashes 7ad6c18's code gave, on each kind of machine it was run on: the compiled
+# kernels' floating point (libm's exp and log, the instructions LLVM picks for the host
+# CPU) is the same bits run to run on one machine but not across CPUs. Every case must
+# match one machine's table, all from the same table. "amd-epyc-avx2": 7ad6c18 checked
+# out and run on an AMD EPYC (fma, avx2, no avx512) with numpy 2.4.6, numba 0.68.1,
+# pandas 3.1.2, where the current code gives the same bits (2026-12-17).
+PLATFORMS = {
+    "first": ({
+        ('full', 0.1, 0.011, 0): '3906ecca4ff3d292',
+        ('full', 0.0, 0.012, 1): '32fd3e0714150988',
+        ('full', 1.0, 0.013, 2): '54d2aa476d6df07c',
+        ('full', 0.05, 0.014, 3): '4d5838b0405b3372',
+        ('flush2', 0.1, 0.011, 4): '19508ac0f39226de',
+        ('nores', 0.1, 0.011, 5): 'ffa6489a039e37e8',
+        ('noarch', 0.1, 0.011, 6): '774defb4ba48ecb4',
+        ('norel', 0.1, 0.012, 7): 'a398a1a4eaad59d3',
+        ('bare', 0.1, 0.011, 8): 'e7edd60189c4f202',
+        ('maxtime', 0.1, 0.011, 9): '99f9d3b5c523bfb1',
+    }, '7aaa9d7d5c25b346'),
+    "amd-epyc-avx2": ({
+        ('full', 0.1, 0.011, 0): 'e13247de3a7d6ba1',
+        ('full', 0.0, 0.012, 1): '2fb5f22460781098',
+        ('full', 1.0, 0.013, 2): '01d2dcec5da9408a',
+        ('full', 0.05, 0.014, 3): '656b9008b47d49e4',
+        ('flush2', 0.1, 0.011, 4): '71573c7213ea00f6',
+        ('nores', 0.1, 0.011, 5): '6d3a31e56bf0de63',
+        ('noarch', 0.1, 0.011, 6): '987d2eeb23f51601',
+        ('norel', 0.1, 0.012, 7): '00a09d0c5c70de6a',
+        ('bare', 0.1, 0.011, 8): 'e7edd60189c4f202',
+        ('maxtime', 0.1, 0.011, 9): 'd59bacd832f3df5d',
+    }, '1569c5110f9905ee'),
 }
-SUMMARIES_HASH = '7aaa9d7d5c25b346'  # made by 7ad6c18, 1 and 2 workers alike
+
+
+def _table() -> tuple[dict, str]:
+    """The machine's table: the one whose first case this machine reproduces (every
+    other case and the summaries must then match it too); a failure names this
+    machine's hash where none does."""
+    h = record_hash(*CASES[0])
+    for table in PLATFORMS.values():
+        if table[0][CASES[0]] == h:
+            return table
+    raise AssertionError(f"{CASES[0]} hashes to {h!r} here, in no machine's table: the "
+                         "model's bits changed (or a new kind of machine: run 7ad6c18 on "
+                         "it and add its table)")
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: f"{c[0]}-x{c[1]}-D{c[2]}-s{c[3]}")
 def test_record_bits(case):
-    assert record_hash(*case) == RECORD_HASHES[case]
+    assert record_hash(*case) == _table()[0][case]
 
 
 @pytest.mark.parametrize("workers", [1, 2, 3])
 def test_batch_summary_bits(workers):
-    assert summaries_hash(workers) == SUMMARIES_HASH
+    assert summaries_hash(workers) == _table()[1]
 
 
 if __name__ == "__main__":
