@@ -67,16 +67,22 @@ def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     out = tmp_path / "dem.toml"
     assert mod.main(["--out", str(out), "--fit-dir", str(tmp_path / "fit")]) == 0
     new, old = tomllib.loads(out.read_text()), _set()
+    from calibration.fits import EMPTY_TOL
     for sec in old:
         if sec != "meta":
             # the likelihood fits' optimiser stops within ~1e-8 of the optimum; where it
-            # stops may differ in the last digits from one process to the next
+            # stops may differ in the last digits from one process to the next. The flow
+            # laws are the Beverloo and emptying fits in turn, stopped where they move by
+            # less than EMPTY_TOL, on the model's runs of the hidden stops, whose bits
+            # differ across CPUs (tests/test_mc_speed_bits.py): made on another kind of
+            # machine they agree to that stop (seen: 1.1e-5 at most on an AMD EPYC)
+            rtol = EMPTY_TOL if sec == "flow" else 1e-6
             assert set(new[sec]) == set(old[sec]), sec
             for k, v in old[sec].items():
                 if isinstance(v, (float, list)) and not isinstance(v, bool):
                     a = np.asarray(new[sec][k], float)
                     b = np.asarray(v, float)
-                    assert a.shape == b.shape and np.allclose(a, b, rtol=1e-6, atol=0), \
+                    assert a.shape == b.shape and np.allclose(a, b, rtol=rtol, atol=0), \
                         (sec, k)
                 else:
                     assert new[sec][k] == v, (sec, k)
