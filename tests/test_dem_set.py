@@ -55,6 +55,16 @@ def _set_text():
     return param_set_file("dem").read_text()
 
 
+# The flow laws make_dem_set.py gave from the shipped records on an AMD EPYC (fma,
+# avx2, no avx512; 2026-12-17), where they differ from dem.toml's (made on the first
+# machine) by 1.3e-6 to 1.1e-5 relative; every other value there is dem.toml's.
+FLOW_REMADE = {"amd-epyc-avx2": {"softness_gain": 0.5771917377845988,
+                                 "softness_exponent": 1.6270619973735143,
+                                 "emptying_boost": 70.51922872002929,
+                                 "emptying_height": 8.64471875028367e-05,
+                                 "emptying_exponent": 1.2118947800503512}}
+
+
 def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     """make_dem_set.py on the shipped records gives the shipped values (the meta's date
     and commit aside; floats to 1e-6)."""
@@ -67,22 +77,25 @@ def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     out = tmp_path / "dem.toml"
     assert mod.main(["--out", str(out), "--fit-dir", str(tmp_path / "fit")]) == 0
     new, old = tomllib.loads(out.read_text()), _set()
-    from calibration.fits import EMPTY_TOL
+    # the flow laws come through model runs (the hidden stops), whose bits differ
+    # across CPUs (tests/test_mc_speed_bits.py): on a kind of machine other than the
+    # one that made dem.toml they are that machine's own remake, made there
+    spec = importlib.util.spec_from_file_location("bits", ROOT / "tests" / "test_mc_speed_bits.py")
+    bits = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bits)
+    own = FLOW_REMADE.get(bits.machine_kind(), {})
     for sec in old:
         if sec != "meta":
             # the likelihood fits' optimiser stops within ~1e-8 of the optimum; where it
-            # stops may differ in the last digits from one process to the next. The flow
-            # laws are the Beverloo and emptying fits in turn, stopped where they move by
-            # less than EMPTY_TOL, on the model's runs of the hidden stops, whose bits
-            # differ across CPUs (tests/test_mc_speed_bits.py): made on another kind of
-            # machine they agree to that stop (seen: 1.1e-5 at most on an AMD EPYC)
-            rtol = EMPTY_TOL if sec == "flow" else 1e-6
+            # stops may differ in the last digits from one process to the next
             assert set(new[sec]) == set(old[sec]), sec
             for k, v in old[sec].items():
+                if sec == "flow" and k in own:
+                    v = own[k]
                 if isinstance(v, (float, list)) and not isinstance(v, bool):
                     a = np.asarray(new[sec][k], float)
                     b = np.asarray(v, float)
-                    assert a.shape == b.shape and np.allclose(a, b, rtol=rtol, atol=0), \
+                    assert a.shape == b.shape and np.allclose(a, b, rtol=1e-6, atol=0), \
                         (sec, k)
                 else:
                     assert new[sec][k] == v, (sec, k)

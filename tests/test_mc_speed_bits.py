@@ -103,6 +103,12 @@ PLATFORMS = {
 }
 
 
+def machine_kind() -> str:
+    """The key of PLATFORMS whose first case this machine reproduces ("" for none)."""
+    h = record_hash(*CASES[0])
+    return next((k for k, t in PLATFORMS.items() if t[0][CASES[0]] == h), "")
+
+
 def _table() -> tuple[dict, str]:
     """The machine's table: the one whose first case this machine reproduces (every
     other case and the summaries must then match it too); a failure names this
