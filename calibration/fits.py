@@ -1967,8 +1967,20 @@ def _quasi_f(dev0: float, dev1: float, k: int, dof: int) -> float:
     return float(stats.f.sf(max(F, 0.0), k, dof))
 
 
+EMPTY_FORMS = ("none", "exponential", "power")   # the emptying's forms, nested
+
+
+def emptying_form(fr: FitResult) -> str:
+    """The form an emptying fit kept: "none" (emptying_boost = 0 or not fitted),
+    "exponential" (emptying_exponent = inf) or "power" (a power-law tail)."""
+    if not fr.params.get(("flow", "emptying_boost")):
+        return "none"
+    a = float(fr.params.get(("flow", "emptying_exponent"), math.inf))
+    return "exponential" if math.isinf(a) else "power"
+
+
 def fit_emptying(records: list[Record], base: Params | None = None,
-                 seed: int = 0, intervals: bool = True) -> FitResult:
+                 seed: int = 0, intervals: bool = True, form: str | None = None) -> FitResult:
     """The emptying: at fill height h [m] above the discharge's end a grain passes in
     the law's time times 1 + B (1 + h/(a h_e))^(-a) (flow.emptying_boost B [-],
     flow.emptying_height h_e [m], flow.emptying_exponent a [-], the exponential 1 + B
@@ -1985,7 +1997,13 @@ def fit_emptying(records: list[Record], base: Params | None = None,
     (:func:`_emptying_levels`). The intervals of one record's end share its heap, so
     the 95 % intervals are percentiles of a record-cluster bootstrap (EMPTY_BOOT
     resamples, seeded by ``seed``; with ``intervals`` False the fit's own log-scale
-    Wald intervals, for point estimates only)."""
+    Wald intervals, for point estimates only).
+
+    ``form`` (one of EMPTY_FORMS) holds the form instead of deciding it: the tests
+    above are reported, not applied (calibrate iterates the Beverloo law and the
+    emptying with the form held, and decides it on the converged law)."""
+    if form is not None and form not in EMPTY_FORMS:
+        raise ValueError(f"emptying form {form!r}: one of {', '.join(EMPTY_FORMS)}")
     fp, pp = _base(base).flow, _base(base).pressure
     res = FitResult("emptying")
     h, y, rec = _emptying_rows(records, fp, pp)
@@ -2006,16 +2024,18 @@ def fit_emptying(records: list[Record], base: Params | None = None,
                     best[2], 2, dof)
     res.data.update(h=h, ratio=y / _emptying_levels(y, _emptying_curve(h, best[0]), grp),
                     theta=best[0], pval=pval)
-    if not pval < 0.05:
+    if form == "none" or (form is None and not pval < 0.05):
         res.add_note(f"no significant slowdown as the silo empties (F test p = {pval:.2g}): "
-                     "emptying_boost = 0.")
+                     "emptying_boost = 0." if form is None else
+                     f"no emptying (the form held; F test against none p = {pval:.2g}).")
         res.params[("flow", "emptying_boost")] = 0.0
         return res
     expo = best
-    best, p_tail = _emptying_tail(h, y, grp, hpg, best, res)
+    best, p_tail = (expo, math.nan) if form == "exponential" else \
+        _emptying_tail(h, y, grp, hpg, best, res, keep=form == "power")
     th, cov, _ = best
     boot = _emptying_boot(h, y, grp, hpg, seed, th) if intervals else np.zeros((0, th.size))
-    if th.size > 2 and not _tail_fixed(th, cov, boot):
+    if form is None and th.size > 2 and not _tail_fixed(th, cov, boot):
         # the F test takes the intervals as independent; the tail is kept only where
         # its interval (the bootstrap's over the records' ends) stays off the bound
         res.add_note("the tail's 95 % interval reaches a = "
@@ -2048,24 +2068,28 @@ def fit_emptying(records: list[Record], base: Params | None = None,
     return res
 
 
-def _emptying_tail(h, y, grp, hpg: float, expo: tuple, res: FitResult) -> tuple:
+def _emptying_tail(h, y, grp, hpg: float, expo: tuple, res: FitResult,
+                   keep: bool = False) -> tuple:
     """The power-law tail against the exponential fit ``expo`` (theta, cov, deviance):
     (the kept fit, the F test's p); kept where the test rejects the exponential at 5 %
-    and the fitted a lies inside EMPTY_TAIL (at a bound the data do not fix it), with
-    a note either way."""
+    and the fitted a lies inside EMPTY_TAIL (at a bound the data do not fix it), or
+    wherever it fits with ``keep`` (the form held), with a note either way."""
     starts = [list(expo[0]) + [math.log(a)] for a in (1.0, 3.0, 10.0)]
     starts += [[math.log(5.0), math.log(k * hpg), math.log(a)]
                for k in (1.0, 3.0, 20.0) for a in (1.0, 3.0)]
     tail = _emptying_lsq(h, y, grp, hpg, tail=True, starts=starts)
     if tail is None:
+        if keep:
+            res.add_note("the power-law tail did not fit: the exponential kept.")
         return expo, math.nan
     p = _quasi_f(expo[2], tail[2], 1, h.size - grp.max() - 4)
     a = math.exp(float(tail[0][2]))
     inside = EMPTY_TAIL[0] * 1.001 < a < EMPTY_TAIL[1] / 1.001
-    keep = p < 0.05 and inside
+    held, keep = keep, keep or (p < 0.05 and inside)
     res.data["tail"] = (a, p)
     res.add_note(f"the slowdown's tail: a = {a:.3g}, F test against the exponential p = "
-                 f"{p:.2g}: " + ("the test keeps a power-law tail" if keep else
+                 f"{p:.2g}: " + ("the power-law tail held" if held else
+                                 "the test keeps a power-law tail" if keep else
                                  "the exponential kept (emptying_exponent = inf)"
                                  + ("" if inside else "; a at its bound")) + ".")
     return (tail, p) if keep else (expo, p)
@@ -2747,6 +2771,7 @@ def _with_fit(base: Params, fr: FitResult | None) -> Params:
 EMPTY_PASSES = 16       # Beverloo and emptying fits in turn, at most (they converge
 #                         geometrically, the step halving each pass: 12 on the DEM)
 EMPTY_TOL = 0.002       # ... until C, B and h_e change by less than this, relatively
+EMPTY_DECISIONS = 3     # the emptying's form decided on a converged law, at most
 
 
 def _run_fit(out: dict, name: str, call) -> None:
@@ -2763,31 +2788,57 @@ def _beverloo_emptying(out: dict, calls: dict) -> None:
     """The Beverloo law and the emptying each read the other (the law's zero-pressure
     end is set by the thin bed's chunks, where the emptying acts): the emptying on the
     law, the law with the emptying taken out, in turn until C, B and h_e move by less
-    than EMPTY_TOL (at most EMPTY_PASSES); the passes taken go into both notes."""
+    than EMPTY_TOL (at most EMPTY_PASSES), the emptying's form (EMPTY_FORMS) held.
+
+    The form is decided by fit_emptying's tests once on the first law, then again on
+    each converged one, until the law converged with a form decides that form (at most
+    EMPTY_DECISIONS): a 5 % decision taken inside the iteration could flip between one
+    pass and the next and end on either. No emptying on the first law leaves the first
+    Beverloo fit standing. The passes and decisions go into both notes."""
+    _run_fit(out, "emptying", calls["emptying"])
+    form = emptying_form(out["emptying"])
+    if form == "none":
+        return                           # no emptying: the first Beverloo fit stands
+    forms, passes = [form], 0
+    for _ in range(EMPTY_DECISIONS):
+        bev, n, done = _iterate_emptying(out, calls, form)
+        passes += n
+        _run_fit(out, "emptying", lambda: calls["emptying"](bev, intervals=True))
+        if emptying_form(out["emptying"]) == form:
+            break
+        form = emptying_form(out["emptying"])
+        forms.append(form)
+    else:                                # the decision does not settle: the last form held
+        _run_fit(out, "emptying", lambda: calls["emptying"](bev, intervals=True, form=form))
+        forms.append(f"{form} held")
+    note = (f"the Beverloo law and the emptying fitted in turn: {passes} pass(es)"
+            + ("" if done else f", not converged to {EMPTY_TOL:g} (the last kept)")
+            + f"; the emptying's form decided on the converged law: {', then '.join(forms)}")
+    out["emptying"].add_note(note + ".")
+    out["beverloo"].add_note(note + ".")
+
+
+def _iterate_emptying(out: dict, calls: dict, form: str) -> tuple:
+    """The emptying (point estimates, ``form`` held) and the Beverloo law fitted in
+    turn until C, B, h_e and 1/a move by less than EMPTY_TOL: (the law the last
+    emptying was fitted on, the passes, whether it converged)."""
     keys = (("flow", "beverloo_c"), ("flow", "emptying_boost"), ("flow", "emptying_height"))
 
     def values():     # C, B, h_e and 1/a (0 for the exponential's a = inf)
-        got = {**out["beverloo"].params, **out.get("emptying", FitResult("")).params}
+        got = {**out["beverloo"].params, **out["emptying"].params}
         a = float(got.get(("flow", "emptying_exponent"), math.inf))
         return np.array([float(got.get(k, math.nan)) for k in keys] + [1.0 / a])
     last, done = values(), False
     for n in range(1, EMPTY_PASSES + 1):
         bev = out["beverloo"]            # the law the emptying is fitted on
-        # point estimates while iterating: the bootstrap's intervals once, at the end
-        _run_fit(out, "emptying", lambda: calls["emptying"](intervals=False))
-        if not out["emptying"].params.get(("flow", "emptying_boost")):
-            return                       # no emptying: the first Beverloo fit stands
+        _run_fit(out, "emptying", lambda: calls["emptying"](intervals=False, form=form))
         _run_fit(out, "beverloo", calls["beverloo"])
         now = values()
         done = bool(np.all(np.abs(now - last) <= EMPTY_TOL * np.abs(now)))
         last = now
         if done or not np.all(np.isfinite(now)):   # converged, or nothing to iterate on
             break
-    _run_fit(out, "emptying", lambda: calls["emptying"](bev, intervals=True))
-    note = (f"the Beverloo law and the emptying fitted in turn: {n} pass(es)"
-            + ("" if done else f", not converged to {EMPTY_TOL:g} (the last kept)"))
-    out["emptying"].add_note(note + ".")
-    out["beverloo"].add_note(note + ".")
+    return bev, n, done
 
 
 def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) -> dict:
@@ -2810,11 +2861,11 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) 
                  records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
                                               out.get("pressure")), out.get("emptying")),
                  seed=seed, law_pressure=True),
-             "emptying": lambda bev=None, intervals=True: fit_emptying(
+             "emptying": lambda bev=None, intervals=True, form=None: fit_emptying(
                  records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
                                               out.get("pressure")),
                                     out.get("beverloo") if bev is None else bev),
-                 seed=seed, intervals=intervals),
+                 seed=seed, intervals=intervals, form=form),
              "crowding": lambda: fit_crowding(records, base),
              "opening": lambda: fit_opening(records, _with_fit(_with_fit(_with_fit(_with_fit(
                  base, out.get("crowding")), out.get("pressure")), out.get("beverloo")),

@@ -247,21 +247,18 @@ def test_fits_on_stalled_records_take_each_record_s_end():
     assert not off.covers(C), off
 
 
-def test_calibrate_fits_the_flow_law_and_the_emptying_to_convergence(monkeypatch):
+def test_calibrate_fits_the_flow_law_and_the_emptying_to_convergence():
     """calibrate runs the Beverloo and emptying fits in turn until they agree: one
-    more pass of each, on the other's result, moves C, B and h_e by < 0.2 %. The tail's
-    form is held at the truth's exponential: the test of a power-law tail is a 5 %
-    test with a bootstrap guard, and a realization where it rejects the true tail (as
-    these seeds do on an AMD EPYC machine, F test p = 0.028) flips the form between
-    one pass and the next, which is that test's size, not the iteration's
-    convergence (the tail's test has its own: test_a_power_law_tail_is_recovered_and_kept
-    and test_emptying_recovered_and_off_when_absent)."""
-    import calibration.fits as F
+    more pass of each, on the other's result, moves C, B and h_e by < 0.2 %, and the
+    tail's form is the one its tests decide on the converged law. On these seeds a
+    decision taken inside the iteration kept a power-law tail on an AMD EPYC machine
+    (a pass's F test p = 0.028) which one more pass dropped (B 14.75 against the true
+    12); on the converged law the bootstrap guard keeps the true exponential."""
     from calibration.fits import EMPTY_TOL, calibrate, fit_emptying
-    monkeypatch.setattr(F, "_emptying_tail", lambda h, y, grp, hpg, expo, res: (expo, 1.0))
     recs = _records(_params(TRUTH), range(1000, 1012))
     out = calibrate(recs, _params({}))
     assert "pass(es)" in out["emptying"].note and "not converged" not in out["emptying"].note
+    assert "decided on the converged law: exponential." in out["emptying"].note
     got = {**out["beverloo"].params, **out["emptying"].params}
     fitted = _params({}).with_changes({"flow": {k: v for (sec, k), v in got.items()
                                                 if sec == "flow"}})
@@ -269,6 +266,7 @@ def test_calibrate_fits_the_flow_law_and_the_emptying_to_convergence(monkeypatch
         {"flow": {"emptying_boost": 0.0}}), seed=0)
     assert again["emptying_boost"].value == pytest.approx(got[("flow", "emptying_boost")],
                                                           rel=5 * EMPTY_TOL)
+    assert again.params[("flow", "emptying_exponent")] == math.inf   # the same decision
     assert out["emptying"]["emptying_boost"].covers(TRUTH["emptying_boost"])
     assert out["emptying"].params[("flow", "emptying_exponent")] == math.inf
     # the passes fit points; the shipped intervals are the bootstrap's, made once
