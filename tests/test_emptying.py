@@ -128,6 +128,81 @@ def test_a_power_law_tail_is_recovered_and_kept():
         F.EMPTY_TAIL = keep
     assert g.params[("flow", "emptying_exponent")] == math.inf
     assert not g["emptying_boost"].covers(TAIL["emptying_boost"])
+    # a form held is fitted, not decided: the exponential is the fit g had to make
+    held = fit_emptying(recs, _params({}), seed=3, form="exponential")
+    assert held.params == pytest.approx(g.params, rel=1e-9)
+    assert fit_emptying(recs, _params({}), form="none", intervals=False).params == {
+        ("flow", "emptying_boost"): 0.0}
+    with pytest.raises(ValueError, match="emptying form 'powr': one of none, exponential"):
+        fit_emptying(recs, _params({}), form="powr")
+
+
+def test_a_power_law_tail_held_is_fitted_where_the_test_would_drop_it():
+    """On records with the exponential slowdown (truth B = 12, h_e = 1.5 mm) the tests
+    drop the tail; held, the tail is fitted (a finite a, noted as held)."""
+    recs = _records(_params(TRUTH), range(600, 612))
+    free = fit_emptying(recs, _params({}), intervals=False)
+    held = fit_emptying(recs, _params({}), intervals=False, form="power")
+    assert free.params[("flow", "emptying_exponent")] == math.inf, free.note
+    assert math.isfinite(held.params[("flow", "emptying_exponent")])
+    assert "the power-law tail held" in held.note
+
+
+def test_the_emptying_form_is_decided_on_the_converged_law():
+    """calibrate's loop, on stand-in fits: the Beverloo law and the emptying are
+    fitted in turn with the form held, the form is decided again on the converged law,
+    and the loop ends where the law converged with a form decides that form; a
+    decision that never settles ends on the last form, held, and says so."""
+    from calibration.fits import EMPTY_DECISIONS, FitResult, _beverloo_emptying
+
+    def fits(decide):                    # decide(law's C) -> the form the tests keep
+        def beverloo():
+            fr = FitResult("beverloo")
+            held = out["emptying"].params.get(("flow", "emptying_exponent"), math.inf)
+            # the law moves halfway to 1.8 (the exponential) or 2 (the tail) each pass
+            c = out["beverloo"].params[("flow", "beverloo_c")]
+            fr.params[("flow", "beverloo_c")] = (c + (1.8 if math.isinf(held) else 2.0)) / 2
+            return fr
+
+        def emptying(bev=None, intervals=True, form=None):
+            c = out["beverloo"].params[("flow", "beverloo_c")]
+            form = form or decide(c)
+            fr = FitResult("emptying")
+            calls_made.append((form, intervals))
+            fr.params.update({("flow", "emptying_boost"): 0.0 if form == "none" else 5.0,
+                              ("flow", "emptying_height"): 1e-3,
+                              ("flow", "emptying_exponent"): 1.5 if form == "power"
+                              else math.inf})
+            return fr
+        return {"beverloo": beverloo, "emptying": emptying}
+
+    # the first law decides the tail; converged under it (C -> 2) the tests drop it
+    out, calls_made = {"beverloo": FitResult("beverloo")}, []
+    out["beverloo"].params[("flow", "beverloo_c")] = 1.0
+    _beverloo_emptying(out, fits(lambda c: "power" if c < 1.5 else "exponential"))
+    assert out["emptying"].params[("flow", "emptying_exponent")] == math.inf
+    assert out["beverloo"].params[("flow", "beverloo_c")] == pytest.approx(1.8, rel=1e-2)
+    assert "decided on the converged law: power, then exponential" in out["emptying"].note
+    assert calls_made[-1] == ("exponential", True)
+    # the passes are point fits with the last decision's form held; decisions (with
+    # the intervals) come only after a converged run of passes
+    decided = None
+    for form, iv in calls_made:
+        assert iv or form == decided, calls_made
+        decided = form if iv else decided
+    assert [f for f, iv in calls_made if iv] == ["power", "exponential", "exponential"]
+    # never settling: each converged law decides the other form
+    out, calls_made = {"beverloo": FitResult("beverloo")}, []
+    out["beverloo"].params[("flow", "beverloo_c")] = 1.0
+    _beverloo_emptying(out, fits(lambda c: "power" if c < 1.9 else "exponential"))
+    assert sum(iv for _, iv in calls_made) == EMPTY_DECISIONS + 2
+    assert "held." in out["emptying"].note and "then" in out["emptying"].note
+    # no emptying on the first law: the first Beverloo fit stands
+    out, calls_made = {"beverloo": FitResult("beverloo")}, []
+    out["beverloo"].params[("flow", "beverloo_c")] = 1.0
+    _beverloo_emptying(out, fits(lambda c: "none"))
+    assert calls_made == [("none", True)]
+    assert out["beverloo"].params[("flow", "beverloo_c")] == 1.0
 
 
 def test_flow_and_spread_fits_take_the_emptying_out():
