@@ -37,6 +37,7 @@ from clogmodel.physics import emptying_factors, mean_passing_time, mixture_frict
     orifice_pressure, reservoir_size
 from clogmodel.record import Record
 
+from .likelihood import binom_ll, hessian_cov, logit_offset, mle, site_logistic
 from .data import DataError, clogs_arrival_near, clogs_flowing_pressure, end_height, \
     flowing_series, other_arch_sites, passage_events, passing_intervals, series_height
 
@@ -134,50 +135,6 @@ def _zero_event_ub(n: int, level: float = LEVEL) -> tuple[float, float]:
 
 
 # ------------------------------------------------------------------------ blocking
-def _binom_ll(k, m, p):
-    p = np.clip(p, 1e-300, 1 - 1e-12)
-    return float(np.sum(k * np.log(p) + (m - k) * np.log1p(-p)))
-
-
-def _mle(nll, x0):
-    """Minimise nll from x0; returns (x, cov from the numerical Hessian or None)."""
-    best = None
-    for method in ("Nelder-Mead", "BFGS"):
-        with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
-            # BFGS's line search may step where the likelihood overflows; it backs off
-            warnings.simplefilter("ignore", RuntimeWarning)
-            r = optimize.minimize(nll, x0 if best is None else best.x, method=method,
-                                  options={"maxiter": 20000, "xatol": 1e-9, "fatol": 1e-10}
-                                  if method == "Nelder-Mead" else {"maxiter": 2000})
-        if best is None or r.fun <= best.fun:
-            best = r
-    x = best.x
-    return x, _hessian_cov(nll, x), float(best.fun)
-
-
-def _hessian_cov(nll, x, fixed: int | None = None):
-    """The covariance of the maximum-likelihood estimate ``x`` from the numerical
-    Hessian of ``nll`` (None where it is not positive definite); with ``fixed`` (an
-    index) that parameter is held at its value and its row and column are nan: the
-    covariance of the others where that one ran to its bound (a flat direction)."""
-    from statsmodels.tools.numdiff import approx_hess3
-    keep = [i for i in range(x.size) if i != fixed]
-
-    def sub(y):
-        z = x.copy()
-        z[keep] = y
-        return nll(z)
-    try:
-        c = np.linalg.inv(approx_hess3(x[keep], sub))
-    except (np.linalg.LinAlgError, ValueError):
-        return None
-    if not np.all(np.isfinite(c)) or np.any(np.diag(c) <= 0):
-        return None
-    cov = np.full((x.size, x.size), np.nan)
-    cov[np.ix_(keep, keep)] = c
-    return cov
-
-
 def near_capacity(record: Record, radius: float, h) -> np.ndarray:
     """The grains [-] among which ``record`` counted its hard grains near the orifice,
     at fill heights h [m]: a particle engine's (a DEM's) half circle of ``radius`` [m]
@@ -378,7 +335,7 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
         if not np.all(np.isfinite(th)) or np.any(np.abs(th) > bound):
             return 1e300
         p = probs(th)
-        return -_binom_ll(k[rows], m[rows], p[rows])
+        return -binom_ll(k[rows], m[rows], p[rows])
 
     x0 = []
     for nm in names:
@@ -413,7 +370,7 @@ def _blocking_mle(c: SimpleNamespace, bp) -> dict:
         for with_P in ((False, True) if c.use_P else (False,)):
             names, probs, nll, x0 = _blocking_model(c, bp, with_P)
             if not with_P:
-                x, cov, f = _mle(nll, x0)
+                x, cov, f = mle(nll, x0)
                 fits[with_P] = (names, x, cov, f, probs)
                 continue
             # from the constant fit (its soft level raised a little), the pressure law at
@@ -478,7 +435,7 @@ def _best_start(names, probs, nll, starts) -> tuple:
     points ``starts``."""
     best = None
     for x0 in starts:
-        x, cov, f = _mle(nll, np.asarray(x0, float))
+        x, cov, f = mle(nll, np.asarray(x0, float))
         if best is None or f < best[3]:
             best = (names, x, cov, f, probs)
     return best
@@ -565,7 +522,7 @@ def _blocking_local(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespace
     if cov is None and stretch and mix[1][names.index("log_beta")] < math.log(1e-3):
         # the stretch vanished on the mixed form (beta -> 0, a flat direction, and the
         # retest on that form drops it): w's se with beta held at its bound
-        cov = _hessian_cov(nll, mix[1], fixed=names.index("log_beta"))
+        cov = hessian_cov(nll, mix[1], fixed=names.index("log_beta"))
     sw = math.sqrt(cov[-1, -1]) if cov is not None else math.nan
     res.data["lr_local"] = (lr0, p0, lr1, p1, w, sw)
     res.data["local_fit"] = mix
@@ -979,7 +936,7 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
         ok, hard, n_sites = other
         sc = r.scene
         x = round(float(sc.x_hf), 9)
-        xl = _clog_near_share(r, c[ok], bb.reservoir.radius)
+        xl = clog_near_share(r, c[ok], bb.reservoir.radius)
         local |= bool(np.any(np.isfinite(xl)))
         g = groups.setdefault(x, [0, 0, 0])
         g[0] += int(hard.sum())
@@ -1021,7 +978,7 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     return res
 
 
-def _clog_near_share(r: Record, clogs: pd.DataFrame, radius: float) -> np.ndarray:
+def clog_near_share(r: Record, clogs: pd.DataFrame, radius: float) -> np.ndarray:
     """The hard share [-] of the grains near the orifice as each of the clogs ``clogs``
     saw its completing grain arrive (:func:`calibration.data.clogs_arrival_near` over
     the grains the half circle of ``radius`` [m] holds at the clog's fill height,
@@ -1034,43 +991,12 @@ def _clog_near_share(r: Record, clogs: pd.DataFrame, radius: float) -> np.ndarra
     return np.where(n >= 0, np.minimum(n / near_capacity(r, radius, h), 1.0), math.nan)
 
 
-def _logit_offset(x: np.ndarray) -> np.ndarray:
-    """logit x of hard shares [-] clipped to (0, 1): a share of 0 or 1 leaves the
-    site's species to the ratio alone."""
-    x = np.clip(np.asarray(x, float), 1e-3, 1 - 1e-3)
-    return np.log(x / (1 - x))
-
-
-def _site_logistic(h, n, off, z=None):
-    """Maximum likelihood of sites each hard with q = sigmoid(a + b z + off): ``h`` hard
-    of ``n`` sites per clog (Newton; b only with covariate ``z``, one column or several:
-    then b is a vector). Returns (theta,
-    cov, log-likelihood) or None when the sites are all soft or all hard."""
-    h, n = np.asarray(h, float), np.asarray(n, float)
-    if h.sum() <= 0 or h.sum() >= n.sum():
-        return None
-    M = np.ones((h.size, 1)) if z is None else np.column_stack([np.ones(h.size), z])
-    th = np.zeros(M.shape[1])
-    th[0] = math.log(h.sum() / (n.sum() - h.sum())) - float(np.average(off, weights=n))
-    for _ in range(100):
-        q = 1 / (1 + np.exp(-(M @ th + off)))
-        info = M.T @ (M * (n * q * (1 - q))[:, None])
-        step = np.linalg.solve(info, M.T @ (h - n * q))
-        th = th + step
-        if np.max(np.abs(step)) < 1e-12:
-            break
-    q = np.clip(1 / (1 + np.exp(-(M @ th + off))), 1e-300, 1 - 1e-16)
-    info = M.T @ (M * (n * q * (1 - q))[:, None])
-    ll = float(np.sum(h * np.log(q) + (n - h) * np.log1p(-q)))
-    return th, np.linalg.inv(info), ll
-
-
 def _site_mle(h, n, x, lp=None):
     """(log r, its se) of arch sites each hard with q = r x / (r x + 1 - x) at hard
     share ``x`` [-] (times the pressure factor e^lp on r where given); None when the
     sites are all soft or all hard."""
-    off = _logit_offset(x) + (0.0 if lp is None else lp)
-    fit = _site_logistic(h, n, off)
+    off = logit_offset(x) + (0.0 if lp is None else lp)
+    fit = site_logistic(h, n, off)
     if fit is None:
         return None
     return float(fit[0][0]), math.sqrt(fit[1][0, 0])
@@ -1096,11 +1022,11 @@ def _sites_pressure(res: FitResult, mix: dict, bp):
             return np.log(np.minimum(soft_pressure_factor(P, bp.pressure_scale,
                                                           bp.pressure_exponent), 1e12))
     h, n, x, P = (np.concatenate([v[i] for v in mix.values()]) for i in range(4))
-    off, z = _logit_offset(x), lp(P)
+    off, z = logit_offset(x), lp(P)
     if np.ptp(z) <= 0:
         return None
-    f0, f1, fw = (_site_logistic(h, n, off), _site_logistic(h, n, off + z),
-                  _site_logistic(h, n, off, z))
+    f0, f1, fw = (site_logistic(h, n, off), site_logistic(h, n, off + z),
+                  site_logistic(h, n, off, z))
     if f0 is None or f1 is None or fw is None:
         return None
     lr0, lr1 = 2 * (fw[2] - f0[2]), 2 * (fw[2] - f1[2])
@@ -1184,7 +1110,7 @@ def _sites_vs_D_joint(res: FitResult, mix: dict, bp, D_ref: float, pressure: boo
         return
     h, n, x, P, D = (np.concatenate(v) for v in zip(*[
         (hh, nn, xx, PP, np.full(len(hh), key[1])) for key, (hh, nn, xx, PP) in mix.items()]))
-    off = _logit_offset(x)
+    off = logit_offset(x)
     cols = [(D - D_ref) * 1e3]
     w = res.data.get("site_pressure_w") if pressure else None
     if w is not None:
@@ -1195,7 +1121,7 @@ def _sites_vs_D_joint(res: FitResult, mix: dict, bp, D_ref: float, pressure: boo
             off = off + z
         else:
             cols.append(z)
-    fit = _site_logistic(h, n, off, np.column_stack(cols))
+    fit = site_logistic(h, n, off, np.column_stack(cols))
     if fit is None:
         return
     th, cov, _ = fit

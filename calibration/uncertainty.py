@@ -33,7 +33,8 @@ from clogmodel.params import Params
 from clogmodel.record import Record
 
 from .closure import closed_sites
-from .fits import FitResult, _binom_ll, _blocking_counts, _blocking_events, fit_arch_sites
+from .likelihood import binom_ll
+from .fits import FitResult, _blocking_counts, _blocking_events, fit_arch_sites
 
 __all__ = ["arch_composition_draws", "arch_composition_fit", "blocking_levels"]
 
@@ -57,7 +58,7 @@ def blocking_levels(events: list, base: Params) -> tuple[float, float] | None:
 
     def nll(th):
         lp = np.where(c.hard, th[1], th[0]) + off
-        return -_binom_ll(c.k, c.m, np.exp(np.minimum(lp, 0.0)))
+        return -binom_ll(c.k, c.m, np.exp(np.minimum(lp, 0.0)))
     x0 = np.log([bp.p_hyd_ref, bp.p_hf_ref])
     r = optimize.minimize(nll, x0, method="Nelder-Mead",
                           options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 4000})

@@ -122,21 +122,21 @@ def test_keys_that_hold_only_together_are_applied_together():
 
 
 def test_the_hessian_covariance_holds_a_flat_direction_at_its_bound():
-    """calibration.fits._hessian_cov on Gaussian likelihoods: a correlated quadratic
+    """calibration.likelihood.hessian_cov on Gaussian likelihoods: a correlated quadratic
     gives back its covariance; one with a flat direction (a parameter that ran to its
     bound, as the friction's stretch on the mixed local form) gives None, and with that
     parameter held gives the others' covariance exactly (its row nan)."""
-    from calibration.fits import _hessian_cov
+    from calibration.likelihood import hessian_cov
     cov = np.array([[0.04, 0.01, 0.0], [0.01, 0.09, -0.02], [0.0, -0.02, 0.25]])
     A = np.linalg.inv(cov)
     x = np.array([1.0, -2.0, 0.5])
-    got = _hessian_cov(lambda z: 0.5 * (z - x) @ A @ (z - x), x)
+    got = hessian_cov(lambda z: 0.5 * (z - x) @ A @ (z - x), x)
     assert np.allclose(got, cov, rtol=1e-5, atol=1e-9)
 
     def flat(z):            # z[1] does not enter: beta -> 0 of the stretch
         d = z[[0, 2]] - x[[0, 2]]
         return 0.5 * d @ np.linalg.inv(cov[np.ix_([0, 2], [0, 2])]) @ d
-    assert _hessian_cov(flat, x) is None
-    held = _hessian_cov(flat, x, fixed=1)
+    assert hessian_cov(flat, x) is None
+    held = hessian_cov(flat, x, fixed=1)
     assert np.allclose(held[np.ix_([0, 2], [0, 2])], cov[np.ix_([0, 2], [0, 2])], rtol=1e-5)
     assert np.isnan(held[1]).all() and np.isnan(held[:, 1]).all()

@@ -55,7 +55,7 @@ def lr_row(term: str, form: str, est: float, se: float, f0: float, f1: float) ->
 def blocking_tests(records, params) -> list[dict]:
     """The three blocking terms, each on the hard trials of the set's own blocking law
     as fit_blocking fits it on ``records`` (its aggregate trials and probabilities)."""
-    from calibration import fits
+    from calibration import fits, likelihood
     from clogmodel.laws import soft_pressure_factor
     res = fits.fit_blocking(records, base=params, law_pressure=True)
     names, th, probs, agg = (res.data[k] for k in ("names", "theta", "probs", "agg"))
@@ -72,7 +72,7 @@ def blocking_tests(records, params) -> list[dict]:
             p = probs(t[:-1]) * np.exp(np.where(hard, log_factor(t), 0.0))
             if not np.all(np.isfinite(p)) or np.any(p <= 0) or np.any(p >= 1):
                 return 1e300
-            return -fits._binom_ll(k, m, p)
+            return -likelihood.binom_ll(k, m, p)
         return nll
 
     def log_soft(t):
@@ -84,10 +84,10 @@ def blocking_tests(records, params) -> list[dict]:
              ("hard pressure", "p_hf / (1 + (P/P_c)^n)^v, v [-]",
               lambda t: -t[-1] * log_soft(t)),
              ("hard friction", "p_hf x exp(g mu_hyd-hf), g [-]", lambda t: t[-1] * mu))
-    f0 = -fits._binom_ll(k, m, probs(th))
+    f0 = -likelihood.binom_ll(k, m, probs(th))
     rows = []
     for term, form, lf in terms:
-        x1, cov, f1 = fits._mle(nll_with(lf), np.r_[th, 0.0])
+        x1, cov, f1 = likelihood.mle(nll_with(lf), np.r_[th, 0.0])
         se = math.sqrt(cov[-1, -1]) if cov is not None else math.nan
         rows.append(lr_row(term, form, float(x1[-1]), se, f0, f1))
     return rows
@@ -111,7 +111,7 @@ def site_arrays(records, params) -> dict:
         if o is None:
             continue
         ok, hard, n = o
-        xl = fits._clog_near_share(r, c[ok], params.reservoir.radius)
+        xl = fits.clog_near_share(r, c[ok], params.reservoir.radius)
         h = physics.fill_height(sc, (r.n_grains - c["n_out"].to_numpy(float)[ok]))
         P = np.maximum(physics.orifice_pressure(sc, params.pressure, h), 0.0)
         with np.errstate(over="ignore"):
@@ -128,12 +128,12 @@ def site_arrays(records, params) -> dict:
 
 def site_tests(records, params) -> list[dict]:
     """The sites' friction term on the sites' joint law (its a, b and w refitted)."""
-    from calibration import fits
+    from calibration import likelihood
     d = site_arrays(records, params)
-    off = fits._logit_offset(d["x"])
-    base = fits._site_logistic(d["h"], d["n"], off, np.column_stack([d["dD"], d["z"]]))
-    alt = fits._site_logistic(d["h"], d["n"], off,
-                              np.column_stack([d["dD"], d["z"], d["mu"]]))
+    off = likelihood.logit_offset(d["x"])
+    base = likelihood.site_logistic(d["h"], d["n"], off, np.column_stack([d["dD"], d["z"]]))
+    alt = likelihood.site_logistic(d["h"], d["n"], off,
+                                   np.column_stack([d["dD"], d["z"], d["mu"]]))
     return [lr_row("sites' friction", "logit q + c mu_hyd-hf, c [-]", float(alt[0][-1]),
                    math.sqrt(alt[1][-1, -1]), -base[2], -alt[2])]
 
