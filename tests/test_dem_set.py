@@ -190,6 +190,29 @@ def test_the_xhf_residuals_scene_by_scene():
     assert np.isfinite(z)
 
 
+def test_the_arch_splits_into_its_completing_grain_and_other_sites():
+    """Every arch grain of a significant clog is its completing grain or another site:
+    hard completing grains plus the hard other sites (both halves of the bed) are the
+    hard arch grains X_hf counts, one completing grain a clog; the row gives the DEM's
+    share with its Wilson interval and the model's mean."""
+    import pandas as pd
+    mod = _holdout_module()
+    from clogmodel import analysis
+    recs = list(mod._part_records("fills3"))
+    k, n = mod.completing_hard(recs)
+    (h0, s0), (h1, s1) = mod.arch_sites_by_height(recs)
+    cl = pd.concat([analysis.significant_clogs(r, analysis._threshold(r, None))
+                    for r in recs])
+    cl = cl[cl["arch_size"] > 0]
+    assert n == len(cl) and k == int((cl["completing"] == "hf").sum())
+    assert k + h0 + h1 == int(cl["arch_hard"].sum())
+    assert n + s0 + s1 == int(cl["arch_size"].sum())
+    row = mod._completing_row(recs, [[r] for r in recs])
+    lo, hi = mod.binomial_ci(k, n)
+    assert row["dem"] == f"{k / n:.3f} ({k}/{n})" and row["error"] == "+0.000"
+    assert row["band"] == f"[{lo:.3f}, {hi:.3f}]" and row["ok"] is None
+
+
 def test_dem_noise_is_the_fill_to_fill_spread():
     """dem_noise: the relative spread of one record's flow rate pooled by degrees of
     freedom, by hand, and none for copies of one record."""

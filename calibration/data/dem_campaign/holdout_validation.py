@@ -311,6 +311,36 @@ def _sites_row(recs, sims) -> dict:
             "ok": None}
 
 
+def completing_hard(recs) -> tuple[int, int]:
+    """(clogs whose completing grain is hard, clogs) [-] of the significant clogs of
+    ``recs`` that have an arch: which species closed each arch."""
+    from clogmodel import analysis
+    k = n = 0
+    for r in recs:
+        c = analysis.significant_clogs(r, analysis._threshold(r, None))
+        c = c[c["arch_size"] > 0]
+        k += int((c["completing"] == r.scene.hard.name).sum())
+        n += len(c)
+    return k, n
+
+
+def _completing_row(recs, sims) -> dict:
+    """The share of clogs a hard grain completed: shown beside the targets, not one of
+    them (X_hf in arches is the completing grain and the other sites together; this
+    row and the sites' row say which of the two a miss comes from)."""
+    obs = "clogs a hard grain completed (shown)"
+    k, n = completing_hard(recs)
+    n_rep = min(len(s) for s in sims)
+    mv = [a / b for a, b in (completing_hard([s[j] for s in sims]) for j in range(n_rep))
+          if b]
+    if n < 2 or not mv:
+        return {"obs": obs, "dem": "-", "model": "-", "error": "-", "band": "-", "ok": None}
+    lo, hi = binomial_ci(k, n)          # Wilson
+    m = float(np.mean(mv))
+    return {"obs": obs, "dem": f"{k / n:.3f} ({k}/{n})", "model": f"{m:.3f} ± {_mc_se(mv):.3f}",
+            "error": f"{m - k / n:+.3f}", "band": f"[{lo:.3f}, {hi:.3f}]", "ok": None}
+
+
 def arch_clusters(recs) -> tuple[float, float]:
     """(X_hf, its standard error) [-] of the arch grains of the significant clogs of
     ``recs``, the clog the sampling unit (a ratio estimator's se: the grains of one arch
@@ -433,6 +463,7 @@ def scene_rows(recs, sims, x_hf, noise=None, xd=None) -> tuple[list[dict], bool]
             rows.append({"obs": "X_hf in arches", "dem": "no arches" if g == 0 else "-",
                          "model": "-", "error": "-", "band": "-", "ok": None})
         rows.append(_near_row(recs, sims))
+        rows.append(_completing_row(recs, sims))
         rows.append(_sites_row(recs, sims))
     worst, wb, nb = 0.0, None, 0
     for b, w in d["W"].items():
