@@ -12,8 +12,7 @@ record is read as its discharge (:func:`calibration.data.without_tail`), and the
 runs on each record's scene and span under the DEM's clog protocol
 (:func:`calibration.validate.model_runs`), for three parameter sets:
 
-- ``dem``: fitted to the campaign (parts.toml's fitted parts: campaign/, centre/,
-  corner/, friction/, campaign2/, wide/), the set on trial;
+- ``dem``: fitted to the campaign (parts.toml's fitted parts), the set on trial;
 - ``paper-magnitudes``: placed by hand at the paper's experimental magnitudes;
 - ``dem, p_hyd x 3``: the fitted set with a soft blocking probability three times too
   large, a wrong model that must fail.
@@ -30,9 +29,10 @@ W(h)             avalanche flow rate per 5 cm fill-height bin within 10 % in eve
 
 beside them, shown and not counted, the hard grains near the orifice as each clog's
 completing grain arrived (a DEM's clogs come where hard grains crowd the orifice, which
-the friction's local law, blocking.friction_local, is to reproduce) and the hard share
-of the other arch sites in the lower and upper half of the bed (pressure lets soft
-grains through: arch.site_pressure), the DEM's X_hf against the model's 95 %
+the friction's local law, blocking.friction_local, is to reproduce), the clogs a hard
+grain completed and the hard share of the other arch sites in the lower and upper half
+of the bed (pressure lets soft grains through: arch.site_pressure; the two rows split
+X_hf into the arch's completing grain and the rest), the DEM's X_hf against the model's 95 %
 prediction interval (the target holds the model's value exact; the interval adds the
 fit's own uncertainty, the spread of the model's X_hf over ``--draws`` record-bootstrap
 refits of the arch composition's laws, :mod:`calibration.uncertainty`, each shifted by
