@@ -629,6 +629,8 @@ def main(argv=None) -> int:
                     help="record-bootstrap refits of the arch composition for X_hf's "
                          "prediction interval (default %(default)s; 0: none)")
     ap.add_argument("--out", default=str(HERE / "holdout_validation.md"))
+    ap.add_argument("--note", default="",
+                    help="a paragraph under the title (what the records are, when made)")
     a = ap.parse_args(argv)
     if a.seeds < 2 or a.draws < 0 or a.draws == 1:
         ap.error("--seeds needs 2 or more, --draws 0 or 2 or more")
@@ -649,20 +651,21 @@ def main(argv=None) -> int:
     judged = [i for g, t in zip(groups, tags) if t == "held out" for i in g]
     centre = _centre_groups()
     noise = dem_noise(_noise_groups())
-    lines = ["# Held-out validation of the `dem` set on DEM scenes it never saw", "",
-             f"Made by `python calibration/data/dem_campaign/holdout_validation.py` "
-             f"({a.seeds} model runs per record over its own span, under the DEM's clog "
-             "protocol). Targets (tolerances): flow rate within 5 %, clogs per 1000 grains "
-             "out and X_hf within the DEM's 95 % interval, W(h) within 10 % in every 5 cm "
-             "bin; a flow or W(h) miss the DEM's own 95 % half-width reaches (given in "
-             "brackets, from its fill-to-fill noise: see *The DEM against itself*) is "
-             "*unresolved*; so is a clog or X_hf verdict whose nearest bound lies within "
-             "1.96 of the model's own Monte Carlo standard errors (given as ±), after "
-             f"the scene is rerun once with {RESOLVE} times the runs. "
-             "`clog validate` (statistical tests, Holm at 5 %) is the last "
-             "column. The verdicts count the held-out scenes inside the set's range "
-             "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
-             "fills of fitted scenes are shown, not counted.", ""]
+    lines = ["# Held-out validation of the `dem` set on DEM scenes it never saw", ""]
+    lines += [a.note, ""] if a.note else []
+    lines += [f"Made by `python calibration/data/dem_campaign/holdout_validation.py` "
+              f"({a.seeds} model runs per record over its own span, under the DEM's clog "
+              "protocol). Targets (tolerances): flow rate within 5 %, clogs per 1000 grains "
+              "out and X_hf within the DEM's 95 % interval, W(h) within 10 % in every 5 cm "
+              "bin; a flow or W(h) miss the DEM's own 95 % half-width reaches (given in "
+              "brackets, from its fill-to-fill noise: see *The DEM against itself*) is "
+              "*unresolved*; so is a clog or X_hf verdict whose nearest bound lies within "
+              "1.96 of the model's own Monte Carlo standard errors (given as ±), after "
+              f"the scene is rerun once with {RESOLVE} times the runs. "
+              "`clog validate` (statistical tests, Holm at 5 %) is the last "
+              "column. The verdicts count the held-out scenes inside the set's range "
+              "([meta.range] of `dem`: the scenes it was fitted on); scenes outside it and new "
+              "fills of fitted scenes are shown, not counted.", ""]
     from calibration.closure import closure_shift
     from calibration.uncertainty import arch_composition_draws
     from clogmodel.params import param_set_meta
