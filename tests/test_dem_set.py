@@ -65,6 +65,20 @@ FLOW_REMADE = {"amd-epyc-avx2": {"softness_gain": 0.5771917377845988,
                                  "emptying_exponent": 1.2118947800503512}}
 
 
+def test_every_shipped_part_is_in_one_list_and_pending_ones_are_not_fitted():
+    """parts.toml: each campaign part shipped (a sweep file beside a records/ folder) is
+    fitted, held out, pending or a study, exactly one of them; a pending part's records
+    are not among the set's."""
+    parts = tomllib.loads((CAMPAIGN / "parts.toml").read_text())
+    lists = [parts[k] for k in ("fit", "held_out", "pending", "study")]
+    named = [p for li in lists for p in li]
+    shipped = sorted(d.name for d in CAMPAIGN.iterdir()
+                     if (d / "records").is_dir() and (CAMPAIGN / f"{d.name}.toml").exists())
+    assert sorted(named) == shipped and len(set(named)) == len(named)
+    recs = param_set_meta("dem")["records"]
+    assert not any(f"/{p}/records/" in r for r in recs for p in parts.get("pending", []))
+
+
 def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     """make_dem_set.py on the shipped records gives the shipped values (the meta's date
     and commit aside; floats to 1e-6)."""
