@@ -55,14 +55,16 @@ def _set_text():
     return param_set_file("dem").read_text()
 
 
-# The flow laws make_dem_set.py gave from the shipped records on an AMD EPYC (fma,
-# avx2, no avx512; 2026-12-17), where they differ from dem.toml's (made on the first
-# machine) by 1.3e-6 to 1.1e-5 relative; every other value there is dem.toml's.
-FLOW_REMADE = {"amd-epyc-avx2": {"softness_gain": 0.5771917377845988,
-                                 "softness_exponent": 1.6270619973735143,
-                                 "emptying_boost": 70.51922872002929,
-                                 "emptying_height": 8.64471875028367e-05,
-                                 "emptying_exponent": 1.2118947800503512}}
+# The kind of machine (tests/test_mc_speed_bits.py's machine_kind) that made dem.toml:
+# there make_dem_set.py remakes every value to 1e-6.
+MADE_ON = "amd-epyc-avx2"
+# The flow laws come through model runs (the hidden stops), whose bits differ across
+# CPUs: FLOW_REMADE holds a kind's own remake where one was made on it. A kind without
+# one compares them at CROSS_CPU_RTOL, ten times the spread measured between two kinds
+# (1.3e-6 to 1.1e-5 relative, the first machine against an AMD EPYC, 2026-12-17, on the
+# 47-record set); every other value there is dem.toml's to 1e-6 on any kind.
+FLOW_REMADE: dict[str, dict[str, float]] = {}
+CROSS_CPU_RTOL = 1e-4
 
 
 def test_every_shipped_part_is_in_one_list_and_pending_ones_are_not_fitted():
@@ -91,13 +93,14 @@ def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
     out = tmp_path / "dem.toml"
     assert mod.main(["--out", str(out), "--fit-dir", str(tmp_path / "fit")]) == 0
     new, old = tomllib.loads(out.read_text()), _set()
-    # the flow laws come through model runs (the hidden stops), whose bits differ
-    # across CPUs (tests/test_mc_speed_bits.py): on a kind of machine other than the
-    # one that made dem.toml they are that machine's own remake, made there
+    # the flow laws on a kind of machine other than MADE_ON: its own remake, else
+    # CROSS_CPU_RTOL
     spec = importlib.util.spec_from_file_location("bits", ROOT / "tests" / "test_mc_speed_bits.py")
     bits = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bits)
-    own = FLOW_REMADE.get(bits.machine_kind(), {})
+    kind = bits.machine_kind()
+    own = FLOW_REMADE.get(kind, {})
+    flow_rtol = 1e-6 if kind == MADE_ON or own else CROSS_CPU_RTOL
     for sec in old:
         if sec != "meta":
             # the likelihood fits' optimiser stops within ~1e-8 of the optimum; where it
@@ -109,8 +112,9 @@ def test_dem_set_is_remade_from_the_shipped_records(tmp_path):
                 if isinstance(v, (float, list)) and not isinstance(v, bool):
                     a = np.asarray(new[sec][k], float)
                     b = np.asarray(v, float)
-                    assert a.shape == b.shape and np.allclose(a, b, rtol=1e-6, atol=0), \
-                        (sec, k)
+                    rtol = flow_rtol if sec == "flow" else 1e-6
+                    assert a.shape == b.shape and np.allclose(a, b, rtol=rtol, atol=0), \
+                        (sec, k, kind)
                 else:
                     assert new[sec][k] == v, (sec, k)
     assert new["meta"]["records"] == old["meta"]["records"]
@@ -343,7 +347,7 @@ def test_prediction_coverage_trials_are_seeded_and_see_the_wrong_scene():
 def test_the_term_tests_report_their_likelihood_ratios():
     """term_tests: LR = 2 (nll without - nll with) against chi2 on 1 df (a better fit
     without the term, by the optimiser's noise, reads LR 0), and the report names the
-    terms a 5 % test keeps."""
+    terms kept: Holm-corrected p below 0.05 over the terms tested."""
     import importlib.util
     from scipy import stats
     spec = importlib.util.spec_from_file_location("term_tests", CAMPAIGN / "term_tests.py")
@@ -352,7 +356,13 @@ def test_the_term_tests_report_their_likelihood_ratios():
     r = mod.lr_row("t", "f", 0.2, 0.1, 10.0, 8.0)
     assert r["lr"] == 4.0 and r["p"] == pytest.approx(stats.chi2.sf(4.0, 1), rel=1e-12)
     assert mod.lr_row("t", "f", 0.0, 0.1, 10.0, 10.5)["lr"] == 0.0
-    text = "\n".join(mod.report([r, mod.lr_row("u", "g", 0.1, 0.1, 10.0, 9.9)], 47))
-    assert "Kept at 5 %: t." in text and "| u | g | +0.1 ± 0.1 | 0.20 |" in text
+    u = mod.lr_row("u", "g", 0.1, 0.1, 10.0, 9.9)
+    text = "\n".join(mod.report([r, u], 47))
+    # p 0.0455 and 0.65: Holm's 2 x 0.0455 = 0.091 keeps neither
+    assert "Kept at 5 % after Holm over 2: none." in text
+    assert f"| u | g | +0.1 ± 0.1 | 0.20 | {u['p']:.2g} | {u['p']:.2g} |" in text
+    strong = mod.lr_row("s", "h", 0.5, 0.1, 10.0, 4.0)        # LR 12, p 5e-4
+    text = "\n".join(mod.report([strong, r, u], 47))
+    assert "Kept at 5 % after Holm over 3: s." in text
     assert mod.FIT_PARTS == tuple(mod.tomllib.loads(
         (CAMPAIGN / "parts.toml").read_text())["fit"])

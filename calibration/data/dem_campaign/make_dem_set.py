@@ -5,7 +5,7 @@
 
 Fits `clog calibrate`'s laws to the records of the fitted parts beside this script
 (``parts.toml``'s ``fit``: ``campaign/``, ``centre/``, ``corner/``, ``friction/``,
-``campaign2/``, ``wide/``, ``campaign3/``; never its ``held_out`` parts, kept for
+``campaign2/``, ``wide/``, ``campaign3/``, ``campaign4/``; never its ``held_out`` parts, kept for
 validation), each read as its discharge (the empty-bed stalls cut, :func:`calibration.data.without_tail`),
 and writes
 

@@ -7,7 +7,9 @@ grains) low, 5 scenes of 5, while the fit scenes scatter about it as a right mod
 would (``holdout_validation.md``, *X_hf scene by scene*). Each test here adds one
 parameter to a law the set was fitted with, refits it on the fit records
 (``parts.toml``'s fitted parts, as ``make_dem_set.py``) and compares the likelihoods
-(likelihood ratio, chi2 with 1 degree of freedom; p < 0.05 would have kept the term):
+(likelihood ratio, chi2 with 1 degree of freedom). A term is kept where its p, Holm-
+corrected over the terms tested here (:func:`calibration.validate.holm`), is below 0.05:
+campaign4.toml's rule 4, fixed before any fit with campaign4's records:
 
 blocking (the completing grain; :func:`calibration.fits.fit_blocking` on the set's own
 pressure law, the law the set holds):
@@ -139,16 +141,22 @@ def site_tests(records, params) -> list[dict]:
 
 
 def report(rows: list[dict], n_records: int) -> list[str]:
+    """The table, each p beside its Holm-corrected p over all the rows, and the terms
+    kept: those whose corrected p is below 0.05."""
+    from calibration.validate import holm
+    adj = holm([r["p"] for r in rows])
     out = ["# Terms the `dem` set's arch composition might lack, on its fit records", "",
            "Made by `python calibration/data/dem_campaign/term_tests.py`: each adds one "
            f"parameter to a law of the set, refitted on its {n_records} fit records; LR "
-           "against the law without it, chi2 on 1 df (p < 0.05 would have kept it). "
-           "See the script's docstring for why each was a candidate.", "",
-           "| term | form | estimate | LR | p |", "|---|---|---|---|---|"]
+           "against the law without it, chi2 on 1 df; a term is kept where its p, "
+           f"Holm-corrected over the {len(rows)} terms, is below 0.05 (campaign4.toml's "
+           "rule 4). See the script's docstring for why each was a candidate.", "",
+           "| term | form | estimate | LR | p | p (Holm) |", "|---|---|---|---|---|---|"]
     out += [f"| {r['term']} | {r['form']} | {r['est']:+.3g} ± {r['se']:.2g} | "
-            f"{r['lr']:.2f} | {r['p']:.2g} |" for r in rows]
-    kept = [r["term"] for r in rows if r["p"] < 0.05]
-    out += ["", "Kept at 5 %: " + (", ".join(kept) if kept else "none") + "."]
+            f"{r['lr']:.2f} | {r['p']:.2g} | {q:.2g} |" for r, q in zip(rows, adj)]
+    kept = [r["term"] for r, q in zip(rows, adj) if q < 0.05]
+    out += ["", f"Kept at 5 % after Holm over {len(rows)}: "
+            + (", ".join(kept) if kept else "none") + "."]
     return out + [""]
 
 
