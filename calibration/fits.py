@@ -928,7 +928,7 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     sites: dict = {}          # (x_hf, D): [hard sites, sites, local x, P [Pa]] per clog
     local = False
     for r in records:
-        thr = analysis._threshold(r, threshold)
+        thr = analysis.stop_threshold(r, threshold)
         c = analysis.significant_clogs(r, thr)
         other = other_arch_sites(r, c)
         if other is None:

@@ -167,17 +167,10 @@ def record_params(r: Record, params: Params) -> Params:
 
 
 # -------------------------------------------------------------------- observables
-def _threshold(r: Record) -> float:
-    """The record's stop threshold [s] (its analysis.stop_threshold, else the paper's)."""
-    from clogmodel.clogs import STOP_THRESHOLD
-    return float(r.meta.get("params", {}).get("analysis", {}).get("stop_threshold",
-                                                                  STOP_THRESHOLD))
-
-
 def observables(r: Record) -> dict:
     """The per-record quantities the comparison aggregates (see the module docstring)."""
     s = analysis.summary(r)
-    thr = _threshold(r)
+    thr = analysis.stop_threshold(r)
     c = analysis.significant_clogs(r, thr)
     sc = r.scene
     sp = r.exits["species"].astype(str).to_numpy()

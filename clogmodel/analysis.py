@@ -18,10 +18,12 @@ from .record import Record
 __all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs_height",
            "flow_rate_vs_hard_near", "significant_clogs", "survival", "clog_survival",
            "arch_size_histogram", "hard_fraction_in_arches", "p_ratio_eq2", "passing_times",
-           "thomas_durian", "summary", "summary_arrays", "binomial_ci"]
+           "thomas_durian", "summary", "summary_arrays", "binomial_ci", "stop_threshold"]
 
 
-def _threshold(record: Record, threshold):
+def stop_threshold(record: Record, threshold: float | None = None) -> float:
+    """The stop threshold [s] a record's analysis uses: ``threshold`` where given, else
+    the record's ``analysis.stop_threshold``, else the paper's 1 s."""
     if threshold is not None:
         return float(threshold)
     return float(record.meta.get("params", {}).get("analysis", {}).get("stop_threshold", STOP_THRESHOLD))
@@ -45,7 +47,7 @@ def avalanche_sizes(record: Record, threshold: float | None = None, *,
 
     The final avalanche counts only if a stop >= threshold ended it (the silo did
     not simply run empty), unless ``include_last`` says otherwise."""
-    thr = _threshold(record, threshold)
+    thr = stop_threshold(record, threshold)
     return _sizes_from_times(record.exits["t"].to_numpy(), thr, record.t_end,
                              record.meta.get("end_reason") == "blocked", include_last)
 
@@ -63,7 +65,7 @@ def _sizes_from_times(t, thr, t_end, ended_blocked, include_last=None) -> np.nda
 
 def passing_times(record: Record, threshold: float | None = None) -> np.ndarray:
     """Time between successive exits within avalanches (stops < threshold) [s]."""
-    thr = _threshold(record, threshold)
+    thr = stop_threshold(record, threshold)
     dt = np.diff(record.exits["t"].to_numpy())
     return dt[dt < thr]
 
@@ -73,7 +75,7 @@ def trimmed_mass_curve(record: Record, threshold: float | None = None) -> pd.Dat
 
     Columns: ``t`` [s] (real time), ``t_trimmed`` [s], ``m`` [kg]. A removed stop is
     replaced by the median passing time, so the curve keeps its local slope."""
-    thr = _threshold(record, threshold)
+    thr = stop_threshold(record, threshold)
     t = record.exits["t"].to_numpy()
     m = np.cumsum(exit_masses(record)) if t.size else np.zeros(0)
     if t.size == 0:
@@ -133,7 +135,7 @@ def flow_rate_vs_hard_near(record: Record, min_height: float = 0.0,
     """Flow rate [kg/s] against the hard grains near the orifice (Fig. 6), over exits
     at fill heights in [min_height, max_height) [m]. Columns: hard_near, W [kg/s],
     grains."""
-    thr = _threshold(record, threshold)
+    thr = stop_threshold(record, threshold)
     ex = record.exits
     t = ex["t"].to_numpy()
     if t.size < 2:
@@ -151,7 +153,7 @@ def flow_rate_vs_hard_near(record: Record, min_height: float = 0.0,
 
 def significant_clogs(record: Record, threshold: float | None = None) -> pd.DataFrame:
     """Clogs that stopped the flow for at least threshold [s], or never released."""
-    thr = _threshold(record, threshold)
+    thr = stop_threshold(record, threshold)
     c = record.clogs
     return c[(c["duration"] >= thr) | (c["ended"] != "released")]
 
@@ -258,7 +260,7 @@ def summary(record: Record, threshold: float | None = None) -> dict:
     """Headline statistics of one discharge (what ``clog run`` prints): counts, times
     [s], shares [-], ``flow_rate`` = mass out / time spent flowing (stops below the
     threshold only) [kg/s]."""
-    thr = _threshold(record, threshold)
+    thr = stop_threshold(record, threshold)
     c = record.clogs
     out = {"engine": record.engine, "seed": record.seed, "grains": record.n_grains,
            "grains_out": record.n_out, "t_end": record.t_end,

@@ -84,6 +84,16 @@ def test_avalanches_and_trimming_by_hand():
     assert np.allclose(sorted(pt), sorted([0.1, 0.1, 0.1, 0.5, 0.1]))
 
 
+def test_the_stop_threshold_is_the_given_one_else_the_records_else_1_s():
+    rec = hand_record([0.1, 0.2, 0.3], t_end=0.3)
+    rec.meta["params"]["analysis"]["stop_threshold"] = 0.25
+    assert A.stop_threshold(rec) == 0.25 and A.stop_threshold(rec, 2.0) == 2.0
+    del rec.meta["params"]["analysis"]["stop_threshold"]
+    assert A.stop_threshold(rec) == 1.0
+    rec.meta.pop("params")
+    assert A.stop_threshold(rec) == 1.0 and isinstance(A.stop_threshold(rec, 3), float)
+
+
 def test_eq2_inverts_eq1():
     from clogmodel.laws import eq1_hard_fraction, eq2_ratio
     for x in (0.05, 0.1, 0.5):
