@@ -130,6 +130,20 @@ def _series_style(x, mu):
     return x_style(0.0) if float(x) == 0 else mu_style(mu)
 
 
+# Line style and marker face of a mixture's series, richest composition first: series of
+# one mu share a colour (_series_style), so within a panel each composition needs its own.
+_COMPOSITION_LINES = (("-", None), ("--", "white"), ("-.", "white"), (":", "white"),
+                      ("--", None), ("-.", None), (":", None))
+
+
+def _composition_lines(xs) -> dict:
+    """{x_hf: (line style, marker face)} for the mixtures among ``xs`` (pure hydrogel has
+    its own colour and keeps the solid line): distinct for up to seven compositions."""
+    mixes = sorted({float(x) for x in xs if float(x) > 0}, reverse=True)
+    lines = {x: _COMPOSITION_LINES[i % len(_COMPOSITION_LINES)] for i, x in enumerate(mixes)}
+    return {0.0: ("-", None), **lines}
+
+
 def _series_label(x, mu):
     return "pure hydrogel" if float(x) == 0 else f"{x_label(x)}, {mu_label(mu)}"
 
@@ -293,6 +307,7 @@ def dem16(t, path):
     n = _main_runs(t)
     runs = first_seed(pick(t, D=0.012, grains=n))
     ser = _rows(t, "dem_series", runs)
+    lines = _composition_lines(runs["x_hf"]) if len(runs) else {}
     for r in runs.sort_values(["x_hf", "mu"]).itertuples():
         q = ser[(ser["run"] == r.run) & (ser["t"] > 0)]
         if len(q) < 5:
@@ -300,9 +315,9 @@ def dem16(t, path):
         b = np.floor(q["fill_height"] / 0.02)
         g = q.groupby(b)["pressure"].mean()
         st = _series_style(r.x_hf, r.mu)
-        ls = "--" if r.x_hf == 0.05 else "-"
+        ls, mfc = lines[float(r.x_hf)]
         axs[2].plot((g.index + 0.5) * 2, g.to_numpy(), ls=ls, color=st["color"],
-                    marker=st["marker"], mfc="white" if r.x_hf == 0.05 else None,
+                    marker=st["marker"], mfc=mfc,
                     label=f"{_series_label(r.x_hf, r.mu)} ({r.t_end:.0f} s)")
     if len(runs) == 0:
         _nodata(axs[2])

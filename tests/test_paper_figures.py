@@ -240,3 +240,14 @@ def test_the_paper_scene_draws_its_full_scale_record(drawn):
     c = t["dem_paper_clogs"]
     _, counts = np.unique(c.loc[c["arch_size"] > 0, "arch_hard"], return_counts=True)
     assert [p.get_height() for p in ax[5].patches] == list(counts)
+
+
+def test_each_mixture_of_a_panel_gets_its_own_line():
+    """Series of one mu share a colour, so each composition in a panel gets its own line
+    style and marker face (12 mm mu 0.2 holds 5, 7 and 10 % since campaign4/)."""
+    from paper.figures_dem import _composition_lines
+    lines = _composition_lines([0.1, 0.05, 0.07, 0.1, 0.0])
+    assert lines[0.1] == ("-", None) and lines[0.0] == ("-", None)
+    assert len({lines[x] for x in (0.05, 0.07, 0.1)}) == 3
+    seven = _composition_lines([0.01 * k for k in range(1, 8)])
+    assert len({v for x, v in seven.items() if x > 0}) == 7
