@@ -13,6 +13,10 @@ from clogmodel.model import simulate_summary
 from clogmodel.sweep import read_results
 
 
+def _ctrl_c_at_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path):
     sweep = tmp_path / "s.toml"
     sweep.write_text('[sweep]\nseed = 5\nrepetitions = 20000\n'
@@ -22,8 +26,10 @@ def test_first_ctrl_c_stops_the_sweep_and_the_same_command_finishes_it(tmp_path)
     cmd = [sys.executable, "-m", "clogmodel.cli", "sweep", str(sweep), "--out", str(out),
            "--quiet", "--workers", "2"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # Ctrl-C at its default in the child: a shell ignores SIGINT in the jobs it starts in
+    # the background, Python then keeps it ignored, and the sweep would run on
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=env)
+                         env=env, preexec_fn=_ctrl_c_at_default)
     t0 = time.monotonic()
     # wait until the sweep has written its first part (written whole, by rename), so
     # that something is kept however slow the machine is (a fixed sleep was not); the
