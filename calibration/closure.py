@@ -64,7 +64,7 @@ def scene_sites(records: list[Record]) -> tuple[int, int]:
     ``records`` (:func:`calibration.data.other_arch_sites`), pooled."""
     h = n = 0
     for r in records:
-        o = other_arch_sites(r, analysis.significant_clogs(r, analysis.stop_threshold(r, None)))
+        o = other_arch_sites(r, analysis.significant_clogs(r))
         if o is not None:
             h += int(o[1].sum())
             n += int(o[2].sum())

@@ -928,8 +928,7 @@ def fit_arch_sites(records: list[Record], base: Params | None = None,
     sites: dict = {}          # (x_hf, D): [hard sites, sites, local x, P [Pa]] per clog
     local = False
     for r in records:
-        thr = analysis.stop_threshold(r, threshold)
-        c = analysis.significant_clogs(r, thr)
+        c = analysis.significant_clogs(r, threshold)
         other = other_arch_sites(r, c)
         if other is None:
             continue        # a record without arch compositions (a mass curve)

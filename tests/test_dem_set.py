@@ -219,7 +219,7 @@ def test_the_arch_splits_into_its_completing_grain_and_other_sites():
     recs = list(mod._part_records("fills3"))
     k, n = mod.completing_hard(recs)
     (h0, s0), (h1, s1) = mod.arch_sites_by_height(recs)
-    cl = pd.concat([analysis.significant_clogs(r, analysis.stop_threshold(r))
+    cl = pd.concat([analysis.significant_clogs(r)
                     for r in recs])
     cl = cl[cl["arch_size"] > 0]
     assert n == len(cl) and k == int((cl["completing"] == "hf").sum())
@@ -300,7 +300,7 @@ def test_the_prediction_interval_holds_the_fit_and_the_dem_sampling():
     recs = list(mod._part_records("fills3"))[:4]
     h, n = [], []
     for r in recs:
-        c = analysis.significant_clogs(r, analysis.stop_threshold(r))
+        c = analysis.significant_clogs(r)
         c = c[c["arch_size"] > 0]
         h += list(c["arch_hard"])
         n += list(c["arch_size"])

@@ -257,7 +257,7 @@ def near_before_clogs(recs) -> np.ndarray:
     radius = _dem_params().reservoir.radius
     out = []
     for r in recs:
-        c = analysis.significant_clogs(r, analysis.stop_threshold(r, None))
+        c = analysis.significant_clogs(r)
         n = clogs_arrival_near(r, c).astype(float)
         h = physics.fill_height(r.scene, r.n_grains - c["n_out"].to_numpy(float))
         # a model run: its own reservoir, whatever the set's radius
@@ -280,7 +280,7 @@ def arch_sites_by_height(recs) -> tuple:
     from clogmodel import analysis
     lo, hi = [0, 0], [0, 0]
     for r in recs:
-        c = analysis.significant_clogs(r, analysis.stop_threshold(r, None))
+        c = analysis.significant_clogs(r)
         other = other_arch_sites(r, c)
         if other is None or "fill_height" not in c:
             continue
@@ -317,7 +317,7 @@ def completing_hard(recs) -> tuple[int, int]:
     from clogmodel import analysis
     k = n = 0
     for r in recs:
-        c = analysis.significant_clogs(r, analysis.stop_threshold(r, None))
+        c = analysis.significant_clogs(r)
         c = c[c["arch_size"] > 0]
         k += int((c["completing"] == r.scene.hard.name).sum())
         n += len(c)
@@ -350,7 +350,7 @@ def arch_clusters(recs) -> tuple[float, float]:
     from clogmodel import analysis
     h, n = [], []
     for r in recs:
-        c = analysis.significant_clogs(r, analysis.stop_threshold(r, None))
+        c = analysis.significant_clogs(r)
         c = c[c["arch_size"] > 0]
         h.append(c["arch_hard"].to_numpy(float))
         n.append(c["arch_size"].to_numpy(float))

@@ -108,7 +108,7 @@ def site_arrays(records, params) -> dict:
         sc = r.scene
         if not 0 < sc.x_hf < 1:
             continue
-        c = analysis.significant_clogs(r, analysis.stop_threshold(r, None))
+        c = analysis.significant_clogs(r)
         o = other_arch_sites(r, c)
         if o is None:
             continue
