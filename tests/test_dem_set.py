@@ -208,6 +208,45 @@ def test_the_xhf_residuals_scene_by_scene():
     assert np.isfinite(z)
 
 
+def test_the_completing_grains_residual_and_its_trend():
+    """residual_trend: residuals exactly on a line give that line, with the slope's
+    standard error of weighted least squares by hand; completing_residual: the DEM
+    against itself gives z = 0, against a share by hand the binomial z;
+    completing_section: sum z^2 against chi2 and the trend's residual at a
+    never-fitted scene."""
+    import numpy as np
+    from scipy import stats
+    mod = _holdout_module()
+    x = np.array([11.0, 12.0, 13.0, 14.0])
+    n = np.array([200, 100, 50, 25])
+    p = np.array([0.2, 0.25, 0.3, 0.35])
+    k = n * (p + 0.05 - 0.01 * (x - 11))          # the residual 0.16 - 0.01 x exactly
+    b0, b1, s1 = mod.residual_trend(x, k, n, p)
+    assert (b0, b1) == pytest.approx((0.16, -0.01), abs=1e-12)
+    w = n / (p * (1 - p))
+    xm = np.sum(w * x) / np.sum(w)
+    assert s1 == pytest.approx(1 / math.sqrt(np.sum(w * (x - xm) ** 2)), rel=1e-12)
+    recs = list(mod._part_records("fills3"))
+    kk, nn = mod.completing_hard(recs)
+    d, mu, k1, n1, p1, z = mod.completing_residual(recs, [[r] for r in recs])
+    assert (k1, n1, p1, z) == (kk, nn, kk / nn, 0.0)
+    assert d == recs[0].scene.silo.orifice and mu == 0.2
+    ka, na = mod.completing_hard(recs[:4])
+    kb, nb = mod.completing_hard(recs[4:])
+    q = kb / nb
+    assert mod.completing_residual(recs[:4], [[r] for r in recs[4:]])[2:] == pytest.approx(
+        (ka, na, q, (ka - na * q) / math.sqrt(na * q * (1 - q))), rel=1e-12)
+    rows = [(f"s{i}", (x[i] * 1e-3, 0.1 * (i + 1), k[i], n[i], p[i],
+                       (k[i] - n[i] * p[i]) / math.sqrt(n[i] * p[i] * (1 - p[i]))))
+            for i in range(4)]
+    text = "\n".join(mod.completing_section(rows, [("out", 0.0125, 0.40, 0.30)]))
+    c2 = sum(r[1][5] ** 2 for r in rows)
+    assert f"4 scenes, sum z^2 = {c2:.1f} (chi2 on 4, p = {stats.chi2.sf(c2, 4):.2g})" in text
+    assert "against the orifice: -0.010 ± " in text
+    assert "never fitted, out: the orifice trend puts the residual at +0.035; it is " \
+        "+0.100." in text
+
+
 def test_the_arch_splits_into_its_completing_grain_and_other_sites():
     """Every arch grain of a significant clog is its completing grain or another site:
     hard completing grains plus the hard other sites (both halves of the bed) are the

@@ -204,21 +204,95 @@ def residual_section(fit_rows: list, out_rows: list) -> list[str]:
     return out + [""]
 
 
-def fit_residuals(params, seed: int = 0) -> list:
-    """(label, :func:`xhf_residual`) of every mixture scene of the fit records (the
-    model's runs FIT_Z_SEEDS a record, seeded by ``seed``)."""
+def fit_residuals(params, seed: int = 0) -> tuple[list, list]:
+    """The in-sample residuals of every mixture scene of the fit records (the model's
+    runs FIT_Z_SEEDS a record, seeded by ``seed``): (label, :func:`xhf_residual`) and
+    (label, :func:`completing_residual`) rows, one list each."""
     from calibration.validate import group_by_scene, model_runs
     recs = _records(FIT_PARTS)
-    rows = []
+    rows, done = [], []
     for g in group_by_scene(recs):
         rs = [recs[i] for i in g]
         sc = rs[0].scene
         if not 0 < sc.x_hf < 1 or not np.isfinite(arch_clusters(rs)[0]):
             continue
-        res = xhf_residual(rs, model_runs(rs, params, n_seeds=FIT_Z_SEEDS, seed=seed + g[0]))
+        sims = model_runs(rs, params, n_seeds=FIT_Z_SEEDS, seed=seed + g[0])
+        res = xhf_residual(rs, sims)
         if res is not None:
             rows.append((_scene_label(sc, len(rs)), res))
-    return rows
+        c = completing_residual(rs, sims)
+        if c is not None:
+            done.append((_scene_label(sc, len(rs)), c))
+    return rows, done
+
+
+def completing_residual(recs, sims) -> tuple | None:
+    """(D [m], mu_hyd-hf [-], clogs a hard grain completed k, clogs with an arch n,
+    the model's share p, z) of one scene's records ``recs`` and the model's runs on them
+    ``sims`` (one list per record): z = (k - n p) / sqrt(n p (1 - p)), the DEM's count
+    against a binomial of the model's share (its own noise, a few per cent of the
+    DEM's at FIT_Z_SEEDS runs a record, left out); None where either side has no clog
+    with an arch or the model's share is 0 or 1."""
+    k, n = completing_hard(recs)
+    km, nm = completing_hard([s for per in sims for s in per])
+    if not (n and nm) or km in (0, nm):
+        return None
+    sc = recs[0].scene
+    p = km / nm
+    return (sc.silo.orifice, sc.pair(sc.soft.name, sc.hard.name).friction, k, n, p,
+            (k - n * p) / math.sqrt(n * p * (1 - p)))
+
+
+def residual_trend(x, k, n, p) -> tuple[float, float, float]:
+    """(intercept [-], slope [1/unit of x], the slope's standard error) of the
+    weighted least-squares line through the residuals k/n - p [-] of scenes at ``x``,
+    each weighted by its binomial precision n / (p (1 - p)): the residual's trend
+    along one design factor, for a model whose share p is right up to that trend."""
+    x, k, n, p = (np.asarray(v, float) for v in (x, k, n, p))
+    w = n / (p * (1 - p))
+    a = np.c_[np.ones_like(x), x]
+    cov = np.linalg.inv(a.T @ (w[:, None] * a))
+    b = cov @ a.T @ (w * (k / n - p))
+    return float(b[0]), float(b[1]), float(math.sqrt(cov[1, 1]))
+
+
+def completing_section(rows: list, out_rows: list = ()) -> list[str]:
+    """The share of clogs a hard grain completed, DEM against model, on the fit scenes
+    (``rows``: (label, :func:`completing_residual`)): scene by scene, sum z^2 against
+    chi2 on the scenes, and the residual's trend with the orifice and with the
+    friction (:func:`residual_trend`; two trends looked at, so Bonferroni over 2),
+    with the residual the D trend puts at each never-fitted scene (``out_rows``:
+    (label, D [m], DEM share, model share)) beside the one it has."""
+    out = ["## The completing grain, in sample", "",
+           "Which species closed each arch, on the fit scenes: the DEM's count of clogs a "
+           "hard grain completed against a binomial of the `dem` model's share "
+           f"({FIT_Z_SEEDS} model runs a record). The fit's likelihood holds this share "
+           "with the others (X_hf, the clogs' rate); here it stands alone. Shown, not a "
+           "target.", "",
+           "| scene | DEM | `dem` model | z |", "|---|---|---|---|"]
+    for label, (_, _, k, n, p, z) in rows:
+        out.append(f"| {label} | {k / n:.3f} ({k}/{n}) | {p:.3f} | {z:+.2f} |")
+    out.append("")
+    if len(rows) < 3:
+        return out
+    d, mu, k, n, p, z = (np.array(v) for v in zip(*(r[1] for r in rows)))
+    c2 = float(np.sum(z ** 2))
+    out.append(f"- {len(z)} scenes, sum z^2 = {c2:.1f} (chi2 on {len(z)}, p = "
+               f"{float(stats.chi2.sf(c2, len(z))):.2g}); pooled, the DEM's "
+               f"{k.sum() / n.sum():.3f} of {int(n.sum())} clogs against the model's "
+               f"{float(np.sum(n * p) / n.sum()):.3f}.")
+    b0 = b1 = 0.0
+    for name, x, unit, scale in (("orifice", d, "mm", 1e3), ("friction", mu, "0.1 of mu", 10)):
+        c0, c1, s1 = residual_trend(x * scale, k, n, p)
+        pz = float(min(1.0, 2 * 2 * stats.norm.sf(abs(c1 / s1))))
+        out.append(f"- the residual (DEM - model) against the {name}: {c1:+.3f} ± {s1:.3f} "
+                   f"per {unit} (z {c1 / s1:+.2f}, p = {pz:.2g} after Bonferroni over 2).")
+        if name == "orifice":
+            b0, b1 = c0, c1
+    for label, dv, xd, xm in out_rows:
+        out.append(f"- never fitted, {label}: the orifice trend puts the residual at "
+                   f"{b0 + b1 * 1e3 * dv:+.3f}; it is {xd - xm:+.3f}.")
+    return out + [""]
 
 
 def _progress(done: int, total: int, what: str, t0: float) -> None:
@@ -674,6 +748,7 @@ def main(argv=None) -> int:
         if a.draws else []
     pred = [0, 0]       # held-out scenes within X_hf's prediction interval, of those with it
     out_res = []        # (label, X_hf residual) of every never-fitted mixture scene, dem
+    out_done = []       # (label, D, DEM's and model's completing hard share), the same
     tally, failed = {}, {}
     t0 = time.monotonic()
     for k, (name, p) in enumerate(sets.items()):
@@ -704,6 +779,9 @@ def main(argv=None) -> int:
                                    if fin.size >= 2 else math.nan)
                 if res is not None:
                     out_res.append((_scene_label(sc, len(recs)), res))
+                c = completing_residual(recs, more)
+                if c is not None:
+                    out_done.append((_scene_label(sc, len(recs)), c[0], c[2] / c[3], c[4]))
             if tag == "held out" and name == "dem":
                 for r in rows:
                     if "shown" in r:
@@ -727,7 +805,9 @@ def main(argv=None) -> int:
               + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
     lines += _self_check(centre, noise)
     _progress(len(sets), len(sets), "the fit scenes' X_hf", t0)
-    lines += residual_section(fit_residuals(dem), out_res)
+    fit_x, fit_c = fit_residuals(dem)
+    lines += residual_section(fit_x, out_res)
+    lines += completing_section(fit_c, out_done)
     obs = list(tally["dem"])
     n_judged = sum(t == "held out" for t in tags)
     lines += ["## Verdicts on the held-out scenes inside the set's range", "",
