@@ -45,7 +45,8 @@ scene the DEM's own noise is of the order of the 5 % and 10 % bands (stated per 
 the DEM's standard error where it has one). A scene whose clog or X_hf verdict the
 model's own Monte Carlo error leaves unresolved is rerun once with RESOLVE times the
 runs. Last, X_hf scene by scene on the fit scenes (in sample) and the never-fitted
-ones (out of sample), z and chi2 of each. Writes ``holdout_validation.md`` beside this
+ones (out of sample), z and chi2 of each, and the clogs a hard grain completed on the
+fit scenes, with that residual's trend along the orifice and the friction. Writes ``holdout_validation.md`` beside this
 script (about 13 minutes).
 """
 from __future__ import annotations
