@@ -247,6 +247,36 @@ def test_the_completing_grains_residual_and_its_trend():
         "+0.100." in text
 
 
+def test_arch_dispersion_against_the_obvious_sums():
+    """arch_dispersion on one scene: each arch's Pearson term and each fill's, by
+    hand about the scene's pooled share; a scene twice over doubles chi2 and df; the
+    sentence carries the numbers."""
+    import numpy as np
+    from scipy import stats
+    from clogmodel import analysis
+    mod = _holdout_module()
+    recs = list(mod._part_records("fills3"))
+    cl = [analysis.significant_clogs(r) for r in recs]
+    cl = [c[c["arch_size"] > 0] for c in cl]
+    x = sum(c["arch_hard"].sum() for c in cl) / sum(c["arch_size"].sum() for c in cl)
+    a2, adf = 0.0, -1
+    for c in cl:
+        for h, n in zip(c["arch_hard"], c["arch_size"]):
+            a2 += (h - n * x) ** 2 / (n * x * (1 - x))
+            adf += 1
+    f2 = sum((c["arch_hard"].sum() - c["arch_size"].sum() * x) ** 2
+             / (c["arch_size"].sum() * x * (1 - x)) for c in cl if c["arch_size"].sum())
+    fdf = sum(1 for c in cl if c["arch_size"].sum()) - 1
+    d = mod.arch_dispersion([recs])
+    assert d["arch"][:2] == (pytest.approx(a2, rel=1e-12), adf)
+    assert d["arch"][2] == pytest.approx(stats.chi2.sf(a2, adf)) and d["scenes"] == 1
+    assert d["fill"][:2] == (pytest.approx(f2, rel=1e-12), fdf)
+    d2 = mod.arch_dispersion([recs, recs])
+    assert d2["arch"][:2] == (pytest.approx(2 * a2), 2 * adf) and d2["scenes"] == 2
+    assert f"chi2 {f2:.1f} on {fdf} df" in mod._arch_scatter(d)
+    assert np.isfinite(d["arch"][3])
+
+
 def test_the_arch_splits_into_its_completing_grain_and_other_sites():
     """Every arch grain of a significant clog is its completing grain or another site:
     hard completing grains plus the hard other sites (both halves of the bed) are the

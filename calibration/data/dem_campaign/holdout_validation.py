@@ -622,7 +622,40 @@ def dem_noise(groups: list[list]) -> dict:
             "clogs_test": (c2, cdf, float(stats.chi2.sf(c2, cdf)) if cdf else math.nan)}
 
 
-def _self_check(groups: list[list], noise: dict) -> list[str]:
+def arch_dispersion(groups: list[list]) -> dict:
+    """How the hard arch grains of the significant clogs scatter about their scene's
+    pooled X_hf, over the scenes of ``groups`` (lists of records of one scene): Pearson
+    chi2 of each arch's hard count against a binomial of its size (``arch``: chi2, df,
+    p, chi2 / df; a scene's pooled share costs it one df) and of each fill's summed
+    counts (``fill``: chi2, df, p, over the ``scenes`` with two fills or more with
+    arches). Scenes whose arches are all soft or all hard are left out."""
+    from clogmodel import analysis
+    a2 = f2 = 0.0
+    adf = fdf = n_sc = 0
+    for g in groups:
+        cl = [analysis.significant_clogs(r) for r in g]
+        cl = [c[c["arch_size"] > 0] for c in cl]
+        h = [c["arch_hard"].to_numpy(float) for c in cl]
+        n = [c["arch_size"].to_numpy(float) for c in cl]
+        hh, nn = sum(float(v.sum()) for v in h), sum(float(v.sum()) for v in n)
+        if nn == 0 or hh in (0.0, nn):
+            continue
+        x = hh / nn
+        ha, na = np.concatenate(h), np.concatenate(n)
+        a2 += float(np.sum((ha - na * x) ** 2 / (na * x * (1 - x))))
+        adf += ha.size - 1
+        fills = [(float(a.sum()), float(b.sum())) for a, b in zip(h, n) if b.sum() > 0]
+        if len(fills) >= 2:
+            f2 += sum((a - b * x) ** 2 / (b * x * (1 - x)) for a, b in fills)
+            fdf += len(fills) - 1
+            n_sc += 1
+    return {"arch": (a2, adf, float(stats.chi2.sf(a2, adf)) if adf else math.nan,
+                     a2 / adf if adf else math.nan),
+            "fill": (f2, fdf, float(stats.chi2.sf(f2, fdf)) if fdf else math.nan),
+            "scenes": n_sc}
+
+
+def _self_check(groups: list[list], noise: dict, arches: dict | None = None) -> list[str]:
     """How often the DEM meets the targets against itself: each fill of a centre scene
     against the mean of the others, as if it were the model (the targets' size as
     tolerances), and the noise the verdicts use."""
@@ -662,11 +695,23 @@ def _self_check(groups: list[list], noise: dict) -> list[str]:
            f"chi2 {noise['clogs_test'][0]:.1f} on {noise['clogs_test'][1]} df (p = "
            f"{noise['clogs_test'][2]:.2g}), a dispersion of {noise['clogs']:.2f}, so a "
            "scene's clog interval is the Garwood interval of its count over that "
-           "dispersion (the arch sites scatter as binomial counts: X_hf keeps the "
-           "Wilson interval).", "",
+           "dispersion" + (_arch_scatter(arches) if arches else ".") + "", "",
            "| fill | flow rate error | W(h), worst bin |", "|---|---|---|"]
     out += [f"| {n} | {100 * f:+.1f} % | {100 * w:+.1f} % |" for n, f, w in rows]
     return out + [""]
+
+
+def _arch_scatter(d: dict) -> str:
+    """The sentence on :func:`arch_dispersion`'s result ``d``."""
+    (f2, fdf, fp), (a2, adf, ap, ar) = d["fill"], d["arch"]
+    return (f". Whole fills' hard arch grains scatter as binomial counts about their "
+            f"scene's share (Pearson chi2 {f2:.1f} on {fdf} df over the {d['scenes']} "
+            f"scenes with two fills or more with arches, p = {fp:.2g}): X_hf keeps the "
+            "Wilson interval. One arch's grains scatter more, as they share the hard "
+            f"grains near the orifice as it formed: {ar:.2f} times a binomial's variance "
+            f"(chi2 {a2:.0f} on {adf} df over every mixture scene's arches, p = {ap:.2g}); "
+            "the prediction-interval rows' standard error, with the clog the unit, holds "
+            "that.")
 
 
 def _tag(scene, key, span, fit_keys) -> str:
@@ -804,7 +849,9 @@ def main(argv=None) -> int:
         print(f"  {name}: " + ", ".join(f"{o} {k}+{u}?/{n}" for o, (k, u, n) in
                                         tally[name].items())
               + f"; validate fails: {', '.join(failed[name]) or 'none'}", file=sys.stderr)
-    lines += _self_check(centre, noise)
+    every = _records(ALL_PARTS)
+    lines += _self_check(centre, noise, arch_dispersion(
+        [[every[i] for i in g] for g in group_by_scene(every)]))
     _progress(len(sets), len(sets), "the fit scenes' X_hf", t0)
     fit_x, fit_c = fit_residuals(dem)
     lines += residual_section(fit_x, out_res)
