@@ -277,6 +277,33 @@ def test_arch_dispersion_against_the_obvious_sums():
     assert np.isfinite(d["arch"][3])
 
 
+def test_the_spread_near_the_orifice_as_grains_pass():
+    """near_at_passages: the passed trials' hard counts over the half circle's grains,
+    by hand from passage_events; near_spread_section: the variance ratio of each scene
+    and their mean with its standard error over the scenes."""
+    import numpy as np
+    from calibration.data import passage_events
+    from calibration.fits import near_capacity
+    mod = _holdout_module()
+    recs = list(mod._part_records("fills3"))[:2]
+    want = []
+    for r in recs:
+        e = passage_events(r)
+        e = e[e["blocked"] == 0]
+        cap = near_capacity(r, mod._dem_params().reservoir.radius, e["fill_height"])
+        want += [min(k / c, 1.0) for k, c in zip(e["near"], cap) if k >= 0]
+    got = mod.near_at_passages(recs)
+    assert got.size == len(want) > 1000 and np.allclose(got, want, rtol=0, atol=1e-15)
+    rows = [("a", 0.10, 0.044, 0.10, 0.040), ("b", 0.07, 0.036, 0.071, 0.036),
+            ("c", 0.05, 0.030, 0.05, 0.033)]
+    text = "\n".join(mod.near_spread_section(rows))
+    v = np.array([1.1 ** 2, 1.0, (30 / 33) ** 2])
+    assert "| a | 0.1000 | 0.1000 | 0.0440 | 0.0400 | 1.21 |" in text
+    assert (f"3 scenes: the DEM's variance over the model's {v.mean():.2f} ± "
+            f"{v.std(ddof=1) / np.sqrt(3):.2f}") in text
+    assert "above 1 in 1 of 3" in text and "differ by -0.0003" in text
+
+
 def test_the_arch_splits_into_its_completing_grain_and_other_sites():
     """Every arch grain of a significant clog is its completing grain or another site:
     hard completing grains plus the hard other sites (both halves of the bed) are the

@@ -79,6 +79,7 @@ RESOLVE = 4         # a clog or X_hf verdict the model's own sampling leaves unr
 #                     the scene rerun once with this many times the runs (--seeds)
 MC_ROWS = ("clogs per 1000 out", "X_hf in arches")
 FIT_Z_SEEDS = 20    # model runs per fit record for the in-sample X_hf residuals
+NEAR_SEEDS = 5      # model runs per record for the spread near the orifice
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3, phi: float = 1.0) -> tuple[float, float]:
@@ -225,6 +226,73 @@ def fit_residuals(params, seed: int = 0) -> tuple[list, list]:
         if c is not None:
             done.append((_scene_label(sc, len(rs)), c))
     return rows, done
+
+
+def near_at_passages(recs) -> np.ndarray:
+    """The hard share [-] of the grains near the orifice as each grain that passed
+    arrived (the passed trials of :func:`calibration.data.passage_events`; a DEM's
+    count over the grains its half circle holds, :func:`calibration.fits.
+    near_capacity` at the ``dem`` set's radius; a model run's reservoir count over its
+    size), over the records ``recs``; unknown ones left out."""
+    from calibration.data import passage_events
+    from calibration.fits import near_capacity
+    radius = _dem_params().reservoir.radius
+    out = []
+    for r in recs:
+        e = passage_events(r)
+        e = e[(e["blocked"] == 0) & (e["near"] >= 0)]
+        cap = near_capacity(r, radius, e["fill_height"].to_numpy(float))
+        out.append(np.minimum(e["near"].to_numpy(float) / cap, 1.0))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def near_spread_rows(params, seed: int = 0) -> list:
+    """(label, DEM's mean, its sd, model's mean, its sd) [-] of :func:`near_at_passages`
+    on every shipped mixture scene, fitted and held out alike (the model's runs
+    NEAR_SEEDS a record, seeded by ``seed``)."""
+    from calibration.validate import group_by_scene, model_runs
+    recs = _records(ALL_PARTS)
+    rows = []
+    for g in group_by_scene(recs):
+        rs = [recs[i] for i in g]
+        if not 0 < rs[0].scene.x_hf < 1:
+            continue
+        d = near_at_passages(rs)
+        sims = model_runs(rs, params, n_seeds=NEAR_SEEDS, seed=seed + g[0])
+        m = near_at_passages([s for per in sims for s in per])
+        if d.size > 1 and m.size > 1:
+            rows.append((_scene_label(rs[0].scene, len(rs)), float(d.mean()),
+                         float(d.std(ddof=1)), float(m.mean()), float(m.std(ddof=1))))
+    return rows
+
+
+def near_spread_section(rows: list) -> list[str]:
+    """The hard share near the orifice as the grains pass, DEM against model, scene by
+    scene (``rows`` of :func:`near_spread_rows`): its mean and its spread, and the
+    ratio of the two variances, averaged over the scenes with its standard error (the
+    scene the unit: a passage's neighbours share its grains)."""
+    out = ["## The grains near the orifice as they pass", "",
+           "The hard share of the grains near the orifice as each grain that passed "
+           "arrived (a DEM's count in its half circle over the grains it holds; a model "
+           f"run's reservoir, {NEAR_SEEDS} runs a record), on every shipped mixture scene. "
+           "In the model's reservoir a grain picked at random leaves and one from the "
+           "fill takes its place, so its count scatters about as a binomial's; a DEM "
+           "whose hard grains come in clusters scatters more. Shown, not a target: the blocking law is fitted given the "
+           "DEM's count, so a spread the model lacks is a spread its clogs lack.", "",
+           "| scene | DEM mean | model mean | DEM sd | model sd | variance ratio |",
+           "|---|---|---|---|---|---|"]
+    for label, dm, ds, mm, ms in rows:
+        out.append(f"| {label} | {dm:.4f} | {mm:.4f} | {ds:.4f} | {ms:.4f} | "
+                   f"{(ds / ms) ** 2:.2f} |")
+    out.append("")
+    if len(rows) >= 2:
+        v = np.array([(r[2] / r[4]) ** 2 for r in rows])
+        dm = np.array([r[1] - r[3] for r in rows])
+        out.append(f"- {len(v)} scenes: the DEM's variance over the model's "
+                   f"{v.mean():.2f} ± {v.std(ddof=1) / math.sqrt(v.size):.2f} (mean ± se over "
+                   f"the scenes; above 1 in {int(np.sum(v > 1))} of {v.size}); the means "
+                   f"differ by {dm.mean():+.4f} ± {dm.std(ddof=1) / math.sqrt(dm.size):.4f}.")
+    return out + [""]
 
 
 def completing_residual(recs, sims) -> tuple | None:
@@ -856,6 +924,7 @@ def main(argv=None) -> int:
     fit_x, fit_c = fit_residuals(dem)
     lines += residual_section(fit_x, out_res)
     lines += completing_section(fit_c, out_done)
+    lines += near_spread_section(near_spread_rows(dem))
     obs = list(tally["dem"])
     n_judged = sum(t == "held out" for t in tags)
     lines += ["## Verdicts on the held-out scenes inside the set's range", "",
