@@ -276,9 +276,13 @@ def near_spread_section(rows: list) -> list[str]:
            "arrived (a DEM's count in its half circle over the grains it holds; a model "
            f"run's reservoir, {NEAR_SEEDS} runs a record), on every shipped mixture scene. "
            "In the model's reservoir a grain picked at random leaves and one from the "
-           "fill takes its place, so its count scatters about as a binomial's; a DEM "
-           "whose hard grains come in clusters scatters more. Shown, not a target: the blocking law is fitted given the "
-           "DEM's count, so a spread the model lacks is a spread its clogs lack.", "",
+           "fill takes its place, so its count scatters about as a binomial's. A DEM's "
+           "share scatters more where its hard grains come in clusters, and also where "
+           "the number of grains its half circle holds varies (the share is over the "
+           "number it holds on average: the records do not keep the one it held), so a "
+           "ratio above 1 is an upper bound on the clustering. Shown, not a target: the "
+           "blocking law is fitted given the DEM's count, so a spread of the count the "
+           "model lacks is one its clogs lack.", "",
            "| scene | DEM mean | model mean | DEM sd | model sd | variance ratio |",
            "|---|---|---|---|---|---|"]
     for label, dm, ds, mm, ms in rows:
