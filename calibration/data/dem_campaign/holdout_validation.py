@@ -45,9 +45,10 @@ scene the DEM's own noise is of the order of the 5 % and 10 % bands (stated per 
 the DEM's standard error where it has one). A scene whose clog or X_hf verdict the
 model's own Monte Carlo error leaves unresolved is rerun once with RESOLVE times the
 runs. Last, X_hf scene by scene on the fit scenes (in sample) and the never-fitted
-ones (out of sample), z and chi2 of each, and the clogs a hard grain completed on the
-fit scenes, with that residual's trend along the orifice and the friction. Writes ``holdout_validation.md`` beside this
-script (about 13 minutes).
+ones (out of sample), z and chi2 of each; the clogs a hard grain completed on the fit
+scenes, with that residual's trend along the orifice and the friction; and the hard
+share near the orifice as the grains pass, its mean and spread on every mixture scene.
+Writes ``holdout_validation.md`` beside this script (about 10 minutes on 2 cores).
 """
 from __future__ import annotations
 
