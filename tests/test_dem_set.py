@@ -280,7 +280,9 @@ def test_arch_dispersion_against_the_obvious_sums():
 def test_the_spread_near_the_orifice_as_grains_pass():
     """near_at_passages: the passed trials' hard counts over the half circle's grains,
     by hand from passage_events; near_spread_section: the variance ratio of each scene
-    and their mean with its standard error over the scenes."""
+    and their mean with its standard error over the scenes; spread_share: the Gaussian
+    estimate by hand, shown only where the scene has NEAR_MIN_CLOGS clogs and the DEM's
+    rise to a clog exceeds the model's."""
     import numpy as np
     from calibration.data import passage_events
     from calibration.fits import near_capacity
@@ -294,11 +296,17 @@ def test_the_spread_near_the_orifice_as_grains_pass():
         want += [min(k / c, 1.0) for k, c in zip(e["near"], cap) if k >= 0]
     got = mod.near_at_passages(recs)
     assert got.size == len(want) > 1000 and np.allclose(got, want, rtol=0, atol=1e-15)
-    rows = [("a", 0.10, 0.044, 0.10, 0.040), ("b", 0.07, 0.036, 0.071, 0.036),
-            ("c", 0.05, 0.030, 0.05, 0.033)]
+    rows = [("a", 0.10, 0.044, 0.10, 0.040, 0.130, 0.110, 60),
+            ("b", 0.07, 0.036, 0.071, 0.036, 0.09, 0.09, 10),
+            ("c", 0.05, 0.030, 0.05, 0.033, 0.06, 0.07, 80)]
     text = "\n".join(mod.near_spread_section(rows))
     v = np.array([1.1 ** 2, 1.0, (30 / 33) ** 2])
-    assert "| a | 0.1000 | 0.1000 | 0.0440 | 0.0400 | 1.21 |" in text
+    # a: the model's shift 0.01 at sd 0.040; at the DEM's sd 0.044 it would be 0.0121,
+    # 0.0021 of the gap 0.03 - 0.01 = 0.02: 10.5 %
+    assert mod.spread_share(0.10, 0.044, 0.10, 0.040, 0.130, 0.110) == pytest.approx(0.105)
+    assert "| a | 0.1000 | 0.1000 | 0.0440 | 0.0400 | 1.21 | 0.130 / 0.110 | 10 % |" in text
+    assert "| b | 0.0700 | 0.0710 | 0.0360 | 0.0360 | 1.00 | - | - |" in text   # 10 clogs
+    assert "| c | 0.0500 | 0.0500 | 0.0300 | 0.0330 | 0.83 | 0.060 / 0.070 | - |" in text
     assert (f"3 scenes: the DEM's variance over the model's {v.mean():.2f} ± "
             f"{v.std(ddof=1) / np.sqrt(3):.2f}") in text
     assert "above 1 in 1 of 3" in text and "differ by -0.0003" in text

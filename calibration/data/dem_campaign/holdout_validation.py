@@ -81,6 +81,7 @@ RESOLVE = 4         # a clog or X_hf verdict the model's own sampling leaves unr
 MC_ROWS = ("clogs per 1000 out", "X_hf in arches")
 FIT_Z_SEEDS = 20    # model runs per fit record for the in-sample X_hf residuals
 NEAR_SEEDS = 5      # model runs per record for the spread near the orifice
+NEAR_MIN_CLOGS = 50 # DEM clogs a scene needs for its share before a clog there
 
 
 def poisson_ci(k: int, n: int, per: float = 1e3, phi: float = 1.0) -> tuple[float, float]:
@@ -248,7 +249,8 @@ def near_at_passages(recs) -> np.ndarray:
 
 
 def near_spread_rows(params, seed: int = 0) -> list:
-    """(label, DEM's mean, its sd, model's mean, its sd) [-] of :func:`near_at_passages`
+    """(label, DEM's mean, its sd, model's mean, its sd, DEM's mean before a clog,
+    model's, DEM's clogs) [-] of :func:`near_at_passages` and :func:`near_before_clogs`
     on every shipped mixture scene, fitted and held out alike (the model's runs
     NEAR_SEEDS a record, seeded by ``seed``)."""
     from calibration.validate import group_by_scene, model_runs
@@ -259,19 +261,37 @@ def near_spread_rows(params, seed: int = 0) -> list:
         if not 0 < rs[0].scene.x_hf < 1:
             continue
         d = near_at_passages(rs)
-        sims = model_runs(rs, params, n_seeds=NEAR_SEEDS, seed=seed + g[0])
-        m = near_at_passages([s for per in sims for s in per])
+        sims = [s for per in model_runs(rs, params, n_seeds=NEAR_SEEDS, seed=seed + g[0])
+                for s in per]
+        m = near_at_passages(sims)
+        cd, cm = near_before_clogs(rs), near_before_clogs(sims)
         if d.size > 1 and m.size > 1:
             rows.append((_scene_label(rs[0].scene, len(rs)), float(d.mean()),
-                         float(d.std(ddof=1)), float(m.mean()), float(m.std(ddof=1))))
+                         float(d.std(ddof=1)), float(m.mean()), float(m.std(ddof=1)),
+                         float(cd.mean()) if cd.size else math.nan,
+                         float(cm.mean()) if cm.size else math.nan, int(cd.size)))
     return rows
+
+
+def spread_share(dm, ds, mm, ms, cd, cm) -> float:
+    """The share [-] of the gap between the DEM's and the model's shift of the hard
+    share near the orifice before a clog (mean before a clog cd, cm over the passing
+    mean dm, mm) that the DEM's larger spread (sd ds against ms) accounts for, by a
+    Gaussian estimate: with a clog rate exp(beta x) and x ~ N(mean, sd^2) the share
+    before a clog sits beta sd^2 above the passing mean; beta read off the model's
+    runs, (cm - mm) / ms^2. nan where the DEM's shift does not exceed the model's."""
+    gap = (cd - dm) - (cm - mm)
+    if not gap > 0:
+        return math.nan
+    return (cm - mm) * ((ds / ms) ** 2 - 1) / gap
 
 
 def near_spread_section(rows: list) -> list[str]:
     """The hard share near the orifice as the grains pass, DEM against model, scene by
-    scene (``rows`` of :func:`near_spread_rows`): its mean and its spread, and the
-    ratio of the two variances, averaged over the scenes with its standard error (the
-    scene the unit: a passage's neighbours share its grains)."""
+    scene (``rows`` of :func:`near_spread_rows`): its mean and its spread, the ratio
+    of the two variances, averaged over the scenes with its standard error (the scene
+    the unit: a passage's neighbours share its grains), and, on scenes with
+    NEAR_MIN_CLOGS clogs or more, the share before a clog and :func:`spread_share`."""
     out = ["## The grains near the orifice as they pass", "",
            "The hard share of the grains near the orifice as each grain that passed "
            "arrived (a DEM's count in its half circle over the grains it holds; a model "
@@ -283,12 +303,23 @@ def near_spread_section(rows: list) -> list[str]:
            "number it holds on average: the records do not keep the one it held), so a "
            "ratio above 1 is an upper bound on the clustering. Shown, not a target: the "
            "blocking law is fitted given the DEM's count, so a spread of the count the "
-           "model lacks is one its clogs lack.", "",
-           "| scene | DEM mean | model mean | DEM sd | model sd | variance ratio |",
-           "|---|---|---|---|---|---|"]
-    for label, dm, ds, mm, ms in rows:
+           "model lacks is one its clogs lack. On scenes with "
+           f"{NEAR_MIN_CLOGS} DEM clogs or more: the share as a clog's completing grain "
+           "arrived, and how much of the DEM's larger rise to it the larger spread "
+           "accounts for, by a Gaussian estimate (a clog rate exp(beta x) puts the "
+           "share before a clog beta sd^2 above the passing mean; beta read off the "
+           "model's runs).", "",
+           "| scene | DEM mean | model mean | DEM sd | model sd | variance ratio | "
+           "before a clog, DEM / model | the spread's share of the gap |",
+           "|---|---|---|---|---|---|---|---|"]
+    for label, dm, ds, mm, ms, cd, cm, nc in rows:
+        if nc >= NEAR_MIN_CLOGS:
+            f = spread_share(dm, ds, mm, ms, cd, cm)
+            tail = f"{cd:.3f} / {cm:.3f} | " + (f"{100 * f:.0f} %" if np.isfinite(f) else "-")
+        else:
+            tail = "- | -"
         out.append(f"| {label} | {dm:.4f} | {mm:.4f} | {ds:.4f} | {ms:.4f} | "
-                   f"{(ds / ms) ** 2:.2f} |")
+                   f"{(ds / ms) ** 2:.2f} | {tail} |")
     out.append("")
     if len(rows) >= 2:
         v = np.array([(r[2] / r[4]) ** 2 for r in rows])
