@@ -307,6 +307,11 @@ def test_the_spread_near_the_orifice_as_grains_pass():
     assert "| a | 0.1000 | 0.1000 | 0.0440 | 0.0400 | 1.21 | 0.130 / 0.110 | 10 % |" in text
     assert "| b | 0.0700 | 0.0710 | 0.0360 | 0.0360 | 1.00 | - | - |" in text   # 10 clogs
     assert "| c | 0.0500 | 0.0500 | 0.0300 | 0.0330 | 0.83 | 0.060 / 0.070 | - |" in text
+    # a and c have 50 clogs or more: gaps +0.02 and 0.01 - 0.02 = -0.01
+    assert ("the 2 scenes with 50 DEM clogs or more: the DEM's share rises from its "
+            "passing mean to a clog's by more than the model's on 1 of 2 (by -0.0100 to "
+            "+0.0200, mean +0.0050); their variance ratio 1.02 on average; the spread "
+            "accounts for 10 % of the gap on average (10 to 10 %).") in text
     assert (f"3 scenes: the DEM's variance over the model's {v.mean():.2f} ± "
             f"{v.std(ddof=1) / np.sqrt(3):.2f}") in text
     assert "above 1 in 1 of 3" in text and "differ by -0.0003" in text

@@ -328,6 +328,20 @@ def near_spread_section(rows: list) -> list[str]:
                    f"{v.mean():.2f} ± {v.std(ddof=1) / math.sqrt(v.size):.2f} (mean ± se over "
                    f"the scenes; above 1 in {int(np.sum(v > 1))} of {v.size}); the means "
                    f"differ by {dm.mean():+.4f} ± {dm.std(ddof=1) / math.sqrt(dm.size):.4f}.")
+    rich = [r for r in rows if r[7] >= NEAR_MIN_CLOGS and np.isfinite(r[5] + r[6])]
+    if rich:
+        gap = np.array([(r[5] - r[1]) - (r[6] - r[3]) for r in rich])
+        v = np.array([(r[2] / r[4]) ** 2 for r in rich])
+        f = np.array([spread_share(*r[1:7]) for r in rich])
+        f = f[np.isfinite(f)]
+        out.append(f"- the {len(rich)} scenes with {NEAR_MIN_CLOGS} DEM clogs or more: the "
+                   f"DEM's share rises from its passing mean to a clog's by more than the "
+                   f"model's on {int(np.sum(gap > 0))} of {len(rich)} (by {gap.min():+.4f} to "
+                   f"{gap.max():+.4f}, mean {gap.mean():+.4f}); their variance ratio "
+                   f"{v.mean():.2f} on average"
+                   + (f"; the spread accounts for {100 * np.mean(f):.0f} % of the gap on "
+                      f"average ({100 * f.min():.0f} to {100 * f.max():.0f} %)" if f.size else "")
+                   + ".")
     return out + [""]
 
 
