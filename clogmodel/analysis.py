@@ -19,7 +19,8 @@ __all__ = ["avalanche_sizes", "trimmed_mass_curve", "exit_masses", "flow_rate_vs
            "flow_rate_vs_hard_near", "significant_clogs", "survival", "clog_survival",
            "arch_size_histogram", "hard_fraction_in_arches", "p_ratio_eq2", "passing_times",
            "thomas_durian", "summary", "summary_arrays", "binomial_ci", "stop_threshold",
-           "stop_mask", "counts", "COUNT_DEFINITIONS"]
+           "stop_mask", "counts", "COUNT_DEFINITIONS", "kaplan_meier", "km_median",
+           "bed_fall_after_stops", "restart_delays"]
 
 
 def stop_threshold(record: Record, threshold: float | None = None) -> float:
@@ -166,6 +167,58 @@ def survival(durations) -> pd.DataFrame:
     d = np.sort(np.asarray(durations, float))
     n = d.size
     return pd.DataFrame({"tau": d, "P": 1.0 - np.arange(1, n + 1) / n if n else d})
+
+
+def kaplan_meier(durations, ended) -> pd.DataFrame:
+    """Kaplan-Meier P(T > tau) of durations [s] of which only those with ``ended`` true
+    were seen to end (the others censored there: flushed, or still running at the end
+    of the run): columns tau (the distinct ending times) and P."""
+    d = np.asarray(durations, float)
+    e = np.asarray(ended, bool)
+    if d.shape != e.shape:
+        raise ValueError(f"durations {d.shape} and ended {e.shape} differ in shape")
+    taus = np.unique(d[e])
+    at_risk = np.array([(d >= t).sum() for t in taus], float)
+    events = np.array([(e & (d == t)).sum() for t in taus], float)
+    return pd.DataFrame({"tau": taus, "P": np.cumprod(1.0 - events / np.maximum(at_risk, 1))})
+
+
+def km_median(durations, ended) -> float:
+    """The Kaplan-Meier median duration [s] (nan when the curve never falls to 1/2)."""
+    km = kaplan_meier(durations, ended)
+    below = km["tau"][km["P"] <= 0.5]
+    return float(below.iloc[0]) if len(below) else math.nan
+
+
+def bed_fall_after_stops(record: Record, hold: float = 3.0, min_stop: float = 4.0
+                         ) -> np.ndarray:
+    """Fig. 6b, the bed's motion after a clog: the fall of the fill height [m] over the
+    first ``hold`` [s] of each stop of at least ``min_stop`` [s] (the record's series)."""
+    s = record.series
+    c = significant_clogs(record)
+    c = c[c["duration"] >= min_stop]
+    t, h = s["t"].to_numpy(float), s["fill_height"].to_numpy(float)
+    return np.array([np.interp(a, t, h) - np.interp(a + hold, t, h) for a in c["start"]])
+
+
+def restart_delays(record: Record, fall: float = 1e-3) -> np.ndarray:
+    """Fig. 6a, the upper bed's delay after an opening: for each stop that ended by
+    itself, the time [s] from its first exit to the fill height's first fall by
+    ``fall`` [m] (stops after which the series never falls so far are left out)."""
+    s = record.series
+    t, h = s["t"].to_numpy(float), s["fill_height"].to_numpy(float)
+    out = []
+    for r in significant_clogs(record).itertuples():
+        if r.ended != "released":
+            continue
+        t0 = r.start + r.duration
+        k0 = int(np.searchsorted(t, t0))
+        if k0 >= len(t):
+            continue
+        below = np.flatnonzero(h[k0:] <= h[k0] - fall)
+        if len(below):
+            out.append(t[k0 + below[0]] - t0)
+    return np.array(out)
 
 
 def clog_survival(record: Record, split_by_hard_near: bool = False) -> dict:
