@@ -151,21 +151,21 @@ def main(argv=None):
     import numpy as np
 
     from clogmodel import Scene, Silo
-    from clogmodel.scene import scene_from_dict
+    from clogmodel.scene import scene_from_stored
     from dem_reference.liggghts import DeckSettings, write_packing_deck
     from dem_reference.silo import Packing, fill
 
     t0 = time.perf_counter()
     if a.packing:  # the packing's own scene
         pk = Packing.load(a.packing)
-        sc = scene_from_dict(pk.scene)
+        sc = scene_from_stored(pk.scene).elastic()   # LIGGGHTS's law
     elif a.grains:
         width = max(0.1, 0.1 * a.grains / 600)
-        sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains)
+        sc = Scene(silo=Silo(width=width, orifice=0.012, height=0.8), grains=a.grains).elastic()
         pk = fill(sc, a.seed)
     else:
         pk = paper_packing(a.seed)
-        sc = scene_from_dict(pk.scene)
+        sc = scene_from_stored(pk.scene).elastic()   # LIGGGHTS's law
     if a.profile:
         return profile(sc, pk, a.threads, a.max_overlap, a.substeps)
     out = {"bench": "dem", "grains": sc.grains, "width_m": sc.silo.width,

@@ -26,11 +26,11 @@ from dem_reference.silo import Packing, fill
 from dem_reference.system import System, DEMSettings
 from pathlib import Path
 grains, steps, threads, path = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-from clogmodel.scene import scene_from_dict
+from clogmodel.scene import scene_from_stored
 st = DEMSettings()   # the overlap guard from the physics
 if Path(path).exists():
     pk = Packing.load(path)
-    sc = scene_from_dict(pk.scene) if isinstance(pk.scene, dict) else pk.scene
+    sc = scene_from_stored(pk.scene) if isinstance(pk.scene, dict) else pk.scene
 else:
     sc = Scene(silo=Silo(width=0.2, orifice=0.012), grains=grains, x_hf=0.1)
     pk = fill(sc, 1, st)

@@ -67,9 +67,9 @@ def _one(args):
     import time
 
     from clogmodel.engines import engine
-    from clogmodel.scene import scene_from_dict
+    from clogmodel.scene import scene_from_stored
     level, scene_d, seed, duration = args
-    scene, safety, substeps = dem_level_scene(level, scene_from_dict(scene_d))
+    scene, safety, substeps = dem_level_scene(level, scene_from_stored(scene_d))
     t = time.perf_counter()
     rec = engine("dem_reference").simulate(scene, seed=seed, duration=duration,
                                            dt_safety=safety, substeps=substeps)

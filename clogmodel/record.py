@@ -106,8 +106,8 @@ class Record:
     @property
     def scene(self):
         """The Scene this record was made from."""
-        from .scene import scene_from_dict
-        return scene_from_dict(self.meta["scene"])
+        from .scene import scene_from_stored
+        return scene_from_stored(self.meta["scene"])
 
     @property
     def engine(self) -> str:

@@ -75,11 +75,13 @@ class Species:
     youngs_modulus: Young's modulus Y [Pa].
     poisson_ratio: Poisson ratio nu [-], in [0, 0.5).
     soft: True for the viscoelastic, pressure-dependent species (hydrogel).
-    relax_time: relaxation time tau of its contacts in the DEM [s]; 0 (default): elastic
-        Hertz-Mindlin. Only the soft species may relax (every contact of one of its
-        grains: with its own kind, the hard grains and the walls).
+    relax_time: relaxation time tau of its contacts in the DEM [s]; 0 (this class's
+        default): elastic Hertz-Mindlin. Only the soft species may relax (every contact
+        of one of its grains: with its own kind, the hard grains and the walls). The
+        paper scene's hydrogel relaxes (HYDROGEL_RELAX_TIME, HYDROGEL_RELAXED_FRACTION).
     relaxed_fraction: phi = Y*_inf / Y*, the share of the contact's instantaneous
-        normal stiffness left after a long hold [-], in (0, 1] (1: no relaxation).
+        normal stiffness left after a long hold [-], in (0, 1] (1: no relaxation; an
+        elastic species keeps relax_time = 0).
     shear_relaxed_fraction: the same for the tangential spring [-]; None: as
         relaxed_fraction.
     (The relaxing law: dem_reference.contact; it costs nothing while relax_time = 0.)
@@ -117,6 +119,8 @@ class Species:
         if self.relax_time == 0.0 and self.relaxes:
             raise SceneError(f"{p}.relaxed_fraction < 1 needs a relaxation time: give "
                              f"{p}.relax_time [s] (> 0)")
+        if not self.relaxes:       # one elastic species: relaxed_fraction = 1 says it all
+            _set(self, "relax_time", 0.0)
 
     @property
     def relaxes(self) -> bool:
@@ -201,8 +205,19 @@ class Silo:
                                      unit="m/s^2"))
 
 
+# The hydrogel's relaxing DEM contact (dem_reference.contact), the DEM's default since
+# the relax study (dem_reference/data/relax_study/PLAN.md, REPORT.md): tau at the
+# experiment's time scale of seconds (an input, the paper's Fig. 6), phi calibrated to the
+# share of clogs that end by themselves (Fig. 7/8) and tested on fills that no choice saw.
+# The elastic Hertz-Mindlin law (the paper's DEM, LIGGGHTS): species.hyd.relaxed_fraction = 1.
+HYDROGEL_RELAX_TIME = 2.0          # tau [s]
+HYDROGEL_RELAXED_FRACTION = 0.4    # phi = Y*_inf / Y* [-], normal and tangential
+
+
 def _default_species() -> tuple[Species, Species]:
-    return (Species("hyd", 6e-3, 1020.0, 1.0e5, 0.45, True),
+    return (Species("hyd", 6e-3, 1020.0, 1.0e5, 0.45, True,
+                    relax_time=HYDROGEL_RELAX_TIME,
+                    relaxed_fraction=HYDROGEL_RELAXED_FRACTION),
             Species("hf", 6e-3, 1020.0, 5.0e7, 0.40, False))
 
 
@@ -351,6 +366,15 @@ class Scene:
         """A copy with top-level fields replaced (validated again)."""
         return dataclasses.replace(self, **changes)
 
+    def elastic(self) -> "Scene":
+        """The same scene with elastic Hertz-Mindlin contacts for every species (the
+        paper's DEM and LIGGGHTS's law): the relaxing hydrogel contact switched off."""
+        if not any(s.relaxes for s in self.species):
+            return self
+        return self.replace(species=tuple(dataclasses.replace(
+            s, relax_time=0.0, relaxed_fraction=1.0, shear_relaxed_fraction=None)
+            for s in self.species))
+
 
 def _set(obj, name, value):
     object.__setattr__(obj, name, value)
@@ -388,7 +412,9 @@ def check_feasible(scene: Scene) -> Scene:
 # -- dict / TOML layout -------------------------------------------------------------
 
 SCENE_SECTIONS = ("silo", "fill", "mixture", "species", "pairs", "walls")
-# the relaxing contact's fields of a species: left out of the dict of an elastic one
+# the relaxing contact's fields of a species: always written for the soft species (its
+# default relaxes), left out for an elastic hard one; a stored scene (a record's, a
+# packing's) written before the law has none of them, and was elastic (scene_from_stored)
 RELAX_FIELDS = ("relax_time", "relaxed_fraction", "shear_relaxed_fraction")
 
 
@@ -405,7 +431,7 @@ def scene_to_dict(scene: Scene) -> dict:
     for s in scene.species:
         sd = dataclasses.asdict(s)
         sd.pop("name")
-        if not s.relaxes:     # elastic: the layout (and fingerprints) of before the law
+        if not s.relaxes and not s.soft:     # the hard species: the layout of before
             for k in RELAX_FIELDS:
                 sd.pop(k)
         elif s.shear_relaxed_fraction is None:
@@ -443,6 +469,21 @@ def _build(cls, where: str, d: Mapping, base=None):
     if missing:
         raise SceneError(f"{where}: missing {', '.join(missing)}")
     return cls(**kw)
+
+
+def scene_from_stored(d: Mapping) -> Scene:
+    """A scene dict that we wrote (a record's, a packing's, a checkpoint's or a deck's
+    scene.toml) -> Scene. One written before the relaxing hydrogel contact existed has no
+    relax field for any species: its soft species was elastic, and stays so here (with
+    scene_from_dict it would take today's relaxing default)."""
+    sp = d.get("species", {})
+    if isinstance(sp, Mapping) and sp and not any(
+            isinstance(t, Mapping) and any(k in t for k in RELAX_FIELDS) for t in sp.values()):
+        d = dict(d)
+        d["species"] = {n: ({**t, "relax_time": 0.0, "relaxed_fraction": 1.0}
+                            if isinstance(t, Mapping) and t.get("soft") else t)
+                        for n, t in sp.items()}
+    return scene_from_dict(d)
 
 
 def scene_from_dict(d: Mapping, base: Scene | None = None) -> Scene:

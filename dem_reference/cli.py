@@ -26,8 +26,9 @@ pairs.A-B, walls.NAME), analysis.stop_threshold and release.flush_wait (given: t
 experiment's protocol, a stop is flushed only once it has lasted that long, so a clog
 may end by itself; not given: the paper's DEM protocol, flushed at the first 1 s
 check without exits); the reduced model's other sections are accepted and ignored.
-The hydrogel's contacts relax with species.hyd.relax_time [s] and
-species.hyd.relaxed_fraction (1: elastic Hertz-Mindlin). Units are SI: [m], [s], [kg], [Pa].
+The hydrogel's contacts relax by default (species.hyd.relax_time = 2 s,
+species.hyd.relaxed_fraction = 0.4); --set species.hyd.relaxed_fraction=1 gives the
+elastic Hertz-Mindlin law of the paper's DEM and LIGGGHTS. Units are SI: [m], [s], [kg], [Pa].
 The DEM is expensive: about 1e6-1e7 grain-steps per second per core. The paper's
 hard grains need sub-steps of ~1e-5 s; by default they take 8 of them inside each step
 of ~9e-5 s of the soft contacts (multirate; --substeps 1: every contact at ~1e-5 s).
@@ -300,7 +301,7 @@ def _resume_plan(args) -> dict:
     """The interrupted run of --resume DIR, with what may change (threads, a longer
     duration) taken from the command line and what may not refused."""
     from clogmodel.scenefile import load_scene_file
-    from clogmodel.scene import scene_from_dict
+    from clogmodel.scene import scene_from_stored
 
     from .silo import Packing, Protocol
     from .system import DEMSettings
@@ -313,7 +314,7 @@ def _resume_plan(args) -> dict:
         raise SceneError(f"--out {args.out}: cannot change on resume (the record goes to {out})")
     a = _read_args_json(stage / "args.json")
     try:
-        scene = scene_from_dict(a["scene"])
+        scene = scene_from_stored(a["scene"])
         # a run staged before multirate (no "substeps") goes on single-rate, as it began
         a["settings"] = dict({"substeps": 1}, **a["settings"])
         settings = DEMSettings(**a["settings"])
@@ -497,6 +498,18 @@ def _say_cost(plan) -> None:
           flush=True)
 
 
+def law_text(scene, protocol) -> str:
+    """One line on the contact law and the clog protocol of a run."""
+    s = scene.soft
+    law = (f"hydrogel contacts relaxing (tau {s.relax_time:g} s, phi {s.relaxed_fraction:g})"
+           if s.relaxes else "elastic Hertz-Mindlin contacts")
+    if protocol.flush_wait is None:
+        return (law + ", the paper's protocol (a clog flushed at the first 1 s check "
+                "without exits" + ("; --set release.flush_wait=8 lets clogs end by "
+                                   "themselves)" if s.relaxes else ")"))
+    return law + f", a clog flushed once it has lasted {protocol.flush_wait:g} s"
+
+
 def cmd_dem_run(args) -> int:
     """Fill + discharge, staged in a hidden directory beside --out (packing, checkpoint,
     snapshots) so that a stopped or killed run continues with --resume; the record
@@ -535,7 +548,7 @@ def cmd_dem_run(args) -> int:
     scene = plan["scene"]
     print(f"clog dem run: {scene.grains} grains, x_hf = {scene.x_hf:g}, "
           f"D = {scene.silo.orifice * 1e3:g} mm, seed {rec.seed}, dt = "
-          f"{rec.meta['params']['dem']['dt']:.3g} s")
+          f"{rec.meta['params']['dem']['dt']:.3g} s; {law_text(scene, plan['protocol'])}")
     print_summary(summary(rec), time.perf_counter() - t0, out, counts=rec.meta.get("counts"))
     return 0
 
@@ -575,6 +588,8 @@ def cmd_dem_export(args) -> int:
 
     from clogmodel.outdir import check_out_dir, commit_dir, stage_dir
     scene, params = load_scene_file(args.scene, args.overrides)
+    relaxing = any(sp.relaxes for sp in scene.species)
+    scene = scene.elastic()           # LIGGGHTS 3.8 has no relaxing contact
     dt = args.dt if args.dt is not None else resolve_dt(scene, DEMSettings())
     deck = ("in.silo", "bottom.stl", "log.liggghts", "*.dump", "dump.*",
             "series.txt", DECK_SCENE)   # --out policy
@@ -591,6 +606,9 @@ def cmd_dem_export(args) -> int:
         raise
     path = out / "in.silo"
     print(f"{path}  (run: cd {args.out} && liggghts -in in.silo; dt = {dt:.3g} s)")
+    if relaxing:
+        print("note: LIGGGHTS 3.8 has no relaxing contact: the deck has the elastic "
+              "Hertz-Mindlin law (as --set species.hyd.relaxed_fraction=1)")
     return 0
 
 
@@ -606,13 +624,13 @@ def _import_scene(args, rundir: Path, deck_text: str):
     own = read_deck_scene(rundir)
     if own is not None:
         scene, thr = own
-        if given is not None and (given[0].to_dict() != scene.to_dict()
+        if given is not None and (given[0].elastic().to_dict() != scene.to_dict()
                                   or given[1].analysis.stop_threshold != thr):
             raise SceneError(f"{rundir}: the deck has its own {DECK_SCENE} and the given "
                              "scene (SCENE.toml, --set) is not it; leave them out")
         where = f"{rundir / DECK_SCENE}"
     elif given is not None:
-        scene, thr = given[0], float(given[1].analysis.stop_threshold)
+        scene, thr = given[0].elastic(), float(given[1].analysis.stop_threshold)
         where = (args.scene or "the built-in scene") + "".join(
             f" --set {o}" for o in args.overrides)
     else:

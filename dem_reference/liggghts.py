@@ -276,6 +276,9 @@ def write_deck(scene: Scene, out_dir, seed: int = 0,
     (default ``Protocol()``): see :func:`_protocol_loop`."""
     from clogmodel.scene import SceneError
     from .silo import Pour, Protocol
+    if any(sp.relaxes for sp in scene.species):
+        raise SceneError("LIGGGHTS 3.8 has no relaxing contact: write the deck of "
+                         "scene.elastic() (species.hyd.relaxed_fraction = 1)")
     pour = Pour() if pour is None else pour
     protocol = Protocol() if protocol is None else protocol
     limit = liggghts_timestep_limit(scene)
@@ -619,4 +622,6 @@ def read_deck_scene(deck_dir):
     if not path.exists():
         return None
     scene, params = load_scene_file(path)
-    return scene, float(params.analysis.stop_threshold)
+    # a deck's law is elastic (write_deck refuses a relaxing one); a scene.toml written
+    # before the relaxing law has no relax field, which today's default would fill in
+    return scene.elastic(), float(params.analysis.stop_threshold)

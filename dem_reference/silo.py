@@ -31,7 +31,7 @@ import pandas as pd
 
 from clogmodel.clogs import BLOCKED, FLUSHED, RELEASED, STOP_THRESHOLD
 from clogmodel.record import CLOG_COLUMNS, Record, make_clogs_frame
-from clogmodel.scene import Scene, SceneError, check_value, scene_from_dict
+from clogmodel.scene import Scene, SceneError, check_value, scene_from_stored
 from clogmodel.seeds import check_seed
 
 from . import kernels as K
@@ -226,7 +226,7 @@ class Packing:
 
     def check(self, scene: Scene) -> None:
         """Refuse a packing made for another grain count or geometry."""
-        other = scene_from_dict(self.scene)
+        other = scene_from_stored(self.scene)
         if len(self.pos) != scene.grains:
             raise SceneError(f"packing: {len(self.pos)} grains, the scene has fill.grains = "
                              f"{scene.grains}")
@@ -285,8 +285,13 @@ def fill(scene: Scene, seed: int = 0, settings: DEMSettings = DEMSettings(),
     (the pour: 0.1780 +- 0.0008 and 0.1801 +- 0.0019; LIGGGHTS' pours 0.1780 and
     0.1800), F_bottom / W at 10 % hard 0.956 +- 0.014 (pour 1.012 +- 0.014, LIGGGHTS
     0.999 +- 0.010), 5.14 +- 0.11 grain contacts per grain (pour 5.28 +- 0.17)
-    (dem_reference/data/pour_vs_liggghts.py)."""
+    (dem_reference/data/pour_vs_liggghts.py).
+
+    The fill uses the elastic contact law whatever the hydrogel's (``scene.elastic()``,
+    also the packing's stored scene): one packing serves both laws, and a relaxing
+    discharge's contact memory starts at zero when the orifice opens."""
     seed = check_seed(seed)
+    scene = scene.elastic()
     if method not in FILL_METHODS:
         raise SceneError(f"fill method {method!r}: must be one of {', '.join(FILL_METHODS)}")
     _compile_notice()      # the first System compiles the kernels: say so first
@@ -740,13 +745,27 @@ class DischargeState:
                     else "not a DEM checkpoint")
             raise SceneError(f"{where}: {what}; this version reads {CHECKPOINT_FORMAT!r} "
                              "only (start the run over)")
-        if str(arrays.get("fingerprint", "")) != fingerprint:
+        if not _same_run(str(arrays.get("fingerprint", "")), fingerprint):
             raise SceneError(f"{where}: written by a run of another scene or seed")
         try:
             state = cls.from_arrays(arrays)
         except (KeyError, ValueError, IndexError) as e:
             raise SceneError(f"{where}: incomplete or damaged ({e})") from None
         return state, arrays
+
+
+def _same_run(stored: str, fingerprint: str) -> bool:
+    """Whether a checkpoint's fingerprint (JSON of the scene and seed) is this run's: the
+    same seed and the same scene, also when the scene was written in an older layout
+    (one without the relaxing law's fields: scene_from_stored)."""
+    if stored == fingerprint:
+        return True
+    try:
+        a, b = json.loads(stored), json.loads(fingerprint)
+        return (a.get("seed") == b.get("seed")
+                and scene_from_stored(a["scene"]) == scene_from_stored(b["scene"]))
+    except (ValueError, KeyError, TypeError, SceneError):
+        return False
 
 
 class Discharge:

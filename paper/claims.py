@@ -1107,9 +1107,11 @@ def _dem_arch_composition(tab: Table, cm_: pd.DataFrame, nc: str, P, src: str) -
 def claims_table(t: dict, pset: ParamSet | None = None, params=None) -> pd.DataFrame:
     """Every row: the reduced model's from the tables ``t`` of one parameter set
     ``pset`` (default: the built-in set), then the DEM's."""
+    from .claims_relax import relax_claims
     tab = Table(pset)
     model_claims(t, tab, params)
     dem_claims(t, tab)
+    relax_claims(tab)
     return tab.frame()
 
 

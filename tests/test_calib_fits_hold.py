@@ -89,12 +89,30 @@ def test_release_refuses_dem_records():
     viscoelastic relaxation); fit_release says so and fits nothing."""
     rec = load_record(ROOT / "dem_reference" / "data" / "ref3000")
     f = fit_release([rec], BASE)
-    assert "viscoelastic relaxation" in f.note and "DEM" in f.note
+    assert "viscoelastic relaxation" in f.note and "DEM" in f.note and "flush wait" in f.note
     assert not f.params and not f["scale"].identified
     assert set(f.kept) == {("release", k) for k in ("permanent_soft", "permanent_per_hard",
                                                     "scale", "hard_factor", "tail_exponent")}
     mixed = fit_release([rec] + [simulate(Scene(), BASE, seed=s) for s in (1, 2)], BASE)
     assert "1 DEM record(s)" in mixed.note and mixed.params
+
+
+def test_release_fits_the_relaxing_dem_with_a_flush_wait():
+    """The relax study's records (relaxing hydrogel contacts, an 8 s flush wait): their
+    clogs end by themselves, and fit_release fits them; the elastic ones beside them (the
+    same fills, the same protocol) are left out, as is a record of the paper's protocol."""
+    from calibration.fits.release import can_release
+    d = ROOT / "dem_reference" / "data" / "relax_study" / "records"
+    relax = [load_record(p) for p in sorted(d.glob("D11-x10-f[0-2]-relax-t2-p0.4"))]
+    elastic = [load_record(p) for p in sorted(d.glob("D11-x10-f[0-2]-elastic"))]
+    paper = load_record(ROOT / "dem_reference" / "data" / "ref3000")
+    assert all(can_release(r) for r in relax)
+    assert not any(can_release(r) for r in elastic + [paper])
+    f = fit_release(relax + elastic, BASE)
+    assert "3 DEM record(s)" in f.note                      # the elastic ones, left out
+    assert f.n == sum(len(r.clogs) for r in relax)          # every relaxing clog is read
+    n = sum(int((r.clogs["ended"] != "released").sum()) for r in relax)
+    assert f["not_released_share"].value == n / f.n
 
 
 def test_keys_that_hold_only_together_are_applied_together():

@@ -22,7 +22,7 @@ V0 = 0.5  # impact speed [m/s]
 
 def make_scene(e=None, mu=None, y_hard=None, e_wall=None, mu_wall=None, silo=BOX):
     """The paper's materials in a roomy box, with optional uniform e and mu."""
-    sc = Scene(silo=silo, grains=2)
+    sc = Scene(silo=silo, grains=2).elastic()   # the elastic law (LIGGGHTS')
     if y_hard is not None:
         sc = sc.replace(species=(sc.soft, dataclasses.replace(sc.hard, youngs_modulus=y_hard)))
     pairs = {k: PairProps(e if e is not None else p.restitution,

@@ -401,3 +401,32 @@ def test_the_early_dt_check_knows_the_species_present(tmp_path, capsys):
     one_line(capsys, main(["dem", "run", "--set", "silo.width=0.04", "--set", "fill.grains=40",
                            "--dt", "2e-5", "--out", str(tmp_path / "mixed")]), "dem run",
              "dem.dt")
+
+
+def test_a_checkpoint_of_the_layout_before_the_relaxing_law_resumes(tmp_path):
+    """A checkpoint whose scene was written before the relaxing law (no relax field:
+    elastic) continues an elastic run, bit-identical; one of another scene is refused."""
+    from clogmodel import Scene, SceneError
+    from clogmodel.scenefile import load_scene_file
+    from dem_reference.silo import Discharge, fill
+    scene, _ = load_scene_file(None, [a for a in SCENE if a != "--set"])
+    scene = scene.elastic()
+    packing = fill(scene, 1)
+    whole = Discharge(scene, packing, 0.2).run()
+    ck = tmp_path / "checkpoint.npz"
+    first = Discharge(scene, packing, 0.1, checkpoint=ck, checkpoint_every=0.05)
+    first.run()
+    with np.load(ck) as z:
+        arrays = {k: z[k] for k in z.files}
+    fp = json.loads(str(arrays["fingerprint"]))
+    for t in fp["scene"]["species"].values():
+        t.pop("relax_time", None), t.pop("relaxed_fraction", None)
+    arrays["fingerprint"] = np.array(json.dumps(fp, sort_keys=True))
+    with open(ck, "wb") as f:
+        np.savez(f, **arrays)
+    again = Discharge(scene, packing, 0.2, checkpoint=ck, checkpoint_every=0.05)
+    assert again.resumed
+    same_record(again.run(), whole)
+    with pytest.raises(SceneError, match="another scene or seed"):
+        Discharge(Scene().replace(silo=scene.silo, grains=scene.grains), packing, 0.2,
+                  checkpoint=ck, checkpoint_every=0.05).run()

@@ -249,7 +249,7 @@ def test_energy_of_an_elastic_gas_over_ten_thousand_steps():
 @pytest.fixture(scope="module")
 def settled():
     from dem_reference.silo import fill
-    sc = Scene(silo=Silo(width=0.05, orifice=0.013), grains=200, x_hf=0.2)
+    sc = Scene(silo=Silo(width=0.05, orifice=0.013), grains=200, x_hf=0.2).elastic()   # at rest: the elastic law (a relaxing bed creeps)
     return sc, fill(sc, 2, DEMSettings(substeps=1))
 
 

@@ -42,8 +42,10 @@ BOX = Silo(width=0.1, gap=0.1, height=0.1, orifice=0.012)
 # -- the scene's fields --------------------------------------------------------------------
 
 def test_fields_are_validated_and_cost_nothing_when_absent():
-    sc = Scene()
-    assert not sc.soft.relaxes and "relax_time" not in sc.to_dict()["species"]["hyd"]
+    sc = Scene().elastic()
+    assert not sc.soft.relaxes and sc.to_dict()["species"]["hyd"]["relaxed_fraction"] == 1
+    assert "relax_time" not in sc.to_dict()["species"]["hf"]     # the hard one never relaxes
+    assert scene_from_dict(sc.to_dict()) == sc          # elastic survives today's default
     r = relaxing(sc, 2.0, 0.7)
     d = r.to_dict()["species"]["hyd"]
     assert d["relax_time"] == 2.0 and d["relaxed_fraction"] == 0.7
@@ -59,10 +61,41 @@ def test_fields_are_validated_and_cost_nothing_when_absent():
     with pytest.raises(SceneError, match="only the soft species may relax"):
         sc.replace(species=(sc.soft, hard))
     # an elastic system carries no relaxing memory; a relaxing one does
-    s = System(Scene(silo=BOX, grains=2), [[0.05, 0.05, 0.05]], [0], gravity=0.0)
+    s = System(Scene(silo=BOX, grains=2).elastic(), [[0.05, 0.05, 0.05]], [0], gravity=0.0)
     assert s.config.visco == 0 and s.NB.hist.shape[1] == K.HIST_ELASTIC
     s = System(relaxing(Scene(silo=BOX, grains=2)), [[0.05, 0.05, 0.05]], [0], gravity=0.0)
     assert s.config.visco == 1 and s.NB.hist.shape[1] == K.HIST_RELAX
+
+
+def test_the_hydrogel_relaxes_by_default_and_elastic_is_one_set_away():
+    from clogmodel.scene import (HYDROGEL_RELAX_TIME, HYDROGEL_RELAXED_FRACTION,
+                                 scene_from_stored)
+    from clogmodel.scenefile import load_scene_file
+    sc = Scene()
+    assert sc.soft.relaxes and not sc.hard.relaxes
+    assert (sc.soft.relax_time, sc.soft.relaxed_fraction) == (HYDROGEL_RELAX_TIME,
+                                                              HYDROGEL_RELAXED_FRACTION)
+    el, _ = load_scene_file(None, ["species.hyd.relaxed_fraction=1"])
+    assert el == sc.elastic() and el.soft.relax_time == 0.0 and not el.soft.relaxes
+    # a record written before the law (no relax field anywhere) was elastic and stays so
+    legacy = sc.elastic().to_dict()
+    for t in legacy["species"].values():
+        t.pop("relax_time", None), t.pop("relaxed_fraction", None)
+    assert scene_from_dict(legacy).soft.relaxes                  # today's default fills in
+    assert scene_from_stored(legacy) == sc.elastic()
+    assert scene_from_stored(sc.to_dict()) == sc                 # today's records as written
+    assert scene_from_stored(relaxing(sc, 3.0, 0.5).to_dict()) == relaxing(sc, 3.0, 0.5)
+
+
+def test_the_fill_is_elastic_and_liggghts_decks_refuse_relaxing(tmp_path):
+    from dem_reference.liggghts import write_deck
+    from dem_reference.silo import fill
+    sc = Scene(silo=Silo(width=0.06, orifice=0.012, height=0.3), grains=40)
+    a, b = fill(sc, 1), fill(sc.elastic(), 1)
+    assert np.array_equal(a.pos, b.pos) and a.scene == sc.elastic().to_dict()
+    with pytest.raises(SceneError, match="no relaxing contact"):
+        write_deck(sc, tmp_path)
+    assert (write_deck(sc.elastic(), tmp_path) == tmp_path / "in.silo")
 
 
 # -- the pure law -----------------------------------------------------------------------
@@ -99,7 +132,7 @@ def _held(sc, pos, codes, n_eval, **kw):
 def test_kernel_force_at_a_held_overlap_follows_the_law(case):
     """Held overlap, memory advanced step by step: F(t) = F_e (phi + g exp(-t / tau)) to
     1e-9 relative; the elastic law's force stays F_e."""
-    base = Scene(silo=BOX, grains=2)
+    base = Scene(silo=BOX, grains=2).elastic()
     c, d = 0.05, 0.006
     delta = 3e-4
     if case == "hyd-wall":
@@ -122,7 +155,7 @@ def test_dead_load_creeps_as_the_creep_function_predicts():
     """One hydrogel grain resting on the bottom plate under gravity, released from its
     elastic static overlap: the overlap creeps as creep_overlap predicts (quasi-static:
     tau / phi = 83 ms against a contact period of ~2 ms); the elastic grain's stays."""
-    sc0 = Scene(silo=Silo(width=0.05, gap=0.0065, height=0.05, orifice=0.012), grains=1)
+    sc0 = Scene(silo=Silo(width=0.05, gap=0.0065, height=0.05, orifice=0.012), grains=1).elastic()
     sc = relaxing(sc0)
     A = sc.soft
     m, R = A.mass, A.radius
@@ -320,7 +353,7 @@ def test_a_settled_column_creeps_the_elastic_one_does_not():
     4 tau: with the relaxing law its centre of mass sinks (every contact creeps, by about
     phi^(-2/3) - 1 = 40 % of its overlap), with the elastic law it stays put."""
     from dem_reference.silo import fill
-    sc0 = Scene(silo=Silo(width=0.03, orifice=0.012), grains=60, x_hf=0.0)
+    sc0 = Scene(silo=Silo(width=0.03, orifice=0.012), grains=60, x_hf=0.0).elastic()
     pk = fill(sc0, 3, DEMSettings(), method="lattice")
     drop = {}
     for name, scene in (("elastic", sc0), ("relax", relaxing(sc0))):

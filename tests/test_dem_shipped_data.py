@@ -33,9 +33,11 @@ def _same(new, old):
     assert new.exits.equals(old.exits)
     assert new.clogs.equals(old.clogs)
     assert new.series.equals(old.series)
-    a = {k: v for k, v in new.meta.items() if k not in VOLATILE | DERIVED}
-    b = {k: v for k, v in old.meta.items() if k not in VOLATILE | DERIVED}
+    a = {k: v for k, v in new.meta.items() if k not in VOLATILE | DERIVED | {"scene"}}
+    b = {k: v for k, v in old.meta.items() if k not in VOLATILE | DERIVED | {"scene"}}
     assert a == b
+    # the same scene; a record written before the relaxing law lacks its (elastic) fields
+    assert new.scene == old.scene and not new.scene.soft.relaxes
 
 
 def test_pure_hydrogel_record_is_what_the_code_makes(tmp_path):
@@ -57,7 +59,7 @@ def test_ref3000_opens_as_the_code_makes_it():
     from clogmodel import Scene, Silo
     from dem_reference.silo import discharge, fill
     from dem_reference.system import DEMSettings
-    scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10)
+    scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10).elastic()
     settings = DEMSettings(max_overlap=0.3, substeps=1)   # single rate, as it was made
     rec = discharge(scene, 1, 1.5, packing=fill(scene, 1, settings, method="lattice"),
                     settings=settings)

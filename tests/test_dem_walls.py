@@ -12,7 +12,7 @@ from dem_reference.system import DEMError, DEMSettings, System
 
 
 def soft_scene(silo, mu=0.0, mu_wall=0.0, e=0.5, y_hard=1e5):
-    sc = Scene(silo=silo, grains=2)
+    sc = Scene(silo=silo, grains=2).elastic()
     sc = sc.replace(species=(sc.soft, dataclasses.replace(sc.hard, youngs_modulus=y_hard)))
     pairs = {k: PairProps(e, mu) for k in sc.pairs}
     walls = {k: WallProps(mu_wall, mu_wall, e) for k in sc.walls}
@@ -122,7 +122,7 @@ def test_grain_sliding_on_the_bottom_ends_up_rolling_at_five_sevenths():
     """Bottom friction (walls.bottom_friction, not the plates'): a sliding sphere
     decelerates at mu_b g, then rolls at 5/7 of its initial speed."""
     silo = Silo(width=0.2, gap=0.02, height=0.1, orifice=0.01)
-    sc = Scene(silo=silo, grains=2)
+    sc = Scene(silo=silo, grains=2).elastic()
     sc = sc.replace(walls={"hyd": WallProps(0.0, 0.3, 0.5), "hf": WallProps(0.0, 0.3, 0.5)},
                     species=(sc.soft, dataclasses.replace(sc.hard, youngs_modulus=1e5)))
     R = sc.soft.radius
@@ -155,7 +155,7 @@ def test_side_wall_spring_is_forgotten_when_the_grain_leaves():
     tangential spring loads during the contact and is zero, its wall-mask bit clear,
     once the grain has left, so a later contact starts unloaded (LIGGGHTS history)."""
     silo = Silo(width=0.05, gap=0.02, height=0.1, orifice=0.01)
-    sc = Scene(silo=silo, grains=2)
+    sc = Scene(silo=silo, grains=2).elastic()
     sc = sc.replace(walls={"hyd": WallProps(0.5, 0.5, 0.5), "hf": WallProps(0.5, 0.5, 0.5)},
                     species=(sc.soft, dataclasses.replace(sc.hard, youngs_modulus=1e5)))
     R = sc.soft.radius

@@ -9,7 +9,7 @@ import pytest
 from clogmodel import Scene, SceneError, Silo
 from dem_reference.liggghts import DeckSettings, liggghts_timestep_limit, write_deck
 
-SMALL = Scene(silo=Silo(width=0.1, orifice=0.012), grains=300)
+SMALL = Scene(silo=Silo(width=0.1, orifice=0.012), grains=300).elastic()   # LIGGGHTS has the elastic law
 
 
 def test_deck_carries_the_scene(tmp_path):

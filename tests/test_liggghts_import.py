@@ -59,7 +59,7 @@ def test_the_deck_carries_its_scene(deck):
     from clogmodel.scenefile import load_scene_file
     scene, _ = load_scene_file(None, SMALL[1::2])
     back, thr = read_deck_scene(deck)
-    assert back.to_dict() == scene.to_dict() and thr == 1.0
+    assert back.to_dict() == scene.elastic().to_dict() and thr == 1.0   # a deck is elastic
 
 
 def test_import_then_validate(deck, tmp_path, capsys):

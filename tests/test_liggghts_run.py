@@ -15,7 +15,7 @@ pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None,
                                 reason="LIGGGHTS is not installed (apt-get install -y liggghts)")
 
 # 200 grains in a 5 cm silo (bed 12 cm), 12 mm slit
-SMALL = Scene(silo=Silo(width=0.05, orifice=0.012, height=0.3), grains=200)
+SMALL = Scene(silo=Silo(width=0.05, orifice=0.012, height=0.3), grains=200).elastic()   # LIGGGHTS has the elastic law
 
 
 def _run(d, log="log.liggghts"):
@@ -81,7 +81,7 @@ def test_clog_check_flushes(tmp_path):
     flushes (removes the grains at the orifice, blows the rest up) and the reader marks
     those stops "flushed"; every grain is in the cell, out, or removed by a flush."""
     from dem_reference.silo import Protocol
-    scene = Scene(silo=Silo(width=0.05, orifice=0.0085, height=0.3), grains=200)
+    scene = Scene(silo=Silo(width=0.05, orifice=0.0085, height=0.3), grains=200).elastic()
     deck = write_deck(scene, tmp_path, seed=1, protocol=Protocol(check_interval=0.2),
                       settings=DeckSettings(dt=2e-5, settle_time=0.2, discharge_time=1.0,
                                             thermo_every=5000)).read_text()

@@ -25,28 +25,46 @@ def _lomax_parts(t, scale, alpha):
     return logf, logS
 
 
-NO_RELEASE_ENGINES = ("dem_reference",)   # engines whose clogs cannot release by themselves
+NO_RELEASE_ENGINES = ("dem_reference",)   # DEM engines: their records are read by can_release
 RELEASE_KEYS = ("permanent_soft", "permanent_per_hard", "scale", "hard_factor", "tail_exponent")
 
 
+def can_release(record: Record) -> bool:
+    """Whether a record's clogs could end by themselves as the release law means: any
+    record of another engine; a DEM record only if its hydrogel contacts relax (the
+    scene's relax fields; a record written before them is elastic) and its protocol
+    waited before a flush (``release.flush_wait``; the paper's DEM protocol flushes at
+    the first empty 1 s check, so its durations are the protocol's)."""
+    if record.meta.get("engine") not in NO_RELEASE_ENGINES:
+        return True
+    hyd = [t for t in record.meta.get("scene", {}).get("species", {}).values() if t.get("soft")]
+    relaxes = bool(hyd) and (hyd[0].get("relaxed_fraction", 1.0) < 1.0
+                             and hyd[0].get("relax_time", 0.0) > 0.0)
+    wait = ((record.meta.get("params") or {}).get("protocol") or {}).get("flush_wait")
+    return relaxes and wait is not None
+
+
 def _release_drop_dem(records: list[Record], res: FitResult) -> list[Record] | None:
-    """The records without the DEM's (said in a note); None when only DEM records
-    were given (then every release key is in ``kept``)."""
-    dem = [r for r in records if r.meta.get("engine") in NO_RELEASE_ENGINES]
+    """The records without the DEM's whose clogs cannot end by themselves (said in a
+    note); None when only such records were given (then every release key is in
+    ``kept``)."""
+    dem = [r for r in records if not can_release(r)]
     if not dem:
         return records
-    records = [r for r in records if r.meta.get("engine") not in NO_RELEASE_ENGINES]
+    records = [r for r in records if can_release(r)]
     why = (f"{len(dem)} DEM record(s) ({', '.join(sorted({r.engine for r in dem}))}) left "
-           "out: Hertz-Mindlin grains have no viscoelastic relaxation and the protocol "
-           "flushes every stop, so a DEM clog never dissolves by itself; the release law "
-           "must come from experiments (the paper's Fig. 8)")
+           "out: elastic Hertz-Mindlin grains (no viscoelastic relaxation) or the paper's "
+           "protocol (a flush at the first empty second), so their clogs do not dissolve "
+           "by themselves as the release law means; the release law needs records of the "
+           "relaxing hydrogel contact with a flush wait, or experiments (the paper's Fig. 8)")
     res.add_note(why + ".")
     res.data["dem_records"] = len(dem)
     if not records:
         for k in RELEASE_KEYS:
             res.estimates[k] = _unidentified(0, "s" if k == "scale" else "", "DEM records only")
-            res.kept[("release", k)] = ("not from the DEM: its clogs never dissolve by "
-                                        "themselves (no viscoelastic relaxation)")
+            res.kept[("release", k)] = ("not from these DEM records: their clogs do not "
+                                        "dissolve by themselves (elastic law or the "
+                                        "paper's protocol)")
         res.add_note("release law not fitted (the base values are kept).")
         return None
     return records
@@ -220,10 +238,10 @@ def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
     model (statsmodels PHReg) of the hazard ratio with hard grains near, and the
     share of clogs that did not release.
 
-    Records of the DEM (``meta["engine"]`` in NO_RELEASE_ENGINES) are left out, and
-    the note says why: its grains have no viscoelastic relaxation, so its clogs never
-    dissolve and their durations are the protocol's flush times, not a release law.
-    Given only DEM records the law is not fitted (every key in ``kept``)."""
+    Records of the DEM whose clogs cannot end by themselves (:func:`can_release`: the
+    elastic law, or the paper's protocol) are left out, and the note says why: their
+    durations are the protocol's flush times, not a release law. Given only such
+    records the law is not fitted (every key in ``kept``)."""
     import statsmodels.api as sm
     lp = _base(base).release
     res = FitResult("release")

@@ -5,11 +5,11 @@
 Runs (or, when its stage exists, resumes: a killed run continues from its last
 checkpoint with the same bits)
 
-    clog dem run --set silo.orifice=0.012 --seed 1 --duration 600 --checkpoint-every 5 \\
+    clog dem run --set silo.orifice=0.012 --set species.hyd.relaxed_fraction=1 --seed 1 --duration 600 --checkpoint-every 5 \\
         --snapshot-every 0.5 --snapshot-formats npz --out runs/paper_D12
 
 that is the built-in scene (40 cm cell, gap 6.12 mm, 10,000 grains, 10 % hard, the
-paper's materials and mu_hyd-hf = 0.2) with D = 12 mm, poured (fill seed 1) and
+paper's materials and mu_hyd-hf = 0.2, the paper's elastic Hertz-Mindlin law) with D = 12 mm, poured (fill seed 1) and
 discharged with the paper's clog check and flush until it empties or stalls (600 s is
 only a cap), multirate (8 sub-steps). Then it copies the record (exits, clogs, series,
 record.json: a few hundred kB) into dem_reference/data/paper_D12 with ``made_by`` and
@@ -33,7 +33,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
-ARGS = ["--set", "silo.orifice=0.012", "--seed", "1", "--duration", "600",
+ARGS = ["--set", "silo.orifice=0.012", "--set", "species.hyd.relaxed_fraction=1", "--seed", "1", "--duration", "600",
         "--checkpoint-every", "5", "--snapshot-every", "0.5", "--snapshot-formats", "npz"]
 RECORD_FILES = ("exits.parquet", "clogs.parquet", "series.parquet", "record.json")
 

@@ -27,7 +27,7 @@ LIGGGHTS = {0.0: {"h": 0.1780}, 0.1: {"h": 0.1800, "F/W": (0.999, 0.010)}}
 
 
 def measure(x, seed, method):
-    sc = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600, x_hf=x)
+    sc = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600, x_hf=x).elastic()
     t0 = time.perf_counter()
     pk = fill(sc, seed, method=method)
     wall = time.perf_counter() - t0

@@ -63,7 +63,8 @@ TALL_GRAINS = 2400
 
 
 def scene(x_hf, mu, D, grains=GRAINS, width=WIDTH, height=0.8):
-    sc = Scene(silo=Silo(width=width, orifice=D, height=height), grains=grains, x_hf=x_hf)
+    sc = Scene(silo=Silo(width=width, orifice=D, height=height), grains=grains,
+               x_hf=x_hf).elastic()          # the records' law (before the relaxing one)
     pairs = dict(sc.pairs)
     pairs[pair_key("hyd", "hf")] = replace(pairs[pair_key("hyd", "hf")], friction=mu)
     walls = dict(sc.walls)

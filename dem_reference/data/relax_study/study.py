@@ -7,6 +7,11 @@ run in progress continues from its checkpoint (bit-identical to an uninterrupted
 
     python dem_reference/data/relax_study/study.py [--stage A|B] [--threads 2]
     python dem_reference/data/relax_study/study.py --grid TAU,PHI --laws relax   # a grid point
+    python dem_reference/data/relax_study/study.py --fills 3,4,5 --grid 2,0.4    # B2's new fills
+    python dem_reference/data/relax_study/study.py --stage B --part 0/2 --threads 1 &
+    python dem_reference/data/relax_study/study.py --stage B --part 1/2 --threads 1  # 2 cores
+
+(The same bits at any thread count, so two single-thread parts give the same records.)
 """
 from __future__ import annotations
 
@@ -37,7 +42,7 @@ def scene_of(orifice: float, x_hf: float, relax: bool, tau: float = TAU, phi: fl
     from clogmodel import Scene, Silo
     sc = Scene()
     sc = sc.replace(silo=dataclasses.replace(sc.silo, width=0.15, orifice=orifice),
-                    grains=2250, x_hf=x_hf)
+                    grains=2250, x_hf=x_hf).elastic()
     if relax:
         soft = dataclasses.replace(sc.soft, relax_time=tau, relaxed_fraction=phi)
         sc = sc.replace(species=(soft, sc.hard))
@@ -93,16 +98,30 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--work", default="runs/relax_study", help="packings and checkpoints")
     ap.add_argument("--laws", default="elastic,relax")
+    ap.add_argument("--fills", default=",".join(map(str, FILLS)),
+                    help="fill seeds (PLAN.md: 0,1,2 for stages A and B; 3,4,5 for rule B2)")
+    ap.add_argument("--part", default="0/1", metavar="K/N",
+                    help="only every N-th (scene, fill) from the K-th (both laws of a fill "
+                         "stay in one part: they share its packing)")
     ap.add_argument("--grid", default=None, metavar="TAU,PHI",
                     help="the relaxing law at this point of PLAN.md's grid")
     a = ap.parse_args(argv)
     tau, phi = (TAU, PHI) if a.grid is None else (float(v) for v in a.grid.split(","))
     if (tau, phi) not in GRID:
         ap.error(f"--grid {a.grid}: not a point of PLAN.md's grid {GRID}")
-    for orifice, x_hf in STAGES[a.stage]:
-        for f in FILLS:
-            for law in a.laws.split(","):
-                run_one(orifice, x_hf, f, law, Path(a.work), a.threads, tau, phi)
+    try:
+        fills = [int(v) for v in a.fills.split(",")]
+    except ValueError:
+        ap.error(f"--fills {a.fills}: comma-separated integers expected")
+    try:
+        k, n = (int(v) for v in a.part.split("/"))
+        assert 0 <= k < n
+    except (ValueError, AssertionError):
+        ap.error(f"--part {a.part}: K/N with 0 <= K < N expected")
+    todo = [(o, x, f) for o, x in STAGES[a.stage] for f in fills]
+    for orifice, x_hf, f in todo[k::n]:
+        for law in a.laws.split(","):
+            run_one(orifice, x_hf, f, law, Path(a.work), a.threads, tau, phi)
     return 0
 
 
