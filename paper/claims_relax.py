@@ -100,6 +100,7 @@ def relax_claims(tab, root: Path = RELAX_RECORDS) -> None:
     _released(tab, df, src)
     _durations(tab, df, src)
     _arches(tab, df, src)
+    _height_dependence(tab, df, src)
 
 
 def _released(tab, df, src) -> None:
@@ -163,3 +164,26 @@ def _arches(tab, df, src) -> None:
                 "> 80 % (experiment)", (80, 100), "%", v * 100, e * 100,
                 f"10 %, 11-12 mm, {len(c)} clogs", prov, "Fig. 10",
                 src if len(c) else f"no arches ({src})")
+
+
+def _height_dependence(tab, df, src) -> None:
+    """W(h)'s height dependence at 10 % over the pure hydrogel's, elastic against
+    relaxing (Fig. 5a; 11 and 12 mm, each record's (1/W) dW/dh over 5-45 cm)."""
+    from clogmodel import analysis
+    from .claims import _ratio, rel_slope
+
+    def slope(law, x):
+        g = df[(df["law"] == law) & np.isclose(df["x_hf"], x)] if len(df) else df
+        if not len(g):
+            return math.nan, math.nan, 0
+        f = pd.concat([analysis.flow_rate_vs_height(r).assign(run=i)
+                       for i, r in enumerate(g["record"])], ignore_index=True)
+        return (*rel_slope(f, 0.05, 0.45), len(g))
+    for law, prov in (("elastic", DEM_PROV), ("relax", LAW_PROV)):
+        a, sa, na = slope(law, 0.10)
+        b, sb, nb = slope(law, 0.0)
+        r, e = _ratio(a, sa, b, sb)
+        tab.add(f"dem_wh10_{law}", f"height dependence of W, 10 % / pure, {law} DEM "
+                "(relax study)", "essentially vanished at 10 %", (-0.15, 0.15), "", r, e,
+                f"11-12 mm, {na} + {nb} records, 5-45 cm", prov, "Fig. 5a",
+                src if np.isfinite(r) else f"needs pure and 10 % records ({src})")
