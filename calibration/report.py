@@ -341,10 +341,13 @@ def _plot_release(rl, plt):
         ps, ph, sc, hf, al = rl.data["unpack"](rl.data["theta"])
         d = rl.data["durations"]
         tt = np.logspace(-3, math.log10(max(d["t"].max(), 1e-2)), 100)
+        form = rl.data.get("form", {"dist": "lomax", "count": "shell"})
         stay = (1 - ps) * (1 - ph) ** d["arch_hard"].to_numpy()
-        scale = sc * hf ** d["near"].to_numpy()
-        S = [np.mean((1 - stay) + stay * (1 + t / scale) ** -al) for t in tt]
-        ax.plot(tt, S, "k--", label="fitted mixture")
+        n = d["near" if form["count"] == "shell" else "arch_hard"].to_numpy()
+        scale = sc * hf ** n
+        S = [np.mean((1 - stay) + stay * (np.exp(-t / scale) if math.isinf(al)
+                                          else (1 + t / scale) ** -al)) for t in tt]
+        ax.plot(tt, S, "k--", label=f"fitted mixture ({form['dist']})")
     ax.set_xscale("log")
     ax.set_xlabel("clog duration [s]")
     ax.set_ylabel("P(T > t)")

@@ -63,7 +63,8 @@ class KParams(NamedTuple):
     perm_per_hard: float   # added permanence per hard arch grain [-]
     rel_scale: float       # Lomax scale [s]
     rel_hard_factor: float  # scale factor per hard grain near [-]
-    rel_alpha: float       # Lomax tail exponent [-]
+    rel_shell_weight: float  # weight of the next shell's hard grains in that count [-]
+    rel_alpha: float       # Lomax tail exponent [-], inf: the exponential
     flush_wait: float      # wait before an air flush [s], inf = never
     max_time: float        # end of the run [s], inf = none
     crowd_threshold: int   # hard grains in the reservoir above which flow slows
@@ -226,15 +227,22 @@ def _draw_arch(k, tables, rng, row, completing_sp, x_local, p_soft, ratio, arch)
 
 @njit(cache=True)
 def _release_time(k, rng, arch_hard, near_hard):
-    """Lifetime of a clog [s]: inf if permanent, else Lomax with a scale that grows
-    with the hard grains in the arch and next shell."""
+    """Lifetime of a clog [s]: inf if permanent, else Lomax (the exponential of mean
+    scale for alpha = inf, its limit) with a scale that grows with the hard grains in
+    the arch and, by the shell weight, in the next shell (near_hard: arch + shell)."""
     if not k.use_release:
         return np.inf
     stay = (1.0 - k.perm_soft) * (1.0 - k.perm_per_hard) ** arch_hard
     if uniform(rng) >= stay:
         return np.inf
-    scale = k.rel_scale * k.rel_hard_factor ** near_hard
+    if k.rel_shell_weight == 1.0:      # the arch and the whole shell (integer power)
+        scale = k.rel_scale * k.rel_hard_factor ** near_hard
+    else:
+        n = arch_hard + k.rel_shell_weight * (near_hard - arch_hard)
+        scale = k.rel_scale * k.rel_hard_factor ** n
     u = uniform(rng)
+    if k.rel_alpha == np.inf:
+        return -scale * np.log1p(-u)
     return scale * ((1.0 - u) ** (-1.0 / k.rel_alpha) - 1.0)
 
 

@@ -269,9 +269,13 @@ class ReleaseParams:
     enabled: clogs may dissolve by themselves (else every clog is permanent).
     permanent_soft: probability that an arch without hard grains never releases [-].
     permanent_per_hard: added permanence per hard grain in the arch [-].
-    scale: Lomax scale of the release time without hard grains near [s].
+    scale: Lomax scale of the release time without hard grains near [s] (the mean of
+        the exponential for tail_exponent = inf).
     hard_factor: scale multiplier per hard grain in the arch and next shell [-].
-    tail_exponent: Lomax tail exponent alpha, P(T > t) ~ t^-alpha [-].
+    shell_weight: how a hard grain of the next shell counts in that [-], in [0, 1]:
+        1 (the arch and the shell alike), 0 (the arch alone).
+    tail_exponent: Lomax tail exponent alpha, P(T > t) ~ t^-alpha [-]; inf: the
+        exponential P(T > t) = exp(-t / scale), the Lomax law's limit.
     flush_wait: a permanent clog is flushed after this wait [s] (inf: never).
     """
     enabled: bool
@@ -281,13 +285,15 @@ class ReleaseParams:
     hard_factor: float
     tail_exponent: float
     flush_wait: float
+    shell_weight: float
 
     def __post_init__(self):
         _flag(self, "release", "enabled")
         _num(self, "release", {"permanent_soft": (0, 1, "", False),
                                "permanent_per_hard": (0, 1, "", False),
                                "scale": (0, 1e9, "s", True), "hard_factor": (0, 1e3, "", True),
-                               "tail_exponent": (0, 100, "", True),
+                               "shell_weight": (0, 1, "", False),
+                               "tail_exponent": (0, INF, "", True),
                                "flush_wait": (0, INF, "s", True)})
 
 

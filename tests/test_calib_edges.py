@@ -85,9 +85,12 @@ TRUE = {"p_hyd_ref": 0.02, "p_hf_ref": 0.03}
 def test_release_without_permanent_clogs():
     p = BASE.with_changes({"release": {"permanent_soft": 0.0, "permanent_per_hard": 0.0,
                                        "flush_wait": float("inf"), "tail_exponent": 3.0}})
-    rec = simulate(Scene(grains=4000), p, seed=7)
-    f = fit_release([rec], BASE)
+    # three discharges (~250 clogs): with one (~60) the form rule rightly takes the
+    # exponential, which a Lomax tail of 3 does not yet differ from
+    recs = [simulate(Scene(grains=4000), p, seed=s) for s in (7, 8, 9)]
+    f = fit_release(recs, BASE)
     assert f["permanent_soft"].upper_bound is not None
+    assert f.data["form"]["dist"] == "lomax" and f.data["form"]["count"] == "shell"
     assert f["tail_exponent"].covers(3.0) and f["scale"].covers(BASE.release.scale)
 
 

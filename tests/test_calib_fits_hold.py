@@ -91,8 +91,8 @@ def test_release_refuses_dem_records():
     f = fit_release([rec], BASE)
     assert "viscoelastic relaxation" in f.note and "DEM" in f.note and "flush wait" in f.note
     assert not f.params and not f["scale"].identified
-    assert set(f.kept) == {("release", k) for k in ("permanent_soft", "permanent_per_hard",
-                                                    "scale", "hard_factor", "tail_exponent")}
+    from calibration.fits import RELEASE_KEYS
+    assert set(f.kept) == {("release", k) for k in RELEASE_KEYS}
     mixed = fit_release([rec] + [simulate(Scene(), BASE, seed=s) for s in (1, 2)], BASE)
     assert "1 DEM record(s)" in mixed.note and mixed.params
 

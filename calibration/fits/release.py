@@ -26,7 +26,8 @@ def _lomax_parts(t, scale, alpha):
 
 
 NO_RELEASE_ENGINES = ("dem_reference",)   # DEM engines: their records are read by can_release
-RELEASE_KEYS = ("permanent_soft", "permanent_per_hard", "scale", "hard_factor", "tail_exponent")
+RELEASE_KEYS = ("permanent_soft", "permanent_per_hard", "scale", "hard_factor", "tail_exponent",
+                "shell_weight")
 
 
 def can_release(record: Record) -> bool:
@@ -128,40 +129,54 @@ def _release_cox(res: FitResult, d: pd.DataFrame, ev: np.ndarray, n_ev: int, sm)
         res.add_note(f"PHReg failed: {ex}")
 
 
-def _release_model(d: pd.DataFrame, ev: np.ndarray, lp, fit_perm: bool, fit_hard_perm: bool,
-                   fit_hf: bool, have_arch_hard: bool):
-    """The cure-rate Lomax likelihood of the durations t [s] (a statsmodels
+FORM_DISTS = ("lomax", "exponential")       # the duration law of a clog that ends
+FORM_COUNTS = ("shell", "arch", "none")      # what the hard factor counts (PLAN.md)
+
+
+def _exp_parts(t, scale):
+    return -np.log(scale) - t / scale, -t / scale
+
+
+def _release_model(d: pd.DataFrame, ev: np.ndarray, lp, form: dict):
+    """The cure-rate likelihood of the durations t [s] of one form (a statsmodels
     GenericLikelihoodModel, right-censored and left-truncated), its parameter names,
     ``unpack`` (theta -> permanent_soft, permanent_per_hard, scale [s], hard_factor,
-    alpha) and the start point."""
+    alpha) and the start point. ``form``: dist ("lomax" or "exponential", alpha = inf),
+    count (the hard factor on the arch and next shell, the arch alone, or none),
+    perm (permanence fitted), perm_hard (its rise per hard arch grain fitted)."""
     from statsmodels.base.model import GenericLikelihoodModel
+    fit_perm, fit_hard_perm = form["perm"], form["perm_hard"]
+    fit_hf, lomax = form["count"] != "none", form["dist"] == "lomax"
     names = (["logit_perm_soft"] if fit_perm else []) + \
             (["logit_perm_hard"] if fit_hard_perm else []) + ["log_scale"] + \
-            (["log_hard_factor"] if fit_hf else []) + ["log_alpha"]
+            (["log_hard_factor"] if fit_hf else []) + (["log_alpha"] if lomax else [])
     t = d["t"].to_numpy(float)
     ah = d["arch_hard"].to_numpy(float)
-    nr = d["near"].to_numpy(float)
+    nr = d["near"].to_numpy(float) if form["count"] == "shell" else ah
     tr = d["trunc"].to_numpy(float)
 
     def unpack(th):
         kw = dict(zip(names, th))
         ps = 1 / (1 + math.exp(-kw["logit_perm_soft"])) if fit_perm else 0.0
-        ph_ = 1 / (1 + math.exp(-kw["logit_perm_hard"])) if fit_hard_perm else (
-            lp.permanent_per_hard if fit_perm and not have_arch_hard else 0.0)
-        hf = math.exp(kw["log_hard_factor"]) if fit_hf else lp.hard_factor
-        return ps, ph_, math.exp(kw["log_scale"]), hf, math.exp(kw["log_alpha"])
+        ph_ = 1 / (1 + math.exp(-kw["logit_perm_hard"])) if fit_hard_perm else 0.0
+        hf = math.exp(kw["log_hard_factor"]) if fit_hf else 1.0
+        al = math.exp(kw["log_alpha"]) if lomax else math.inf
+        return ps, ph_, math.exp(kw["log_scale"]), hf, al
+
+    def parts(tt, scale, al):
+        return _lomax_parts(tt, scale, al) if lomax else _exp_parts(tt, scale)
 
     class Cure(GenericLikelihoodModel):
         def nloglikeobs(self, th):
             ps, ph_, sc, hf, al = unpack(th)
             stay = np.clip((1 - ps) * (1 - ph_) ** ah, 1e-300, 1.0)
             scale = sc * hf ** nr
-            logf, logS = _lomax_parts(t, scale, al)
+            logf, logS = parts(t, scale, al)
             ll_ev = np.log(stay) + logf
             ll_c = np.log(np.maximum((1 - stay) + stay * np.exp(logS), 1e-300))
             ll = np.where(ev, ll_ev, ll_c)
             if np.any(tr > 0):
-                _, logS0 = _lomax_parts(tr, scale, al)
+                _, logS0 = parts(tr, scale, al)
                 ll = ll - np.log(np.maximum((1 - stay) + stay * np.exp(logS0), 1e-300))
             return -ll
 
@@ -169,13 +184,58 @@ def _release_model(d: pd.DataFrame, ev: np.ndarray, lp, fit_perm: bool, fit_hard
         p = min(max(p, 1e-3), 1 - 1e-3)
         return math.log(p / (1 - p))
 
+    med = max(float(np.median(t[ev])), 1e-3)
     p0 = {"logit_perm_soft": logit(max(lp.permanent_soft, 0.05)),
           "logit_perm_hard": logit(max(lp.permanent_per_hard, 0.05)),
-          "log_scale": math.log(max(float(np.median(t[ev])), 1e-3)),
-          "log_hard_factor": math.log(lp.hard_factor), "log_alpha": math.log(lp.tail_exponent)}
+          "log_scale": math.log(med if lomax else med / math.log(2)),
+          "log_hard_factor": math.log(max(lp.hard_factor, 1.01)),
+          "log_alpha": math.log(min(lp.tail_exponent, 50.0))}
     start = np.array([p0[k] for k in names])
     mod = Cure(np.zeros(len(d)), np.ones((len(d), len(names))))
     return names, unpack, mod, start
+
+
+def release_forms(fit_perm: bool, have_hard: bool, have_arch_hard: bool) -> list[dict]:
+    """The candidate forms the data can identify (PLAN.md of the relax campaign): the
+    duration law x what the hard factor counts x the permanence per hard grain."""
+    counts = FORM_COUNTS if have_hard else ("none",)
+    counts = [c for c in counts if c != "arch" or have_arch_hard]
+    perm_hard = (True, False) if (fit_perm and have_arch_hard) else (False,)
+    return [{"dist": a, "count": c, "perm": fit_perm, "perm_hard": p}
+            for a in FORM_DISTS for c in counts for p in perm_hard]
+
+
+def choose_form(table: pd.DataFrame) -> int:
+    """The selection rule, fixed before the data: the lowest AIC; among the forms
+    within 2 of it, the one with the fewest parameters (then the lower AIC). Returns
+    the row's index in ``table`` (columns k, aic)."""
+    ok = table[np.isfinite(table["aic"])]
+    near = ok[ok["aic"] <= ok["aic"].min() + 2.0]
+    return int(near.sort_values(["k", "aic"], kind="stable").index[0])
+
+
+def _fit_form(d, ev, lp, form):
+    """(names, unpack, theta, se, log-likelihood, fit) of one form by maximum
+    likelihood; None when the optimiser fails."""
+    names, unpack, mod, start = _release_model(d, ev, lp, form)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            f0 = mod.fit(start_params=start, method="nm", maxiter=4000, disp=False)
+            fit = mod.fit(start_params=f0.params, method="bfgs", maxiter=500, disp=False)
+    except Exception:  # noqa: BLE001
+        return None
+    th = np.asarray(fit.params, float)
+    ll = -float(np.sum(mod.nloglikeobs(th)))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cov = np.asarray(fit.cov_params())
+        se = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else \
+            np.full(len(th), math.nan)
+    except Exception:  # noqa: BLE001   a singular Hessian: the estimates stand, no se
+        se = np.full(len(th), math.nan)
+    return names, unpack, th, se, ll, fit
 
 
 def _release_estimates(res: FitResult, names, th, se, n: int, n_ev: int) -> None:
@@ -266,25 +326,45 @@ def fit_release(records: list[Record], base: Params | None = None) -> FitResult:
     if have_hard and n_ev >= 5:
         _release_cox(res, d, ev, n_ev, sm)
     fit_perm = n_cens > 0
-    fit_hard_perm = fit_perm and have_arch_hard
-    names, unpack, mod, start = _release_model(d, ev, lp, fit_perm, fit_hard_perm, have_hard,
-                                               have_arch_hard)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            f0 = mod.fit(start_params=start, method="nm", maxiter=4000, disp=False)
-            fit = mod.fit(start_params=f0.params, method="bfgs", maxiter=500, disp=False)
-            cov = np.asarray(fit.cov_params())
-    except Exception as ex:  # noqa: BLE001
-        res.add_note(f"release MLE failed ({type(ex).__name__}: {ex}).")
+    forms = release_forms(fit_perm, have_hard, have_arch_hard)
+    fits = [_fit_form(d, ev, lp, f) for f in forms]
+    table = pd.DataFrame([{**f, "k": len(r[0]) if r else math.nan,
+                           "loglik": r[4] if r else math.nan} for f, r in zip(forms, fits)])
+    table["aic"] = 2 * table["k"] - 2 * table["loglik"]
+    res.data["forms"] = table
+    if not np.isfinite(table["aic"]).any():
+        res.add_note("release MLE failed for every form.")
         return res
-    th = np.asarray(fit.params, float)
-    se = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else \
-        np.full(len(th), math.nan)
-    res.data["fit"] = fit
-    res.data["unpack"] = unpack
-    res.data["theta"] = th
+    i = choose_form(table)
+    form, (names, unpack, th, se, ll, fit) = forms[i], fits[i]
+    table["chosen"] = table.index == i
+    res.data.update(fit=fit, unpack=unpack, theta=th, form=form)
     _release_estimates(res, names, th, se, len(d), n_ev)
+    _release_form_params(res, form, have_hard, have_arch_hard)
+    res.add_note(f"form chosen by AIC among {len(forms)} (lowest, or the fewest parameters "
+                 f"within 2 of it): {form['dist']}, hard factor on "
+                 f"{ {'shell': 'the arch and the next shell', 'arch': 'the arch', 'none': 'nothing'}[form['count']] }"
+                 + (", permanence rising per hard arch grain" if form["perm_hard"] else "")
+                 + ".")
     _release_notes(res, len(d), fit_perm, have_hard, have_arch_hard,
                    d["trunc"].to_numpy(float))
     return res
+
+
+def _release_form_params(res: FitResult, form: dict, have_hard: bool,
+                         have_arch_hard: bool) -> None:
+    """The parameters the chosen form fixes: tail_exponent = inf (the exponential);
+    where the data hold hard grains near (else the base values are kept), hard_factor
+    = 1 (the form without it) or shell_weight (1 on the arch and the shell, 0 on the
+    arch alone); permanent_per_hard = 0 where hard arch grains were seen and the form
+    has no such rise."""
+    if form["dist"] == "exponential":
+        res.params[("release", "tail_exponent")] = math.inf
+        res.estimates["tail_exponent"] = Estimate(math.inf, math.nan, (math.inf, math.inf),
+                                                  res.n, "", "the exponential form")
+    if have_hard and form["count"] == "none":
+        res.params[("release", "hard_factor")] = 1.0
+    elif have_hard:
+        res.params[("release", "shell_weight")] = 1.0 if form["count"] == "shell" else 0.0
+    if form["perm"] and have_arch_hard and not form["perm_hard"]:
+        res.params[("release", "permanent_per_hard")] = 0.0
