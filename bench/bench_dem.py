@@ -3,7 +3,8 @@
     python bench/bench_dem.py [--sim-time 0.02] [--repeat 3] [--packing FILE.npz]
                               [--grains N]
 
-The figure is simulated seconds per wall second (grain-steps per second no longer
+Ours runs the elastic Hertz-Mindlin law here, LIGGGHTS's (the packing's own scene,
+``Scene.elastic()``). The figure is simulated seconds per wall second (grain-steps per second no longer
 compares two integrators: our multirate step is 8 of single rate's). By default on the
 paper's packing: 40 cm cell, 10,000 grains, 10 % hard, D = 11 mm, poured by our DEM
 with seed 1 once and kept in bench/.cache/ (``--packing`` takes another, ``--grains N``
@@ -22,10 +23,10 @@ the segment medians, the ratios (``speedup_1core`` = ours multirate / LIGGGHTS,
 multirate / single rate, and the same at 2 cores) medians over the repeats with their
 ranges (``*_range``). Without LIGGGHTS the peer figures are null and say why.
 
-    python bench/bench_dem.py --relax 2,0.7 [--no-peer] ...
+    python bench/bench_dem.py --relax 2,0.4 [--no-peer] ...     # the default hydrogel law
 
-adds ours multirate with the hydrogel's contacts relaxing (relax_time 2 s, relaxed
-fraction 0.7) to each repeat, on the same packing: ``relax_cost_1core`` (and 2core) =
+adds ours multirate with the hydrogel's contacts relaxing (relax_time TAU [s], relaxed
+fraction PHI; 2 s and 0.4 are the DEM's default law) to each repeat, on the same packing: ``relax_cost_1core`` (and 2core) =
 the relaxing step's wall time / the elastic one's, median and range over the repeats;
 ``--no-peer`` leaves LIGGGHTS and single rate out (a shorter run for that ratio).
 
