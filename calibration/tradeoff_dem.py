@@ -7,6 +7,8 @@ reference     the paper's stiffness, single rate, time step at 50 % of the stabl
 paper         the paper's stiffness, single rate, time step at the limit
 multirate     the paper's stiffness, the stiff contacts sub-stepped (the DEM's
               default: steps of the slow contacts' limit, sub-steps at the limit)
+elastic       the elastic Hertz-Mindlin law for the hydrogel (the paper's DEM and
+              LIGGGHTS) instead of the scene's relaxing contacts
 hard_Y/10     hard grains' Young's modulus / 10 (the time step grows with it)
 hard_Y/100    hard grains' Young's modulus / 100
 width x2      the silo twice as wide (twice the grains), paper's stiffness
@@ -37,8 +39,8 @@ from clogmodel import Scene, Silo, analysis as A
 
 __all__ = ["DEM_LEVELS", "dem_level_scene", "dem_tradeoff", "tabulate", "write_dem_table"]
 
-DEM_LEVELS = ("reference", "paper", "multirate", "hard_Y/10", "hard_Y/100", "width x2",
-              "width x4")
+DEM_LEVELS = ("reference", "paper", "multirate", "elastic", "hard_Y/10", "hard_Y/100",
+              "width x2", "width x4")
 DEM_OBSERVABLES = {"flow_rate": "relative error of the flow rate during avalanches",
                    "clog_rate": "relative error of clogs per 1000 grains out",
                    "pressure": "relative error of the mean pressure on the 4 cm bar"}
@@ -52,6 +54,8 @@ def dem_level_scene(level: str, scene: Scene) -> tuple[Scene, float, int | None]
         return scene, 0.5 if level == "reference" else 1.0, 1
     if level == "multirate":
         return scene, 1.0, None
+    if level == "elastic":
+        return scene.elastic(), 1.0, 1
     if level.startswith("hard_Y/"):
         f = float(level.split("/")[1])
         return scene.replace(species=(soft, replace(hard, youngs_modulus=hard.youngs_modulus

@@ -117,8 +117,9 @@ class Species:
                 f"{p}.shear_relaxed_fraction", self.shear_relaxed_fraction, 0, 1,
                 lo_open=True))
         if self.relax_time == 0.0 and self.relaxes:
-            raise SceneError(f"{p}.relaxed_fraction < 1 needs a relaxation time: give "
-                             f"{p}.relax_time [s] (> 0)")
+            raise SceneError(f"{p}.relaxed_fraction = {self.relaxed_fraction:g} < 1 needs a "
+                             f"relaxation time: give {p}.relax_time [s] (> 0), or "
+                             f"{p}.relaxed_fraction = 1 for the elastic law")
         if not self.relaxes:       # one elastic species: relaxed_fraction = 1 says it all
             _set(self, "relax_time", 0.0)
 

@@ -21,6 +21,8 @@ def test_levels_change_only_what_they_say():
     assert s == TINY and f == 1.0 and k is None
     s, _, _ = dem_level_scene("width x2", TINY)
     assert s.silo.width == 0.1 and s.grains == 80
+    s, f, k = dem_level_scene("elastic", TINY)
+    assert TINY.soft.relaxes and s == TINY.elastic() and not s.soft.relaxes and k == 1
 
 
 def test_tabulate_against_hand_computed_errors():
@@ -54,7 +56,8 @@ def test_tabulate_against_hand_computed_errors():
 
 
 def test_tiny_table(tmp_path):
-    df = dem_tradeoff(TINY, seeds=(1,), duration=0.05, levels=DEM_LEVELS[:4], workers=2)
+    df = dem_tradeoff(TINY, seeds=(1,), duration=0.05,
+                      levels=("reference", "paper", "multirate", "hard_Y/10"), workers=2)
     t = df.set_index("level")
     # a softer hard species allows a larger stable time step: cheaper per simulated second
     assert t.loc["hard_Y/10", "dt"] > t.loc["paper", "dt"] > t.loc["reference", "dt"]
