@@ -307,7 +307,7 @@ def scaling(ns=(500, 2000, 8000, 40000), steps=200):
     out = {"bench": "dem_scaling", "steps": steps, "N": [], "s_per_step": [],
            "bytes_per_grain": []}
     for n in ns:
-        sc = Scene(silo=Silo(width=0.1 * n / 600, orifice=0.012, height=0.8), grains=n)
+        sc = Scene(silo=Silo(width=0.1 * n / 600, orifice=0.012, height=0.8), grains=n).elastic()   # as the earlier figures
         pos, vel, codes = insertion_positions(sc, 1)
         s = System(sc, pos, codes, vel=vel, settings=DEMSettings(threads=1),
                    top=float(pos[:, 1].max()) + 0.01)

@@ -55,7 +55,7 @@ from numba import njit, prange
 
 from .contact import (contact_kinematics, hertz_coefficients, hertz_scaled, normal_force,
                       relax_decay, relaxing_contact, tangential_force)
-from .neighbors import build_neighbors  # noqa: F401  (re-exported: K.build_neighbors)
+from .neighbors import build_neighbors, hard_slots  # noqa: F401  (re-exported: K.build_neighbors)
 from .state import (A_BAR, A_BOTTOM, A_MAXOVL, C_BAD, C_EXITS, C_PARTNER,  # noqa: F401
                     C_REBUILDS, C_STATUS, C_STEPS, ESCAPED, F_EXIT, F_MOVED, F_NOT_FINITE,
                     HIST_ELASTIC, HIST_RELAX, N_ACC, N_COUNTERS, N_WALLS, NB_SCRATCH,
@@ -702,11 +702,10 @@ def _stiff_forces(P, NB, M, C, ids, hist_dt):
     whist = P.whist
     err = P.err
     partner = P.partner
-    off = NB.off
-    pj = NB.pj
     pf = NB.pf
     hist = NB.hist
-    hard = C.hard_code
+    hoff = NB.hoff
+    hs = NB.hs
     for q in prange(ids.shape[0]):
         i = ids[q]
         sfbot[i] = 0.0
@@ -732,28 +731,25 @@ def _stiff_forces(P, NB, M, C, ids, hist_dt):
         wi = (omg[i, 0], omg[i, 1], omg[i, 2])
         ri = P.rad[i]
         si = spc[i]
-        for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
-            if spc[np.uint64(pj[k])] == hard:
-                _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, k, xi, vi, wi,
-                           hist_dt)
+        for h in range(hoff[i], hoff[i + 1]):     # its forward slots with hard partners
+            _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, hs[h], xi, vi, wi,
+                       hist_dt)
 
 
 @njit(cache=True)
-def _gather_stiff_one(i, NB, spc, hard):
+def _gather_stiff_one(i, NB):
     """Stiff pair force and torque on hard grain i: its slots with hard partners, own
-    ones then reverse ones, in list order (as :func:`_gather_one`)."""
+    ones then reverse ones, in list order (as :func:`_gather_one`; NB.hs and NB.hrs,
+    neighbors.hard_slots)."""
     pf = NB.pf
-    rl = NB.rl
-    pj = NB.pj
     fx = 0.0
     fy = 0.0
     fz = 0.0
     tx = 0.0
     ty = 0.0
     tz = 0.0
-    for p in range(np.uint64(NB.off[i]), np.uint64(NB.off[i + 1])):
-        if spc[np.uint64(pj[p])] != hard:
-            continue
+    for h in range(NB.hoff[i], NB.hoff[i + 1]):
+        p = np.uint64(NB.hs[h])
         a = pf[p, 6]
         fx += pf[p, 0]
         fy += pf[p, 1]
@@ -761,14 +757,8 @@ def _gather_stiff_one(i, NB, spc, hard):
         tx += a * pf[p, 3]
         ty += a * pf[p, 4]
         tz += a * pf[p, 5]
-    r0 = NB.roff[i]
-    first = NB.nf[i]
-    for r in range(r0, NB.roff[i + 1]):
-        p = rl[r]
-        # the reverse partners are listed in idx[i, nf[i]:] in the order of rl
-        if p < 0 or spc[np.uint64(NB.idx[i, first + r - r0])] != hard:
-            continue
-        q = np.uint64(p)
+    for h in range(NB.hroff[i], NB.hroff[i + 1]):
+        q = np.uint64(NB.hrs[h])
         a = pf[q, 7]
         fx -= pf[q, 0]
         fy -= pf[q, 1]
@@ -803,7 +793,7 @@ def _stiff_gather(P, NB, C, ids, mode, h):
         i = ids[q]
         if P.alive[i] == 0:
             continue
-        fx, fy, fz, tx, ty, tz = _gather_stiff_one(i, NB, P.spc, C.hard_code)
+        fx, fy, fz, tx, ty, tz = _gather_stiff_one(i, NB)
         fx += sfrc[i, 0]
         fy += sfrc[i, 1]
         fz += sfrc[i, 2]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .state import NEIGHBOR_OVERFLOW
@@ -185,6 +186,63 @@ def _fill_pair_slots(P, NB):
                     break
 
 
+@njit(cache=True, parallel=True)
+def hard_slots(P, NB, C):
+    """The hard-hard pairs of each hard grain, in the order of its lists: the forward
+    slots with a hard partner (NB.hs from NB.hoff[i]) and the slots of its reverse pairs
+    with a hard partner (NB.hrs from NB.hroff[i]); what the multirate sub-steps read
+    instead of scanning every neighbour (the same pairs in the same order: the same
+    bits). Empty lists for soft grains, and for every grain in single rate."""
+    n = P.pos.shape[0]
+    spc = P.spc
+    hard = C.hard_code
+    off = NB.off
+    pj = NB.pj
+    nf = NB.nf
+    idx = NB.idx
+    roff = NB.roff
+    rl = NB.rl
+    hoff = NB.hoff
+    hroff = NB.hroff
+    hs = NB.hs
+    hrs = NB.hrs
+    multi = C.nsub > 1
+    for i in prange(n):
+        a = 0
+        b = 0
+        if multi and spc[i] == hard:
+            for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
+                if spc[np.uint64(pj[k])] == hard:
+                    a += 1
+            first = nf[i]
+            r0 = roff[i]
+            for r in range(r0, roff[i + 1]):
+                if rl[r] >= 0 and spc[np.uint64(idx[i, first + r - r0])] == hard:
+                    b += 1
+        hoff[i + 1] = a
+        hroff[i + 1] = b
+    hoff[0] = 0
+    hroff[0] = 0
+    for i in range(n):
+        hoff[i + 1] += hoff[i]
+        hroff[i + 1] += hroff[i]
+    for i in prange(n):
+        if hoff[i + 1] == hoff[i] and hroff[i + 1] == hroff[i]:
+            continue
+        a = hoff[i]
+        for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
+            if spc[np.uint64(pj[k])] == hard:
+                hs[a] = k
+                a += 1
+        b = hroff[i]
+        first = nf[i]
+        r0 = roff[i]
+        for r in range(r0, roff[i + 1]):
+            if rl[r] >= 0 and spc[np.uint64(idx[i, first + r - r0])] == hard:
+                hrs[b] = rl[r]
+                b += 1
+
+
 @njit(cache=True)
 def build_neighbors(P, NB, C):
     """Rebuild the Verlet list (cutoff R_i + R_j + skin): forward partners (j > i)
@@ -196,6 +254,7 @@ def build_neighbors(P, NB, C):
     _cell_list(P, NB, C)
     _find_partners(P, NB, C)
     _fill_pair_slots(P, NB)
+    hard_slots(P, NB, C)
     err = P.err
     for i in range(n):
         if err[i] == NEIGHBOR_OVERFLOW:

@@ -82,12 +82,20 @@ class Neighbors(NamedTuple):
     xref: np.ndarray      # (N, 3) positions at the last build [m]
     head: np.ndarray      # (ncells,) int64 cell list heads (scratch)
     nxt: np.ndarray       # (N,) int64 cell list links (scratch)
+    # multirate: the hard-hard pairs of each hard grain, in list order (derived from the
+    # above at each build, neighbors.hard_slots): its forward slots hs[hoff[i]:hoff[i+1]]
+    # and the slots of its reverse pairs hrs[hroff[i]:hroff[i+1]]
+    hoff: np.ndarray      # (N + 1,) int64
+    hs: np.ndarray        # (cap,) int64
+    hroff: np.ndarray     # (N + 1,) int64
+    hrs: np.ndarray       # (cap,) int64
 
 
 # Particles fields of a multirate run (zero in a state written before it)
 P_MULTIRATE = ("sfrc", "strq", "sfbot", "sfbar", "smean")
 # Neighbors fields that a checkpoint need not keep (rebuilt before they are read)
-NB_SCRATCH = ("pf", "flag", "off_old", "pj_old", "hist_old", "head", "nxt")
+NB_SCRATCH = ("pf", "flag", "off_old", "pj_old", "hist_old", "head", "nxt", "hoff", "hs",
+              "hroff", "hrs")
 # contact memory: the tangential spring xi [m] (columns 0-2 of NB.hist, P.whist) and, with
 # the relaxing law (Config.visco = 1, HIST_RELAX columns), the relaxed normal force R [N]
 # (column 3) and the relaxed spring zeta [m] (4-6); kept over rebuilds, forgotten when the

@@ -502,7 +502,9 @@ class System:
             pf=np.zeros((cap, 8)), flag=np.zeros(n, np.int64),
             off_old=np.zeros(n + 1, np.int64), pj_old=np.zeros(cap, np.int64),
             hist_old=np.zeros((cap, hw)), xref=np.zeros((n, 3)),
-            head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64))
+            head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64),
+            hoff=np.zeros(n + 1, np.int64), hs=np.zeros(cap, np.int64),
+            hroff=np.zeros(n + 1, np.int64), hrs=np.zeros(cap, np.int64))
         self.M = materials_from_scene(scene, self.guard, self.dt)
         self._t_mark = 0.0     # the clock: time at the last mark [s] ...
         self._k_mark = 0       # ... and steps since it (t = t_mark + k dt)
@@ -661,6 +663,7 @@ class System:
                 f"sub-step(s), this run has {self.config.dt:.6g} s in {self.config.nsub} "
                 "(dem.dt, dem.substeps); resume it with the settings it was made with")
         self.config = config
+        K.hard_slots(self.P, self.NB, self.config)   # derived from the restored lists
 
     # -- running ------------------------------------------------------------------
     def _raise(self, status, i, partner):

@@ -90,3 +90,39 @@ def test_friction_cap_holds_at_every_contact_of_a_sheared_packing(settled):
         total += len(fn)
     assert total > 100
     assert sliding > 10        # the cap was active: the check is not vacuous
+
+
+def _hard_slots_by_hand(s):
+    """The hard-hard pairs of each hard grain from the lists themselves, in order."""
+    NB, spc, hard = s.NB, s.P.spc, s.config.hard_code
+    fwd, rev = {}, {}
+    for i in range(len(spc)):
+        if spc[i] != hard:
+            continue
+        fwd[i] = [k for k in range(NB.off[i], NB.off[i + 1]) if spc[NB.pj[k]] == hard]
+        rev[i] = [NB.rl[r] for r in range(NB.roff[i], NB.roff[i + 1])
+                  if NB.rl[r] >= 0 and spc[NB.idx[i, NB.nf[i] + r - NB.roff[i]]] == hard]
+    return fwd, rev
+
+
+def test_hard_slots_are_the_hard_pairs_in_list_order(settled):
+    """The multirate sub-steps read each hard grain's hard-hard pairs from NB.hs and
+    NB.hrs (neighbors.hard_slots): the same pairs, in the same order, as a scan of
+    every neighbour; rebuilt with the list, and after a checkpoint's restore."""
+    sc, pos, codes = settled
+    s = System(sc, pos, codes, top=0.1)
+    assert s.substeps > 1 and (codes == 1).sum() > 3
+    for when in ("built", "restored"):
+        fwd, rev = _hard_slots_by_hand(s)
+        assert sum(map(len, fwd.values())) > 0 and sum(map(len, rev.values())) > 0
+        for i in range(len(codes)):
+            got_f = list(s.NB.hs[s.NB.hoff[i]:s.NB.hoff[i + 1]])
+            got_r = list(s.NB.hrs[s.NB.hroff[i]:s.NB.hroff[i + 1]])
+            assert got_f == fwd.get(i, []) and got_r == rev.get(i, []), (when, i)
+        st = s.state()
+        s.run_for(0.05)
+        s.NB.hs[:] = -7
+        s.NB.hrs[:] = -7
+        s.restore(st)
+    one = System(sc, pos, codes, top=0.1, settings=DEMSettings(substeps=1))
+    assert one.NB.hoff[-1] == 0 and one.NB.hroff[-1] == 0     # single rate: none
