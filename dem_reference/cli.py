@@ -501,8 +501,10 @@ def _say_cost(plan) -> None:
 def law_text(scene, protocol) -> str:
     """One line on the contact law and the clog protocol of a run."""
     s = scene.soft
-    law = (f"hydrogel contacts relaxing (tau {s.relax_time:g} s, phi {s.relaxed_fraction:g})"
-           if s.relaxes else "elastic Hertz-Mindlin contacts")
+    shear = ("" if s.shear_relaxed_fraction is None
+             else f", tangential phi {s.shear_relaxed_fraction:g}")
+    law = (f"hydrogel contacts relaxing (tau {s.relax_time:g} s, phi {s.relaxed_fraction:g}"
+           f"{shear})" if s.relaxes else "elastic Hertz-Mindlin contacts")
     if protocol.flush_wait is None:
         return (law + ", the paper's protocol (a clog flushed at the first 1 s check "
                 "without exits" + ("; --set release.flush_wait=8 lets clogs end by "

@@ -367,3 +367,13 @@ def test_a_settled_column_creeps_the_elastic_one_does_not():
     # overlaps; the elastic column only finishes settling (the fill stops at rms 5 mm/s)
     assert drop["relax"] > 2 * mean_overlap
     assert abs(drop["elastic"]) < 0.01 * drop["relax"]
+
+
+def test_a_run_says_its_law_and_whether_clogs_may_end_by_themselves():
+    from dem_reference.cli import law_text
+    from dem_reference.silo import Protocol
+    sc = Scene()
+    assert "relaxing (tau 2 s, phi 0.4)" in law_text(sc, Protocol())
+    assert "release.flush_wait" in law_text(sc, Protocol())          # the hint
+    assert law_text(sc.elastic(), Protocol(flush_wait=8.0)) == (
+        "elastic Hertz-Mindlin contacts, a clog flushed once it has lasted 8 s")
