@@ -26,6 +26,7 @@ __all__ = ["relax_claims", "RELAX_RECORDS", "study_records"]
 RELAX_RECORDS = (Path(__file__).resolve().parents[1] / "dem_reference" / "data"
                  / "relax_study" / "records")
 SOURCE = "DEM relax study (15 cm, 8 s flush wait)"
+NAME = {"elastic": "elastic", "relax": "relaxing"}
 LAW_PROV = Prov("prediction", "DEM with the relaxing hydrogel contact (tau 2 s set at the "
                 "experiment's time scale, phi 0.4 chosen for the share of clogs that end by "
                 "themselves); nothing tuned to this statement", engine="DEM")
@@ -155,12 +156,12 @@ def _arches(tab, df, src) -> None:
         c = pd.concat([_stops(df, law, D=D) for D in (0.011, 0.012)], ignore_index=True)
         c = c[c["arch_size"] > 0] if len(c) else c
         v, e = _enrichment(c)
-        tab.add(f"dem_enriched_{law}", f"X_hf / x_hf in the arches, {law} DEM (relax study)",
+        tab.add(f"dem_enriched_{law}", f"X_hf / x_hf in the arches, {NAME[law]} DEM (relax study)",
                 "> 1: enriched (DEM)", (1.0, math.inf), "", v, e,
                 f"10 %, 11-12 mm, {len(c)} clogs", prov, "Fig. 18",
                 src if len(c) else f"no arches ({src})")
         v, e = _share(c, lambda q: q["arch_size"] == 4)
-        tab.add(f"dem_four_{law}", f"four-grain arches, {law} DEM (relax study)",
+        tab.add(f"dem_four_{law}", f"four-grain arches, {NAME[law]} DEM (relax study)",
                 "> 80 % (experiment)", (80, 100), "%", v * 100, e * 100,
                 f"10 %, 11-12 mm, {len(c)} clogs", prov, "Fig. 10",
                 src if len(c) else f"no arches ({src})")
@@ -183,7 +184,7 @@ def _height_dependence(tab, df, src) -> None:
         a, sa, na = slope(law, 0.10)
         b, sb, nb = slope(law, 0.0)
         r, e = _ratio(a, sa, b, sb)
-        tab.add(f"dem_wh10_{law}", f"height dependence of W, 10 % / pure, {law} DEM "
+        tab.add(f"dem_wh10_{law}", f"height dependence of W, 10 % / pure, {NAME[law]} DEM "
                 "(relax study)", "essentially vanished at 10 %", (-0.15, 0.15), "", r, e,
                 f"11-12 mm, {na} + {nb} records, 5-45 cm", prov, "Fig. 5a",
                 src if np.isfinite(r) else f"needs pure and 10 % records ({src})")
