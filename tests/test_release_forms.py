@@ -59,3 +59,30 @@ def test_size_and_power_of_the_form_rule(name):
     assert sum(g == truth for g in got) >= 16, got
     if truth[0] == "lomax":
         assert sum(g[0] == "exponential" for g in got) <= 4, got
+
+
+def test_the_model_draws_the_exponential_limit_and_weighs_the_shell():
+    """tail_exponent = inf: the release times of clogs without hard grains are
+    exponential of mean ``scale`` (KS); shell_weight = 0: a hard grain of the next shell
+    no longer lengthens a clog, one in the arch still does by hard_factor."""
+    import numpy as np
+    import pandas as pd
+    from scipy import stats
+    inf = float("inf")
+    p = BASE.with_changes({"release": {"permanent_soft": 0.0, "permanent_per_hard": 0.0,
+                                       "tail_exponent": inf, "flush_wait": inf,
+                                       "scale": 0.8},
+                           "flow": {"crowding": False}})
+    d = np.concatenate([simulate(Scene(x_hf=0.0, grains=4000), p, seed=s).clogs["duration"]
+                        for s in range(3)])
+    assert len(d) > 150
+    assert stats.kstest(d, "expon", args=(0.0, 0.8)).pvalue > 0.01
+    assert abs(d.mean() - 0.8) < 3 * 0.8 / np.sqrt(len(d))
+    q = p.with_changes({"release": {"shell_weight": 0.0, "hard_factor": 3.0}})
+    c = pd.concat([simulate(Scene(grains=4000), q, seed=s).clogs for s in range(6)])
+    arch0 = c[c["arch_hard"] == 0]
+    alone, shell = arch0[arch0["shell_hard"] == 0], arch0[arch0["shell_hard"] > 0]
+    assert len(alone) > 30 and len(shell) > 30
+    # the shell's hard grains leave the mean at the scale; were they counted, x3 each
+    assert stats.mannwhitneyu(alone["duration"], shell["duration"]).pvalue > 0.01
+    assert shell["duration"].mean() < 1.6 * 0.8
