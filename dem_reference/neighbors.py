@@ -186,39 +186,47 @@ def _fill_pair_slots(P, NB):
                     break
 
 
+@njit(cache=True)
+def _hard_pairs(i, spc, hard, NB, a, b, write):
+    """Scan grain i's lists for hard partners: its forward slots and the slots of its
+    reverse pairs, in list order; with ``write`` stored into NB.hs from a and NB.hrs from
+    b. Returns the ends (a, b)."""
+    off = NB.off
+    pj = NB.pj
+    rl = NB.rl
+    first = NB.nf[i]
+    r0 = NB.roff[i]
+    for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
+        if spc[np.uint64(pj[k])] == hard:
+            if write:
+                NB.hs[a] = k
+            a += 1
+    for r in range(r0, NB.roff[i + 1]):
+        if rl[r] >= 0 and spc[np.uint64(NB.idx[i, first + r - r0])] == hard:
+            if write:
+                NB.hrs[b] = rl[r]
+            b += 1
+    return a, b
+
+
 @njit(cache=True, parallel=True)
 def hard_slots(P, NB, C):
     """The hard-hard pairs of each hard grain, in the order of its lists: the forward
     slots with a hard partner (NB.hs from NB.hoff[i]) and the slots of its reverse pairs
     with a hard partner (NB.hrs from NB.hroff[i]); what the multirate sub-steps read
     instead of scanning every neighbour (the same pairs in the same order: the same
-    bits). Empty lists for soft grains, and for every grain in single rate."""
+    bits). Empty lists for soft grains, and for every grain in single rate. Counted,
+    summed in index order, then written."""
     n = P.pos.shape[0]
     spc = P.spc
     hard = C.hard_code
-    off = NB.off
-    pj = NB.pj
-    nf = NB.nf
-    idx = NB.idx
-    roff = NB.roff
-    rl = NB.rl
     hoff = NB.hoff
     hroff = NB.hroff
-    hs = NB.hs
-    hrs = NB.hrs
     multi = C.nsub > 1
     for i in prange(n):
-        a = 0
-        b = 0
+        a, b = 0, 0
         if multi and spc[i] == hard:
-            for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
-                if spc[np.uint64(pj[k])] == hard:
-                    a += 1
-            first = nf[i]
-            r0 = roff[i]
-            for r in range(r0, roff[i + 1]):
-                if rl[r] >= 0 and spc[np.uint64(idx[i, first + r - r0])] == hard:
-                    b += 1
+            a, b = _hard_pairs(i, spc, hard, NB, 0, 0, False)
         hoff[i + 1] = a
         hroff[i + 1] = b
     hoff[0] = 0
@@ -227,20 +235,8 @@ def hard_slots(P, NB, C):
         hoff[i + 1] += hoff[i]
         hroff[i + 1] += hroff[i]
     for i in prange(n):
-        if hoff[i + 1] == hoff[i] and hroff[i + 1] == hroff[i]:
-            continue
-        a = hoff[i]
-        for k in range(np.uint64(off[i]), np.uint64(off[i + 1])):
-            if spc[np.uint64(pj[k])] == hard:
-                hs[a] = k
-                a += 1
-        b = hroff[i]
-        first = nf[i]
-        r0 = roff[i]
-        for r in range(r0, roff[i + 1]):
-            if rl[r] >= 0 and spc[np.uint64(idx[i, first + r - r0])] == hard:
-                hrs[b] = rl[r]
-                b += 1
+        if hoff[i + 1] > hoff[i] or hroff[i + 1] > hroff[i]:
+            _hard_pairs(i, spc, hard, NB, hoff[i], hroff[i], True)
 
 
 @njit(cache=True)

@@ -208,10 +208,11 @@ def crowding_ratio(fn: pd.DataFrame, threshold=3) -> tuple[float, float]:
     return _mean_se(vals)
 
 
-def duration_ratio_hard_near(c: pd.DataFrame) -> tuple[float, float]:
-    """Mean duration of released clogs with a hard grain in the arch or next shell over
-    that of clogs with none."""
-    near = (c["arch_hard"] + c["shell_hard"]) > 0
+def duration_ratio_hard_near(c: pd.DataFrame, k: int = 1) -> tuple[float, float]:
+    """Mean duration of released clogs with at least ``k`` hard grains in the arch and
+    next shell over that of clogs with fewer (k = 1: with a hard grain near, against
+    none); nan with fewer than 3 clogs on a side."""
+    near = (c["arch_hard"] + c["shell_hard"]) >= k
     a, b = c.loc[near, "duration"], c.loc[~near, "duration"]
     if len(a) < 3 or len(b) < 3:
         return math.nan, math.nan

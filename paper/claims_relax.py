@@ -73,26 +73,6 @@ def _stops(df, law, D=0.011, x=0.10, seeds=None) -> pd.DataFrame:
     return pd.concat(list(g["stops"]), ignore_index=True) if len(g) else pd.DataFrame()
 
 
-def _binom_pct(k, n):
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    return 100 * p, 100 * math.sqrt(max(p * (1 - p), 1.0 / n) / n)
-
-
-def duration_ratio_more_hard(c: pd.DataFrame, k: int = 2) -> tuple[float, float]:
-    """Fig. 8a at 10 %, where nearly every arch holds a hard grain: mean duration of the
-    clogs with at least ``k`` hard grains in the arch and the next shell over that of the
-    clogs with fewer, and its se (nan with fewer than 3 clogs on a side)."""
-    from .claims import _ratio
-    near = (c["arch_hard"].clip(lower=0) + c["shell_hard"].clip(lower=0)) >= k
-    a, b = c.loc[near, "duration"], c.loc[~near, "duration"]
-    if len(a) < 3 or len(b) < 3:
-        return math.nan, math.nan
-    return _ratio(a.mean(), a.std(ddof=1) / math.sqrt(len(a)),
-                  b.mean(), b.std(ddof=1) / math.sqrt(len(b)))
-
-
 def relax_claims(tab, root: Path = RELAX_RECORDS) -> None:
     """Add the rows of the relaxing contact (and the elastic law beside it) to ``tab``."""
     df = study_records(root)
@@ -106,10 +86,11 @@ def relax_claims(tab, root: Path = RELAX_RECORDS) -> None:
 
 def _released(tab, df, src) -> None:
     """The share of stops >= 1 s that ended by themselves, each law (Fig. 7, 8)."""
+    from .claims import _binom
     for law, seeds, prov in (("elastic", None, DEM_PROV), ("relax", (3, 4, 5), SHARE_PROV)):
         c = _stops(df, law, seeds=seeds)
         k, n = (int((c["ended"] == "released").sum()), len(c)) if len(c) else (0, 0)
-        v, e = _binom_pct(k, n)
+        v, e = (100 * x for x in _binom(k, n))
         name = "elastic Hertz-Mindlin" if law == "elastic" else "relaxing hydrogel"
         tab.add(f"dem_released_{law}", f"stops >= 1 s that end by themselves, {name} DEM",
                 "roughly every second", (40, 60), "%", v, e,
@@ -130,7 +111,9 @@ def _durations(tab, df, src) -> None:
             f"10 %, 11-12 mm, {int(ev.sum())} of {len(c)} stops ended by themselves",
             TIME_PROV, "Fig. 8b", src if ev.any() else f"no stop ended by itself ({src})")
     rel = c[ev] if len(c) else c
-    r, e = duration_ratio_more_hard(rel) if len(rel) else (math.nan, math.nan)
+    from .claims import duration_ratio_hard_near
+    # at 10 % nearly every arch holds a hard grain: two or more against fewer
+    r, e = duration_ratio_hard_near(rel, k=2) if len(rel) else (math.nan, math.nan)
     tab.add("dem_duration_near_relax", "duration with two or more hard grains in the arch "
             "and the next shell / with fewer, clogs that ended by themselves, relaxing DEM",
             "longer with more hard grains near the orifice", (1.0, math.inf), "", r, e,
