@@ -9,9 +9,12 @@ pytest and dask find their plugins):
     ``simulate(scene, params=None, seed=0, **options) -> Record`` (SI units: the
     scene in [m], [kg], [Pa]; the record's times in [s]). An engine whose runs take
     long also has ``simulate_resumable(scene, seed, duration, work_dir,
-    checkpoint_every) -> Record``: it keeps its state in ``work_dir`` so that a run
-    killed at any point continues there, bit for bit, when called again; and
-    ``discard(work_dir)`` removes that state once the caller has saved the record.
+    checkpoint_every, *, flush_wait=None) -> Record``: it keeps its state in
+    ``work_dir`` so that a run killed at any point continues there, bit for bit, when
+    called again; and ``discard(work_dir)`` removes that state once the caller has
+    saved the record. ``flush_wait`` [s] (both calls; a sweep passes it when it sets
+    ``release.flush_wait``): the experiment's protocol, a stop flushed once it has
+    lasted that long.
     Built in: ``clogmodel`` (the reduced model), ``dem_reference`` (the DEM).
 
 ``clogsim.commands``

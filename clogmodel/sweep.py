@@ -275,6 +275,19 @@ def _run_chunk(base: dict, tasks: list, engine: str = "clogmodel", duration: flo
     return rows
 
 
+def _protocol(base: dict, point: dict) -> dict:
+    """The experiment's protocol for a slow engine, when the sweep gives it:
+    ``{"flush_wait": s}`` if the base or the point sets ``release.flush_wait`` [s] (a
+    stop is flushed once it has lasted that long; a clog may end by itself before),
+    else ``{}`` (the engine's own protocol: the DEM's is the paper's, a clog cleared at
+    the first check without exits)."""
+    d = _merge(base, _dotted_to_nested(point))
+    rel = d.get("release")
+    if isinstance(rel, dict) and "flush_wait" in rel:
+        return {"flush_wait": float(rel["flush_wait"])}
+    return {}
+
+
 def _engine_point(engine, base, point, i, rep, seed, duration, records_dir,
                   checkpoint_every=1.0):
     """One run of a slow engine (the DEM) in a sweep. With a records directory it runs
@@ -287,14 +300,15 @@ def _engine_point(engine, base, point, i, rep, seed, duration, records_dir,
     from .record import load_record
     eng = get_engine(engine)
     scene = _build(base, point)[0]
+    proto = _protocol(base, point)
     if not records_dir:
-        return summary(eng.simulate(scene, seed=seed, duration=duration))
+        return summary(eng.simulate(scene, seed=seed, duration=duration, **proto))
     name = f"{i:05d}-{rep:03d}"
     done = Path(records_dir) / name
     if (done / "record.json").exists():  # finished, but killed before its row was written
         return summary(load_record(done))
     stage = Path(records_dir) / f".{name}.run"
-    rec = eng.simulate_resumable(scene, seed, duration, stage, checkpoint_every)
+    rec = eng.simulate_resumable(scene, seed, duration, stage, checkpoint_every, **proto)
     rec.save(done)
     eng.discard(stage)
     return summary(rec)

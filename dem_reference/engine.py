@@ -31,31 +31,36 @@ def compile_notice(prefix: str = "dem_reference") -> bool:
 
 
 def simulate(scene: Scene, params=None, seed: int = 0, *, duration: float = 10.0,
-             dt_safety: float = 1.0, fill: str = "pour", substeps: int | None = None) -> Record:
+             dt_safety: float = 1.0, fill: str = "pour", substeps: int | None = None,
+             flush_wait: float | None = None) -> Record:
     """Fill ``scene`` with fill seed ``seed`` and discharge it for ``duration`` [s]
-    with the paper's protocol. ``params``: the reduced model's parameters, of which
-    the DEM reads only ``analysis.stop_threshold`` [s] (None: the paper's 1 s).
+    with the paper's protocol (a clog cleared at the first check without exits), or
+    with ``flush_wait`` [s] the experiment's (a stop flushed once it has lasted that
+    long; a clog may end by itself before). ``params``: the reduced model's
+    parameters, of which the DEM reads only ``analysis.stop_threshold`` [s] (None: the
+    paper's 1 s).
     ``dt_safety``: the time step as a fraction of the stable limit (<= 1); ``fill``:
     "pour" (default) or "lattice" (:func:`dem_reference.silo.fill`); ``substeps``:
     the multirate sub-steps (None: as many as pay, 1: single rate; DEMSettings)."""
     from .silo import Protocol, discharge
     from .system import DEMSettings
     compile_notice()
-    protocol = Protocol() if params is None else Protocol(
-        stop_threshold=params.analysis.stop_threshold)
+    protocol = Protocol(flush_wait=flush_wait) if params is None else Protocol(
+        stop_threshold=params.analysis.stop_threshold, flush_wait=flush_wait)
     return discharge(scene, seed=seed, duration=duration, protocol=protocol,
                      settings=DEMSettings(dt_safety=dt_safety, substeps=substeps),
                      fill_method=fill)
 
 
 def simulate_resumable(scene: Scene, seed: int, duration: float, work_dir,
-                       checkpoint_every: float = 1.0) -> Record:
+                       checkpoint_every: float = 1.0, *,
+                       flush_wait: float | None = None) -> Record:
     """:func:`simulate` keeping its state in ``work_dir``: the settled packing and a
     checkpoint every ``checkpoint_every`` simulated seconds [s]. Called again after
     the process was killed at any point, it continues from there and returns the same
     record bit for bit. The caller removes ``work_dir`` (:func:`discard`) once it has
-    written the record safely."""
-    from .silo import Packing, discharge, fill
+    written the record safely. ``flush_wait`` [s]: as in :func:`simulate`."""
+    from .silo import Packing, Protocol, discharge, fill
     compile_notice()
     stage = Path(work_dir)
     stage.mkdir(parents=True, exist_ok=True)
@@ -67,6 +72,7 @@ def simulate_resumable(scene: Scene, seed: int, duration: float, work_dir,
         packing.save(stage / ".packing.tmp.npz")
         os.replace(stage / ".packing.tmp.npz", pk_path)
     return discharge(scene, seed=seed, duration=duration, packing=packing,
+                     protocol=Protocol(flush_wait=flush_wait),
                      checkpoint=stage / "checkpoint.npz", checkpoint_every=checkpoint_every)
 
 

@@ -209,3 +209,26 @@ def test_sweep_params_set_every_run_and_are_part_of_the_sweep(tmp_path, capsys):
     assert load_sweep(in_file).base["flow"]["beverloo_c"] == 7.0
     with pytest.raises(SceneError, match="no-such-set"):
         load_sweep(p, params="no-such-set")
+
+
+def test_dem_sweep_passes_the_experiments_flush_wait(tmp_path):
+    """A DEM sweep that sets release.flush_wait runs the experiment's protocol (a stop
+    flushed once it has lasted that long) and writes it into the record; one that does
+    not keeps the paper's (no flush wait): a sweep that dropped the key would run every
+    record of a relaxing campaign with the paper's protocol, where no clog can end by
+    itself."""
+    from clogmodel import load_record
+    from clogmodel.sweep import _protocol
+    base = ('[sweep]\nengine = "dem_reference"\nduration = 0.1\nseed = 1\n'
+            '[base]\nsilo = {width = 0.05, orifice = 0.012}\nfill = {grains = 60}\n')
+    p = tmp_path / "wait.toml"
+    p.write_text(base + 'release = {flush_wait = 8.0}\n')
+    run_sweep(load_sweep(p), tmp_path / "wait", progress=False)
+    rec = load_record(tmp_path / "wait" / "records" / "00000-000")
+    assert rec.meta["params"]["protocol"]["flush_wait"] == 8.0
+    assert _protocol({}, {"release.flush_wait": 3}) == {"flush_wait": 3.0}
+    assert _protocol({"silo": {"width": 0.1}}, {}) == {}
+    p.write_text(base)
+    run_sweep(load_sweep(p), tmp_path / "paper", progress=False)
+    rec = load_record(tmp_path / "paper" / "records" / "00000-000")
+    assert "flush_wait" not in rec.meta["params"]["protocol"]
