@@ -184,7 +184,8 @@ def cmd_calibrate(args) -> int:
     from clogmodel.outdir import stage_dir
     out = Path(args.out)
     check_calibrate_out(out, args.force)          # before the fits, not after them
-    fits = calibrate(records, base, seed=args.seed)
+    fits = calibrate(records, base, seed=args.seed, selection=args.blocking_forms,
+                     progress=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     stage = stage_dir(out)
     try:
@@ -257,6 +258,11 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0,
                    help="seed of the model runs that correct a mass curve for the stops it "
                    "hides below the threshold (default 0)")
+    p.add_argument("--blocking-forms", choices=("aic", "lr"), default="aic",
+                   help="how the blocking law's form is chosen: aic, every combination of "
+                   "its parts fitted and the lowest AIC taken (the fewest parameters "
+                   "within 2; the default); lr, the sequential likelihood-ratio tests "
+                   "the elastic set dem-hertz was made with")
     p.set_defaults(func=cmd_calibrate)
     v = sub.add_parser("validate", help="compare records with the model at fitted parameters",
                        description="Run the model on each record's scene and span (its "

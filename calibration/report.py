@@ -12,6 +12,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from clogmodel.laws import emptying_factor, janssen_pressure, mixture_screening_length, \
     opening_factor
@@ -536,6 +537,31 @@ def _fmt(x):
     return f"{x:.4g}"
 
 
+def _forms_lines(fr) -> list[str]:
+    """The table of the candidate forms a fit compared by AIC (the release law's
+    ``data["forms"]``, the blocking law's ``data["blocking_forms"]``), the chosen one
+    marked; none when the fit compared none."""
+    for key, chosen in (("forms", "form"), ("blocking_forms", "blocking_form")):
+        t = fr.data.get(key)
+        if isinstance(t, pd.DataFrame) and len(t):
+            break
+    else:
+        return []
+    i = (int(np.flatnonzero(t["chosen"])[0]) if "chosen" in t and t["chosen"].any()
+         else fr.data.get(chosen))
+    cols = [c for c in t.columns if c not in ("loglik", "nll", "chosen")]
+    ll = -t["nll"] if "nll" in t else t.get("loglik")
+    out = [f"Forms compared ({len(t)}; the lowest AIC, the fewest parameters within 2):",
+           "", "| " + " | ".join(cols + ["log-likelihood", "chosen"]) + " |",
+           "|" + "---|" * (len(cols) + 2)]
+    for j, r in t.sort_values("aic").iterrows():
+        cells = [("on" if v else "-") if isinstance(v, (bool, np.bool_)) else
+                 str(v) if isinstance(v, str) else _fmt(v) for v in (r[c] for c in cols)]
+        out.append("| " + " | ".join(cells + [_fmt(ll[j]) if ll is not None else "-",
+                                               "**yes**" if j == i else ""]) + " |")
+    return out + [""]
+
+
 def write_report(path, fits: dict, params_path: Path, sources: list[str], *,
                  plots: bool = True, closure: dict | None = None) -> Path:
     """report.md (tables of every estimate, notes) and PNGs next to it; ``closure``:
@@ -564,6 +590,7 @@ def write_report(path, fits: dict, params_path: Path, sources: list[str], *,
                 lines.append(f"| {en} | {value} {unit} | {se} | {ci or '-'} | {e.n} "
                              f"| {note} |")
             lines.append("")
+        lines += _forms_lines(fr)
         if fr.params:
             lines.append("Sets: " + ", ".join(f"`{s}.{k}`" for s, k in fr.params) + ".")
             lines.append("")

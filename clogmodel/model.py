@@ -79,6 +79,10 @@ class Prepared:
                              "(the hard grains near the orifice are reservoir state): "
                              "switch it off with the reservoir, "
                              "--set blocking.friction_local=false")
+        if bp.near_hard_gain and not rp.enabled:
+            raise SceneError("blocking.near_hard_gain needs reservoir.enabled = true (the "
+                             "hard grains near the orifice are reservoir state): switch it "
+                             "off with the reservoir, --set blocking.near_hard_gain=0")
         self.scene, self.params = scene, params
         N = scene.grains
         self.no_flow = scene.silo.orifice <= fp.beverloo_k * scene.diameter

@@ -164,6 +164,11 @@ class BlockingParams:
     local_weight: w [-] in [0, 1], with friction_local the share they act on is
         x_hf + w (n/R - x_hf): 1 the local share itself, 0 the fill's, between them a
         share pulled towards the fill's (the hard grains a little farther out count too).
+    near_hard_gain: g [-], hard grains crowding the orifice: both p (soft and hard) are
+        multiplied by exp(g (n/R - x_hf)), n/R the hard share near the orifice as the
+        grain arrives (needs reservoir.enabled): with g > 0 an orifice richer in hard
+        grains than the fill blocks more readily, whatever the friction (0 off, the
+        default: no cost).
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -177,6 +182,7 @@ class BlockingParams:
     orifice_length_friction: float
     friction_local: bool
     local_weight: float
+    near_hard_gain: float = 0.0
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence", "friction_local")
@@ -188,7 +194,8 @@ class BlockingParams:
                                 "friction_gain": (-1e3, 1e3, "", False),
                                 "friction_saturation": (0, INF, "", True),
                                 "orifice_length_friction": (0, 1e6, "", False),
-                                "local_weight": (0, 1, "", False)})
+                                "local_weight": (0, 1, "", False),
+                                "near_hard_gain": (-50, 50, "", False)})
 
 
 @dataclass(frozen=True)

@@ -65,29 +65,37 @@ LOCAL_CAP = 1e12   # the local factor's cap [-]: above it every grain blocks any
 
 def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> np.ndarray:
     """Blocking factors [-] by the hard grains n = 0..R near the orifice (R =
-    ``reservoir`` grains) when the friction acts locally (blocking.friction_local): the
-    friction's gain and its stretch of the orifice length at the hard share s = x_hf +
-    w (n/R - x_hf) (w = blocking.local_weight; s = n/R at w = 1),
-    exp(friction_gain mu_eff s) exp(-(D - D_ref)/l(s)), over the same at the fill's
-    x_hf, which :func:`p_soft` and :func:`p_hard` already hold (l as
-    :func:`orifice_length` at that share); empty when off (not local, neither gain nor
-    stretch, no reservoir or no soft-hard pair in the fill)."""
+    ``reservoir`` grains), of both species alike, the product of two ingredients:
+    - the friction acting locally (blocking.friction_local): the friction's gain and
+      its stretch of the orifice length at the hard share s = x_hf + w (n/R - x_hf)
+      (w = blocking.local_weight; s = n/R at w = 1), exp(friction_gain mu_eff s)
+      exp(-(D - D_ref)/l(s)), over the same at the fill's x_hf, which :func:`p_soft`
+      and :func:`p_hard` already hold (l as :func:`orifice_length` at that share);
+    - hard grains crowding the orifice (blocking.near_hard_gain g):
+      exp(g (n/R - x_hf)), 1 at the fill's share.
+    Empty when both are off (not local, or neither gain nor stretch, or no soft-hard
+    pair in the fill; and g = 0), without a reservoir, or without hard grains."""
     mu_x = mixture_friction(scene, bp.friction_saturation)
-    if not (bp.friction_local and (bp.friction_gain or bp.orifice_length_friction)
-            and reservoir > 0 and mu_x > 0):
+    friction = bool(bp.friction_local and (bp.friction_gain or bp.orifice_length_friction)
+                    and mu_x > 0)
+    if not ((friction or bp.near_hard_gain) and reservoir > 0 and scene.x_hf > 0):
         return np.zeros(0)
-    mu_eff = mu_x / scene.x_hf
-    share = np.arange(reservoir + 1, dtype=float) / reservoir
-    share = weighted_share(scene.x_hf, share, bp.local_weight)   # w = 1: its bits
+    raw = np.arange(reservoir + 1, dtype=float) / reservoir
     # on the log scale (no inf * 0 at extreme gains), capped where it would overflow:
     # p times the cap is 1 or more, the grain blocks anyway
-    # the log of laws.friction_factor at the local share over the fill's
-    log_f = bp.friction_gain * (share - scene.x_hf) * mu_eff
-    if bp.orifice_length_friction:
-        dD = scene.silo.orifice - bp.reference_orifice
-        ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
-                                      share * mu_eff)
-        log_f = log_f - dD / ln + dD / orifice_length(scene, bp)
+    log_f = np.zeros(reservoir + 1)
+    if friction:
+        mu_eff = mu_x / scene.x_hf
+        share = weighted_share(scene.x_hf, raw, bp.local_weight)   # w = 1: its bits
+        # the log of laws.friction_factor at the local share over the fill's
+        log_f = bp.friction_gain * (share - scene.x_hf) * mu_eff
+        if bp.orifice_length_friction:
+            dD = scene.silo.orifice - bp.reference_orifice
+            ln = stretched_orifice_length(bp.orifice_length, bp.orifice_length_friction,
+                                          share * mu_eff)
+            log_f = log_f - dD / ln + dD / orifice_length(scene, bp)
+    if bp.near_hard_gain:
+        log_f = log_f + bp.near_hard_gain * (raw - scene.x_hf)
     return np.exp(np.minimum(log_f, math.log(LOCAL_CAP)))
 
 

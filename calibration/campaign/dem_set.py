@@ -117,7 +117,9 @@ def main(argv=None) -> int:
                else str(d) for d in dirs]
     base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
                                           "analysis": {"stop_threshold": 1.0}})
-    fits = calibrate(records, base, seed=0)
+    # the sequential LR tests this set was made with (the relax campaign's AIC rule
+    # came after it: calibration/data/relax_campaign/PLAN.md)
+    fits = calibrate(records, base, seed=0, selection="lr")
     fit_dir = Path(a.fit_dir)
     with tempfile.TemporaryDirectory() as tmp:
         stage = Path(tmp)

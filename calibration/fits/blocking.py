@@ -121,13 +121,17 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     use_L = use_F and use_D and np.unique(D[(x > 0) & (k > 0)]).size >= 2
     # the friction acting locally: needs mixture trials whose near count is known
     use_local = use_F and bool(np.any(known & (e["x_hf"] > 0)))
+    # hard grains crowding the orifice (blocking.near_hard_gain): needs mixture trials
+    # whose near count is known, at more than one near share
+    use_crowd = bool(np.unique(np.round(xn - x, 9)[(x > 0) & (k > 0)]).size >= 2) and \
+        bool(np.any(known & (e["x_hf"] > 0)))
     fF = np.exp(bp.friction_gain * xb * saturated_friction(mu, bp.friction_saturation))
     return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
                            use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
                            use_sat=use_sat, use_L=use_L, fF=fF, xn=xn, xb=xb,
-                           use_local=use_local, local=None)
+                           use_local=use_local, use_crowd=use_crowd, local=None)
 
 
 def _mu_eff(c: SimpleNamespace, kw: dict, bp, sat: bool) -> np.ndarray:
@@ -155,13 +159,14 @@ def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
 
 
 def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
-                    stretch: bool = False, local: str | None = None):
+                    stretch: bool = False, local: str | None = None, crowd: bool = False):
     """The blocking law's parameter names, probabilities p(theta) per aggregate row,
     negative log-likelihood and start point (with or without the pressure law; with
     ``sat`` the friction's effect saturating at a fitted mu*; with ``stretch`` the
     orifice length stretched by friction, l (1 + beta x_hf mu_eff), beta fitted; the
     friction's gain on the hard fraction :func:`_gain_x` says by ``local``, by default
-    the law's form the counts carry, ``c.local``)."""
+    the law's form the counts carry, ``c.local``; with ``crowd`` both p times
+    exp(g (x_near - x_hf)), g = near_hard_gain fitted)."""
     local = c.local if local is None else local
     hard, P, k, m, dD, fD = c.hard, c.P, c.k, c.m, c.dD, c.fD
     use_s, use_h, use_D = c.use_s, c.use_h, c.use_D
@@ -182,6 +187,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
         names.append("log_beta")
     if local == "mix":
         names.append("local_weight")
+    if crowd:
+        names.append("near_hard_gain")
     rows = (~hard & use_s) | (hard & use_h)
 
     def probs(th):
@@ -205,6 +212,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
                                                else _gain_x(c, kw, local) * c.mu)
         else:
             off = off + np.log(c.fF)
+        if crowd:
+            off = off + kw["near_hard_gain"] * (c.xn - c.x)
         p = np.zeros(P.size)
         if use_s:
             ps = np.exp(kw["log_p_hyd"] + off)
@@ -248,6 +257,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             x0.append(math.log(max(bp.orifice_length_friction, 10.0)))
         elif nm == "local_weight":
             x0.append(0.5)
+        elif nm == "near_hard_gain":
+            x0.append(0.0)
         else:
             x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
     return names, probs, nll, np.array(x0)
@@ -529,6 +540,18 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
             + (("local (friction_local)" if res.data.get("local_weight", 1.0) == 1.0
                 else "local at the fitted w (friction_local, local_weight)")
                if res.data["friction_local"] else "the fill's x_hf"))
+    if "local_weight" in kw and "lr_local" not in res.data:     # chosen by AIC
+        w, sw = kw["local_weight"], skw["local_weight"]
+        est["local_weight"] = Estimate(
+            w, sw, (w - Z * sw, w + Z * sw), k_s + k_h, "",
+            "the friction's gain and stretch on x_hf + w (x_near - x_hf), x_near the hard "
+            "share near the orifice; the form chosen by AIC; Wald interval")
+    if "near_hard_gain" in kw:
+        g, sg = kw["near_hard_gain"], skw["near_hard_gain"]
+        est["near_hard_gain"] = Estimate(
+            g, sg, (g - Z * sg, g + Z * sg), k_s + k_h, "",
+            "both p x exp(g (x_near - x_hf)), x_near the hard share near the orifice; "
+            "Wald interval")
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -606,6 +629,11 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         # tested (kept or not): the stretch fitted, else none
         res.params[("blocking", "orifice_length_friction")] = (
             est["orifice_length_friction"].value if "orifice_length_friction" in est else 0.0)
+    if "blocking_forms" in res.data and c.use_crowd:
+        # tested among the forms (kept or not): the crowding's gain fitted, else none
+        res.params[("blocking", "near_hard_gain")] = (
+            float(np.clip(est["near_hard_gain"].value, -50.0, 50.0))
+            if "near_hard_gain" in est else 0.0)
 
 
 def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
@@ -630,7 +658,8 @@ def _blocking_glm(res: FitResult, c: SimpleNamespace) -> None:
 
 
 def fit_blocking(records: list[Record], base: Params | None = None,
-                 law_pressure: bool = False) -> FitResult:
+                 law_pressure: bool = False, selection: str = "lr",
+                 progress: bool = False) -> FitResult:
     """p_hyd(P) and p_hf by maximum likelihood on the per-passage events.
 
     Each trial (see :func:`calibration.data.passage_events`) is Bernoulli with the
@@ -651,7 +680,18 @@ def fit_blocking(records: list[Record], base: Params | None = None,
     pressure (:func:`calibrate` does so with the fitted law: a Janssen law misses a
     DEM's flowing P(h) by up to 20 % at some heights (x 1.2 at 2-10 cm, x 0.92 at
     20-30 cm), and a p(P) fitted on the measured P, applied at the law's, would move
-    the clogs by that error)."""
+    the clogs by that error).
+
+    ``selection``: how the law's parts are chosen. "lr" (the elastic campaign's, kept
+    so that its set ``dem-hertz`` is remade): the pressure law, the friction's
+    saturation and stretch by sequential 5 % likelihood-ratio tests, then the local
+    weight, and the parts retested on the local form. "aic" (the relaxing campaign's
+    plan): every identifiable combination of the five parts (pressure law, saturation,
+    stretch, local weight w, the crowding gain near_hard_gain) fitted on the same
+    trials, the lowest AIC taken, and among the forms within 2 of it the fewest
+    parameters (:mod:`calibration.fits.blocking_forms`; the table in
+    ``data["blocking_forms"]``; ``progress``: a line on stderr as the forms are fitted,
+    some minutes on a campaign's trials)."""
     bp = _base(base).blocking
     res = FitResult("blocking")
     ev = _blocking_events(records, res, _base(base).reservoir.radius,
@@ -665,10 +705,18 @@ def fit_blocking(records: list[Record], base: Params | None = None,
     res.n = len(e)
     res.data["events"] = e
     c = _blocking_counts(e, bp)
+    if selection not in ("lr", "aic"):
+        raise ValueError(f"selection = {selection!r}: 'lr' or 'aic'")
     pre = res.note
-    fits, chosen = _blocking_laws(res, c, bp)
+    if selection == "aic":
+        from .blocking_forms import fit_forms
+        fits, chosen = fit_forms(res, c, bp, progress=progress)
+    else:
+        fits, chosen = _blocking_laws(res, c, bp)
     est: dict = {}
-    if fits:
+    if fits and selection == "aic":
+        est = _blocking_fitted(res, fits, chosen, c)
+    elif fits:
         _blocking_local(res, fits, chosen, c, bp)
         if res.data.get("friction_local"):
             # the law's parts tested again on the local form (the fill's form may have

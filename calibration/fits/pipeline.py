@@ -111,16 +111,24 @@ def _iterate_emptying(out: dict, calls: dict, form: str) -> tuple:
     return bev, n, done
 
 
-def calibrate(records: list[Record], base: Params | None = None, seed: int = 0) -> dict:
+def calibrate(records: list[Record], base: Params | None = None, seed: int = 0,
+              selection: str = "aic", progress: bool = False) -> dict:
     """Run every fit; returns {name: FitResult}. A fit that cannot use the data
     returns a FitResult with a note (never raises for thin data). ``seed`` seeds the
-    model runs of the hidden-stop correction of mass curves (:func:`fit_beverloo`)."""
+    model runs of the hidden-stop correction of mass curves (:func:`fit_beverloo`).
+    ``selection``: how the blocking law's form is chosen (:func:`fit_blocking`): "aic",
+    the relax campaign's rule (every form, the lowest AIC), or "lr", the sequential
+    likelihood-ratio tests the elastic set ``dem-hertz`` was made with; ``progress``: a
+    line on stderr while the blocking forms are fitted."""
+    if selection not in ("aic", "lr"):
+        raise ValueError(f"selection = {selection!r}: 'aic' or 'lr'")
     base = _base(base)
     out = {}
     # the reservoir's grains divide the near counts of the blocking and arch-site fits
     calls = {"reservoir": lambda: fit_reservoir(records, base),
              "blocking": lambda: fit_blocking(records, _with_fit(_with_fit(
-                 base, out.get("pressure")), out.get("reservoir")), law_pressure=True),
+                 base, out.get("pressure")), out.get("reservoir")), law_pressure=True,
+                 selection=selection, progress=progress),
              "thomas_durian": lambda: fit_thomas_durian(records),
              "eq2": lambda: fit_eq2(records),
              # the sites' pressure factor is the fitted soft blocking law's

@@ -1,0 +1,16 @@
+#!/bin/bash
+# The fit parts of PLAN.md on two single-thread workers (the two cores), resumable:
+# run it again after a stop and each sweep continues from its checkpoints and
+# finished records. Output beside this plan (out/PART, kept in git at each stop so
+# that the campaign spans working blocks); logs in out/worker_{A,B}.log.
+#   setsid nohup bash calibration/data/relax_campaign/run_fit_parts.sh &
+cd "$(dirname "$0")/../../.."
+here=calibration/data/relax_campaign
+clog=${CLOG:-.venv/bin/clog}
+export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
+( $clog sweep $here/fit.toml --out $here/out/fit --workers 1 --quiet ) \
+    > $here/out/worker_A.log 2>&1 &
+( $clog sweep $here/fit_friction.toml --out $here/out/fit_friction --workers 1 --quiet &&
+  $clog sweep $here/fit_width.toml --out $here/out/fit_width --workers 1 --quiet ) \
+    > $here/out/worker_B.log 2>&1 &
+wait
