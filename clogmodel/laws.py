@@ -13,7 +13,8 @@ from numba import njit
 
 __all__ = ["beverloo_rate", "janssen_pressure", "mixture_screening_length", "saturated_friction",
            "opening_factor", "emptying_factor", "half_disc_fraction", "weighted_share", "stretched_orifice_length", "eq1_hard_fraction", "eq2_ratio",
-           "eq2_ratio_scalar", "friction_factor", "soft_pressure_factor"]
+           "eq2_ratio_scalar", "friction_factor", "soft_pressure_factor", "width_screening",
+           "width_flow_factor"]
 
 
 def beverloo_rate(C, areal_density, gravity, orifice, k_d):
@@ -36,6 +37,21 @@ def mixture_screening_length(x_hf, L_soft, L_hard):
     """Screening length of a mixture with hard fraction x_hf [-]:
     1/L = (1 - x)/L_soft + x/L_hard [m]."""
     return 1.0 / ((1.0 - x_hf) / L_soft + x_hf / L_hard)
+
+
+def width_screening(L, width, reference_width):
+    """Janssen's width: a screening length L [m] that holds in a cell of width
+    ``reference_width`` [m], in a cell of ``width`` [m], L (width / reference_width)
+    (the walls that carry the weight farther apart); L itself for reference_width =
+    inf (the law off)."""
+    return L if math.isinf(reference_width) else L * (width / reference_width)
+
+
+def width_flow_factor(gain, width, reference_width):
+    """Beverloo's wall term in a finite cell, 1 + b (W_ref / W - 1) [-]: b = ``gain``
+    [-], W = ``width`` [m], W_ref = ``reference_width`` [m] where the factor is 1;
+    exactly 1 when b = 0 (the law off)."""
+    return 1.0 + gain * (reference_width / width - 1.0) if gain else 1.0
 
 
 def saturated_friction(mu, mu_sat):

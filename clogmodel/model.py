@@ -18,6 +18,7 @@ import numpy as np
 
 from . import kernel as K
 from . import physics
+from .laws import width_flow_factor
 from .params import Params, default_params
 from .rng import seed_state, seed_states
 from .scene import Scene, SceneError
@@ -83,6 +84,13 @@ class Prepared:
             raise SceneError("blocking.near_hard_gain needs reservoir.enabled = true (the "
                              "hard grains near the orifice are reservoir state): switch it "
                              "off with the reservoir, --set blocking.near_hard_gain=0")
+        if fp.width_gain and width_flow_factor(fp.width_gain, scene.silo.width,
+                                               fp.reference_width) <= 0:
+            raise SceneError(
+                f"flow.width_gain = {fp.width_gain:g} gives no flow in a cell of silo.width "
+                f"= {scene.silo.width:g} m (1 + b (reference_width / W - 1) = "
+                f"{width_flow_factor(fp.width_gain, scene.silo.width, fp.reference_width):.3g}"
+                f" <= 0; reference_width = {fp.reference_width:g} m)")
         self.scene, self.params = scene, params
         N = scene.grains
         self.no_flow = scene.silo.orifice <= fp.beverloo_k * scene.diameter

@@ -51,17 +51,22 @@ class PressureParams:
     screening_length_soft: Janssen length of a pure soft fill [m].
     screening_length_hard: Janssen length of a pure hard fill [m];
         1/L = (1 - x_hf)/L_soft + x_hf/L_hard.
+    reference_width: the cell width at which these lengths hold [m]: finite, they scale
+        with the scene's width W as L (W / reference_width) (Janssen's width); inf, the
+        default: no width dependence (no cost).
     """
     model: str
     screening_length_soft: float
     screening_length_hard: float
+    reference_width: float = math.inf
 
     def __post_init__(self):
         if self.model not in ("none", "hydrostatic", "janssen"):
             raise SceneError(f"pressure.model = {self.model!r}: must be one of "
                              "'none', 'hydrostatic', 'janssen'")
         _num(self, "pressure", {"screening_length_soft": (0, INF, "m", True),
-                                "screening_length_hard": (0, INF, "m", True)})
+                                "screening_length_hard": (0, INF, "m", True),
+                                "reference_width": (0, INF, "m", True)})
 
 
 @dataclass(frozen=True)
@@ -97,6 +102,10 @@ class FlowParams:
         bed is empty); a DEM record's own end (the heap it left, its final jam) when the
         model is compared over that record's span (calibration.validate). Grains below
         it would pass at the full slowdown 1 + B.
+    width_gain: b [-], the cell's width W: C times 1 + b (reference_width / W - 1)
+        (Beverloo's wall term in a finite cell; 0 off, the default: no cost). A scene
+        where that factor is not positive is refused.
+    reference_width: W_ref [m], the width at which the width factor is 1.
     """
     beverloo_c: float
     beverloo_k: float
@@ -116,6 +125,8 @@ class FlowParams:
     emptying_height: float
     emptying_exponent: float
     emptying_end: float
+    width_gain: float = 0.0
+    reference_width: float = 0.15
 
     def __post_init__(self):
         _flag(self, "flow", "crowding")
@@ -134,7 +145,9 @@ class FlowParams:
                             "emptying_boost": (0, 1e4, "", False),
                             "emptying_height": (0, 10, "m", True),
                             "emptying_exponent": (0, INF, "", True),
-                            "emptying_end": (0, 1e3, "m", False)})
+                            "emptying_end": (0, 1e3, "m", False),
+                            "width_gain": (-1e3, 1e3, "", False),
+                            "reference_width": (0, 100, "m", True)})
 
 
 @dataclass(frozen=True)

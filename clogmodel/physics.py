@@ -10,6 +10,7 @@ import math
 import numpy as np
 from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, \
     friction_factor, janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
+    width_flow_factor, width_screening, \
     soft_pressure_factor, stretched_orifice_length, weighted_share
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
@@ -27,9 +28,11 @@ def fill_height(scene: Scene, grains_left) -> np.ndarray:
 
 
 def screening_length(scene: Scene, pp: PressureParams) -> float:
-    """Janssen screening length L [m] of the mixture."""
-    return mixture_screening_length(scene.x_hf, pp.screening_length_soft,
-                                    pp.screening_length_hard)
+    """Janssen screening length L [m] of the mixture, in the scene's cell width
+    (pressure.reference_width: :func:`clogmodel.laws.width_screening`)."""
+    return width_screening(mixture_screening_length(scene.x_hf, pp.screening_length_soft,
+                                                    pp.screening_length_hard),
+                           scene.silo.width, pp.reference_width)
 
 
 def orifice_pressure(scene: Scene, pp: PressureParams, h) -> np.ndarray:
@@ -102,11 +105,15 @@ def local_friction_factors(scene: Scene, bp: BlockingParams, reservoir: int) -> 
 def beverloo_c(scene: Scene, fp: FlowParams, pressure) -> np.ndarray:
     """Beverloo constant C [-] at orifice pressure P [Pa]: C (1 + G e^{-x_hf/s} P/P_0)^a,
     the soft-grain gain with pressure suppressed by hard grains, and soft-hard friction
-    slowing the mixture (C exp(-friction_slowdown x_hf mu_hyd-hf))."""
+    slowing the mixture (C exp(-friction_slowdown x_hf mu_hyd-hf)), and the cell's
+    width (C (1 + width_gain (reference_width / W - 1)), :func:`clogmodel.laws.
+    width_flow_factor`; 1 when off)."""
     P = np.asarray(pressure, float)
     gain = fp.softness_gain * math.exp(-scene.x_hf / fp.hard_suppression)
     rise = 1.0 + gain * P / fp.softness_pressure
     c = fp.beverloo_c * (rise if fp.softness_exponent == 1.0 else rise ** fp.softness_exponent)
+    if fp.width_gain:
+        c = c * width_flow_factor(fp.width_gain, scene.silo.width, fp.reference_width)
     return c * _friction_factor(scene, -fp.friction_slowdown) if fp.friction_slowdown else c
 
 

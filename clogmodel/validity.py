@@ -9,7 +9,7 @@ are the ones the reduced model's laws depend on:
 key                    unit   what
 =====================  =====  =================================================
 ``silo.orifice``       [m]    orifice width D
-``silo.width``         [m]    cell width (the model has no width term)
+``silo.width``         [m]    cell width (its width terms, where fitted, hold between the widths fitted)
 ``mixture.x_hf``       [-]    hard-grain fraction x_hf
 ``mu_soft_hard``       [-]    soft-hard friction coefficient (its pair's)
 ``fill.height``        [m]    initial fill height (spanned from 0: a discharge

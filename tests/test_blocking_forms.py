@@ -127,3 +127,19 @@ def test_size_and_power_of_the_rule_on_the_crowding():
     power = sum(_crowding_chosen(fit_blocking(_design(GAIN, 2000, 3000 + 20 * i), BASE_FIT,
                                               selection="aic")) for i in range(20))
     assert size <= 4 and power >= 16, (size, power)
+
+
+def test_the_rule_finds_the_local_friction_and_keeps_w_in_its_range():
+    """Made with the friction on the local share (w = 1, gain 60): the rule takes a
+    local form, w within [0, 1] and its interval (or its bound) at 1, the gain covered."""
+    p = BASE.with_changes({**QUIET, "blocking": {**BLOCK, "friction_local": True}})
+    recs = [simulate(_scene(D, x, mu, 1000), p, seed=400 + i)
+            for i, (D, x, mu) in enumerate(CELLS)]
+    f = fit_blocking(recs, BASE_FIT, selection="aic")
+    t = f.data["blocking_forms"]
+    assert bool(t.loc[f.data["blocking_form"], "local"]), f.note
+    assert f.params[("blocking", "friction_local")] is True
+    w = f.params[("blocking", "local_weight")]
+    assert 0.0 <= w <= 1.0
+    assert w == 1.0 or f["local_weight"].covers(1.0), (w, f.note)
+    assert f["friction_gain"].covers(60.0)

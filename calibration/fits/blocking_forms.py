@@ -221,6 +221,8 @@ def fit_forms(res, c: SimpleNamespace, bp, progress: bool = False) -> tuple[dict
                     "pressure step, or a singular information matrix), not chosen"
                     if not table["identified"].all() else "") + ".")
     if form["local"]:
+        names, x = best[0], best[1]
+        pinned = fitted[tuple(form[t] for t in TERMS)][2]
         w = float(x[names.index("local_weight")])
         res.data["friction_local"] = w > 0.0
         res.data["local_weight"] = w

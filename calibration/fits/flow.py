@@ -184,9 +184,9 @@ def _flow_points(records, chunk: int, fp=None, hidden: dict | None = None, pp=No
             rows.append((i, sc.silo.orifice, sc.diameter, sc.x_hf, sc.areal_density,
                          sc.silo.gravity, float(iv.pressure[a:b].mean()),
                          float(iv.height[a:b].mean()), W, se, n, W_rec,
-                         mixture_friction(sc)))
+                         mixture_friction(sc), sc.silo.width))
     return pd.DataFrame(rows, columns=["record", "D", "d", "x_hf", "areal", "g", "P", "h",
-                                       "W", "se", "grains", "W_rec", "xmu"])
+                                       "W", "se", "grains", "W_rec", "xmu", "cell"])
 
 
 def _beverloo_hidden(records: list[Record], base, seed: int, res: FitResult) -> dict:
@@ -206,14 +206,18 @@ def _beverloo_hidden(records: list[Record], base, seed: int, res: FitResult) -> 
     return hidden
 
 
-LINEAR_FLOW = ("friction_slowdown",)   # flow parameters fitted on their natural scale
+LINEAR_FLOW = ("friction_slowdown", "width_gain")   # fitted on their natural scale
 
 
-def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
+def _beverloo_model(pts: pd.DataFrame, fp, fit_W: bool = False) -> SimpleNamespace:
     """The Beverloo law W [kg/s] on the points as a function of the log parameters,
     which of k, G and the hard suppression the data identify, the bounds and the start
-    point."""
+    point; with ``fit_W`` the width term's b (flow.width_gain) fitted where the points
+    hold two cell widths at least (else the base's b applies, as it does off)."""
     D, d, x, A, g, P = (pts[c].to_numpy(float) for c in ("D", "d", "x_hf", "areal", "g", "P"))
+    cell = pts["cell"].to_numpy(float) if "cell" in pts else np.full(D.size, fp.reference_width)
+    fit_W = bool(fit_W and np.unique(np.round(cell, 9)).size >= 2)
+    wall = cell_term = fp.reference_width / cell - 1.0   # the width factor's term, per point
     supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
     rhos = np.unique(np.round(D / d, 6))
     fit_k = rhos.size >= 2
@@ -234,7 +238,8 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
     fit_a = fit_G and float(np.ptp(P)) > 1.5 * fp.softness_pressure and len(pts) >= 20
     names = ["beverloo_c"] + (["beverloo_k"] if fit_k else []) + \
         (["softness_gain"] if fit_G else []) + (["hard_suppression"] if fit_S else []) + \
-        (["softness_exponent"] if fit_a else []) + (["friction_slowdown"] if fit_F else [])
+        (["softness_exponent"] if fit_a else []) + (["friction_slowdown"] if fit_F else []) + \
+        (["width_gain"] if fit_W else [])
 
     def model_nat(_, *th):
         kw = dict(zip(names, th))
@@ -244,7 +249,9 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
         s = np.exp(-x / kw["hard_suppression"]) / fp.softness_pressure if fit_S else supp
         a = kw.get("softness_exponent", fp.softness_exponent)
         F = kw.get("friction_slowdown", fp.friction_slowdown)
-        return beverloo_rate(C * (1 + G * s * P) ** a * np.exp(-F * xmu), A, g, D, k * d)
+        b = kw.get("width_gain", fp.width_gain)
+        return beverloo_rate(C * (1 + G * s * P) ** a * np.exp(-F * xmu) * (1 + b * wall),
+                             A, g, D, k * d)
 
     def model(_, *lth):
         # every parameter on the log scale but the slowdown, which may take either sign
@@ -266,8 +273,13 @@ def _beverloo_model(pts: pd.DataFrame, fp) -> SimpleNamespace:
             min(math.log(fp.softness_exponent), math.log(3.0) - 1e-6)]
     if fit_F:
         lo, hi, lp0 = lo + [-np.inf], hi + [np.inf], lp0 + [fp.friction_slowdown]
+    if fit_W:       # the factor stays positive at every width of the points
+        lo_b = max(-1.0 / float(cell_term.max()), -1e3) if cell_term.max() > 0 else -1e3
+        hi_b = min(-1.0 / float(cell_term.min()), 1e3) if cell_term.min() < 0 else 1e3
+        lo, hi, lp0 = lo + [0.999 * lo_b], hi + [0.999 * hi_b], lp0 + [
+            min(max(fp.width_gain, 0.999 * lo_b), 0.999 * hi_b)]
     return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, fit_S=fit_S,
-                           fit_a=fit_a, fit_F=fit_F, lo=lo, hi=hi, lp0=lp0)
+                           fit_a=fit_a, fit_F=fit_F, fit_W=fit_W, lo=lo, hi=hi, lp0=lp0)
 
 
 def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -> None:
@@ -279,7 +291,9 @@ def _beverloo_estimates(res: FitResult, names, th, cov, hi, tq: float, n: int) -
             v = float(th[i])
             res.estimates[nm] = Estimate(v, s, (v - tq * s, v + tq * s), n, "",
                                          "t interval; C x exp(-friction_slowdown x_hf "
-                                         "mu_hyd-hf)")
+                                         "mu_hyd-hf)" if nm == "friction_slowdown" else
+                                         "t interval; C x (1 + width_gain (reference_width"
+                                         " / W - 1)), W the cell's width")
             res.params[("flow", nm)] = v
             continue
         at_bound = th[i] >= hi[i] - 1e-6 or th[i] < -20
@@ -318,8 +332,22 @@ def _beverloo_notes(res: FitResult, fp, fit_k: bool, fit_G: bool, chi2: float,
                      "by hard grains); intervals are scaled by it.")
 
 
+def _flow_loglik(W: np.ndarray, pred: np.ndarray, rel: np.ndarray) -> float:
+    """The flow fit's log-likelihood: each point normal about the law's ``pred`` with
+    sd s rel pred (a chunk's relative se ``rel`` times the law's rate, as the
+    re-weighted fit weighs it), the scale s at its maximum (the mean squared relative
+    residual); what the width forms are compared on (:func:`fit_width`)."""
+    sd = rel * pred
+    if not np.all(sd > 0):
+        return -math.inf
+    s2 = float(np.mean(((W - pred) / sd) ** 2))
+    n = W.size
+    return -0.5 * n * (math.log(2 * math.pi * s2) + 1.0) - float(np.sum(np.log(sd)))
+
+
 def fit_beverloo(records: list[Record], base: Params | None = None,
-                 chunk: int = 500, seed: int = 0, law_pressure: bool = False) -> FitResult:
+                 chunk: int = 500, seed: int = 0, law_pressure: bool = False,
+                 width: bool = False) -> FitResult:
     """Beverloo C, k and the soft-grain pressure gain from the flow rates.
 
     The flow rate W [kg/s] is measured in chunks of consecutive clean passing
@@ -350,7 +378,11 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     measured pressure (:func:`calibrate` does so with the fitted law: where the law
     misses the measured P(h), as a Janssen law misses a DEM's bottom 15 cm by 50-100
     Pa, the flow law fitted on the measured P would then be applied at another P, and
-    W(h) would follow the law's error)."""
+    W(h) would follow the law's error).
+
+    ``width``: the cell's width term b (flow.width_gain, C (1 + b (W_ref/W - 1)))
+    fitted where the records hold two widths; off, the base's b applies. The fit's
+    log-likelihood (:func:`_flow_loglik`) is in ``data["loglik"]``."""
     fp = _base(base).flow
     res = FitResult("beverloo")
     hidden = _beverloo_hidden(records, base, seed, res)
@@ -366,7 +398,7 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
         res.add_note("fewer than 2 flow-rate points: Beverloo not fitted.")
         res.estimates["beverloo_c"] = _unidentified(len(pts), "", "no flow data")
         return res
-    bm = _beverloo_model(pts, fp)
+    bm = _beverloo_model(pts, fp, fit_W=width)
     model = bm.model
     W, se = pts["W"].to_numpy(float), pts["se"].to_numpy(float)
     se = np.where(se > 0, se, max(float(np.median(se[se > 0])) if np.any(se > 0) else 1e-9,
@@ -400,6 +432,8 @@ def fit_beverloo(records: list[Record], base: Params | None = None,
     res.data["theta"] = th
     chi2 = float(np.sum(((W - model(None, *th)) / se) ** 2) / max(dof, 1))
     res.data["reduced_chi2"] = chi2
+    res.data["loglik"] = _flow_loglik(W, model(None, *th), rel)
+    res.data["k"] = len(th)
     _beverloo_notes(res, fp, bm.fit_k, bm.fit_G, chi2, bm.fit_S)
     return res
 

@@ -19,11 +19,12 @@ from .arches import fit_arch_sites, fit_arch_sizes, fit_eq2, fit_lateral_weight
 from .passing import fit_crowding, fit_passing_sigma
 from .pressure import fit_pressure, fit_reservoir
 from .release import fit_release
+from .width import fit_width
 
 
 # ------------------------------------------------------------------------- all
 FITS = ("reservoir", "blocking", "thomas_durian", "eq2", "arch_sites", "crowding", "pressure",
-        "beverloo", "emptying", "opening", "arch_sizes", "lateral_weight", "release",
+        "width", "beverloo", "emptying", "opening", "arch_sizes", "lateral_weight", "release",
         "passing_sigma")
 
 
@@ -138,7 +139,8 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0,
              "beverloo": lambda: fit_beverloo(
                  records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
                                               out.get("pressure")), out.get("emptying")),
-                 seed=seed, law_pressure=True),
+                 seed=seed, law_pressure=True,
+                 width=bool(out["width"].data.get("wall_term"))),
              "emptying": lambda bev=None, intervals=True, form=None: fit_emptying(
                  records, _with_fit(_with_fit(_with_fit(base, out.get("crowding")),
                                               out.get("pressure")),
@@ -149,17 +151,22 @@ def calibrate(records: list[Record], base: Params | None = None, seed: int = 0,
                  base, out.get("crowding")), out.get("pressure")), out.get("beverloo")),
                  out.get("emptying"))),
              "pressure": lambda: fit_pressure(records, base),
+             "width": lambda: fit_width(records, _with_fit(base, out.get("reservoir")),
+                                        seed=seed),
              "arch_sizes": lambda: fit_arch_sizes(records, base),
              "lateral_weight": lambda: fit_lateral_weight(records, base),
              "release": lambda: fit_release(records, base),
              "passing_sigma": lambda: fit_passing_sigma(
                  records, base=_with_fit(base, out.get("emptying")))}
-    first = ("pressure", "reservoir")      # the others read P(h) and the reservoir
+    # the others read P(h), the reservoir and the width form (which may refit P(h))
+    first = ("pressure", "reservoir", "width")
     order = first + tuple(f for f in FITS if f not in first)
     for name in order:
         if name == "emptying":
             continue                     # fitted with the Beverloo law, in turn
         _run_fit(out, name, calls[name])
+        if name == "width" and "pressure" in out["width"].data:
+            out["pressure"] = out["width"].data["pressure"]   # the chosen form's P(h)
         if name == "beverloo":
             _beverloo_emptying(out, calls)
     return {name: out[name] for name in FITS}

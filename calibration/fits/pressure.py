@@ -19,7 +19,8 @@ from .common import Estimate, FitResult, LEVEL, Z, _base, _log_ci_t, _unidentifi
 
 # ----------------------------------------------------------------------- pressure
 def _pressure_rows(records: list[Record]) -> list:
-    """Per record (x_hf, L [m], se of L [m], kind): the Janssen screening length by
+    """Per record ((x_hf, L [m], se of L [m], kind), cell width [m]): the Janssen
+    screening length by
     least squares of the flowing bed's P(h) [Pa] on h [m]
     (:func:`calibration.data.flowing_series`, :func:`calibration.data.series_height`),
     or "none" (zero pressure) or "hydrostatic" (L = inf); records without a measured series, or whose
@@ -33,12 +34,13 @@ def _pressure_rows(records: list[Record]) -> list:
             continue
         h, P = series_height(r, s), s["pressure"].to_numpy(float)
         rho_g = sc.areal_density / sc.silo.gap * sc.silo.gravity
+        W = sc.silo.width
         if np.all(np.abs(P) < 1e-9):
-            rows.append((sc.x_hf, 0.0, 0.0, "none"))
+            rows.append(((sc.x_hf, 0.0, 0.0, "none"), W))
             continue
         hyd = np.abs(P - rho_g * h).max() <= 1e-9 * max(P.max(), 1.0)
         if hyd:
-            rows.append((sc.x_hf, math.inf, 0.0, "hydrostatic"))
+            rows.append(((sc.x_hf, math.inf, 0.0, "hydrostatic"), W))
             continue
         try:
             (L,), cov = optimize.curve_fit(lambda hh, L: janssen_pressure(rho_g, L, hh), h, P,
@@ -46,7 +48,7 @@ def _pressure_rows(records: list[Record]) -> list:
             sL = float(math.sqrt(cov[0, 0])) if np.isfinite(cov[0, 0]) else 0.0
         except (RuntimeError, ValueError):
             continue
-        rows.append((sc.x_hf, float(L), sL, "janssen"))
+        rows.append(((sc.x_hf, float(L), sL, "janssen"), W))
     return rows
 
 
@@ -174,16 +176,25 @@ def fit_reservoir(records: list[Record], base: Params | None = None) -> FitResul
     return res
 
 
-def fit_pressure(records: list[Record], base: Params | None = None) -> FitResult:
+def fit_pressure(records: list[Record], base: Params | None = None,
+                 width: float | None = None) -> FitResult:
     """Janssen screening lengths from the pressure series P(h) [Pa] vs [m].
 
     Each record: L [m] by least squares of P = rho0 phi g L (1 - exp(-h/L)). Records
     of several mixtures: 1/L = (1-x)/L_soft + x/L_hard by least squares; one mixture
     with x > 0: L_soft from L with the base L_hard. Records whose pressure was not
-    measured (converted mass curves) are skipped."""
+    measured (converted mass curves) are skipped. ``width`` [m] (Janssen's width,
+    pressure.reference_width): each record's L is read as L (W / width) of its cell
+    width W, the lengths fitted are those of a cell of ``width``, and the law scales
+    them with the scene's width; None: no width dependence (the base's kept)."""
     pp = _base(base).pressure
     res = FitResult("pressure")
     rows = _pressure_rows(records)
+    if width is not None:
+        rows = [(x, L / (W / width), sL / (W / width), k) for (x, L, sL, k), W in rows]
+        res.params[("pressure", "reference_width")] = float(width)
+    else:
+        rows = [rw for rw, _ in rows]
     res.n = len(rows)
     res.data["rows"] = rows
     res.data["records"] = [r for r in records if r.meta.get("pressure_measured", True)
