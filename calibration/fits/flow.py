@@ -217,7 +217,7 @@ def _beverloo_model(pts: pd.DataFrame, fp, fit_W: bool = False) -> SimpleNamespa
     D, d, x, A, g, P = (pts[c].to_numpy(float) for c in ("D", "d", "x_hf", "areal", "g", "P"))
     cell = pts["cell"].to_numpy(float) if "cell" in pts else np.full(D.size, fp.reference_width)
     fit_W = bool(fit_W and np.unique(np.round(cell, 9)).size >= 2)
-    wall = cell_term = fp.reference_width / cell - 1.0   # the width factor's term, per point
+    wall = fp.reference_width / cell - 1.0   # the width factor's term, per point
     supp = np.exp(-x / fp.hard_suppression) / fp.softness_pressure
     rhos = np.unique(np.round(D / d, 6))
     fit_k = rhos.size >= 2
@@ -274,8 +274,8 @@ def _beverloo_model(pts: pd.DataFrame, fp, fit_W: bool = False) -> SimpleNamespa
     if fit_F:
         lo, hi, lp0 = lo + [-np.inf], hi + [np.inf], lp0 + [fp.friction_slowdown]
     if fit_W:       # the factor stays positive at every width of the points
-        lo_b = max(-1.0 / float(cell_term.max()), -1e3) if cell_term.max() > 0 else -1e3
-        hi_b = min(-1.0 / float(cell_term.min()), 1e3) if cell_term.min() < 0 else 1e3
+        lo_b = max(-1.0 / float(wall.max()), -1e3) if wall.max() > 0 else -1e3
+        hi_b = min(-1.0 / float(wall.min()), 1e3) if wall.min() < 0 else 1e3
         lo, hi, lp0 = lo + [0.999 * lo_b], hi + [0.999 * hi_b], lp0 + [
             min(max(fp.width_gain, 0.999 * lo_b), 0.999 * hi_b)]
     return SimpleNamespace(names=names, model=model, fit_k=fit_k, fit_G=fit_G, fit_S=fit_S,
