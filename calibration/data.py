@@ -186,15 +186,24 @@ def end_height(r: Record) -> float:
 
 def protocol_changes(r: Record) -> dict:
     """Parameter changes that give the model the record's clog protocol (empty when the
-    record's is the model's own): a DEM record (``meta.params.protocol``) checks the
-    flow every ``check_interval`` and flushes at the first empty one, 1-2 intervals
-    after the last exit, and its Hertz-Mindlin grains never release by themselves; so
-    the model runs with its release law off and ``flush_wait`` = 1.5 intervals (the
-    mean of that wait)."""
+    record's is the model's own). A DEM record (``meta.params.protocol``) checks the
+    flow every ``check_interval``:
+
+    - the paper's protocol (no ``flush_wait``): it flushes at the first empty check,
+      1-2 intervals after the last exit, and its clogs are not given time to end by
+      themselves; the model runs with its release law off and ``flush_wait`` = 1.5
+      intervals (the mean of that wait);
+    - the experiment's (``flush_wait`` w [s], as the relax campaign's records): a stop
+      is flushed at the first check once it has lasted w, 0-1 interval after w, and may
+      end by itself before; the model keeps its release law and flushes at w + half an
+      interval (the mean)."""
     proto = r.meta.get("params", {}).get("protocol") or {}
     if "check_interval" not in proto:
         return {}
-    return {"release": {"enabled": False, "flush_wait": 1.5 * float(proto["check_interval"])}}
+    ci = float(proto["check_interval"])
+    if proto.get("flush_wait") is None:
+        return {"release": {"enabled": False, "flush_wait": 1.5 * ci}}
+    return {"release": {"flush_wait": float(proto["flush_wait"]) + 0.5 * ci}}
 
 
 # ----------------------------------------------------------------------------- CSV

@@ -107,6 +107,31 @@ def scene_key(r: Record) -> str:
     return json.dumps(r.meta.get("scene", {}), sort_keys=True, default=str)
 
 
+def scene_label(r: Record) -> str:
+    """A scene named by its conditions: orifice D [mm], x_hf, the soft-hard friction
+    mu, the cell width [cm], the grains (and the relaxing hydrogel law where a DEM ran
+    it)."""
+    sc = r.scene
+    try:
+        mu = f", mu {sc.pair(sc.soft.name, sc.hard.name).friction:g}" if sc.x_hf > 0 else ""
+    except (AttributeError, KeyError, ValueError):
+        mu = ""
+    hyd = (r.meta.get("scene", {}).get("species", {}) or {}).get("hyd", {}) or {}
+    relax = (f", relaxing DEM (tau {hyd['relax_time']:g} s)"   # the law a DEM ran
+             if r.meta.get("engine") == "dem_reference" and hyd.get("relax_time")
+             and hyd.get("relaxed_fraction", 1.0) < 1.0 else "")
+    return (f"D {sc.silo.orifice * 1e3:g} mm, x_hf {sc.x_hf:g}{mu}, "
+            f"W {sc.silo.width * 100:g} cm, {sc.grains} grains{relax}")
+
+
+def scene_labels(records: list[Record], groups: list[list[int]]) -> list[str]:
+    """:func:`scene_label` of each group, numbered where two groups' conditions read
+    alike (scenes that differ elsewhere)."""
+    labels = [scene_label(records[g[0]]) for g in groups]
+    return [lb if labels.count(lb) == 1 else f"{lb} (scene {i + 1})"
+            for i, lb in enumerate(labels)]
+
+
 def group_by_scene(records: list[Record]) -> list[list[int]]:
     """Indices of the records, grouped by identical scene (first-seen order)."""
     groups: dict = {}
@@ -330,8 +355,9 @@ def compare(records: list[Record], sims: list[list[Record]]) -> list:
         raise ValueError("compare: one list of model runs per record")
     groups = group_by_scene(records)
     rows, tests = [], []          # tests: (row index, raw p)
+    names = scene_labels(records, groups)
     for gi, idx in enumerate(groups):
-        label = "" if len(groups) == 1 else f"[scene {gi + 1}: {len(idx)} record(s)] "
+        label = "" if len(groups) == 1 else f"[{names[gi]}: {len(idx)} record(s)] "
         recs = [records[i] for i in idx]
         x_hf = recs[0].scene.x_hf
         n_rep = min(len(sims[i]) for i in idx)
@@ -467,11 +493,17 @@ def cmd_validate(args) -> int:
     print(f"clog validate: {len(records)} record(s) of {len(groups)} scene(s) against "
           f"{args.params} ({args.seeds} model runs per record over its own span; tests "
           f"Holm-corrected at {ALPHA:g})")
-    n_dem = sum(1 for r in records if protocol_changes(r))
+    n_dem = sum(1 for r in records if protocol_changes(r).get("release", {}).get(
+        "enabled") is False)
+    n_wait = sum(1 for r in records if protocol_changes(r)) - n_dem
     if n_dem:
-        print(f"  {n_dem} record(s) with the DEM clog protocol: the model runs there without "
-              "its release law (Hertz-Mindlin grains never release) and flushes 1.5 check "
-              "intervals after the last exit, as the DEM does on average")
+        print(f"  {n_dem} record(s) with the paper's DEM clog protocol: the model runs there "
+              "without its release law (the DEM flushes every clog at once) and flushes 1.5 "
+              "check intervals after the last exit, as the DEM does on average")
+    if n_wait:
+        print(f"  {n_wait} record(s) with the experiment's flush wait: the model keeps its "
+              "release law and flushes half a check interval after the record's wait, as "
+              "the DEM does on average")
     cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
     if cut:
         print(f"  {len(cut)} record(s) cut at the end of their discharge "
@@ -480,7 +512,21 @@ def cmd_validate(args) -> int:
         verdict = "n/a" if ok is None else ("pass" if ok else "FAIL")
         ps = "" if p is None else f"  Holm p = {p:.3g}"
         print(f"  {name:<16} {verdict:<5} {stat}{ps}{'  ' + note if note else ''}")
+    print(verdict_line(rows, len(groups)))
     return 0 if passed(rows) else 1
+
+
+def verdict_line(rows, n_scenes: int) -> str:
+    """The overall verdict in one line: passed when no comparable row failed, with the
+    counts of rows that passed, failed and could not be compared, and the failed rows
+    named."""
+    ok = [r for r in rows if r[3] is True]
+    bad = [r for r in rows if r[3] is False]
+    na = len(rows) - len(ok) - len(bad)
+    head = "clog validate: verdict: " + ("passed" if not bad else "FAILED")
+    tail = f" ({len(ok)} of {len(ok) + len(bad)} compared rows pass over {n_scenes} " \
+           f"scene(s); {na} not comparable)"
+    return head + tail + ("" if not bad else ": " + "; ".join(r[0] for r in bad))
 
 
 def plot_overlays(records: list[Record], sims: list[Record], out_dir) -> list:

@@ -185,3 +185,20 @@ def test_pressure_is_fitted_and_compared_at_the_grains_left_height():
     from calibration.data import series_height
     assert np.allclose(series_height(d), series_height(r))
     assert not np.allclose(series_height(d), d.series["fill_height"])
+
+
+def test_records_with_the_experiments_flush_wait_keep_the_release_law():
+    """A DEM record of the experiment's protocol (the relax campaign's: a stop flushed at
+    the first 1 s check once it lasted 8 s) is compared with the model flushing at 8.5 s
+    (the mean of 8-9 s) and its release law on: its clogs may end by themselves before."""
+    r = _record_with_stops()
+    meta = dict(r.meta, params=dict(r.meta["params"], protocol={"check_interval": 1.0,
+                                                                "flush_wait": 8.0}))
+    d = Record(r.exits, r.clogs, r.series, meta)
+    assert protocol_changes(d) == {"release": {"flush_wait": 8.5}}
+    from calibration.validate import model_runs
+    sims = model_runs([d], default_params(), n_seeds=3, seed=5)[0]
+    c = pd.concat([s.clogs.iloc[:-1] for s in sims])
+    flushed = c[c["ended"] == "flushed"]
+    assert len(flushed) and np.allclose(flushed["duration"], 8.5)
+    assert (c["ended"] == "released").any() and (c["duration"] <= 8.5 + 1e-9).all()

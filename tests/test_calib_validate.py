@@ -65,8 +65,11 @@ def test_scenes_are_not_pooled():
             simulate(Scene(grains=3000), BASE, seed=3)]
     assert group_by_scene(recs) == [[0, 2], [1]]
     rows = validate(recs, BASE, n_seeds=5, seed=1)
-    assert any(r[0].startswith("[scene 1: 2 record(s)] flow rate") for r in rows)
-    assert any(r[0].startswith("[scene 2: 1 record(s)] flow rate") for r in rows)
+    # each scene named by its conditions (D, x_hf, mu, width, grains)
+    a = "[D 11 mm, x_hf 0.1, mu 0.2, W 40 cm, 3000 grains: 2 record(s)] flow rate"
+    b = "[D 12 mm, x_hf 0.1, mu 0.2, W 40 cm, 3000 grains: 1 record(s)] flow rate"
+    assert any(r[0].startswith(a) for r in rows), [r[0] for r in rows]
+    assert any(r[0].startswith(b) for r in rows)
 
 
 def test_holm():
@@ -82,6 +85,13 @@ def test_cli_validate(tmp_path, capsys):
     assert main(["validate", str(p), str(d), "--seeds", "5", "--plots", str(tmp_path)]) == 1
     out = capsys.readouterr().out
     assert "FAIL" in out and "Holm" in out
+    last = out.strip().splitlines()[-1]      # one verdict line, the failed rows named
+    assert last.startswith("clog validate: verdict: FAILED (") and "soft clogs" in last, last
+    from calibration.validate import verdict_line
+    rows = [("a", "", 0.5, True, ""), ("b", "", None, None, "no data"), ("c", "", 0.2, True, "")]
+    assert verdict_line(rows, 2) == ("clog validate: verdict: passed (2 of 2 compared rows "
+                                     "pass over 2 scene(s); 1 not comparable)")
+    assert verdict_line(rows + [("d x", "", 0.01, False, "")], 2).endswith("): d x")
     assert (tmp_path / "validate_overlays.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["validate", str(p), str(tmp_path / "missing")]) == 2
     assert main(["validate", str(p), str(d), "--seeds", "2"]) == 2
