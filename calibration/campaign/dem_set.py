@@ -94,33 +94,18 @@ def close_sites(records, params):
     return close_params(records, params, model_runs, n_seeds=CLOSURE_SEEDS, seed=0)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("rundirs", nargs="*", help="fit records (default: "
-                    + ", ".join(f"{p}/" for p in FIT_DIRS) + ")")
-    ap.add_argument("--out", default=str(OUT), help="the set's file (default: %(default)s)")
-    ap.add_argument("--fit-dir", default=str(CAMPAIGN / "fit"),
-                    help="where clog calibrate's own output goes (default: %(default)s)")
-    a = ap.parse_args(argv)
-    from calibration.data import load_records
+def fit_and_write(records, dirs, base, selection: str, out: Path, fit_dir: Path,
+                  header: str, meta_extra: dict, progress: bool = False) -> dict:
+    """Fit ``records`` (read from ``dirs``) on ``base`` by :func:`calibration.fits.
+    calibrate` (``selection`` of the blocking law's form), close the sites' law on the
+    model's arches, write clog calibrate's own output to ``fit_dir`` (replaced: this
+    script's folder) and the set to ``out`` (``header`` and its [meta], updated with
+    ``meta_extra`` and the tail cuts), atomically. Returns the set as a dict."""
     from calibration.fits import calibrate
     from calibration.report import fitted_params, toml_dumps, write_report, write_toml
-    from clogmodel.params import default_params
-
-    dirs = records_dirs(a.rundirs)
-    if not dirs:
-        print("make_dem_set: no records (run the campaign's sweeps first, see README.md)",
-              file=sys.stderr)
-        return 2
-    records = load_records(dirs)
     sources = [str(d.resolve().relative_to(ROOT)) if d.resolve().is_relative_to(ROOT)
                else str(d) for d in dirs]
-    base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
-                                          "analysis": {"stop_threshold": 1.0}})
-    # the sequential LR tests this set was made with (the relax campaign's AIC rule
-    # came after it: calibration/data/relax_campaign/PLAN.md)
-    fits = calibrate(records, base, seed=0, selection="lr")
-    fit_dir = Path(a.fit_dir)
+    fits = calibrate(records, base, seed=0, selection=selection, progress=progress)
     with tempfile.TemporaryDirectory() as tmp:
         stage = Path(tmp)
         scenes = [r.scene for r in records]
@@ -133,7 +118,37 @@ def main(argv=None) -> int:
             shutil.rmtree(fit_dir)
         shutil.copytree(stage, fit_dir)
     cut = [r.meta["tail_cut"] for r in records if "tail_cut" in r.meta]
-    meta.update({
+    meta.update(meta_extra)
+    meta["tail_cut"] = (f"{len(cut)} of {len(records)} records cut at the end of their "
+                        f"discharge ({sum(c['stops'] for c in cut)} empty-bed stops)")
+    d = params.to_dict()
+    d["meta"] = meta
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(header + toml_dumps(d) + "\n")
+    tmp.replace(out)
+    return d
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("rundirs", nargs="*", help="fit records (default: "
+                    + ", ".join(f"{p}/" for p in FIT_DIRS) + ")")
+    ap.add_argument("--out", default=str(OUT), help="the set's file (default: %(default)s)")
+    ap.add_argument("--fit-dir", default=str(CAMPAIGN / "fit"),
+                    help="where clog calibrate's own output goes (default: %(default)s)")
+    a = ap.parse_args(argv)
+    from calibration.data import load_records
+    from clogmodel.params import default_params
+
+    dirs = records_dirs(a.rundirs)
+    if not dirs:
+        print("make_dem_set: no records (run the campaign's sweeps first, see README.md)",
+              file=sys.stderr)
+        return 2
+    records = load_records(dirs)
+    base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
+                                          "analysis": {"stop_threshold": 1.0}})
+    meta = {
         "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",
         "generator": "calibration/data/dem_campaign/make_dem_set.py (clog calibrate's fits)",
         "description": f"fitted to {len(records)} DEM records of the shipped campaign "
@@ -143,16 +158,12 @@ def main(argv=None) -> int:
         "release_source": "paper-magnitudes (placed at the paper's Fig. 8 statements): "
                           "no DEM clog dissolves by itself",
         "protocol": f"flush_wait {FLUSH_WAIT} s = 1.5 check intervals of the DEM protocol",
-        "tail_cut": f"{len(cut)} of {len(records)} records cut at the end of their "
-                    f"discharge ({sum(c['stops'] for c in cut)} empty-bed stops)",
         "report": "calibration/data/dem_campaign/fit/report.md",
-    })
-    d = params.to_dict()
-    d["meta"] = meta
-    out = Path(a.out)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(HEADER + toml_dumps(d) + "\n")
-    tmp.replace(out)
+    }
+    # the sequential LR tests this set was made with (the relax campaign's AIC rule
+    # came after it: calibration/data/relax_campaign/PLAN.md)
+    out, fit_dir = Path(a.out), Path(a.fit_dir)
+    d = fit_and_write(records, dirs, base, "lr", out, fit_dir, HEADER, meta)
     print(f"make_dem_set: {len(records)} records -> {out} (and {fit_dir}/)")
     for sec, keys in (("flow", ("beverloo_c", "beverloo_k")),
                       ("blocking", ("p_hyd_ref", "p_hf_ref", "pressure_dependence")),
