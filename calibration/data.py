@@ -652,8 +652,8 @@ class Intervals:
 def passing_intervals(record: Record, stop_threshold: float | None = None) -> Intervals:
     """The passing intervals that contain no clog: when the record lists its clogs
     with ``n_out`` (every engine), the interval ending at the first exit after a clog
-    is dropped (for a DEM-protocol record only after a stop of at least the threshold:
-    :func:`protocol_changes`); a converted mass curve (``clogs_from = "stops"``) drops every
+    is dropped (for a record of the paper's DEM protocol only after a stop of at least the
+    threshold: :func:`protocol_changes`); a converted mass curve (``clogs_from = "stops"``) drops every
     interval >= stop_threshold [s] (default analysis.stop_threshold or 1 s)."""
     ex = record.exits
     n = len(ex)
@@ -664,10 +664,13 @@ def passing_intervals(record: Record, stop_threshold: float | None = None) -> In
     dt = np.diff(t)
     keep = np.ones(n - 1, bool)   # interval i ends at exit i + 1
     ac = _after_clog_index(record)
-    if protocol_changes(record):
-        # a DEM record: its stops shorter than the threshold end by themselves (arches
-        # that break), which the model under the DEM protocol (no release law) has only
-        # as slower flow: they stay in the intervals, as in the records' flow rate
+    if protocol_changes(record).get("release", {}).get("enabled") is False:
+        # a DEM record of the paper's protocol: its stops shorter than the threshold end
+        # by themselves (arches that break), which the model under that protocol (no
+        # release law) has only as slower flow: they stay in the intervals, as in the
+        # records' flow rate. With the experiment's flush wait the model keeps its
+        # release law and makes such short clogs itself: they leave the intervals, as
+        # the model's own do.
         ac = ac[record.clogs.index.isin(analysis.significant_clogs(record).index)]
     ac = ac[(ac >= 1) & (ac < n)]
     keep[ac - 1] = False

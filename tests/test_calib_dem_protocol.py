@@ -162,6 +162,12 @@ def test_dem_records_keep_the_flow_through_their_short_stops():
     n_model = passing_intervals(model_rec).dt.size
     n_dem = passing_intervals(dem_rec).dt.size
     assert n_dem == n_model + 1
+    # a DEM record with the experiment's flush wait: the model keeps its release law
+    # and makes such short clogs itself, so the interval is dropped as the model's is
+    m = dem_rec.meta
+    wait = Record(dem_rec.exits, dem_rec.clogs, dem_rec.series, dict(m, params=dict(
+        m["params"], protocol=dict(m["params"]["protocol"], flush_wait=8.0))))
+    assert passing_intervals(wait).dt.size == n_model
 
 
 def test_pressure_is_fitted_and_compared_at_the_grains_left_height():
