@@ -15,12 +15,12 @@ CAMPAIGN = ROOT / "calibration" / "data" / "dem_campaign"
 
 
 def _set():
-    return tomllib.loads(param_set_file("dem").read_text())
+    return tomllib.loads(param_set_file("dem-hertz").read_text())
 
 
 def test_dem_is_a_fitted_set_with_its_records_and_intervals():
-    assert "dem" in param_set_names()
-    m = param_set_meta("dem")
+    assert "dem-hertz" in param_set_names() and "dem" in param_set_names()
+    m = param_set_meta("dem-hertz")
     assert m["provenance"] == "fitted" and m["records_engine"] == "dem_reference"
     assert m["commit"] and m["date"] and "not from the DEM" in _set_text()
     recs = [ROOT / r for r in m["records"]]
@@ -46,13 +46,13 @@ def test_dem_is_a_fitted_set_with_its_records_and_intervals():
                     checked += 1
     assert checked >= 10
     # the DEM protocol and the release law's source are said and applied
-    _, p = load_scene_file(None, (), "dem")
+    _, p = load_scene_file(None, (), "dem-hertz")
     assert p.release.flush_wait == pytest.approx(1.5) and p.analysis.stop_threshold == 1.0
     assert "paper-magnitudes" in m["release_source"]
 
 
 def _set_text():
-    return param_set_file("dem").read_text()
+    return param_set_file("dem-hertz").read_text()
 
 
 # The kind of machine (tests/test_mc_speed_bits.py's machine_kind) that made dem.toml:
@@ -77,7 +77,7 @@ def test_every_shipped_part_is_in_one_list_and_pending_ones_are_not_fitted():
     shipped = sorted(d.name for d in CAMPAIGN.iterdir()
                      if (d / "records").is_dir() and (CAMPAIGN / f"{d.name}.toml").exists())
     assert sorted(named) == shipped and len(set(named)) == len(named)
-    recs = param_set_meta("dem")["records"]
+    recs = param_set_meta("dem-hertz")["records"]
     assert not any(f"/{p}/records/" in r for r in recs for p in parts.get("pending", []))
 
 
@@ -229,7 +229,7 @@ def test_an_unresolved_model_verdict_gets_more_runs_of_the_same_streams():
     from clogmodel.scenefile import load_scene_file
     mod = _holdout_module()
     recs = list(mod._part_records("holdout"))[:2]
-    _, p = load_scene_file(None, (), "dem")
+    _, p = load_scene_file(None, (), "dem-hertz")
     sims = model_runs(recs, p, n_seeds=2, seed=0)
     for obs in ("flow rate [g/s]", "W(h), worst 5 cm bin"):
         assert mod.resolved_runs(recs, [0, 1], p, [{"obs": obs, "ok": "unresolved"}], 2,
@@ -506,7 +506,7 @@ def test_prediction_coverage_trials_are_seeded_and_see_the_wrong_scene():
     records made with the site ratio x 1.5 hold more hard grains in their arches than
     those made by the truth, and the prediction sits near the truth's own."""
     from calibration.campaign import coverage as pc
-    _, truth = load_scene_file(None, (), "dem")
+    _, truth = load_scene_file(None, (), "dem-hertz")
     fit_recs = list(pc.hv._records(pc.hv.FIT_PARTS))
     held = pc._held_records()
     assert len(held) == 14
@@ -520,7 +520,7 @@ def test_a_thinned_prediction_coverage_trial_is_seeded_and_sees_the_wrong_scene(
     """The checks above on a cheap trial: every fourth fit record, 2 closure runs per
     record, 2 draws (the held-out scene's 14 records whole)."""
     from calibration.campaign import coverage as pc
-    _, truth = load_scene_file(None, (), "dem")
+    _, truth = load_scene_file(None, (), "dem-hertz")
     fit_recs = list(pc.hv._records(pc.hv.FIT_PARTS))[::4]
     held = pc._held_records()
     assert len(held) == 14 and len(fit_recs) >= 10
@@ -551,3 +551,21 @@ def test_the_term_tests_report_their_likelihood_ratios():
     assert "Kept at 5 % after Holm over 3: s." in text
     assert mod.FIT_PARTS == tuple(mod.tomllib.loads(
         (CAMPAIGN / "parts.toml").read_text())["fit"])
+
+
+def test_dem_is_the_elastic_set_until_the_relax_campaigns_is_made():
+    """`dem` is the set fitted to the relax campaign once its make script has run
+    (calibration/data/relax_campaign/make_dem_set.py); until then it is the elastic set
+    `dem-hertz` value for value (PLAN.md: the elastic set kept under its own name)."""
+    dem = tomllib.loads(param_set_file("dem").read_text())
+    if dem["meta"]["generator"].startswith("calibration/data/relax_campaign"):
+        assert dem["meta"]["name"] == "dem" and dem["release"]["flush_wait"] == 8.5
+        return
+    hertz = _set()
+    assert hertz["meta"]["name"] == "dem-hertz" and dem["meta"]["name"] == "dem"
+    for sec in hertz:
+        if sec != "meta":
+            assert dem[sec] == hertz[sec], sec
+    import json     # (nan == nan in the dumps, not in the dicts)
+    assert json.dumps({k: v for k, v in dem["meta"].items() if k != "name"}, sort_keys=True) \
+        == json.dumps({k: v for k, v in hertz["meta"].items() if k != "name"}, sort_keys=True)

@@ -107,6 +107,6 @@ def test_calibrate_writes_the_span_of_its_records(tmp_path):
 
 def test_the_dem_set_states_its_range():
     from clogmodel.scenefile import fitted_range
-    span = fitted_range("dem")
+    span = fitted_range("dem-hertz")
     assert span is not None and span["silo.width"] == [0.15, 0.15]
     assert span["silo.orifice"][0] == pytest.approx(0.011)

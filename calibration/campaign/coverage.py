@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     if a.trials < 1 or a.draws < 2:
         ap.error("--trials needs 1 or more, --draws 2 or more")
     from clogmodel.scenefile import load_scene_file
-    truth = load_scene_file(None, (), "dem")[1]
+    truth = load_scene_file(None, (), "dem-hertz")[1]
     fit_recs = list(hv._records(hv.FIT_PARTS))
     held = _held_records()
     t0, res = time.perf_counter(), []

@@ -9,7 +9,8 @@ Fits `clog calibrate`'s laws to the records of the campaign's fitted parts
 validation), each read as its discharge (the empty-bed stalls cut, :func:`calibration.data.without_tail`),
 and writes
 
-- ``clogmodel/data/dem.toml``: the set ``--params dem``, every value written out, with
+- ``clogmodel/data/dem-hertz.toml``: the set ``--params dem-hertz`` (the elastic campaign's;
+  ``dem`` is the relax campaign's, or this one's values until that is made), every value written out, with
   its provenance (records, commit, date) and 95 % intervals under [meta];
 - ``fit/``: clog calibrate's own output in the campaign's folder (params.toml, report.md and
   the fit figures, as ``clog calibrate --close-sites`` writes them).
@@ -46,18 +47,18 @@ from . import CAMPAIGN, part_dirs
 
 ROOT = CAMPAIGN.parents[2]
 FIT_DIRS = tuple(tomllib.loads((CAMPAIGN / "parts.toml").read_text())["fit"])   # the fitted parts
-OUT = ROOT / "clogmodel" / "data" / "dem.toml"
+OUT = ROOT / "clogmodel" / "data" / "dem-hertz.toml"
 FLUSH_WAIT = 1.5      # [s]: 1.5 check intervals of the DEM protocol (check_interval 1 s)
 CLOSURE_SEEDS = 40    # model runs per fit record in the sites' closure (its noise then a
                       # fortieth of the DEM's counts')
 
 HEADER = """\
-# Parameter set "dem": the reduced model FITTED to the shipped DEM campaign
+# Parameter set "dem-hertz": the reduced model FITTED to the elastic DEM campaign
 # (calibration/data/dem_campaign: 15 cm cell, 45 cm beds discharged to empty, D = 11-14 mm,
 # x_hf = 0-10 %, mu_hyd-hf = 0.05-0.3), by calibration/data/dem_campaign/make_dem_set.py.
 # [meta] holds the records, commit, date and the 95 % interval of every fitted value, and
 # [meta.range] the span of the scenes it was fitted on: `clog run` and `clog sweep` warn on a
-# scene outside it (the model has no width term, and the DEM's 20 cm cell flows 5 % slower
+# scene outside it (this set has no width term, and the DEM's 20 cm cell flows 5 % slower
 # than its 15 cm cell over a whole discharge: dem_campaign/width_study.md).
 #
 # Not from the DEM:
@@ -149,7 +150,7 @@ def main(argv=None) -> int:
     base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
                                           "analysis": {"stop_threshold": 1.0}})
     meta = {
-        "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",
+        "name": "dem-hertz", "provenance": "fitted", "records_engine": "dem_reference",
         "generator": "calibration/data/dem_campaign/make_dem_set.py (clog calibrate's fits)",
         "description": f"fitted to {len(records)} DEM records of the shipped campaign "
                        "(" + ", ".join(f"{p}/" for p in FIT_DIRS) + "); 95 % intervals under [meta.<fit>]; release "

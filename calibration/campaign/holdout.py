@@ -136,11 +136,11 @@ def main(argv=None) -> int:
 
     records = load_records([Path(x) for x in a.rundirs]) if a.rundirs else _records(HELD_OUT)
     fit_keys = {scene_key(r) for r in _records(FIT_PARTS)}
-    span = fitted_range("dem")
-    _, dem = load_scene_file(None, (), "dem")
+    span = fitted_range("dem-hertz")
+    _, dem = load_scene_file(None, (), "dem-hertz")
     _, hand = load_scene_file(None, (), "paper-magnitudes")
     wrong = dem.with_changes({"blocking": {"p_hyd_ref": 3 * dem.blocking.p_hyd_ref}})
-    sets = {"dem": dem, "paper-magnitudes": hand, "dem, p_hyd x 3": wrong}
+    sets = {"dem-hertz": dem, "paper-magnitudes": hand, "dem-hertz, p_hyd x 3": wrong}
     groups = group_by_scene(records)
     tags = [_tag(records[g[0]].scene, scene_key(records[g[0]]), span, fit_keys)
             for g in groups]
@@ -166,7 +166,7 @@ def main(argv=None) -> int:
     from calibration.uncertainty import arch_composition_draws
     from clogmodel.params import param_set_meta
     draws = arch_composition_draws(list(_records(FIT_PARTS)), dem, a.draws, seed=1,
-                                   shift=closure_shift(param_set_meta("dem"))) \
+                                   shift=closure_shift(param_set_meta("dem-hertz"))) \
         if a.draws else []
     pred = [0, 0]       # held-out scenes within X_hf's prediction interval, of those with it
     out_res = []        # (label, X_hf residual) of every never-fitted mixture scene, dem
@@ -183,7 +183,7 @@ def main(argv=None) -> int:
             recs = [records[i] for i in idx]
             sc = recs[0].scene
             xd = None
-            if name == "dem" and draws and 0 < sc.x_hf < 1 and np.isfinite(
+            if name == "dem-hertz" and draws and 0 < sc.x_hf < 1 and np.isfinite(
                     arch_clusters(recs)[0]):
                 xd = xhf_draws(recs, p, draws, seed=int(idx[0]))
             sub = [sims[i] for i in idx]
@@ -195,7 +195,7 @@ def main(argv=None) -> int:
                              "model": f"{len(more[0])}", "error": "-",
                              "band": "rerun: the model's noise left a verdict unresolved",
                              "ok": None})
-            if name == "dem" and 0 < sc.x_hf < 1:
+            if name == "dem-hertz" and 0 < sc.x_hf < 1:
                 fin = xd[np.isfinite(xd)] if xd is not None else np.zeros(0)
                 res = xhf_residual(recs, more, float(np.std(fin, ddof=1))
                                    if fin.size >= 2 else math.nan)
@@ -204,7 +204,7 @@ def main(argv=None) -> int:
                 c = completing_residual(recs, more)
                 if c is not None:
                     out_done.append((_scene_label(sc, len(recs)), c[0], c[2] / c[3], c[4]))
-            if tag == "held out" and name == "dem":
+            if tag == "held out" and name == "dem-hertz":
                 for r in rows:
                     if "shown" in r:
                         pred[0] += r["shown"] == "yes"
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
                         c[0] += r["ok"] is True
                         c[1] += r["ok"] == "unresolved"
                         c[2] += 1
-            if name == "dem":
+            if name == "dem-hertz":
                 lines += [f"## {_scene_title(sc, len(recs), tag)}", "",
                           "| observable | DEM | `dem` model | error | target | within |",
                           "|---|---|---|---|---|---|"]
@@ -233,7 +233,7 @@ def main(argv=None) -> int:
     lines += residual_section(fit_x, out_res)
     lines += completing_section(fit_c, out_done)
     lines += near_spread_section(near_spread_rows(dem))
-    obs = list(tally["dem"])
+    obs = list(tally["dem-hertz"])
     n_judged = sum(t == "held out" for t in tags)
     lines += ["## Verdicts on the held-out scenes inside the set's range", "",
               f"{n_judged} scenes; each cell: scenes within the target (and unresolved), of "

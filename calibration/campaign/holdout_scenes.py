@@ -140,7 +140,7 @@ def near_before_clogs(recs) -> np.ndarray:
 @functools.lru_cache(maxsize=1)
 def _dem_params():
     from clogmodel.scenefile import load_scene_file
-    return load_scene_file(None, (), "dem")[1]
+    return load_scene_file(None, (), "dem-hertz")[1]
 
 
 def arch_sites_by_height(recs) -> tuple:

@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(CAMPAIGN / "term_tests.md"))
     a = ap.parse_args(argv)
     from clogmodel.scenefile import load_scene_file
-    _, params = load_scene_file(None, (), "dem")
+    _, params = load_scene_file(None, (), "dem-hertz")
     records = fit_records()
     print(f"term_tests: the blocking law and its three terms on {len(records)} records "
           "(about 5 min)", file=sys.stderr, flush=True)
