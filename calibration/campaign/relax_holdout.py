@@ -237,7 +237,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(RELAX / "holdout_validation.md"))
     a = ap.parse_args(argv)
-    from calibration.data import DataError, load_records, record_dirs, without_tail
+    from calibration.data import DataError, load_records, record_dirs
     from calibration.validate import group_by_scene, model_runs, scene_labels
     from clogmodel.scenefile import fitted_range, load_scene_file
     from clogmodel.validity import outside_range
@@ -248,7 +248,7 @@ def main(argv=None) -> int:
         return 2
     try:
         _, params = load_scene_file(None, (), a.params)
-        records = [without_tail(r) for r in load_records(dirs)]
+        records = load_records(dirs)            # each read as its discharge (without_tail)
     except DataError as e:
         print(f"holdout_validation: error: {e}", file=sys.stderr)
         return 2
