@@ -81,3 +81,23 @@ def test_the_log_rank_power_is_measured_as_stated():
     power8 = logrank_power(recs, BASE, sims, seed=3, trials=10, scale=8.0)
     assert size <= 0.3 and power8 >= 0.7, (size, power8)
     assert 0.0 <= logrank_power(recs, BASE, sims, seed=3, trials=4) <= 1.0
+
+
+def test_the_script_writes_the_report_with_its_verdict(tmp_path, monkeypatch, capsys):
+    """holdout_validation.py's main on held-out records (model-made, one scene in two
+    parts' folders): a table per scene named by its conditions, the power stated, one
+    verdict line; no records: a one-line refusal."""
+    from calibration.campaign import relax_holdout as mod
+    monkeypatch.setattr(mod, "RELAX", tmp_path)
+    assert mod.main(["--params", "paper-magnitudes"]) == 2
+    assert "no held-out records" in capsys.readouterr().err
+    recs = _records(BASE, n=2, seed=70)
+    for i, r in enumerate(recs):
+        r.save(tmp_path / "out" / ("held_fills" if i == 0 else "held_D") / "records" / f"{i}")
+    out = tmp_path / "report.md"
+    rc = mod.main(["--params", "paper-magnitudes", "--seeds", "3", "--out", str(out)])
+    text = out.read_text()
+    assert rc in (0, 1) and text.count("## D 10.5 mm, x_hf 0.1, mu 0.2, W 40 cm") == 1
+    assert "power against twice the scale" in text or "fewer than 5" in text
+    assert ("**Verdict: passed**" in text) == (rc == 0) and "**Verdict:" in text
+    assert capsys.readouterr().out.startswith("holdout_validation: verdict: ")
