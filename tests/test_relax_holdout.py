@@ -10,8 +10,9 @@ from statsmodels.stats.proportion import proportion_confint
 
 from clogmodel import default_params, simulate
 from clogmodel.scenefile import load_scene_file
+from clogmodel.analysis import binomial_ci
 from calibration.campaign.relax_holdout import (dispersion, logrank_power, overall,
-                                                 report, scene_verdicts, wilson)
+                                                 report, scene_verdicts)
 from calibration.validate import model_runs
 
 BASE = default_params().with_changes({"release": {"tail_exponent": math.inf}})   # exponential
@@ -25,12 +26,19 @@ def _records(params, n=6, seed=10):
 
 def test_wilson_and_the_fills_dispersion():
     for k, n in ((0, 10), (3, 10), (17, 40), (40, 40)):
-        assert wilson(k, n) == pytest.approx(proportion_confint(k, n, 0.05, "wilson"))
+        assert binomial_ci(k, n) == pytest.approx(proportion_confint(k, n, 0.05, "wilson"))
     rng = np.random.default_rng(3)
     n = np.full(30, 5000.0)
     assert dispersion(rng.poisson(50, 30).astype(float), n) < 1.6      # Poisson: about 1
     assert dispersion(rng.poisson(rng.gamma(2.0, 25.0, 30)).astype(float), n) > 5
     assert dispersion(np.array([5.0]), np.array([100.0])) == 1.0
+    # a share (X_hf of arch grains): binomial counts are not over-dispersed, and the
+    # Poisson variance would hide a dispersion of 1 / (1 - share)
+    m = np.full(200, 400.0)
+    hard = rng.binomial(400, 0.5, 200).astype(float)
+    assert 0.8 < dispersion(hard, m, binomial=True) < 1.25
+    wide = rng.binomial(400, rng.beta(20, 20, 200)).astype(float)   # fills differ
+    assert dispersion(wide, m, binomial=True) > 1.5 * max(1.0, dispersion(wide, m))
 
 
 def test_the_truth_passes_and_a_wrong_law_fails():
@@ -54,7 +62,7 @@ def test_the_truth_passes_and_a_wrong_law_fails():
     p = survdiff(np.r_[t1, t2], np.r_[e1, e2], np.r_[np.zeros(t1.size), np.ones(t2.size)])[1]
     assert rows[4]["note"].startswith(f"p = {p:.3g}"), (rows[4], p)
     k = int(e1.sum())
-    assert rows[3]["dem"].startswith(f"{k}/{e1.size} [{wilson(k, e1.size)[0]:.3g}")
+    assert rows[3]["dem"].startswith(f"{k}/{e1.size} [{binomial_ci(k, e1.size)[0]:.3g}")
     wrong = BASE.with_changes({"blocking": {"p_hyd_ref": 3 * BASE.blocking.p_hyd_ref,
                                             "p_hf_ref": 3 * BASE.blocking.p_hf_ref}})
     bad = scene_verdicts(recs, model_runs(recs, wrong, n_seeds=12, seed=1))

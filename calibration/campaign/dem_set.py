@@ -95,13 +95,22 @@ def close_sites(records, params):
     return close_params(records, params, model_runs, n_seeds=CLOSURE_SEEDS, seed=0)
 
 
+def campaign_base(flush_wait: float):
+    """The base of a DEM campaign's set: paper-magnitudes with the DEM protocol's
+    ``flush_wait`` [s] and its 1 s stop threshold."""
+    from clogmodel.params import default_params
+    return default_params().with_changes({"release": {"flush_wait": flush_wait},
+                                          "analysis": {"stop_threshold": 1.0}})
+
+
 def fit_and_write(records, dirs, base, selection: str, out: Path, fit_dir: Path,
                   header: str, meta_extra: dict, progress: bool = False) -> dict:
-    """Fit ``records`` (read from ``dirs``) on ``base`` by :func:`calibration.fits.
-    calibrate` (``selection`` of the blocking law's form), close the sites' law on the
-    model's arches, write clog calibrate's own output to ``fit_dir`` (replaced: this
-    script's folder) and the set to ``out`` (``header`` and its [meta], updated with
-    ``meta_extra`` and the tail cuts), atomically. Returns the set as a dict."""
+    """Fit ``records`` (read from ``dirs``) on ``base`` (:func:`campaign_base`) by
+    :func:`calibration.fits.calibrate` (``selection`` of the blocking law's form), close
+    the sites' law on the model's arches, write clog calibrate's own output to
+    ``fit_dir`` (replaced: this script's folder) and the set to ``out`` (``header`` and
+    its [meta], updated with ``meta_extra`` and the tail cuts), atomically. Returns the
+    set as a dict."""
     from calibration.fits import calibrate
     from calibration.report import fitted_params, toml_dumps, write_report, write_toml
     sources = [str(d.resolve().relative_to(ROOT)) if d.resolve().is_relative_to(ROOT)
@@ -139,7 +148,6 @@ def main(argv=None) -> int:
                     help="where clog calibrate's own output goes (default: %(default)s)")
     a = ap.parse_args(argv)
     from calibration.data import load_records
-    from clogmodel.params import default_params
 
     dirs = records_dirs(a.rundirs)
     if not dirs:
@@ -147,8 +155,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     records = load_records(dirs)
-    base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
-                                          "analysis": {"stop_threshold": 1.0}})
+    base = campaign_base(FLUSH_WAIT)
     meta = {
         "name": "dem-hertz", "provenance": "fitted", "records_engine": "dem_reference",
         "generator": "calibration/data/dem_campaign/make_dem_set.py (clog calibrate's fits)",

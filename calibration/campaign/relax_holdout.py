@@ -36,9 +36,8 @@ import numpy as np
 from scipy import stats
 
 from clogmodel import analysis
+from clogmodel.analysis import binomial_ci
 from clogmodel.record import Record
-
-from clogmodel.stats import Z95
 
 from .holdout_scenes import _in_interval, _verdict, poisson_ci
 
@@ -55,25 +54,20 @@ def stops(r: Record):
     return analysis.significant_clogs(r, analysis.stop_threshold(r))
 
 
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson's 95 % interval of a share k / n ((nan, nan) for n = 0)."""
-    if n <= 0:
-        return math.nan, math.nan
-    p = k / n
-    c = z * z / n
-    mid = (p + c / 2) / (1 + c)
-    half = z * math.sqrt(p * (1 - p) / n + c / (4 * n)) / (1 + c)
-    return max(0.0, mid - half), min(1.0, mid + half)
-
-
-def dispersion(k: np.ndarray, n: np.ndarray) -> float:
+def dispersion(k: np.ndarray, n: np.ndarray, binomial: bool = False) -> float:
     """The fills' dispersion of counts k out of n (per record) about their pooled rate:
-    Pearson chi2 / dof, at least 1 (1 with one record)."""
+    Pearson chi2 / dof against Poisson counts (a rare event per grain), or against
+    binomial ones (``binomial``: a share, the variance e (1 - share)); at least 1 (1
+    with one record)."""
     if k.size < 2 or n.sum() <= 0 or k.sum() <= 0:
         return 1.0
-    e = n * k.sum() / n.sum()
-    ok = e > 0
-    chi2 = float(np.sum((k[ok] - e[ok]) ** 2 / e[ok]))
+    share = k.sum() / n.sum()
+    e = n * share
+    var = e * (1.0 - share) if binomial else e
+    ok = var > 0
+    if not ok.any():
+        return 1.0
+    chi2 = float(np.sum((k[ok] - e[ok]) ** 2 / var[ok]))
     return max(1.0, chi2 / (k.size - 1))
 
 
@@ -155,9 +149,9 @@ def scene_verdicts(recs: list[Record], sims: list[list[Record]],
                      f"dispersion {phi:.2g}"))
     # 3. X_hf in the arches of the stops
     if d["arch"].sum() > 0 and recs[0].scene.x_hf > 0:
-        phi = dispersion(d["hard"], d["arch"])
+        phi = dispersion(d["hard"], d["arch"], binomial=True)
         k, n = int(d["hard"].sum()), int(d["arch"].sum())
-        lo, hi = wilson(round(k / phi), max(1, round(n / phi)))
+        lo, hi = binomial_ci(round(k / phi), max(1, round(n / phi)))
         v, s = _mc(r["hard"].sum() / r["arch"].sum() for r in reps if r["arch"].sum() > 0)
         rows.append(_row(3, "X_hf in arches", f"{k / n:.3g} [{lo:.3g}, {hi:.3g}]",
                          f"{v:.3g} +- {s:.2g}", _in_interval(v, s, lo, hi),
@@ -166,7 +160,7 @@ def scene_verdicts(recs: list[Record], sims: list[list[Record]],
         rows.append(_row(3, "X_hf in arches", "-", "-", None, "no hard grains or no arches"))
     # 4. the share of stops that end by themselves
     k, n = int(d["released"].sum()), int(d["stops"].sum())
-    lo, hi = wilson(k, n)
+    lo, hi = binomial_ci(k, n)
     v, s = _mc(r["released"].sum() / r["stops"].sum() for r in reps if r["stops"].sum() > 0)
     rows.append(_row(4, "share ending by themselves", f"{k}/{n} [{lo:.3g}, {hi:.3g}]",
                      f"{v:.3g} +- {s:.2g}", _in_interval(v, s, lo, hi) if n else None))

@@ -28,7 +28,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-from .dem_set import ROOT, fit_and_write
+from .dem_set import ROOT, campaign_base, fit_and_write
 from .relax_holdout import RELAX
 
 FIT_PARTS = ("fit", "fit_friction", "fit_width")
@@ -95,10 +95,8 @@ def main(argv=None) -> int:
         print("make_dem_set: no fit records yet", file=sys.stderr)
         return 2
     from calibration.data import load_records
-    from clogmodel.params import default_params
     records = load_records(dirs)
-    base = default_params().with_changes({"release": {"flush_wait": FLUSH_WAIT},
-                                          "analysis": {"stop_threshold": 1.0}})
+    base = campaign_base(FLUSH_WAIT)
     meta = {
         "name": "dem", "provenance": "fitted", "records_engine": "dem_reference",
         "reference": "the relaxing hydrogel contact (tau 2 s, phi 0.4), the experiment's "

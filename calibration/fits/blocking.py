@@ -287,6 +287,9 @@ def _blocking_mle(c: SimpleNamespace, bp) -> dict:
     return fits
 
 
+STEP_EXPONENT = 20.0   # [-] the pressure law's cap: a fitted exponent beyond it is a step
+
+
 def _blocking_choose(res: FitResult, fits: dict) -> bool:
     """Keep the pressure law (True) only if a likelihood-ratio test against a
     constant soft p rejects the constant at 5 % and the law's fit is no degenerate
@@ -299,7 +302,7 @@ def _blocking_choose(res: FitResult, fits: dict) -> bool:
     res.data["lr_pressure"] = (lr, pval)
     names, x, cov = fits[True][:3]
     n = math.exp(x[names.index("log_n")]) if "log_n" in names else 1.0
-    if pval < 0.05 and n > 20.0:
+    if pval < 0.05 and n > STEP_EXPONENT:
         res.add_note(f"the pressure law's fit is a step (exponent {n:.3g}, LR test p = "
                      f"{pval:.2g}{', singular information' if cov is None else ''}): not "
                      "identified, constant soft p, pressure_dependence = false.")
@@ -611,7 +614,7 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         if chosen:
             res.params[("blocking", "pressure_scale")] = est["pressure_scale"].value
             res.params[("blocking", "pressure_exponent")] = min(est["pressure_exponent"].value,
-                                                                20.0)
+                                                                STEP_EXPONENT)
     if "orifice_length" in est and math.isfinite(est["orifice_length"].value):
         res.params[("blocking", "orifice_length")] = est["orifice_length"].value
     if "friction_gain" in est and math.isfinite(est["friction_gain"].value):

@@ -30,7 +30,7 @@ from clogmodel.laws import saturated_friction
 
 from calibration.likelihood import hessian_cov, mle
 
-from .blocking import _blocking_model
+from .blocking import STEP_EXPONENT, _blocking_model
 from .release import choose_form
 
 __all__ = ["TERMS", "blocking_forms", "fit_forms"]
@@ -53,12 +53,10 @@ def _model(c, bp, form: dict):
                            crowd=form["near_hard"])
 
 
-def _starts(names, x0, parent: tuple | None, added: str | None) -> list[np.ndarray]:
-    """Start points for a form: its default ``x0``, and the fit of a form with one part
-    fewer (``parent``: names, theta) with the ``added`` part at one or two scales."""
-    starts = [np.asarray(x0, float)]
-    if parent is None:
-        return starts
+def _starts(names, x0, parent: tuple, added: str) -> list[np.ndarray]:
+    """Start points for a form from the fit of a form with one part fewer (``parent``:
+    names, theta), the ``added`` part at one or two scales (the others at ``x0``, the
+    form's default start)."""
     pn, px = parent
     got = dict(zip(pn, px))
     base = np.array([got.get(nm, v) for nm, v in zip(names, x0)], float)
@@ -91,7 +89,7 @@ def _starts(names, x0, parent: tuple | None, added: str | None) -> list[np.ndarr
             v = base.copy()
             v[names.index("local_weight")] = w
             variants.append(v)
-    return starts + variants
+    return variants
 
 
 def _bfgs(nll, starts: list) -> tuple[np.ndarray, float]:
@@ -149,8 +147,9 @@ def _polish(names, nll, th: np.ndarray, pinned: int | None):
 
 def _identified(names, th) -> bool:
     """Whether a fitted form is a law the trials identify: not a pressure law fitted
-    as a step (an exponent beyond 20, the law's cap; as the sequential path's rule)."""
-    return not ("log_n" in names and math.exp(th[names.index("log_n")]) > 20.0)
+    as a step (an exponent beyond STEP_EXPONENT, the law's cap; as the sequential path's
+    rule)."""
+    return not ("log_n" in names and math.exp(th[names.index("log_n")]) > STEP_EXPONENT)
 
 
 def _choose_identified(table: pd.DataFrame, fitted: dict, c, bp):
@@ -195,7 +194,7 @@ def fit_forms(res, c: SimpleNamespace, bp, progress: bool = False) -> tuple[dict
         parents.sort(key=lambda tp: tp[1][3])
         starts = [x0] if not parents else []
         for t, (pn, px, _, _) in parents[:2]:
-            starts += _starts(names, x0, (pn, px), t)[1:]
+            starts += _starts(names, x0, (pn, px), t)
         th, f, pinned = _fit_bounded(names, nll, starts)
         fitted[key] = (names, th, pinned, f)
         k = len(names)
