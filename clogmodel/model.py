@@ -12,7 +12,7 @@ import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from .rng import seed_state, seed_states
 from .scene import Scene, SceneError
 from .seeds import check_seed, derive_seeds
 from .stats import N_STATS, finish
+
+if TYPE_CHECKING:     # the annotation only: record is imported where it is used
+    from .record import Record
 
 __all__ = ["simulate", "simulate_many", "simulate_summary", "derive_seeds", "MAX_TABLE_BINS"]
 
