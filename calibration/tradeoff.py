@@ -182,7 +182,11 @@ def _records_note(reference: list[Record]) -> str:
 def _reference_runs(reference: list[Record], full: Params):
     """How the levels are run against DEM-protocol records: (the full parameters under
     the records' clog protocol, the levels that apply, a function (scene, params, seed,
-    j) -> the model's run on record j's span, a note); other references as they are."""
+    j) -> the model's run on record j's span, a note); other references as they are.
+    Records of the paper's protocol (flushed at the first empty check) leave no clog
+    time to end by itself: the release law and the full level do not apply. Records
+    of the experiment's (a flush wait w, as the relax campaign's) keep them: the full
+    level runs with its release law and a flush at w plus half a check interval."""
     from .data import protocol_changes
     from .validate import record_params, span
     simulate = engine("clogmodel").simulate
@@ -198,6 +202,13 @@ def _reference_runs(reference: list[Record], full: Params):
         if (p, k) not in on_span:     # built once, outside the timed runs that follow
             on_span[p, k] = record_params(reference[k], p)
         return span(simulate(scene, on_span[p, k], s), reference[k])
+    wait = full.release.flush_wait
+    if full.release.enabled:
+        return full, LEVELS, run, (
+            f"; every level runs under the records' clog protocol (a stop flushed once it "
+            f"has lasted {wait:g} s: the records' flush wait plus half a check interval; "
+            "the full level's clogs may end by themselves before) over each record's span "
+            "in turn")
     return full, LEVELS[:-1], run, ("; every level runs under the records' DEM clog protocol "
                                     "(no self-release, flushed 1.5 check intervals after the "
                                     "last exit) over each record's span in turn, so the full "
@@ -209,8 +220,9 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     """One row per level: wall time per discharge [s] and each observable's error
     (``err_*``) with its standard error (``se_*``) against the reference. Against
     records of the DEM's clog protocol (:func:`calibration.data.protocol_changes`)
-    every level runs under that protocol over the records' spans (the full level,
-    the release law, does not apply)."""
+    every level runs under that protocol over the records' spans (the paper's
+    protocol: the full level, the release law, does not apply; a flush wait: it does,
+    see :func:`_reference_runs`)."""
     from tqdm.auto import tqdm
     simulate = engine("clogmodel").simulate
     full = full or default_params()
@@ -241,8 +253,8 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
         row = {"level": level, "wall_per_discharge_s": float(np.median(walls)), "runs": runs,
                "timed_runs": len(walls)}
         for k, (e, se) in _errors(obs, ref_obs).items():
-            if note and k == "released_share":
-                e = se = math.nan
+            if "full" not in levels and k == "released_share":
+                e = se = math.nan    # no level has self-release under the protocol
             row[f"err_{k}"] = e
             row[f"se_{k}"] = se
         rows.append(row)

@@ -2,10 +2,12 @@
 levels lose what they lack, --tolerance picks the cheapest level within it."""
 import math
 
+import numpy as np
+
 import pytest
 
 from calibration.tradeoff import LEVELS, level_params, pick_level, tradeoff
-from clogmodel import Scene, Silo, simulate
+from clogmodel import Scene, Silo, analysis as A, simulate
 
 
 @pytest.fixture(scope="module")
@@ -96,12 +98,14 @@ def test_mixed_scene_references_refused(tmp_path, capsys):
     assert not (tmp_path / "t.md").exists()
 
 
-def _dem_like(r):
-    """A model record dressed as a DEM one (its protocol in the meta, no release)."""
+def _dem_like(r, flush_wait=None):
+    """A model record dressed as a DEM one (its protocol in the meta: the paper's, no
+    release, or with a flush wait [s], the experiment's)."""
     from clogmodel.record import Record
-    meta = dict(r.meta, engine="dem_reference",
-                params=dict(r.meta["params"], protocol={"check_interval": 1.0,
-                                                        "bar_length": 0.04}))
+    proto = {"check_interval": 1.0, "bar_length": 0.04}
+    if flush_wait is not None:
+        proto["flush_wait"] = flush_wait
+    meta = dict(r.meta, engine="dem_reference", params=dict(r.meta["params"], protocol=proto))
     return Record(r.exits, r.clogs, r.series, meta)
 
 
@@ -129,6 +133,31 @@ def test_against_dem_records_every_level_runs_their_protocol_over_their_spans():
         r = run(scene, full, 5, j)    # the record's heights, given time enough to cover them
         assert r.n_out <= ref[j].n_out and r.t_end <= SPAN_TIME * ref[j].t_end + 1e-9
         assert r.n_out == ref[j].n_out or r.t_end >= SPAN_TIME * ref[j].t_end - 1e-6
+
+
+def test_against_flush_wait_records_the_full_level_and_its_releases_apply():
+    """Records with the experiment's flush wait (the relax campaign's): the clogs may end
+    by themselves before the flush, so the full level (the release law) is on the ladder,
+    flushed at the wait plus half a check interval, and the released share is compared."""
+    from clogmodel import default_params
+    from calibration.tradeoff import _reference_runs
+    scene = Scene(grains=1500, x_hf=0.1, silo=Silo(orifice=0.011))
+    made = default_params().with_changes({"release": {"flush_wait": 8.5},
+                                          "run": {"max_time": 60.0}})
+    ref = [_dem_like(simulate(scene, made, seed=s), flush_wait=8.0) for s in (11, 12, 13)]
+    shares = [A.summary(r)["released_share"] for r in ref]
+    assert min(shares) > 0.2                       # the records do release clogs
+    full, levels, run, note = _reference_runs(ref, default_params())
+    assert levels == LEVELS and full.release.enabled and full.release.flush_wait == 8.5
+    df = tradeoff(scene, ref, runs=6, seed=2, progress=False).set_index("level")
+    assert list(df.index) == list(LEVELS)
+    assert "lasted 8.5 s" in df.attrs["reference"]
+    # the full level made the records: its released share is off by noise only; the
+    # levels without the release law release nothing, and miss the records' whole share
+    f = df.loc["full"]
+    assert f.err_released_share < 4 * f.se_released_share + 0.05
+    arch = df.loc["+arch"]
+    assert abs(arch.err_released_share - np.mean(shares)) < 1e-9
 
 
 def test_default_reference_is_the_shipped_dem_centre_scene():
