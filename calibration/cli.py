@@ -335,14 +335,28 @@ def cmd_tradeoff(args) -> int:
         reference = load_records(dirs) if dirs else None
         from .tradeoff import check_one_scene
         check_one_scene(reference)
+        levels = {}
+        for group in args.level or ():
+            if len(group) < 2:
+                raise DataError(f"--level {' '.join(group)}: expected NAME RUNDIR [RUNDIR ...]")
+            if not reference:
+                raise DataError("--level needs --reference records (the finest engine's) "
+                                "to compare it with")
+            if group[0] in levels:
+                raise DataError(f"--level {group[0]}: given twice")
+            levels[group[0]] = load_records(group[1:])
     except DataError as e:
         print(f"clog tradeoff: error: {e}", file=sys.stderr)
         return 2
     if reference:
         scene = reference[0].scene
     check_tradeoff_out(args)
-    df = tradeoff(scene, reference, runs=args.runs, seed=args.seed, full=params,
-                  progress=not args.quiet)
+    try:
+        df = tradeoff(scene, reference, runs=args.runs, seed=args.seed, full=params,
+                      progress=not args.quiet, engine_levels=levels)
+    except DataError as e:
+        print(f"clog tradeoff: error: {e}", file=sys.stderr)
+        return 2
     df.attrs["params"] = str(args.params or "paper-magnitudes")
     command = "clog tradeoff " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     out = _write_tradeoff(args, lambda p: write_table(df, p, command), df)
@@ -431,6 +445,12 @@ def register_tradeoff(sub) -> None:
     add_scene_args(t)
     t.add_argument("--reference", nargs="+", metavar="RUNDIR",
                    help="reference records of one scene (default: the shipped DEM centre scene)")
+    t.add_argument("--level", nargs="+", action="append", metavar="NAME_AND_RUNDIRS",
+                   help="an engine's own level as its records, NAME RUNDIR [RUNDIR ...] "
+                   "(repeatable): e.g. the DEM multirate or elastic against a --reference "
+                   "of the finest DEM, on the reference's scene (only the hydrogel's "
+                   "contact law may differ) and protocol; its wall time per discharge is "
+                   "its records' own")
     t.add_argument("--runs", type=int, default=16, help="runs per level (default 16)")
     t.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     t.add_argument("--tolerance", action="append", metavar="OBS=MAX",

@@ -21,6 +21,12 @@ constant_p     one constant p per species (the reference's per-passage rates of
 full           + the release law (clogs dissolve by themselves)
 =============  ==================================================================
 
+Beside them, a ladder may hold an engine's own levels given as records
+(``clog tradeoff --level NAME RUNDIR ...``: the DEM single rate or multirate, elastic or
+relaxing; :func:`engine_level`): their wall time per discharge is their records' own,
+their errors are against the same reference, so the finest DEM as the reference and its
+cheaper settings as levels make one table from the constant-p model to the DEM.
+
 Levels without the release law keep only the blocking events that last (their p are
 the full model's times the reference's share of lasting events per species). Beyond
 that and the constant-p level's rates and flow constant, which stand in for the laws
@@ -42,9 +48,12 @@ from clogmodel.physics import flow_rate
 from clogmodel.seeds import derive_seeds
 
 __all__ = ["LEVELS", "level_params", "tradeoff", "pick_level", "OBSERVABLES",
-           "upper_bound", "check_one_scene", "MIN_TIMED"]
+           "upper_bound", "check_one_scene", "MIN_TIMED", "engine_level"]
 
 LEVELS = ("constant_p", "+pressure", "+reservoir", "+arch", "full")
+# the hydrogel's contact law: what an engine level may change against the reference's
+# scene (elastic against relaxing); every other scene value is the reference's
+CONTACT_LAW_KEYS = ("relax_time", "relaxed_fraction")
 MIN_TIMED = 20      # wall time: the median of at least this many timed runs per level
 UCB_Z = 1.96        # --tolerance judges err + UCB_Z * se
 OBSERVABLES = {
@@ -216,13 +225,15 @@ def _reference_runs(reference: list[Record], full: Params):
 
 
 def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int = 16,
-             seed: int = 0, full: Params | None = None, progress: bool = True) -> pd.DataFrame:
+             seed: int = 0, full: Params | None = None, progress: bool = True,
+             engine_levels: dict | None = None) -> pd.DataFrame:
     """One row per level: wall time per discharge [s] and each observable's error
     (``err_*``) with its standard error (``se_*``) against the reference. Against
     records of the DEM's clog protocol (:func:`calibration.data.protocol_changes`)
     every level runs under that protocol over the records' spans (the paper's
     protocol: the full level, the release law, does not apply; a flush wait: it does,
-    see :func:`_reference_runs`)."""
+    see :func:`_reference_runs`). ``engine_levels`` ({name: records}): an engine's own
+    levels (:func:`engine_level`), rows after the model's."""
     from tqdm.auto import tqdm
     simulate = engine("clogmodel").simulate
     full = full or default_params()
@@ -234,6 +245,9 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
         ref_note = f"full reduced model, {runs} runs, seeds derive_seeds({seed}, {runs})"
     full, levels, run, note = _reference_runs(reference, full)
     ref_obs = [_observables(r) for r in reference]
+    # checked (and refused) before the model's levels run
+    engine_rows = [engine_level(name, recs, reference)
+                   for name, recs in (engine_levels or {}).items()]
     rows = []
     run_seeds = derive_seeds(seed + 1, runs)
     time_seeds = derive_seeds(seed + 1, max(runs, MIN_TIMED))   # begins with run_seeds
@@ -251,17 +265,82 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
             run(scene, params, s, j)
             walls.append(time.perf_counter() - t)
         row = {"level": level, "wall_per_discharge_s": float(np.median(walls)), "runs": runs,
-               "timed_runs": len(walls)}
+               "timed_runs": len(walls), "kind": "model"}
         for k, (e, se) in _errors(obs, ref_obs).items():
             if "full" not in levels and k == "released_share":
                 e = se = math.nan    # no level has self-release under the protocol
             row[f"err_{k}"] = e
             row[f"se_{k}"] = se
         rows.append(row)
+    rows += engine_rows
     df = pd.DataFrame(rows)
     df.attrs["reference"] = ref_note + note
     df.attrs["seeds"] = f"derive_seeds({seed + 1}, {runs})"
     return df
+
+
+def _scene_but_law(r: Record) -> dict:
+    d = r.scene.to_dict()
+    for sp in d.get("species", {}).values():
+        for k in CONTACT_LAW_KEYS:
+            sp.pop(k, None)
+    return d
+
+
+def _settings_note(records: list[Record]) -> str:
+    """'relaxing (tau 2 s, phi 0.4), multirate x8, dt 1.09e-05 s' of an engine's records."""
+    sc = records[0].scene
+    law = (f"relaxing (tau {sc.soft.relax_time:g} s, phi {sc.soft.relaxed_fraction:g})"
+           if sc.soft.relaxes else "elastic")
+    dem = records[0].meta.get("params", {}).get("dem") or {}
+    parts = [law]
+    if "substeps" in dem:
+        k = int(dem["substeps"])
+        parts.append("single rate" if k <= 1 else f"multirate x{k}")
+    if dem.get("dt"):
+        parts.append(f"dt {float(dem['dt']):.3g} s")
+    return ", ".join(parts)
+
+
+def engine_level(name: str, records: list[Record], reference: list[Record]) -> dict:
+    """One row of an engine's own level, given as its records (the DEM at a cheaper
+    setting): wall time per discharge [s] the median of the records' ``wall_time``
+    (the discharge; the fill is not counted), each observable's error against the
+    reference as the model levels' (:func:`_errors`). The records must be of the
+    reference's scene but for the hydrogel's contact law (``CONTACT_LAW_KEYS``), and
+    of its clog protocol: refused otherwise, naming the difference (DataError)."""
+    from .data import DataError
+    if name in LEVELS:
+        raise DataError(f"--level {name}: the name of a model level; choose another")
+    if not records or not reference:
+        raise DataError(f"--level {name}: needs records, and reference records to "
+                        "compare them with")
+    want = _scene_but_law(reference[0])
+    proto = reference[0].meta.get("params", {}).get("protocol")
+    for i, r in enumerate(records, 1):
+        got = _scene_but_law(r)
+        if got != want:
+            diff = [f"{sec}.{k}: {got[sec].get(k)!r} vs {want[sec].get(k)!r}"
+                    for sec in sorted(want) if isinstance(want[sec], dict)
+                    for k in sorted(set(want[sec]) | set(got.get(sec, {})))
+                    if got.get(sec, {}).get(k) != want[sec].get(k)]
+            raise DataError(f"--level {name}: record {i} is not of the reference's scene "
+                            f"({'; '.join(diff[:3]) or 'scene differs'}); a level may "
+                            "change only the hydrogel's contact law")
+        if r.meta.get("params", {}).get("protocol") != proto:
+            raise DataError(f"--level {name}: record {i} has another clog protocol than "
+                            "the reference's (its meta params.protocol)")
+        w = r.meta.get("wall_time")
+        if not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
+            raise DataError(f"--level {name}: record {i} has no wall_time in its meta")
+    row = {"level": name, "wall_per_discharge_s": float(np.median(
+        [float(r.meta["wall_time"]) for r in records])), "runs": len(records),
+        "timed_runs": len(records), "kind": f"engine: {_settings_note(records)}"}
+    for k, (e, se) in _errors([_observables(r) for r in records],
+                              [_observables(r) for r in reference]).items():
+        row[f"err_{k}"] = e
+        row[f"se_{k}"] = se
+    return row
 
 
 def upper_bound(err: float, se: float) -> float:
@@ -316,15 +395,16 @@ def check_one_scene(reference) -> None:
 
 def write_table(df: pd.DataFrame, path: Path, command: str) -> Path:
     """Markdown table of the trade with the command and the statistics stated."""
+    model = df[df["kind"] == "model"] if "kind" in df else df
     lines = [f"# Speed/accuracy trade of the reduced model", "",
              f"Made by `{command}`.", "",
              f"Reference: {df.attrs.get('reference', '')}. Model parameters: "
              f"{df.attrs.get('params', 'as given')} (each level switches its ingredients "
-             f"off from them). Each level: {int(df.runs.iloc[0])} "
+             f"off from them). Each model level: {int(model.runs.iloc[0])} "
              f"runs, seeds {df.attrs.get('seeds', '')}. Errors are against the reference means; "
              "+- is one standard error from the spread over runs. Wall time: the median of "
-             f"{int(df.timed_runs.min()) if 'timed_runs' in df else int(df.runs.iloc[0])} timed "
-             "runs per level (compilation excluded). `--tolerance OBS=MAX` picks the cheapest "
+             f"{int(model.timed_runs.min()) if 'timed_runs' in df else int(model.runs.iloc[0])} "
+             "timed runs per model level (compilation excluded). `--tolerance OBS=MAX` picks the cheapest "
              f"level whose upper 95 % bound, err + {UCB_Z:g} se, is within MAX for every "
              "named observable.", "",
              "| level | ms per discharge | " + " | ".join(OBSERVABLES) + " |",
@@ -334,6 +414,11 @@ def write_table(df: pd.DataFrame, path: Path, command: str) -> Path:
                  if np.isfinite(getattr(r, f"err_{k}")) else "not modelled" for k in OBSERVABLES]
         lines.append(f"| {r.level} | {r.wall_per_discharge_s * 1e3:.2f} | " + " | ".join(cells)
                      + " |")
+    if "kind" in df and (df["kind"] != "model").any():
+        lines += ["", "Engine levels (their records' own wall time per discharge, the fill "
+                  "not counted; errors against the same reference):", ""]
+        lines += [f"- {r.level}: {r.kind.removeprefix('engine: ')}, {int(r.runs)} record(s)"
+                  for r in df.itertuples() if r.kind != "model"]
     lines += ["", "Observables:", ""] + [f"- `{k}`: {v}" for k, v in OBSERVABLES.items()]
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -193,3 +193,83 @@ def test_constant_p_is_the_references_own_rate_whatever_the_full_laws():
     assert physics.opening_factors(p0.flow, 2000).size == 0
     assert physics.opening_factors(level_params("+pressure", scene, ref, full).flow,
                                    2000).size > 0
+
+
+# ------------------------------------------------ an engine's own levels on the ladder
+def _flush_wait_set(scene, seeds, *, wall=None, law=None, slower=1.0):
+    """Model records dressed as the relax campaign's DEM records (flush wait 8 s), with
+    a wall_time [s] and, with ``law``, the scene's hydrogel law replaced (an engine's
+    cheaper level, e.g. its elastic law)."""
+    from clogmodel import default_params
+    from clogmodel.record import Record
+    p = default_params()
+    made = p.with_changes({"release": {"flush_wait": 8.5}, "run": {"max_time": 60.0},
+                           "flow": {"beverloo_c": p.flow.beverloo_c / slower}})
+    out = []
+    for s in seeds:
+        r = _dem_like(simulate(scene, made, seed=s), flush_wait=8.0)
+        meta = dict(r.meta)
+        if wall == "none":
+            meta.pop("wall_time", None)
+        elif wall is not None:
+            meta["wall_time"] = wall
+            meta["params"] = dict(meta["params"], dem={"substeps": 8, "dt": 1.09e-5})
+        if law is not None:
+            meta["scene"] = law(r.scene).to_dict()
+        out.append(Record(r.exits, r.clogs, r.series, meta))
+    return out
+
+
+def test_an_engine_level_is_a_row_of_its_records_against_the_reference():
+    from calibration.data import DataError
+    from calibration.tradeoff import engine_level
+    scene = Scene(grains=1500, x_hf=0.1, silo=Silo(orifice=0.011))
+    ref = _flush_wait_set(scene, (11, 12, 13))
+    cheap = _flush_wait_set(scene, (21, 22, 23), wall=300.0, law=lambda sc: sc.elastic())
+    row = engine_level("elastic", cheap, ref)
+    assert row["wall_per_discharge_s"] == 300.0 and row["runs"] == 3
+    assert row["kind"] == "engine: elastic, multirate x8, dt 1.09e-05 s"
+    # the same law made both sets: the errors are noise, and resolved as such
+    for k in ("flow_rate", "X_hf", "released_share"):
+        assert np.isfinite(row[f"err_{k}"]) and row[f"err_{k}"] < 4 * row[f"se_{k}"] + 0.05, k
+    # a level that flows 20 % slower: its flow error is its own, and resolved
+    slow = engine_level("slow", _flush_wait_set(scene, (21, 22, 23), wall=300.0,
+                                                slower=1.25), ref)
+    assert abs(slow["err_flow_rate"] - 0.2) < 0.05 and slow["se_flow_rate"] < 0.02
+    # another scene, another protocol, no wall time, a model level's name: refused
+    other = _flush_wait_set(Scene(grains=1500, x_hf=0.1, silo=Silo(orifice=0.012)), (21,),
+                            wall=300.0)
+    with pytest.raises(DataError, match="not of the reference's scene.*silo.orifice"):
+        engine_level("wide", other, ref)
+    paper = [_dem_like(r) for r in cheap]
+    with pytest.raises(DataError, match="another clog protocol"):
+        engine_level("paper", paper, ref)
+    with pytest.raises(DataError, match="no wall_time"):
+        engine_level("untimed", _flush_wait_set(scene, (21,), wall="none"), ref)
+    with pytest.raises(DataError, match="name of a model level"):
+        engine_level("full", cheap, ref)
+
+
+def test_clog_tradeoff_puts_engine_levels_on_the_ladder(tmp_path, capsys):
+    from clogmodel.cli import main
+    scene = Scene(grains=1500, x_hf=0.1, silo=Silo(orifice=0.011))
+    for i, r in enumerate(_flush_wait_set(scene, (11, 12))):
+        r.save(tmp_path / f"ref{i}")
+    for i, r in enumerate(_flush_wait_set(scene, (21, 22), wall=120.0)):
+        r.save(tmp_path / f"mr{i}")
+    out = tmp_path / "t.md"
+    assert main(["tradeoff", "--reference", str(tmp_path / "ref0"), str(tmp_path / "ref1"),
+                 "--level", "multirate", str(tmp_path / "mr0"), str(tmp_path / "mr1"),
+                 "--runs", "3", "--out", str(out), "--quiet",
+                 "--params", "paper-magnitudes"]) == 0
+    text = out.read_text()
+    assert "| multirate | 120000.00 |" in text and "| full |" in text
+    assert "- multirate: relaxing (tau 2 s, phi 0.4), multirate x8, dt 1.09e-05 s, 2 record(s)" \
+        in text
+    capsys.readouterr()
+    assert main(["tradeoff", "--reference", str(tmp_path / "ref0"), "--level", "lonely",
+                 "--out", str(tmp_path / "u.md"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines() == ["clog tradeoff: error: --level lonely: expected NAME RUNDIR "
+                                "[RUNDIR ...]"]
+    assert not (tmp_path / "u.md").exists()
