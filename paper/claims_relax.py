@@ -86,7 +86,7 @@ def relax_claims(tab, root: Path = RELAX_RECORDS) -> None:
 
 def _released(tab, df, src) -> None:
     """The share of stops >= 1 s that ended by themselves, each law (Fig. 7, 8)."""
-    from .claims import _binom
+    from .claim_values import _binom
     for law, seeds, prov in (("elastic", None, DEM_PROV), ("relax", (3, 4, 5), SHARE_PROV)):
         c = _stops(df, law, seeds=seeds)
         k, n = (int((c["ended"] == "released").sum()), len(c)) if len(c) else (0, 0)
@@ -111,7 +111,7 @@ def _durations(tab, df, src) -> None:
             f"10 %, 11-12 mm, {int(ev.sum())} of {len(c)} stops ended by themselves",
             TIME_PROV, "Fig. 8b", src if ev.any() else f"no stop ended by itself ({src})")
     rel = c[ev] if len(c) else c
-    from .claims import duration_ratio_hard_near
+    from .claim_values import duration_ratio_hard_near
     # at 10 % nearly every arch holds a hard grain: two or more against fewer
     r, e = duration_ratio_hard_near(rel, k=2) if len(rel) else (math.nan, math.nan)
     tab.add("dem_duration_near_relax", "duration with two or more hard grains in the arch "
@@ -134,7 +134,7 @@ def _durations(tab, df, src) -> None:
 def _arches(tab, df, src) -> None:
     """The arches of the stops, elastic against relaxing (Fig. 10, 18): which way the
     law moves them."""
-    from .claims import _enrichment, _share
+    from .claims_dem import _enrichment, _share
     for law, prov in (("elastic", DEM_PROV), ("relax", LAW_PROV)):
         c = pd.concat([_stops(df, law, D=D) for D in (0.011, 0.012)], ignore_index=True)
         c = c[c["arch_size"] > 0] if len(c) else c
@@ -154,7 +154,7 @@ def _height_dependence(tab, df, src) -> None:
     """W(h)'s height dependence at 10 % over the pure hydrogel's, elastic against
     relaxing (Fig. 5a; 11 and 12 mm, each record's (1/W) dW/dh over 5-45 cm)."""
     from clogmodel import analysis
-    from .claims import _ratio, rel_slope
+    from .claim_values import _ratio, rel_slope
 
     def slope(law, x):
         g = df[(df["law"] == law) & np.isclose(df["x_hf"], x)] if len(df) else df
