@@ -320,7 +320,7 @@ def engine_level(name: str, records: list[Record], reference: list[Record]) -> d
     for i, r in enumerate(records, 1):
         got = _scene_but_law(r)
         if got != want:
-            diff = [f"{sec}.{k}: {got[sec].get(k)!r} vs {want[sec].get(k)!r}"
+            diff = [f"{sec}.{k}: {got.get(sec, {}).get(k)!r} vs {want[sec].get(k)!r}"
                     for sec in sorted(want) if isinstance(want[sec], dict)
                     for k in sorted(set(want[sec]) | set(got.get(sec, {})))
                     if got.get(sec, {}).get(k) != want[sec].get(k)]
