@@ -274,6 +274,9 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
         rows.append(row)
     rows += engine_rows
     df = pd.DataFrame(rows)
+    if len(reference) == 1:
+        note += ("; one reference record: its own spread is unknown, and the standard "
+                 "errors hold the levels' spread only")
     df.attrs["reference"] = ref_note + note
     df.attrs["seeds"] = f"derive_seeds({seed + 1}, {runs})"
     return df
