@@ -8,6 +8,10 @@ cd "$(dirname "$0")/../../.."
 here=calibration/data/relax_campaign
 clog=${CLOG:-.venv/bin/clog}
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
+# one DEM for the whole campaign, bit for bit (dem_bits.py; PLAN.md addendum 5)
+if [ -z "${ALLOW_OTHER_BITS:-}" ]; then
+    "${PY:-$(dirname "$clog")/python}" $here/dem_bits.py --check || exit 1
+fi
 ( $clog sweep $here/fit.toml --out $here/out/fit --workers 1 --quiet ) \
     > $here/out/worker_A.log 2>&1 &
 ( $clog sweep $here/fit_friction.toml --out $here/out/fit_friction --workers 1 --quiet &&

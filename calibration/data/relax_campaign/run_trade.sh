@@ -10,6 +10,10 @@ here=calibration/data/relax_campaign
 out=$here/out/trade
 clog=${CLOG:-.venv/bin/clog}
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
+# one DEM for the whole campaign, bit for bit (dem_bits.py; PLAN.md addendum 5)
+if [ -z "${ALLOW_OTHER_BITS:-}" ]; then
+    "${PY:-$(dirname "$clog")/python}" $here/dem_bits.py --check || exit 1
+fi
 scene=(--set silo.orifice=0.012 --set mixture.x_hf=0.1 --set pairs.hyd-hf.friction=0.2
        --set walls.hyd.bottom_friction=0.2 --set silo.width=0.15 --set fill.grains=2250
        --set species.hyd.relax_time=2.0 --set release.flush_wait=8.0)
