@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 import threading
 
-__all__ = ["is_cached", "say_if_compiling", "cache_location"]
+__all__ = ["is_cached", "say_if_compiling", "cache_location", "invalidate_stale"]
 
 _SAID: set[str] = set()
 _LOCK = threading.Lock()
@@ -83,3 +83,61 @@ def _forget() -> None:
     """Tests: let the next :func:`say_if_compiling` decide again."""
     with _LOCK:
         _SAID.clear()
+
+
+def invalidate_stale(module, sources, group: str) -> bool:
+    """Drop numba's cached machine code of every ``@njit(cache=True)`` function defined
+    in the files ``sources`` (paths, the group's modules, imported or not) when any of
+    them changed since it was cached. numba checks a cached function against its own
+    file only: a kernel that inlines or calls a function of another module (a pair law,
+    a per-grain piece) would load its old machine code after that module was edited, and
+    run the old law. One stamp, the sha256 of all the group's sources, is kept beside the
+    cache as ``<group>.sources.stamp``; when it differs, the cache indexes of the group's
+    files (``<file stem>.*.nbi``) are removed (numba then compiles each function again
+    on its first call, and writes it anew) and the stamp rewritten. ``module``: the
+    imported module that calls it (its functions' cache tells where the cache is; all
+    the group's files must sit in its directory). Call it once per group, on the import
+    of the module whose kernels call the others, before any of them runs. Returns whether
+    it dropped anything; a cache that cannot be read or written is left to numba."""
+    import hashlib
+    import os
+    from pathlib import Path
+
+    from numba.core.dispatcher import Dispatcher
+    files = [cf for cf in (_cache_file(d) for d in vars(module).values()
+                           if isinstance(d, Dispatcher)) if cf is not None]
+    where = getattr(files[0], "_cache_path", None) if files else None
+    if not where:
+        return False
+    where = Path(where)
+    h = hashlib.sha256()
+    stems = []
+    for src in sorted(Path(p) for p in sources):
+        try:
+            h.update(src.name.encode() + b"\0" + src.read_bytes())
+        except OSError:
+            return False
+        stems.append(src.stem)
+    stamp = h.hexdigest()
+    stamp_file = where / f"{group}.sources.stamp"
+    try:
+        if stamp_file.read_text() == stamp:
+            return False
+    except OSError:
+        pass
+    dropped = False
+    for stem in stems:
+        for index in where.glob(f"{stem}.*.nbi"):
+            try:
+                os.remove(index)
+                dropped = True
+            except OSError:
+                pass
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+        tmp = stamp_file.with_name(f".{stamp_file.name}.{os.getpid()}")
+        tmp.write_text(stamp)
+        os.replace(tmp, stamp_file)
+    except OSError:
+        pass
+    return dropped

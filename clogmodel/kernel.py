@@ -524,3 +524,21 @@ def _clog(k, tables, rng, out, i, start, n_out, sp, near, n_left, b, res_hard, r
     out.clog_t[i, 1] = life
     row[C_ENDED] = ended
     return status, life
+
+
+def _drop_stale_caches():
+    """numba checks a cached kernel against its own file only: an edit of the random
+    numbers, the clog codes, the laws or the statistics must recompile the reduced
+    model's kernels (this module's and clogmodel.batch's; clogmodel.jitcache)."""
+    import sys
+    from pathlib import Path
+
+    from .jitcache import invalidate_stale
+    here = Path(__file__).parent
+    invalidate_stale(sys.modules[__name__], [here / f"{m}.py" for m in JIT_MODULES],
+                     "clogmodel")
+
+
+# the modules whose code the reduced model's kernels compile (kernel.py, batch.py)
+JIT_MODULES = ("clogs", "rng", "laws", "stats", "kernel", "batch")
+_drop_stale_caches()

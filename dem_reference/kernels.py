@@ -481,3 +481,20 @@ def contact_forces(P, NB, M):
             vals[c, 3] = delta
             c += 1
     return pairs[:c], vals[:c]
+
+
+# numba checks a cached kernel against its own file only: one edit of a law or of a
+# per-grain piece in the modules the loops call must recompile the loops too
+def _drop_stale_caches():
+    import sys
+    from pathlib import Path
+
+    from clogmodel.jitcache import invalidate_stale
+    here = Path(__file__).parent
+    invalidate_stale(sys.modules[__name__], [here / f"{m}.py" for m in JIT_MODULES],
+                     "dem_reference")
+
+
+# the DEM's modules whose code the kernels compile (their functions and constants)
+JIT_MODULES = ("state", "contact", "pergrain", "neighbors", "multirate", "kernels")
+_drop_stale_caches()
