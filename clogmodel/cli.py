@@ -56,11 +56,15 @@ def _raise_interrupt(signum, frame):
 
 
 def _quiet_unraisable(hook):
-    """sys.unraisablehook that drops a KeyboardInterrupt raised where Python cannot
-    pass it on (in a callback from C: numba's compiler) instead of printing its
-    traceback; the command then ends as interrupted."""
+    """sys.unraisablehook for a KeyboardInterrupt raised where Python cannot pass it on
+    (in a callback from C: numba's compiler): no traceback, and the interrupt raised
+    again at the main thread's next step (``_thread.interrupt_main``), so that the
+    command stops there. Dropped, the command would go on, finish its work and write it,
+    and only then say it was interrupted (a `clog run` record was left so)."""
     def unraisable(u):
         if isinstance(u.exc_value, KeyboardInterrupt):
+            import _thread
+            _thread.interrupt_main()
             return
         hook(u)
     return unraisable

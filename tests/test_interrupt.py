@@ -72,8 +72,10 @@ def test_the_notice_is_said_once_and_only_when_due(capsys, monkeypatch):
 def test_model_notice_only_without_the_cache(tmp_path):
     """The model's check in a fresh process: a line with an empty cache, none with the
     cache a run has filled (this process's run fills it first)."""
-    from clogmodel import Scene, simulate
-    simulate(Scene(grains=50), seed=1)           # compiled or loaded: in the cache now
+    from clogmodel import Scene, analysis, simulate
+    # compiled or loaded, every kernel the check looks at (the run's and the summary's):
+    # in the cache now, also after an edit dropped them all (clogmodel.jitcache)
+    analysis.summary(simulate(Scene(grains=50), seed=1))
     code = "from clogmodel.model import compile_notice; print(compile_notice('clog run'))"
     warm = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert warm.stdout.split() == ["False"] and warm.stderr == "", warm.stderr
@@ -109,6 +111,38 @@ def test_first_clog_run_says_so_and_ctrl_c_is_one_line(tmp_path):
     assert lines[0].startswith("clog run: compiling the reduced model's kernels")
     assert lines[-1] == "clog run: interrupted" and len(lines) == 2, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
+
+
+def test_an_interrupt_swallowed_in_the_compile_stops_the_command(tmp_path, capsys,
+                                                                 monkeypatch):
+    """Ctrl-C while numba compiles lands in a callback from C, where Python cannot raise
+    it and hands it to sys.unraisablehook. The command must stop at its next step, not
+    finish and write its record before it says it was interrupted (a `clog run` under
+    load left its record so, once, in test_first_clog_run_says_so_and_ctrl_c_is_one_line)."""
+    import types
+
+    import clogmodel.cli as cli
+    import clogmodel.model as M
+    real = M.simulate
+
+    def simulate(*a, **k):          # the signal arrives inside the compile's C callback
+        try:
+            cli._raise_interrupt(signal.SIGINT, None)
+        except KeyboardInterrupt as e:
+            sys.unraisablehook(types.SimpleNamespace(exc_value=e, exc_type=type(e),
+                                                     exc_traceback=None, object=None,
+                                                     err_msg=None))
+        return real(*a, **k)
+    monkeypatch.setattr(M, "simulate", simulate)
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+    out = tmp_path / "rec"
+    try:
+        assert main(["run", *TINY, "--no-plot", "--out", str(out)]) == 130
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1] == "clog run: interrupted" and "Traceback" not in err
+    assert not out.exists() and os.listdir(tmp_path) == []
 
 
 # ------------------------------------------------------------- Ctrl-C and SIGTERM in-run
