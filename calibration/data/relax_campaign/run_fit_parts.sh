@@ -12,9 +12,13 @@ export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
 if [ -z "${ALLOW_OTHER_BITS:-}" ]; then
     "${PY:-$(dirname "$clog")/python}" $here/dem_bits.py --check || exit 1
 fi
-( $clog sweep $here/fit.toml --out $here/out/fit --workers 1 --quiet ) \
-    > $here/out/worker_A.log 2>&1 &
+# each worker goes on to fit_width when its own part is done (the records cost 1-55 min
+# each, the 11 mm, 10 % ones the most); the second to get there finds it taken (its
+# lock) and stops
+( $clog sweep $here/fit.toml --out $here/out/fit --workers 1 --quiet &&
+  $clog sweep $here/fit_width.toml --out $here/out/fit_width --workers 1 --quiet ) \
+    >> $here/out/worker_A.log 2>&1 &
 ( $clog sweep $here/fit_friction.toml --out $here/out/fit_friction --workers 1 --quiet &&
   $clog sweep $here/fit_width.toml --out $here/out/fit_width --workers 1 --quiet ) \
-    > $here/out/worker_B.log 2>&1 &
+    >> $here/out/worker_B.log 2>&1 &
 wait
