@@ -1,6 +1,6 @@
 """The relax campaign's records all come from one DEM, bit for bit (PLAN.md addendum 5):
 its fingerprint (calibration/data/relax_campaign/dem_bits.py, a 600-grain relaxing
-multirate silo poured and discharged for 0.3 s) is the campaign's. A DEM change that
+multirate silo poured and discharged for 1 s) is the campaign's. A DEM change that
 changes the bits fails here: the campaign then runs from a worktree at 274f08a, and
 this value changes only with a dated note in the plan."""
 import importlib.util

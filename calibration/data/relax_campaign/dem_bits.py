@@ -1,6 +1,6 @@
 """The DEM's bits, as a fingerprint: a small relaxing multirate silo (600 grains, 10 cm,
 10 % hard, D = 12 mm, the campaign's relaxing law) poured with seed 5 and discharged for
-0.3 s; the sha256 of its final state (the checkpoint's arrays), 16 hex digits.
+1 s; the sha256 of its record's tables, 16 hex digits.
 
     python calibration/data/relax_campaign/dem_bits.py [--check]
 
@@ -19,25 +19,23 @@ import sys
 
 import numpy as np
 
-CAMPAIGN_BITS = "ea4e443989e61a75"   # 274f08a, on the campaign's 2-core AMD EPYC machines
+CAMPAIGN_BITS = "0e23dde260409f2f"   # 274f08a, on the campaign's 2-core AMD EPYC machines
 
 
 def fingerprint() -> str:
+    """16 hex digits of the sha256 of the record's tables (exits: times, grains, exit
+    speeds; the series: fill height, pressure on the bar): every bit of the dynamics
+    reaches them. The DEM is run by name from the engine registry (calibration names no
+    engine)."""
     from clogmodel import Scene, Silo
-    from dem_reference.silo import Discharge, fill
-    from dem_reference.system import DEMSettings
+    from clogmodel.engines import engine
     scene = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600, x_hf=0.1)
-    settings = DEMSettings(threads=1)
-    pk = fill(scene, 5, settings)
-    d = Discharge(scene, pk, 0.3, settings=settings, progress=False)
-    d.run()
-    st = d.system.state()
+    rec = engine("dem_reference").simulate(scene, seed=5, duration=1.0)
     h = hashlib.sha256()
-    for k in sorted(st):
-        if k in ("config",):
-            continue
-        h.update(k.encode())
-        h.update(np.ascontiguousarray(st[k]).tobytes())
+    for name in ("exits", "series", "clogs"):
+        t = getattr(rec, name)
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(t.select_dtypes("number").to_numpy(float)).tobytes())
     return h.hexdigest()[:16]
 
 
