@@ -246,7 +246,7 @@ def tradeoff(scene: Scene, reference: list[Record] | None = None, *, runs: int =
     full, levels, run, note = _reference_runs(reference, full)
     ref_obs = [_observables(r) for r in reference]
     # checked (and refused) before the model's levels run
-    engine_rows = [engine_level(name, recs, reference)
+    engine_rows = [engine_level(name, recs, reference, ref_obs)
                    for name, recs in (engine_levels or {}).items()]
     rows = []
     run_seeds = derive_seeds(seed + 1, runs)
@@ -305,13 +305,15 @@ def _settings_note(records: list[Record]) -> str:
     return ", ".join(parts)
 
 
-def engine_level(name: str, records: list[Record], reference: list[Record]) -> dict:
+def engine_level(name: str, records: list[Record], reference: list[Record],
+                 ref_obs: list | None = None) -> dict:
     """One row of an engine's own level, given as its records (the DEM at a cheaper
     setting): wall time per discharge [s] the median of the records' ``wall_time``
     (the discharge; the fill is not counted), each observable's error against the
     reference as the model levels' (:func:`_errors`). The records must be of the
     reference's scene but for the hydrogel's contact law (``CONTACT_LAW_KEYS``), and
-    of its clog protocol: refused otherwise, naming the difference (DataError)."""
+    of its clog protocol: refused otherwise, naming the difference (DataError).
+    ``ref_obs``: the reference's observables, when the caller has them already."""
     from .data import DataError
     if name in LEVELS:
         raise DataError(f"--level {name}: the name of a model level; choose another")
@@ -339,8 +341,9 @@ def engine_level(name: str, records: list[Record], reference: list[Record]) -> d
     row = {"level": name, "wall_per_discharge_s": float(np.median(
         [float(r.meta["wall_time"]) for r in records])), "runs": len(records),
         "timed_runs": len(records), "kind": f"engine: {_settings_note(records)}"}
-    for k, (e, se) in _errors([_observables(r) for r in records],
-                              [_observables(r) for r in reference]).items():
+    if ref_obs is None:
+        ref_obs = [_observables(r) for r in reference]
+    for k, (e, se) in _errors([_observables(r) for r in records], ref_obs).items():
         row[f"err_{k}"] = e
         row[f"se_{k}"] = se
     return row

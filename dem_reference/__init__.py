@@ -5,11 +5,17 @@ SI units throughout: [m], [s], [kg], [Pa].
 Layout:
 
 - :mod:`dem_reference.contact`  pure pair laws (LIGGGHTS hertz / tangential history)
-- :mod:`dem_reference.kernels`  jitted neighbour list, forces, velocity Verlet
+- :mod:`dem_reference.pergrain` the per-grain pieces the loops inline (walls, body force,
+  a pair slot, kick and drift)
+- :mod:`dem_reference.kernels`  the jitted loops: forces, velocity Verlet
+- :mod:`dem_reference.multirate` the hard grains' stiff sub-steps
+- :mod:`dem_reference.neighbors` the Verlet list
 - :mod:`dem_reference.system`   :class:`System` (state + kernels), :class:`DEMSettings`,
   :func:`time_step_limit`, :class:`DEMError`
-- :mod:`dem_reference.silo`     :func:`fill`, :func:`discharge`, :class:`Packing`,
-  :class:`Protocol`: the paper's experiment and its :class:`clogmodel.Record`
+- :mod:`dem_reference.fill`     :func:`fill`, :class:`Packing` (re-exported by silo)
+- :mod:`dem_reference.protocol` :class:`Protocol` (re-exported by silo)
+- :mod:`dem_reference.silo`     :func:`discharge`: the paper's experiment and its
+  :class:`clogmodel.Record`
 - :mod:`dem_reference.arch`     arch over a blocked orifice
 - :mod:`dem_reference.cli`      ``clog dem run``
 
