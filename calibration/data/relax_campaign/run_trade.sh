@@ -51,6 +51,8 @@ worker() {
         i=$((i + 1))
     done
 }
-( worker 0 ) > "$out/worker_0.log" 2>&1 &
-( worker 1 ) > "$out/worker_1.log" 2>&1 &
+# WORKERS="0" runs worker 0's half alone (the other core busy with another part)
+for k in ${WORKERS:-0 1}; do
+    ( worker $k ) >> "$out/worker_$k.log" 2>&1 &
+done
 wait
