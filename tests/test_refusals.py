@@ -71,4 +71,6 @@ def test_range_warning_names_keys_the_user_sets(tmp_path, capsys):
     assert "pairs.hf-hyd.friction = 0.9 (fitted 0.05-0.3)" in w
     assert "fill.grains = 9000 (a fill 0.688 m high; fitted fills 0-0.459 m, " \
         "fill.grains <= 6000)" in w
-    assert "silo.width = 0.4 m (fitted 0.15 m)" in w
+    from clogmodel.params import param_set_meta
+    lo, hi = param_set_meta("dem")["range"]["silo.width"]    # the set's own fitted widths
+    assert f"silo.width = 0.4 m (fitted {lo:.3g}-{hi:.3g} m)" in w, w
