@@ -329,7 +329,7 @@ def cmd_tradeoff(args) -> int:
     if dirs is None and not args.scene and not args.overrides:
         dirs = shipped_reference()        # the DEM, by default: the shipped campaign's
     if dirs and args.params is None and "dem" in param_set_names():
-        args.params = "dem"               # against the DEM, the set fitted to it
+        args.params = fitted_set_for(dirs)   # against the DEM, the set fitted to its law
     scene, params = load_scene_file(args.scene, args.overrides, args.params)
     try:
         reference = load_records(dirs) if dirs else None
@@ -412,6 +412,20 @@ def _write_tradeoff(args, write_md, df) -> Path:
 
 # D = 12 mm, 10 % hard, mu 0.2, 15 cm: 3 fills in centre/ and 3 in width_discharge/
 SHIPPED_REFERENCE = ("centre/records/00001-*", "width_discharge/records/00000-*")
+
+
+def fitted_set_for(dirs) -> str:
+    """The built-in set fitted to the DEM law of the records ``dirs`` (the first one's
+    hydrogel): ``dem`` (the relax campaign's) for the relaxing contact, ``dem-hertz``
+    (the elastic campaign's) for the elastic law; ``dem`` when unreadable."""
+    import json
+    from clogmodel.params import param_set_names
+    try:
+        hyd = json.loads((Path(dirs[0]) / "record.json").read_text())["scene"]["species"]["hyd"]
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        return "dem"
+    relaxing = float(hyd.get("relax_time", 0.0)) > 0 and float(hyd.get("relaxed_fraction", 1.0)) < 1
+    return "dem" if relaxing or "dem-hertz" not in param_set_names() else "dem-hertz"
 
 
 def shipped_reference() -> list[str]:

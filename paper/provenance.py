@@ -96,6 +96,9 @@ class ParamSet:
     records: tuple = ()
     origin: str = "built-in"      # "built-in", "DEM", "records" (experiment or unknown)
     meta: dict = field(default_factory=dict)
+    # the parameters fitted to a DEM whose own law was chosen for a statement of the
+    # paper (INHERITED): {parameter: why}; a row that rests on one is calibrated
+    inherited: dict = field(default_factory=dict)
 
     @classmethod
     def from_file(cls, spec) -> "ParamSet":
@@ -109,8 +112,11 @@ class ParamSet:
         records = tuple(str(r) for r in meta.get("records", meta.get("sources", ())))
         name = Path(path).name if str(spec) != meta.get("name") else str(spec)
         origin = "DEM" if meta.get("records_engine") == "dem_reference" else _origin(records)
+        inherited = {}
+        if origin == "DEM" and _hydrogel_law(records, Path(path)) == RELAX_STUDY_LAW:
+            inherited = {k: v for k, v in INHERITED.items() if k in fitted}
         return cls(name=name, path=str(path), fitted=fitted, records=records,
-                   origin=origin, meta=meta)
+                   origin=origin, meta=meta, inherited=inherited)
 
     def provenance(self, p: Prov) -> Prov:
         """``p`` (the built-in provenance) for this parameter set."""
@@ -120,6 +126,12 @@ class ParamSet:
             got = [d for d in p.deps if d in self.fitted]
             if len(got) == len(p.deps):
                 names = _names(self.records)
+                why = [self.inherited[d] for d in got if d in self.inherited]
+                if why:
+                    return replace(p, kind="calibrated", basis=(
+                        f"{', '.join(got)} fitted by clog calibrate to DEM records "
+                        f"({names}) of the relaxing hydrogel law, whose "
+                        + "; ".join(dict.fromkeys(why))))
                 if self.origin == "DEM":
                     return replace(p, kind="prediction", basis=(
                         f"{', '.join(got)} fitted by clog calibrate to DEM records "
@@ -130,6 +142,37 @@ class ParamSet:
             return replace(p, basis=p.basis + f"; {', '.join(left)} not fitted in "
                            f"{self.name}: the built-in value applies")
         return p
+
+
+# The relax study's law (dem_reference/data/relax_study/PLAN.md): tau = 2 s set at the
+# experiment's time scale of seconds, phi = 0.4 chosen for the experiment's share of
+# clogs that end by themselves. A set fitted to DEM records of that law carries both
+# choices into its release law: the rows that rest on these parameters are calibrated
+# to the experiment (through the DEM), not predictions.
+RELAX_STUDY_LAW = (2.0, 0.4)     # (relax_time [s], relaxed_fraction)
+_SHARE = ("phi = 0.4 was chosen for the experiment's share of clogs that end by "
+          "themselves (dem_reference/data/relax_study/PLAN.md)")
+INHERITED = {
+    "release.permanent_soft": _SHARE,
+    "release.permanent_per_hard": _SHARE,
+    "release.scale": "tau = 2 s was set at the experiment's time scale of seconds",
+}
+
+
+def _hydrogel_law(records, set_path: Path):
+    """(relax_time, relaxed_fraction) of the hydrogel in the first record a set names
+    (a path relative to the working directory or to the repository of a built-in set),
+    or None (no record readable, or the elastic law)."""
+    root = set_path.resolve().parents[2]
+    for r in records[:1]:
+        for f in (Path(r) / "record.json", root / r / "record.json"):
+            try:
+                hyd = json.loads(f.read_text())["scene"]["species"]["hyd"]
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+            law = (float(hyd.get("relax_time", 0.0)), float(hyd.get("relaxed_fraction", 1.0)))
+            return law if law[0] > 0 and law[1] < 1 else None
+    return None
 
 
 def _names(records) -> str:

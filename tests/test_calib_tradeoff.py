@@ -1,6 +1,7 @@
 """The speed/accuracy table: the full level reproduces its own reference, the cheap
 levels lose what they lack, --tolerance picks the cheapest level within it."""
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -8,6 +9,8 @@ import pytest
 
 from calibration.tradeoff import LEVELS, level_params, pick_level, tradeoff
 from clogmodel import Scene, Silo, analysis as A, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -171,6 +174,16 @@ def test_default_reference_is_the_shipped_dem_centre_scene():
     sc = recs[0].scene
     assert len(recs) >= 6 and sc.x_hf == pytest.approx(0.1) and sc.silo.orifice == 0.012
     assert sc.silo.width == pytest.approx(0.15)
+
+
+def test_against_dem_records_the_default_set_is_the_one_fitted_to_their_law():
+    """clog tradeoff without --params compares the model with the set fitted to the
+    reference's own DEM law: the elastic campaign's records with dem-hertz, the relax
+    campaign's with dem (the set fitted to the relaxing contact)."""
+    from calibration.cli import fitted_set_for, shipped_reference
+    assert fitted_set_for(shipped_reference()) == "dem-hertz"
+    relax = sorted((ROOT / "calibration/data/relax_campaign/out/fit/records").glob("*"))
+    assert relax and fitted_set_for([str(relax[0])]) == "dem"
 
 
 def test_constant_p_is_the_references_own_rate_whatever_the_full_laws():

@@ -60,6 +60,36 @@ def test_a_dem_fitted_set_turns_inputs_into_predictions(tmp_path):
     assert ParamSet().provenance(p) == p
 
 
+def test_a_set_fitted_to_the_relax_studys_law_is_calibrated_on_the_release_rows(tmp_path):
+    """A set fitted to DEM records of the relaxing hydrogel law whose phi was chosen for
+    the experiment's share of self-ending clogs (and tau at its seconds): the rows that
+    rest on the release law's permanence and scale are calibrated (through the DEM),
+    not predictions; the hard factor (nothing of the DEM's law chosen for it) stays a
+    prediction, and the same set on elastic records predicts all three."""
+    fitted = '["release.permanent_soft", "release.scale", "release.hard_factor"]'
+    sets = {}
+    for law, hyd in (("relax", '{"relax_time": 2.0, "relaxed_fraction": 0.4}'),
+                     ("elastic", '{"relax_time": 2.0, "relaxed_fraction": 1.0}')):
+        rec = tmp_path / law / "run"
+        rec.mkdir(parents=True)
+        (rec / "record.json").write_text('{"engine": "dem_reference", "scene": '
+                                         f'{{"species": {{"hyd": {hyd}}}}}}}')
+        f = tmp_path / law / "set.toml"
+        f.write_text(f'[meta]\nrecords_engine = "dem_reference"\nfitted = {fitted}\n'
+                     f'records = ["{rec}"]\n')
+        sets[law] = ParamSet.from_file(f)
+    share = Prov("input", "set", ("release.permanent_soft",))
+    scale = Prov("input", "set", ("release.scale",))
+    hard = Prov("input", "set", ("release.hard_factor",))
+    r = sets["relax"]
+    assert r.provenance(share).kind == "calibrated" and "phi = 0.4" in r.provenance(share).basis
+    assert r.provenance(scale).kind == "calibrated" and "tau = 2 s" in r.provenance(scale).basis
+    assert r.provenance(hard).kind == "prediction"
+    assert all(sets["elastic"].provenance(p).kind == "prediction" for p in (share, scale, hard))
+    # the built-in set fitted to the relax campaign says so on its released share
+    assert ParamSet.from_file("dem").provenance(share).kind == "calibrated"
+
+
 # -- each row's value ------------------------------------------------------------------
 
 def clogs(sizes, hard=None, lateral=None, x=0.1, D=0.011, runs=None, shell_hard=None):
