@@ -303,7 +303,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=2021, help="sweep seed")
     p.add_argument("--params", metavar="NAME|PARAMS.toml",
                    help="model parameters beside the built-in set's: a built-in set (dem: "
-                   "fitted to the DEM campaign) or a file, e.g. from `clog calibrate`")
+                   "fitted to the relaxing DEM; dem-hertz: to the elastic one) or a file, e.g. "
+                   "from `clog calibrate`")
     p.add_argument("--dem", nargs="*", metavar="RUNDIR", help="DEM record directories")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_paper)
