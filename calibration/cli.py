@@ -418,14 +418,12 @@ def fitted_set_for(dirs) -> str:
     """The built-in set fitted to the DEM law of the records ``dirs`` (the first one's
     hydrogel): ``dem`` (the relax campaign's) for the relaxing contact, ``dem-hertz``
     (the elastic campaign's) for the elastic law; ``dem`` when unreadable."""
-    import json
     from clogmodel.params import param_set_names
-    try:
-        hyd = json.loads((Path(dirs[0]) / "record.json").read_text())["scene"]["species"]["hyd"]
-    except (OSError, ValueError, KeyError, TypeError, IndexError):
+    from clogmodel.record import hydrogel_law, record_meta
+    meta = record_meta(dirs[0]) if dirs else {}
+    if not meta or hydrogel_law(meta) or "dem-hertz" not in param_set_names():
         return "dem"
-    relaxing = float(hyd.get("relax_time", 0.0)) > 0 and float(hyd.get("relaxed_fraction", 1.0)) < 1
-    return "dem" if relaxing or "dem-hertz" not in param_set_names() else "dem-hertz"
+    return "dem-hertz"
 
 
 def shipped_reference() -> list[str]:

@@ -87,7 +87,7 @@ from scipy import stats
 from clogmodel import analysis
 from clogmodel.engines import engine
 from clogmodel.params import Params
-from clogmodel.record import Record
+from clogmodel.record import Record, hydrogel_law
 from clogmodel.seeds import derive_seeds
 
 from .data import end_height, flowing_series, protocol_changes, series_height
@@ -116,10 +116,8 @@ def scene_label(r: Record) -> str:
         mu = f", mu {sc.pair(sc.soft.name, sc.hard.name).friction:g}" if sc.x_hf > 0 else ""
     except (AttributeError, KeyError, ValueError):
         mu = ""
-    hyd = (r.meta.get("scene", {}).get("species", {}) or {}).get("hyd", {}) or {}
-    relax = (f", relaxing DEM (tau {hyd['relax_time']:g} s)"   # the law a DEM ran
-             if r.meta.get("engine") == "dem_reference" and hyd.get("relax_time")
-             and hyd.get("relaxed_fraction", 1.0) < 1.0 else "")
+    law = hydrogel_law(r.meta) if r.meta.get("engine") == "dem_reference" else None
+    relax = f", relaxing DEM (tau {law[0]:g} s)" if law else ""   # the law a DEM ran
     return (f"D {sc.silo.orifice * 1e3:g} mm, x_hf {sc.x_hf:g}{mu}, "
             f"W {sc.silo.width * 100:g} cm, {sc.grains} grains{relax}")
 

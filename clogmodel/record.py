@@ -194,6 +194,29 @@ def normalized_meta(meta) -> dict:
     return meta
 
 
+def hydrogel_law(meta) -> tuple[float, float] | None:
+    """The relaxing contact law a DEM record's soft species ran, from its metadata
+    (``meta["scene"]["species"]``, as written in record.json): (relax_time [s],
+    relaxed_fraction [-]), or None for the elastic law (a relaxed fraction of 1, no
+    relaxation time, a record written before the relax fields, or no soft species)."""
+    species = ((meta or {}).get("scene") or {}).get("species") or {}
+    soft = [t for t in species.values() if isinstance(t, dict) and t.get("soft")]
+    if not soft:
+        return None
+    tau = float(soft[0].get("relax_time", 0.0) or 0.0)
+    phi = float(soft[0].get("relaxed_fraction", 1.0))
+    return (tau, phi) if tau > 0.0 and phi < 1.0 else None
+
+
+def record_meta(directory) -> dict:
+    """A record's record.json alone (no tables), {} when it cannot be read."""
+    try:
+        meta = json.loads((Path(directory) / "record.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
 def load_record(directory) -> Record:
     """Read a record directory (exits/clogs/series parquet + record.json)."""
     import pandas as pd

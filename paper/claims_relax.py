@@ -38,11 +38,15 @@ TIME_PROV = Prov("calibrated", "tau = 2 s set at the experiment's time scale of 
                  engine="DEM")
 
 
-def _law(hyd: dict) -> str:
-    """'elastic' or 'relax' (the default law, tau 2 s, phi 0.4) or 'other'."""
-    if not hyd.get("relax_time", 0.0) or hyd.get("relaxed_fraction", 1.0) >= 1.0:
+def _law(meta: dict) -> str:
+    """'elastic' or 'relax' (the default law, tau 2 s, phi 0.4) or 'other', of a record's
+    metadata."""
+    from clogmodel.record import hydrogel_law
+    from clogmodel.scene import HYDROGEL_RELAX_TIME, HYDROGEL_RELAXED_FRACTION
+    law = hydrogel_law(meta)
+    if law is None:
         return "elastic"
-    return "relax" if (hyd["relax_time"], hyd["relaxed_fraction"]) == (2.0, 0.4) else "other"
+    return "relax" if law == (HYDROGEL_RELAX_TIME, HYDROGEL_RELAXED_FRACTION) else "other"
 
 
 def study_records(root: Path = RELAX_RECORDS) -> pd.DataFrame:
@@ -54,7 +58,7 @@ def study_records(root: Path = RELAX_RECORDS) -> pd.DataFrame:
         rec = load_record(f.parent)
         sc = rec.meta["scene"]
         c = analysis.significant_clogs(rec).copy()
-        law = _law(sc["species"]["hyd"])
+        law = _law(rec.meta)
         c["D"], c["x_hf"], c["seed"], c["law"] = (sc["silo"]["orifice"],
                                                   sc["mixture"]["x_hf"], rec.meta["seed"],
                                                   law)

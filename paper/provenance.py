@@ -26,6 +26,8 @@ import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from clogmodel.scene import HYDROGEL_RELAX_TIME, HYDROGEL_RELAXED_FRACTION
+
 __all__ = ["KINDS", "Prov", "ParamSet", "verdict", "VERDICT_RULE", "TUNED", "DEM_PROV",
            "PEER_PROV"]
 
@@ -149,7 +151,7 @@ class ParamSet:
 # clogs that end by themselves. A set fitted to DEM records of that law carries both
 # choices into its release law: the rows that rest on these parameters are calibrated
 # to the experiment (through the DEM), not predictions.
-RELAX_STUDY_LAW = (2.0, 0.4)     # (relax_time [s], relaxed_fraction)
+RELAX_STUDY_LAW = (HYDROGEL_RELAX_TIME, HYDROGEL_RELAXED_FRACTION)   # the DEM's default
 _SHARE = ("phi = 0.4 was chosen for the experiment's share of clogs that end by "
           "themselves (dem_reference/data/relax_study/PLAN.md)")
 INHERITED = {
@@ -163,15 +165,15 @@ def _hydrogel_law(records, set_path: Path):
     """(relax_time, relaxed_fraction) of the hydrogel in the first record a set names
     (a path relative to the working directory or to the repository of a built-in set),
     or None (no record readable, or the elastic law)."""
-    root = set_path.resolve().parents[2]
-    for r in records[:1]:
-        for f in (Path(r) / "record.json", root / r / "record.json"):
-            try:
-                hyd = json.loads(f.read_text())["scene"]["species"]["hyd"]
-            except (OSError, ValueError, KeyError, TypeError):
-                continue
-            law = (float(hyd.get("relax_time", 0.0)), float(hyd.get("relaxed_fraction", 1.0)))
-            return law if law[0] > 0 and law[1] < 1 else None
+    from clogmodel.record import hydrogel_law, record_meta
+    if not records:
+        return None
+    parents = set_path.resolve().parents
+    places = [Path(records[0])] + ([parents[2] / records[0]] if len(parents) > 2 else [])
+    for d in places:
+        meta = record_meta(d)
+        if meta:
+            return hydrogel_law(meta)
     return None
 
 

@@ -68,8 +68,8 @@ def test_a_set_fitted_to_the_relax_studys_law_is_calibrated_on_the_release_rows(
     prediction, and the same set on elastic records predicts all three."""
     fitted = '["release.permanent_soft", "release.scale", "release.hard_factor"]'
     sets = {}
-    for law, hyd in (("relax", '{"relax_time": 2.0, "relaxed_fraction": 0.4}'),
-                     ("elastic", '{"relax_time": 2.0, "relaxed_fraction": 1.0}')):
+    for law, hyd in (("relax", '{"soft": true, "relax_time": 2.0, "relaxed_fraction": 0.4}'),
+                     ("elastic", '{"soft": true, "relax_time": 2.0, "relaxed_fraction": 1.0}')):
         rec = tmp_path / law / "run"
         rec.mkdir(parents=True)
         (rec / "record.json").write_text('{"engine": "dem_reference", "scene": '

@@ -132,3 +132,27 @@ def test_record_json_has_provenance(tmp_path):
     for key in ("engine", "version", "seed", "scene", "params", "created", "end_reason"):
         assert key in meta
     assert meta["engine"] == "clogmodel" and meta["seed"] == 7
+
+
+def test_hydrogel_law_of_a_records_metadata(tmp_path):
+    """The relaxing law a DEM record ran, read from record.json alone: (tau, phi) when
+    its soft species relaxes, None for the elastic law however it is written (phi 1,
+    no tau, the fields absent), for no soft species and for an unreadable record."""
+    from clogmodel.record import hydrogel_law, record_meta
+
+    def meta(**hyd):
+        return {"scene": {"species": {"hf": {"soft": False, "relax_time": 5.0,
+                                             "relaxed_fraction": 0.1},
+                                      "hyd": dict(soft=True, **hyd)}}}
+    assert hydrogel_law(meta(relax_time=2.0, relaxed_fraction=0.4)) == (2.0, 0.4)
+    assert hydrogel_law(meta(relax_time=2.0, relaxed_fraction=1.0)) is None
+    assert hydrogel_law(meta(relax_time=0.0, relaxed_fraction=0.4)) is None
+    assert hydrogel_law(meta()) is None
+    assert hydrogel_law({"scene": {"species": {}}}) is None and hydrogel_law({}) is None
+    d = tmp_path / "rec"
+    d.mkdir()
+    assert record_meta(d) == {}
+    (d / "record.json").write_text("{not json")
+    assert record_meta(d) == {}
+    (d / "record.json").write_text(json.dumps(meta(relax_time=2.0, relaxed_fraction=0.4)))
+    assert hydrogel_law(record_meta(d)) == (2.0, 0.4)

@@ -12,7 +12,7 @@ import pandas as pd
 
 from clogmodel import analysis
 from clogmodel.params import Params
-from clogmodel.record import Record
+from clogmodel.record import Record, hydrogel_law
 
 from .common import Estimate, FitResult, Z, _base, _log_ci, _unidentified, _zero_event_ub
 
@@ -38,9 +38,7 @@ def can_release(record: Record) -> bool:
     the first empty 1 s check, so its durations are the protocol's)."""
     if record.meta.get("engine") not in NO_RELEASE_ENGINES:
         return True
-    hyd = [t for t in record.meta.get("scene", {}).get("species", {}).values() if t.get("soft")]
-    relaxes = bool(hyd) and (hyd[0].get("relaxed_fraction", 1.0) < 1.0
-                             and hyd[0].get("relax_time", 0.0) > 0.0)
+    relaxes = hydrogel_law(record.meta) is not None
     wait = ((record.meta.get("params") or {}).get("protocol") or {}).get("flush_wait")
     return relaxes and wait is not None
 
