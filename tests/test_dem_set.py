@@ -555,11 +555,28 @@ def test_the_term_tests_report_their_likelihood_ratios():
 
 def test_dem_is_the_elastic_set_until_the_relax_campaigns_is_made():
     """`dem` is the set fitted to the relax campaign once its make script has run
-    (calibration/data/relax_campaign/make_dem_set.py); until then it is the elastic set
-    `dem-hertz` value for value (PLAN.md: the elastic set kept under its own name)."""
+    (calibration/data/relax_campaign/make_dem_set.py): its records are exactly the plan's
+    29 fit records (every one there, of the relaxing law with the 8 s flush wait, none of
+    a held-out part) and its release law is fitted, not copied; until then it is the
+    elastic set `dem-hertz` value for value (PLAN.md: the elastic set kept under its own
+    name)."""
     dem = tomllib.loads(param_set_file("dem").read_text())
     if dem["meta"]["generator"].startswith("calibration/data/relax_campaign"):
-        assert dem["meta"]["name"] == "dem" and dem["release"]["flush_wait"] == 8.5
+        import json
+        m = dem["meta"]
+        assert m["name"] == "dem" and dem["release"]["flush_wait"] == 8.5
+        relax = ROOT / "calibration" / "data" / "relax_campaign"
+        fit = sorted(str(p.relative_to(ROOT)) for part in ("fit", "fit_friction", "fit_width")
+                     for p in (relax / "out" / part / "records").glob("*")
+                     if (p / "record.json").is_file())
+        assert sorted(m["records"]) == fit and len(fit) == 29
+        for r in fit:
+            rec = json.loads((ROOT / r / "record.json").read_text())
+            hyd = rec["scene"]["species"]["hyd"]
+            assert (hyd["relax_time"], hyd["relaxed_fraction"]) == (2.0, 0.4), r
+            assert rec["params"]["protocol"]["flush_wait"] == 8.0, r
+        assert {"release.permanent_soft", "release.scale"} <= set(m["fitted"])
+        assert m["release_source"].startswith("fitted to the DEM's stops")
         return
     hertz = _set()
     assert hertz["meta"]["name"] == "dem-hertz" and dem["meta"]["name"] == "dem"
