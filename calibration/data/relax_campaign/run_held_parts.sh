@@ -29,8 +29,8 @@ worker() {
         $clog sweep $here/$part.toml --out $here/out/$part --workers 1 --quiet
     done
 }
-# WORKERS=1: one worker alone (the other core busy with the trade's runs)
-worker >> $here/out/held_A.log 2>&1 &
+# WORKERS=1: one worker alone (the other core busy with the trade's runs); LOG names its log
+worker >> $here/out/${LOG:-held_A}.log 2>&1 &
 if [ "${WORKERS:-2}" -ge 2 ]; then
     sleep 20   # the first worker takes the first part's lock
     worker >> $here/out/held_B.log 2>&1 &
