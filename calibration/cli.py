@@ -359,9 +359,13 @@ def cmd_tradeoff(args) -> int:
         return 2
     df.attrs["params"] = str(args.params or "paper-magnitudes")
     command = "clog tradeoff " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    out = _write_tradeoff(args, lambda p: write_table(df, p, command), df)
+    from .tradeoff_plot import drawable, plot_tradeoff
+    draw = drawable(df)
+    out = _write_tradeoff(args, lambda p: write_table(df, p, command), df,
+                          plot=(lambda p: plot_tradeoff(df, p, tol)) if draw else None)
     print(out.read_text())
-    print(f"written: {out} and {out.with_suffix('.csv')}")
+    print(f"written: {out} and {out.with_suffix('.csv')}"
+          + (f", and {out.with_suffix('.png')} (errors against wall time)" if draw else ""))
     if tol:
         level, why = pick_level(df, tol)
         print(f"picked: {level or 'none'} — {why}")
@@ -385,14 +389,15 @@ def check_tradeoff_out(args) -> None:
         raise OutError(f"--out {out}: must end in .md (the table; the .csv goes beside it)")
     check_out_file(out, force=args.force, ours=_is_tradeoff_table,
                    what="a table of clog tradeoff")
-    csv = out.with_suffix(".csv")
-    if csv.exists() and not (out.exists() and args.force):
-        raise OutError(f"--out {out}: {csv} is in the way (it would be overwritten); choose "
-                       "another name")
+    for side in (out.with_suffix(".csv"), out.with_suffix(".png")):
+        if side.exists() and not (out.exists() and args.force):
+            raise OutError(f"--out {out}: {side} is in the way (it would be overwritten); "
+                           "choose another name")
 
 
-def _write_tradeoff(args, write_md, df) -> Path:
-    """Write FILE.md and FILE.csv (staged, then renamed into place); returns FILE.md."""
+def _write_tradeoff(args, write_md, df, plot=None) -> Path:
+    """Write FILE.md, FILE.csv and with ``plot`` (a function of the path) FILE.png
+    (staged, then renamed into place); returns FILE.md."""
     import shutil
 
     from clogmodel.outdir import stage_dir, unique_dir
@@ -401,9 +406,14 @@ def _write_tradeoff(args, write_md, df) -> Path:
     try:
         write_md(stage / out.name)
         df.to_csv(stage / out.with_suffix(".csv").name, index=False)
+        sides = [".csv"]
+        if plot is not None:
+            plot(stage / out.with_suffix(".png").name)
+            sides.append(".png")
         check_tradeoff_out(args)
         import os
-        os.replace(stage / out.with_suffix(".csv").name, out.with_suffix(".csv"))
+        for side in sides:
+            os.replace(stage / out.with_suffix(side).name, out.with_suffix(side))
         os.replace(stage / out.name, out)
     finally:
         shutil.rmtree(stage, ignore_errors=True)

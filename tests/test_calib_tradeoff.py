@@ -277,6 +277,7 @@ def test_clog_tradeoff_puts_engine_levels_on_the_ladder(tmp_path, capsys):
                  "--params", "paper-magnitudes"]) == 0
     text = out.read_text()
     assert "| multirate | 120000.00 |" in text and "| full |" in text
+    assert out.with_suffix(".png").stat().st_size > 10_000    # the figure beside the table
     assert "- multirate: relaxing (tau 2 s, phi 0.4), multirate x8, dt 1.09e-05 s, 2 record(s)" \
         in text
     capsys.readouterr()
@@ -286,3 +287,46 @@ def test_clog_tradeoff_puts_engine_levels_on_the_ladder(tmp_path, capsys):
     assert err.splitlines() == ["clog tradeoff: error: --level lonely: expected NAME RUNDIR "
                                 "[RUNDIR ...]"]
     assert not (tmp_path / "u.md").exists()
+
+
+def test_the_trade_figure_draws_each_level_with_its_bound_and_the_tolerance(tmp_path):
+    """plot_tradeoff: one panel per observable with errors, model and engine levels
+    apart, the bar up to err + 1.96 se, the tolerance line; a table with no error to
+    draw is refused in one line (and the CLI then writes no figure)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import pandas as pd
+    from calibration.tradeoff_plot import drawable, plot_tradeoff
+    df = pd.DataFrame({"level": ["constant_p", "full", "multirate"],
+                       "wall_per_discharge_s": [1e-3, 3e-3, 300.0],
+                       "kind": ["model", "model", "engine: relaxing"],
+                       "err_flow_rate": [0.2, 0.02, 0.01], "se_flow_rate": [0.01, 0.01, 0.005],
+                       "err_clogs": [0.5, 0.1, math.nan], "se_clogs": [0.1, 0.05, math.nan]})
+    captured = {}
+    import matplotlib.figure
+    orig = matplotlib.figure.Figure.savefig
+
+    def keep(fig, *a, **k):
+        captured["fig"] = fig
+        return orig(fig, *a, **k)
+    matplotlib.figure.Figure.savefig = keep
+    try:
+        p = plot_tradeoff(df, tmp_path / "t.png", {"flow_rate": 0.05})
+    finally:
+        matplotlib.figure.Figure.savefig = orig
+    assert p.stat().st_size > 10_000
+    axes = [a for a in captured["fig"].axes if a.get_visible()]
+    assert [a.get_ylabel() for a in axes] == ["error of flow rate (relative)",
+                                              "error of clogs (relative)"]
+    flow = axes[0]
+    names = sorted(t.get_text() for t in flow.texts)
+    assert names == ["constant_p", "full", "multirate"]
+    assert [ln.get_ydata()[0] for ln in flow.get_lines() if ln.get_linestyle() == "--"] == [0.05]
+    # the engine level's bar reaches err + 1.96 se
+    tops = [seg[1][1] for coll in flow.collections for seg in coll.get_segments()]
+    assert any(abs(t - (0.01 + 1.96 * 0.005)) < 1e-12 for t in tops)
+    assert "multirate" not in sorted(t.get_text() for t in axes[1].texts)   # no clogs there
+    empty = df[["level", "wall_per_discharge_s"]]
+    assert not drawable(empty)
+    with pytest.raises(ValueError, match="no observable"):
+        plot_tradeoff(empty, tmp_path / "u.png")

@@ -12,8 +12,9 @@ reference (the next seeds, 35, 36, ...), up to 8 fills each; an entry still neit
 the cap is reported as unresolved with its bound. A model level's entry that is neither
 is reported so (its runs are not the limit: the reference's fills are).
 
-Reads the records there are (finished runs only) and writes ``trade.md`` and
-``trade.csv`` beside the plan, with the command that runs the fills the rule asks for.
+Reads the records there are (finished runs only) and writes ``trade.md``, ``trade.csv``
+and ``trade.png`` (errors against wall time, the tolerances drawn) beside the plan, with
+the command that runs the fills the rule asks for.
 """
 from __future__ import annotations
 
@@ -118,6 +119,9 @@ def main(argv=None) -> int:
     asked = fills_asked(verdicts, fills)
     out = Path(a.out)
     table.to_csv(out.with_suffix(".csv"), index=False)
+    from calibration.tradeoff_plot import plot_tradeoff
+    plot_tradeoff(table, out.with_suffix(".png"), TOLERANCE,
+                  title="the trade of PLAN.md addendum 4 (bars: up to err + 1.96 se)")
     out.write_text(_report(table, verdicts, fills, asked, a))
     print(out.read_text())
     return 0
