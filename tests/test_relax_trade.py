@@ -88,3 +88,18 @@ def test_the_fit_records_on_the_relaxing_multirate_level_are_of_the_trade_scene(
         assert hydrogel_law(m) == (2.0, 0.4)
         assert m["params"]["protocol"]["flush_wait"] == 8.0
         assert m["params"]["dem"]["substeps"] > 1
+
+
+def test_no_extra_fills_before_the_first_batch_is_done():
+    """The rule applies after the first batch (reference and elastic 31-34, relaxing
+    31-32): before, the report lists what is missing and asks for no extra fills."""
+    fills = {T.REFERENCE: [31, 32], "elastic_multirate": [31, 32, 33, 34],
+             "relaxing_multirate": [31]}
+    assert T.batch_missing(fills) == {T.REFERENCE: [33, 34], "relaxing_multirate": [32]}
+    assert T.batch_missing({T.REFERENCE: [31, 32, 33, 34], "elastic_multirate": [31, 32, 33, 34],
+                            "relaxing_multirate": [31, 32]}) == {}
+    table = _table(elastic_multirate=OPEN)
+    text = T._report(table, T.judge(table), fills, {}, SimpleNamespace(runs=64, params="dem"),
+                     T.batch_missing(fills))
+    assert "The first batch is not complete" in text and "relaxing_multirate fills [32]" in text
+    assert "FILLS=" not in text and "Every DEM entry" not in text

@@ -36,6 +36,16 @@ REFERENCE = "reference_relaxing_single"
 # relaxing multirate level the fit part's two records of this scene besides
 DEM_LEVELS = ("relaxing_multirate", "elastic_multirate")
 FIT_RECORDS = {"relaxing_multirate": ("out/fit/records/00005-000", "out/fit/records/00005-001")}
+# the first batch (run_trade.sh's default FILLS): the rule asks for more only after it
+FIRST_BATCH = {REFERENCE: FIRST_FILLS, "elastic_multirate": FIRST_FILLS,
+               "relaxing_multirate": FIRST_FILLS[:2]}
+
+
+def batch_missing(fills: dict) -> dict:
+    """{level: [seeds]} of the first batch not yet run (``fills``: {level: seeds run})."""
+    out = {lv: [s for s in seeds if s not in fills.get(lv, ())]
+           for lv, seeds in FIRST_BATCH.items()}
+    return {lv: m for lv, m in out.items() if m}
 
 
 def status(err: float, se: float, tol: float) -> str:
@@ -94,7 +104,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=64, help="model runs per level (default 64)")
     ap.add_argument("--params", default="dem", help="the model's set (default: %(default)s)")
-    ap.add_argument("--out", default=str(RELAX / "trade.md"), help="the report (and .csv)")
+    ap.add_argument("--out", default=str(RELAX / "trade.md"),
+                    help="the report, replaced (and its .csv and .png; default: %(default)s)")
     a = ap.parse_args(argv)
     from calibration.data import load_records
     from calibration.tradeoff import tradeoff
@@ -104,30 +115,40 @@ def main(argv=None) -> int:
         print(f"trade_verdict: {len(ref_dirs)} finished reference run(s) in out/trade/"
               f"{REFERENCE}/; at least 2 are needed (run_trade.sh)", file=sys.stderr)
         return 2
+    from calibration.data import DataError
     levels, fills = {}, {REFERENCE: sorted(ref_dirs)}
     for level in DEM_LEVELS:
         dirs = _run_dirs(level)
         fills[level] = sorted(dirs)
         paths = [RELAX / p for p in FIT_RECORDS.get(level, ())] + list(dirs.values())
         if len(paths) >= 2:
-            levels[level] = load_records(paths)
-    reference = load_records(list(ref_dirs.values()))
-    _, params = load_scene_file(None, (), a.params)
-    table = tradeoff(reference[0].scene, reference, runs=a.runs, full=params,
-                     engine_levels=levels)
+            try:
+                levels[level] = load_records(paths)
+            except DataError as e:
+                print(f"trade_verdict: {level}: {e}", file=sys.stderr)
+                return 2
+    try:
+        reference = load_records(list(ref_dirs.values()))
+        _, params = load_scene_file(None, (), a.params)
+        table = tradeoff(reference[0].scene, reference, runs=a.runs, full=params,
+                         engine_levels=levels)
+    except DataError as e:
+        print(f"trade_verdict: {e}", file=sys.stderr)
+        return 2
     verdicts = judge(table)
-    asked = fills_asked(verdicts, fills)
+    missing = batch_missing(fills)
+    asked = {} if missing else fills_asked(verdicts, fills)
     out = Path(a.out)
     table.to_csv(out.with_suffix(".csv"), index=False)
     from calibration.tradeoff_plot import plot_tradeoff
     plot_tradeoff(table, out.with_suffix(".png"), TOLERANCE,
                   title="the trade of PLAN.md addendum 4 (bars: up to err + 1.96 se)")
-    out.write_text(_report(table, verdicts, fills, asked, a))
+    out.write_text(_report(table, verdicts, fills, asked, a, missing))
     print(out.read_text())
     return 0
 
 
-def _report(table, verdicts, fills, asked, a) -> str:
+def _report(table, verdicts, fills, asked, a, missing=None) -> str:
     lines = ["# The trade, by PLAN.md addendum 4's rule", "",
              f"`python calibration/data/relax_campaign/trade_verdict.py --runs {a.runs} "
              f"--params {a.params}`. Reference: {REFERENCE}, fills {fills[REFERENCE]}. "
@@ -147,7 +168,11 @@ def _report(table, verdicts, fills, asked, a) -> str:
     lines += ["", "Rule: resolved when se < err / 3, bounded when err + 1.96 se <= the "
               "tolerance; a DEM level's entry that is neither asks for two more fills of "
               "it and of the reference, up to 8 each.", ""]
-    if asked:
+    if missing:
+        lines.append("**The first batch is not complete** (the rule applies after it): "
+                     + "; ".join(f"{lv} fills {m}" for lv, m in missing.items())
+                     + ". Run `bash calibration/data/relax_campaign/run_trade.sh` (it resumes).")
+    elif asked:
         lines.append("**Not yet decided**: " + "; ".join(
             f"{r.level} {r.observable} ({r.err:.3g} ± {r.se:.2g})" for r in dem_open.itertuples())
             + ". The rule asks for: `FILLS=\"" + " ".join(
