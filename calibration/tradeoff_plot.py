@@ -67,8 +67,12 @@ def plot_tradeoff(df: pd.DataFrame, path, tolerance: dict | None = None,
             ax.errorbar(x[ok], e[ok], yerr=[np.zeros(ok.sum()), UCB_Z * se[ok]], fmt=marker,
                         color=color, capsize=3, ms=5,
                         label="DEM levels" if is_engine else "model levels")
-            for xi, ei, name in zip(x[ok], e[ok], sub["level"].to_numpy()[ok]):
-                ax.annotate(str(name), (xi, ei), textcoords="offset points", xytext=(4, 4),
+            # labels of levels at about the same wall time (the model's) in a column
+            # at the right of their points, in the order of their errors
+            order = np.argsort(e[ok])
+            for rank, q in enumerate(order):
+                ax.annotate(str(sub["level"].to_numpy()[ok][q]), (x[ok][q], e[ok][q]),
+                            textcoords="offset points", xytext=(6, 9 * rank - 4),
                             fontsize=7)
         if k in tolerance:
             ax.axhline(tolerance[k], ls="--", color="k", lw=1, label=f"tolerance {tolerance[k]:g}")
