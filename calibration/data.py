@@ -546,6 +546,26 @@ def _after_clog_index(record: Record) -> np.ndarray:
     return record.clogs["n_out"].to_numpy(np.int64)
 
 
+SINCE_NONE = 1 << 30   # grains since a restart before the record's first stop: none
+
+
+def grains_since_restart(record: Record, grains_out) -> np.ndarray:
+    """For trials whose grain arrived when ``grains_out`` grains had left: the grains
+    out since the flow last restarted after a stop of at least the record's stop
+    threshold (the stop's completing grain, which leaves first, counts as the first),
+    SINCE_NONE before the first such stop. The reduced model's law (blocking.
+    restart_gain) counts the same way: a clog at m grains out that lasts the
+    threshold or longer restarts the count, the trial at i > m grains out has i - m."""
+    g = np.asarray(grains_out, np.int64)
+    c = record.clogs
+    thr = analysis.stop_threshold(record)
+    m = np.sort(c["n_out"].to_numpy(np.int64)[c["duration"].to_numpy(float) >= thr])
+    if m.size == 0:
+        return np.full(g.shape, SINCE_NONE, np.int64)
+    j = np.searchsorted(m, g, side="left") - 1       # the last stop before the trial
+    return np.where(j >= 0, g - m[np.maximum(j, 0)], SINCE_NONE).astype(np.int64)
+
+
 def arrival_near(record: Record) -> tuple[np.ndarray, np.ndarray]:
     """Hard grains near the orifice as each trial's grain arrived: (per exit, per clog),
     -1 where unknown. The reduced model counts its reservoir as the grain arrives (the
@@ -598,7 +618,8 @@ def passage_events(record: Record) -> pd.DataFrame:
     ``hard`` (0/1), ``pressure`` [Pa] (the flowing bed's orifice pressure at the
     trial), ``fill_height`` [m] (the model's, from the grains left), ``orifice``
     [m], ``x_hf`` [-], ``xmu`` (x_hf mu_hyd-hf) [-], ``near`` (hard grains near the
-    orifice as the grain arrived, :func:`arrival_near`; -1 unknown), ``blocked`` (0/1).
+    orifice as the grain arrived, :func:`arrival_near`; -1 unknown), ``blocked`` (0/1),
+    ``since`` (grains out since the last stop ended, :func:`grains_since_restart`).
     Raises DataError when the species of the exits are unknown (a converted mass
     curve). A clog whose completing grain the engine
     could not tell (no arch found) is no trial of either species: it is left out and
@@ -626,13 +647,15 @@ def passage_events(record: Record) -> pd.DataFrame:
     near = np.concatenate([near_x[idx], near_c[known]])
     hard = np.concatenate([(sp[idx] == hard_name), comp == hard_name]).astype(np.int8)
     blocked = np.concatenate([np.zeros(idx.size, np.int8), np.ones(len(c), np.int8)])
-    left = np.concatenate([N - idx, N - c["n_out"].to_numpy(np.int64)]).astype(float)
+    out_before = np.concatenate([idx, c["n_out"].to_numpy(np.int64)])
+    left = (N - out_before).astype(float)
     # passes and clogs alike at the flowing bed's pressure (a clog's: as its arch formed)
     out = pd.DataFrame({"hard": hard, "pressure": _series_pressure(record, left),
                         "fill_height": physics.fill_height(scene, left),
                         "orifice": scene.silo.orifice,
                         "x_hf": scene.x_hf, "xmu": physics.mixture_friction(scene),
-                        "near": near, "blocked": blocked})
+                        "near": near, "blocked": blocked,
+                       "since": grains_since_restart(record, out_before)})
     out.attrs["unknown_completing"] = int((~known).sum())
     return out
 

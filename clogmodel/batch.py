@@ -40,10 +40,7 @@ def discharge_batch(k, tables, rngs, state, buf, sp_mass, thr, out):
     for r in range(rngs.shape[0]):
         for j in range(4):
             state.rng[j] = rngs[r, j]
-        ints[:] = 0
-        ints[K.I_PENDING] = -1
-        ints[K.I_FIRST] = 1
-        ints[K.I_RES_N] = -1
+        K.reset_ints(ints)
         floats[:] = 0.0
         status = K.discharge(k, tables, state, buf)
         out[r, :] = math.nan

@@ -38,8 +38,10 @@ from .clogs import BLOCKED as STILL_BLOCKED, FLUSHED, RELEASED  # noqa: E402
 
 # integer state slots
 I_OUT, I_CLOGS, I_BULK, I_BULK_HARD, I_RES_N, I_RES_HARD, I_PENDING, I_PEND_ID, \
-    I_PEND_SP, I_SERIES, I_STATUS, I_FIRST = range(12)
-N_ISTATE = 12
+    I_PEND_SP, I_SERIES, I_STATUS, I_FIRST, I_SINCE = range(13)
+N_ISTATE = 13
+# I_SINCE before the first stop: no restart yet (beyond any restart table)
+NO_RESTART = 1 << 62
 # float state slots: time and its Kahan compensation
 F_T, F_COMP = 0, 1
 N_FSTATE = 2
@@ -77,6 +79,7 @@ class KParams(NamedTuple):
     use_crowding: bool
     record_exits: bool
     series_stride: int     # one series sample every this many exits
+    stop_threshold: float = 1.0  # a stop this long [s] restarts the flow (Tables.restart)
 
 
 class Tables(NamedTuple):
@@ -87,6 +90,8 @@ class Tables(NamedTuple):
     transient; empty: none); local: float64[R + 1] blocking factors by the hard grains
     in the reservoir (the friction acting locally; empty: none); site_pressure:
     float64[nbins] factors of the arch sites' ratio by grains-left // stride (empty:
+    none); restart: float64[n] blocking factors of the grains arriving when 0, 1, ...
+    grains have left since the last stop >= KParams.stop_threshold ended (empty:
     none)."""
     fill: np.ndarray
     quantiles: np.ndarray
@@ -94,6 +99,7 @@ class Tables(NamedTuple):
     opening: np.ndarray
     local: np.ndarray
     site_pressure: np.ndarray
+    restart: np.ndarray = np.zeros(0)
 
 
 class State(NamedTuple):
@@ -119,12 +125,21 @@ class Buffers(NamedTuple):
     series: np.ndarray
 
 
-def new_state(rng: np.ndarray, reservoir_size: int) -> State:
-    """Fresh state for a discharge; the reservoir is filled on the first call."""
-    ints = np.zeros(N_ISTATE, np.int64)
+@njit(cache=True)
+def reset_ints(ints):
+    """The integer state of a fresh discharge: nothing out, no grain pending, the next
+    one the first of an avalanche, the reservoir not yet filled, no stop yet."""
+    ints[:] = 0
     ints[I_PENDING] = -1
     ints[I_FIRST] = 1
     ints[I_RES_N] = -1  # reservoir not yet filled
+    ints[I_SINCE] = NO_RESTART
+
+
+def new_state(rng: np.ndarray, reservoir_size: int) -> State:
+    """Fresh state for a discharge; the reservoir is filled on the first call."""
+    ints = np.zeros(N_ISTATE, np.int64)
+    reset_ints(ints)
     return State(rng.copy(), ints, np.zeros(N_FSTATE), np.zeros(max(reservoir_size, 1), np.int64),
                  np.zeros(max(reservoir_size, 1), np.int8))
 
@@ -299,6 +314,9 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
     q = tables.quantiles
     opening = tables.opening
     n_open = opening.shape[0]
+    restart = tables.restart
+    n_restart = restart.shape[0]
+    stop_threshold = k.stop_threshold
     local = tables.local
     use_local = use_reservoir and local.shape[0] > 0
     nq1 = q.shape[0] - 1
@@ -318,6 +336,7 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
     n_series = ints[I_SERIES]
     series_cap = out.series.shape[0]
     first = ints[I_FIRST]
+    since = ints[I_SINCE]
     t = floats[F_T]
     comp = floats[F_COMP]
     n_hard = k.n_hard
@@ -368,6 +387,8 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
             p = p_soft if sp == 0 else p_hf  # a select, not a branch
             if use_local:
                 p *= local[near]
+            if since < n_restart:
+                p *= restart[since]
             u, s0, s1, s2, s3 = uniform4(s0, s1, s2, s3)
             if u < p:
                 # a clog (rare): hand the stream to the array form for the cold path
@@ -377,6 +398,8 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
                                      use_reservoir)
                 s0, s1, s2, s3 = rng[0], rng[1], rng[2], rng[3]
                 n_clogs += 1
+                if life >= stop_threshold:
+                    since = 0     # the flow restarts after a stop
                 # the completing grain waits at the orifice and passes first
                 first = 1
                 if use_reservoir:
@@ -426,6 +449,7 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
             out.exit_near[n_out] = near
         n_out += 1
         n_left -= 1
+        since += 1
         if n_left < bin_lo:
             b -= 1
             bin_lo -= stride
@@ -468,6 +492,7 @@ def _loop(k, tables, state, out, use_reservoir, sampled):
     ints[I_PEND_SP] = pend_sp
     ints[I_SERIES] = n_series
     ints[I_FIRST] = first
+    ints[I_SINCE] = since
     ints[I_STATUS] = status
     floats[F_T] = t
     floats[F_COMP] = comp

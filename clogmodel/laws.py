@@ -97,6 +97,14 @@ def opening_factor(n, boost, n0):
     return 1.0 / (1.0 + boost * np.exp(-np.asarray(n, float) / n0))
 
 
+def restart_factor(n, gain, grains):
+    """Blocking factor of the grain arriving when n grains [-] have left since the flow
+    restarted after a stop, 1 + gain exp(-n/grains) [-]: a bed that has just started
+    to move again clogs more readily than a flowing one, the excess gain [-] decaying
+    over ``grains`` [-] grains."""
+    return 1.0 + gain * np.exp(-np.asarray(n, float) / grains)
+
+
 def emptying_factor(h, boost, height, exponent=math.inf):
     """Passing-time factor at fill height h [m] as the silo empties,
     1 + boost (1 + h/(exponent height))^(-exponent) [-], and 1 + boost exp(-h/height)

@@ -120,7 +120,8 @@ class Prepared:
         self.tables = K.Tables(fill, passing_quantiles(fp.passing_sigma), cdf,
                                physics.opening_factors(fp, N),
                                physics.local_friction_factors(scene, bp, R),
-                               physics.site_pressure_factors(ap, bp, self.P))
+                               physics.site_pressure_factors(ap, bp, self.P),
+                               physics.restart_factors(bp, N))
         self.reservoir_size = R
         crowd_left = int(math.ceil(fp.crowding_min_height / scene.height_per_grain))
         self.kparams = K.KParams(
@@ -137,7 +138,8 @@ class Prepared:
             crowd_min_left=min(crowd_left, N + 1), reservoir_size=R,
             use_reservoir=rp.enabled, use_arch=ap.enabled, use_release=lp.enabled,
             use_crowding=fp.crowding and rp.enabled, record_exits=bool(record_exits),
-            series_stride=max(1, N // MAX_SERIES))
+            series_stride=max(1, N // MAX_SERIES),
+            stop_threshold=float(params.analysis.stop_threshold))
         # the shortest passing time [s] and the longest time the clock resolves it in
         self.tau_min = (float(tau.min()) * float(passing_quantiles(fp.passing_sigma).min())
                         * min(1.0, float(self.tables.opening.min())

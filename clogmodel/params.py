@@ -182,6 +182,12 @@ class BlockingParams:
         grain arrives (needs reservoir.enabled): with g > 0 an orifice richer in hard
         grains than the fill blocks more readily, whatever the friction (0 off, the
         default: no cost).
+    restart_gain: r [-] >= 0, a flow that has just restarted clogs more readily: both p
+        are multiplied by 1 + r exp(-n / restart_grains) for the grain arriving when n
+        grains have left since the last stop (>= analysis.stop_threshold) ended; none
+        before the first stop (the silo's opening has flow.opening_*) (0 off, the
+        default: no cost).
+    restart_grains: n_r [-] > 0, the grains over which that excess decays.
     """
     p_hyd_ref: float
     p_hf_ref: float
@@ -196,6 +202,8 @@ class BlockingParams:
     friction_local: bool
     local_weight: float
     near_hard_gain: float = 0.0
+    restart_gain: float = 0.0
+    restart_grains: float = 10.0
 
     def __post_init__(self):
         _flag(self, "blocking", "pressure_dependence", "friction_local")
@@ -208,7 +216,9 @@ class BlockingParams:
                                 "friction_saturation": (0, INF, "", True),
                                 "orifice_length_friction": (0, 1e6, "", False),
                                 "local_weight": (0, 1, "", False),
-                                "near_hard_gain": (-50, 50, "", False)})
+                                "near_hard_gain": (-50, 50, "", False),
+                                "restart_gain": (0, 1e3, "", False),
+                                "restart_grains": (0, 1e6, "", True)})
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, \
+from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, restart_factor, \
     friction_factor, janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
     width_flow_factor, width_screening, \
     soft_pressure_factor, stretched_orifice_length, weighted_share
@@ -137,6 +137,22 @@ def opening_factors(fp: FlowParams, n_grains: int) -> np.ndarray:
         return np.zeros(0)
     n = int(min(math.ceil(n0 * math.log(A / OPENING_CUTOFF)), n_grains))
     return opening_factor(np.arange(n), A, n0)
+
+
+RESTART_CUTOFF = 1e-9   # the restart's excess is tabulated until it falls below this
+
+
+def restart_factors(bp: BlockingParams, n_grains: int) -> np.ndarray:
+    """Blocking factors [-] of the grains arriving when n = 0, 1, ... grains have left
+    since the flow restarted after a stop, 1 + restart_gain exp(-n/restart_grains)
+    (:func:`clogmodel.laws.restart_factor`), until the excess falls below RESTART_CUTOFF
+    (at most n_grains + 1 entries); empty when off (restart_gain 0), so that the
+    model's tables keep their bits."""
+    r, n0 = bp.restart_gain, bp.restart_grains
+    if r <= RESTART_CUTOFF:
+        return np.zeros(0)
+    n = int(min(math.ceil(n0 * math.log(r / RESTART_CUTOFF)), n_grains + 1))
+    return restart_factor(np.arange(n), r, n0)
 
 
 def emptying_factors(fp: FlowParams, h) -> np.ndarray | None:

@@ -95,8 +95,9 @@ def test_the_forms_are_every_identifiable_combination():
     f = fit_blocking(_design(0.0, 600, 400), BASE_FIT, selection="aic")
     t = f.data["blocking_forms"]
     # two frictions: no saturation; two orifices: the stretch; the rest identifiable
-    assert len(t) == 16 and not t["saturation"].any()
-    assert len({tuple(r) for r in t[list(TERMS)].itertuples(index=False)}) == 16
+    # (the restart too: the records' stops restart the flow)
+    assert len(t) == 32 and not t["saturation"].any() and t["restart"].any()
+    assert len({tuple(r) for r in t[list(TERMS)].itertuples(index=False)}) == 32
     assert np.all(np.isfinite(t["aic"])) and list(t["aic"]) == list(2 * t["k"] + 2 * t["nll"])
     with pytest.raises(ValueError, match="selection"):
         fit_blocking(_design(0.0, 300, 1), BASE_FIT, selection="bic")

@@ -20,12 +20,17 @@ from clogmodel.params import Params
 from clogmodel.physics import orifice_pressure, reservoir_size
 from clogmodel.record import Record
 
-from ..data import DataError, passage_events
+from ..data import SINCE_NONE, DataError, passage_events
 from ..likelihood import binom_ll, hessian_cov, mle
 from .common import Estimate, FitResult, Z, _base, _log_ci, _unidentified, _zero_event_ub
 
 
 # ------------------------------------------------------------------------ blocking
+SINCE_CAP = 1000           # [grains] trials this long after a restart, or before any, pool
+RESTART_GRAINS_MAX = 50.0  # [grains] the restart's decay fitted up to this (e^-20 at the cap)
+RESTART_NEAR = 20          # [grains] blocks this soon after restarts make the term fittable
+
+
 def near_capacity(record: Record, radius: float, h) -> np.ndarray:
     """The grains [-] among which ``record`` counted its hard grains near the orifice,
     at fill heights h [m]: a particle engine's (a DEM's) half circle of ``radius`` [m]
@@ -78,14 +83,18 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
         e = e.assign(xmu=0.0)
     if "x_hf" not in e:
         e = e.assign(x_hf=0.0)
+    if "since" not in e:
+        e = e.assign(since=SINCE_NONE)
     # the hard share of the grains near the orifice as the grain arrived (the fill's
     # x_hf where the record does not say)
     known = (e["near"] >= 0) if "near" in e and "near_capacity" in e else np.zeros(len(e), bool)
     xn = np.where(known, np.minimum(e["near"].to_numpy(float) / (
         e["near_capacity"].to_numpy(float) if "near_capacity" in e else 1.0), 1.0),
         e["x_hf"].to_numpy(float))
-    g = e.assign(Pr=e["pressure"].round(3), xn=np.round(xn, 9)).groupby(
-        ["hard", "Pr", "orifice", "xmu", "x_hf", "xn"], sort=False)
+    # the grains since the flow restarted, capped where the restart's excess is gone
+    sr = np.minimum(e["since"].to_numpy(np.int64), SINCE_CAP)
+    g = e.assign(Pr=e["pressure"].round(3), xn=np.round(xn, 9), sr=sr).groupby(
+        ["hard", "Pr", "orifice", "xmu", "x_hf", "xn", "sr"], sort=False)
     agg = g["blocked"].agg(["sum", "count"]).reset_index()
     hard = agg["hard"].to_numpy() == 1
     # a DEM bar can read a few hundredths of a pascal below zero (the contacts' viscous
@@ -126,7 +135,11 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     use_crowd = bool(np.unique(np.round(xn - x, 9)[(x > 0) & (k > 0)]).size >= 2) and \
         bool(np.any(known & (e["x_hf"] > 0)))
     fF = np.exp(bp.friction_gain * xb * saturated_friction(mu, bp.friction_saturation))
-    return SimpleNamespace(agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
+    sr = agg["sr"].to_numpy(float)
+    # a restart's excess (blocking.restart_gain): needs blocks soon after restarts and
+    # trials long after them (or before the first stop) to compare with
+    use_restart = bool(np.sum(k[sr < RESTART_NEAR]) >= 5 and np.any(sr >= SINCE_CAP))
+    return SimpleNamespace(sr=sr, use_restart=use_restart, agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
                            use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
@@ -159,14 +172,17 @@ def _gain_x(c: SimpleNamespace, kw: dict, local: str | None) -> np.ndarray:
 
 
 def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
-                    stretch: bool = False, local: str | None = None, crowd: bool = False):
+                    stretch: bool = False, local: str | None = None, crowd: bool = False,
+                    restart: bool = False):
     """The blocking law's parameter names, probabilities p(theta) per aggregate row,
     negative log-likelihood and start point (with or without the pressure law; with
     ``sat`` the friction's effect saturating at a fitted mu*; with ``stretch`` the
     orifice length stretched by friction, l (1 + beta x_hf mu_eff), beta fitted; the
     friction's gain on the hard fraction :func:`_gain_x` says by ``local``, by default
     the law's form the counts carry, ``c.local``; with ``crowd`` both p times
-    exp(g (x_near - x_hf)), g = near_hard_gain fitted)."""
+    exp(g (x_near - x_hf)), g = near_hard_gain fitted; with ``restart`` both p times
+    1 + r exp(-n / n_r), n the grains since the flow restarted, r = restart_gain and n_r =
+    restart_grains fitted on the log scale, n_r at most RESTART_GRAINS_MAX)."""
     local = c.local if local is None else local
     hard, P, k, m, dD, fD = c.hard, c.P, c.k, c.m, c.dD, c.fD
     use_s, use_h, use_D = c.use_s, c.use_h, c.use_D
@@ -189,6 +205,8 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
         names.append("local_weight")
     if crowd:
         names.append("near_hard_gain")
+    if restart:
+        names += ["log_restart_gain", "log_restart_grains"]
     rows = (~hard & use_s) | (hard & use_h)
 
     def probs(th):
@@ -214,6 +232,9 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             off = off + np.log(c.fF)
         if crowd:
             off = off + kw["near_hard_gain"] * (c.xn - c.x)
+        if restart:
+            off = off + np.log1p(math.exp(kw["log_restart_gain"])
+                                 * np.exp(-c.sr / math.exp(kw["log_restart_grains"])))
         p = np.zeros(P.size)
         if use_s:
             ps = np.exp(kw["log_p_hyd"] + off)
@@ -231,8 +252,12 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
     bound = np.array([1e3 if nm in ("friction_gain", "friction_A") else 50.0
                       for nm in names])
 
+    top = np.full(len(names), np.inf)
+    if restart:     # n_r within the capped counts' reach
+        top[names.index("log_restart_grains")] = math.log(RESTART_GRAINS_MAX)
+
     def nll(th):
-        if not np.all(np.isfinite(th)) or np.any(np.abs(th) > bound):
+        if not np.all(np.isfinite(th)) or np.any(np.abs(th) > bound) or np.any(th > top):
             return 1e300
         p = probs(th)
         return -binom_ll(k[rows], m[rows], p[rows])
@@ -259,6 +284,10 @@ def _blocking_model(c: SimpleNamespace, bp, with_P: bool, sat: bool = False,
             x0.append(0.5)
         elif nm == "near_hard_gain":
             x0.append(0.0)
+        elif nm == "log_restart_gain":
+            x0.append(math.log(0.5))
+        elif nm == "log_restart_grains":
+            x0.append(math.log(10.0))
         else:
             x0.append(1e-3 / bp.orifice_length if math.isfinite(bp.orifice_length) else 0.0)
     return names, probs, nll, np.array(x0)
@@ -555,6 +584,12 @@ def _blocking_fitted(res: FitResult, fits: dict, chosen: bool, c: SimpleNamespac
             g, sg, (g - Z * sg, g + Z * sg), k_s + k_h, "",
             "both p x exp(g (x_near - x_hf)), x_near the hard share near the orifice; "
             "Wald interval")
+    for nm, key in (("log_restart_gain", "restart_gain"), ("log_restart_grains", "restart_grains")):
+        if nm in kw:
+            v, sv = kw[nm], skw[nm]
+            est[key] = Estimate(math.exp(v), math.exp(v) * sv, _log_ci(v, sv), k_s + k_h, "",
+                                "both p x (1 + r exp(-n / n_r)), n the grains since the flow "
+                                "restarted after a stop; log-scale Wald interval")
     if "log_p_hyd" in kw and "log_p_hf" in kw and cov is not None:
         i, j = names.index("log_p_hf"), names.index("log_p_hyd")
         lr_ = x[i] - x[j]
@@ -632,6 +667,13 @@ def _blocking_params(res: FitResult, est: dict, chosen, c: SimpleNamespace) -> N
         # tested (kept or not): the stretch fitted, else none
         res.params[("blocking", "orifice_length_friction")] = (
             est["orifice_length_friction"].value if "orifice_length_friction" in est else 0.0)
+    if "blocking_forms" in res.data and c.use_restart:
+        # tested among the forms (kept or not): the restart's excess fitted, else none
+        if "restart_gain" in est:
+            res.params[("blocking", "restart_gain")] = float(est["restart_gain"].value)
+            res.params[("blocking", "restart_grains")] = float(est["restart_grains"].value)
+        else:
+            res.params[("blocking", "restart_gain")] = 0.0
     if "blocking_forms" in res.data and c.use_crowd:
         # tested among the forms (kept or not): the crowding's gain fitted, else none
         res.params[("blocking", "near_hard_gain")] = (

@@ -1,5 +1,5 @@
 """The blocking law's form chosen by one rule, fixed before the relaxing campaign's data
-(calibration/data/relax_campaign/PLAN.md): every identifiable combination of its five
+(calibration/data/relax_campaign/PLAN.md): every identifiable combination of its six
 optional parts fitted on the same per-passage trials, the lowest AIC taken, and among
 the forms within 2 of it the one with the fewest parameters (then the lower AIC).
 
@@ -9,7 +9,9 @@ orifice length (orifice_length_friction), the friction acting on the hard share 
 the orifice pulled towards the fill's, x_hf + w (x_near - x_hf) (friction_local with
 local_weight w; off: w = 0, the fill's x_hf), and the hard grains near the orifice
 ("near_hard"), both p times exp(g (x_near - x_hf)) (near_hard_gain g; off: g = 0; not
-flow.crowding, the flow's law). Part of
+flow.crowding, the flow's law), and, added by the plan's addendum 7, a flow that has just
+restarted after a stop ("restart"), both p times 1 + r exp(-n / n_r) (restart_gain r,
+restart_grains n_r; off: r = 0). Part of
 :mod:`calibration.fits` (:func:`calibration.fits.fit_blocking` with
 ``selection="aic"``)."""
 
@@ -35,14 +37,15 @@ from .release import choose_form
 
 __all__ = ["TERMS", "blocking_forms", "fit_forms"]
 
-TERMS = ("pressure", "saturation", "stretch", "local", "near_hard")
+TERMS = ("pressure", "saturation", "stretch", "local", "near_hard", "restart")
 
 
 def blocking_forms(c: SimpleNamespace) -> list[dict]:
     """The forms the trials identify: each part on or off where the counts ``c``
     (:func:`calibration.fits.blocking._blocking_counts`) can fit it, else off."""
     can = {"pressure": c.use_P, "saturation": c.use_sat, "stretch": c.use_L,
-           "local": c.use_local, "near_hard": c.use_crowd}
+           "local": c.use_local, "near_hard": c.use_crowd,
+           "restart": getattr(c, "use_restart", False)}
     axes = [(False, True) if can[t] else (False,) for t in TERMS]
     return [dict(zip(TERMS, on)) for on in itertools.product(*axes)]
 
@@ -50,7 +53,7 @@ def blocking_forms(c: SimpleNamespace) -> list[dict]:
 def _model(c, bp, form: dict):
     return _blocking_model(c, bp, form["pressure"], sat=form["saturation"],
                            stretch=form["stretch"], local="mix" if form["local"] else None,
-                           crowd=form["near_hard"])
+                           crowd=form["near_hard"], restart=form.get("restart", False))
 
 
 def _starts(names, x0, parent: tuple, added: str) -> list[np.ndarray]:
@@ -88,6 +91,13 @@ def _starts(names, x0, parent: tuple, added: str) -> list[np.ndarray]:
         for w in (0.0, 1.0):
             v = base.copy()
             v[names.index("local_weight")] = w
+            variants.append(v)
+    elif added == "restart":
+        variants = []
+        for r, n0 in ((0.5, 10.0), (1.0, 4.0)):
+            v = base.copy()
+            v[names.index("log_restart_gain")] = math.log(r)
+            v[names.index("log_restart_grains")] = math.log(n0)
             variants.append(v)
     return variants
 
