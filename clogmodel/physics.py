@@ -8,15 +8,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, restart_factor, \
-    friction_factor, janssen_pressure, mixture_screening_length, opening_factor, saturated_friction, \
-    width_flow_factor, width_screening, \
-    soft_pressure_factor, stretched_orifice_length, weighted_share
+from .laws import beverloo_rate, emptying_factor, eq1_hard_fraction, eq2_ratio, \
+    friction_factor, janssen_pressure, mixture_screening_length, opening_factor, \
+    restart_factor, saturated_friction, soft_pressure_factor, stretched_orifice_length, \
+    weighted_share, width_flow_factor, width_screening
 from .params import ArchParams, BlockingParams, FlowParams, PressureParams
 from .scene import Scene
 
 __all__ = ["fill_height", "orifice_pressure", "beverloo_c", "flow_rate", "mixture_friction",
-           "mean_passing_time", "opening_factors", "emptying_factors", "orifice_length", "p_soft", "p_hard",
+           "mean_passing_time", "opening_factors", "restart_factors", "emptying_factors",
+           "orifice_length", "p_soft", "p_hard",
            "eq1_hard_fraction", "eq2_ratio", "arch_size_weights", "site_ratio",
            "reservoir_size", "screening_length", "local_friction_factors",
            "site_pressure_factors"]

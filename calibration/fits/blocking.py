@@ -139,7 +139,8 @@ def _blocking_counts(e: pd.DataFrame, bp) -> SimpleNamespace:
     # a restart's excess (blocking.restart_gain): needs blocks soon after restarts and
     # trials long after them (or before the first stop) to compare with
     use_restart = bool(np.sum(k[sr < RESTART_NEAR]) >= 5 and np.any(sr >= SINCE_CAP))
-    return SimpleNamespace(sr=sr, use_restart=use_restart, agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
+    return SimpleNamespace(sr=sr, use_restart=use_restart,
+                           agg=agg, hard=hard, P=P, D=D, k=k, m=m, n_s=n_s, n_h=n_h,
                            k_s=k_s, k_h=k_h, several_D=several_D, dD=dD, fD=fD,
                            use_s=use_s, use_h=use_h, use_D=use_D, P_span=P_span,
                            use_P=use_P, xmu=xmu, x=x, mu=mu, use_F=use_F,
