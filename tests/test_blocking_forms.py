@@ -23,6 +23,10 @@ BLOCK = {"pressure_dependence": False, "orifice_length": 0.5e-3, "friction_gain"
          "friction_local": False}
 CELLS = [(D, x, mu) for D in (0.0110, 0.0120) for x in (0.05, 0.1) for mu in (0.1, 0.3)]
 GAIN = 6.0        # the crowding of the model-made records that have it
+# records whose stops are all shorter than the threshold: no restart covariate, so the
+# crowding's and the local friction's tests fit the 32 forms without the restart term
+# (tests/test_blocking_restart.py tests that term; the 64 forms double these tests' time)
+NO_RESTART = {"analysis": {"stop_threshold": 1e3}}
 
 
 def _scene(D, x, mu, grains):
@@ -77,8 +81,9 @@ def test_crowding_clogs_a_crowded_orifice_sooner():
     assert ng > 1.2 * n0, (n0, ng)
 
 
-def _design(g, grains, seed):
-    p = BASE.with_changes({**QUIET, "blocking": {**BLOCK, "near_hard_gain": g}})
+def _design(g, grains, seed, restarts=False):
+    p = BASE.with_changes({**QUIET, **({} if restarts else NO_RESTART),
+                           "blocking": {**BLOCK, "near_hard_gain": g}})
     return [simulate(_scene(D, x, mu, grains), p, seed=seed + i)
             for i, (D, x, mu) in enumerate(CELLS)]
 
@@ -92,7 +97,7 @@ def _crowding_chosen(f) -> bool:
 
 
 def test_the_forms_are_every_identifiable_combination():
-    f = fit_blocking(_design(0.0, 600, 400), BASE_FIT, selection="aic")
+    f = fit_blocking(_design(0.0, 600, 400, restarts=True), BASE_FIT, selection="aic")
     t = f.data["blocking_forms"]
     # two frictions: no saturation; two orifices: the stretch; the rest identifiable
     # (the restart too: the records' stops restart the flow)
@@ -133,7 +138,8 @@ def test_size_and_power_of_the_rule_on_the_crowding():
 def test_the_rule_finds_the_local_friction_and_keeps_w_in_its_range():
     """Made with the friction on the local share (w = 1, gain 60): the rule takes a
     local form, w within [0, 1] and its interval (or its bound) at 1, the gain covered."""
-    p = BASE.with_changes({**QUIET, "blocking": {**BLOCK, "friction_local": True}})
+    p = BASE.with_changes({**QUIET, **NO_RESTART,
+                           "blocking": {**BLOCK, "friction_local": True}})
     recs = [simulate(_scene(D, x, mu, 1000), p, seed=400 + i)
             for i, (D, x, mu) in enumerate(CELLS)]
     f = fit_blocking(recs, BASE_FIT, selection="aic")
