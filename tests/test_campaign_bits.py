@@ -3,17 +3,15 @@ its fingerprint (calibration/data/relax_campaign/dem_bits.py, a 600-grain relaxi
 multirate silo poured and discharged for 1 s) is the campaign's. A DEM change that
 changes the bits fails here: the campaign then runs from a worktree at 274f08a, and
 this value changes only with a dated note in the plan."""
-import importlib.util
 from pathlib import Path
+
+from script_loader import load_script
 
 SCRIPT = Path(__file__).parents[1] / "calibration" / "data" / "relax_campaign" / "dem_bits.py"
 
 
 def _mod():
-    spec = importlib.util.spec_from_file_location("dem_bits", SCRIPT)
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
-    return m
+    return load_script(SCRIPT)
 
 
 def test_the_dem_gives_the_relax_campaigns_bits():

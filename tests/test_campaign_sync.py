@@ -1,17 +1,15 @@
 """sync_out.py brings a campaign worktree's output into the checkout for a stop's commit:
 finished records copied (never replaced), unfinished runs' stages replaced by the newer
 ones, finished runs' stages removed, locks and owner.txt left behind."""
-import importlib.util
 from pathlib import Path
+
+from script_loader import load_script
 
 SCRIPT = Path(__file__).parents[1] / "calibration" / "data" / "relax_campaign" / "sync_out.py"
 
 
 def _mod():
-    spec = importlib.util.spec_from_file_location("sync_out", SCRIPT)
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
-    return m
+    return load_script(SCRIPT)
 
 
 def _put(p: Path, text="x"):

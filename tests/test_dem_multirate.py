@@ -284,14 +284,12 @@ def test_silo_statistics_agree_with_single_rate_on_the_same_packings(tmp_path):
     pressure pass the Wilcoxon signed-rank test at 1 % (size 1 %; with eight runs it
     detects systematic shifts above ~13 %, the full comparison of 29 runs,
     dem_reference/data/multirate_vs_single.py, above ~5 %). About 2 minutes."""
-    import importlib.util
     from pathlib import Path
 
     from clogmodel import load_record
     path = Path(__file__).parents[1] / "dem_reference" / "data" / "multirate_vs_single.py"
-    spec = importlib.util.spec_from_file_location("mvs", path)
-    mvs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvs)
+    from script_loader import load_script
+    mvs = load_script(path, "mvs")
     runs = [r for r in mvs._make_dem_data().runs() if r[1] > 0 and r[4] <= 3.0][:8]
     single, multi = [], []
     for r in runs:

@@ -84,10 +84,8 @@ def test_every_shipped_part_is_in_one_list_and_pending_ones_are_not_fitted():
 def _flow_tolerance():
     """(the machine's kind, FLOW_REMADE's flow values for it, the flow laws' rtol): a
     kind other than MADE_ON compares them to its own remake, else at CROSS_CPU_RTOL."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("bits", ROOT / "tests" / "test_mc_speed_bits.py")
-    bits = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bits)
+    from script_loader import load_script
+    bits = load_script(ROOT / "tests" / "test_mc_speed_bits.py", "bits")
     kind = bits.machine_kind()
     own = FLOW_REMADE.get(kind, {})
     return kind, own, 1e-6 if kind == MADE_ON or own else CROSS_CPU_RTOL

@@ -1,12 +1,12 @@
 """Shipped DEM data cannot drift from the code: a shipped record is made again by the
 script that made it (paper/dem_data/make_dem_data.py) and compared bit for bit
 (exits, clogs, series and every meta value but wall times and dates)."""
-import importlib.util
 from pathlib import Path
 
 import pytest
 
 from clogmodel import load_record
+from script_loader import load_script
 
 DATA = Path(__file__).parents[1] / "paper" / "dem_data"
 VOLATILE = {"created", "wall_time", "fill_wall_time", "version", "commit"}
@@ -16,10 +16,7 @@ DERIVED = {"counts"}
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("make_dem_data", DATA / "make_dem_data.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(DATA / "make_dem_data.py")
 
 
 def _remake(name, tmp_path):

@@ -39,21 +39,30 @@ def after_stops(rec) -> dict:
     return out
 
 
+def pooled_after_stops(patterns, params, runs: int) -> tuple[dict, dict, int]:
+    """(DEM, model, records): :func:`after_stops` pooled over the fit records matching
+    ``patterns`` (relative to this directory, each read to the end of its discharge)
+    and over ``runs`` model runs a record on their spans."""
+    recs = [without_tail(load_record(d)) for p in patterns
+            for d in sorted(glob.glob(str(HERE / p)))]
+    dem, mod = {"released": [], "flushed": []}, {"released": [], "flushed": []}
+    for r in recs:
+        for k, v in after_stops(r).items():
+            dem[k] += v
+    for made in model_runs(recs, params, runs, 0):
+        for r in made:
+            for k, v in after_stops(r).items():
+                mod[k] += v
+    return dem, mod, len(recs)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=10, help="model runs per record")
     a = ap.parse_args()
     _, params = load_scene_file(None, (), "dem")
     for name, pat in SCENES.items():
-        recs = [without_tail(load_record(d)) for d in sorted(glob.glob(str(HERE / pat)))]
-        dem, mod = {"released": [], "flushed": []}, {"released": [], "flushed": []}
-        for r in recs:
-            for k, v in after_stops(r).items():
-                dem[k] += v
-        for runs in model_runs(recs, params, a.runs, 0):
-            for r in runs:
-                for k, v in after_stops(r).items():
-                    mod[k] += v
+        dem, mod, _ = pooled_after_stops([pat], params, a.runs)
         cells = []
         for k in dem:
             d, m = np.array(dem[k]), np.array(mod[k])

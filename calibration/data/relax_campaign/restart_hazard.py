@@ -6,18 +6,12 @@ description of fit records only.
     python calibration/data/relax_campaign/restart_hazard.py [--runs 10]
 """
 import argparse
-import glob
-from pathlib import Path
 
 import numpy as np
 
-from avalanche_after_stops import after_stops
-from calibration.data import without_tail
-from calibration.validate import model_runs
-from clogmodel import load_record
+from avalanche_after_stops import pooled_after_stops
 from clogmodel.scenefile import load_scene_file
 
-HERE = Path(__file__).resolve().parent
 PARTS = ("out/fit/records/00002-*", "out/fit_friction/records/00001-*",
          "out/fit_friction/records/00002-*")     # 11 mm, 10 %, mu 0.2, 0.05, 0.3
 BINS = ((1, 5), (6, 10), (11, 20), (21, 40), (41, 80), (81, None))
@@ -42,11 +36,10 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=10, help="model runs per record")
     a = ap.parse_args()
     _, params = load_scene_file(None, (), "dem")
-    recs = [without_tail(load_record(d)) for p in PARTS for d in sorted(glob.glob(str(HERE / p)))]
-    dem = [n for r in recs for v in after_stops(r).values() for n in v]
-    mod = [n for runs in model_runs(recs, params, a.runs, 0) for r in runs
-           for v in after_stops(r).values() for n in v]
-    print(f"{len(recs)} records; {len(dem)} DEM avalanches after stops, {len(mod)} model")
+    by_end, model_by_end, n_recs = pooled_after_stops(PARTS, params, a.runs)
+    dem = [n for v in by_end.values() for n in v]
+    mod = [n for v in model_by_end.values() for n in v]
+    print(f"{n_recs} records; {len(dem)} DEM avalanches after stops, {len(mod)} model")
     for (lo, hi), d, m in zip(BINS, hazard(dem), hazard(mod)):
         print(f"grains {lo}-{hi or 'up'}: DEM {d[0]}/{d[1]:.0f} = {100 * d[2]:.2f} %, model "
               f"{m[0]}/{m[1]:.0f} = {100 * m[2]:.2f} %, ratio {d[2] / m[2]:.2f}")
