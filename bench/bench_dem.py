@@ -29,6 +29,9 @@ adds ours multirate with the hydrogel's contacts relaxing (relax_time TAU [s], r
 fraction PHI; 2 s and 0.4 are the DEM's default law) to each repeat, on the same packing: ``relax_cost_1core`` (and 2core) =
 the relaxing step's wall time / the elastic one's, median and range over the repeats;
 ``--no-peer`` leaves LIGGGHTS and single rate out (a shorter run for that ratio).
+``--fixed-lists`` adds ours multirate with the fixed neighbour lists (DEMSettings
+.neighbor_lists, the DEM before 2026-12-25): ``lists_gain_1core`` (and 2core) = the
+default adaptive lists' rate / the fixed ones'.
 
     python bench/bench_dem.py --profile [--threads 1] [--substeps K]
 
@@ -136,6 +139,9 @@ def main(argv=None):
                          "fraction) against the elastic one")
     ap.add_argument("--no-peer", action="store_true",
                     help="leave LIGGGHTS and single rate out")
+    ap.add_argument("--fixed-lists", action="store_true",
+                    help="also time ours multirate with the fixed neighbour lists (the DEM "
+                    "before 2026-12-25) against the default adaptive ones")
     ap.add_argument("--scaling", action="store_true",
                     help="instead: cost per step against N = 500 .. 40,000 (loose lattices "
                     "falling under gravity), the fitted exponent and bytes per grain")
@@ -175,15 +181,18 @@ def main(argv=None):
            "repeat": a.repeat, "threading_layer": os.environ["NUMBA_THREADING_LAYER"],
            "packing_s": time.perf_counter() - t0, "peer_dt": a.peer_dt,
            "unit": "simulated s per wall s"}
-    codes = [("ours_mr", None, sc)] + ([] if a.no_peer else [("ours_sr", 1, sc)])
+    codes = [("ours_mr", None, sc, "adaptive")] + ([] if a.no_peer else
+                                                    [("ours_sr", 1, sc, "adaptive")])
+    if a.fixed_lists:
+        codes.append(("ours_fixed", None, sc, "fixed"))
     if a.relax:
         import dataclasses
         tau, phi = (float(v) for v in a.relax.split(","))
         soft = dataclasses.replace(sc.soft, relax_time=tau, relaxed_fraction=phi)
-        codes.append(("ours_relax", None, sc.replace(species=(soft, sc.hard))))
+        codes.append(("ours_relax", None, sc.replace(species=(soft, sc.hard)), "adaptive"))
         out["relax"] = {"relax_time": tau, "relaxed_fraction": phi}
     keys = [f"{c}_{th}" for th in ("1core", "2core")
-            for c in ("ours_mr", "ours_sr", "liggghts", "ours_relax")]
+            for c in ("ours_mr", "ours_sr", "liggghts", "ours_relax", "ours_fixed")]
     runs = {k: [] for k in keys}
     with tempfile.TemporaryDirectory() as d:
         for _ in range(a.repeat):   # the codes in turn: a slow spell hits all of them
@@ -191,9 +200,9 @@ def main(argv=None):
                 if th > numba.config.NUMBA_NUM_THREADS:
                     continue
                 tag = f"{th}core"
-                for code, substeps, scene in codes:
+                for code, substeps, scene, lists in codes:
                     rate, s = _ours(scene, pk, th, a.sim_time, a.max_overlap, a.segments,
-                                    a.closed, substeps)
+                                    a.closed, substeps, lists)
                     runs[f"{code}_{tag}"].append(rate)
                     out[f"{code}_dt"] = s.dt
                     out[f"{code}_substeps"] = s.substeps
@@ -219,7 +228,8 @@ def main(argv=None):
         for key, num, den in ((f"speedup_{tag}", "ours_mr", "liggghts"),
                               (f"singlerate_{tag}", "ours_sr", "liggghts"),
                               (f"multirate_gain_{tag}", "ours_mr", "ours_sr"),
-                              (f"relax_cost_{tag}", "ours_mr", "ours_relax")):
+                              (f"relax_cost_{tag}", "ours_mr", "ours_relax"),
+                              (f"lists_gain_{tag}", "ours_mr", "ours_fixed")):
             r = [x / y for x, y in zip(runs[f"{num}_{tag}"], runs[f"{den}_{tag}"]) if x and y]
             out[key] = float(np.median(r)) if r else None
             if len(r) > 1:
@@ -232,7 +242,8 @@ def main(argv=None):
                       for k, v in out.items()}))
 
 
-def _ours(sc, pk, threads, sim_time, max_overlap, segments=1, closed=False, substeps=None):
+def _ours(sc, pk, threads, sim_time, max_overlap, segments=1, closed=False, substeps=None,
+          lists="adaptive"):
     """Simulated seconds per wall second of our DEM on the packing's discharge phase
     (``closed``: orifice plugged) after 20 untimed steps: the median over ``segments``
     equal parts of ``sim_time`` [s]; and the System."""
@@ -241,7 +252,7 @@ def _ours(sc, pk, threads, sim_time, max_overlap, segments=1, closed=False, subs
     from dem_reference.system import DEMSettings, System
     s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=closed, top=0.8,
                settings=DEMSettings(threads=threads, max_overlap=max_overlap,
-                                    substeps=substeps))
+                                    substeps=substeps, neighbor_lists=lists))
     s.step(20)
     k = max(1, int(round(sim_time / s.dt / segments)))
     rates = []

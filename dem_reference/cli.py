@@ -82,6 +82,13 @@ def register(sub) -> None:
                      "hard-wall) per step of the soft ones (default: as many as the soft "
                      "contacts' stable step allows, 8 for the paper's materials, when both "
                      "species are present; 1: single rate, every contact at --dt)")
+    run.add_argument("--neighbor-lists", dest="neighbor_lists", default=None,
+                     choices=("adaptive", "index", "fixed"),
+                     help="neighbour lists: adaptive (default: a wider margin for the grains "
+                     "that are fast at a rebuild, partners in index order), index (one "
+                     "skin, index order: the same bits, more rebuilds) or fixed (one skin, "
+                     "the cells' order: the DEM before 2026-12-25, which makes its records "
+                     "again bit for bit)")
     run.add_argument("--threads", type=int, default=None,
                      help="numba threads (default 1; may change on --resume: results do not "
                      "depend on it)")
@@ -165,6 +172,7 @@ def register(sub) -> None:
 FORMATS = ("npz", "vtk", "dump")
 # flags fixed by the first run: with --resume they must be left out (or repeat its value)
 FIXED_ON_RESUME = (("seed", "--seed"), ("dt", "--dt"), ("substeps", "--substeps"),
+                   ("neighbor_lists", "--neighbor-lists"),
                    ("packing", "--packing"),
                    ("save_packing", "--save-packing"), ("snapshot_every", "--snapshot-every"),
                    ("snapshot_formats", "--snapshot-formats"),
@@ -218,7 +226,8 @@ def _fresh_plan(args) -> dict:
         raise SceneError(f"--seed {seed}: must be a non-negative integer")
     duration = _duration(10.0 if args.duration is None else args.duration)
     settings = DEMSettings(dt=args.dt, threads=1 if args.threads is None else args.threads,
-                           substeps=args.substeps)
+                           substeps=args.substeps,
+                           neighbor_lists=args.neighbor_lists or "adaptive")
     present = [c for c, k in ((0, scene.grains - scene.n_hard), (1, scene.n_hard)) if k > 0]
     dt, _ = resolve_steps(scene, settings, present)   # a dt or substeps too large: refused now
     plan = dict(scene=scene, seed=seed, duration=duration, settings=settings,
@@ -315,8 +324,9 @@ def _resume_plan(args) -> dict:
     a = _read_args_json(stage / "args.json")
     try:
         scene = scene_from_stored(a["scene"])
-        # a run staged before multirate (no "substeps") goes on single-rate, as it began
-        a["settings"] = dict({"substeps": 1}, **a["settings"])
+        # a run staged before multirate (no "substeps") goes on single-rate, and one
+        # staged before the adaptive neighbour lists on the fixed ones, as they began
+        a["settings"] = dict({"substeps": 1, "neighbor_lists": "fixed"}, **a["settings"])
         settings = DEMSettings(**a["settings"])
         protocol = Protocol(**a["protocol"])
     except (SceneError, TypeError) as e:
@@ -328,7 +338,8 @@ def _resume_plan(args) -> dict:
             raise SceneError("the scene (SCENE.toml, --set) cannot change on resume; leave "
                              f"them out to continue the run of {out}")
     saved = {"seed": a["seed"], "dt": a["settings"].get("dt"),
-             "substeps": a["settings"].get("substeps"), "packing": None,
+             "substeps": a["settings"].get("substeps"),
+             "neighbor_lists": a["settings"]["neighbor_lists"], "packing": None,
              "save_packing": None, "snapshot_every": a["snapshot_every"] or None,
              "snapshot_formats": ",".join(a["snapshot_formats"]),
              "checkpoint_every": a["checkpoint_every"] or None,

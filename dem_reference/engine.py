@@ -32,7 +32,7 @@ def compile_notice(prefix: str = "dem_reference") -> bool:
 
 def simulate(scene: Scene, params=None, seed: int = 0, *, duration: float = 10.0,
              dt_safety: float = 1.0, fill: str = "pour", substeps: int | None = None,
-             flush_wait: float | None = None) -> Record:
+             flush_wait: float | None = None, neighbor_lists: str = "adaptive") -> Record:
     """Fill ``scene`` with fill seed ``seed`` and discharge it for ``duration`` [s]
     with the paper's protocol (a clog cleared at the first check without exits), or
     with ``flush_wait`` [s] the experiment's (a stop flushed once it has lasted that
@@ -41,14 +41,17 @@ def simulate(scene: Scene, params=None, seed: int = 0, *, duration: float = 10.0
     paper's 1 s).
     ``dt_safety``: the time step as a fraction of the stable limit (<= 1); ``fill``:
     "pour" (default) or "lattice" (:func:`dem_reference.silo.fill`); ``substeps``:
-    the multirate sub-steps (None: as many as pay, 1: single rate; DEMSettings)."""
+    the multirate sub-steps (None: as many as pay, 1: single rate; DEMSettings);
+    ``neighbor_lists``: DEMSettings.neighbor_lists ("fixed" makes a record of the DEM
+    before 2026-12-25 again, bit for bit)."""
     from .silo import Protocol, discharge
     from .system import DEMSettings
     compile_notice()
     protocol = Protocol(flush_wait=flush_wait) if params is None else Protocol(
         stop_threshold=params.analysis.stop_threshold, flush_wait=flush_wait)
     return discharge(scene, seed=seed, duration=duration, protocol=protocol,
-                     settings=DEMSettings(dt_safety=dt_safety, substeps=substeps),
+                     settings=DEMSettings(dt_safety=dt_safety, substeps=substeps,
+                                          neighbor_lists=neighbor_lists),
                      fill_method=fill)
 
 

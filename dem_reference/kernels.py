@@ -61,7 +61,8 @@ from .neighbors import build_neighbors, hard_slots  # noqa: F401  (re-exported: 
 from .pergrain import _body_force, _kick_drift_one, _pair_slot, _plates, _sides, _store_kick_drift
 from .state import (A_BAR, A_BOTTOM, A_MAXOVL, C_BAD, C_EXITS, C_PARTNER,  # noqa: F401
                     C_REBUILDS, C_STATUS, C_STEPS, ESCAPED, F_EXIT, F_MOVED, F_NOT_FINITE,
-                    HIST_ELASTIC, HIST_RELAX, N_ACC, N_COUNTERS, N_WALLS, NB_SCRATCH,
+                    HIST_ELASTIC, HIST_RELAX, LISTS_ADAPTIVE, LISTS_FIXED, LISTS_INDEX,
+                    LISTS_NAMES, N_ACC, N_COUNTERS, N_WALLS, NB_SCRATCH,
                     NEIGHBOR_OVERFLOW, NOT_FINITE, OK, OVERLAP, P_MULTIRATE, SIDE_BITS,
                     STATUS_TEXT, Config, Exits, Materials, Neighbors, Particles)
 from .threads import prefer_openmp, wait_policy  # noqa: F401  (re-exported)
@@ -197,6 +198,7 @@ def _gather(P, NB, C, mode, t):
     moved = P.moved
     flag = NB.flag
     xref = NB.xref
+    margin2 = NB.margin2
     hdt = 0.5 * C.dt
     v_moving2 = C.v_moving * C.v_moving
     for i in prange(n):
@@ -234,8 +236,8 @@ def _gather(P, NB, C, mode, t):
             x0, x1, x2, v0, v1, v2, w0, w1, w2 = _kick_drift_one(
                 pos[i, 0], pos[i, 1], pos[i, 2], v0, v1, v2, w0, w1, w2,
                 fx, fy, fz, tx, ty, tz, im, ii, C.dt)
-            _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2,
-                              w0, w1, w2)
+            _store_kick_drift(pos, vel, omg, flag, xref, margin2, C, i, x0, x1, x2, v0, v1,
+                              v2, w0, w1, w2)
         else:
             vel[i, 0] = v0
             vel[i, 1] = v1
@@ -259,6 +261,7 @@ def _kick_drift(P, NB, C):
     alive = P.alive
     flag = NB.flag
     xref = NB.xref
+    margin2 = NB.margin2
     dt = C.dt
     for i in prange(n):
         flag[i] = 0
@@ -270,8 +273,8 @@ def _kick_drift(P, NB, C):
             pos[i, 0], pos[i, 1], pos[i, 2], vel[i, 0], vel[i, 1], vel[i, 2],
             omg[i, 0], omg[i, 1], omg[i, 2], frc[i, 0], frc[i, 1], frc[i, 2],
             trq[i, 0], trq[i, 1], trq[i, 2], 1.0 / mass[i], 1.0 / inertia[i], dt)
-        _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2,
-                          w0, w1, w2)
+        _store_kick_drift(pos, vel, omg, flag, xref, margin2, C, i, x0, x1, x2, v0, v1,
+                          v2, w0, w1, w2)
 
 
 @njit(cache=True)

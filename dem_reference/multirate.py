@@ -186,6 +186,7 @@ def _stiff_gather(P, NB, C, ids, mode, h):
     smean = P.smean     # by a local name, as every array stored to in a prange body
     flag = NB.flag
     xref = NB.xref
+    margin2 = NB.margin2
     hh = 0.5 * h
     hstep = 0.5 * C.dt
     for q in prange(ids.shape[0]):
@@ -226,8 +227,8 @@ def _stiff_gather(P, NB, C, ids, mode, h):
             x0, x1, x2, v0, v1, v2, w0, w1, w2 = _kick_drift_one(
                 pos[i, 0], pos[i, 1], pos[i, 2], v0, v1, v2, w0, w1, w2,
                 gx, gy, gz, ux, uy, uz, im, ii, h)
-            _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2,
-                              w0, w1, w2)
+            _store_kick_drift(pos, vel, omg, flag, xref, margin2, C, i, x0, x1, x2, v0, v1,
+                              v2, w0, w1, w2)
             _mean_add(smean, i, 1.0, v0, v1, v2, w0, w1, w2)
         else:
             # the closing correction's first half: - dt/2 F_slow(t) (the step's end adds
@@ -255,6 +256,7 @@ def _stiff_kick_drift(P, NB, C, ids, h):
     strq = P.strq
     flag = NB.flag
     xref = NB.xref
+    margin2 = NB.margin2
     for q in prange(ids.shape[0]):
         i = ids[q]
         if P.alive[i] == 0:
@@ -264,8 +266,8 @@ def _stiff_kick_drift(P, NB, C, ids, h):
             omg[i, 0], omg[i, 1], omg[i, 2], sfrc[i, 0] + frc[i, 0], sfrc[i, 1] + frc[i, 1],
             sfrc[i, 2] + frc[i, 2], strq[i, 0] + trq[i, 0], strq[i, 1] + trq[i, 1],
             strq[i, 2] + trq[i, 2], 1.0 / P.mass[i], 1.0 / P.inertia[i], h)
-        _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2,
-                          w0, w1, w2)
+        _store_kick_drift(pos, vel, omg, flag, xref, margin2, C, i, x0, x1, x2, v0, v1,
+                          v2, w0, w1, w2)
         _mean_add(smean, i, 0.0, v0, v1, v2, w0, w1, w2)
 
 

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .state import NEIGHBOR_OVERFLOW
+from .state import LISTS_ADAPTIVE, LISTS_FIXED, NEIGHBOR_OVERFLOW
 
 @njit(cache=True)
 def _cell_of(C, x, y):
@@ -64,10 +64,45 @@ def _cell_list(P, NB, C):
 
 
 @njit(cache=True, parallel=True)
+def _margins(P, NB, C):
+    """Each grain's margin s_i, squared, into NB.margin2 [m^2]: skin / 2 (the fixed and
+    index lists; and a slow grain's), or, adaptive lists, the distance it covers in
+    C.margin_steps steps at its present speed, at most C.margin_max [m]. A grain moving
+    fast through the orifice then triggers a rebuild after tens of steps instead of
+    a few, at the price of a few more listed partners for it alone."""
+    margin2 = NB.margin2
+    vel = P.vel
+    base2 = 0.25 * C.skin * C.skin     # the expression of the fixed lists' drift test
+    adaptive = C.lists == LISTS_ADAPTIVE
+    for i in prange(P.pos.shape[0]):
+        margin2[i] = base2
+        if adaptive and P.alive[i] != 0:
+            v = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1]
+                          + vel[i, 2] * vel[i, 2])
+            s = C.margin_steps * v * C.dt
+            if s > 0.5 * C.skin:
+                s = min(s, C.margin_max)
+                margin2[i] = s * s
+
+
+@njit(cache=True, inline="always")
+def _listed(pos, rad, i, j, cut):
+    """j within R_i + R_j + cut [m] of i (cut: the two margins, or the skin)."""
+    dx = pos[j, 0] - pos[i, 0]
+    dy = pos[j, 1] - pos[i, 1]
+    dz = pos[j, 2] - pos[i, 2]
+    rc = rad[i] + rad[j] + cut
+    return dx * dx + dy * dy + dz * dz < rc * rc
+
+
+@njit(cache=True, parallel=True)
 def _find_partners(P, NB, C):
     """Every partner within R_i + R_j + skin [m] of each grain, forward ones (j > i)
     first, then reverse ones (into NB.idx, NB.nf, NB.cnt); NB.xref := the positions.
-    A grain with more than max_neighbors gets P.err = NEIGHBOR_OVERFLOW."""
+    Adaptive lists: a grain with a margin above skin / 2 (a fast one) searches C.wide
+    cells each way for every grain within R_i + R_j + s_i + s_j; the others skip the
+    fast grains, whose pairs with them :func:`_mirror_fast` adds. A grain with more
+    than max_neighbors gets P.err = NEIGHBOR_OVERFLOW."""
     n = P.pos.shape[0]
     pos = P.pos
     rad = P.rad
@@ -79,9 +114,12 @@ def _find_partners(P, NB, C):
     xref = NB.xref
     head = NB.head
     nxt = NB.nxt
+    margin2 = NB.margin2
     c_skin = C.skin
     c_nx = C.nx
     c_ny = C.ny
+    base2 = 0.25 * C.skin * C.skin
+    adaptive = C.lists == LISTS_ADAPTIVE
     m = idx.shape[1]
     for i in prange(n):
         ncnt[i] = 0
@@ -92,24 +130,29 @@ def _find_partners(P, NB, C):
         if alive[i] == 0:
             continue
         cx, cy = _cell_of(C, pos[i, 0], pos[i, 1])
+        fast = adaptive and margin2[i] > base2
+        reach = C.wide if fast else 1
+        si = math.sqrt(margin2[i]) if fast else 0.0
         cf = 0   # forward partners, written from slot 0 up
         cr = 0   # reverse partners, written from slot m - 1 down
-        for ddy in range(-1, 2):
+        for ddy in range(-reach, reach + 1):
             yy = cy + ddy
             if yy < 0 or yy >= c_ny:
                 continue
-            for ddx in range(-1, 2):
+            for ddx in range(-reach, reach + 1):
                 xx = cx + ddx
                 if xx < 0 or xx >= c_nx:
                     continue
                 j = head[yy * c_nx + xx]
                 while j >= 0:
                     if j != i:
-                        dx = pos[j, 0] - pos[i, 0]
-                        dy = pos[j, 1] - pos[i, 1]
-                        dz = pos[j, 2] - pos[i, 2]
-                        rc = rad[i] + rad[j] + c_skin
-                        if dx * dx + dy * dy + dz * dz < rc * rc:
+                        if fast:
+                            ok = _listed(pos, rad, i, j, si + math.sqrt(margin2[j]))
+                        elif adaptive and margin2[j] > base2:
+                            ok = False     # a fast partner: listed by its own search
+                        else:
+                            ok = _listed(pos, rad, i, j, c_skin)
+                        if ok:
                             if j > i:
                                 if cf + cr < m:
                                     idx[i, cf] = j
@@ -128,6 +171,60 @@ def _find_partners(P, NB, C):
             idx[i, cf + r] = idx[i, m - cr + r]
         nf[i] = cf
         ncnt[i] = cf + cr
+
+
+@njit(cache=True)
+def _mirror_fast(P, NB, C):
+    """Adaptive lists: each pair of a fast grain f with a grain j that is not fast, as
+    f's search found it, into j's row too (forward if f > j, else reverse); serial, in
+    index order (few grains are fast)."""
+    n = P.pos.shape[0]
+    idx = NB.idx
+    ncnt = NB.cnt
+    nf = NB.nf
+    margin2 = NB.margin2
+    base2 = 0.25 * C.skin * C.skin
+    m = idx.shape[1]
+    for f in range(n):
+        if P.alive[f] == 0 or margin2[f] <= base2:
+            continue
+        for k in range(ncnt[f]):
+            j = idx[f, k]
+            if margin2[j] > base2:
+                continue      # fast too: its own search listed f
+            c = ncnt[j]
+            if c >= m:
+                P.err[j] = NEIGHBOR_OVERFLOW
+                continue
+            if f > j:         # forward in j's row: the reverse block moves up one
+                idx[j, c] = idx[j, nf[j]]
+                idx[j, nf[j]] = f
+                nf[j] += 1
+            else:
+                idx[j, c] = f
+            ncnt[j] = c + 1
+
+
+@njit(cache=True, inline="always")
+def _sort_ids(row, a, b):
+    """Insertion sort of row[a:b] (a handful of partners)."""
+    for p in range(a + 1, b):
+        v = row[p]
+        q = p - 1
+        while q >= a and row[q] > v:
+            row[q + 1] = row[q]
+            q -= 1
+        row[q + 1] = v
+
+
+@njit(cache=True, parallel=True)
+def _sort_partners(NB, n):
+    """Index-ordered lists: each grain's forward and reverse partners by id, so that a
+    pair's place in the force sums does not depend on the cells or the margins."""
+    idx = NB.idx
+    for i in prange(n):
+        _sort_ids(idx[i], 0, NB.nf[i])
+        _sort_ids(idx[i], NB.nf[i], NB.cnt[i])
 
 
 @njit(cache=True, parallel=True)
@@ -241,14 +338,20 @@ def hard_slots(P, NB, C):
 
 @njit(cache=True)
 def build_neighbors(P, NB, C):
-    """Rebuild the Verlet list (cutoff R_i + R_j + skin): forward partners (j > i)
-    first, then reverse ones; the pair slots and the reverse lists; the spring of
-    pairs that were already listed is kept. Returns the first overflowing grain
-    or -1."""
+    """Rebuild the Verlet list (cutoff R_i + R_j + s_i + s_j, the margins of
+    :func:`_margins`: skin / 2 each but for fast grains of adaptive lists): forward
+    partners (j > i) first, then reverse ones, in the cells' order (fixed lists) or by
+    id; the pair slots and the reverse lists; the spring of pairs that were already
+    listed is kept. Returns the first overflowing grain or -1."""
     n = P.pos.shape[0]
     _keep_old_pairs(NB, n)
+    _margins(P, NB, C)
     _cell_list(P, NB, C)
     _find_partners(P, NB, C)
+    if C.lists == LISTS_ADAPTIVE:
+        _mirror_fast(P, NB, C)
+    if C.lists != LISTS_FIXED:
+        _sort_partners(NB, n)
     _fill_pair_slots(P, NB)
     hard_slots(P, NB, C)
     err = P.err

@@ -318,7 +318,7 @@ def _pair_slot(P, NB, M, C, hist, pf, err, partner, i, ri, si, k, xi, vi, wi, hi
 
 
 @njit(cache=True)
-def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, half_skin2):
+def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, margin2):
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
             and math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)):
         return F_NOT_FINITE
@@ -327,7 +327,7 @@ def _drift_flag(x, y, z, v0, v1, v2, x0, y0, z0, y_exit, half_skin2):
     d0 = x - x0
     d1 = y - y0
     d2 = z - z0
-    if d0 * d0 + d1 * d1 + d2 * d2 > half_skin2:
+    if d0 * d0 + d1 * d1 + d2 * d2 > margin2:
         return F_MOVED
     return 0
 
@@ -349,10 +349,12 @@ def _kick_drift_one(x0, x1, x2, v0, v1, v2, w0, w1, w2, f0, f1, f2, t0, t1, t2, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2, w0, w1, w2):
+def _store_kick_drift(pos, vel, omg, flag, xref, margin2, C, i, x0, x1, x2, v0, v1, v2,
+                      w0, w1, w2):
     """Write the kicked and drifted grain i back, with its flag (F_* bits) for the
-    serial scan (the arrays P.pos, P.vel, P.omg, NB.flag, NB.xref, passed by name:
-    see _pair_forces)."""
+    serial scan: F_MOVED once it is its margin (NB.margin2) from where the list was
+    built (the arrays P.pos, P.vel, P.omg, NB.flag, NB.xref, NB.margin2, passed by
+    name: see _pair_forces)."""
     pos[i, 0] = x0
     pos[i, 1] = x1
     pos[i, 2] = x2
@@ -363,4 +365,4 @@ def _store_kick_drift(pos, vel, omg, flag, xref, C, i, x0, x1, x2, v0, v1, v2, w
     omg[i, 1] = w1
     omg[i, 2] = w2
     flag[i] = _drift_flag(x0, x1, x2, v0, v1, v2, xref[i, 0], xref[i, 1], xref[i, 2],
-                          C.y_exit, 0.25 * C.skin * C.skin)
+                          C.y_exit, margin2[i])

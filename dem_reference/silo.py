@@ -582,7 +582,7 @@ class Discharge:
             "scene": sc.to_dict(),
             "params": {"analysis": {"stop_threshold": self.protocol.stop_threshold},
                        "dem": dict(self.settings.to_dict(), dt=s.dt, skin=s.config.skin,
-                                   substeps=s.substeps),
+                                   substeps=s.substeps, neighbor_lists=s.neighbor_lists),
                        "protocol": dict(self.protocol.to_dict(), flush_radius=self.flush_radius)},
             "n_grains": sc.grains, "n_out": s.n_exits, "n_clogs": len(st.clogs), "t_end": s.t,
             "end_reason": st.end_reason, "wall_time": self.wall_time(),

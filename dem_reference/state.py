@@ -89,6 +89,10 @@ class Neighbors(NamedTuple):
     hs: np.ndarray        # (cap,) int64
     hroff: np.ndarray     # (N + 1,) int64
     hrs: np.ndarray       # (cap,) int64
+    # each grain's margin s_i at the last build, squared [m^2]: the pair (i, j) is listed
+    # when closer than R_i + R_j + s_i + s_j, and the list is rebuilt once a grain has
+    # moved s_i (Config.lists; the fixed lists: s_i = skin / 2 for every grain)
+    margin2: np.ndarray   # (N,)
 
 
 # Particles fields of a multirate run (zero in a state written before it)
@@ -96,6 +100,14 @@ P_MULTIRATE = ("sfrc", "strq", "sfbot", "sfbar", "smean")
 # Neighbors fields that a checkpoint need not keep (rebuilt before they are read)
 NB_SCRATCH = ("pf", "flag", "off_old", "pj_old", "hist_old", "head", "nxt", "hoff", "hs",
               "hroff", "hrs")
+# the neighbour lists (Config.lists, DEMSettings.neighbor_lists): one skin, partners in
+# the cells' order (the DEM before 2026-12-25: kept so that its records are made again
+# bit for bit); one skin, partners in index order; partners in index order and a margin
+# per grain from its speed (the default). In index order a pair's place in the sums does
+# not depend on when the list was built or how wide it is: the last two give the same
+# bits (tests/test_dem_lists.py).
+LISTS_FIXED, LISTS_INDEX, LISTS_ADAPTIVE = 0, 1, 2
+LISTS_NAMES = {"fixed": LISTS_FIXED, "index": LISTS_INDEX, "adaptive": LISTS_ADAPTIVE}
 # contact memory: the tangential spring xi [m] (columns 0-2 of NB.hist, P.whist) and, with
 # the relaxing law (Config.visco = 1, HIST_RELAX columns), the relaxed normal force R [N]
 # (column 3) and the relaxed spring zeta [m] (4-6); kept over rebuilds, forgotten when the
@@ -167,3 +179,9 @@ class Config(NamedTuple):
     drag: float           # linear drag -m drag v on every grain [1/s] (filling only; 0: off)
     nsub: int             # sub-steps of dt / nsub for the stiff contacts (1: single rate)
     visco: int            # 1: some contacts relax (Materials.p_vis, w_vis; HIST_RELAX)
+    # fields added since: what a checkpoint written before them gets (system.restore)
+    lists: int            # LISTS_FIXED, LISTS_INDEX or LISTS_ADAPTIVE
+    margin_steps: float   # adaptive lists: a grain's margin covers this many steps at
+                          # its speed at the build [-] ...
+    margin_max: float     # ... between skin / 2 and this [m]
+    wide: int             # cells a grain with a margin above skin / 2 searches each way

@@ -38,6 +38,15 @@ class DEMError(RuntimeError):
         self.status = status
 
 
+# adaptive neighbour lists (DEMSettings.neighbor_lists): a grain fast at a rebuild gets the
+# margin it covers in this many steps at its speed [-], at most this many skins [-]. On
+# the paper's 10,000-grain packing discharging (1500 steps, the grains' paths replayed):
+# one rebuild every 6.3 steps with skin / 2 for all, triggered by the grains falling
+# through the orifice at 1-1.6 m/s; every 23 steps with these, about 22 grains fast.
+LIST_MARGIN_STEPS = 40.0
+LIST_MARGIN_MAX = 2.0
+
+
 @dataclass(frozen=True)
 class DEMSettings:
     """Numerical settings of the DEM (SI units).
@@ -72,6 +81,15 @@ class DEMSettings:
         rate); 1: single rate; k >= 2: k sub-steps, refused when k dt is above the slow
         limit. What it costs and gains: docs/dem.md ("Multirate time steps"),
         tests/test_dem_multirate.py and bench/bench_dem.py.
+    neighbor_lists: "adaptive" (default): each grain's partners in index order and a
+        margin per grain, skin / 2 or, for a grain that is fast at the build, the
+        distance it covers in LIST_MARGIN_STEPS steps (at most LIST_MARGIN_MAX skins):
+        the grains falling through the orifice no longer trigger a rebuild every few
+        steps. "index": index order, skin / 2 for every grain (the same bits as
+        "adaptive", more rebuilds: what the tests compare it with). "fixed": one
+        skin, partners in the cells' order: the DEM before 2026-12-25, whose records
+        it makes again bit for bit (a record or checkpoint without this setting was
+        made with it). docs/dem.md ("Neighbour lists").
     threads: numba threads (None: leave numba's setting); results do not depend on it.
         Default 1: the step loop opens two parallel regions per step (pair pass,
         gather), and on a loaded machine a second thread waits for a time slice at
@@ -94,6 +112,7 @@ class DEMSettings:
     v_moving: float = 0.01
     threads: int | None = 1
     substeps: int | None = None
+    neighbor_lists: str = "adaptive"
 
     def __post_init__(self):
         f = "dem"
@@ -118,6 +137,9 @@ class DEMSettings:
                                           or not 1 <= self.substeps <= 1000):
             raise DEMSettingsError(f"dem.substeps = {self.substeps!r}: must be None (as many "
                                    "as pay) or an integer in [1, 1000] (1: single rate)")
+        if self.neighbor_lists not in K.LISTS_NAMES:
+            raise DEMSettingsError(f"dem.neighbor_lists = {self.neighbor_lists!r}: must be one "
+                                   f"of {', '.join(map(repr, K.LISTS_NAMES))}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -471,6 +493,10 @@ class System:
         nx = max(1, int(silo.width // cell))
         ny = max(1, int((ytop - y0) // cell))
         cell = max(cell, silo.width / nx)   # cells span the width exactly
+        # adaptive lists: a fast grain's cutoff R_i + R_j + s_i + s_j is at most
+        # 2 R_max + 2 margin_max, searched over that many cells each way
+        margin_max = LIST_MARGIN_MAX * skin
+        wide = max(1, math.ceil((2.0 * rad.max() + 2.0 * margin_max) / cell))
         xc = 0.5 * silo.width
         self.config = K.Config(
             width=silo.width, gap=silo.gap, xl=xc - 0.5 * silo.orifice,
@@ -480,7 +506,9 @@ class System:
             max_overlap=guard_max, flush_rate=0.0, flush_speed=0.0, flush_radius=0.0,
             bar_half=0.5 * bar_length, v_moving=settings.v_moving, near_radius=5.0 * d,
             hard_code=1, drag=0.0, nsub=int(self.substeps),
-            visco=int(any(A.relaxes for A in sp)))
+            visco=int(any(A.relaxes for A in sp)),
+            lists=K.LISTS_NAMES[settings.neighbor_lists], margin_steps=LIST_MARGIN_STEPS,
+            margin_max=float(margin_max), wide=int(wide))
         m = settings.max_neighbors
         # contact memory: the spring, and the relaxing law's memory only where it is on
         hw = K.HIST_RELAX if self.config.visco else K.HIST_ELASTIC
@@ -504,7 +532,8 @@ class System:
             hist_old=np.zeros((cap, hw)), xref=np.zeros((n, 3)),
             head=np.zeros(nx * ny, np.int64), nxt=np.zeros(n, np.int64),
             hoff=np.zeros(n + 1, np.int64), hs=np.zeros(cap, np.int64),
-            hroff=np.zeros(n + 1, np.int64), hrs=np.zeros(cap, np.int64))
+            hroff=np.zeros(n + 1, np.int64), hrs=np.zeros(cap, np.int64),
+            margin2=np.full(n, 0.25 * skin * skin))
         self.M = materials_from_scene(scene, self.guard, self.dt)
         self._t_mark = 0.0     # the clock: time at the last mark [s] ...
         self._k_mark = 0       # ... and steps since it (t = t_mark + k dt)
@@ -514,6 +543,12 @@ class System:
         self.acc = np.zeros(K.N_ACC)
         self._check_inside()
         self.refresh()
+
+    @property
+    def neighbor_lists(self) -> str:
+        """The neighbour lists this run builds (DEMSettings.neighbor_lists; a restored
+        checkpoint's own)."""
+        return {v: k for k, v in K.LISTS_NAMES.items()}[self.config.lists]
 
     # -- exits (views of self.E) ------------------------------------------------------
     @property
@@ -630,6 +665,9 @@ class System:
                 if f"{name}_{k}" not in st and k in K.P_MULTIRATE:
                     v[...] = 0.0      # a state from before multirate: single rate (below)
                     continue
+                if f"{name}_{k}" not in st and k == "margin2":
+                    v[...] = 0.25 * self.config.skin * self.config.skin   # fixed lists
+                    continue
                 if f"{name}_{k}" not in st:
                     raise DEMSettingsError(f"checkpoint: no {name}.{k}; it was written by "
                                            "another version of the DEM and cannot be resumed")
@@ -649,9 +687,12 @@ class System:
             self.t = float(st["t"])
         types = [type(v) for v in self.config]
         values = list(st["config"])
-        # fields added at the end since: nsub (before multirate: single rate), visco
-        # (before the relaxing law: elastic)
-        values += [1, 0][len(values) - len(types) + 2:] if len(values) < len(types) else []
+        # fields added at the end since, with what a state written before them ran:
+        # nsub (single rate), visco (elastic), the neighbour lists (fixed; its margin
+        # fields are not read then)
+        late = [1, 0, K.LISTS_FIXED, self.config.margin_steps, self.config.margin_max,
+                self.config.wide]
+        values += late[len(values) - len(types) + len(late):] if len(values) < len(types) else []
         config = K.Config(*[tp(v) for tp, v in zip(types, values)])
         if config.visco != self.config.visco:
             raise DEMSettingsError("checkpoint: written with another contact law (elastic "

@@ -248,6 +248,7 @@ def test_broken_resume_input_is_one_line(name, damage, needle, interrupted, tmp_
 @pytest.mark.parametrize("flags, needle", [
     (["--seed", "2"], "--seed 2: cannot change on resume"),
     (["--substeps", "1"], "--substeps 1: cannot change on resume"),
+    (["--neighbor-lists", "fixed"], "--neighbor-lists fixed: cannot change on resume"),
     (["--set", "silo.orifice=0.013"], "cannot change on resume"),
     (["--checkpoint-every", "0.1"], "--checkpoint-every 0.1: cannot change on resume"),
     (["--snapshot-every", "0.1"], "cannot change on resume"),

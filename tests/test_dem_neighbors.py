@@ -56,19 +56,26 @@ def shear(s, rate=20.0):
     s.refresh()
 
 
-def test_history_survives_rebuilds(settled):
-    """A small skin (rebuild every few steps) gives the same run as a huge one."""
+@pytest.mark.parametrize("lists", ["adaptive", "fixed"])
+def test_history_survives_rebuilds(settled, lists):
+    """A small skin (rebuild every few steps) gives the same run as a huge one: bit for
+    bit with the partners in index order (the default lists), to rounding in the cells'
+    order (the fixed lists: the sums' order follows the cells)."""
     sc, pos, codes = settled
     runs = []
     for skin in (2e-4, 0.04):
-        s = System(sc, pos, codes, top=0.1, settings=DEMSettings(skin=skin, max_neighbors=64))
+        s = System(sc, pos, codes, top=0.1, settings=DEMSettings(
+            skin=skin, max_neighbors=64, neighbor_lists=lists))
         shear(s)
         s.step(1500)
         runs.append((s.P.pos.copy(), s.P.omg.copy(), int(s.counters[K.C_REBUILDS])))
     (p1, w1, nreb), (p2, w2, nreb2) = runs
     assert nreb > 20 and nreb2 == 0
-    assert np.abs(p1 - p2).max() < 1e-10
-    assert np.abs(w1 - w2).max() < 1e-6 * np.abs(w2).max()
+    if lists == "fixed":
+        assert np.abs(p1 - p2).max() < 1e-10
+        assert np.abs(w1 - w2).max() < 1e-6 * np.abs(w2).max()
+    else:
+        assert np.array_equal(p1, p2) and np.array_equal(w1, w2)
 
 
 def test_friction_cap_holds_at_every_contact_of_a_sheared_packing(settled):

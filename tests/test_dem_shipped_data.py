@@ -32,6 +32,8 @@ def _same(new, old):
     assert new.series.equals(old.series)
     a = {k: v for k, v in new.meta.items() if k not in VOLATILE | DERIVED | {"scene"}}
     b = {k: v for k, v in old.meta.items() if k not in VOLATILE | DERIVED | {"scene"}}
+    # a record made before the setting existed was made with the fixed lists
+    b["params"]["dem"].setdefault("neighbor_lists", "fixed")
     assert a == b
     # the same scene; a record written before the relaxing law lacks its (elastic) fields
     assert new.scene == old.scene and not new.scene.soft.relaxes
@@ -57,7 +59,8 @@ def test_ref3000_opens_as_the_code_makes_it():
     from dem_reference.silo import discharge, fill
     from dem_reference.system import DEMSettings
     scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10).elastic()
-    settings = DEMSettings(max_overlap=0.3, substeps=1)   # single rate, as it was made
+    settings = DEMSettings(max_overlap=0.3, substeps=1,   # single rate, fixed lists: as made
+                           neighbor_lists="fixed")
     rec = discharge(scene, 1, 1.5, packing=fill(scene, 1, settings, method="lattice"),
                     settings=settings)
     ref = load_record(Path(__file__).parents[1] / "dem_reference" / "data" / "ref3000")

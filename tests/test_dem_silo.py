@@ -186,7 +186,9 @@ def test_paper_materials_600_grains_flow_and_clog():
 def test_dead_zone_grains_end_the_run_stalled():
     """A flat bottom keeps grains in its corners: once none is left within the flush
     radius and a check window passes without exits, the run ends "stalled" instead of
-    flushing nothing every second until the time limit (no clog rows for it)."""
+    flushing nothing every second until the time limit (no clog rows for it). While a
+    grain is still within the flush radius the flushes go on (a stop row each); the run
+    then ends within two check windows of the last of them."""
     sc = Scene(silo=Silo(width=0.1, orifice=0.013, height=0.2), grains=60, x_hf=0.0)
     rec = discharge(sc, seed=2, duration=30.0)
     m = rec.meta
@@ -194,5 +196,7 @@ def test_dead_zone_grains_end_the_run_stalled():
     assert m["grains_left"] > 0 and m["t_end"] < 30.0
     assert m["grains_left"] + m["n_out"] + m["removed"] == sc.grains
     last = rec.exits["t"].max()
-    assert m["t_end"] - last <= 2.0 + 1e-9           # ended within two check windows
-    assert (rec.clogs["start"] < last + 1e-9).all()  # no stop rows after the flow ended
+    after = rec.clogs[rec.clogs["start"] > last - 1e-9]
+    assert (after["ended"] == "flushed").all()       # after the flow ended: only flushes
+    end = max(last, float(after["end"].max()) if len(after) else last)
+    assert m["t_end"] - end <= 2.0 + 1e-9            # ended within two check windows

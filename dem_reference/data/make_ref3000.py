@@ -28,7 +28,8 @@ from dem_reference.system import DEMSettings
 duration = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
 out = Path(sys.argv[2] if len(sys.argv) > 2 else "dem_reference/data/ref3000")
 scene = Scene(silo=Silo(width=0.2, orifice=0.012), grains=3000, x_hf=0.10).elastic()
-settings = DEMSettings(max_overlap=0.3, substeps=1)   # single rate, as it was made
+settings = DEMSettings(max_overlap=0.3, substeps=1,   # single rate, fixed lists: as made
+                       neighbor_lists="fixed")
 t = time.perf_counter()
 pk = fill(scene, 1, settings, method="lattice")   # the fill ref3000 was made with
 print("fill", time.perf_counter() - t, pk.settled, flush=True)

@@ -109,7 +109,8 @@ def bottom_overlap(system, band=0.02):
 
 def settings():
     from dem_reference.system import DEMSettings
-    return DEMSettings(max_overlap=0.3, substeps=1)   # single rate, as they were made
+    return DEMSettings(max_overlap=0.3, substeps=1,   # single rate, fixed lists: as made
+                       neighbor_lists="fixed")
 
 
 def do_discharge(name, x, mu, D, dur, seed, out_dir=HERE):

@@ -27,10 +27,17 @@ def fingerprint() -> str:
     speeds; the series: fill height, pressure on the bar): every bit of the dynamics
     reaches them. The DEM is run by name from the engine registry (calibration names no
     engine)."""
+    import inspect
+
     from clogmodel import Scene, Silo
     from clogmodel.engines import engine
     scene = Scene(silo=Silo(width=0.1, orifice=0.012), grains=600, x_hf=0.1)
-    rec = engine("dem_reference").simulate(scene, seed=5, duration=1.0)
+    simulate = engine("dem_reference").simulate
+    # the campaign's DEM built its neighbour lists the one way a later DEM calls "fixed"
+    # (PLAN.md addendum 8); the pinned DEM (274f08a) has no such argument
+    kw = ({"neighbor_lists": "fixed"}
+          if "neighbor_lists" in inspect.signature(simulate).parameters else {})
+    rec = simulate(scene, seed=5, duration=1.0, **kw)
     h = hashlib.sha256()
     for name in ("exits", "series", "clogs"):
         t = getattr(rec, name)
