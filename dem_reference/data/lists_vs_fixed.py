@@ -88,10 +88,12 @@ def main(argv=None):
     obs = {k: [mvs.observables(load_record(Path(a.work) / k / r[0])) for r in runs]
            for k in KINDS}
     fx, ad = obs["fixed"], obs["adaptive"]
-    res = {"runs": len(runs), "remake_wall_s": time.perf_counter() - t0,
-           "note": "paired(): 'single' is the fixed lists, 'multirate' the adaptive ones"}
+    # the remakes already in --work are not run again: this call's time, not theirs
+    res = {"runs": len(runs), "wall_s_this_call": time.perf_counter() - t0}
+    names = {"single": "fixed", "multirate": "adaptive"}    # paired()'s two sides
     for k in ("flow_rate", "out_per_s", "clogs_per_1000", "pressure"):
-        res[k] = mvs.paired([s[k] for s in fx], [x[k] for x in ad])
+        pr = mvs.paired([s[k] for s in fx], [x[k] for x in ad])
+        res[k] = {names.get(key, key): v for key, v in pr.items()}
     n1, h1 = sum(s["arch_grains"] for s in fx), sum(s["arch_hard"] for s in fx)
     n2, h2 = sum(x["arch_grains"] for x in ad), sum(x["arch_hard"] for x in ad)
     pp = (h1 + h2) / (n1 + n2)
