@@ -44,7 +44,8 @@ class Terminated(KeyboardInterrupt):
 
 def _raise_terminated(signum, frame):
     _SIGNALLED.append(signum)
-    raise Terminated()
+    if not _defer(signum, frame):
+        raise Terminated()
 
 
 _SIGNALLED: list = []    # the signals main() caught while it ran
@@ -52,22 +53,62 @@ _SIGNALLED: list = []    # the signals main() caught while it ran
 
 def _raise_interrupt(signum, frame):
     _SIGNALLED.append(signum)
-    raise KeyboardInterrupt()
+    if not _defer(signum, frame):
+        raise KeyboardInterrupt()
+
+
+def _defer(signum, frame) -> bool:
+    """A signal handled while the interrupt hook below runs: raised there, it would be
+    swallowed again (printed as "Exception ignored in sys.unraisablehook", with a
+    traceback) and the command would go on to write its record. It is raised at the
+    main thread's next step out of the hook instead (:func:`_raise_soon`). True if so."""
+    if _in_hook(frame):
+        _raise_soon(signum)
+        return True
+    return False
+
+
+def _in_hook(frame) -> bool:
+    while frame is not None:
+        if frame.f_code is _quiet_unraisable_code:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _raise_soon(signum) -> None:
+    """Raise the signal's exception at the next call or return of this thread that is
+    not the interrupt hook's (a profile function: Python calls it at every call and
+    return, and an exception it raises propagates into the code it watches). Not
+    ``_thread.interrupt_main``: its handler runs as soon as that call returns, which is
+    still in the hook."""
+    old = sys.getprofile()
+
+    def watch(frame, event, arg):
+        if _in_hook(frame):
+            return
+        sys.setprofile(old)
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    sys.setprofile(watch)
 
 
 def _quiet_unraisable(hook):
     """sys.unraisablehook for a KeyboardInterrupt raised where Python cannot pass it on
-    (in a callback from C: numba's compiler): no traceback, and the interrupt raised
-    again at the main thread's next step (``_thread.interrupt_main``), so that the
-    command stops there. Dropped, the command would go on, finish its work and write it,
-    and only then say it was interrupted (a `clog run` record was left so)."""
+    (in a finalizer, ``__del__``, which numba's compiler runs by the thousand): no
+    traceback, and the interrupt raised again at the main thread's next step out of the
+    hook (:func:`_raise_soon`), so that the command stops there. Dropped, the command
+    would go on, finish its work and write it, and only then say it was interrupted (a
+    `clog run` record was left so)."""
     def unraisable(u):
         if isinstance(u.exc_value, KeyboardInterrupt):
-            import _thread
-            _thread.interrupt_main()
+            _raise_soon(signal.SIGTERM if isinstance(u.exc_value, Terminated)
+                        else signal.SIGINT)
             return
         hook(u)
     return unraisable
+
+
+_quiet_unraisable_code = _quiet_unraisable(None).__code__
 
 
 class Parser(argparse.ArgumentParser):

@@ -113,25 +113,32 @@ def test_first_clog_run_says_so_and_ctrl_c_is_one_line(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
 
 
+@pytest.mark.parametrize("how", ["raised", "signalled"])
 def test_an_interrupt_swallowed_in_the_compile_stops_the_command(tmp_path, capsys,
-                                                                 monkeypatch):
-    """Ctrl-C while numba compiles lands in a callback from C, where Python cannot raise
-    it and hands it to sys.unraisablehook. The command must stop at its next step, not
-    finish and write its record before it says it was interrupted (a `clog run` under
-    load left its record so, once, in test_first_clog_run_says_so_and_ctrl_c_is_one_line)."""
-    import types
-
+                                                                 monkeypatch, how):
+    """Ctrl-C while numba compiles often lands in a finalizer (``__del__``, which the
+    compiler runs by the thousand), where Python cannot raise it and hands it to
+    sys.unraisablehook. The command must stop at its next step, not finish and write
+    its record before it says it was interrupted, and print no "Exception ignored"
+    traceback (both seen in test_first_clog_run_says_so_and_ctrl_c_is_one_line under
+    load: the hook's re-raise ran inside the hook, where it was swallowed again).
+    raised: the handler raises in the finalizer; signalled: the signal itself arrives
+    there."""
     import clogmodel.cli as cli
     import clogmodel.model as M
     real = M.simulate
 
-    def simulate(*a, **k):          # the signal arrives inside the compile's C callback
-        try:
-            cli._raise_interrupt(signal.SIGINT, None)
-        except KeyboardInterrupt as e:
-            sys.unraisablehook(types.SimpleNamespace(exc_value=e, exc_type=type(e),
-                                                     exc_traceback=None, object=None,
-                                                     err_msg=None))
+    class Finalized:
+        def __del__(self):
+            if how == "raised":
+                cli._raise_interrupt(signal.SIGINT, sys._getframe())
+            else:
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(100):       # the handler runs at one of these steps
+                    len([])
+
+    def simulate(*a, **k):          # the signal arrives inside a finalizer
+        Finalized()
         return real(*a, **k)
     monkeypatch.setattr(M, "simulate", simulate)
     old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -141,8 +148,10 @@ def test_an_interrupt_swallowed_in_the_compile_stops_the_command(tmp_path, capsy
     finally:
         signal.signal(signal.SIGINT, old_int)
     err = capsys.readouterr().err
-    assert err.splitlines()[-1] == "clog run: interrupted" and "Traceback" not in err
+    assert err.splitlines()[-1] == "clog run: interrupted", err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
     assert not out.exists() and os.listdir(tmp_path) == []
+    assert sys.getprofile() is None
 
 
 # ------------------------------------------------------------- Ctrl-C and SIGTERM in-run
