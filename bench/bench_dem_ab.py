@@ -6,7 +6,7 @@ interleaved processes on the same packing; one JSON line.
 For one speed step of the DEM at a time (kept only where it pays): the commit is checked
 out into a temporary git worktree. Each pair runs a fresh process of it, then one of
 this checkout, in turn. Each process times ``--reps`` x ``--steps`` steps of the
-paper's packing (bench/.cache, elastic law, orifice open) and reports its fastest
+paper's packing (bench/.cache, the elastic law or ``--law relaxing``, orifice open) and reports its fastest
 repetition. The result is the median, the range and the quartiles of the per-pair
 ratios new / old, how many fall below 1 with the one-sided sign-test p, and the fastest
 step of each side. On these shared machines a core's speed swings by 2x within
@@ -35,7 +35,15 @@ from dem_reference.silo import Packing
 from dem_reference.system import DEMSettings, System
 pk = Packing.load(sys.argv[1])
 sc = load(pk.scene)
-sc = sc.elastic() if hasattr(sc, "elastic") else sc
+if sys.argv[5] == "elastic":
+    sc = sc.elastic() if hasattr(sc, "elastic") else sc
+else:                         # the DEM's default hydrogel law (the packing's is elastic)
+    import dataclasses
+    from clogmodel import Scene
+    d = Scene().soft
+    soft = dataclasses.replace(sc.soft, relax_time=d.relax_time,
+                               relaxed_fraction=d.relaxed_fraction)
+    sc = sc.replace(species=(soft, sc.hard))
 s = System(sc, pk.pos, pk.species, vel=pk.vel, closed=False, top=0.8,
            settings=DEMSettings(threads=int(sys.argv[2])))
 s.step(20)
@@ -50,7 +58,7 @@ print(json.dumps({"step_us": best * 1e6}))
 def _time(tree: Path, packing: Path, a) -> float:
     env = dict(os.environ, PYTHONPATH=str(tree))
     out = subprocess.run([sys.executable, "-c", CHILD, str(packing), str(a.threads),
-                          str(a.steps), str(a.reps)], env=env, cwd=tempfile.gettempdir(),
+                          str(a.steps), str(a.reps), a.law], env=env, cwd=tempfile.gettempdir(),
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])["step_us"]
 
@@ -62,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--reps", type=int, default=12)
+    ap.add_argument("--law", choices=("elastic", "relaxing"), default="elastic",
+                    help="the contact law (default elastic; relaxing: the DEM's default "
+                    "hydrogel law)")
     a = ap.parse_args(argv)
     if a.pairs < 1 or a.steps < 1 or a.reps < 1 or a.threads < 1:
         ap.error("--pairs, --steps, --reps and --threads must be at least 1")
@@ -89,6 +100,7 @@ def main(argv=None) -> int:
     def q(f):
         return ratio[min(n - 1, int(round(f * (n - 1))))]
     print(json.dumps({"bench": "dem_ab", "old": a.commit, "pairs": n, "threads": a.threads,
+                      "law": a.law,
                       "ratio_new_old_median": round(q(0.5), 4),
                       "ratio_range": [round(ratio[0], 4), round(ratio[-1], 4)],
                       "ratio_quartiles": [round(q(0.25), 4), round(q(0.75), 4)],
