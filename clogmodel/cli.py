@@ -429,6 +429,7 @@ def main(argv=None) -> int:
     write) is one line, ``clog CMD: interrupted``, and exit 130; SIGTERM is the same
     with exit 143. Either way the temporary directories of the write are removed (a
     DEM run's discharge keeps its checkpoint, and says how to resume)."""
+    console = argv is None        # the `clog` command itself, not a call from Python
     argv = sys.argv[1:] if argv is None else list(argv)
     where = ["clog"]
     del _SIGNALLED[:]
@@ -445,7 +446,7 @@ def main(argv=None) -> int:
     try:
         rc = _main(argv, where)
         if not _SIGNALLED or rc in (130, 143):
-            return rc
+            return _leave(rc, console and bool(_SIGNALLED))
         term = _SIGNALLED[0] == signal.SIGTERM      # a signal that something swallowed
     except BaseException as e:
         if isinstance(e, SystemExit) or not (isinstance(e, KeyboardInterrupt) or _SIGNALLED):
@@ -459,7 +460,20 @@ def main(argv=None) -> int:
             signal.signal(sig, h)
     print(f"{where[0]}: interrupted" + (" (SIGTERM)" if term else ""), file=sys.stderr,
           flush=True)
-    return 143 if term else 130
+    return _leave(143 if term else 130, console)
+
+
+def _leave(rc: int, now: bool) -> int:
+    """rc; with ``now`` (the command, after a signal) the process ends here, without the
+    interpreter's finalization: an interrupt can leave numba's compiler half torn down,
+    and its finalizers crashed the process once at exit (exit 139 instead of 130, under
+    load). Everything of the command's was cleaned up in its own ``finally`` blocks."""
+    if now:
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc)
+    return rc
 
 
 def _guess_name(argv) -> str:
