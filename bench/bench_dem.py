@@ -35,11 +35,13 @@ default adaptive lists' rate / the fixed ones'.
 
     python bench/bench_dem.py --profile [--threads 1] [--substeps K]
 
-times each kernel of our step separately on the packing (best of 5, microseconds):
-the slow pass (walls, body forces and each pair force once, kernels._pair_forces),
-the gather (kernels._gather), a neighbour rebuild, the sub-steps of the stiff
-contacts (kernels._substeps, multirate only) and a whole step, with the rest
-(kicks, drift, scans, launches) as the difference.
+times each kernel of our step separately on the packing (best of 5, microseconds),
+each as the step calls it, from the same state each time (restored before each call,
+outside the timing): the slow pass (walls, body forces and each pair force once, the
+springs and memories advanced, kernels._pair_forces), the gather with the kicks and
+the drift (kernels._gather), a neighbour rebuild, the sub-steps of the stiff contacts
+(kernels._substeps, multirate only) and a whole step, with the rest (scans, the
+hard grains' mean velocities, launches) as the difference.
 
     python bench/bench_dem.py --scaling
 
@@ -280,26 +282,32 @@ def profile(sc, pk, threads, max_overlap, substeps=None, reps=5):
                 f()
             b = min(b, (time.perf_counter() - t) / inner)
         return 1e6 * b
+
+    def best_from(st, f, inner=8):
+        """f from the state st each time (restored before, not timed) [us]."""
+        b = float("inf")
+        for _ in range(reps * inner):
+            s.restore(st)
+            t = time.perf_counter()
+            f()
+            b = min(b, time.perf_counter() - t)
+        s.restore(st)
+        return 1e6 * b
     r0, s0 = int(s.counters[K.C_REBUILDS]), int(s.counters[K.C_STEPS])
     step = best(lambda: s.step(200), 1) / 200
     per = (int(s.counters[K.C_REBUILDS]) - r0) / (int(s.counters[K.C_STEPS]) - s0)
+    st = s.state()
     out = {"bench": "dem_profile", "grains": int(s.alive.sum()), "threads": threads,
            "step_us": step,
-           "pair_us": best(lambda: K._pair_forces(s.P, s.NB, s.M, s.config, 0.0), 40),
-           "gather_us": best(lambda: K._gather(s.P, s.NB, s.config, 0, s.t), 40),
-           "rebuild_us": best(lambda: K.build_neighbors(s.P, s.NB, s.config), 5),
+           "pair_us": best_from(st, lambda: K._pair_forces(s.P, s.NB, s.M, s.config, s.dt)),
+           "gather_us": best_from(st, lambda: K._gather(s.P, s.NB, s.config, 2, s.t)),
+           "rebuild_us": best_from(st, lambda: K.build_neighbors(s.P, s.NB, s.config), 3),
            "rebuilds_per_step": per, "substeps": s.substeps, "dt": s.dt}
     ids = K.stiff_grains(s.P, s.config)
     out["substeps_us"] = 0.0
-    if ids.size:   # one step's sub-steps from the same state each time (restored after)
-        b = float("inf")
-        for _ in range(reps):
-            st = s.state()
-            t = time.perf_counter()
-            K._substeps(s.P, s.NB, s.M, s.config, ids, s.counters, s.acc)
-            b = min(b, time.perf_counter() - t)
-            s.restore(st)
-        out["substeps_us"] = 1e6 * b
+    if ids.size:   # one step's sub-steps
+        out["substeps_us"] = best_from(
+            st, lambda: K._substeps(s.P, s.NB, s.M, s.config, ids, s.counters, s.acc), 3)
     out["rest_us"] = (step - out["pair_us"] - out["gather_us"] - out["substeps_us"]
                       - out["rebuild_us"] * per)
     out["sim_s_per_wall_s"] = s.dt / step * 1e6

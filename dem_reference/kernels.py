@@ -145,10 +145,11 @@ def _pair_forces(P, NB, M, C, hist_dt):
                        hist_dt)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gather_one(i, NB):
     """Pair force and torque on grain i: its own pair slots, then its reverse
-    ones, in list order."""
+    ones, in list order. Inlined into the parallel loop: as a call, passing the
+    NamedTuple cost the whole multirate step 1.4x (bench/bench_dem_ab.py, 2026-12-25)."""
     pf = NB.pf
     rl = NB.rl
     fx = 0.0

@@ -135,7 +135,7 @@ def _stiff_forces(P, NB, M, C, ids, hist_dt):
                        hist_dt)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gather_stiff_one(i, NB):
     """Stiff pair force and torque on hard grain i: its slots with hard partners, own
     ones then reverse ones, in list order (as :func:`_gather_one`; NB.hs and NB.hrs,

@@ -283,6 +283,8 @@ def _fill_pair_slots(P, NB):
                     break
 
 
+# (not inline="always", unlike the gathers: inlined so, numba 0.68 made other stiff lists
+# here, the relax campaign's fingerprint changed, tests/test_campaign_bits.py; 2026-12-25)
 @njit(cache=True)
 def _hard_pairs(i, spc, hard, NB, a, b, write):
     """Scan grain i's lists for hard partners: its forward slots and the slots of its
