@@ -25,12 +25,10 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
-import math
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
 
 HERE = Path(__file__).resolve().parent
 KINDS = ("fixed", "adaptive")
@@ -74,7 +72,6 @@ def main(argv=None):
     ap.add_argument("--work", default=str(HERE.parents[1] / "bench" / ".cache" / "lists"),
                     help="where the remade records go (default bench/.cache/lists)")
     a = ap.parse_args(argv)
-    from scipy import stats
 
     from clogmodel import load_record
     mvs = _mvs()
@@ -94,18 +91,7 @@ def main(argv=None):
     for k in ("flow_rate", "out_per_s", "clogs_per_1000", "pressure"):
         pr = mvs.paired([s[k] for s in fx], [x[k] for x in ad])
         res[k] = {names.get(key, key): v for key, v in pr.items()}
-    n1, h1 = sum(s["arch_grains"] for s in fx), sum(s["arch_hard"] for s in fx)
-    n2, h2 = sum(x["arch_grains"] for x in ad), sum(x["arch_hard"] for x in ad)
-    pp = (h1 + h2) / (n1 + n2)
-    z = (h2 / n2 - h1 / n1) / math.sqrt(pp * (1 - pp) * (1 / n1 + 1 / n2))
-    res["X_hf"] = {"fixed": h1 / n1, "adaptive": h2 / n2, "arch_grains": [n1, n2],
-                   "z_test_p": float(2 * stats.norm.sf(abs(z)))}
-    g1 = np.concatenate([s["gaps"] for s in fx])
-    g2 = np.concatenate([x["gaps"] for x in ad])
-    ks = stats.ks_2samp(g1, g2)
-    res["passing_times"] = {"n": [int(g1.size), int(g2.size)],
-                            "median_s": [float(np.median(g1)), float(np.median(g2))],
-                            "ks_p": float(ks.pvalue), "ks_D": float(ks.statistic)}
+    res.update(mvs.arches_and_gaps(fx, ad, ("fixed", "adaptive")))
     res["rebuilds"] = {k: int(sum(load_record(Path(a.work) / k / r[0]).meta["rebuilds"]
                                   for r in runs)) for k in KINDS}
     (HERE / "lists_vs_fixed.json").write_text(json.dumps(res, indent=1) + "\n")

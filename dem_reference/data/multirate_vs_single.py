@@ -100,13 +100,30 @@ def paired(a, b):
             "sd_rel_between_runs": float(a.std(ddof=1) / ref), "wilcoxon_p": float(p)}
 
 
+def arches_and_gaps(first, second, names):
+    """Two sides' X_hf in arches (pooled arch grains, two-proportion z test) and passing
+    times (two-sample KS) from their :func:`observables`; ``names``: the two sides' keys."""
+    from scipy import stats
+    n1, h1 = sum(s["arch_grains"] for s in first), sum(s["arch_hard"] for s in first)
+    n2, h2 = sum(x["arch_grains"] for x in second), sum(x["arch_hard"] for x in second)
+    pp = (h1 + h2) / (n1 + n2)
+    z = (h2 / n2 - h1 / n1) / math.sqrt(pp * (1 - pp) * (1 / n1 + 1 / n2))
+    g1 = np.concatenate([s["gaps"] for s in first])
+    g2 = np.concatenate([x["gaps"] for x in second])
+    ks = stats.ks_2samp(g1, g2)
+    return {"X_hf": {names[0]: h1 / n1, names[1]: h2 / n2, "arch_grains": [n1, n2],
+                     "z_test_p": float(2 * stats.norm.sf(abs(z)))},
+            "passing_times": {"n": [int(g1.size), int(g2.size)],
+                              "median_s": [float(np.median(g1)), float(np.median(g2))],
+                              "ks_p": float(ks.pvalue), "ks_D": float(ks.statistic)}}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
     ap.add_argument("--work", default=str(HERE.parents[1] / "bench" / ".cache" / "multirate"),
                     help="where the multirate records go (default bench/.cache/multirate)")
     a = ap.parse_args(argv)
-    from scipy import stats
 
     from clogmodel import load_record
     m = _make_dem_data()
@@ -121,18 +138,7 @@ def main(argv=None):
     res = {"runs": len(runs), "remake_wall_s": time.perf_counter() - t0}
     for k in ("flow_rate", "out_per_s", "clogs_per_1000", "pressure"):
         res[k] = paired([s[k] for s in single], [x[k] for x in multi])
-    n1, h1 = sum(s["arch_grains"] for s in single), sum(s["arch_hard"] for s in single)
-    n2, h2 = sum(x["arch_grains"] for x in multi), sum(x["arch_hard"] for x in multi)
-    pp = (h1 + h2) / (n1 + n2)
-    z = (h2 / n2 - h1 / n1) / math.sqrt(pp * (1 - pp) * (1 / n1 + 1 / n2))
-    res["X_hf"] = {"single": h1 / n1, "multirate": h2 / n2, "arch_grains": [n1, n2],
-                   "z_test_p": float(2 * stats.norm.sf(abs(z)))}
-    g1 = np.concatenate([s["gaps"] for s in single])
-    g2 = np.concatenate([x["gaps"] for x in multi])
-    ks = stats.ks_2samp(g1, g2)
-    res["passing_times"] = {"n": [int(g1.size), int(g2.size)],
-                            "median_s": [float(np.median(g1)), float(np.median(g2))],
-                            "ks_p": float(ks.pvalue), "ks_D": float(ks.statistic)}
+    res.update(arches_and_gaps(single, multi, ("single", "multirate")))
     res["wall_time_s"] = {"single": float(np.nansum([s["wall_time"] for s in single])),
                           "multirate": float(np.nansum([x["wall_time"] for x in multi]))}
     (HERE / "multirate_vs_single.json").write_text(json.dumps(res, indent=1) + "\n")
